@@ -1,0 +1,5 @@
+//! idrppo (crate docs are written at the end)
+#![warn(missing_docs)]
+
+pub mod error;
+pub use error::{Error, Result};
