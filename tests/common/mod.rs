@@ -1,0 +1,20 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+/// A path inside `../shared` (or `$IDRPPO_SHARED`). When it is missing the test is
+/// skipped with a clear message, unless `IDRPPO_REQUIRE_SHARED=1` (set by `.ci/run`),
+/// in which case its absence is a failure.
+pub fn shared_or_skip(relative: &str) -> Option<PathBuf> {
+    match idrppo::shared::shared_path(relative) {
+        Some(p) => Some(p),
+        None => {
+            if std::env::var("IDRPPO_REQUIRE_SHARED").as_deref() == Ok("1") {
+                panic!("shared data {relative} is required (IDRPPO_REQUIRE_SHARED=1) but missing");
+            }
+            eprintln!("SKIPPED: shared data {relative} not found (set IDRPPO_SHARED to the shared folder)");
+            None
+        }
+    }
+}
