@@ -1,0 +1,620 @@
+//! Gaussian radial-basis-function networks whose centres are chosen by orthogonal
+//! forward selection (orthogonal least squares).
+//!
+//! This is the back-mapping `g` of IDRPPO (poses -> latent points, paper eqs. 5-12),
+//! but it is a general regressor: any inputs (N x Din) to any outputs (N x Dout).
+//!
+//! # Model
+//!
+//! `y(x) = sum_j w_j exp(-b |x - c_j|^2) + w_0`, where the centres `c_j` are
+//! training inputs and `w_0` is an optional bias (a constant column, on by default).
+//!
+//! # Selection (Chen, Cowan & Grant 1991; multi-output form Chen, Grant & Cowan 1992)
+//!
+//! The candidate columns are `Phi[:, j] = exp(-b |x_k - x_j|^2)` for every training
+//! row `j`, plus the all-ones bias column. At each step every unused candidate is
+//! orthogonalised against the columns already chosen by modified Gram-Schmidt
+//! *deflation*: the deflated candidate matrix is kept and updated in place with
+//! the newly chosen orthogonal column, so one step costs O(N x candidates x Dout)
+//! and the whole selection O(N^2 Nk Dout) (no refit from scratch). For a deflated
+//! candidate `w` the error reduction ratio is
+//! `err = (sum_o g_o^2) (w^T w) / tr(T^T T)`, `g_o = w^T t_o / w^T w`;
+//! the largest is taken. A candidate whose deflated squared norm falls below
+//! [`RbfParams::dependence_tol`] times its original squared norm is numerically
+//! dependent on the chosen ones and is never selected.
+//!
+//! Selection stops as soon as the mean squared training error
+//! `||T - Phi W||^2 / (N Dout)` is strictly below `epsilon`, when
+//! `max_centres` RBF centres have been chosen (the bias does not count as a
+//! centre), or when no independent candidate is left. The weights solve the unit
+//! upper-triangular system `A W = G` of the Gram-Schmidt coefficients by
+//! back-substitution.
+//!
+//! # Width
+//!
+//! [`Width::Fixed`] uses the given `b > 0`. [`Width::MedianHeuristic`] (the
+//! default) uses `b = 1 / median_{i<j} |x_i - x_j|^2`, the median over all
+//! pairs of distinct training rows (N (N-1) / 2 pairs; for an even count the
+//! lower middle value). If that median is zero (more than half of the pairs are
+//! duplicates) the mean of the non-zero pairwise squared distances is used
+//! instead, and if every pair is zero (or N = 1), `b = 1`.
+
+use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
+
+use crate::error::{check_finite, Error, Result};
+
+/// How the Gaussian width `b` in `exp(-b |x - c|^2)` is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Width {
+    /// A user value, `b > 0`.
+    Fixed(f64),
+    /// `b = 1 / median pairwise squared distance of the training inputs`
+    /// (see the module documentation for the degenerate cases).
+    MedianHeuristic,
+}
+
+/// Settings of the orthogonal-forward-selection RBF fit (builder style).
+///
+/// Defaults: `epsilon = 1e-6`, [`Width::MedianHeuristic`], `max_centres = N`
+/// (all training rows), bias on, `dependence_tol = 1e-10`.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct RbfParams {
+    epsilon: f64,
+    width: Width,
+    max_centres: Option<usize>,
+    bias: bool,
+    dependence_tol: f64,
+}
+
+impl Default for RbfParams {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl RbfParams {
+    /// The default settings (see the type documentation).
+    pub fn new() -> Self {
+        Self {
+            epsilon: 1e-6,
+            width: Width::MedianHeuristic,
+            max_centres: None,
+            bias: true,
+            dependence_tol: 1e-10,
+        }
+    }
+
+    /// Stop once the mean squared training error `||T - Phi W||^2 / (N Dout)` is
+    /// strictly below `epsilon` (the paper's epsilon_1, eq. 12). Must be `>= 0`;
+    /// `0` selects up to the cap.
+    pub fn epsilon(mut self, epsilon: f64) -> Self {
+        self.epsilon = epsilon;
+        self
+    }
+
+    /// The Gaussian width rule.
+    pub fn width(mut self, width: Width) -> Self {
+        self.width = width;
+        self
+    }
+
+    /// At most this many RBF centres (the bias is not counted). Must be `>= 1`;
+    /// values above N are clamped to N.
+    pub fn max_centres(mut self, max_centres: usize) -> Self {
+        self.max_centres = Some(max_centres);
+        self
+    }
+
+    /// Whether a constant (bias) column is a candidate too (default `true`).
+    pub fn bias(mut self, bias: bool) -> Self {
+        self.bias = bias;
+        self
+    }
+
+    /// A deflated candidate with `w^T w < tol * p^T p` (p = its original column)
+    /// is treated as linearly dependent on the chosen columns and skipped.
+    /// Must be in `[0, 1)`; default `1e-10`.
+    pub fn dependence_tol(mut self, tol: f64) -> Self {
+        self.dependence_tol = tol;
+        self
+    }
+
+    /// The configured `epsilon`.
+    pub fn get_epsilon(&self) -> f64 {
+        self.epsilon
+    }
+
+    /// The configured width rule.
+    pub fn get_width(&self) -> Width {
+        self.width
+    }
+
+    /// The configured cap on the number of centres (`None` = N).
+    pub fn get_max_centres(&self) -> Option<usize> {
+        self.max_centres
+    }
+
+    /// Whether the bias column is a candidate.
+    pub fn get_bias(&self) -> bool {
+        self.bias
+    }
+
+    fn validate(&self) -> Result<()> {
+        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "epsilon",
+                value: format!("{}", self.epsilon),
+                reason: "must be finite and >= 0",
+            });
+        }
+        if let Width::Fixed(b) = self.width {
+            if !(b.is_finite() && b > 0.0) {
+                return Err(Error::InvalidParameter {
+                    name: "width",
+                    value: format!("{b}"),
+                    reason: "must be finite and > 0",
+                });
+            }
+        }
+        if self.max_centres == Some(0) {
+            return Err(Error::InvalidParameter {
+                name: "max_centres",
+                value: "0".into(),
+                reason: "must be at least 1",
+            });
+        }
+        if !(self.dependence_tol.is_finite()
+            && self.dependence_tol >= 0.0
+            && self.dependence_tol < 1.0)
+        {
+            return Err(Error::InvalidParameter {
+                name: "dependence_tol",
+                value: format!("{}", self.dependence_tol),
+                reason: "must be in [0, 1)",
+            });
+        }
+        Ok(())
+    }
+
+    /// Fit an RBF network mapping `inputs` (N x Din) to `targets` (N x Dout).
+    ///
+    /// Errors: [`Error::TooFewFrames`] if N = 0, [`Error::Shape`] if the row
+    /// counts differ or a dimension is zero, [`Error::NonFinite`] for NaN or
+    /// infinite values, [`Error::InvalidParameter`] for invalid settings.
+    pub fn fit(
+        &self,
+        inputs: ArrayView2<'_, f64>,
+        targets: ArrayView2<'_, f64>,
+    ) -> Result<RbfNetwork> {
+        self.validate()?;
+        let (n, din) = inputs.dim();
+        let dout = targets.ncols();
+        if n == 0 {
+            return Err(Error::TooFewFrames {
+                what: "RBF fit",
+                needed: 1,
+                got: 0,
+            });
+        }
+        if targets.nrows() != n {
+            return Err(Error::Shape {
+                what: "RBF targets",
+                expected: format!("{n} rows (one per input row)"),
+                got: format!("{}x{}", targets.nrows(), dout),
+            });
+        }
+        if din == 0 {
+            return Err(Error::Shape {
+                what: "RBF inputs",
+                expected: "at least one column".into(),
+                got: format!("{n}x0"),
+            });
+        }
+        if dout == 0 {
+            return Err(Error::Shape {
+                what: "RBF targets",
+                expected: "at least one column".into(),
+                got: format!("{n}x0"),
+            });
+        }
+        check_finite("RBF inputs", inputs)?;
+        check_finite("RBF targets", targets)?;
+
+        let x = inputs.as_standard_layout().into_owned();
+        let b = match self.width {
+            Width::Fixed(b) => b,
+            Width::MedianHeuristic => median_heuristic(x.view()),
+        };
+        let cap = self.max_centres.unwrap_or(n).min(n);
+        let sel = select(
+            x.view(),
+            targets,
+            b,
+            cap,
+            self.bias,
+            self.epsilon,
+            self.dependence_tol,
+        );
+
+        // Split the solved weights into centre weights and bias.
+        let mut centre_rows = Vec::new();
+        let mut centre_w = Vec::new();
+        let mut bias = None;
+        for (k, &col) in sel.columns.iter().enumerate() {
+            if col == n {
+                bias = Some(sel.weights.row(k).to_owned());
+            } else {
+                centre_rows.push(col);
+                centre_w.push(k);
+            }
+        }
+        let centres = x.select(Axis(0), &centre_rows);
+        let weights = sel.weights.select(Axis(0), &centre_w);
+        let training_mse = sel.history.last().copied().unwrap_or(sel.initial_mse);
+        Ok(RbfNetwork {
+            centres,
+            weights,
+            bias,
+            width: b,
+            selected: centre_rows,
+            selection_order: sel
+                .columns
+                .iter()
+                .map(|&c| if c == n { None } else { Some(c) })
+                .collect(),
+            error_history: sel.history,
+            initial_mse: sel.initial_mse,
+            training_mse,
+        })
+    }
+}
+
+/// A fitted Gaussian RBF network.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct RbfNetwork {
+    centres: Array2<f64>,
+    weights: Array2<f64>,
+    bias: Option<Array1<f64>>,
+    width: f64,
+    selected: Vec<usize>,
+    selection_order: Vec<Option<usize>>,
+    error_history: Vec<f64>,
+    initial_mse: f64,
+    training_mse: f64,
+}
+
+impl RbfNetwork {
+    /// Predict the outputs (M x Dout) for new inputs (M x Din).
+    ///
+    /// Errors: [`Error::Shape`] if the column count is not Din,
+    /// [`Error::NonFinite`] for NaN or infinite inputs.
+    pub fn predict(&self, inputs: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
+        if inputs.ncols() != self.input_dim() {
+            return Err(Error::Shape {
+                what: "RBF prediction inputs",
+                expected: format!("{} columns", self.input_dim()),
+                got: format!("{}x{}", inputs.nrows(), inputs.ncols()),
+            });
+        }
+        check_finite("RBF prediction inputs", inputs)?;
+        let m = inputs.nrows();
+        let nc = self.n_centres();
+        let mut phi = Array2::<f64>::zeros((m, nc));
+        for (i, xi) in inputs.outer_iter().enumerate() {
+            for (j, cj) in self.centres.outer_iter().enumerate() {
+                phi[[i, j]] = (-self.width * sq_dist_view(xi, cj)).exp();
+            }
+        }
+        let mut out = phi.dot(&self.weights);
+        if let Some(b) = &self.bias {
+            out += b;
+        }
+        Ok(out)
+    }
+
+    /// Predict the output (Dout) for one input (Din).
+    pub fn predict_one(&self, input: ArrayView1<'_, f64>) -> Result<Array1<f64>> {
+        let x = input.insert_axis(Axis(0));
+        Ok(self.predict(x)?.row(0).to_owned())
+    }
+
+    /// The chosen centres (Nk x Din), in selection order.
+    pub fn centres(&self) -> &Array2<f64> {
+        &self.centres
+    }
+
+    /// The centre weights (Nk x Dout), row j for centre j.
+    pub fn weights(&self) -> &Array2<f64> {
+        &self.weights
+    }
+
+    /// The bias (Dout), if the bias column was selected.
+    pub fn bias(&self) -> Option<&Array1<f64>> {
+        self.bias.as_ref()
+    }
+
+    /// The Gaussian width `b` in `exp(-b |x - c|^2)`.
+    pub fn width(&self) -> f64 {
+        self.width
+    }
+
+    /// The number of RBF centres Nk (the bias not counted).
+    pub fn n_centres(&self) -> usize {
+        self.centres.nrows()
+    }
+
+    /// Input dimension Din.
+    pub fn input_dim(&self) -> usize {
+        self.centres.ncols()
+    }
+
+    /// Output dimension Dout.
+    pub fn output_dim(&self) -> usize {
+        self.weights.ncols()
+    }
+
+    /// Training-row indices of the centres, in selection order.
+    pub fn selected_rows(&self) -> &[usize] {
+        &self.selected
+    }
+
+    /// Every selected column in order: `Some(row)` for a centre, `None` for the bias.
+    pub fn selection_order(&self) -> &[Option<usize>] {
+        &self.selection_order
+    }
+
+    /// The mean squared training error `||T - Phi W||^2 / (N Dout)` after each
+    /// selection step (one entry per selected column, the bias included).
+    pub fn error_history(&self) -> &[f64] {
+        &self.error_history
+    }
+
+    /// The mean squared training error before any column was selected, `||T||^2 / (N Dout)`.
+    pub fn initial_mse(&self) -> f64 {
+        self.initial_mse
+    }
+
+    /// The final mean squared training error.
+    pub fn training_mse(&self) -> f64 {
+        self.training_mse
+    }
+}
+
+fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+fn sq_dist_view(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
+    match (a.as_slice(), b.as_slice()) {
+        (Some(a), Some(b)) => sq_dist(a, b),
+        _ => a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum(),
+    }
+}
+
+/// `1 / median pairwise squared distance` (see the module documentation).
+/// `x` must be in standard layout.
+fn median_heuristic(x: ArrayView2<'_, f64>) -> f64 {
+    let n = x.nrows();
+    if n < 2 {
+        return 1.0;
+    }
+    let rows: Vec<&[f64]> = x
+        .outer_iter()
+        .map(|r| r.to_slice().unwrap_or(&[]))
+        .collect();
+    let mut d = Vec::with_capacity(n * (n - 1) / 2);
+    for i in 0..n {
+        for j in (i + 1)..n {
+            d.push(sq_dist(rows[i], rows[j]));
+        }
+    }
+    let mid = (d.len() - 1) / 2;
+    let (_, &mut med, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+    if med > 0.0 && med.is_finite() {
+        return 1.0 / med;
+    }
+    let (sum, count) = d
+        .iter()
+        .filter(|&&v| v > 0.0)
+        .fold((0.0, 0usize), |(s, c), &v| (s + v, c + 1));
+    if count > 0 && sum.is_finite() && sum > 0.0 {
+        count as f64 / sum
+    } else {
+        1.0
+    }
+}
+
+struct Selection {
+    /// Selected candidate indices in order (n = bias).
+    columns: Vec<usize>,
+    /// Solved weights, one row per selected column.
+    weights: Array2<f64>,
+    history: Vec<f64>,
+    initial_mse: f64,
+}
+
+/// Orthogonal forward selection with modified Gram-Schmidt deflation.
+/// Candidates 0..n are the Gaussian columns centred on the training rows,
+/// candidate n (if `bias`) the constant column.
+fn select(
+    x: ArrayView2<'_, f64>,
+    t: ArrayView2<'_, f64>,
+    b: f64,
+    cap: usize,
+    bias: bool,
+    epsilon: f64,
+    dep_tol: f64,
+) -> Selection {
+    let n = x.nrows();
+    let dout = t.ncols();
+    let ncand = n + usize::from(bias);
+    let rows: Vec<&[f64]> = x
+        .outer_iter()
+        .map(|r| r.to_slice().unwrap_or(&[]))
+        .collect();
+
+    // Column-major deflated candidate matrix: candidate j occupies p[j*n..(j+1)*n].
+    let mut p = vec![0.0; ncand * n];
+    for j in 0..n {
+        p[j * n + j] = 1.0;
+        for k in (j + 1)..n {
+            let v = (-b * sq_dist(rows[k], rows[j])).exp();
+            p[j * n + k] = v;
+            p[k * n + j] = v;
+        }
+    }
+    if bias {
+        p[n * n..].fill(1.0);
+    }
+    let orig_norm: Vec<f64> = (0..ncand)
+        .map(|j| dot(&p[j * n..(j + 1) * n], &p[j * n..(j + 1) * n]))
+        .collect();
+    let mut norm = orig_norm.clone();
+
+    // Column-major residual targets.
+    let mut res = vec![0.0; dout * n];
+    for o in 0..dout {
+        for k in 0..n {
+            res[o * n + k] = t[[k, o]];
+        }
+    }
+    let trace: f64 = res.iter().map(|v| v * v).sum();
+    let scale = (n * dout) as f64;
+    let initial_mse = trace / scale;
+
+    let mut available = vec![true; ncand];
+    let mut columns: Vec<usize> = Vec::new();
+    // coef[k][j] = a_{k j}: coefficient of chosen orthogonal column k in candidate j.
+    let mut coef: Vec<Vec<f64>> = Vec::new();
+    let mut g_rows: Vec<Vec<f64>> = Vec::new();
+    let mut history = Vec::new();
+    let mut n_centres = 0usize;
+    let mut mse = initial_mse;
+    let mut wt = vec![0.0; dout];
+
+    loop {
+        if mse < epsilon {
+            break;
+        }
+        // Find the candidate with the largest error reduction ratio.
+        let mut best: Option<(usize, f64)> = None;
+        for j in 0..ncand {
+            if !available[j] || (j < n && n_centres >= cap) {
+                continue;
+            }
+            let wn = norm[j];
+            if !(wn > dep_tol * orig_norm[j]) || wn <= 0.0 {
+                available[j] = false;
+                continue;
+            }
+            let pj = &p[j * n..(j + 1) * n];
+            let mut num = 0.0;
+            for o in 0..dout {
+                let s = dot(pj, &res[o * n..(o + 1) * n]);
+                num += s * s;
+            }
+            // (sum_o g_o^2) (w^T w) = sum_o (w^T t_o)^2 / (w^T w); the common
+            // factor 1 / tr(T^T T) does not change the arg max.
+            let err = num / wn;
+            if best.is_none_or(|(_, e)| err > e) {
+                best = Some((j, err));
+            }
+        }
+        let Some((k, _)) = best else { break };
+        available[k] = false;
+        if k < n {
+            n_centres += 1;
+        }
+        let wk: Vec<f64> = p[k * n..(k + 1) * n].to_vec();
+        let wkn = norm[k];
+        // g for the chosen column; deflate the residual targets.
+        for o in 0..dout {
+            let r = &mut res[o * n..(o + 1) * n];
+            let g = dot(&wk, r) / wkn;
+            wt[o] = g;
+            axpy(-g, &wk, r);
+        }
+        g_rows.push(wt.clone());
+        // Deflate the remaining candidates and record the coefficients.
+        let mut a_row = vec![0.0; ncand];
+        for j in 0..ncand {
+            if !available[j] {
+                continue;
+            }
+            let pj = &mut p[j * n..(j + 1) * n];
+            let a = dot(&wk, pj) / wkn;
+            a_row[j] = a;
+            axpy(-a, &wk, pj);
+            norm[j] = dot(pj, pj);
+        }
+        coef.push(a_row);
+        columns.push(k);
+        mse = res.iter().map(|v| v * v).sum::<f64>() / scale;
+        history.push(mse);
+    }
+
+    // Back-substitution of A W = G, A unit upper triangular with
+    // A[i, m] = coef[i][columns[m]] for i < m.
+    let m = columns.len();
+    let mut w = Array2::<f64>::zeros((m, dout));
+    for i in (0..m).rev() {
+        for o in 0..dout {
+            let mut v = g_rows[i][o];
+            for l in (i + 1)..m {
+                v -= coef[i][columns[l]] * w[[l, o]];
+            }
+            w[[i, o]] = v;
+        }
+    }
+    Selection {
+        columns,
+        weights: w,
+        history,
+        initial_mse,
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[inline]
+fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::array;
+
+    #[test]
+    fn median_heuristic_simple() {
+        // Points 0, 1, 3 on a line: squared distances 1, 9, 4 -> median 4.
+        let x = array![[0.0], [1.0], [3.0]];
+        assert!((median_heuristic(x.view()) - 0.25).abs() < 1e-15);
+        let single = array![[2.0, 3.0]];
+        assert_eq!(median_heuristic(single.view()), 1.0);
+        let dup = array![[1.0], [1.0], [1.0]];
+        assert_eq!(median_heuristic(dup.view()), 1.0);
+    }
+
+    #[test]
+    fn bias_only_fits_constant() {
+        let x = array![[0.0], [1.0], [2.0], [3.0]];
+        let t = array![[5.0], [5.0], [5.0], [5.0]];
+        let net = RbfParams::new()
+            .epsilon(1e-12)
+            .fit(x.view(), t.view())
+            .unwrap();
+        assert_eq!(net.selection_order()[0], None);
+        assert_eq!(net.n_centres(), 0);
+        assert!(net.training_mse() < 1e-20);
+    }
+}
