@@ -267,8 +267,22 @@ impl RbfParams {
             error_history: sel.history,
             initial_mse: sel.initial_mse,
             training_mse,
+            stop_reason: sel.stop_reason,
         })
     }
+}
+
+/// Why the forward selection stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum StopReason {
+    /// The mean squared training error fell below `epsilon`.
+    Epsilon,
+    /// `max_centres` centres were chosen (and the bias, if enabled, was chosen or
+    /// was numerically dependent).
+    MaxCentres,
+    /// Every remaining candidate was numerically dependent on the chosen columns.
+    NoCandidates,
 }
 
 /// A fitted Gaussian RBF network.
@@ -284,6 +298,7 @@ pub struct RbfNetwork {
     error_history: Vec<f64>,
     initial_mse: f64,
     training_mse: f64,
+    stop_reason: StopReason,
 }
 
 impl RbfNetwork {
@@ -381,6 +396,11 @@ impl RbfNetwork {
     pub fn training_mse(&self) -> f64 {
         self.training_mse
     }
+
+    /// Why the selection stopped.
+    pub fn stop_reason(&self) -> StopReason {
+        self.stop_reason
+    }
 }
 
 fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
@@ -434,6 +454,7 @@ struct Selection {
     weights: Array2<f64>,
     history: Vec<f64>,
     initial_mse: f64,
+    stop_reason: StopReason,
 }
 
 /// Orthogonal forward selection with modified Gram-Schmidt deflation.
@@ -495,9 +516,9 @@ fn select(
     let mut mse = initial_mse;
     let mut wt = vec![0.0; dout];
 
-    loop {
+    let stop_reason = loop {
         if mse < epsilon {
-            break;
+            break StopReason::Epsilon;
         }
         // Find the candidate with the largest error reduction ratio.
         let mut best: Option<(usize, f64)> = None;
@@ -523,7 +544,13 @@ fn select(
                 best = Some((j, err));
             }
         }
-        let Some((k, _)) = best else { break };
+        let Some((k, _)) = best else {
+            break if n_centres >= cap {
+                StopReason::MaxCentres
+            } else {
+                StopReason::NoCandidates
+            };
+        };
         available[k] = false;
         if k < n {
             n_centres += 1;
@@ -554,7 +581,7 @@ fn select(
         columns.push(k);
         mse = res.iter().map(|v| v * v).sum::<f64>() / scale;
         history.push(mse);
-    }
+    };
 
     // Back-substitution of A W = G, A unit upper triangular with
     // A[i, m] = coef[i][columns[m]] for i < m.
@@ -574,6 +601,7 @@ fn select(
         weights: w,
         history,
         initial_mse,
+        stop_reason,
     }
 }
 
