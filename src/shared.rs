@@ -22,3 +22,47 @@ pub fn shared_path(relative: &str) -> Option<PathBuf> {
     let p = shared_dir()?.join(relative);
     p.exists().then_some(p)
 }
+
+/// Read a comma-separated matrix of numbers (no header; one row per line), as the
+/// reference CSVs are written. Errors name the file and the 1-based line.
+pub fn read_csv_matrix(path: &std::path::Path) -> crate::Result<ndarray::Array2<f64>> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| crate::Error::Io { path: path.to_path_buf(), source })?;
+    let mut values = Vec::new();
+    let mut ncols = None;
+    let mut nrows = 0;
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let row: Vec<f64> = line
+            .split(',')
+            .map(|t| t.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|e| crate::Error::Parse {
+                file: path.to_path_buf(),
+                line: i + 1,
+                message: format!("expected comma-separated numbers: {e}"),
+            })?;
+        match ncols {
+            None => ncols = Some(row.len()),
+            Some(c) if c != row.len() => {
+                return Err(crate::Error::Parse {
+                    file: path.to_path_buf(),
+                    line: i + 1,
+                    message: format!("expected {c} values, found {}", row.len()),
+                })
+            }
+            _ => {}
+        }
+        values.extend(row);
+        nrows += 1;
+    }
+    let ncols = ncols.unwrap_or(0);
+    ndarray::Array2::from_shape_vec((nrows, ncols), values).map_err(|e| crate::Error::Parse {
+        file: path.to_path_buf(),
+        line: 0,
+        message: e.to_string(),
+    })
+}

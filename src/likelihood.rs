@@ -1,0 +1,489 @@
+//! The GIDRM negative log posterior and its analytic gradient (`docs/model.md` section 2).
+//!
+//! ```text
+//! L = D No/2 ln 2pi + D/2 ln|K_Y| + 1/2 sum_d w_d^2 y_d^T K_Y^-1 y_d - No sum_d ln w_d
+//!   + ln beta1 + ln beta2 + sum_d w_d^2 / (2 kappa^2) - (D ln 2 - D/2 ln(2 pi kappa^2))
+//!   + lambda [ q Np/2 ln 2pi + q/2 ln|K_X| + 1/2 tr(K_X^-1 Xout Xout^T)
+//!              + S q/2 ln 2pi + 1/2 sum_s |x_first(s)|^2 ]
+//!   + sum_j ln alpha_j
+//! ```
+//! `K_Y` is built on the latent points of the *observed* rows only (No of them): that is
+//! the exact marginal over missing rows, so missing frames' latent points are held by the
+//! dynamics term alone. `K_X` is built on the rows that have a successor in their segment.
+//!
+//! The parameter vector is `[X (free rows, row-major), ln beta1, ln beta2, ln alpha1..4]`;
+//! W is not in it: it is set in closed form between optimiser runs
+//! ([`Objective::closed_form_w`]). The hot path ([`Objective::evaluate`]) reuses one
+//! workspace of buffers, uses Cholesky solves and forms the inverse only because the
+//! gradient's trace terms need every entry of it.
+
+use std::cell::RefCell;
+use std::f64::consts::PI;
+
+use ndarray::linalg::general_mat_mul;
+use ndarray::{Array1, Array2, ArrayView2, Axis};
+
+use crate::error::{Error, Result};
+use crate::kernel::{fill_sq_dists, DynamicsKernel, ObservationKernel};
+use crate::linalg::Cholesky;
+
+/// Number of hyperparameters in the parameter vector (2 observation + 4 dynamics).
+pub const N_HYPER: usize = 6;
+
+/// All kernel hyperparameters of a GIDRM.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Hyperparameters {
+    /// beta: observation kernel.
+    pub observation: ObservationKernel,
+    /// alpha: dynamics kernel.
+    pub dynamics: DynamicsKernel,
+}
+
+impl Hyperparameters {
+    /// The six values [beta1, beta2, alpha1, alpha2, alpha3, alpha4].
+    pub fn to_array(&self) -> [f64; N_HYPER] {
+        let b = self.observation.to_array();
+        let a = self.dynamics.to_array();
+        [b[0], b[1], a[0], a[1], a[2], a[3]]
+    }
+
+    /// Build from [beta1, beta2, alpha1, alpha2, alpha3, alpha4].
+    pub fn from_array(v: [f64; N_HYPER]) -> Self {
+        Self {
+            observation: ObservationKernel::from_array([v[0], v[1]]),
+            dynamics: DynamicsKernel::from_array([v[2], v[3], v[4], v[5]]),
+        }
+    }
+
+    /// Check that every value is finite and positive.
+    pub fn validate(&self) -> Result<()> {
+        const NAMES: [&str; N_HYPER] = [
+            "beta1 (observation inverse width)",
+            "beta2 (observation noise precision)",
+            "alpha1 (dynamics rbf amplitude)",
+            "alpha2 (dynamics rbf inverse width)",
+            "alpha3 (dynamics linear weight)",
+            "alpha4 (dynamics noise precision)",
+        ];
+        for (v, name) in self.to_array().iter().zip(NAMES) {
+            if !(v.is_finite() && *v > 0.0) {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: v.to_string(),
+                    reason: "hyperparameters must be finite and positive",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Which latent points and frames the objective sees: the structure of the data.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Layout {
+    /// Number of frames N (latent rows).
+    pub n_frames: usize,
+    /// Latent dimension q.
+    pub latent_dim: usize,
+    /// Indices of observed frames (rows of `K_Y`), ascending.
+    pub observed: Vec<usize>,
+    /// Dynamics pairs: `pairs_in[k] -> pairs_out[k]` (consecutive frames of one segment).
+    pub pairs_in: Vec<usize>,
+    /// Successor of each `pairs_in` entry.
+    pub pairs_out: Vec<usize>,
+    /// First frame of each segment (gets the N(0, I) prior).
+    pub firsts: Vec<usize>,
+}
+
+impl Layout {
+    /// Build from N, q, a missing-frame mask (`true` = missing) and segment starts.
+    /// Inputs are assumed validated (see `TrainingSet`).
+    pub fn new(n_frames: usize, latent_dim: usize, missing: &[bool], segment_starts: &[usize]) -> Self {
+        let observed = (0..n_frames).filter(|&i| !missing[i]).collect();
+        let mut pairs_in = Vec::new();
+        let mut pairs_out = Vec::new();
+        for (s, &start) in segment_starts.iter().enumerate() {
+            let end = segment_starts.get(s + 1).copied().unwrap_or(n_frames);
+            for t in start..end.saturating_sub(1) {
+                pairs_in.push(t);
+                pairs_out.push(t + 1);
+            }
+        }
+        Self { n_frames, latent_dim, observed, pairs_in, pairs_out, firsts: segment_starts.to_vec() }
+    }
+}
+
+/// Settings of the objective that are not optimised.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectiveSettings {
+    /// Weight of the dynamics term (1 = GPDM, D/q = balanced GPDM).
+    pub lambda: f64,
+    /// Scale of the half-normal prior on w (the original code: 1e3).
+    pub kappa: f64,
+}
+
+/// Preallocated buffers for one evaluation (sizes fixed by the layout).
+#[derive(Debug)]
+struct Workspace {
+    x: Array2<f64>,
+    // observation part (No x No unless noted)
+    xo: Array2<f64>,
+    r2: Array2<f64>,
+    k: Array2<f64>,
+    rbf: Array2<f64>,
+    kinv: Array2<f64>,
+    g: Array2<f64>,
+    a: Array2<f64>, // No x D
+    // dynamics part (Np x Np unless noted)
+    xin: Array2<f64>,
+    xout: Array2<f64>,
+    r2x: Array2<f64>,
+    kx: Array2<f64>,
+    rbfx: Array2<f64>,
+    gram: Array2<f64>,
+    kxinv: Array2<f64>,
+    gx: Array2<f64>,
+    b: Array2<f64>, // Np x q
+    gradx: Array2<f64>, // N x q
+    max_jitter: f64,
+}
+
+/// The negative log posterior of a GIDRM for fixed data, W and settings, as a function
+/// of the packed parameter vector. Cheap to evaluate repeatedly: see the module docs.
+#[derive(Debug)]
+pub struct Objective {
+    layout: Layout,
+    settings: ObjectiveSettings,
+    /// Centred observed rows (No x D).
+    y_obs: Array2<f64>,
+    /// Y W (No x D), updated with `w`.
+    yw: Array2<f64>,
+    w: Array1<f64>,
+    /// Latent rows that are optimised (the others stay at `base_x`).
+    free_rows: Vec<usize>,
+    /// Position of each row in the parameter vector (None = fixed).
+    row_slot: Vec<Option<usize>>,
+    base_x: Array2<f64>,
+    ws: RefCell<Workspace>,
+}
+
+fn ln_2pi() -> f64 {
+    (2.0 * PI).ln()
+}
+
+impl Objective {
+    /// A new objective. `y_obs` are the centred observed rows (in `layout.observed`
+    /// order), `base_x` the N x q latent points (fixed rows keep these values),
+    /// `free_rows` which latent rows are optimised, `w` the channel scales.
+    pub fn new(
+        layout: Layout,
+        settings: ObjectiveSettings,
+        y_obs: Array2<f64>,
+        base_x: Array2<f64>,
+        free_rows: Vec<usize>,
+        w: Array1<f64>,
+    ) -> Result<Self> {
+        let (n, q) = (layout.n_frames, layout.latent_dim);
+        let no = layout.observed.len();
+        let np = layout.pairs_in.len();
+        let d = y_obs.ncols();
+        if y_obs.nrows() != no {
+            return Err(Error::Shape {
+                what: "observed rows",
+                expected: format!("{no} rows"),
+                got: format!("{}x{}", y_obs.nrows(), d),
+            });
+        }
+        if base_x.dim() != (n, q) {
+            return Err(Error::Shape {
+                what: "latent points",
+                expected: format!("{n}x{q}"),
+                got: format!("{}x{}", base_x.nrows(), base_x.ncols()),
+            });
+        }
+        if w.len() != d {
+            return Err(Error::Shape { what: "w", expected: format!("{d}"), got: format!("{}", w.len()) });
+        }
+        if np == 0 || no == 0 {
+            return Err(Error::TooFewFrames { what: "GIDRM objective (observed frames and dynamics pairs)", needed: 2, got: no.min(np + 1) });
+        }
+        let mut row_slot = vec![None; n];
+        for (k, &r) in free_rows.iter().enumerate() {
+            row_slot[r] = Some(k);
+        }
+        let z = |r, c| Array2::<f64>::zeros((r, c));
+        let ws = Workspace {
+            x: base_x.clone(),
+            xo: z(no, q),
+            r2: z(no, no),
+            k: z(no, no),
+            rbf: z(no, no),
+            kinv: z(no, no),
+            g: z(no, no),
+            a: z(no, d),
+            xin: z(np, q),
+            xout: z(np, q),
+            r2x: z(np, np),
+            kx: z(np, np),
+            rbfx: z(np, np),
+            gram: z(np, np),
+            kxinv: z(np, np),
+            gx: z(np, np),
+            b: z(np, q),
+            gradx: z(n, q),
+            max_jitter: 0.0,
+        };
+        let yw = &y_obs * &w;
+        Ok(Self { layout, settings, y_obs, yw, w, free_rows, row_slot, base_x, ws: RefCell::new(ws) })
+    }
+
+    /// Length of the parameter vector.
+    pub fn n_params(&self) -> usize {
+        self.free_rows.len() * self.layout.latent_dim + N_HYPER
+    }
+
+    /// The data layout.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// Current channel scales w.
+    pub fn w(&self) -> &Array1<f64> {
+        &self.w
+    }
+
+    /// Set the channel scales w.
+    pub fn set_w(&mut self, w: Array1<f64>) {
+        self.yw = &self.y_obs * &w;
+        self.w = w;
+    }
+
+    /// Position of latent entry (row, dim) in the parameter vector, if that row is free.
+    pub fn x_index(&self, row: usize, dim: usize) -> Option<usize> {
+        self.row_slot[row].map(|k| k * self.layout.latent_dim + dim)
+    }
+
+    /// Pack latent points and hyperparameters into a parameter vector.
+    pub fn pack(&self, x: ArrayView2<'_, f64>, hyper: &Hyperparameters) -> Vec<f64> {
+        let q = self.layout.latent_dim;
+        let mut theta = Vec::with_capacity(self.n_params());
+        for &r in &self.free_rows {
+            theta.extend((0..q).map(|j| x[[r, j]]));
+        }
+        theta.extend(hyper.to_array().iter().map(|v| v.ln()));
+        theta
+    }
+
+    /// Unpack a parameter vector into latent points (N x q) and hyperparameters.
+    pub fn unpack(&self, theta: &[f64]) -> (Array2<f64>, Hyperparameters) {
+        let mut x = self.base_x.clone();
+        let h = self.unpack_into(theta, &mut x);
+        (x, h)
+    }
+
+    fn unpack_into(&self, theta: &[f64], x: &mut Array2<f64>) -> Hyperparameters {
+        let q = self.layout.latent_dim;
+        for (k, &r) in self.free_rows.iter().enumerate() {
+            for j in 0..q {
+                x[[r, j]] = theta[k * q + j];
+            }
+        }
+        let off = self.free_rows.len() * q;
+        let mut h = [0.0; N_HYPER];
+        for (i, v) in h.iter_mut().enumerate() {
+            *v = theta[off + i].exp();
+        }
+        Hyperparameters::from_array(h)
+    }
+
+    /// Largest jitter any factorisation needed so far (0 when none).
+    pub fn max_jitter(&self) -> f64 {
+        self.ws.borrow().max_jitter
+    }
+
+    /// Closed-form channel scales for the latent points and hyperparameters in `theta`:
+    /// `w_d = sqrt(No / (y_d^T K_Y^-1 y_d + 1/kappa^2))`, the exact minimiser of L in w.
+    pub fn closed_form_w(&self, theta: &[f64]) -> Result<Array1<f64>> {
+        let (x, h) = self.unpack(theta);
+        let xo = x.select(Axis(0), &self.layout.observed);
+        let k = h.observation.matrix(xo.view());
+        let chol = Cholesky::factor(k.view(), "K_Y")?;
+        let a = chol.solve(self.y_obs.view());
+        let no = self.layout.observed.len() as f64;
+        let inv_k2 = 1.0 / (self.settings.kappa * self.settings.kappa);
+        let quad = (&self.y_obs * &a).sum_axis(Axis(0));
+        Ok(quad.mapv(|s| (no / (s + inv_k2)).sqrt()))
+    }
+
+    /// The objective value at `theta`; when `grad` is given, also its gradient.
+    pub fn evaluate(&self, theta: &[f64], grad: Option<&mut [f64]>) -> Result<f64> {
+        if theta.len() != self.n_params() {
+            return Err(Error::Shape { what: "parameter vector", expected: format!("{}", self.n_params()), got: format!("{}", theta.len()) });
+        }
+        if let Some(i) = theta.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { what: "parameter vector", row: i, col: 0 });
+        }
+        let mut guard = self.ws.borrow_mut();
+        let ws = &mut *guard;
+        let hyper = self.unpack_into(theta, &mut ws.x);
+        let lay = &self.layout;
+        let q = lay.latent_dim;
+        let d = self.y_obs.ncols() as f64;
+        let no = lay.observed.len();
+        let np = lay.pairs_in.len();
+        let want_grad = grad.is_some();
+
+        // ---- observation term ----
+        for (i, &r) in lay.observed.iter().enumerate() {
+            ws.xo.row_mut(i).assign(&ws.x.row(r));
+        }
+        fill_sq_dists(ws.xo.view(), &mut ws.r2);
+        let beta = hyper.observation;
+        beta.fill_matrix(&ws.r2, &mut ws.k, &mut ws.rbf);
+        let chol = Cholesky::factor(ws.k.view(), "K_Y")?;
+        ws.max_jitter = ws.max_jitter.max(chol.jitter());
+        ws.a.assign(&self.yw);
+        chol.solve_in_place(&mut ws.a);
+        let quad: f64 = self.yw.iter().zip(ws.a.iter()).map(|(u, v)| u * v).sum();
+        let kappa2 = self.settings.kappa * self.settings.kappa;
+        let sum_ln_w: f64 = self.w.iter().map(|v| v.ln()).sum();
+        let sum_w2: f64 = self.w.iter().map(|v| v * v).sum();
+        let obs_value = 0.5 * d * no as f64 * ln_2pi() + 0.5 * d * chol.log_det() + 0.5 * quad
+            - no as f64 * sum_ln_w
+            + beta.inv_width.ln()
+            + beta.precision.ln()
+            + sum_w2 / (2.0 * kappa2)
+            - (d * 2f64.ln() - 0.5 * d * (2.0 * PI * kappa2).ln());
+
+        // ---- dynamics term ----
+        for k in 0..np {
+            ws.xin.row_mut(k).assign(&ws.x.row(lay.pairs_in[k]));
+            ws.xout.row_mut(k).assign(&ws.x.row(lay.pairs_out[k]));
+        }
+        fill_sq_dists(ws.xin.view(), &mut ws.r2x);
+        let alpha = hyper.dynamics;
+        alpha.fill_matrix(ws.xin.view(), &ws.r2x, &mut ws.kx, &mut ws.rbfx, &mut ws.gram);
+        let cholx = Cholesky::factor(ws.kx.view(), "K_X")?;
+        ws.max_jitter = ws.max_jitter.max(cholx.jitter());
+        ws.b.assign(&ws.xout);
+        cholx.solve_in_place(&mut ws.b);
+        let tr: f64 = ws.xout.iter().zip(ws.b.iter()).map(|(u, v)| u * v).sum();
+        let first_sq: f64 = lay.firsts.iter().map(|&r| ws.x.row(r).dot(&ws.x.row(r))).sum();
+        let lambda = self.settings.lambda;
+        let qf = q as f64;
+        let dyn_value = lambda
+            * (0.5 * qf * np as f64 * ln_2pi()
+                + 0.5 * qf * cholx.log_det()
+                + 0.5 * tr
+                + 0.5 * lay.firsts.len() as f64 * qf * ln_2pi()
+                + 0.5 * first_sq)
+            + alpha.to_array().iter().map(|v| v.ln()).sum::<f64>();
+
+        let value = obs_value + dyn_value;
+        if !value.is_finite() {
+            return Err(Error::Diverged { outer: 0, reason: format!("objective is {value}") });
+        }
+        let Some(grad) = grad else { return Ok(value) };
+        debug_assert!(want_grad);
+
+        // ---- observation gradient: G = dL/dK_Y = 1/2 (D K^-1 - A A^T) ----
+        chol.inverse_into(&mut ws.kinv);
+        general_mat_mul(-0.5, &ws.a, &ws.a.t(), 0.0, &mut ws.g);
+        ws.g.scaled_add(0.5 * d, &ws.kinv);
+        ws.gradx.fill(0.0);
+        let mut s_width = 0.0;
+        for i in 0..no {
+            let ri = lay.observed[i];
+            for j in (i + 1)..no {
+                let h = ws.g[[i, j]] * ws.rbf[[i, j]];
+                s_width += 2.0 * h * ws.r2[[i, j]];
+                if self.row_slot[ri].is_some() || self.row_slot[lay.observed[j]].is_some() {
+                    let c = -2.0 * beta.inv_width * h;
+                    let rj = lay.observed[j];
+                    for m in 0..q {
+                        let diff = c * (ws.xo[[i, m]] - ws.xo[[j, m]]);
+                        ws.gradx[[ri, m]] += diff;
+                        ws.gradx[[rj, m]] -= diff;
+                    }
+                }
+            }
+        }
+        let tr_g: f64 = ws.g.diag().sum();
+        let g_ln_beta1 = beta.inv_width * (-0.5 * s_width) + 1.0;
+        let g_ln_beta2 = -tr_g / beta.precision + 1.0;
+
+        // ---- dynamics gradient: Gx = lambda/2 (q Kx^-1 - B B^T) ----
+        cholx.inverse_into(&mut ws.kxinv);
+        general_mat_mul(-0.5 * lambda, &ws.b, &ws.b.t(), 0.0, &mut ws.gx);
+        ws.gx.scaled_add(0.5 * lambda * qf, &ws.kxinv);
+        let (mut s_amp, mut s_wid, mut s_lin) = (0.0, 0.0, 0.0);
+        let x_free = !self.free_rows.is_empty();
+        for i in 0..np {
+            let ri = lay.pairs_in[i];
+            let gii = ws.gx[[i, i]];
+            s_amp += gii;
+            s_lin += gii * ws.gram[[i, i]];
+            if x_free && self.row_slot[ri].is_some() {
+                // d(alpha3 x_i.x_i)/dx_i = 2 alpha3 x_i
+                for m in 0..q {
+                    ws.gradx[[ri, m]] += 2.0 * alpha.linear * gii * ws.xin[[i, m]];
+                }
+            }
+            for j in (i + 1)..np {
+                let g = ws.gx[[i, j]];
+                let e = ws.rbfx[[i, j]];
+                s_amp += 2.0 * g * e;
+                s_wid += 2.0 * g * e * ws.r2x[[i, j]];
+                s_lin += 2.0 * g * ws.gram[[i, j]];
+                let rj = lay.pairs_in[j];
+                if x_free && (self.row_slot[ri].is_some() || self.row_slot[rj].is_some()) {
+                    let c_rbf = -2.0 * alpha.rbf_inv_width * alpha.rbf_amplitude * g * e;
+                    let c_lin = 2.0 * alpha.linear * g;
+                    for m in 0..q {
+                        let (xi, xj) = (ws.xin[[i, m]], ws.xin[[j, m]]);
+                        let diff = c_rbf * (xi - xj);
+                        ws.gradx[[ri, m]] += diff + c_lin * xj;
+                        ws.gradx[[rj, m]] += -diff + c_lin * xi;
+                    }
+                }
+            }
+        }
+        let tr_gx: f64 = ws.gx.diag().sum();
+        let g_ln_alpha = [
+            alpha.rbf_amplitude * s_amp + 1.0,
+            -0.5 * alpha.rbf_amplitude * alpha.rbf_inv_width * s_wid + 1.0,
+            alpha.linear * s_lin + 1.0,
+            -tr_gx / alpha.precision + 1.0,
+        ];
+        if x_free {
+            for k in 0..np {
+                let ro = lay.pairs_out[k];
+                for m in 0..q {
+                    ws.gradx[[ro, m]] += lambda * ws.b[[k, m]];
+                }
+            }
+            for &r in &lay.firsts {
+                for m in 0..q {
+                    ws.gradx[[r, m]] += lambda * ws.x[[r, m]];
+                }
+            }
+        }
+
+        // ---- pack ----
+        for (k, &r) in self.free_rows.iter().enumerate() {
+            for m in 0..q {
+                grad[k * q + m] = ws.gradx[[r, m]];
+            }
+        }
+        let off = self.free_rows.len() * q;
+        grad[off] = g_ln_beta1;
+        grad[off + 1] = g_ln_beta2;
+        grad[off + 2..off + N_HYPER].copy_from_slice(&g_ln_alpha);
+        if let Some(i) = grad.iter().position(|v| !v.is_finite()) {
+            return Err(Error::Diverged { outer: 0, reason: format!("gradient entry {i} is not finite") });
+        }
+        Ok(value)
+    }
+}
