@@ -4,4 +4,7 @@
 pub mod error;
 pub use error::{Error, Result};
 pub mod shared;
+pub mod kernel;
+pub mod likelihood;
+pub mod linalg;
 pub mod rbf;
