@@ -8,3 +8,4 @@ pub mod kernel;
 pub mod likelihood;
 pub mod linalg;
 pub mod rbf;
+pub mod projection;
