@@ -9,3 +9,5 @@ pub mod likelihood;
 pub mod linalg;
 pub mod rbf;
 pub mod projection;
+pub mod eval;
+pub mod motion;
