@@ -11,3 +11,5 @@ pub mod rbf;
 pub mod projection;
 pub mod eval;
 pub mod motion;
+#[cfg(feature = "plot")]
+pub mod plot;

@@ -1,0 +1,854 @@
+//! Tests of the evaluation building blocks: metrics with known answers, the
+//! gap-filling and transfer baselines, and the SVG plots.
+
+use approx::assert_abs_diff_eq;
+use idrppo::eval::*;
+use idrppo::Error;
+use ndarray::{s, Array2, Array3, Axis};
+
+/// Deterministic pseudo-random numbers in [-1, 1).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+    fn matrix(&mut self, r: usize, c: usize, scale: f64) -> Array2<f64> {
+        Array2::from_shape_fn((r, c), |_| scale * self.next())
+    }
+}
+
+/// A small moving skeleton: frames x 5 joints x 3 (mm).
+fn skeleton(n: usize) -> Array3<f64> {
+    let mut rng = Lcg(7);
+    let base = rng.matrix(5, 3, 300.0);
+    Array3::from_shape_fn((n, 5, 3), |(t, j, c)| {
+        base[[j, c]] + 10.0 * t as f64 * (c as f64 + 1.0) + 20.0 * ((t + j) as f64 * 0.3).sin()
+    })
+}
+
+// ---------------------------------------------------------------------------
+// Metrics
+// ---------------------------------------------------------------------------
+
+#[test]
+fn shifted_skeleton_absolute_error_is_shift_and_root_relative_is_zero() {
+    let truth = skeleton(12);
+    let mut pred = truth.clone();
+    for mut p in pred.lanes_mut(Axis(2)) {
+        p[0] += 3.0;
+        p[1] += 4.0;
+        p[2] += 12.0;
+    }
+    let e = per_frame_joint_error(pred.view(), truth.view()).unwrap();
+    assert_eq!(e.len(), 12);
+    for v in &e {
+        assert_abs_diff_eq!(*v, 13.0, epsilon = 1e-9);
+    }
+    assert_abs_diff_eq!(
+        mean_joint_error(pred.view(), truth.view(), None).unwrap(),
+        13.0,
+        epsilon = 1e-9
+    );
+    for root in [0, 3] {
+        let r = per_frame_joint_error_root_relative(pred.view(), truth.view(), root).unwrap();
+        assert!(r.iter().all(|v| v.abs() < 1e-9));
+        let m = mean_joint_error_root_relative(pred.view(), truth.view(), root, None).unwrap();
+        assert!(m.abs() < 1e-9);
+    }
+}
+
+#[test]
+fn root_relative_puts_root_at_origin_and_keeps_offsets() {
+    let j = skeleton(4);
+    let r = root_relative(j.view(), 2).unwrap();
+    for t in 0..4 {
+        for c in 0..3 {
+            assert_eq!(r[[t, 2, c]], 0.0);
+            assert_abs_diff_eq!(r[[t, 4, c]], j[[t, 4, c]] - j[[t, 2, c]], epsilon = 1e-12);
+        }
+    }
+    assert!(matches!(
+        root_relative(j.view(), 5),
+        Err(Error::InvalidParameter { .. })
+    ));
+}
+
+#[test]
+fn masked_mean_joint_error_uses_selected_frames_only() {
+    let truth = skeleton(6);
+    let mut pred = truth.clone();
+    // frame t: joint 0 displaced by t mm along x -> per-frame error t / 5
+    for t in 0..6 {
+        pred[[t, 0, 0]] += t as f64;
+    }
+    let mask = [false, true, false, true, false, false];
+    let m = mean_joint_error(pred.view(), truth.view(), Some(&mask)).unwrap();
+    assert_abs_diff_eq!(m, (1.0 + 3.0) / 2.0 / 5.0, epsilon = 1e-12);
+    // root-relative with root 0: every other joint appears displaced by -t
+    let r = mean_joint_error_root_relative(pred.view(), truth.view(), 0, Some(&mask)).unwrap();
+    assert_abs_diff_eq!(r, (1.0 + 3.0) / 2.0 * 4.0 / 5.0, epsilon = 1e-12);
+    assert!(matches!(
+        mean_joint_error(pred.view(), truth.view(), Some(&[false; 6])),
+        Err(Error::TooFewFrames { .. })
+    ));
+    assert!(matches!(
+        mean_joint_error(pred.view(), truth.view(), Some(&[true; 5])),
+        Err(Error::Shape { .. })
+    ));
+}
+
+#[test]
+fn joint_error_shape_and_finiteness_checks() {
+    let a = skeleton(5);
+    let b = skeleton(6);
+    assert!(matches!(
+        per_frame_joint_error(a.view(), b.view()),
+        Err(Error::Shape { .. })
+    ));
+    let two = Array3::<f64>::zeros((5, 5, 2));
+    assert!(matches!(
+        per_frame_joint_error(two.view(), two.view()),
+        Err(Error::Shape { .. })
+    ));
+    let mut nan = a.clone();
+    nan[[2, 1, 0]] = f64::NAN;
+    assert!(matches!(
+        per_frame_joint_error(nan.view(), a.view()),
+        Err(Error::NonFinite { row: 2, col: 1, .. })
+    ));
+}
+
+#[test]
+fn summary_statistics() {
+    let s = summarize(&[4.0, 1.0, 3.0, 2.0]).unwrap();
+    assert_eq!(s.n, 4);
+    assert_abs_diff_eq!(s.mean, 2.5);
+    assert_abs_diff_eq!(s.median, 2.5);
+    assert_eq!((s.min, s.max), (1.0, 4.0));
+    assert_abs_diff_eq!(s.std, (5.0f64 / 3.0).sqrt(), epsilon = 1e-12);
+    assert_eq!(summarize(&[7.0]).unwrap().median, 7.0);
+    assert!(summarize(&[]).is_err());
+    assert!(summarize(&[1.0, f64::NAN]).is_err());
+}
+
+#[test]
+fn channel_rms_over_all_and_masked_frames() {
+    let mut rng = Lcg(3);
+    let truth = rng.matrix(8, 4, 30.0);
+    let mut pred = truth.clone();
+    let mask = [false, false, true, true, true, false, false, false];
+    for t in 2..5 {
+        pred.row_mut(t).mapv_inplace(|v| v + 2.0);
+    }
+    assert_abs_diff_eq!(
+        channel_rms(pred.view(), truth.view(), Some(&mask)).unwrap(),
+        2.0,
+        epsilon = 1e-12
+    );
+    assert_abs_diff_eq!(
+        channel_rms(pred.view(), truth.view(), None).unwrap(),
+        (4.0f64 * 3.0 / 8.0).sqrt(),
+        epsilon = 1e-12
+    );
+    let wrong = rng.matrix(8, 3, 1.0);
+    assert!(matches!(
+        channel_rms(wrong.view(), truth.view(), None),
+        Err(Error::Shape { .. })
+    ));
+}
+
+#[test]
+fn frozen_sequence_has_duplicate_rate_one() {
+    let one = skeleton(1);
+    let frozen = one.broadcast((7, 5, 3)).unwrap().to_owned();
+    let d = duplicate_frames(frozen.view(), 1e-6, Displacement::MaxJoint).unwrap();
+    assert_eq!(d.duplicates, 6);
+    assert_eq!(d.rate, 1.0);
+    assert_eq!(d.longest_run, 7);
+
+    // moving, then frames 3..=6 frozen (4 frames, 3 frozen transitions), then moving
+    let mut m = skeleton(10);
+    for t in 4..=6 {
+        let f = m.index_axis(Axis(0), 3).to_owned();
+        m.index_axis_mut(Axis(0), t).assign(&f);
+    }
+    let d = duplicate_frames(m.view(), 1e-6, Displacement::MaxJoint).unwrap();
+    assert_eq!(d.duplicates, 3);
+    assert_abs_diff_eq!(d.rate, 3.0 / 9.0);
+    assert_eq!(d.longest_run, 4);
+
+    let moving = duplicate_frames(skeleton(10).view(), 1e-6, Displacement::MeanJoint).unwrap();
+    assert_eq!((moving.duplicates, moving.longest_run), (0, 0));
+}
+
+#[test]
+fn duplicate_criterion_max_versus_mean() {
+    // one of 4 joints moves 1 mm per frame, the rest stand still
+    let mut j = Array3::<f64>::zeros((5, 4, 3));
+    for t in 0..5 {
+        j[[t, 0, 0]] = t as f64;
+    }
+    let max = duplicate_frames(j.view(), 0.5, Displacement::MaxJoint).unwrap();
+    let mean = duplicate_frames(j.view(), 0.5, Displacement::MeanJoint).unwrap();
+    assert_eq!(max.rate, 0.0);
+    assert_eq!(mean.rate, 1.0);
+    // the same on channels
+    let y = Array2::from_shape_fn((5, 4), |(t, c)| if c == 0 { t as f64 } else { 0.0 });
+    assert_eq!(
+        duplicate_frames_channels(y.view(), 0.5, Displacement::MaxJoint)
+            .unwrap()
+            .rate,
+        0.0
+    );
+    assert_eq!(
+        duplicate_frames_channels(y.view(), 0.5, Displacement::MeanJoint)
+            .unwrap()
+            .rate,
+        1.0
+    );
+    assert!(duplicate_frames(j.view(), 0.0, Displacement::MaxJoint).is_err());
+    assert!(duplicate_frames(j.slice(s![..1, .., ..]), 0.1, Displacement::MaxJoint).is_err());
+}
+
+#[test]
+fn cubic_motion_has_constant_jerk() {
+    // x(t) = c s^3 with s = t / fps has third derivative 6 c; the scaled third
+    // difference is exact for a cubic.
+    let fps = 30.0;
+    let c = 1000.0; // mm / s^3
+    let n = 20;
+    let mut rng = Lcg(11);
+    let offs = rng.matrix(4, 3, 100.0);
+    let dir = [0.6, 0.0, 0.8]; // unit vector
+    let j = Array3::from_shape_fn((n, 4, 3), |(t, k, a)| {
+        let s = t as f64 / fps;
+        offs[[k, a]] + dir[a] * c * s * s * s + 50.0 * s * s - 7.0 * s // + quadratic part
+    });
+    let per = jerk_per_frame(j.view(), fps).unwrap();
+    assert_eq!(per.len(), n - 3);
+    for v in &per {
+        assert_abs_diff_eq!(*v, 6.0 * c, epsilon = 1e-6);
+    }
+    assert_abs_diff_eq!(mean_jerk(j.view(), fps).unwrap(), 6.0 * c, epsilon = 1e-6);
+    // twice the cubic amplitude -> jerk ratio 2
+    let j2 = Array3::from_shape_fn((n, 4, 3), |(t, k, a)| {
+        let s = t as f64 / fps;
+        offs[[k, a]] + dir[a] * 2.0 * c * s * s * s
+    });
+    assert_abs_diff_eq!(
+        jerk_ratio(j2.view(), fps, j.view(), fps).unwrap(),
+        2.0,
+        epsilon = 1e-9
+    );
+    // quadratic motion: zero jerk, so it cannot be a reference
+    let q = Array3::from_shape_fn((n, 4, 3), |(t, _, _)| (t * t) as f64);
+    assert!(mean_jerk(q.view(), fps).unwrap().abs() < 1e-6);
+    assert!(jerk_ratio(j.view(), fps, q.view(), fps).is_err());
+    assert!(jerk_per_frame(j.slice(s![..3, .., ..]), fps).is_err());
+}
+
+#[test]
+fn bone_lengths_invariant_under_rigid_motion() {
+    let bones = [(0, 1), (1, 2), (2, 3), (1, 4)];
+    let base = skeleton(1).index_axis(Axis(0), 0).to_owned();
+    let n = 9;
+    let mut j = Array3::<f64>::zeros((n, 5, 3));
+    for t in 0..n {
+        let a = 0.4 * t as f64;
+        let (cs, sn) = (a.cos(), a.sin());
+        for k in 0..5 {
+            let p = base.row(k);
+            // rotation about the vertical axis plus a translation
+            j[[t, k, 0]] = cs * p[0] + sn * p[2] + 15.0 * t as f64;
+            j[[t, k, 1]] = p[1] + 2.0;
+            j[[t, k, 2]] = -sn * p[0] + cs * p[2] - 4.0 * t as f64;
+        }
+    }
+    let l = bone_lengths(j.view(), &bones).unwrap();
+    assert_eq!(l.dim(), (n, 4));
+    assert!(bone_length_drift(j.view(), &bones).unwrap() < 1e-9);
+    // the error metrics are then zero between a motion and itself, whatever the root
+    assert_eq!(mean_joint_error(j.view(), j.view(), None).unwrap(), 0.0);
+    // stretch bone (2, 3) by 5 mm along its direction in one frame
+    let mut st = j.clone();
+    let d = &st.slice(s![4, 3, ..]) - &st.slice(s![4, 2, ..]);
+    let len = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let add = d.mapv(|v| v / len * 5.0);
+    let mut p3 = st.slice_mut(s![4, 3, ..]);
+    p3 += &add;
+    assert_abs_diff_eq!(
+        bone_length_drift(st.view(), &bones).unwrap(),
+        5.0,
+        epsilon = 1e-9
+    );
+    assert!(bone_lengths(j.view(), &[(0, 5)]).is_err());
+}
+
+/// Two feet (joints 0 and 1) with given heights (Y) and x positions.
+fn feet(heights: &[[f64; 2]], xs: &[[f64; 2]]) -> Array3<f64> {
+    let n = heights.len();
+    Array3::from_shape_fn((n, 2, 3), |(t, f, a)| match a {
+        0 => xs[t][f],
+        1 => heights[t][f],
+        _ => 0.0,
+    })
+}
+
+#[test]
+fn foot_skating_measures_sliding_in_contact_only() {
+    let fps = 30.0;
+    // foot 0 planted at floor height 10 and sliding 2 mm per frame; foot 1 high and fast
+    let heights: Vec<[f64; 2]> = (0..10).map(|_| [10.0, 200.0]).collect();
+    let xs: Vec<[f64; 2]> = (0..10).map(|t| [2.0 * t as f64, 50.0 * t as f64]).collect();
+    let j = feet(&heights, &xs);
+    let cfg = FootContact::default();
+    let s = foot_skating(j.view(), &[0, 1], fps, &cfg).unwrap();
+    assert_eq!(s.floor, 10.0);
+    assert_eq!(s.contact_transitions, 9);
+    assert_abs_diff_eq!(s.mean_speed, 60.0, epsilon = 1e-9);
+    // planted foot: no skating
+    let still: Vec<[f64; 2]> = (0..10).map(|t| [0.0, 50.0 * t as f64]).collect();
+    let j = feet(&heights, &still);
+    let s = foot_skating(j.view(), &[0, 1], fps, &cfg).unwrap();
+    assert_eq!(s.mean_speed, 0.0);
+    // the vertical axis is a parameter: with Z up (all zero) every foot is in contact
+    let z_up = FootContact {
+        vertical_axis: 2,
+        ..FootContact::default()
+    };
+    let s = foot_skating(j.view(), &[0, 1], fps, &z_up).unwrap();
+    assert_eq!(s.contact_transitions, 18);
+    assert_abs_diff_eq!(s.mean_speed, 50.0 * fps / 2.0, epsilon = 1e-9);
+    assert!(foot_skating(j.view(), &[2], fps, &cfg).is_err());
+    assert!(foot_skating(j.view(), &[], fps, &cfg).is_err());
+}
+
+#[test]
+fn flight_share_counts_frames_with_both_feet_up() {
+    let h = [
+        [0.0, 0.0],
+        [40.0, 0.0],
+        [40.0, 40.0],
+        [45.0, 31.0],
+        [0.0, 40.0],
+        [29.0, 60.0],
+        [50.0, 50.0],
+        [0.0, 0.0],
+    ];
+    let xs = [[0.0; 2]; 8];
+    let j = feet(&h, &xs);
+    let cfg = FootContact::default();
+    assert_abs_diff_eq!(
+        flight_share(j.view(), &[0, 1], &cfg).unwrap(),
+        3.0 / 8.0,
+        epsilon = 1e-12
+    );
+    // with a given floor at 10 (limit 40) only frame 6 is in flight
+    let low = FootContact {
+        floor: Some(10.0),
+        ..FootContact::default()
+    };
+    assert_abs_diff_eq!(
+        flight_share(j.view(), &[0, 1], &low).unwrap(),
+        1.0 / 8.0,
+        epsilon = 1e-12
+    );
+    let contacts = foot_contacts(j.view(), &[0, 1], &cfg).unwrap();
+    assert_eq!(contacts.dim(), (8, 2));
+    assert!(contacts[[0, 0]] && !contacts[[1, 0]] && contacts[[1, 1]]);
+}
+
+#[test]
+fn cadence_from_periodic_contacts() {
+    let fps = 30.0;
+    // each foot is down for 5 frames of every 10, the feet half a cycle apart
+    let h: Vec<[f64; 2]> = (0..45)
+        .map(|t| {
+            let up = |p: usize| if p % 10 < 5 { 0.0 } else { 100.0 };
+            [up(t), up(t + 5)]
+        })
+        .collect();
+    let j = feet(&h, &vec![[0.0; 2]; 45]);
+    let c = cadence(j.view(), &[0, 1], fps, &FootContact::default()).unwrap();
+    assert_eq!(c.touchdowns[0], vec![10, 20, 30, 40]);
+    assert_eq!(c.touchdowns[1], vec![5, 15, 25, 35]);
+    assert_abs_diff_eq!(c.cycles_per_second.unwrap(), 3.0, epsilon = 1e-12);
+    assert_abs_diff_eq!(c.steps_per_second.unwrap(), 6.0, epsilon = 1e-12);
+    assert_abs_diff_eq!(c.touchdowns_per_second, 8.0 * fps / 45.0, epsilon = 1e-12);
+    // a single touch-down per foot: no interval, no cycle rate
+    let c = cadence(
+        j.slice(s![..12, .., ..]),
+        &[0, 1],
+        fps,
+        &FootContact::default(),
+    )
+    .unwrap();
+    assert!(c.cycles_per_second.is_none() && c.steps_per_second.is_none());
+}
+
+// ---------------------------------------------------------------------------
+// Gap-filling baselines
+// ---------------------------------------------------------------------------
+
+fn fillers() -> Vec<Box<dyn GapFiller>> {
+    vec![
+        Box::new(ZeroVelocity),
+        Box::new(MeanPose),
+        Box::new(LinearInterpolation),
+        Box::new(NaturalCubicSpline),
+        Box::new(CatmullRom),
+    ]
+}
+
+fn mask_from(n: usize, missing: &[std::ops::Range<usize>]) -> Vec<bool> {
+    let mut m = vec![false; n];
+    for r in missing {
+        for t in r.clone() {
+            m[t] = true;
+        }
+    }
+    m
+}
+
+#[test]
+fn observed_frames_unchanged_and_nan_in_gaps_ignored() {
+    let mut rng = Lcg(5);
+    let y = rng.matrix(30, 4, 50.0);
+    let missing = mask_from(30, &[0..2, 7..12, 15..16, 20..23, 28..30]);
+    let mut with_nan = y.clone();
+    for (t, &m) in missing.iter().enumerate() {
+        if m {
+            with_nan.row_mut(t).fill(f64::NAN);
+        }
+    }
+    for f in fillers() {
+        let out = f.fill(with_nan.view(), &missing).unwrap();
+        assert_eq!(out.dim(), y.dim(), "{}", f.name());
+        assert!(out.iter().all(|v| v.is_finite()), "{}", f.name());
+        for (t, &m) in missing.iter().enumerate() {
+            if !m {
+                assert_eq!(out.row(t), y.row(t), "{} frame {t}", f.name());
+            }
+        }
+    }
+}
+
+#[test]
+fn filler_input_checks() {
+    let y = Array2::<f64>::zeros((6, 2));
+    for f in fillers() {
+        assert!(matches!(
+            f.fill(y.view(), &[true; 6]),
+            Err(Error::InvalidMask(_))
+        ));
+        assert!(matches!(
+            f.fill(y.view(), &[false; 5]),
+            Err(Error::Shape { .. })
+        ));
+        let mut bad = y.clone();
+        bad[[2, 1]] = f64::INFINITY;
+        assert!(matches!(
+            f.fill(bad.view(), &[false; 6]),
+            Err(Error::NonFinite { row: 2, col: 1, .. })
+        ));
+        // nothing missing: a copy
+        assert_eq!(f.fill(y.view(), &[false; 6]).unwrap(), y);
+    }
+}
+
+#[test]
+fn zero_velocity_holds_last_observed_frame() {
+    let y = Array2::from_shape_fn((12, 3), |(t, c)| (t * 10 + c) as f64);
+    let missing = mask_from(12, &[0..2, 4..8, 11..12]);
+    let out = ZeroVelocity.fill(y.view(), &missing).unwrap();
+    for t in 0..2 {
+        assert_eq!(out.row(t), y.row(2)); // start: first observed frame
+    }
+    for t in 4..8 {
+        assert_eq!(out.row(t), y.row(3));
+    }
+    assert_eq!(out.row(11), y.row(10));
+    let mean = MeanPose.fill(y.view(), &missing).unwrap();
+    // observed frames 2, 3, 8, 9, 10 -> mean t = 6.4
+    assert_abs_diff_eq!(mean[[5, 0]], 64.0, epsilon = 1e-12);
+}
+
+#[test]
+fn interpolators_reproduce_linear_motion_and_hold_at_edges() {
+    let y = Array2::from_shape_fn((40, 3), |(t, c)| {
+        5.0 * c as f64 - 1.5 * t as f64 * (c as f64 - 1.0)
+    });
+    let missing = mask_from(40, &[0..3, 5..6, 9..20, 24..26, 36..40]);
+    let interps: Vec<Box<dyn GapFiller>> = vec![
+        Box::new(LinearInterpolation),
+        Box::new(NaturalCubicSpline),
+        Box::new(CatmullRom),
+    ];
+    for f in interps {
+        let out = f.fill(y.view(), &missing).unwrap();
+        for t in 3..36 {
+            for c in 0..3 {
+                assert_abs_diff_eq!(out[[t, c]], y[[t, c]], epsilon = 1e-9);
+            }
+        }
+        for t in 0..3 {
+            assert_eq!(out.row(t), y.row(3), "{}: hold at start", f.name());
+        }
+        for t in 36..40 {
+            assert_eq!(out.row(t), y.row(35), "{}: hold at end", f.name());
+        }
+    }
+}
+
+#[test]
+fn natural_spline_matches_closed_form_with_uneven_knots() {
+    // knots 0, 4, 10 with values 0, 1, 0: M1 = -1/8 and
+    // S(x) = M1 x^3 / 24 + (1/4 - 4 M1 / 6) x on [0, 4],
+    // S(x) = M1 u^3 / 36 + (1/6 - M1) u with u = 10 - x on [4, 10].
+    let mut y = Array2::<f64>::zeros((11, 2));
+    y[[4, 0]] = 1.0;
+    y[[4, 1]] = -3.0; // second channel: scaled by -3
+    let mut missing = vec![true; 11];
+    for t in [0, 4, 10] {
+        missing[t] = false;
+    }
+    let out = NaturalCubicSpline.fill(y.view(), &missing).unwrap();
+    let m1 = -0.125;
+    for t in 0..=10 {
+        let x = t as f64;
+        let expect = if x <= 4.0 {
+            m1 * x.powi(3) / 24.0 + (0.25 - 4.0 * m1 / 6.0) * x
+        } else {
+            let u = 10.0 - x;
+            m1 * u.powi(3) / 36.0 + (1.0 / 6.0 - m1) * u
+        };
+        assert_abs_diff_eq!(out[[t, 0]], expect, epsilon = 1e-12);
+        assert_abs_diff_eq!(out[[t, 1]], -3.0 * expect, epsilon = 1e-12);
+    }
+    // two observed frames only: linear interpolation
+    let mut m2 = vec![true; 11];
+    m2[0] = false;
+    m2[4] = false;
+    let out = NaturalCubicSpline.fill(y.view(), &m2).unwrap();
+    assert_abs_diff_eq!(out[[2, 0]], 0.5, epsilon = 1e-12);
+    assert_eq!(out.row(8), y.row(4));
+}
+
+#[test]
+fn spline_beats_linear_on_smooth_motion() {
+    // a smooth periodic channel with one 8-frame gap
+    let y = Array2::from_shape_fn((60, 2), |(t, c)| 30.0 * (t as f64 * 0.15 + c as f64).sin());
+    let missing = mask_from(60, &[26..34]);
+    let truth_err = |f: &dyn GapFiller| {
+        let out = f.fill(y.view(), &missing).unwrap();
+        channel_rms(out.view(), y.view(), Some(&missing)).unwrap()
+    };
+    let lin = truth_err(&LinearInterpolation);
+    let spl = truth_err(&NaturalCubicSpline);
+    let cr = truth_err(&CatmullRom);
+    assert!(spl < 0.2 * lin, "spline {spl} vs linear {lin}");
+    assert!(cr < lin, "Catmull-Rom {cr} vs linear {lin}");
+}
+
+#[test]
+fn catmull_rom_reproduces_quadratics_with_uneven_gaps() {
+    let y = Array2::from_shape_fn((30, 2), |(t, c)| {
+        let x = t as f64;
+        0.3 * x * x - 2.0 * x + 1.0 + 10.0 * c as f64 * x
+    });
+    let missing = mask_from(30, &[1..3, 5..11, 13..14, 17..25, 27..29]);
+    let out = CatmullRom.fill(y.view(), &missing).unwrap();
+    for t in 0..30 {
+        for c in 0..2 {
+            assert_abs_diff_eq!(out[[t, c]], y[[t, c]], epsilon = 1e-9);
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Transfer baselines
+// ---------------------------------------------------------------------------
+
+#[test]
+fn nearest_frame_returns_the_pair_on_training_inputs() {
+    let mut rng = Lcg(21);
+    let xi = rng.matrix(25, 6, 40.0);
+    let xii = rng.matrix(25, 4, 40.0);
+    for standardize in [false, true] {
+        let m = NearestFrame::fit_with(xi.view(), xii.view(), standardize).unwrap();
+        assert_eq!(m.predict(xi.view()).unwrap(), xii);
+        assert_eq!(m.nearest(xi.view()).unwrap(), (0..25).collect::<Vec<_>>());
+    }
+    // a perturbed input still finds its frame
+    let m = NearestFrame::fit(xi.view(), xii.view()).unwrap();
+    let q = &xi.slice(s![7..8, ..]) + 0.01;
+    assert_eq!(m.predict(q.view()).unwrap().row(0), xii.row(7));
+    assert!(matches!(
+        m.predict(rng.matrix(2, 5, 1.0).view()),
+        Err(Error::Shape { .. })
+    ));
+    assert!(matches!(
+        NearestFrame::fit(xi.view(), xii.slice(s![..24, ..])),
+        Err(Error::Shape { .. })
+    ));
+}
+
+#[test]
+fn standardised_nearest_frame_ignores_channel_scale() {
+    // channel 1 has a huge scale but carries no information about the pairing
+    let xi = Array2::from_shape_fn((4, 2), |(t, c)| {
+        if c == 0 {
+            t as f64
+        } else {
+            [0.0, 1000.0, 0.0, 1000.0][t]
+        }
+    });
+    let xii = Array2::from_shape_fn((4, 1), |(t, _)| t as f64);
+    let raw = NearestFrame::fit(xi.view(), xii.view()).unwrap();
+    let std = NearestFrame::fit_with(xi.view(), xii.view(), true).unwrap();
+    let q = ndarray::array![[0.9, 900.0]];
+    assert_eq!(raw.nearest(q.view()).unwrap(), vec![1]);
+    assert_eq!(std.nearest(q.view()).unwrap(), vec![1]);
+    // raw distances are dominated by the wide channel; standardised ones are not
+    let q = ndarray::array![[1.9, 520.0]];
+    assert_eq!(raw.nearest(q.view()).unwrap(), vec![1]);
+    assert_eq!(std.nearest(q.view()).unwrap(), vec![2]);
+}
+
+#[test]
+fn pca_ridge_full_rank_reproduces_a_linear_map() {
+    let mut rng = Lcg(33);
+    let xi = rng.matrix(40, 5, 30.0);
+    let a = rng.matrix(5, 3, 2.0);
+    let b = ndarray::array![10.0, -20.0, 5.0];
+    let xii = xi.dot(&a) + &b;
+    let m = PcaRidge::fit(xi.view(), xii.view(), 5, 1e-9).unwrap();
+    assert_eq!(m.components(), 5);
+    assert_abs_diff_eq!(m.explained_variance_ratio().sum(), 1.0, epsilon = 1e-12);
+    let test = rng.matrix(10, 5, 30.0);
+    let pred = m.predict(test.view()).unwrap();
+    let expect = test.dot(&a) + &b;
+    for (p, e) in pred.iter().zip(expect.iter()) {
+        assert_abs_diff_eq!(*p, *e, epsilon = 1e-6);
+    }
+    // type I data of rank 2 in 5 channels: 2 components suffice
+    let z = rng.matrix(40, 2, 30.0);
+    let w = rng.matrix(2, 5, 1.0);
+    let xi2 = z.dot(&w) + 7.0;
+    let xii2 = xi2.dot(&a) + &b;
+    let m2 = PcaRidge::fit(xi2.view(), xii2.view(), 2, 1e-9).unwrap();
+    let pred2 = m2.predict(xi2.view()).unwrap();
+    for (p, e) in pred2.iter().zip(xii2.iter()) {
+        assert_abs_diff_eq!(*p, *e, epsilon = 1e-6);
+    }
+    // a huge lambda shrinks towards the mean type II pose
+    let m3 = PcaRidge::fit(xi.view(), xii.view(), 5, 1e15).unwrap();
+    let mean = xii.mean_axis(Axis(0)).unwrap();
+    let p3 = m3.predict(test.view()).unwrap();
+    for r in p3.rows() {
+        for (p, e) in r.iter().zip(mean.iter()) {
+            assert_abs_diff_eq!(*p, *e, epsilon = 1e-3);
+        }
+    }
+    assert!(PcaRidge::fit(xi.view(), xii.view(), 0, 1.0).is_err());
+    assert!(PcaRidge::fit(xi.view(), xii.view(), 6, 1.0).is_err());
+    assert!(PcaRidge::fit(xi.view(), xii.view(), 2, -1.0).is_err());
+}
+
+#[test]
+fn kernel_ridge_with_tiny_lambda_interpolates_training_pairs() {
+    let mut rng = Lcg(44);
+    let xi = rng.matrix(20, 3, 50.0);
+    let xii = rng.matrix(20, 4, 50.0);
+    let m = KernelRidge::fit(xi.view(), xii.view(), 1e-10).unwrap();
+    assert!(m.width() > 0.0);
+    assert_abs_diff_eq!(
+        m.width(),
+        KernelRidge::median_width(xi.view()).unwrap(),
+        epsilon = 0.0
+    );
+    let pred = m.predict(xi.view()).unwrap();
+    for (p, e) in pred.iter().zip(xii.iter()) {
+        assert_abs_diff_eq!(*p, *e, epsilon = 1e-4);
+    }
+    // far from the data: the mean type II pose
+    let far = ndarray::Array2::from_elem((1, 3), 1e6);
+    let pf = m.predict(far.view()).unwrap();
+    let mean = xii.mean_axis(Axis(0)).unwrap();
+    for (p, e) in pf.iter().zip(mean.iter()) {
+        assert_abs_diff_eq!(*p, *e, epsilon = 1e-9);
+    }
+    assert!(KernelRidge::fit_with_width(xi.view(), xii.view(), 0.0, 1.0).is_err());
+    let same = Array2::<f64>::ones((5, 3));
+    assert!(KernelRidge::fit(same.view(), xii.slice(s![..5, ..]), 1.0).is_err());
+}
+
+#[test]
+fn median_width_of_known_points() {
+    // points 0, 1, 3 on a line: distances 1, 2, 3 -> median 2
+    let x = ndarray::array![[0.0], [1.0], [3.0]];
+    assert_abs_diff_eq!(KernelRidge::median_width(x.view()).unwrap(), 2.0);
+}
+
+#[test]
+fn pose_maps_as_trait_objects() {
+    let mut rng = Lcg(55);
+    let xi = rng.matrix(15, 3, 10.0);
+    let xii = rng.matrix(15, 2, 10.0);
+    let maps: Vec<Box<dyn PoseMap>> = vec![
+        Box::new(NearestFrame::fit(xi.view(), xii.view()).unwrap()),
+        Box::new(PcaRidge::fit(xi.view(), xii.view(), 2, 0.1).unwrap()),
+        Box::new(KernelRidge::fit(xi.view(), xii.view(), 0.1).unwrap()),
+    ];
+    for m in &maps {
+        let p = m.predict(xi.slice(s![..4, ..])).unwrap();
+        assert_eq!(p.dim(), (4, 2), "{}", m.name());
+        assert!(p.iter().all(|v| v.is_finite()));
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Plots
+// ---------------------------------------------------------------------------
+
+#[cfg(feature = "plot")]
+mod plots {
+    use super::*;
+    use idrppo::plot::*;
+    use std::path::PathBuf;
+
+    fn out_dir() -> PathBuf {
+        let d = std::env::temp_dir().join(format!("idrppo_eval_plots_{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn assert_svg(p: &std::path::Path) {
+        let s = std::fs::read_to_string(p).unwrap();
+        assert!(s.len() > 200, "{} is too small", p.display());
+        assert!(s.contains("<svg"), "{} is not SVG", p.display());
+    }
+
+    #[test]
+    fn latent_plots_write_svg() {
+        let d = out_dir();
+        let n = 60;
+        let lat = Array2::from_shape_fn((n, 3), |(t, c)| {
+            let a = t as f64 * 0.2;
+            [a.cos(), a.sin(), 0.1 * a][c]
+        });
+        let missing = mask_from(n, &[20..30]);
+        let p1 = d.join("latent.svg");
+        latent_trajectory(
+            &p1,
+            lat.view(),
+            &missing,
+            "IDRPPO",
+            LatentProjection::First2,
+        )
+        .unwrap();
+        assert_svg(&p1);
+        let p2 = d.join("latent_side.svg");
+        let lat2 = &lat * 0.5;
+        latent_trajectories_side_by_side(
+            &p2,
+            &[
+                ("IDRPPO", lat.view(), &missing),
+                ("IDRNPPO", lat2.view(), &missing),
+            ],
+            LatentProjection::Oblique,
+        )
+        .unwrap();
+        assert_svg(&p2);
+        assert!(matches!(
+            latent_trajectory(
+                &p1,
+                lat.view(),
+                &missing[..5],
+                "x",
+                LatentProjection::First2
+            ),
+            Err(Error::Shape { .. })
+        ));
+        // an unwritable path is an I/O error
+        let bad = d.join("no_such_dir").join("x.svg");
+        assert!(matches!(
+            latent_trajectory(&bad, lat.view(), &missing, "x", LatentProjection::First2),
+            Err(Error::Io { .. })
+        ));
+    }
+
+    #[test]
+    fn stick_figure_strip_writes_svg() {
+        let d = out_dir();
+        let bones = [(0, 1), (1, 2), (2, 3), (1, 4)];
+        let truth = skeleton(12);
+        let gen = &truth + 5.0;
+        let p = d.join("sticks.svg");
+        stick_figure_strip(
+            &p,
+            &[
+                ("generated", gen.slice(s![..;3, .., ..])),
+                ("true", truth.slice(s![..;3, .., ..])),
+            ],
+            &bones,
+            StickView::default(),
+        )
+        .unwrap();
+        assert_svg(&p);
+        let bad_view = StickView {
+            horizontal: 1,
+            vertical: 1,
+            center_joint: None,
+        };
+        assert!(stick_figure_strip(&p, &[("t", truth.view())], &bones, bad_view).is_err());
+        assert!(
+            stick_figure_strip(&p, &[("t", truth.view())], &[(0, 9)], StickView::default())
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn error_plots_write_svg() {
+        let d = out_dir();
+        let mut a: Vec<f64> = (0..50)
+            .map(|t| (t as f64 * 0.1).sin().abs() * 40.0)
+            .collect();
+        a[10] = f64::NAN; // a gap in the line
+        let b: Vec<f64> = (0..50).map(|t| t as f64).collect();
+        let p = d.join("curves.svg");
+        error_curves(
+            &p,
+            &[("IDRPPO", a), ("spline", b)],
+            "per-frame error",
+            "frame",
+            "error (mm)",
+        )
+        .unwrap();
+        assert_svg(&p);
+        let p2 = d.join("vs_length.svg");
+        let lengths = [5, 15, 30, 60];
+        error_vs_length(
+            &p2,
+            &lengths,
+            &[
+                ("linear", vec![15.0, 68.0, 134.0, 200.0]),
+                ("spline", vec![11.0, 39.0, 106.0, 190.0]),
+            ],
+            "gap filling",
+            "mean error (mm)",
+        )
+        .unwrap();
+        assert_svg(&p2);
+        assert!(matches!(
+            error_vs_length(&p2, &lengths, &[("x", vec![1.0])], "", "mm"),
+            Err(Error::Shape { .. })
+        ));
+        let empty: [(&str, Vec<f64>); 0] = [];
+        assert!(error_curves(&p, &empty, "", "x", "y").is_err());
+    }
+}
