@@ -527,7 +527,7 @@ fn select(
                 continue;
             }
             let wn = norm[j];
-            if !(wn > dep_tol * orig_norm[j]) || wn <= 0.0 {
+            if wn <= dep_tol * orig_norm[j] || wn <= 0.0 || wn.is_nan() {
                 available[j] = false;
                 continue;
             }
