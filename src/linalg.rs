@@ -18,6 +18,7 @@ const JITTER_MAX: f64 = 1e-2;
 
 /// A Cholesky factor `A + jitter I = L L^T` of a symmetric positive definite matrix.
 #[derive(Debug, Clone)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Cholesky {
     /// Lower-triangular factor, standard (row-major) layout; the strict upper part is zero.
     l: Array2<f64>,
