@@ -4,7 +4,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use idrppo::rbf::RbfParams;
+use idrppo::rbf::{RbfParams, Width};
 use ndarray::Array2;
 
 /// Smooth gait-like synthetic data: N frames of a D-channel sinusoid mixture and
@@ -30,6 +30,24 @@ fn bench_fit(c: &mut Criterion) {
         let params_all = RbfParams::new().epsilon(0.0);
         // A realistic tolerance.
         let params_eps = RbfParams::new().epsilon(1e-6);
+        // A narrow width (b = 0.5, about 1/30 of the median rule): Phi is well
+        // conditioned, so all N centres are selected: the full O(N^2 Nk) loop.
+        let params_narrow = RbfParams::new().epsilon(0.0).width(Width::Fixed(0.5));
+        for (name, p) in [
+            ("all_centres", &params_all),
+            ("eps_1e-6", &params_eps),
+            ("narrow_all", &params_narrow),
+        ] {
+            let net = p.fit(y.view(), x.view()).unwrap();
+            eprintln!(
+                "N = {n}, {name}: {} centres, bias {}, width {:.4}, training MSE {:.3e}, stop {:?}",
+                net.n_centres(),
+                net.bias().is_some(),
+                net.width(),
+                net.training_mse(),
+                net.stop_reason()
+            );
+        }
         group.bench_with_input(BenchmarkId::new("all_centres", n), &n, |b, _| {
             b.iter(|| {
                 params_all
@@ -40,6 +58,13 @@ fn bench_fit(c: &mut Criterion) {
         group.bench_with_input(BenchmarkId::new("eps_1e-6", n), &n, |b, _| {
             b.iter(|| {
                 params_eps
+                    .fit(black_box(y.view()), black_box(x.view()))
+                    .unwrap()
+            })
+        });
+        group.bench_with_input(BenchmarkId::new("narrow_all", n), &n, |b, _| {
+            b.iter(|| {
+                params_narrow
                     .fit(black_box(y.view()), black_box(x.view()))
                     .unwrap()
             })

@@ -223,13 +223,14 @@ impl RbfParams {
         check_finite("RBF targets", targets)?;
 
         let x = inputs.as_standard_layout().into_owned();
+        let dist = pairwise_sq_dist(x.view());
         let b = match self.width {
             Width::Fixed(b) => b,
-            Width::MedianHeuristic => median_heuristic(x.view()),
+            Width::MedianHeuristic => median_heuristic(dist.view()),
         };
         let cap = self.max_centres.unwrap_or(n).min(n);
         let sel = select(
-            x.view(),
+            dist.view(),
             targets,
             b,
             cap,
@@ -403,8 +404,42 @@ impl RbfNetwork {
     }
 }
 
+/// Squared Euclidean distance, with four independent accumulators (vectorises).
 fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            let d = x[l] - y[l];
+            acc[l] += d * d;
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// All pairwise squared distances of the rows of `x` (standard layout), N x N.
+fn pairwise_sq_dist(x: ArrayView2<'_, f64>) -> Array2<f64> {
+    let n = x.nrows();
+    let rows: Vec<&[f64]> = x
+        .outer_iter()
+        .map(|r| r.to_slice().unwrap_or(&[]))
+        .collect();
+    let mut d = Array2::zeros((n, n));
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let v = sq_dist(rows[i], rows[j]);
+            d[[i, j]] = v;
+            d[[j, i]] = v;
+        }
+    }
+    d
 }
 
 fn sq_dist_view(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
@@ -415,20 +450,16 @@ fn sq_dist_view(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
 }
 
 /// `1 / median pairwise squared distance` (see the module documentation).
-/// `x` must be in standard layout.
-fn median_heuristic(x: ArrayView2<'_, f64>) -> f64 {
-    let n = x.nrows();
+/// `dist` is the N x N matrix of pairwise squared distances.
+fn median_heuristic(dist: ArrayView2<'_, f64>) -> f64 {
+    let n = dist.nrows();
     if n < 2 {
         return 1.0;
     }
-    let rows: Vec<&[f64]> = x
-        .outer_iter()
-        .map(|r| r.to_slice().unwrap_or(&[]))
-        .collect();
     let mut d = Vec::with_capacity(n * (n - 1) / 2);
     for i in 0..n {
         for j in (i + 1)..n {
-            d.push(sq_dist(rows[i], rows[j]));
+            d.push(dist[[i, j]]);
         }
     }
     let mid = (d.len() - 1) / 2;
@@ -461,7 +492,7 @@ struct Selection {
 /// Candidates 0..n are the Gaussian columns centred on the training rows,
 /// candidate n (if `bias`) the constant column.
 fn select(
-    x: ArrayView2<'_, f64>,
+    dist: ArrayView2<'_, f64>,
     t: ArrayView2<'_, f64>,
     b: f64,
     cap: usize,
@@ -469,20 +500,16 @@ fn select(
     epsilon: f64,
     dep_tol: f64,
 ) -> Selection {
-    let n = x.nrows();
+    let n = dist.nrows();
     let dout = t.ncols();
     let ncand = n + usize::from(bias);
-    let rows: Vec<&[f64]> = x
-        .outer_iter()
-        .map(|r| r.to_slice().unwrap_or(&[]))
-        .collect();
 
     // Column-major deflated candidate matrix: candidate j occupies p[j*n..(j+1)*n].
     let mut p = vec![0.0; ncand * n];
     for j in 0..n {
         p[j * n + j] = 1.0;
         for k in (j + 1)..n {
-            let v = (-b * sq_dist(rows[k], rows[j])).exp();
+            let v = (-b * dist[[k, j]]).exp();
             p[j * n + k] = v;
             p[k * n + j] = v;
         }
@@ -607,7 +634,21 @@ fn select(
 
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 #[inline]
@@ -626,11 +667,14 @@ mod tests {
     fn median_heuristic_simple() {
         // Points 0, 1, 3 on a line: squared distances 1, 9, 4 -> median 4.
         let x = array![[0.0], [1.0], [3.0]];
-        assert!((median_heuristic(x.view()) - 0.25).abs() < 1e-15);
+        assert!((median_heuristic(pairwise_sq_dist(x.view()).view()) - 0.25).abs() < 1e-15);
         let single = array![[2.0, 3.0]];
-        assert_eq!(median_heuristic(single.view()), 1.0);
+        assert_eq!(
+            median_heuristic(pairwise_sq_dist(single.view()).view()),
+            1.0
+        );
         let dup = array![[1.0], [1.0], [1.0]];
-        assert_eq!(median_heuristic(dup.view()), 1.0);
+        assert_eq!(median_heuristic(pairwise_sq_dist(dup.view()).view()), 1.0);
     }
 
     #[test]
