@@ -1,5 +1,7 @@
 //! Tests of the evaluation building blocks: metrics with known answers, the
 //! gap-filling and transfer baselines, and the SVG plots.
+// Gap lists are written as arrays of ranges, some with one gap.
+#![allow(clippy::single_range_in_vec_init)]
 
 use approx::assert_abs_diff_eq;
 use idrppo::eval::*;

@@ -40,48 +40,53 @@ pub(crate) fn cholesky_jitter(a: ArrayView2<'_, f64>, what: &'static str) -> Res
 
 fn cholesky(a: ArrayView2<'_, f64>, jitter: f64) -> Option<Array2<f64>> {
     let n = a.nrows();
-    let mut l = Array2::<f64>::zeros((n, n));
+    // Row-major factor: row i holds L[i, 0..=i], so inner products are over
+    // contiguous slices.
+    let mut l = vec![0.0f64; n * n];
     for j in 0..n {
-        let mut d = a[[j, j]] + jitter;
-        for k in 0..j {
-            d -= l[[j, k]] * l[[j, k]];
-        }
+        let (row_j, below) = l[j * n..].split_at_mut(n);
+        let dot_jj: f64 = row_j[..j].iter().map(|v| v * v).sum();
+        let d = a[[j, j]] + jitter - dot_jj;
         if !(d > 0.0 && d.is_finite()) {
             return None;
         }
         let d = d.sqrt();
-        l[[j, j]] = d;
-        for i in j + 1..n {
-            let mut s = a[[i, j]];
-            for k in 0..j {
-                s -= l[[i, k]] * l[[j, k]];
-            }
-            l[[i, j]] = s / d;
+        row_j[j] = d;
+        let row_j = &row_j[..j];
+        for (r, row_i) in below.chunks_exact_mut(n).enumerate() {
+            let i = j + 1 + r;
+            let dot: f64 = row_i[..j].iter().zip(row_j).map(|(p, q)| p * q).sum();
+            row_i[j] = (a[[i, j]] - dot) / d;
         }
     }
-    Some(l)
+    Array2::from_shape_vec((n, n), l).ok()
 }
 
 /// Solve `L L^T X = B` for `X` (B: n x m), given the lower factor `L`.
 pub(crate) fn cholesky_solve(l: &Array2<f64>, b: ArrayView2<'_, f64>) -> Array2<f64> {
     let n = l.nrows();
     let mut x = b.to_owned();
+    let mut z = vec![0.0f64; n];
     for c in 0..x.ncols() {
-        // forward: L z = b
-        for i in 0..n {
-            let mut s = x[[i, c]];
-            for k in 0..i {
-                s -= l[[i, k]] * x[[k, c]];
-            }
-            x[[i, c]] = s / l[[i, i]];
+        for (zi, bi) in z.iter_mut().zip(x.column(c)) {
+            *zi = *bi;
         }
-        // backward: L^T x = z
+        // forward: L w = b, row by row
+        for i in 0..n {
+            let row = l.row(i);
+            let dot: f64 = row.iter().take(i).zip(&z[..i]).map(|(p, q)| p * q).sum();
+            z[i] = (z[i] - dot) / l[[i, i]];
+        }
+        // backward: L^T x = w, column-oriented so that rows of L are read
         for i in (0..n).rev() {
-            let mut s = x[[i, c]];
-            for k in i + 1..n {
-                s -= l[[k, i]] * x[[k, c]];
+            z[i] /= l[[i, i]];
+            let zi = z[i];
+            for (zk, lik) in z[..i].iter_mut().zip(l.row(i).iter()) {
+                *zk -= lik * zi;
             }
-            x[[i, c]] = s / l[[i, i]];
+        }
+        for (xi, zi) in x.column_mut(c).iter_mut().zip(&z) {
+            *xi = *zi;
         }
     }
     x
