@@ -723,16 +723,26 @@ mod plots {
     use idrppo::plot::*;
     use std::path::PathBuf;
 
-    fn out_dir() -> PathBuf {
-        let d = std::env::temp_dir().join(format!("idrppo_eval_plots_{}", std::process::id()));
+    /// A scratch folder in the system temp dir; every file name carries the process id
+    /// (see `Scratch::join`) and is removed once checked.
+    struct Scratch(PathBuf);
+    impl Scratch {
+        fn join(&self, name: &str) -> PathBuf {
+            self.0.join(format!("{}_{name}", std::process::id()))
+        }
+    }
+
+    fn out_dir() -> Scratch {
+        let d = std::env::temp_dir().join("idrppo_eval_plots");
         std::fs::create_dir_all(&d).unwrap();
-        d
+        Scratch(d)
     }
 
     fn assert_svg(p: &std::path::Path) {
         let s = std::fs::read_to_string(p).unwrap();
         assert!(s.len() > 200, "{} is too small", p.display());
         assert!(s.contains("<svg"), "{} is not SVG", p.display());
+        std::fs::remove_file(p).unwrap();
     }
 
     #[test]
@@ -777,7 +787,7 @@ mod plots {
             Err(Error::Shape { .. })
         ));
         // an unwritable path is an I/O error
-        let bad = d.join("no_such_dir").join("x.svg");
+        let bad = d.join("no_such_dir").join("x.svg"); // the folder does not exist
         assert!(matches!(
             latent_trajectory(&bad, lat.view(), &missing, "x", LatentProjection::First2),
             Err(Error::Io { .. })
