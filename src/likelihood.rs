@@ -21,7 +21,7 @@ use std::cell::RefCell;
 use std::f64::consts::PI;
 
 use ndarray::linalg::general_mat_mul;
-use ndarray::{Array1, Array2, ArrayView2, Axis};
+use ndarray::{Array1, Array2, ArrayView2, Axis, Zip};
 
 use crate::error::{Error, Result};
 use crate::kernel::{fill_sq_dists, DynamicsKernel, ObservationKernel};
@@ -135,7 +135,9 @@ struct Workspace {
     rbf: Array2<f64>,
     kinv: Array2<f64>,
     g: Array2<f64>,
-    a: Array2<f64>, // No x D
+    h: Array2<f64>,    // G o E
+    hx_o: Array2<f64>, // H Xo (No x q)
+    a: Array2<f64>,    // No x D
     // dynamics part (Np x Np unless noted)
     xin: Array2<f64>,
     xout: Array2<f64>,
@@ -145,7 +147,10 @@ struct Workspace {
     gram: Array2<f64>,
     kxinv: Array2<f64>,
     gx: Array2<f64>,
-    b: Array2<f64>, // Np x q
+    hxx: Array2<f64>,   // Gx o Ex
+    hx_in: Array2<f64>, // Hx Xin (Np x q)
+    gx_in: Array2<f64>, // Gx Xin (Np x q)
+    b: Array2<f64>,     // Np x q
     gradx: Array2<f64>, // N x q
     max_jitter: f64,
 }
@@ -222,6 +227,8 @@ impl Objective {
             rbf: z(no, no),
             kinv: z(no, no),
             g: z(no, no),
+            h: z(no, no),
+            hx_o: z(no, q),
             a: z(no, d),
             xin: z(np, q),
             xout: z(np, q),
@@ -231,6 +238,9 @@ impl Objective {
             gram: z(np, np),
             kxinv: z(np, np),
             gx: z(np, np),
+            hxx: z(np, np),
+            hx_in: z(np, q),
+            gx_in: z(np, q),
             b: z(np, q),
             gradx: z(n, q),
             max_jitter: 0.0,
@@ -333,7 +343,6 @@ impl Objective {
         let d = self.y_obs.ncols() as f64;
         let no = lay.observed.len();
         let np = lay.pairs_in.len();
-        let want_grad = grad.is_some();
 
         // ---- observation term ----
         for (i, &r) in lay.observed.iter().enumerate() {
@@ -386,70 +395,44 @@ impl Objective {
             return Err(Error::Diverged { outer: 0, reason: format!("objective is {value}") });
         }
         let Some(grad) = grad else { return Ok(value) };
-        debug_assert!(want_grad);
 
         // ---- observation gradient: G = dL/dK_Y = 1/2 (D K^-1 - A A^T) ----
         chol.inverse_into(&mut ws.kinv);
         general_mat_mul(-0.5, &ws.a, &ws.a.t(), 0.0, &mut ws.g);
         ws.g.scaled_add(0.5 * d, &ws.kinv);
-        ws.gradx.fill(0.0);
+        // H = G o E (elementwise); dL/d beta1 = -1/2 sum H o r2;
+        // dL/dx_i = -2 beta1 sum_j H_ij (x_i - x_j) = -2 beta1 (rowsum(H) x_i - (H X)_i).
         let mut s_width = 0.0;
-        for i in 0..no {
-            let ri = lay.observed[i];
-            for j in (i + 1)..no {
-                let h = ws.g[[i, j]] * ws.rbf[[i, j]];
-                s_width += 2.0 * h * ws.r2[[i, j]];
-                if self.row_slot[ri].is_some() || self.row_slot[lay.observed[j]].is_some() {
-                    let c = -2.0 * beta.inv_width * h;
-                    let rj = lay.observed[j];
-                    for m in 0..q {
-                        let diff = c * (ws.xo[[i, m]] - ws.xo[[j, m]]);
-                        ws.gradx[[ri, m]] += diff;
-                        ws.gradx[[rj, m]] -= diff;
-                    }
-                }
-            }
-        }
+        Zip::from(&mut ws.h).and(&ws.g).and(&ws.rbf).and(&ws.r2).for_each(|h, &g, &e, &r2| {
+            *h = g * e;
+            s_width += *h * r2;
+        });
         let tr_g: f64 = ws.g.diag().sum();
         let g_ln_beta1 = beta.inv_width * (-0.5 * s_width) + 1.0;
         let g_ln_beta2 = -tr_g / beta.precision + 1.0;
+        ws.gradx.fill(0.0);
+        let x_free = !self.free_rows.is_empty();
+        if x_free {
+            general_mat_mul(1.0, &ws.h, &ws.xo, 0.0, &mut ws.hx_o);
+            for (i, &r) in lay.observed.iter().enumerate() {
+                let rowsum: f64 = ws.h.row(i).sum();
+                for m in 0..q {
+                    ws.gradx[[r, m]] += -2.0 * beta.inv_width * (rowsum * ws.xo[[i, m]] - ws.hx_o[[i, m]]);
+                }
+            }
+        }
 
         // ---- dynamics gradient: Gx = lambda/2 (q Kx^-1 - B B^T) ----
         cholx.inverse_into(&mut ws.kxinv);
         general_mat_mul(-0.5 * lambda, &ws.b, &ws.b.t(), 0.0, &mut ws.gx);
         ws.gx.scaled_add(0.5 * lambda * qf, &ws.kxinv);
         let (mut s_amp, mut s_wid, mut s_lin) = (0.0, 0.0, 0.0);
-        let x_free = !self.free_rows.is_empty();
-        for i in 0..np {
-            let ri = lay.pairs_in[i];
-            let gii = ws.gx[[i, i]];
-            s_amp += gii;
-            s_lin += gii * ws.gram[[i, i]];
-            if x_free && self.row_slot[ri].is_some() {
-                // d(alpha3 x_i.x_i)/dx_i = 2 alpha3 x_i
-                for m in 0..q {
-                    ws.gradx[[ri, m]] += 2.0 * alpha.linear * gii * ws.xin[[i, m]];
-                }
-            }
-            for j in (i + 1)..np {
-                let g = ws.gx[[i, j]];
-                let e = ws.rbfx[[i, j]];
-                s_amp += 2.0 * g * e;
-                s_wid += 2.0 * g * e * ws.r2x[[i, j]];
-                s_lin += 2.0 * g * ws.gram[[i, j]];
-                let rj = lay.pairs_in[j];
-                if x_free && (self.row_slot[ri].is_some() || self.row_slot[rj].is_some()) {
-                    let c_rbf = -2.0 * alpha.rbf_inv_width * alpha.rbf_amplitude * g * e;
-                    let c_lin = 2.0 * alpha.linear * g;
-                    for m in 0..q {
-                        let (xi, xj) = (ws.xin[[i, m]], ws.xin[[j, m]]);
-                        let diff = c_rbf * (xi - xj);
-                        ws.gradx[[ri, m]] += diff + c_lin * xj;
-                        ws.gradx[[rj, m]] += -diff + c_lin * xi;
-                    }
-                }
-            }
-        }
+        Zip::from(&mut ws.hxx).and(&ws.gx).and(&ws.rbfx).and(&ws.r2x).for_each(|h, &g, &e, &r2| {
+            *h = g * e;
+            s_amp += *h;
+            s_wid += *h * r2;
+        });
+        Zip::from(&ws.gx).and(&ws.gram).for_each(|&g, &k| s_lin += g * k);
         let tr_gx: f64 = ws.gx.diag().sum();
         let g_ln_alpha = [
             alpha.rbf_amplitude * s_amp + 1.0,
@@ -458,8 +441,19 @@ impl Objective {
             -tr_gx / alpha.precision + 1.0,
         ];
         if x_free {
-            for k in 0..np {
-                let ro = lay.pairs_out[k];
+            // d/dx_i of the rbf part: -2 alpha1 alpha2 (rowsum(Hx) x_i - (Hx Xin)_i);
+            // of the linear part: 2 alpha3 (Gx Xin)_i.
+            general_mat_mul(1.0, &ws.hxx, &ws.xin, 0.0, &mut ws.hx_in);
+            general_mat_mul(1.0, &ws.gx, &ws.xin, 0.0, &mut ws.gx_in);
+            let c_rbf = -2.0 * alpha.rbf_amplitude * alpha.rbf_inv_width;
+            let c_lin = 2.0 * alpha.linear;
+            for (k, &r) in lay.pairs_in.iter().enumerate() {
+                let rowsum: f64 = ws.hxx.row(k).sum();
+                for m in 0..q {
+                    ws.gradx[[r, m]] += c_rbf * (rowsum * ws.xin[[k, m]] - ws.hx_in[[k, m]]) + c_lin * ws.gx_in[[k, m]];
+                }
+            }
+            for (k, &ro) in lay.pairs_out.iter().enumerate() {
                 for m in 0..q {
                     ws.gradx[[ro, m]] += lambda * ws.b[[k, m]];
                 }

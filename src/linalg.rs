@@ -7,7 +7,7 @@
 //! `openblas-system` or `netlib-system` feature. Algorithms above this module never
 //! know which one runs.
 
-use ndarray::{Array1, Array2, ArrayView2};
+use ndarray::{Array1, Array2, ArrayView2, ShapeBuilder};
 
 use crate::error::{Error, Result};
 
@@ -20,7 +20,8 @@ const JITTER_MAX: f64 = 1e-2;
 #[derive(Debug, Clone)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Cholesky {
-    /// Lower-triangular factor, standard (row-major) layout; the strict upper part is zero.
+    /// Lower-triangular factor, column-major (Fortran) layout, which faer works on
+    /// natively; the strict upper part is zero.
     l: Array2<f64>,
     /// Jitter added to the diagonal to make the factorisation succeed (0 when none).
     jitter: f64,
@@ -40,7 +41,8 @@ impl Cholesky {
             });
         }
         crate::error::check_finite(what, a)?;
-        let mut l = a.as_standard_layout().into_owned();
+        let mut l = Array2::zeros((n, n).f());
+        l.assign(&a);
         if backend::cholesky_lower_in_place(&mut l) {
             return Ok(Self { l, jitter: 0.0 });
         }
@@ -158,14 +160,23 @@ mod backend {
 
     pub const NAME: &str = "faer (pure Rust)";
 
+    /// A faer view of a contiguous ndarray matrix, row- or column-major.
     fn view(a: &Array2<f64>) -> MatRef<'_, f64> {
         let (r, c) = a.dim();
-        MatRef::from_row_major_slice(a.as_slice().expect("standard layout"), r, c)
+        if a.is_standard_layout() {
+            MatRef::from_row_major_slice(a.as_slice().expect("standard layout"), r, c)
+        } else {
+            MatRef::from_column_major_slice(a.as_slice_memory_order().expect("contiguous"), r, c)
+        }
     }
 
     fn view_mut(a: &mut Array2<f64>) -> MatMut<'_, f64> {
         let (r, c) = a.dim();
-        MatMut::from_row_major_slice_mut(a.as_slice_mut().expect("standard layout"), r, c)
+        if a.is_standard_layout() {
+            MatMut::from_row_major_slice_mut(a.as_slice_mut().expect("standard layout"), r, c)
+        } else {
+            MatMut::from_column_major_slice_mut(a.as_slice_memory_order_mut().expect("contiguous"), r, c)
+        }
     }
 
     /// Overwrite `a` with its lower Cholesky factor (upper part zeroed); false if not PD.
@@ -182,8 +193,8 @@ mod backend {
         )
         .is_ok();
         if ok {
-            for i in 0..n {
-                for j in (i + 1)..n {
+            for j in 0..n {
+                for i in 0..j {
                     a[[i, j]] = 0.0;
                 }
             }
@@ -207,11 +218,18 @@ mod backend {
     pub fn cholesky_inverse(l: &Array2<f64>, out: &mut Array2<f64>) {
         let n = l.nrows();
         let mut buf = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq));
-        llt::inverse::inverse(view_mut(out), view(l), Par::Seq, MemStack::new(&mut buf));
-        // faer fills the lower triangle (of its view); mirror it.
+        // The inverse is symmetric: let faer fill the lower triangle of a column-major view
+        // of `out` (the upper triangle of a row-major buffer), then mirror it.
+        let slice = out.as_slice_memory_order_mut().expect("contiguous");
+        llt::inverse::inverse(MatMut::from_column_major_slice_mut(slice, n, n), view(l), Par::Seq, MemStack::new(&mut buf));
+        let upper_filled = out.is_standard_layout();
         for i in 0..n {
             for j in (i + 1)..n {
-                out[[i, j]] = out[[j, i]];
+                if upper_filled {
+                    out[[j, i]] = out[[i, j]];
+                } else {
+                    out[[i, j]] = out[[j, i]];
+                }
             }
         }
     }
