@@ -199,3 +199,36 @@ fn acclaim_to_bvh_conversion_keeps_joint_positions() {
     }
     assert!(worst < 1e-3, "worst {worst} mm");
 }
+
+#[test]
+fn cmu_35_cycles_and_frozen_frames() {
+    use idrppo::motion::cycles::{self, ContactParams, Side};
+    use idrppo::motion::prepare::Interp;
+    let Some(root) = mocap() else { return };
+    let skel = asf::read_asf(root.join("cmu/35/35.asf")).unwrap();
+    let d = root.join("cmu/35/derived-30fps");
+    for (trial, lo, hi) in [
+        ("01", 28.0, 45.0),
+        ("29", 28.0, 45.0),
+        ("17", 18.0, 26.0),
+        ("22", 18.0, 26.0),
+    ] {
+        let m = amc::read_amc(d.join(format!("35_{trial}.30fps.amc")), &skel, 30.0).unwrap();
+        let keep = cycles::trim_frozen_end(m.data(), 1e-9);
+        if trial == "22" {
+            assert!(keep < m.n_frames(), "35_22 ends with frozen frames");
+        }
+        let m = m.frames(0, keep).unwrap();
+        let c = cycles::find_contacts(&m, Side::Left, &ContactParams::default()).unwrap();
+        assert!(!c.is_empty(), "35_{trial}: no contacts");
+        for w in c.windows(2) {
+            let len = w[1] - w[0];
+            assert!(
+                len > lo && len < hi,
+                "35_{trial}: cycle length {len} ({c:?})"
+            );
+        }
+        let cyc = cycles::cut_cycles(&m, &c, 32, Interp::Cubic).unwrap();
+        assert_eq!(cyc.len(), c.len().saturating_sub(1));
+    }
+}
