@@ -45,7 +45,7 @@ fn generated_layout_is_cmu_like() {
     assert!(
         dropped
             .iter()
-            .all(|d| d.contains("clavicle") || d.contains("fingers") || false),
+            .all(|d| d.contains("clavicle") || d.contains("fingers")),
         "{dropped:?}"
     );
 }

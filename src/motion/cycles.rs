@@ -95,7 +95,7 @@ pub fn find_contacts_of_joint(
     joint: usize,
     params: &ContactParams,
 ) -> Result<Vec<f64>> {
-    if !(params.low_mps < params.high_mps) {
+    if params.low_mps.partial_cmp(&params.high_mps) != Some(std::cmp::Ordering::Less) {
         return Err(Error::InvalidParameter {
             name: "ContactParams",
             value: format!("low {} high {}", params.low_mps, params.high_mps),
@@ -187,7 +187,7 @@ pub fn cut_cycles(
     let mut out = Vec::new();
     for w in contacts.windows(2) {
         let (a, b) = (w[0], w[1]);
-        if !(b > a) {
+        if b.partial_cmp(&a) != Some(std::cmp::Ordering::Greater) {
             return Err(Error::InvalidParameter {
                 name: "contacts",
                 value: format!("{a} then {b}"),

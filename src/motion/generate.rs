@@ -536,13 +536,9 @@ fn pose(params: &GaitParams, skel: &Skeleton, phi: f64, hip_amp: f64) -> Vec<f64
     set("thorax", &[-3.0 + 0.5 * bob, -0.4 * twist, 0.5 * roll]);
     set(
         "lowerneck",
-        &[
-            -10.0 - params.lean_deg - 1.0 * bob,
-            0.2 * twist,
-            -1.0 * roll,
-        ],
+        &[-10.0 - params.lean_deg - 1.0 * bob, 0.2 * twist, -roll],
     );
-    set("upperneck", &[12.0 - 0.8 * bob, 0.2 * twist, -1.0 * roll]);
+    set("upperneck", &[12.0 - 0.8 * bob, 0.2 * twist, -roll]);
     set("head", &[5.0 - 0.5 * bob, 0.1 * twist, -0.5 * roll]);
     row
 }

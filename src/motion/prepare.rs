@@ -121,7 +121,7 @@ pub fn drop_constant_channels(
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
                 (l.min(v), h.max(v))
             });
-        mask.push(!(hi - lo <= tolerance));
+        mask.push((hi - lo).is_nan() || hi - lo > tolerance);
         fill.push(col[0]);
     }
     let sel = ChannelSelection::from_mask(&mask, fill)?;
@@ -435,7 +435,8 @@ mod tests {
     #[test]
     fn cubic_interpolates_knots_and_is_accurate() {
         let y = Array2::from_shape_fn((41, 1), |(i, _)| (i as f64 * 0.2).sin());
-        let t: Vec<f64> = (0..400).map(|k| k as f64 * 0.1).collect();
+        // Away from the ends, where the natural end condition does not hold for a sine.
+        let t: Vec<f64> = (40..360).map(|k| k as f64 * 0.1).collect();
         let s = sample_at(y.view(), &t, Interp::Cubic).unwrap();
         for (k, &tk) in t.iter().enumerate() {
             assert!((s[[k, 0]] - (tk * 0.2).sin()).abs() < 2e-4, "t={tk}");
