@@ -11,6 +11,8 @@ pub mod optim;
 pub mod gidrm;
 pub use gidrm::{Gidrm, GidrmModel, TrainingSet};
 pub mod rbf;
+pub mod idrppo;
+pub use idrppo::{Idrppo, Model};
 pub mod projection;
 pub mod eval;
 pub mod motion;

@@ -13,10 +13,12 @@
 
 pub mod baselines;
 mod dense;
+pub mod experiment;
 pub mod metrics;
 
 pub use baselines::{
     CatmullRom, GapFiller, KernelRidge, LinearInterpolation, MeanPose, NaturalCubicSpline,
     NearestFrame, PcaRidge, PoseMap, ZeroVelocity,
 };
+pub use experiment::{IdrppoFiller, ModelChannels};
 pub use metrics::*;

@@ -1,0 +1,545 @@
+//! The IDRPPO procedure (paper section 2.3, `docs/model.md` section 5): fill the gaps of
+//! a type I motion and map new type I poses to type II poses, `y_II = f_2(g(y_I))`.
+//!
+//! 1. Fit the GIDRM on Y_I, missing frames included as free latent points (S11 x S12).
+//! 2. Projection position optimisation of each gap's latent points (S21), unless
+//!    switched off (the paper's IDRNPPO ablation).
+//! 3. Refit the GIDRM from step 1's parameters and step 2's latent points (S31 x S32):
+//!    the mapping f_1. Missing frames are `f_1(X_1[missing])`. Fit the back-mapping
+//!    g: Y_I -> X_1 by orthogonal forward selection on the observed frames.
+//! 4. With a paired type II motion: fit f_2: X_1 -> Y_II with X_1 fixed (S41 x S42).
+//! 5. [`Model::transfer`]: `y_II' = f_2(g(y_I'))`.
+//!
+//! Beyond the paper, [`GapPlacement::DynamicsBridge`] places the missing frames' latent
+//! points on the learned dynamics instead of on the chord AB (see its docs and
+//! `docs/results.md` for when it helps).
+
+use std::time::Instant;
+
+use ndarray::{s, Array1, Array2, ArrayView1, ArrayView2, Axis};
+
+use crate::error::{Error, Result};
+use crate::gidrm::{
+    interpolate_missing_latent, whitened_pca, DynamicsWeight, FitReport, Gidrm, GidrmModel, LatentFreedom, Start,
+    TrainingSet,
+};
+use crate::projection::{find_gaps, project_gaps, ProjectionParams, ProjectionReport};
+use crate::rbf::{RbfNetwork, RbfParams, Width};
+
+/// How the missing frames' latent points start before step 1 (the same for IDRPPO and
+/// IDRNPPO, so the ablation compares like with like).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum MissingStart {
+    /// Linear interpolation between the PCA latent points of the observed frames before
+    /// and after the gap (what the earlier GPDM runs in `findings.md` used). Default.
+    #[default]
+    Interpolate,
+    /// A copy of the latent point of the last observed frame before the gap.
+    HoldPrevious,
+}
+
+/// Where the missing frames' latent points are placed between steps 1 and 3.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum GapPlacement {
+    /// The paper: projection position optimisation on the chord AB (eqs. 13-16).
+    #[default]
+    Projection,
+    /// The ablation IDRNPPO: leave them where step 1 put them.
+    None,
+    /// Beyond the paper: the learned dynamics' mean rollout from A, with a
+    /// linear-in-time correction that lands it on B one step after the gap
+    /// ([`dynamics_bridge`]). It keeps the gait's shape through long gaps, where the
+    /// chord AB is short and the projection crowds the points.
+    DynamicsBridge,
+}
+
+/// The IDRPPO configuration, with every knob of the method. Build with [`Idrppo::builder`].
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Idrppo {
+    latent_dim: usize,
+    dynamics_weight: DynamicsWeight,
+    kappa: f64,
+    step1: (usize, usize),
+    projection_iterations: usize,
+    step3: (usize, usize),
+    step4: (usize, usize),
+    epsilon1: f64,
+    width: Width,
+    max_centres: Option<usize>,
+    offset: f64,
+    refit_moves_missing: bool,
+    placement: GapPlacement,
+    missing_start: MissingStart,
+}
+
+impl Default for Idrppo {
+    /// Defaults (reasons in `docs/pipeline.md`): q = 3; balanced dynamics weight
+    /// lambda = D/q (keeps the latent path smooth when D >> q, measured in
+    /// `findings.md`); kappa = 1e3; S11 x S12 = 50 x 10; S21 = 100; S31 x S32 = 20 x 10;
+    /// S41 x S42 = 20 x 10; epsilon1 = 1e-4; median-heuristic width; c = 0; the refit may
+    /// move the missing frames' points; projection on; interpolated starts.
+    fn default() -> Self {
+        Self {
+            latent_dim: 3,
+            dynamics_weight: DynamicsWeight::Balanced,
+            kappa: 1e3,
+            step1: (50, 10),
+            projection_iterations: 100,
+            step3: (20, 10),
+            step4: (20, 10),
+            epsilon1: 1e-4,
+            width: Width::MedianHeuristic,
+            max_centres: None,
+            offset: 0.0,
+            refit_moves_missing: true,
+            placement: GapPlacement::Projection,
+            missing_start: MissingStart::Interpolate,
+        }
+    }
+}
+
+/// Builder for [`Idrppo`]; [`IdrppoBuilder::build`] checks every value.
+#[derive(Debug, Clone, Default)]
+pub struct IdrppoBuilder(Idrppo);
+
+impl IdrppoBuilder {
+    /// Latent dimension q.
+    pub fn latent_dim(mut self, q: usize) -> Self {
+        self.0.latent_dim = q;
+        self
+    }
+    /// Dynamics weight lambda.
+    pub fn dynamics_weight(mut self, w: DynamicsWeight) -> Self {
+        self.0.dynamics_weight = w;
+        self
+    }
+    /// kappa of the prior on w.
+    pub fn kappa(mut self, kappa: f64) -> Self {
+        self.0.kappa = kappa;
+        self
+    }
+    /// Step 1 iterations S11 x S12.
+    pub fn step1_iterations(mut self, outer: usize, inner: usize) -> Self {
+        self.0.step1 = (outer, inner);
+        self
+    }
+    /// Step 2 iterations S21.
+    pub fn projection_iterations(mut self, s21: usize) -> Self {
+        self.0.projection_iterations = s21;
+        self
+    }
+    /// Step 3 iterations S31 x S32.
+    pub fn step3_iterations(mut self, outer: usize, inner: usize) -> Self {
+        self.0.step3 = (outer, inner);
+        self
+    }
+    /// Step 4 iterations S41 x S42.
+    pub fn step4_iterations(mut self, outer: usize, inner: usize) -> Self {
+        self.0.step4 = (outer, inner);
+        self
+    }
+    /// Mean-squared-error target epsilon1 of the back-mapping's centre selection.
+    pub fn epsilon1(mut self, eps: f64) -> Self {
+        self.0.epsilon1 = eps;
+        self
+    }
+    /// Width b of the back-mapping's RBF.
+    pub fn width(mut self, width: Width) -> Self {
+        self.0.width = width;
+        self
+    }
+    /// Most centres of the back-mapping (default: all observed frames).
+    pub fn max_centres(mut self, n: usize) -> Self {
+        self.0.max_centres = Some(n);
+        self
+    }
+    /// Offset c of the projection from the chord AB (eq. 14).
+    pub fn offset(mut self, c: f64) -> Self {
+        self.0.offset = c;
+        self
+    }
+    /// Whether step 3 may move the missing frames' latent points.
+    pub fn refit_moves_missing(mut self, yes: bool) -> Self {
+        self.0.refit_moves_missing = yes;
+        self
+    }
+    /// Switch the projection step on (IDRPPO) or off (the IDRNPPO ablation).
+    pub fn projection(mut self, on: bool) -> Self {
+        self.0.placement = if on { GapPlacement::Projection } else { GapPlacement::None };
+        self
+    }
+    /// Where missing frames' latent points go between steps 1 and 3.
+    pub fn gap_placement(mut self, p: GapPlacement) -> Self {
+        self.0.placement = p;
+        self
+    }
+    /// How missing frames' latent points start before step 1.
+    pub fn missing_start(mut self, m: MissingStart) -> Self {
+        self.0.missing_start = m;
+        self
+    }
+    /// Check the configuration.
+    pub fn build(self) -> Result<Idrppo> {
+        let c = self.0;
+        // Every GIDRM setting is checked by building the three fits' configurations.
+        for (outer, inner) in [c.step1, c.step3, c.step4] {
+            c.gidrm(outer, inner, LatentFreedom::Free)?;
+        }
+        if c.projection_iterations == 0 {
+            return Err(Error::InvalidParameter { name: "projection_iterations", value: "0".into(), reason: "S21 must be at least 1" });
+        }
+        if !(c.offset.is_finite() && c.offset >= 0.0) {
+            return Err(Error::InvalidParameter { name: "offset", value: c.offset.to_string(), reason: "c must be finite and >= 0" });
+        }
+        if !(c.epsilon1.is_finite() && c.epsilon1 >= 0.0) {
+            return Err(Error::InvalidParameter { name: "epsilon1", value: c.epsilon1.to_string(), reason: "must be finite and >= 0" });
+        }
+        if let Width::Fixed(b) = c.width {
+            if !(b.is_finite() && b > 0.0) {
+                return Err(Error::InvalidParameter { name: "width", value: b.to_string(), reason: "b must be finite and positive" });
+            }
+        }
+        if c.max_centres == Some(0) {
+            return Err(Error::InvalidParameter { name: "max_centres", value: "0".into(), reason: "must be at least 1" });
+        }
+        Ok(c)
+    }
+}
+
+/// Time and outcome of one GIDRM fit inside the pipeline.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct StepReport {
+    /// The fit's own report (objectives, iterations, evaluations, jitter).
+    pub fit: FitReport,
+    /// Wall time of the step in seconds.
+    pub seconds: f64,
+}
+
+/// What the placement step (2) did.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct PlacementReport {
+    /// The placement used.
+    pub placement: GapPlacement,
+    /// Per-gap projection objectives before and after (projection only).
+    pub projection: Option<ProjectionReport>,
+    /// Wall time in seconds.
+    pub seconds: f64,
+}
+
+/// What the back-mapping fit did.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct BackMappingReport {
+    /// Centres chosen.
+    pub centres: usize,
+    /// Mean squared error of g on its training frames (latent units).
+    pub training_mse: f64,
+    /// The RBF width b used.
+    pub width: f64,
+    /// Wall time in seconds.
+    pub seconds: f64,
+}
+
+/// What every step of the pipeline did.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct PipelineReport {
+    /// Step 1: GIDRM on Y_I.
+    pub step1: StepReport,
+    /// Step 2: placement of the missing frames' latent points.
+    pub placement: PlacementReport,
+    /// Step 3: the refit, f_1.
+    pub step3: StepReport,
+    /// Step 3: the back-mapping g.
+    pub back_mapping: BackMappingReport,
+    /// Step 4: f_2 (with a type II motion).
+    pub step4: Option<StepReport>,
+    /// Whole pipeline, seconds.
+    pub total_seconds: f64,
+}
+
+/// A fitted IDRPPO model: the completed type I motion, f_1, g, and f_2 when a type II
+/// motion was given.
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Model {
+    config: Idrppo,
+    f1: GidrmModel,
+    g: RbfNetwork,
+    f2: Option<GidrmModel>,
+    completed: Array2<f64>,
+    missing: Vec<bool>,
+    report: PipelineReport,
+}
+
+impl Idrppo {
+    /// A builder with the defaults of [`Idrppo::default`].
+    pub fn builder() -> IdrppoBuilder {
+        IdrppoBuilder::default()
+    }
+
+    fn gidrm(&self, outer: usize, inner: usize, freedom: LatentFreedom) -> Result<Gidrm> {
+        Gidrm::builder()
+            .latent_dim(self.latent_dim)
+            .dynamics_weight(self.dynamics_weight)
+            .kappa(self.kappa)
+            .iterations(outer, inner)
+            .latent_freedom(freedom)
+            .build()
+    }
+
+    /// The placement of missing frames' latent points used between steps 1 and 3.
+    pub fn placement(&self) -> GapPlacement {
+        self.placement
+    }
+
+    /// Starting latent points for every frame (whitened PCA of the observed rows, missing
+    /// frames by [`MissingStart`]).
+    fn start_latent(&self, data: &TrainingSet) -> Result<Array2<f64>> {
+        let observed = data.observed();
+        let yo = data.y().select(Axis(0), &observed);
+        let mean = yo.mean_axis(Axis(0)).expect("observed rows were validated");
+        let xo = whitened_pca((&yo - &mean).view(), self.latent_dim)?;
+        let mut x = interpolate_missing_latent(xo.view(), data.missing(), data.segment_starts());
+        if self.missing_start == MissingStart::HoldPrevious {
+            for gap in find_gaps(data.missing(), data.segment_starts())? {
+                let a = x.row(gap.start - 1).to_owned();
+                for i in gap.start..gap.end {
+                    x.row_mut(i).assign(&a);
+                }
+            }
+        }
+        Ok(x)
+    }
+
+    /// Run steps 1-4 on a type I motion (with its missing-frame mask and segments) and,
+    /// optionally, a type II motion paired with it frame by frame.
+    pub fn fit(&self, type1: &TrainingSet, type2: Option<ArrayView2<'_, f64>>) -> Result<Model> {
+        let clock = Instant::now();
+        type1.validate(self.latent_dim)?;
+        let n = type1.y().nrows();
+        if let Some(y2) = type2 {
+            if y2.nrows() != n {
+                return Err(Error::Shape {
+                    what: "type II motion",
+                    expected: format!("{n} frames (paired frame by frame with the type I motion's {n})"),
+                    got: format!("{} frames x {} channels", y2.nrows(), y2.ncols()),
+                });
+            }
+            crate::error::check_finite("type II motion", y2)?;
+        }
+        let missing = type1.missing().to_vec();
+        let segments = type1.segment_starts().to_vec();
+        // Reject gaps at a sequence's edge before any work (both variants alike).
+        let gaps = find_gaps(&missing, &segments)?;
+
+        // Step 1.
+        let t = Instant::now();
+        let x_start = self.start_latent(type1)?;
+        let (o1, i1) = self.step1;
+        let m1 = self.gidrm(o1, i1, LatentFreedom::Free)?.fit_with(
+            type1,
+            Start { latent: Some(x_start), hyper: None },
+            &mut |_| {},
+        )?;
+        let step1 = StepReport { fit: m1.report().clone(), seconds: t.elapsed().as_secs_f64() };
+
+        // Step 2.
+        let t = Instant::now();
+        let mut x1 = m1.latent().to_owned();
+        let mut projection = None;
+        if !gaps.is_empty() {
+            match self.placement {
+                GapPlacement::Projection => {
+                    let params = ProjectionParams { iterations: self.projection_iterations, offset: self.offset, ..Default::default() };
+                    let (x, rep) = project_gaps(x1.view(), &missing, &segments, &params)?;
+                    x1 = x;
+                    projection = Some(rep);
+                }
+                GapPlacement::None => {}
+                GapPlacement::DynamicsBridge => {
+                    for gap in &gaps {
+                        let bridge = dynamics_bridge(&m1, x1.row(gap.start - 1), x1.row(gap.end), gap.len())?;
+                        x1.slice_mut(s![gap.start..gap.end, ..]).assign(&bridge);
+                    }
+                }
+            }
+        }
+        let placement = PlacementReport { placement: self.placement, projection, seconds: t.elapsed().as_secs_f64() };
+
+        // Step 3: refit (f_1), then the back-mapping g.
+        let t = Instant::now();
+        let freedom = if self.refit_moves_missing { LatentFreedom::Free } else { LatentFreedom::FixedRows(missing.clone()) };
+        let (o3, i3) = self.step3;
+        let f1 = self.gidrm(o3, i3, freedom)?.fit_with(
+            type1,
+            Start { latent: Some(x1), hyper: Some(*m1.hyperparameters()) },
+            &mut |_| {},
+        )?;
+        let step3 = StepReport { fit: f1.report().clone(), seconds: t.elapsed().as_secs_f64() };
+        let mut completed = type1.y().to_owned();
+        let missing_rows: Vec<usize> = (0..n).filter(|&i| missing[i]).collect();
+        if !missing_rows.is_empty() {
+            let xm = f1.latent().select(Axis(0), &missing_rows);
+            let ym = f1.predict_mean(xm.view())?;
+            for (k, &r) in missing_rows.iter().enumerate() {
+                completed.row_mut(r).assign(&ym.row(k));
+            }
+        }
+        let t = Instant::now();
+        let observed = type1.observed();
+        let y_obs = type1.y().select(Axis(0), &observed);
+        let x_obs = f1.latent().select(Axis(0), &observed);
+        let mut rbf = RbfParams::new().epsilon(self.epsilon1).width(self.width);
+        if let Some(k) = self.max_centres {
+            rbf = rbf.max_centres(k);
+        }
+        let g = rbf.fit(y_obs.view(), x_obs.view())?;
+        let back_mapping = BackMappingReport {
+            centres: g.n_centres(),
+            training_mse: g.training_mse(),
+            width: g.width(),
+            seconds: t.elapsed().as_secs_f64(),
+        };
+
+        // Step 4: f_2 with X_1 fixed.
+        let (f2, step4) = match type2 {
+            Some(y2) => {
+                let t = Instant::now();
+                let (o4, i4) = self.step4;
+                let data2 = TrainingSet::new(y2.to_owned()).with_segments(segments.clone());
+                let f2 = self.gidrm(o4, i4, LatentFreedom::Fixed)?.fit_with(
+                    &data2,
+                    Start { latent: Some(f1.latent().to_owned()), hyper: Some(*f1.hyperparameters()) },
+                    &mut |_| {},
+                )?;
+                let rep = StepReport { fit: f2.report().clone(), seconds: t.elapsed().as_secs_f64() };
+                (Some(f2), Some(rep))
+            }
+            None => (None, None),
+        };
+        let report = PipelineReport { step1, placement, step3, back_mapping, step4, total_seconds: clock.elapsed().as_secs_f64() };
+        Ok(Model { config: self.clone(), f1, g, f2, completed, missing, report })
+    }
+}
+
+/// Latent points for an M-frame gap between A and B that follow the learned dynamics:
+/// the mean rollout from A, plus a linear-in-time correction that moves its end, one step
+/// past the gap, onto B. With a good dynamics model the correction is small and the
+/// points keep the shape (and speed) of the gait; the chord AB plays no role.
+pub fn dynamics_bridge(
+    model: &GidrmModel,
+    a: ArrayView1<'_, f64>,
+    b: ArrayView1<'_, f64>,
+    m: usize,
+) -> Result<Array2<f64>> {
+    let roll = model.rollout(a, m + 1)?; // x_1 .. x_{M+1}; x_{M+1} should land on B
+    let miss = &b - &roll.row(m);
+    let mut out = roll.slice(s![..m, ..]).to_owned();
+    for i in 0..m {
+        let f = (i + 1) as f64 / (m + 1) as f64;
+        out.row_mut(i).scaled_add(f, &miss);
+    }
+    Ok(out)
+}
+
+impl Model {
+    /// The completed type I motion: observed frames unchanged, missing frames f_1(X_1).
+    pub fn predict(&self) -> ArrayView2<'_, f64> {
+        self.completed.view()
+    }
+
+    /// Map new type I poses (M x D_I) to type II poses (M x D_II): f_2(g(y)).
+    pub fn transfer(&self, type1_poses: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
+        let f2 = self.f2.as_ref().ok_or(Error::NotAvailable(
+            "transfer needs a type II motion: fit with Some(type2) to learn f_2",
+        ))?;
+        let d = self.f1.n_channels();
+        if type1_poses.ncols() != d {
+            return Err(Error::Shape {
+                what: "type I poses",
+                expected: format!("M x {d} (the type I channels)"),
+                got: format!("{}x{}", type1_poses.nrows(), type1_poses.ncols()),
+            });
+        }
+        let x = self.g.predict(type1_poses)?;
+        f2.predict_mean(x.view())
+    }
+
+    /// Map one type I pose to a type II pose.
+    pub fn transfer_one(&self, pose: ArrayView1<'_, f64>) -> Result<Array1<f64>> {
+        let y = self.transfer(pose.insert_axis(Axis(0)))?;
+        Ok(y.row(0).to_owned())
+    }
+
+    /// Latent points of new type I poses through the back-mapping g.
+    pub fn back_map(&self, type1_poses: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
+        self.g.predict(type1_poses)
+    }
+
+    /// X_1: the latent points of every type I frame after the refit.
+    pub fn latent(&self) -> ArrayView2<'_, f64> {
+        self.f1.latent()
+    }
+
+    /// The missing-frame mask the model was fitted with.
+    pub fn missing(&self) -> &[bool] {
+        &self.missing
+    }
+
+    /// f_1: the refitted GIDRM of the type I motion.
+    pub fn f1(&self) -> &GidrmModel {
+        &self.f1
+    }
+
+    /// f_2: the GIDRM mapping X_1 to the type II motion, if one was given.
+    pub fn f2(&self) -> Option<&GidrmModel> {
+        self.f2.as_ref()
+    }
+
+    /// g: the back-mapping from type I poses to latent points.
+    pub fn back_mapping(&self) -> &RbfNetwork {
+        &self.g
+    }
+
+    /// The configuration it was fitted with.
+    pub fn config(&self) -> &Idrppo {
+        &self.config
+    }
+
+    /// What each step did, with wall times.
+    pub fn report(&self) -> &PipelineReport {
+        &self.report
+    }
+
+    /// The model as JSON (exact: floats round-trip).
+    #[cfg(feature = "serde")]
+    pub fn to_json(&self) -> Result<String> {
+        serde_json::to_string(self).map_err(|e| Error::Serde(e.to_string()))
+    }
+
+    /// A model from JSON written by [`Model::to_json`].
+    #[cfg(feature = "serde")]
+    pub fn from_json(json: &str) -> Result<Self> {
+        serde_json::from_str(json).map_err(|e| Error::Serde(e.to_string()))
+    }
+
+    /// Save as JSON to `path`.
+    #[cfg(feature = "serde")]
+    pub fn save_json(&self, path: &std::path::Path) -> Result<()> {
+        let json = self.to_json()?;
+        std::fs::write(path, json).map_err(|source| Error::Io { path: path.to_path_buf(), source })
+    }
+
+    /// Load from a JSON file written by [`Model::save_json`].
+    #[cfg(feature = "serde")]
+    pub fn load_json(path: &std::path::Path) -> Result<Self> {
+        let json = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        Self::from_json(&json)
+    }
+}
