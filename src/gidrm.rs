@@ -591,7 +591,9 @@ impl Gidrm {
             report.outer_iterations = outer + 1;
             report.objective_history.push(value);
             observer(&Progress { outer, objective: value, gradient_norm: grad_norm, evaluations, elapsed: clock.elapsed() });
-            if previous - value <= self.tolerance * (1.0 + value.abs()) {
+            // A line search that finds no decrease even along steepest descent means the
+            // objective is flat to rounding: count it like a negligible step.
+            if stopped || previous - value <= self.tolerance * (1.0 + value.abs()) {
                 small_steps += 1;
                 if small_steps >= 2 {
                     report.converged = true;

@@ -166,16 +166,17 @@ impl Lbfgs {
                 self.direction(g, &mut d);
                 dphi0 = dot(g, &d);
             }
-            let evals_before = self.evaluations;
             let found = line_search(x, fx, g, &d, dphi0, &st, &mut trial, &mut lo, &mut f, &mut self.evaluations);
             let accepted = match found {
                 Some(true) => &trial,
                 Some(false) => &lo,
-                None => {
+                None if self.len > 0 => {
+                    // A stale curvature memory (e.g. after the W update) gave a poor
+                    // direction: forget it and retry from steepest descent.
                     self.reset();
-                    let _ = evals_before;
-                    return Ok((fx, iter, Stop::LineSearch));
+                    continue;
                 }
+                None => return Ok((fx, iter, Stop::LineSearch)),
             };
             for i in 0..n {
                 s[i] = accepted.x[i] - x[i];
