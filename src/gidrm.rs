@@ -356,10 +356,13 @@ impl GidrmBuilder {
 
 /// The argmin problem: one objective, cost and gradient computed together and cached,
 /// the best point seen kept (a failed line search then falls back to it).
+/// A remembered evaluation: (objective, parameters, gradient).
+type Evaluated = (f64, Vec<f64>, Vec<f64>);
+
 struct Problem<'a> {
     objective: &'a Objective,
-    last: RefCell<Option<(Vec<f64>, f64, Vec<f64>)>>,
-    best: RefCell<Option<(f64, Vec<f64>, Vec<f64>)>>,
+    last: RefCell<Option<Evaluated>>,
+    best: RefCell<Option<Evaluated>>,
     failure: RefCell<Option<Error>>,
     evaluations: Cell<usize>,
 }
@@ -376,7 +379,7 @@ impl<'a> Problem<'a> {
     }
 
     fn eval(&self, p: &[f64]) -> std::result::Result<(f64, Vec<f64>), argmin::core::Error> {
-        if let Some((lp, v, g)) = self.last.borrow().as_ref() {
+        if let Some((v, lp, g)) = self.last.borrow().as_ref() {
             if lp.as_slice() == p {
                 return Ok((*v, g.clone()));
             }
@@ -395,7 +398,7 @@ impl<'a> Problem<'a> {
         if better {
             *self.best.borrow_mut() = Some((value, p.to_vec(), grad.clone()));
         }
-        *self.last.borrow_mut() = Some((p.to_vec(), value, grad.clone()));
+        *self.last.borrow_mut() = Some((value, p.to_vec(), grad.clone()));
         Ok((value, grad))
     }
 }
@@ -448,8 +451,8 @@ pub fn interpolate_missing_latent(
     let q = observed_latent.ncols();
     let mut x = Array2::zeros((n, q));
     let mut k = 0;
-    for i in 0..n {
-        if !missing[i] {
+    for (i, &is_missing) in missing.iter().enumerate() {
+        if !is_missing {
             x.row_mut(i).assign(&observed_latent.row(k));
             k += 1;
         }

@@ -115,7 +115,7 @@ impl Lbfgs {
 
     fn push(&mut self, s: &[f64], y: &[f64]) {
         let sy = dot(s, y);
-        if !(sy > 1e-12 * dot(s, s).sqrt() * dot(y, y).sqrt()) {
+        if sy.is_nan() || sy <= 1e-12 * dot(s, s).sqrt() * dot(y, y).sqrt() {
             return; // not a descent-consistent pair: skip it, keep H positive definite
         }
         let m = self.s.len();
@@ -161,7 +161,7 @@ impl Lbfgs {
             }
             self.direction(g, &mut d);
             let mut dphi0 = dot(g, &d);
-            if !(dphi0 < 0.0) {
+            if dphi0.is_nan() || dphi0 >= 0.0 {
                 self.reset();
                 self.direction(g, &mut d);
                 dphi0 = dot(g, &d);
