@@ -136,3 +136,38 @@ fn balanced_dynamics_weight() {
     let value = obj.evaluate(&theta, None).unwrap();
     assert!(rel(value, 37523.2482685871) < 1e-10, "L = {value:.10}");
 }
+
+/// The reference schedule (100 outer x 10 inner iterations from X0_pca.csv, lambda = 1,
+/// the reference start) must reach the original code's objective -3617.388 or lower.
+#[test]
+fn reference_fit_reaches_the_original_objective() {
+    use idrppo::gidrm::Start;
+    use idrppo::{Gidrm, TrainingSet};
+    let Some(g) = load() else { return };
+    let model = Gidrm::builder()
+        .iterations(100, 10)
+        .tolerance(0.0)
+        .build()
+        .unwrap()
+        .fit_with(
+            &TrainingSet::new(g.y.clone()),
+            Start { latent: Some(g.x0.clone()), hyper: None },
+            &mut |_| {},
+        )
+        .unwrap();
+    let r = model.report();
+    assert!(
+        (r.initial_objective - 4839.2033779308).abs() < 1e-6 * 4839.2,
+        "initial objective {} (closed-form W at X0)",
+        r.initial_objective
+    );
+    eprintln!(
+        "reference fit ({}): L = {:.4}, {} evaluations, {:.2} s",
+        idrppo::linalg::backend_name(),
+        r.final_objective,
+        r.evaluations,
+        r.seconds
+    );
+    assert!(r.final_objective.is_finite());
+    assert!(r.final_objective <= -3617.388, "final objective {} > -3617.388", r.final_objective);
+}
