@@ -53,6 +53,14 @@ pub enum GapPlacement {
     /// ([`dynamics_bridge`]). It keeps the gait's shape through long gaps, where the
     /// chord AB is short and the projection crowds the points.
     DynamicsBridge,
+    /// Beyond the paper: step 1 is fitted on the observed frames only, each gap splitting
+    /// its sequence into two segments, so no dynamics pair touches a missing frame and the
+    /// learned dynamics cannot be bent (its noise precision driven up) by free missing
+    /// points; the missing frames' latent points are then the [`dynamics_bridge`] of that
+    /// model from A to B, and step 3 refits on every frame from there. Measured in
+    /// `docs/results.md`: with free missing points in step 1 they already sit exactly on
+    /// the fitted dynamics, so [`GapPlacement::DynamicsBridge`] changes nothing there.
+    ObservedBridge,
 }
 
 /// The IDRPPO configuration, with every knob of the method. Build with [`Idrppo::builder`].
@@ -342,16 +350,40 @@ impl Idrppo {
         let t = Instant::now();
         let x_start = self.start_latent(type1)?;
         let (o1, i1) = self.step1;
-        let m1 = self.gidrm(o1, i1, LatentFreedom::Free)?.fit_with(
-            type1,
-            Start { latent: Some(x_start), hyper: None },
-            &mut |_| {},
-        )?;
+        let observed_only = self.placement == GapPlacement::ObservedBridge && !gaps.is_empty();
+        let (m1, mut x1) = if observed_only {
+            // The observed frames alone; a new segment wherever a gap or a segment start cuts the time line.
+            let observed = type1.observed();
+            let mut starts = vec![0];
+            for k in 1..observed.len() {
+                if observed[k] != observed[k - 1] + 1 || segments.contains(&observed[k]) {
+                    starts.push(k);
+                }
+            }
+            let data_o = TrainingSet::new(type1.y().select(Axis(0), &observed)).with_segments(starts);
+            let m1 = self.gidrm(o1, i1, LatentFreedom::Free)?.fit_with(
+                &data_o,
+                Start { latent: Some(x_start.select(Axis(0), &observed)), hyper: None },
+                &mut |_| {},
+            )?;
+            let mut x1 = x_start;
+            for (k, &r) in observed.iter().enumerate() {
+                x1.row_mut(r).assign(&m1.latent().row(k));
+            }
+            (m1, x1)
+        } else {
+            let m1 = self.gidrm(o1, i1, LatentFreedom::Free)?.fit_with(
+                type1,
+                Start { latent: Some(x_start), hyper: None },
+                &mut |_| {},
+            )?;
+            let x1 = m1.latent().to_owned();
+            (m1, x1)
+        };
         let step1 = StepReport { fit: m1.report().clone(), seconds: t.elapsed().as_secs_f64() };
 
         // Step 2.
         let t = Instant::now();
-        let mut x1 = m1.latent().to_owned();
         let mut projection = None;
         if !gaps.is_empty() {
             match self.placement {
@@ -362,7 +394,7 @@ impl Idrppo {
                     projection = Some(rep);
                 }
                 GapPlacement::None => {}
-                GapPlacement::DynamicsBridge => {
+                GapPlacement::DynamicsBridge | GapPlacement::ObservedBridge => {
                     for gap in &gaps {
                         let bridge = dynamics_bridge(&m1, x1.row(gap.start - 1), x1.row(gap.end), gap.len())?;
                         x1.slice_mut(s![gap.start..gap.end, ..]).assign(&bridge);
