@@ -429,6 +429,13 @@ pub fn whitened_pca(yc: ArrayView2<'_, f64>, q: usize) -> Result<Array2<f64>> {
     if n < 2 {
         return Err(Error::TooFewFrames { what: "PCA", needed: 2, got: n });
     }
+    if q > yc.ncols() {
+        return Err(Error::InvalidParameter {
+            name: "latent_dim",
+            value: q.to_string(),
+            reason: "PCA cannot give more components than there are channels",
+        });
+    }
     let cov = yc.t().dot(&yc) / (n as f64 - 1.0);
     let (vals, vecs) = symmetric_eigen_descending(cov.view())?;
     let mut x = yc.dot(&vecs.slice(s![.., ..q]));

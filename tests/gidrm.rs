@@ -736,3 +736,14 @@ fn degenerate_data_gives_a_model_or_an_error_never_a_panic() {
         }
     }
 }
+
+#[test]
+fn whitened_pca_with_more_components_than_channels_is_an_error() {
+    let y = noisy_motion(20, 25);
+    let yc = &y - &y.mean_axis(Axis(0)).unwrap();
+    assert_eq!(whitened_pca(yc.view(), D).unwrap().dim(), (20, D));
+    let err = whitened_pca(yc.view(), D + 1).unwrap_err();
+    assert!(matches!(err, Error::InvalidParameter { name: "latent_dim", .. }), "{err:?}");
+    let err = whitened_pca(Array2::<f64>::zeros((5, 0)).view(), 1).unwrap_err();
+    assert!(matches!(err, Error::InvalidParameter { name: "latent_dim", .. }), "{err:?}");
+}
