@@ -1,0 +1,33 @@
+//! Criterion bench of the whole IDRPPO pipeline: a generated 132-frame walk (54 modelled
+//! channels) with a 30-frame gap and a paired run, steps 1-4 with the default schedule,
+//! IDRPPO and the IDRNPPO ablation.
+//!
+//! `cargo bench --bench pipeline`
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use idrppo::eval::ModelChannels;
+use idrppo::motion::generate::{walk_run_pair, GaitParams};
+use idrppo::{Idrppo, TrainingSet};
+
+fn bench_pipeline(c: &mut Criterion) {
+    let mut wp = GaitParams::walk();
+    wp.noise_deg = 0.3;
+    wp.seed = 7;
+    let (walk, run) = walk_run_pair(&wp, &GaitParams::run()).unwrap();
+    let y1 = ModelChannels::of(&walk, None, 1e-9, true).select(&walk);
+    let y2 = ModelChannels::of(&run, None, 1e-9, true).select(&run);
+    let missing: Vec<bool> = (0..y1.nrows()).map(|t| (50..80).contains(&t)).collect();
+    let data = TrainingSet::new(y1).with_missing(missing);
+    let mut group = c.benchmark_group("pipeline");
+    group.sample_size(10);
+    for (name, projection) in [("idrppo/N132_gap30_paired", true), ("idrnppo/N132_gap30_paired", false)] {
+        let cfg = Idrppo::builder().projection(projection).build().unwrap();
+        group.bench_function(name, |b| b.iter(|| black_box(cfg.fit(&data, Some(y2.view())).unwrap().report().total_seconds)));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_pipeline);
+criterion_main!(benches);
