@@ -448,14 +448,26 @@ pub fn whitened_pca(yc: ArrayView2<'_, f64>, q: usize) -> Result<Array2<f64>> {
 
 /// Latent points for every frame from the points of the observed ones: missing frames
 /// are interpolated linearly between the nearest observed frames of their segment (held
-/// at the nearest one at a segment's edge).
+/// at the nearest one at a segment's edge). `observed_latent` has one row per observed
+/// frame, in order.
 pub fn interpolate_missing_latent(
     observed_latent: ArrayView2<'_, f64>,
     missing: &[bool],
     segment_starts: &[usize],
-) -> Array2<f64> {
+) -> Result<Array2<f64>> {
     let n = missing.len();
     let q = observed_latent.ncols();
+    let n_obs = missing.iter().filter(|m| !**m).count();
+    if observed_latent.nrows() != n_obs {
+        return Err(Error::Shape {
+            what: "latent points of the observed frames",
+            expected: format!("{n_obs} rows (one per observed frame)"),
+            got: format!("{}x{}", observed_latent.nrows(), q),
+        });
+    }
+    if segment_starts.iter().any(|&s| s >= n.max(1)) || segment_starts.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(Error::InvalidMask(format!("segment starts {segment_starts:?} for {n} frames")));
+    }
     let mut x = Array2::zeros((n, q));
     let mut k = 0;
     for (i, &is_missing) in missing.iter().enumerate() {
@@ -492,7 +504,7 @@ pub fn interpolate_missing_latent(
             }
         }
     }
-    x
+    Ok(x)
 }
 
 impl Gidrm {
@@ -546,7 +558,7 @@ impl Gidrm {
             }
             None => {
                 let xo = whitened_pca(y_centred.view(), q)?;
-                interpolate_missing_latent(xo.view(), &data.missing, &data.segment_starts)
+                interpolate_missing_latent(xo.view(), &data.missing, &data.segment_starts)?
             }
         };
         let hyper = start.hyper.unwrap_or(self.hyper);

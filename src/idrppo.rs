@@ -81,6 +81,8 @@ pub struct Idrppo {
     refit_moves_missing: bool,
     placement: GapPlacement,
     missing_start: MissingStart,
+    #[cfg_attr(feature = "serde", serde(default))]
+    boundary_correction: bool,
 }
 
 impl Default for Idrppo {
@@ -105,6 +107,7 @@ impl Default for Idrppo {
             refit_moves_missing: true,
             placement: GapPlacement::Projection,
             missing_start: MissingStart::Interpolate,
+            boundary_correction: false,
         }
     }
 }
@@ -187,6 +190,15 @@ impl IdrppoBuilder {
     /// How missing frames' latent points start before step 1.
     pub fn missing_start(mut self, m: MissingStart) -> Self {
         self.0.missing_start = m;
+        self
+    }
+    /// Beyond the paper: add to each filled frame the residuals `y - f_1(x)` of the observed
+    /// frames just before (A) and after (B) its gap, blended linearly in time, so the filled
+    /// frames join the observed ones without the jump of f_1's reconstruction error at the
+    /// gap's edges. Off by default (the paper has no such step); measured in
+    /// `docs/results.md`.
+    pub fn boundary_correction(mut self, yes: bool) -> Self {
+        self.0.boundary_correction = yes;
         self
     }
     /// Check the configuration.
@@ -313,7 +325,7 @@ impl Idrppo {
         let yo = data.y().select(Axis(0), &observed);
         let mean = yo.mean_axis(Axis(0)).expect("observed rows were validated");
         let xo = whitened_pca((&yo - &mean).view(), self.latent_dim)?;
-        let mut x = interpolate_missing_latent(xo.view(), data.missing(), data.segment_starts());
+        let mut x = interpolate_missing_latent(xo.view(), data.missing(), data.segment_starts())?;
         if self.missing_start == MissingStart::HoldPrevious {
             for gap in find_gaps(data.missing(), data.segment_starts())? {
                 let a = x.row(gap.start - 1).to_owned();
@@ -421,6 +433,21 @@ impl Idrppo {
             let ym = f1.predict_mean(xm.view())?;
             for (k, &r) in missing_rows.iter().enumerate() {
                 completed.row_mut(r).assign(&ym.row(k));
+            }
+            if self.boundary_correction {
+                for gap in &gaps {
+                    let (a, b) = (gap.start - 1, gap.end);
+                    let ends = f1.predict_mean(f1.latent().select(Axis(0), &[a, b]).view())?;
+                    let ra = &type1.y().row(a) - &ends.row(0);
+                    let rb = &type1.y().row(b) - &ends.row(1);
+                    let m = gap.len();
+                    for i in 0..m {
+                        let f = (i + 1) as f64 / (m + 1) as f64;
+                        let mut row = completed.row_mut(gap.start + i);
+                        row.scaled_add(1.0 - f, &ra);
+                        row.scaled_add(f, &rb);
+                    }
+                }
             }
         }
         let t = Instant::now();

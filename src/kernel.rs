@@ -55,8 +55,23 @@ pub fn sq_dist(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
 
 /// Fill `r2` (n x n) with the pairwise squared distances of the rows of `x`.
 pub fn fill_sq_dists(x: ArrayView2<'_, f64>, r2: &mut Array2<f64>) {
-    let n = x.nrows();
+    let (n, q) = x.dim();
     debug_assert_eq!(r2.dim(), (n, n));
+    if let (Some(xs), true) = (x.as_slice(), r2.is_standard_layout()) {
+        // Hot path: contiguous rows, no bounds checks in the inner loop.
+        let out = r2.as_slice_mut().expect("standard layout");
+        for i in 0..n {
+            let xi = &xs[i * q..(i + 1) * q];
+            out[i * n + i] = 0.0;
+            for j in (i + 1)..n {
+                let xj = &xs[j * q..(j + 1) * q];
+                let d: f64 = xi.iter().zip(xj).map(|(a, b)| (a - b) * (a - b)).sum();
+                out[i * n + j] = d;
+                out[j * n + i] = d;
+            }
+        }
+        return;
+    }
     for i in 0..n {
         r2[[i, i]] = 0.0;
         let xi = x.row(i);
@@ -142,19 +157,16 @@ impl DynamicsKernel {
     ) {
         let n = x.nrows();
         let half = -0.5 * self.rbf_inv_width;
+        ndarray::linalg::general_mat_mul(1.0, &x, &x.t(), 0.0, gram);
+        let noise = 1.0 / self.precision;
         for i in 0..n {
-            let xi = x.row(i);
-            for j in i..n {
-                let e = if i == j { 1.0 } else { (half * r2[[i, j]]).exp() };
-                let g = xi.dot(&x.row(j));
-                let mut v = self.rbf_amplitude * e + self.linear * g;
-                if i == j {
-                    v += 1.0 / self.precision;
-                }
+            rbf[[i, i]] = 1.0;
+            k[[i, i]] = self.rbf_amplitude + self.linear * gram[[i, i]] + noise;
+            for j in (i + 1)..n {
+                let e = (half * r2[[i, j]]).exp();
+                let v = self.rbf_amplitude * e + self.linear * gram[[i, j]];
                 rbf[[i, j]] = e;
                 rbf[[j, i]] = e;
-                gram[[i, j]] = g;
-                gram[[j, i]] = g;
                 k[[i, j]] = v;
                 k[[j, i]] = v;
             }

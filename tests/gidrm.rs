@@ -483,8 +483,8 @@ fn fixed_rows_keep_exactly_those_rows() {
         g.fit_with(&data, Start { latent: Some(x0.clone()), hyper: None }, &mut |_| {}).unwrap();
     assert_monotone(&model);
     let mut moved = 0;
-    for t in 0..N {
-        if fixed[t] {
+    for (t, &is_fixed) in fixed.iter().enumerate() {
+        if is_fixed {
             assert_eq!(model.latent().row(t), x0.row(t), "fixed row {t} moved");
         } else if model.latent().row(t) != x0.row(t) {
             moved += 1;
@@ -676,7 +676,11 @@ fn interpolation_of_missing_latent_points() {
     let xo = ndarray::array![[0.0, 0.0], [4.0, 8.0], [10.0, 10.0]];
     // frames: 0 obs, 1-3 missing, 4 obs | segment 2: 5 missing, 6 obs, 7 missing
     let missing = [false, true, true, true, false, true, false, true];
-    let x = interpolate_missing_latent(xo.view(), &missing, &[0, 5]);
+    let x = interpolate_missing_latent(xo.view(), &missing, &[0, 5]).unwrap();
+    assert!(matches!(
+        interpolate_missing_latent(xo.slice(ndarray::s![..1, ..]), &missing, &[0, 5]),
+        Err(Error::Shape { .. })
+    ));
     assert_eq!(x.dim(), (8, 2));
     assert_eq!(x.row(0), xo.row(0));
     assert_eq!(x.row(2), ndarray::array![2.0, 4.0].view());

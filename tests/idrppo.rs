@@ -47,8 +47,8 @@ fn fills_a_gap_with_distinct_frames_and_keeps_observed_frames() {
     let model = quick().build().unwrap().fit(&TrainingSet::new(y.clone()).with_missing(missing.clone()), None).unwrap();
     let out = model.predict();
     assert_eq!(out.dim(), p.walk.dim());
-    for t in 0..n {
-        if !missing[t] {
+    for (t, &is_missing) in missing.iter().enumerate() {
+        if !is_missing {
             assert_eq!(out.row(t), y.row(t), "observed frame {t} changed");
         }
     }
@@ -176,18 +176,14 @@ fn several_gaps_and_segments() {
     let n = a.walk.nrows();
     let y = ndarray::concatenate![ndarray::Axis(0), a.walk, b.walk];
     let mut missing = gap_mask(2 * n, 10, 5);
-    for t in (n + 20)..(n + 26) {
-        missing[t] = true;
-    }
+    missing[(n + 20)..(n + 26)].fill(true);
     let data = TrainingSet::new(y).with_missing(missing.clone()).with_segments(vec![0, n]);
     let model = quick().build().unwrap().fit(&data, None).unwrap();
     assert_eq!(model.report().placement.projection.as_ref().unwrap().gaps.len(), 2);
     assert!(model.predict().iter().all(|v| v.is_finite()));
     // A gap that starts a segment is an edge gap even in the middle of the data.
     let mut edge = vec![false; 2 * n];
-    for t in n..n + 3 {
-        edge[t] = true;
-    }
+    edge[n..n + 3].fill(true);
     let data = TrainingSet::new(ndarray::concatenate![ndarray::Axis(0), a.walk, b.walk]).with_missing(edge).with_segments(vec![0, n]);
     assert!(matches!(quick().build().unwrap().fit(&data, None), Err(Error::GapAtEdge { .. })));
 }
