@@ -6,7 +6,7 @@
 //! ```
 //! Environment knobs (defaults are what `docs/results.md` reports):
 //! `GAPS` gaps per length (20), `LENGTHS` (5,10,15,30,45,60), `TRIALS` (02,05,09,13,03,07),
-//! `METHODS` (comma list of method keys, default all), `S1`, `S3` (outer iterations of
+//! `METHODS` (comma list of method keys, default all but obs-bridge-fix), `S1`, `S3` (outer iterations of
 //! steps 1 and 3, inner 10; defaults 20 and 10), `EXTRA` extra trials given to the
 //! `+seg` methods as extra segments (1).
 //!
@@ -76,6 +76,25 @@ fn learned_methods(s1: usize, s3: usize) -> Res<Vec<Learned>> {
             label: "observed-only dynamics bridge",
             config: base().gap_placement(GapPlacement::ObservedBridge).build()?,
             extra: false,
+        },
+        Learned {
+            key: "obs-bridge-bc",
+            label: "observed bridge + boundary correction",
+            config: base()
+                .gap_placement(GapPlacement::ObservedBridge)
+                .boundary_correction(true)
+                .build()?,
+            extra: false,
+        },
+        Learned {
+            key: "obs-bridge-seg-bc",
+            label: "observed bridge + other trial + boundary corr.",
+            config: base()
+                .gap_placement(GapPlacement::ObservedBridge)
+                .refit_moves_missing(false)
+                .boundary_correction(true)
+                .build()?,
+            extra: true,
         },
         Learned {
             key: "obs-bridge-fix",
@@ -244,10 +263,9 @@ fn main() -> Res<()> {
     let (source, walks) = load_walks()?;
     let learned: Vec<Learned> = learned_methods(s1, s3)?
         .into_iter()
-        .filter(|m| {
-            method_filter
-                .as_ref()
-                .is_none_or(|f| f.split(',').any(|k| k == m.key))
+        .filter(|m| match &method_filter {
+            Some(f) => f.split(',').any(|k| k == m.key),
+            None => m.key != "obs-bridge-fix",
         })
         .collect();
     let baselines: Vec<(&str, Box<dyn GapFiller>)> = vec![
