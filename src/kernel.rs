@@ -7,7 +7,7 @@
 //! - Observation: `k_Y(x, x') = exp(-beta1/2 |x - x'|^2) + delta(x, x') / beta2`.
 //! - Dynamics: `k_X(x, x') = alpha1 exp(-alpha2/2 |x - x'|^2) + alpha3 x.x' + delta(x, x') / alpha4`.
 
-use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
+use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Zip};
 
 /// Hyperparameters of the observation kernel (the paper's beta).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,33 +53,84 @@ pub fn sq_dist(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
     a.iter().zip(b.iter()).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 
-/// Fill `r2` (n x n) with the pairwise squared distances of the rows of `x`.
+/// Fill `r2` (n x n) with the pairwise squared distances of the rows of `x`, as
+/// `|x_i|^2 + |x_j|^2 - 2 x_i.x_j` from one matrix product (clamped at 0; the
+/// cancellation error, about 1e-16 |x|^2, is far below what the kernels resolve).
 pub fn fill_sq_dists(x: ArrayView2<'_, f64>, r2: &mut Array2<f64>) {
-    let (n, q) = x.dim();
+    let n = x.nrows();
     debug_assert_eq!(r2.dim(), (n, n));
-    if let (Some(xs), true) = (x.as_slice(), r2.is_standard_layout()) {
-        // Hot path: contiguous rows, no bounds checks in the inner loop.
-        let out = r2.as_slice_mut().expect("standard layout");
-        for i in 0..n {
-            let xi = &xs[i * q..(i + 1) * q];
-            out[i * n + i] = 0.0;
-            for j in (i + 1)..n {
-                let xj = &xs[j * q..(j + 1) * q];
-                let d: f64 = xi.iter().zip(xj).map(|(a, b)| (a - b) * (a - b)).sum();
-                out[i * n + j] = d;
-                out[j * n + i] = d;
-            }
+    ndarray::linalg::general_mat_mul(1.0, &x, &x.t(), 0.0, r2);
+    let norms: Vec<f64> = r2.diag().to_vec();
+    for (i, mut row) in r2.rows_mut().into_iter().enumerate() {
+        let ni = norms[i];
+        for (v, nj) in row.iter_mut().zip(&norms) {
+            *v = (ni + nj - 2.0 * *v).max(0.0);
         }
-        return;
+        row[i] = 0.0;
     }
-    for i in 0..n {
-        r2[[i, i]] = 0.0;
-        let xi = x.row(i);
-        for j in (i + 1)..n {
-            let d = sq_dist(xi, x.row(j));
-            r2[[i, j]] = d;
-            r2[[j, i]] = d;
+}
+
+/// `exp` of every entry of `v`, in place, by a branch-free routine the compiler
+/// vectorises: x = n ln2 + r with |r| <= ln2/2 (Cody-Waite split of ln2), exp(r) by its
+/// degree-13 Taylor polynomial (truncation below 2e-17 relative), times 2^n built from
+/// the exponent bits. Accurate to a few ulp; arguments below -708 give 0 (the kernels'
+/// arguments are <= 0, and such entries are far below what a covariance resolves).
+/// Dispatched at run time to an AVX2 + FMA version where the processor has it: the
+/// kernels' `exp` calls are a tenth of the objective's time.
+pub fn exp_in_place(v: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the required CPU features were detected at run time.
+            unsafe { exp_in_place_avx2(v) };
+            return;
         }
+    }
+    exp_body::<false>(v);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn exp_in_place_avx2(v: &mut [f64]) {
+    exp_body::<true>(v);
+}
+
+#[inline(always)]
+fn exp_body<const FMA: bool>(v: &mut [f64]) {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 x 2^52: adding it rounds to an integer
+    const INV_FACT: [f64; 14] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40320.0,
+        1.0 / 362880.0,
+        1.0 / 3628800.0,
+        1.0 / 39916800.0,
+        1.0 / 479001600.0,
+        1.0 / 6227020800.0,
+    ];
+    let madd = |a: f64, b: f64, c: f64| if FMA { a.mul_add(b, c) } else { a * b + c };
+    for x in v.iter_mut() {
+        let xc = x.clamp(-708.0, 709.0);
+        let t = xc * LOG2E + ROUND;
+        let n = t - ROUND;
+        let r = madd(-n, LN2_LO, madd(-n, LN2_HI, xc));
+        let mut p = INV_FACT[13];
+        for &c in INV_FACT[..13].iter().rev() {
+            p = madd(p, r, c);
+        }
+        // n sits in the low mantissa bits of t: 2^n = (n + 1023) << 52, in integer lanes.
+        let k = t.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(1023);
+        let y = p * f64::from_bits(k << 52);
+        *x = if *x < -708.0 { 0.0 } else { y };
     }
 }
 
@@ -96,19 +147,12 @@ impl ObservationKernel {
 
     /// Fill the kernel matrix `k` and its RBF factor `rbf` from squared distances `r2`.
     pub fn fill_matrix(&self, r2: &Array2<f64>, k: &mut Array2<f64>, rbf: &mut Array2<f64>) {
-        let n = r2.nrows();
         let half = -0.5 * self.inv_width;
-        for i in 0..n {
-            rbf[[i, i]] = 1.0;
-            k[[i, i]] = 1.0 + 1.0 / self.precision;
-            for j in (i + 1)..n {
-                let e = (half * r2[[i, j]]).exp();
-                rbf[[i, j]] = e;
-                rbf[[j, i]] = e;
-                k[[i, j]] = e;
-                k[[j, i]] = e;
-            }
-        }
+        Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
+        exp_in_place(rbf.as_slice_memory_order_mut().expect("contiguous buffer"));
+        k.assign(rbf);
+        let noise = 1.0 / self.precision;
+        k.diag_mut().mapv_inplace(|v| v + noise);
     }
 
     /// The kernel matrix of the rows of `x` (noise on the diagonal).
@@ -155,22 +199,14 @@ impl DynamicsKernel {
         rbf: &mut Array2<f64>,
         gram: &mut Array2<f64>,
     ) {
-        let n = x.nrows();
         let half = -0.5 * self.rbf_inv_width;
         ndarray::linalg::general_mat_mul(1.0, &x, &x.t(), 0.0, gram);
+        Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
+        exp_in_place(rbf.as_slice_memory_order_mut().expect("contiguous buffer"));
+        let (amp, lin) = (self.rbf_amplitude, self.linear);
+        Zip::from(&mut *k).and(&*rbf).and(&*gram).for_each(|k, &e, &g| *k = amp * e + lin * g);
         let noise = 1.0 / self.precision;
-        for i in 0..n {
-            rbf[[i, i]] = 1.0;
-            k[[i, i]] = self.rbf_amplitude + self.linear * gram[[i, i]] + noise;
-            for j in (i + 1)..n {
-                let e = (half * r2[[i, j]]).exp();
-                let v = self.rbf_amplitude * e + self.linear * gram[[i, j]];
-                rbf[[i, j]] = e;
-                rbf[[j, i]] = e;
-                k[[i, j]] = v;
-                k[[j, i]] = v;
-            }
-        }
+        k.diag_mut().mapv_inplace(|v| v + noise);
     }
 
     /// The kernel matrix of the rows of `x` (noise on the diagonal).
@@ -191,5 +227,26 @@ impl DynamicsKernel {
                 .into_iter()
                 .map(|bj| self.rbf_amplitude * (half * sq_dist(x, bj)).exp() + self.linear * x.dot(&bj)),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vectorised_exp_matches_std_exp() {
+        let mut xs: Vec<f64> = (0..20001).map(|i| -750.0 + 0.0375 * i as f64).collect();
+        xs.extend([0.0, -1e-300, -1e-12, -0.3465735902799726, 0.3465735902799726, 1.0, 5.0]);
+        let mut ys = xs.clone();
+        exp_in_place(&mut ys);
+        for (&x, &y) in xs.iter().zip(&ys) {
+            let want = x.exp();
+            if x < -708.0 {
+                assert_eq!(y, 0.0, "exp({x}) flushes to 0");
+            } else {
+                assert!(((y - want) / want).abs() < 5e-16, "exp({x}) = {y}, want {want}");
+            }
+        }
     }
 }
