@@ -70,6 +70,13 @@ pub fn fill_sq_dists(x: ArrayView2<'_, f64>, r2: &mut Array2<f64>) {
     }
 }
 
+/// `rbf = exp(-inv_width/2 r2)`, entrywise, on the whole (contiguous) buffer.
+fn fill_unit_rbf(inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
+    let half = -0.5 * inv_width;
+    Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
+    exp_in_place(rbf.as_slice_memory_order_mut().expect("contiguous buffer"));
+}
+
 /// `exp` of every entry of `v`, in place, by a branch-free routine the compiler
 /// vectorises: x = n ln2 + r with |r| <= ln2/2 (Cody-Waite split of ln2), exp(r) by its
 /// degree-13 Taylor polynomial (truncation below 2e-17 relative), times 2^n built from
@@ -147,9 +154,7 @@ impl ObservationKernel {
 
     /// Fill the kernel matrix `k` and its RBF factor `rbf` from squared distances `r2`.
     pub fn fill_matrix(&self, r2: &Array2<f64>, k: &mut Array2<f64>, rbf: &mut Array2<f64>) {
-        let half = -0.5 * self.inv_width;
-        Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
-        exp_in_place(rbf.as_slice_memory_order_mut().expect("contiguous buffer"));
+        fill_unit_rbf(self.inv_width, r2, rbf);
         k.assign(rbf);
         let noise = 1.0 / self.precision;
         k.diag_mut().mapv_inplace(|v| v + noise);
@@ -199,10 +204,8 @@ impl DynamicsKernel {
         rbf: &mut Array2<f64>,
         gram: &mut Array2<f64>,
     ) {
-        let half = -0.5 * self.rbf_inv_width;
         ndarray::linalg::general_mat_mul(1.0, &x, &x.t(), 0.0, gram);
-        Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
-        exp_in_place(rbf.as_slice_memory_order_mut().expect("contiguous buffer"));
+        fill_unit_rbf(self.rbf_inv_width, r2, rbf);
         let (amp, lin) = (self.rbf_amplitude, self.linear);
         Zip::from(&mut *k).and(&*rbf).and(&*gram).for_each(|k, &e, &g| *k = amp * e + lin * g);
         let noise = 1.0 / self.precision;
