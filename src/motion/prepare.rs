@@ -203,7 +203,7 @@ fn check_columns(data: ArrayView2<'_, f64>, cols: &[usize]) -> Result<()> {
     Ok(())
 }
 
-/// Replace columns by frame differences: row t holds x[t] − x[t−1], row 0 holds 0. The
+/// Replace columns by frame differences: row t holds `x[t] − x[t−1]`, row 0 holds 0. The
 /// original GPDM preparation uses this for the root's horizontal translation (CMU: TX,
 /// TZ, columns 0 and 2).
 pub fn differentiate_channels(
