@@ -6,6 +6,8 @@
 //!
 //! Data: a generated 4-cycle walk (33 frames a cycle, 132 frames, 30 fps, small noise) on
 //! a CMU-like skeleton, and a run paired with it frame by frame (same phase per frame).
+//! "improved" is `Idrppo::improved()`: the missing frames placed on the dynamics learned
+//! from the observed frames, with the boundary correction (see `docs/results.md`).
 //! The model sees the moving channels without the root's horizontal translation; errors
 //! are joint-position errors in mm from forward kinematics with the true root translation.
 
@@ -56,12 +58,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     println!("\n{:<34} {:>9} {:>9} {:>7} {:>9} {:>9} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}", "method", "gap mm", "max mm", "dup", "run mm", "run rr", "step1 s", "place s", "step3 s", "g s", "step4 s", "total s");
     let variants = [
-        ("IDRPPO (paper: projection)", GapPlacement::Projection),
-        ("IDRNPPO (ablation: no projection)", GapPlacement::None),
-        ("IDRPPO + dynamics bridge", GapPlacement::DynamicsBridge),
+        ("IDRPPO (paper: projection)", Idrppo::builder()),
+        ("IDRNPPO (ablation: no projection)", Idrppo::builder().gap_placement(GapPlacement::None)),
+        ("improved (observed bridge + ends)", Idrppo::improved()),
     ];
-    for (name, placement) in variants {
-        let config = Idrppo::builder().gap_placement(placement).build()?;
+    for (name, builder) in variants {
+        let config = builder.build()?;
         let model = config.fit(&data, Some(y2.view()))?;
         let filled = walk_ch.restore(model.predict(), &walk)?;
         let pred = joint_positions_mm(&filled)?;

@@ -298,9 +298,18 @@ pub struct Model {
 }
 
 impl Idrppo {
-    /// A builder with the defaults of [`Idrppo::default`].
+    /// A builder with the defaults of [`Idrppo::default`]: the paper's method.
     pub fn builder() -> IdrppoBuilder {
         IdrppoBuilder::default()
+    }
+
+    /// A builder for the crate's improved gap filling: [`GapPlacement::ObservedBridge`]
+    /// with the boundary correction. On real CMU walks it beats the paper's IDRPPO, its
+    /// IDRNPPO ablation and, from 15 frames (0.5 s) up, linear and spline interpolation
+    /// (`docs/results.md`); for shorter gaps the spline is better. Everything else as
+    /// [`Idrppo::builder`].
+    pub fn improved() -> IdrppoBuilder {
+        IdrppoBuilder::default().gap_placement(GapPlacement::ObservedBridge).boundary_correction(true)
     }
 
     fn gidrm(&self, outer: usize, inner: usize, freedom: LatentFreedom) -> Result<Gidrm> {

@@ -187,3 +187,31 @@ fn several_gaps_and_segments() {
     let data = TrainingSet::new(ndarray::concatenate![ndarray::Axis(0), a.walk, b.walk]).with_missing(edge).with_segments(vec![0, n]);
     assert!(matches!(quick().build().unwrap().fit(&data, None), Err(Error::GapAtEdge { .. })));
 }
+
+#[test]
+fn improved_variant_fills_distinct_frames_that_meet_the_gap_ends() {
+    let p = pair(3, 10);
+    let n = p.walk.nrows();
+    let (start, len) = (35, 20);
+    let missing = gap_mask(n, start, len);
+    let data = TrainingSet::new(p.walk.clone()).with_missing(missing);
+    let model = Idrppo::improved()
+        .step1_iterations(15, 10)
+        .step3_iterations(5, 10)
+        .build()
+        .unwrap()
+        .fit(&data, None)
+        .unwrap();
+    assert_eq!(model.config().placement(), GapPlacement::ObservedBridge);
+    let out = model.predict();
+    for t in (start - 1)..(start + len) {
+        let step = (&out.row(t + 1) - &out.row(t)).mapv(f64::abs).fold(0.0f64, |m, &v| m.max(v));
+        assert!(step > 1e-3, "frames {t} and {} are duplicates", t + 1);
+    }
+    // With the boundary correction the first and last filled frames continue from the
+    // observed neighbours about as smoothly as the motion moves in one frame.
+    let typical = (1..n).map(|t| rms(p.walk.slice(s![t - 1..t, ..]), p.walk.slice(s![t..t + 1, ..]))).fold(0.0, f64::max);
+    let entry = rms(out.slice(s![start - 1..start, ..]), out.slice(s![start..start + 1, ..]));
+    let exit = rms(out.slice(s![start + len - 1..start + len, ..]), out.slice(s![start + len..start + len + 1, ..]));
+    assert!(entry < 2.0 * typical && exit < 2.0 * typical, "entry {entry}, exit {exit}, largest real step {typical}");
+}
