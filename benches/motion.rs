@@ -23,12 +23,7 @@ fn data() -> (String, idrppo::motion::Skeleton, String, String) {
     let m = generate::walk(&p).expect("generated walk");
     let text = amc::amc_string(&m).expect("amc");
     let bvh_text = bvh::bvh_string(&m).expect("bvh");
-    (
-        "generated".into(),
-        m.skeleton().unwrap().clone(),
-        text,
-        bvh_text,
-    )
+    ("generated".into(), m.skeleton().unwrap().clone(), text, bvh_text)
 }
 
 fn bench(c: &mut Criterion) {

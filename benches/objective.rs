@@ -16,7 +16,9 @@ fn synthetic(n: usize, d: usize) -> Array2<f64> {
     Array2::from_shape_fn((n, d), |(t, c)| {
         let ph = 2.0 * std::f64::consts::PI * t as f64 / 33.0;
         let a = 1.0 + (c % 7) as f64;
-        a * (ph + 0.3 * c as f64).sin() + 0.3 * a * (2.0 * ph + 0.7 * c as f64).cos() + 0.01 * ((t * 31 + c * 17) % 13) as f64
+        a * (ph + 0.3 * c as f64).sin()
+            + 0.3 * a * (2.0 * ph + 0.7 * c as f64).cos()
+            + 0.01 * ((t * 31 + c * 17) % 13) as f64
     })
 }
 
@@ -50,7 +52,9 @@ fn bench_objective(c: &mut Criterion) {
     }
     let y = synthetic(130, 50);
     let (obj, theta) = objective(&y, 3);
-    group.bench_function("objective_only/N/130", |b| b.iter(|| black_box(obj.evaluate(black_box(&theta), None).unwrap())));
+    group.bench_function("objective_only/N/130", |b| {
+        b.iter(|| black_box(obj.evaluate(black_box(&theta), None).unwrap()))
+    });
     group.finish();
 }
 
@@ -60,7 +64,9 @@ fn reference_data() -> (Array2<f64>, Option<Array2<f64>>) {
         let x0 = idrppo::shared::read_csv_matrix(&dir.join("X0_pca.csv")).unwrap();
         (y, Some(x0))
     } else {
-        eprintln!("reference data not found: benching the fit on generated motion of the same size");
+        eprintln!(
+            "reference data not found: benching the fit on generated motion of the same size"
+        );
         (synthetic(130, 50), None)
     }
 }
@@ -73,7 +79,9 @@ fn bench_fit(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function("100x10/N130_D50_q3", |b| {
         b.iter(|| {
-            let m = gidrm.fit_with(&data, Start { latent: x0.clone(), hyper: None }, &mut |_| {}).unwrap();
+            let m = gidrm
+                .fit_with(&data, Start { latent: x0.clone(), hyper: None }, &mut |_| {})
+                .unwrap();
             black_box(m.objective())
         })
     });

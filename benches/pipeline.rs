@@ -22,9 +22,13 @@ fn bench_pipeline(c: &mut Criterion) {
     let data = TrainingSet::new(y1).with_missing(missing);
     let mut group = c.benchmark_group("pipeline");
     group.sample_size(10);
-    for (name, projection) in [("idrppo/N132_gap30_paired", true), ("idrnppo/N132_gap30_paired", false)] {
+    for (name, projection) in
+        [("idrppo/N132_gap30_paired", true), ("idrnppo/N132_gap30_paired", false)]
+    {
         let cfg = Idrppo::builder().projection(projection).build().unwrap();
-        group.bench_function(name, |b| b.iter(|| black_box(cfg.fit(&data, Some(y2.view())).unwrap().report().total_seconds)));
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(cfg.fit(&data, Some(y2.view())).unwrap().report().total_seconds))
+        });
     }
     group.finish();
 }

@@ -19,12 +19,7 @@ fn bench_projection(c: &mut Criterion) {
             *v = true;
         }
         // tolerance 0: always run all S21 = 100 iterations.
-        let params = ProjectionParams {
-            iterations: 100,
-            offset: 0.5,
-            tolerance: 0.0,
-            step: 0.25,
-        };
+        let params = ProjectionParams { iterations: 100, offset: 0.5, tolerance: 0.0, step: 0.25 };
         group.bench_with_input(BenchmarkId::new("s21_100", m), &m, |b, _| {
             b.iter(|| {
                 project_gaps(black_box(latent.view()), black_box(&missing), &[], &params).unwrap()

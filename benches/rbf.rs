@@ -49,25 +49,13 @@ fn bench_fit(c: &mut Criterion) {
             );
         }
         group.bench_with_input(BenchmarkId::new("all_centres", n), &n, |b, _| {
-            b.iter(|| {
-                params_all
-                    .fit(black_box(y.view()), black_box(x.view()))
-                    .unwrap()
-            })
+            b.iter(|| params_all.fit(black_box(y.view()), black_box(x.view())).unwrap())
         });
         group.bench_with_input(BenchmarkId::new("eps_1e-6", n), &n, |b, _| {
-            b.iter(|| {
-                params_eps
-                    .fit(black_box(y.view()), black_box(x.view()))
-                    .unwrap()
-            })
+            b.iter(|| params_eps.fit(black_box(y.view()), black_box(x.view())).unwrap())
         });
         group.bench_with_input(BenchmarkId::new("narrow_all", n), &n, |b, _| {
-            b.iter(|| {
-                params_narrow
-                    .fit(black_box(y.view()), black_box(x.view()))
-                    .unwrap()
-            })
+            b.iter(|| params_narrow.fit(black_box(y.view()), black_box(x.view())).unwrap())
         });
     }
     group.finish();

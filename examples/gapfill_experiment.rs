@@ -161,21 +161,14 @@ fn load_walks() -> Res<(String, Vec<(String, Motion)>)> {
         p.noise_deg = 0.3;
         p.seed = 11 + seed;
         p.phase = 0.23 * seed as f64;
-        out.push((
-            format!("generated walk seed {}", p.seed),
-            generate::walk(&p)?,
-        ));
+        out.push((format!("generated walk seed {}", p.seed), generate::walk(&p)?));
     }
     Ok(("generated walks (shared data not found)".into(), out))
 }
 
 fn bones(motion: &Motion) -> Vec<(usize, usize)> {
     let skel = motion.skeleton().expect("skeleton");
-    skel.joints()
-        .iter()
-        .enumerate()
-        .filter_map(|(j, joint)| joint.parent.map(|p| (p, j)))
-        .collect()
+    skel.joints().iter().enumerate().filter_map(|(j, joint)| joint.parent.map(|p| (p, j))).collect()
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -209,29 +202,14 @@ fn score(
     // Channel RMS (degrees) over the modelled rotation channels, missing frames.
     let rot: Vec<usize> = {
         let r = motion.rotation_channels();
-        ch.kept()
-            .iter()
-            .copied()
-            .filter(|c| r.contains(c))
-            .collect()
+        ch.kept().iter().copied().filter(|c| r.contains(c)).collect()
     };
     let deg = channel_rms(
         restored.data().select(Axis(1), &rot).view(),
         motion.data().select(Axis(1), &rot).view(),
         Some(missing),
     )?;
-    Ok((
-        Row {
-            err,
-            max,
-            secs,
-            dup,
-            jerk,
-            deg,
-        },
-        gap_pf,
-        pred,
-    ))
+    Ok((Row { err, max, secs, dup, jerk, deg }, gap_pf, pred))
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -299,16 +277,10 @@ fn main() -> Res<()> {
             gaps.push(Gap { trial, start, len });
         }
     }
-    let truths: Vec<ndarray::Array3<f64>> = walks
-        .iter()
-        .map(|(_, m)| joint_positions_mm(m))
-        .collect::<Result<_, _>>()?;
+    let truths: Vec<ndarray::Array3<f64>> =
+        walks.iter().map(|(_, m)| joint_positions_mm(m)).collect::<Result<_, _>>()?;
     let jerk_ref_len = 30usize;
-    let figure_len = if lengths.contains(&30) {
-        30
-    } else {
-        lengths[lengths.len() / 2]
-    };
+    let figure_len = if lengths.contains(&30) { 30 } else { lengths[lengths.len() / 2] };
     let mut results: BTreeMap<(usize, usize), Vec<Row>> = BTreeMap::new(); // (length, method) -> rows
     let mut tsv = String::from(
         "length\tgap\ttrial\tstart\tmethod\tmm\tmax_mm\tseconds\tdup\tjerk_ratio\tdeg\n",
@@ -319,39 +291,24 @@ fn main() -> Res<()> {
     for (gi, gap) in gaps.iter().enumerate() {
         let (tname, motion) = &walks[gap.trial];
         let n = motion.n_frames();
-        let missing: Vec<bool> = (0..n)
-            .map(|t| t >= gap.start && t < gap.start + gap.len)
-            .collect();
+        let missing: Vec<bool> =
+            (0..n).map(|t| t >= gap.start && t < gap.start + gap.len).collect();
         let observed: Vec<usize> = (0..n).filter(|&t| !missing[t]).collect();
         let ch = ModelChannels::of(motion, Some(&observed), 1e-9, true);
         let y = ch.select(motion);
         let mut y_gappy = y.clone();
-        y_gappy
-            .slice_mut(s![gap.start..gap.start + gap.len, ..])
-            .fill(f64::NAN);
+        y_gappy.slice_mut(s![gap.start..gap.start + gap.len, ..]).fill(f64::NAN);
         let want_figure = figure.is_none() && gap.len == figure_len;
         let mut outcomes: Vec<(String, Outcome)> = Vec::new();
         for (mi, (name, filler)) in baselines.iter().enumerate() {
             let t = Instant::now();
             let filled = filler.fill(y_gappy.view(), &missing)?;
             let secs = t.elapsed().as_secs_f64();
-            let (row, pf, joints) = score(
-                &filled,
-                &ch,
-                motion,
-                &truths[gap.trial],
-                &missing,
-                gap,
-                secs,
-            )?;
+            let (row, pf, joints) =
+                score(&filled, &ch, motion, &truths[gap.trial], &missing, gap, secs)?;
             outcomes.push((
                 name.to_string(),
-                Outcome {
-                    row: row.clone(),
-                    per_frame: pf,
-                    joints,
-                    latent: None,
-                },
+                Outcome { row: row.clone(), per_frame: pf, joints, latent: None },
             ));
             results.entry((gap.len, mi)).or_default().push(row);
         }
@@ -370,9 +327,7 @@ fn main() -> Res<()> {
                 }
                 let mut mask = missing.clone();
                 mask.resize(stacked.nrows(), false);
-                let data = TrainingSet::new(stacked)
-                    .with_missing(mask)
-                    .with_segments(starts);
+                let data = TrainingSet::new(stacked).with_missing(mask).with_segments(starts);
                 m.config.fit(&data, None).map(|model| {
                     (
                         model.predict().slice(s![..n, ..]).to_owned(),
@@ -388,15 +343,8 @@ fn main() -> Res<()> {
             let secs = t.elapsed().as_secs_f64();
             match fitted {
                 Ok((filled, latent)) => {
-                    let (row, pf, joints) = score(
-                        &filled,
-                        &ch,
-                        motion,
-                        &truths[gap.trial],
-                        &missing,
-                        gap,
-                        secs,
-                    )?;
+                    let (row, pf, joints) =
+                        score(&filled, &ch, motion, &truths[gap.trial], &missing, gap, secs)?;
                     let _ = write!(
                         tsv,
                         "{}\t{gi}\t{tname}\t{}\t{}\t{:.2}\t{:.2}\t{:.3}\t{:.3}\t{:.3}\t{:.3}\n",
@@ -412,12 +360,7 @@ fn main() -> Res<()> {
                     );
                     outcomes.push((
                         m.label.to_string(),
-                        Outcome {
-                            row: row.clone(),
-                            per_frame: pf,
-                            joints,
-                            latent: Some(latent),
-                        },
+                        Outcome { row: row.clone(), per_frame: pf, joints, latent: Some(latent) },
                     ));
                     results.entry((gap.len, mi)).or_default().push(row);
                 }
@@ -505,10 +448,7 @@ fn main() -> Res<()> {
     // Head-to-head on the same gaps: wins of each learned method against IDRNPPO, linear, spline.
     let _ = writeln!(md, "\nJerk ratio: median over gaps of the mean jerk of the filled span (gap +- 2 frames) over the true one. dup rate: share of consecutive frames (gap +- 1) moving < 1 mm.\n");
     let _ = writeln!(md, "Per-gap wins (same gaps; lower error):\n");
-    let _ = writeln!(
-        md,
-        "| L | method | beats linear | beats spline | beats IDRNPPO |"
-    );
+    let _ = writeln!(md, "| L | method | beats linear | beats spline | beats IDRNPPO |");
     let _ = writeln!(md, "|---|---|---|---|---|");
     let idx = |label_prefix: &str| labels.iter().position(|l| l.starts_with(label_prefix));
     let (lin, spl, nppo) = (idx("linear"), idx("natural spline"), idx("IDRNPPO"));
@@ -521,11 +461,7 @@ fn main() -> Res<()> {
                 if theirs.len() != mine.len() {
                     return "n/a".into();
                 }
-                let w = mine
-                    .iter()
-                    .zip(&theirs)
-                    .filter(|(a, b)| a.err < b.err)
-                    .count();
+                let w = mine.iter().zip(&theirs).filter(|(a, b)| a.err < b.err).count();
                 format!("{w}/{}", mine.len())
             };
             let _ = writeln!(
@@ -534,11 +470,7 @@ fn main() -> Res<()> {
                 labels[mi],
                 cmp(lin),
                 cmp(spl),
-                if Some(mi) == nppo {
-                    "-".into()
-                } else {
-                    cmp(nppo)
-                }
+                if Some(mi) == nppo { "-".into() } else { cmp(nppo) }
             );
         }
     }
@@ -547,11 +479,8 @@ fn main() -> Res<()> {
     println!("{md}");
 
     // Figures.
-    let series: Vec<(String, Vec<f64>)> = labels
-        .iter()
-        .cloned()
-        .zip(mean_by_method.iter().cloned())
-        .collect();
+    let series: Vec<(String, Vec<f64>)> =
+        labels.iter().cloned().zip(mean_by_method.iter().cloned()).collect();
     plot::error_vs_length(
         outdir.join("gapfill_error_vs_length.svg"),
         &lengths,
@@ -559,11 +488,8 @@ fn main() -> Res<()> {
         "mean joint-position error over the gap",
         "mm",
     )?;
-    let series: Vec<(String, Vec<f64>)> = labels
-        .iter()
-        .cloned()
-        .zip(median_by_method.iter().cloned())
-        .collect();
+    let series: Vec<(String, Vec<f64>)> =
+        labels.iter().cloned().zip(median_by_method.iter().cloned()).collect();
     plot::error_vs_length(
         outdir.join("gapfill_median_vs_length.svg"),
         &lengths,
@@ -574,10 +500,8 @@ fn main() -> Res<()> {
     if let Some((gi, outcomes)) = figure {
         let gap = &gaps[gi];
         let (tname, motion) = &walks[gap.trial];
-        let curves: Vec<(String, Vec<f64>)> = outcomes
-            .iter()
-            .map(|(n, o)| (n.clone(), o.per_frame.clone()))
-            .collect();
+        let curves: Vec<(String, Vec<f64>)> =
+            outcomes.iter().map(|(n, o)| (n.clone(), o.per_frame.clone())).collect();
         plot::error_curves(
             outdir.join("gapfill_per_frame_error.svg"),
             &curves,
@@ -591,9 +515,8 @@ fn main() -> Res<()> {
             "joint-position error (mm)",
         )?;
         let n = motion.n_frames();
-        let missing: Vec<bool> = (0..n)
-            .map(|t| t >= gap.start && t < gap.start + gap.len)
-            .collect();
+        let missing: Vec<bool> =
+            (0..n).map(|t| t >= gap.start && t < gap.start + gap.len).collect();
         let panels: Vec<(&str, ndarray::ArrayView2<f64>, &[bool])> = outcomes
             .iter()
             .filter(|(n, _)| {
@@ -602,9 +525,7 @@ fn main() -> Res<()> {
                     || n.as_str() == "IDRPPO + dynamics bridge"
             })
             .filter_map(|(n, o)| {
-                o.latent
-                    .as_ref()
-                    .map(|l| (n.as_str(), l.view(), missing.as_slice()))
+                o.latent.as_ref().map(|l| (n.as_str(), l.view(), missing.as_slice()))
             })
             .collect();
         if !panels.is_empty() {
@@ -629,10 +550,7 @@ fn main() -> Res<()> {
             outdir.join("gapfill_sticks.svg"),
             &rows_ref,
             &bones(motion),
-            plot::StickView {
-                horizontal: 2,
-                ..Default::default()
-            },
+            plot::StickView { horizontal: 2, ..Default::default() },
         )?;
     }
     println!(

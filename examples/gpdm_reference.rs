@@ -20,7 +20,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let y = read_csv_matrix(&dir.join("Y_centered.csv"))?;
     let x0 = read_csv_matrix(&dir.join("X0_pca.csv"))?;
-    println!("data: {} frames x {} channels (CMU 07_01), linear algebra: {}", y.nrows(), y.ncols(), idrppo::linalg::backend_name());
+    println!(
+        "data: {} frames x {} channels (CMU 07_01), linear algebra: {}",
+        y.nrows(),
+        y.ncols(),
+        idrppo::linalg::backend_name()
+    );
     let (outer, inner) = (100, 10);
     let gidrm = Gidrm::builder().iterations(outer, inner).tolerance(0.0).build()?;
     let clock = Instant::now();

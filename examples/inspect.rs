@@ -33,10 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     let (label, motion): (String, Motion) = match args.as_slice() {
-        [] => (
-            "generated walk".into(),
-            generate::walk(&GaitParams::walk())?,
-        ),
+        [] => ("generated walk".into(), generate::walk(&GaitParams::walk())?),
         [b] if b.to_ascii_lowercase().ends_with(".bvh") => (b.clone(), bvh::read_bvh(b)?),
         [s, m] => {
             let skel = asf::read_asf(s)?;
@@ -54,16 +51,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("fps:      {}", motion.fps());
     println!("channels: {}", motion.n_channels());
     let (_, sel) = prepare::drop_constant_channels(motion.data(), 1e-9)?;
-    let constant: Vec<&str> = sel
-        .dropped()
-        .iter()
-        .map(|&c| motion.channel_names()[c].as_str())
-        .collect();
-    println!(
-        "constant channels ({}): {}",
-        constant.len(),
-        constant.join(" ")
-    );
+    let constant: Vec<&str> =
+        sel.dropped().iter().map(|&c| motion.channel_names()[c].as_str()).collect();
+    println!("constant channels ({}): {}", constant.len(), constant.join(" "));
     let keep = cycles::trim_frozen_end(motion.data(), 1e-9);
     if keep < motion.n_frames() {
         println!("frozen frames at the end: {}", motion.n_frames() - keep);
@@ -72,10 +62,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for side in [Side::Left, Side::Right] {
         match cycles::find_contacts(&trimmed, side, &ContactParams::default()) {
             Ok(c) => {
-                let lens: Vec<String> = c
-                    .windows(2)
-                    .map(|w| format!("{:.2}", w[1] - w[0]))
-                    .collect();
+                let lens: Vec<String> =
+                    c.windows(2).map(|w| format!("{:.2}", w[1] - w[0])).collect();
                 println!(
                     "{side:?} contacts: {} ; cycle lengths (frames): [{}]",
                     c.len(),

@@ -13,7 +13,9 @@
 
 use std::time::Instant;
 
-use idrppo::eval::{duplicate_frames, mean_joint_error, mean_joint_error_root_relative, Displacement, GapFiller};
+use idrppo::eval::{
+    duplicate_frames, mean_joint_error, mean_joint_error_root_relative, Displacement, GapFiller,
+};
 use idrppo::eval::{LinearInterpolation, ModelChannels, NaturalCubicSpline};
 use idrppo::idrppo::GapPlacement;
 use idrppo::motion::fk::joint_positions_mm;
@@ -56,7 +58,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let test_y1 = walk_ch.select(&test_walk);
     let truth_run = joint_positions_mm(&test_run)?;
 
-    println!("\n{:<34} {:>9} {:>9} {:>7} {:>9} {:>9} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}", "method", "gap mm", "max mm", "dup", "run mm", "run rr", "step1 s", "place s", "step3 s", "g s", "step4 s", "total s");
+    println!(
+        "\n{:<34} {:>9} {:>9} {:>7} {:>9} {:>9} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+        "method",
+        "gap mm",
+        "max mm",
+        "dup",
+        "run mm",
+        "run rr",
+        "step1 s",
+        "place s",
+        "step3 s",
+        "g s",
+        "step4 s",
+        "total s"
+    );
     let variants = [
         ("IDRPPO (paper: projection)", Idrppo::builder()),
         ("IDRNPPO (ablation: no projection)", Idrppo::builder().gap_placement(GapPlacement::None)),
@@ -69,7 +85,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let pred = joint_positions_mm(&filled)?;
         let gap_err = mean_joint_error(pred.view(), truth_walk.view(), Some(&missing))?;
         let per_frame = idrppo::eval::per_frame_joint_error(pred.view(), truth_walk.view())?;
-        let max_err = missing.iter().zip(per_frame.iter()).filter(|(m, _)| **m).map(|(_, e)| *e).fold(0.0, f64::max);
+        let max_err = missing
+            .iter()
+            .zip(per_frame.iter())
+            .filter(|(m, _)| **m)
+            .map(|(_, e)| *e)
+            .fold(0.0, f64::max);
         let gap_frames = pred.slice(s![gap_start - 1..gap_start + gap_len + 1, .., ..]);
         let dup = duplicate_frames(gap_frames, 1.0, Displacement::MaxJoint)?;
         let run_pred = model.transfer(test_y1.view())?;
@@ -95,7 +116,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         if let Some(p) = &r.placement.projection {
             for g in &p.gaps {
-                println!("    projection of frames {}..{}: F {:.4} -> {:.2e} in {} steps", g.gap.start, g.gap.end, g.objective_before, g.objective_after, g.iterations);
+                println!(
+                    "    projection of frames {}..{}: F {:.4} -> {:.2e} in {} steps",
+                    g.gap.start, g.gap.end, g.objective_before, g.objective_after, g.iterations
+                );
             }
         }
         println!(
@@ -115,9 +139,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let pred = joint_positions_mm(&walk_ch.restore(filled.view(), &walk)?)?;
         let gap_err = mean_joint_error(pred.view(), truth_walk.view(), Some(&missing))?;
         let per_frame = idrppo::eval::per_frame_joint_error(pred.view(), truth_walk.view())?;
-        let max_err = missing.iter().zip(per_frame.iter()).filter(|(m, _)| **m).map(|(_, e)| *e).fold(0.0, f64::max);
-        let dup = duplicate_frames(pred.slice(s![gap_start - 1..gap_start + gap_len + 1, .., ..]), 1.0, Displacement::MaxJoint)?;
-        println!("{:<34} {:>9.1} {:>9.1} {:>7.2} {:>9} {:>9} | {:>55.6}", filler.name(), gap_err, max_err, dup.rate, "-", "-", secs);
+        let max_err = missing
+            .iter()
+            .zip(per_frame.iter())
+            .filter(|(m, _)| **m)
+            .map(|(_, e)| *e)
+            .fold(0.0, f64::max);
+        let dup = duplicate_frames(
+            pred.slice(s![gap_start - 1..gap_start + gap_len + 1, .., ..]),
+            1.0,
+            Displacement::MaxJoint,
+        )?;
+        println!(
+            "{:<34} {:>9.1} {:>9.1} {:>7.2} {:>9} {:>9} | {:>55.6}",
+            filler.name(),
+            gap_err,
+            max_err,
+            dup.rate,
+            "-",
+            "-",
+            secs
+        );
     }
     let _ = Axis(0);
     println!("\ncolumns: gap mm = mean joint-position error over the missing frames; dup = share of consecutive gap frames moving < 1 mm;");

@@ -36,10 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         idrppo::shared::shared_path("data/mocap/cmu/35/35.asf"),
         idrppo::shared::shared_path("data/mocap/cmu/35/derived-30fps/35_29.30fps.amc"),
     ) {
-        (Some(a), Some(m)) => (
-            "CMU 35_29".into(),
-            amc::read_amc(m, &asf::read_asf(a)?, 30.0)?,
-        ),
+        (Some(a), Some(m)) => ("CMU 35_29".into(), amc::read_amc(m, &asf::read_asf(a)?, 30.0)?),
         _ => ("generated walk".into(), walk.clone()),
     };
     let wch = ModelChannels::of(&walk, None, 1e-9, true);
@@ -65,16 +62,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "linear algebra: {}; machine: {} logical cores\n",
         idrppo::linalg::backend_name(),
-        std::thread::available_parallelism()
-            .map(|v| v.get())
-            .unwrap_or(1)
+        std::thread::available_parallelism().map(|v| v.get()).unwrap_or(1)
     );
     println!("| budget | method | generate running (s) | generate missing walking frames (s) | error test (s) | gap error (mm) |");
     println!("|---|---|---|---|---|---|");
-    for (budget, s1, s3, s4) in [
-        ("defaults 50x10/20x10/20x10", 50, 20, 20),
-        ("experiments 20x10/10x10/20x10", 20, 10, 20),
-    ] {
+    for (budget, s1, s3, s4) in
+        [("defaults 50x10/20x10/20x10", 50, 20, 20), ("experiments 20x10/10x10/20x10", 20, 10, 20)]
+    {
         for (name, placement) in [
             ("IDRPPO (paper)", GapPlacement::Projection),
             ("IDRNPPO", GapPlacement::None),

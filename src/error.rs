@@ -62,7 +62,9 @@ pub enum Error {
         seg_end: usize,
     },
     /// A Cholesky factorisation failed even after adding the largest allowed jitter.
-    #[error("Cholesky factorisation of {what} ({n}x{n}) failed, even with jitter up to {max_jitter:e}")]
+    #[error(
+        "Cholesky factorisation of {what} ({n}x{n}) failed, even with jitter up to {max_jitter:e}"
+    )]
     NotPositiveDefinite {
         /// Which matrix.
         what: &'static str,

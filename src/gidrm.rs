@@ -699,6 +699,10 @@ fn at_outer(e: Error, outer: usize) -> Error {
     }
 }
 
+/// Weight of the prior `|x|^2 / 2` in [`GidrmModel::project_objective`]: tiny, so it
+/// only matters where the data term is flat (far from every training point).
+pub const PROJECT_PRIOR: f64 = 1e-6;
+
 /// The mean and variance of the mapping f at some latent points.
 #[derive(Debug, Clone)]
 pub struct Prediction {
@@ -843,6 +847,111 @@ impl GidrmModel {
         self.check_latent(x)?;
         let kx = self.hyper.observation.cross(x, self.latent_observed.view());
         Ok(kx.dot(&self.weights_y) + &self.mean)
+    }
+
+    /// The projection objective of one pose `y` (D, caller units) at latent point `x`
+    /// (q), and its gradient in x:
+    ///
+    /// `E(x) = 1/2 sum_d w_d^2 (f(x)_d - y_d)^2 + PROJECT_PRIOR/2 |x|^2`,
+    ///
+    /// with f the mean mapping ([`GidrmModel::predict_mean`]) and w the channel scales
+    /// (the GIDRM's per-channel precisions are proportional to w_d^2, so this is the
+    /// model's own weighting of the channels). The gradient is analytic:
+    /// `df/dx = sum_i (K_Y^-1 Y)_i dk(x, x_i)/dx` with `dk/dx = -beta1 (x - x_i) k(x, x_i)`.
+    /// The tiny prior ([`PROJECT_PRIOR`]) only keeps x from drifting where f is flat
+    /// (far from the training points, where f is the mean pose); it is negligible
+    /// near the data. Exposed for tests and for callers building their own search.
+    pub fn project_objective(&self, x: ArrayView1<'_, f64>, y: ArrayView1<'_, f64>) -> Result<(f64, Array1<f64>)> {
+        self.check_latent(x.insert_axis(Axis(0)))?;
+        self.check_pose(y.insert_axis(Axis(0)), "pose to project")?;
+        let mut g = vec![0.0; x.len()];
+        let yc = &y - &self.mean;
+        let v = self.project_eval(x.as_slice().map(|s| s.to_vec()).unwrap_or_else(|| x.to_vec()).as_slice(), yc.view(), &mut g);
+        Ok((v, Array1::from(g)))
+    }
+
+    fn check_pose(&self, y: ArrayView2<'_, f64>, what: &'static str) -> Result<()> {
+        if y.ncols() != self.n_channels() {
+            return Err(Error::Shape {
+                what,
+                expected: format!("M x {} (the model's channels)", self.n_channels()),
+                got: format!("{}x{}", y.nrows(), y.ncols()),
+            });
+        }
+        crate::error::check_finite(what, y)
+    }
+
+    /// E(x) and its gradient (into `g`) for a centred pose `yc` = y - mean.
+    fn project_eval(&self, x: &[f64], yc: ArrayView1<'_, f64>, g: &mut [f64]) -> f64 {
+        let beta1 = self.hyper.observation.inv_width;
+        let xo = &self.latent_observed;
+        let k: Vec<f64> = xo
+            .rows()
+            .into_iter()
+            .map(|xi| (-0.5 * beta1 * xi.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum::<f64>()).exp())
+            .collect();
+        // f(x) - mean = sum_i k_i A_i, A = K_Y^-1 Y_centred.
+        let mut f = Array1::<f64>::zeros(self.n_channels());
+        for (ki, ai) in k.iter().zip(self.weights_y.rows()) {
+            f.scaled_add(*ki, &ai);
+        }
+        let mut value = 0.0;
+        let mut r = Array1::<f64>::zeros(self.n_channels());
+        for d in 0..r.len() {
+            let e = f[d] - yc[d];
+            let w2 = self.w[d] * self.w[d];
+            value += 0.5 * w2 * e * e;
+            r[d] = w2 * e;
+        }
+        // dE/dx = sum_i (A_i . r) (-beta1) k_i (x - x_i) + prior x.
+        let c = self.weights_y.dot(&r);
+        for (j, gj) in g.iter_mut().enumerate() {
+            *gj = PROJECT_PRIOR * x[j];
+        }
+        for (i, xi) in xo.rows().into_iter().enumerate() {
+            let s = -beta1 * c[i] * k[i];
+            for (j, gj) in g.iter_mut().enumerate() {
+                *gj += s * (x[j] - xi[j]);
+            }
+        }
+        value + 0.5 * PROJECT_PRIOR * x.iter().map(|v| v * v).sum::<f64>()
+    }
+
+    /// Project poses onto the model: for each row y_k of `y` (M x D, caller units), the
+    /// latent point x minimising [`GidrmModel::project_objective`] (the channel-weighted
+    /// squared error between f(x) and y_k, plus a negligible prior), found by the crate's
+    /// L-BFGS with the analytic gradient, at most `iterations` steps from row k of
+    /// `start` (M x q). A local search: the start decides which branch of the latent
+    /// path it lands on (the IDRPPO back-mapping g is a good start, see
+    /// [`crate::Model::transfer_projected`]). The result never has a higher objective
+    /// than its start; `iterations = 0` returns `start`.
+    pub fn project(&self, y: ArrayView2<'_, f64>, start: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
+        self.check_pose(y, "poses to project")?;
+        let q = self.latent_dim();
+        if start.dim() != (y.nrows(), q) {
+            return Err(Error::Shape {
+                what: "projection start",
+                expected: format!("{}x{q} (one latent point per pose)", y.nrows()),
+                got: format!("{}x{}", start.nrows(), start.ncols()),
+            });
+        }
+        crate::error::check_finite("projection start", start)?;
+        let mut out = start.to_owned();
+        if iterations == 0 {
+            return Ok(out);
+        }
+        let mut grad = vec![0.0; q];
+        for (k, yk) in y.rows().into_iter().enumerate() {
+            let yc = &yk - &self.mean;
+            let mut x = start.row(k).to_vec();
+            let mut lbfgs = Lbfgs::new(q, LbfgsSettings::default());
+            lbfgs.minimize(&mut x, &mut grad, iterations, |p, g| Ok(self.project_eval(p, yc.view(), g)))?;
+            if let Some(j) = x.iter().position(|v| !v.is_finite()) {
+                return Err(Error::NonFinite { what: "projected latent points", row: k, col: j });
+            }
+            out.row_mut(k).assign(&Array1::from(x));
+        }
+        Ok(out)
     }
 
     /// Mean pose f(x) at one latent point.

@@ -174,7 +174,9 @@ impl ObservationKernel {
     /// Cross-covariances k(a_i, b_j) between distinct points (no noise term).
     pub fn cross(&self, a: ArrayView2<'_, f64>, b: ArrayView2<'_, f64>) -> Array2<f64> {
         let half = -0.5 * self.inv_width;
-        Array2::from_shape_fn((a.nrows(), b.nrows()), |(i, j)| (half * sq_dist(a.row(i), b.row(j))).exp())
+        Array2::from_shape_fn((a.nrows(), b.nrows()), |(i, j)| {
+            (half * sq_dist(a.row(i), b.row(j))).exp()
+        })
     }
 
     /// k(x, x) including the noise: 1 + 1/beta2.
@@ -217,7 +219,8 @@ impl DynamicsKernel {
         let n = x.nrows();
         let mut r2 = Array2::zeros((n, n));
         fill_sq_dists(x, &mut r2);
-        let (mut k, mut rbf, mut gram) = (Array2::zeros((n, n)), Array2::zeros((n, n)), Array2::zeros((n, n)));
+        let (mut k, mut rbf, mut gram) =
+            (Array2::zeros((n, n)), Array2::zeros((n, n)), Array2::zeros((n, n)));
         self.fill_matrix(x, &r2, &mut k, &mut rbf, &mut gram);
         k
     }
@@ -225,11 +228,9 @@ impl DynamicsKernel {
     /// Cross-covariances k(x, b_j) of one point against the rows of `b` (no noise term).
     pub fn cross_one(&self, x: ArrayView1<'_, f64>, b: ArrayView2<'_, f64>) -> Array1<f64> {
         let half = -0.5 * self.rbf_inv_width;
-        Array1::from_iter(
-            b.rows()
-                .into_iter()
-                .map(|bj| self.rbf_amplitude * (half * sq_dist(x, bj)).exp() + self.linear * x.dot(&bj)),
-        )
+        Array1::from_iter(b.rows().into_iter().map(|bj| {
+            self.rbf_amplitude * (half * sq_dist(x, bj)).exp() + self.linear * x.dot(&bj)
+        }))
     }
 }
 

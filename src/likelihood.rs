@@ -100,7 +100,12 @@ pub struct Layout {
 impl Layout {
     /// Build from N, q, a missing-frame mask (`true` = missing) and segment starts.
     /// Inputs are assumed validated (see `TrainingSet`).
-    pub fn new(n_frames: usize, latent_dim: usize, missing: &[bool], segment_starts: &[usize]) -> Self {
+    pub fn new(
+        n_frames: usize,
+        latent_dim: usize,
+        missing: &[bool],
+        segment_starts: &[usize],
+    ) -> Self {
         let observed = (0..n_frames).filter(|&i| !missing[i]).collect();
         let mut pairs_in = Vec::new();
         let mut pairs_out = Vec::new();
@@ -111,7 +116,14 @@ impl Layout {
                 pairs_out.push(t + 1);
             }
         }
-        Self { n_frames, latent_dim, observed, pairs_in, pairs_out, firsts: segment_starts.to_vec() }
+        Self {
+            n_frames,
+            latent_dim,
+            observed,
+            pairs_in,
+            pairs_out,
+            firsts: segment_starts.to_vec(),
+        }
     }
 }
 
@@ -209,10 +221,18 @@ impl Objective {
             });
         }
         if w.len() != d {
-            return Err(Error::Shape { what: "w", expected: format!("{d}"), got: format!("{}", w.len()) });
+            return Err(Error::Shape {
+                what: "w",
+                expected: format!("{d}"),
+                got: format!("{}", w.len()),
+            });
         }
         if np == 0 || no == 0 {
-            return Err(Error::TooFewFrames { what: "GIDRM objective (observed frames and dynamics pairs)", needed: 2, got: no.min(np + 1) });
+            return Err(Error::TooFewFrames {
+                what: "GIDRM objective (observed frames and dynamics pairs)",
+                needed: 2,
+                got: no.min(np + 1),
+            });
         }
         let mut row_slot = vec![None; n];
         for (k, &r) in free_rows.iter().enumerate() {
@@ -246,7 +266,17 @@ impl Objective {
             max_jitter: 0.0,
         };
         let yw = &y_obs * &w;
-        Ok(Self { layout, settings, y_obs, yw, w, free_rows, row_slot, base_x, ws: RefCell::new(ws) })
+        Ok(Self {
+            layout,
+            settings,
+            y_obs,
+            yw,
+            w,
+            free_rows,
+            row_slot,
+            base_x,
+            ws: RefCell::new(ws),
+        })
     }
 
     /// Length of the parameter vector.
@@ -330,7 +360,11 @@ impl Objective {
     /// The objective value at `theta`; when `grad` is given, also its gradient.
     pub fn evaluate(&self, theta: &[f64], grad: Option<&mut [f64]>) -> Result<f64> {
         if theta.len() != self.n_params() {
-            return Err(Error::Shape { what: "parameter vector", expected: format!("{}", self.n_params()), got: format!("{}", theta.len()) });
+            return Err(Error::Shape {
+                what: "parameter vector",
+                expected: format!("{}", self.n_params()),
+                got: format!("{}", theta.len()),
+            });
         }
         if let Some(i) = theta.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFinite { what: "parameter vector", row: i, col: 0 });
@@ -417,7 +451,8 @@ impl Objective {
             for (i, &r) in lay.observed.iter().enumerate() {
                 let rowsum: f64 = ws.h.row(i).sum();
                 for m in 0..q {
-                    ws.gradx[[r, m]] += -2.0 * beta.inv_width * (rowsum * ws.xo[[i, m]] - ws.hx_o[[i, m]]);
+                    ws.gradx[[r, m]] +=
+                        -2.0 * beta.inv_width * (rowsum * ws.xo[[i, m]] - ws.hx_o[[i, m]]);
                 }
             }
         }
@@ -450,7 +485,8 @@ impl Objective {
             for (k, &r) in lay.pairs_in.iter().enumerate() {
                 let rowsum: f64 = ws.hxx.row(k).sum();
                 for m in 0..q {
-                    ws.gradx[[r, m]] += c_rbf * (rowsum * ws.xin[[k, m]] - ws.hx_in[[k, m]]) + c_lin * ws.gx_in[[k, m]];
+                    ws.gradx[[r, m]] += c_rbf * (rowsum * ws.xin[[k, m]] - ws.hx_in[[k, m]])
+                        + c_lin * ws.gx_in[[k, m]];
                 }
             }
             for (k, &ro) in lay.pairs_out.iter().enumerate() {
@@ -476,7 +512,10 @@ impl Objective {
         grad[off + 1] = g_ln_beta2;
         grad[off + 2..off + N_HYPER].copy_from_slice(&g_ln_alpha);
         if let Some(i) = grad.iter().position(|v| !v.is_finite()) {
-            return Err(Error::Diverged { outer: 0, reason: format!("gradient entry {i} is not finite") });
+            return Err(Error::Diverged {
+                outer: 0,
+                reason: format!("gradient entry {i} is not finite"),
+            });
         }
         Ok(value)
     }

@@ -175,7 +175,11 @@ mod backend {
         if a.is_standard_layout() {
             MatMut::from_row_major_slice_mut(a.as_slice_mut().expect("standard layout"), r, c)
         } else {
-            MatMut::from_column_major_slice_mut(a.as_slice_memory_order_mut().expect("contiguous"), r, c)
+            MatMut::from_column_major_slice_mut(
+                a.as_slice_memory_order_mut().expect("contiguous"),
+                r,
+                c,
+            )
         }
     }
 
@@ -221,7 +225,12 @@ mod backend {
         // The inverse is symmetric: let faer fill the lower triangle of a column-major view
         // of `out` (the upper triangle of a row-major buffer), then mirror it.
         let slice = out.as_slice_memory_order_mut().expect("contiguous");
-        llt::inverse::inverse(MatMut::from_column_major_slice_mut(slice, n, n), view(l), Par::Seq, MemStack::new(&mut buf));
+        llt::inverse::inverse(
+            MatMut::from_column_major_slice_mut(slice, n, n),
+            view(l),
+            Par::Seq,
+            MemStack::new(&mut buf),
+        );
         let upper_filled = out.is_standard_layout();
         for i in 0..n {
             for j in (i + 1)..n {
@@ -236,9 +245,9 @@ mod backend {
 
     pub fn symmetric_eigen_ascending(a: &Array2<f64>) -> Result<(Array1<f64>, Array2<f64>)> {
         let n = a.nrows();
-        let evd = view(a).self_adjoint_eigen(Side::Lower).map_err(|_| Error::NotAvailable(
-            "symmetric eigendecomposition did not converge",
-        ))?;
+        let evd = view(a)
+            .self_adjoint_eigen(Side::Lower)
+            .map_err(|_| Error::NotAvailable("symmetric eigendecomposition did not converge"))?;
         let s = evd.S();
         let u = evd.U();
         let vals = Array1::from_iter((0..n).map(|i| s[i]));
@@ -270,7 +279,8 @@ mod backend {
     pub fn cholesky_solve_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
         l.solve_triangular_inplace(UPLO::Lower, Diag::NonUnit, b)
             .expect("triangular solve with a valid factor");
-        l.t().solve_triangular_inplace(UPLO::Upper, Diag::NonUnit, b)
+        l.t()
+            .solve_triangular_inplace(UPLO::Upper, Diag::NonUnit, b)
             .expect("triangular solve with a valid factor");
     }
 

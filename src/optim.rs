@@ -166,7 +166,18 @@ impl Lbfgs {
                 self.direction(g, &mut d);
                 dphi0 = dot(g, &d);
             }
-            let found = line_search(x, fx, g, &d, dphi0, &st, &mut trial, &mut lo, &mut f, &mut self.evaluations);
+            let found = line_search(
+                x,
+                fx,
+                g,
+                &d,
+                dphi0,
+                &st,
+                &mut trial,
+                &mut lo,
+                &mut f,
+                &mut self.evaluations,
+            );
             let accepted = match found {
                 Some(true) => &trial,
                 Some(false) => &lo,
@@ -190,7 +201,6 @@ impl Lbfgs {
         Ok((fx, iterations, Stop::MaxIterations))
     }
 }
-
 
 /// A trial point of the line search: step, parameters, objective, gradient, slope.
 struct Point {
@@ -296,7 +306,11 @@ where
         let width = hi - lo.step;
         let mut t = if f_hi.is_finite() {
             let denom = 2.0 * (f_hi - lo.f - lo.slope * width);
-            if denom > 0.0 { lo.step - lo.slope * width * width / denom } else { lo.step + 0.5 * width }
+            if denom > 0.0 {
+                lo.step - lo.slope * width * width / denom
+            } else {
+                lo.step + 0.5 * width
+            }
         } else {
             lo.step + 0.2 * width
         };

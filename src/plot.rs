@@ -27,9 +27,7 @@ fn plot_err<E: std::fmt::Display>(path: &Path, e: E) -> Error {
 fn padded_range(values: impl Iterator<Item = f64>, pad: f64) -> Option<(f64, f64)> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if lo > hi {
         return None;
     }
@@ -245,11 +243,7 @@ pub struct StickView {
 
 impl Default for StickView {
     fn default() -> Self {
-        Self {
-            horizontal: 0,
-            vertical: 1,
-            center_joint: Some(0),
-        }
+        Self { horizontal: 0, vertical: 1, center_joint: Some(0) }
     }
 }
 
@@ -296,11 +290,7 @@ pub fn stick_figure_strip(
         }
         for ((row, col, _), x) in fr.indexed_iter() {
             if !x.is_finite() {
-                return Err(Error::NonFinite {
-                    what: "stick figure frames",
-                    row,
-                    col,
-                });
+                return Err(Error::NonFinite { what: "stick figure frames", row, col });
             }
         }
     }
@@ -415,20 +405,15 @@ fn draw_lines<S: AsRef<str>, V: AsRef<[f64]>>(
     y_label: &str,
     markers: bool,
 ) -> Result<()> {
-    let (y0, y1) = padded_range(
-        series.iter().flat_map(|(_, v)| v.as_ref().iter().copied()),
-        0.05,
-    )
-    .ok_or(Error::InvalidParameter {
-        name: "series",
-        value: "no finite value".into(),
-        reason: "nothing to plot",
-    })?;
+    let (y0, y1) = padded_range(series.iter().flat_map(|(_, v)| v.as_ref().iter().copied()), 0.05)
+        .ok_or(Error::InvalidParameter {
+            name: "series",
+            value: "no finite value".into(),
+            reason: "nothing to plot",
+        })?;
     let y0 = if y0 < 0.0
         && y1 > 0.0
-        && series
-            .iter()
-            .all(|(_, v)| v.as_ref().iter().all(|x| !x.is_finite() || *x >= 0.0))
+        && series.iter().all(|(_, v)| v.as_ref().iter().all(|x| !x.is_finite() || *x >= 0.0))
     {
         0.0
     } else {
@@ -437,22 +422,13 @@ fn draw_lines<S: AsRef<str>, V: AsRef<[f64]>>(
     let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut builder = ChartBuilder::on(&root);
-    builder
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60);
+    builder.margin(15).x_label_area_size(40).y_label_area_size(60);
     if !title.is_empty() {
         builder.caption(title, ("sans-serif", 22));
     }
-    let mut chart = builder
-        .build_cartesian_2d(x_range.0..x_range.1, y0..y1)
-        .map_err(|e| plot_err(path, e))?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
+    let mut chart =
+        builder.build_cartesian_2d(x_range.0..x_range.1, y0..y1).map_err(|e| plot_err(path, e))?;
+    chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(|e| plot_err(path, e))?;
     for (i, (label, values)) in series.iter().enumerate() {
         let col = color(i);
         let runs = finite_runs(values.as_ref(), xs);
@@ -506,22 +482,9 @@ pub fn error_curves<S: AsRef<str>, V: AsRef<[f64]>>(
             reason: "at least one series is needed",
         });
     }
-    let n = series
-        .iter()
-        .map(|(_, v)| v.as_ref().len())
-        .max()
-        .unwrap_or(0);
+    let n = series.iter().map(|(_, v)| v.as_ref().len()).max().unwrap_or(0);
     let x_hi = (n.max(2) - 1) as f64;
-    draw_lines(
-        path,
-        series,
-        &|i| i as f64,
-        (0.0, x_hi),
-        title,
-        x_label,
-        y_label,
-        false,
-    )
+    draw_lines(path, series, &|i| i as f64, (0.0, x_hi), title, x_label, y_label, false)
 }
 
 /// Error against gap length: one line with markers per `(method label, values)`,
@@ -542,11 +505,7 @@ pub fn error_vs_length<S: AsRef<str>, V: AsRef<[f64]>>(
     let path = path.as_ref();
     if lengths.is_empty() || methods.is_empty() {
         return Err(Error::InvalidParameter {
-            name: if lengths.is_empty() {
-                "lengths"
-            } else {
-                "methods"
-            },
+            name: if lengths.is_empty() { "lengths" } else { "methods" },
             value: "[]".into(),
             reason: "at least one gap length and one method are needed",
         });

@@ -133,12 +133,7 @@ pub fn find_gaps(missing: &[bool], segment_starts: &[usize]) -> Result<Vec<Gap>>
                 k += 1;
             }
             if start == s || k == e {
-                return Err(Error::GapAtEdge {
-                    start,
-                    end: k,
-                    seg_start: s,
-                    seg_end: e,
-                });
+                return Err(Error::GapAtEdge { start, end: k, seg_start: s, seg_end: e });
             }
             gaps.push(Gap { start, end: k });
         }
@@ -183,17 +178,8 @@ impl ProjectionObjective {
         let ab = &b - &a;
         let len = ab.dot(&ab).sqrt();
         let scale = 1.0 + norm(a).max(norm(b));
-        let u = if len > CHORD_TOL * scale {
-            Some(ab / len)
-        } else {
-            None
-        };
-        Ok(Self {
-            a: a.to_owned(),
-            u,
-            len,
-            c,
-        })
+        let u = if len > CHORD_TOL * scale { Some(ab / len) } else { None };
+        Ok(Self { a: a.to_owned(), u, len, c })
     }
 
     /// `|AB|`.
@@ -358,12 +344,7 @@ pub struct ProjectionParams {
 
 impl Default for ProjectionParams {
     fn default() -> Self {
-        Self {
-            iterations: 100,
-            offset: 0.0,
-            tolerance: 1e-10,
-            step: 0.25,
-        }
+        Self { iterations: 100, offset: 0.0, tolerance: 1e-10, step: 0.25 }
     }
 }
 
@@ -485,8 +466,7 @@ pub fn project_gaps(
                 ),
             });
         }
-        out.slice_mut(ndarray::s![gap.start..gap.end, ..])
-            .assign(&x);
+        out.slice_mut(ndarray::s![gap.start..gap.end, ..]).assign(&x);
         report.gaps.push(GapReport {
             gap,
             objective_before: history[0],

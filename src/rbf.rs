@@ -192,11 +192,7 @@ impl RbfParams {
         let (n, din) = inputs.dim();
         let dout = targets.ncols();
         if n == 0 {
-            return Err(Error::TooFewFrames {
-                what: "RBF fit",
-                needed: 1,
-                got: 0,
-            });
+            return Err(Error::TooFewFrames { what: "RBF fit", needed: 1, got: 0 });
         }
         if targets.nrows() != n {
             return Err(Error::Shape {
@@ -229,15 +225,8 @@ impl RbfParams {
             Width::MedianHeuristic => median_heuristic(dist.view()),
         };
         let cap = self.max_centres.unwrap_or(n).min(n);
-        let sel = select(
-            dist.view(),
-            targets,
-            b,
-            cap,
-            self.bias,
-            self.epsilon,
-            self.dependence_tol,
-        );
+        let sel =
+            select(dist.view(), targets, b, cap, self.bias, self.epsilon, self.dependence_tol);
 
         // Split the solved weights into centre weights and bias.
         let mut centre_rows = Vec::new();
@@ -409,12 +398,7 @@ fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0f64; 4];
     let ca = a.chunks_exact(4);
     let cb = b.chunks_exact(4);
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum();
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| (x - y) * (x - y)).sum();
     for (x, y) in ca.zip(cb) {
         for l in 0..4 {
             let d = x[l] - y[l];
@@ -427,10 +411,7 @@ fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
 /// All pairwise squared distances of the rows of `x` (standard layout), N x N.
 fn pairwise_sq_dist(x: ArrayView2<'_, f64>) -> Array2<f64> {
     let n = x.nrows();
-    let rows: Vec<&[f64]> = x
-        .outer_iter()
-        .map(|r| r.to_slice().unwrap_or(&[]))
-        .collect();
+    let rows: Vec<&[f64]> = x.outer_iter().map(|r| r.to_slice().unwrap_or(&[])).collect();
     let mut d = Array2::zeros((n, n));
     for i in 0..n {
         for j in (i + 1)..n {
@@ -467,10 +448,8 @@ fn median_heuristic(dist: ArrayView2<'_, f64>) -> f64 {
     if med > 0.0 && med.is_finite() {
         return 1.0 / med;
     }
-    let (sum, count) = d
-        .iter()
-        .filter(|&&v| v > 0.0)
-        .fold((0.0, 0usize), |(s, c), &v| (s + v, c + 1));
+    let (sum, count) =
+        d.iter().filter(|&&v| v > 0.0).fold((0.0, 0usize), |(s, c), &v| (s + v, c + 1));
     if count > 0 && sum.is_finite() && sum > 0.0 {
         count as f64 / sum
     } else {
@@ -517,9 +496,8 @@ fn select(
     if bias {
         p[n * n..].fill(1.0);
     }
-    let orig_norm: Vec<f64> = (0..ncand)
-        .map(|j| dot(&p[j * n..(j + 1) * n], &p[j * n..(j + 1) * n]))
-        .collect();
+    let orig_norm: Vec<f64> =
+        (0..ncand).map(|j| dot(&p[j * n..(j + 1) * n], &p[j * n..(j + 1) * n])).collect();
     let mut norm = orig_norm.clone();
 
     // Column-major residual targets.
@@ -572,11 +550,7 @@ fn select(
             }
         }
         let Some((k, _)) = best else {
-            break if n_centres >= cap {
-                StopReason::MaxCentres
-            } else {
-                StopReason::NoCandidates
-            };
+            break if n_centres >= cap { StopReason::MaxCentres } else { StopReason::NoCandidates };
         };
         available[k] = false;
         if k < n {
@@ -623,13 +597,7 @@ fn select(
             w[[i, o]] = v;
         }
     }
-    Selection {
-        columns,
-        weights: w,
-        history,
-        initial_mse,
-        stop_reason,
-    }
+    Selection { columns, weights: w, history, initial_mse, stop_reason }
 }
 
 #[inline]
@@ -637,12 +605,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0f64; 4];
     let ca = a.chunks_exact(4);
     let cb = b.chunks_exact(4);
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
     for (x, y) in ca.zip(cb) {
         for l in 0..4 {
             acc[l] += x[l] * y[l];
@@ -669,10 +632,7 @@ mod tests {
         let x = array![[0.0], [1.0], [3.0]];
         assert!((median_heuristic(pairwise_sq_dist(x.view()).view()) - 0.25).abs() < 1e-15);
         let single = array![[2.0, 3.0]];
-        assert_eq!(
-            median_heuristic(pairwise_sq_dist(single.view()).view()),
-            1.0
-        );
+        assert_eq!(median_heuristic(pairwise_sq_dist(single.view()).view()), 1.0);
         let dup = array![[1.0], [1.0], [1.0]];
         assert_eq!(median_heuristic(pairwise_sq_dist(dup.view()).view()), 1.0);
     }
@@ -681,10 +641,7 @@ mod tests {
     fn bias_only_fits_constant() {
         let x = array![[0.0], [1.0], [2.0], [3.0]];
         let t = array![[5.0], [5.0], [5.0], [5.0]];
-        let net = RbfParams::new()
-            .epsilon(1e-12)
-            .fit(x.view(), t.view())
-            .unwrap();
+        let net = RbfParams::new().epsilon(1e-12).fit(x.view(), t.view()).unwrap();
         assert_eq!(net.selection_order()[0], None);
         assert_eq!(net.n_centres(), 0);
         assert!(net.training_mse() < 1e-20);

@@ -12,10 +12,7 @@ use ndarray::{s, Array2, Array3, Axis};
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
     fn matrix(&mut self, r: usize, c: usize, scale: f64) -> Array2<f64> {
@@ -73,10 +70,7 @@ fn root_relative_puts_root_at_origin_and_keeps_offsets() {
             assert_abs_diff_eq!(r[[t, 4, c]], j[[t, 4, c]] - j[[t, 2, c]], epsilon = 1e-12);
         }
     }
-    assert!(matches!(
-        root_relative(j.view(), 5),
-        Err(Error::InvalidParameter { .. })
-    ));
+    assert!(matches!(root_relative(j.view(), 5), Err(Error::InvalidParameter { .. })));
 }
 
 #[test]
@@ -107,15 +101,9 @@ fn masked_mean_joint_error_uses_selected_frames_only() {
 fn joint_error_shape_and_finiteness_checks() {
     let a = skeleton(5);
     let b = skeleton(6);
-    assert!(matches!(
-        per_frame_joint_error(a.view(), b.view()),
-        Err(Error::Shape { .. })
-    ));
+    assert!(matches!(per_frame_joint_error(a.view(), b.view()), Err(Error::Shape { .. })));
     let two = Array3::<f64>::zeros((5, 5, 2));
-    assert!(matches!(
-        per_frame_joint_error(two.view(), two.view()),
-        Err(Error::Shape { .. })
-    ));
+    assert!(matches!(per_frame_joint_error(two.view(), two.view()), Err(Error::Shape { .. })));
     let mut nan = a.clone();
     nan[[2, 1, 0]] = f64::NAN;
     assert!(matches!(
@@ -157,10 +145,7 @@ fn channel_rms_over_all_and_masked_frames() {
         epsilon = 1e-12
     );
     let wrong = rng.matrix(8, 3, 1.0);
-    assert!(matches!(
-        channel_rms(wrong.view(), truth.view(), None),
-        Err(Error::Shape { .. })
-    ));
+    assert!(matches!(channel_rms(wrong.view(), truth.view(), None), Err(Error::Shape { .. })));
 }
 
 #[test]
@@ -200,16 +185,9 @@ fn duplicate_criterion_max_versus_mean() {
     assert_eq!(mean.rate, 1.0);
     // the same on channels
     let y = Array2::from_shape_fn((5, 4), |(t, c)| if c == 0 { t as f64 } else { 0.0 });
+    assert_eq!(duplicate_frames_channels(y.view(), 0.5, Displacement::MaxJoint).unwrap().rate, 0.0);
     assert_eq!(
-        duplicate_frames_channels(y.view(), 0.5, Displacement::MaxJoint)
-            .unwrap()
-            .rate,
-        0.0
-    );
-    assert_eq!(
-        duplicate_frames_channels(y.view(), 0.5, Displacement::MeanJoint)
-            .unwrap()
-            .rate,
+        duplicate_frames_channels(y.view(), 0.5, Displacement::MeanJoint).unwrap().rate,
         1.0
     );
     assert!(duplicate_frames(j.view(), 0.0, Displacement::MaxJoint).is_err());
@@ -241,11 +219,7 @@ fn cubic_motion_has_constant_jerk() {
         let s = t as f64 / fps;
         offs[[k, a]] + dir[a] * 2.0 * c * s * s * s
     });
-    assert_abs_diff_eq!(
-        jerk_ratio(j2.view(), fps, j.view(), fps).unwrap(),
-        2.0,
-        epsilon = 1e-9
-    );
+    assert_abs_diff_eq!(jerk_ratio(j2.view(), fps, j.view(), fps).unwrap(), 2.0, epsilon = 1e-9);
     // quadratic motion: zero jerk, so it cannot be a reference
     let q = Array3::from_shape_fn((n, 4, 3), |(t, _, _)| (t * t) as f64);
     assert!(mean_jerk(q.view(), fps).unwrap().abs() < 1e-6);
@@ -282,11 +256,7 @@ fn bone_lengths_invariant_under_rigid_motion() {
     let add = d.mapv(|v| v / len * 5.0);
     let mut p3 = st.slice_mut(s![4, 3, ..]);
     p3 += &add;
-    assert_abs_diff_eq!(
-        bone_length_drift(st.view(), &bones).unwrap(),
-        5.0,
-        epsilon = 1e-9
-    );
+    assert_abs_diff_eq!(bone_length_drift(st.view(), &bones).unwrap(), 5.0, epsilon = 1e-9);
     assert!(bone_lengths(j.view(), &[(0, 5)]).is_err());
 }
 
@@ -318,10 +288,7 @@ fn foot_skating_measures_sliding_in_contact_only() {
     let s = foot_skating(j.view(), &[0, 1], fps, &cfg).unwrap();
     assert_eq!(s.mean_speed, 0.0);
     // the vertical axis is a parameter: with Z up (all zero) every foot is in contact
-    let z_up = FootContact {
-        vertical_axis: 2,
-        ..FootContact::default()
-    };
+    let z_up = FootContact { vertical_axis: 2, ..FootContact::default() };
     let s = foot_skating(j.view(), &[0, 1], fps, &z_up).unwrap();
     assert_eq!(s.contact_transitions, 18);
     assert_abs_diff_eq!(s.mean_speed, 50.0 * fps / 2.0, epsilon = 1e-9);
@@ -344,21 +311,10 @@ fn flight_share_counts_frames_with_both_feet_up() {
     let xs = [[0.0; 2]; 8];
     let j = feet(&h, &xs);
     let cfg = FootContact::default();
-    assert_abs_diff_eq!(
-        flight_share(j.view(), &[0, 1], &cfg).unwrap(),
-        3.0 / 8.0,
-        epsilon = 1e-12
-    );
+    assert_abs_diff_eq!(flight_share(j.view(), &[0, 1], &cfg).unwrap(), 3.0 / 8.0, epsilon = 1e-12);
     // with a given floor at 10 (limit 40) only frame 6 is in flight
-    let low = FootContact {
-        floor: Some(10.0),
-        ..FootContact::default()
-    };
-    assert_abs_diff_eq!(
-        flight_share(j.view(), &[0, 1], &low).unwrap(),
-        1.0 / 8.0,
-        epsilon = 1e-12
-    );
+    let low = FootContact { floor: Some(10.0), ..FootContact::default() };
+    assert_abs_diff_eq!(flight_share(j.view(), &[0, 1], &low).unwrap(), 1.0 / 8.0, epsilon = 1e-12);
     let contacts = foot_contacts(j.view(), &[0, 1], &cfg).unwrap();
     assert_eq!(contacts.dim(), (8, 2));
     assert!(contacts[[0, 0]] && !contacts[[1, 0]] && contacts[[1, 1]]);
@@ -382,13 +338,7 @@ fn cadence_from_periodic_contacts() {
     assert_abs_diff_eq!(c.steps_per_second.unwrap(), 6.0, epsilon = 1e-12);
     assert_abs_diff_eq!(c.touchdowns_per_second, 8.0 * fps / 45.0, epsilon = 1e-12);
     // a single touch-down per foot: no interval, no cycle rate
-    let c = cadence(
-        j.slice(s![..12, .., ..]),
-        &[0, 1],
-        fps,
-        &FootContact::default(),
-    )
-    .unwrap();
+    let c = cadence(j.slice(s![..12, .., ..]), &[0, 1], fps, &FootContact::default()).unwrap();
     assert!(c.cycles_per_second.is_none() && c.steps_per_second.is_none());
 }
 
@@ -443,14 +393,8 @@ fn observed_frames_unchanged_and_nan_in_gaps_ignored() {
 fn filler_input_checks() {
     let y = Array2::<f64>::zeros((6, 2));
     for f in fillers() {
-        assert!(matches!(
-            f.fill(y.view(), &[true; 6]),
-            Err(Error::InvalidMask(_))
-        ));
-        assert!(matches!(
-            f.fill(y.view(), &[false; 5]),
-            Err(Error::Shape { .. })
-        ));
+        assert!(matches!(f.fill(y.view(), &[true; 6]), Err(Error::InvalidMask(_))));
+        assert!(matches!(f.fill(y.view(), &[false; 5]), Err(Error::Shape { .. })));
         let mut bad = y.clone();
         bad[[2, 1]] = f64::INFINITY;
         assert!(matches!(
@@ -481,15 +425,11 @@ fn zero_velocity_holds_last_observed_frame() {
 
 #[test]
 fn interpolators_reproduce_linear_motion_and_hold_at_edges() {
-    let y = Array2::from_shape_fn((40, 3), |(t, c)| {
-        5.0 * c as f64 - 1.5 * t as f64 * (c as f64 - 1.0)
-    });
+    let y =
+        Array2::from_shape_fn((40, 3), |(t, c)| 5.0 * c as f64 - 1.5 * t as f64 * (c as f64 - 1.0));
     let missing = mask_from(40, &[0..3, 5..6, 9..20, 24..26, 36..40]);
-    let interps: Vec<Box<dyn GapFiller>> = vec![
-        Box::new(LinearInterpolation),
-        Box::new(NaturalCubicSpline),
-        Box::new(CatmullRom),
-    ];
+    let interps: Vec<Box<dyn GapFiller>> =
+        vec![Box::new(LinearInterpolation), Box::new(NaturalCubicSpline), Box::new(CatmullRom)];
     for f in interps {
         let out = f.fill(y.view(), &missing).unwrap();
         for t in 3..36 {
@@ -589,10 +529,7 @@ fn nearest_frame_returns_the_pair_on_training_inputs() {
     let m = NearestFrame::fit(xi.view(), xii.view()).unwrap();
     let q = &xi.slice(s![7..8, ..]) + 0.01;
     assert_eq!(m.predict(q.view()).unwrap().row(0), xii.row(7));
-    assert!(matches!(
-        m.predict(rng.matrix(2, 5, 1.0).view()),
-        Err(Error::Shape { .. })
-    ));
+    assert!(matches!(m.predict(rng.matrix(2, 5, 1.0).view()), Err(Error::Shape { .. })));
     assert!(matches!(
         NearestFrame::fit(xi.view(), xii.slice(s![..24, ..])),
         Err(Error::Shape { .. })
@@ -668,11 +605,7 @@ fn kernel_ridge_with_tiny_lambda_interpolates_training_pairs() {
     let xii = rng.matrix(20, 4, 50.0);
     let m = KernelRidge::fit(xi.view(), xii.view(), 1e-10).unwrap();
     assert!(m.width() > 0.0);
-    assert_abs_diff_eq!(
-        m.width(),
-        KernelRidge::median_width(xi.view()).unwrap(),
-        epsilon = 0.0
-    );
+    assert_abs_diff_eq!(m.width(), KernelRidge::median_width(xi.view()).unwrap(), epsilon = 0.0);
     let pred = m.predict(xi.view()).unwrap();
     for (p, e) in pred.iter().zip(xii.iter()) {
         assert_abs_diff_eq!(*p, *e, epsilon = 1e-4);
@@ -755,35 +688,19 @@ mod plots {
         });
         let missing = mask_from(n, &[20..30]);
         let p1 = d.join("latent.svg");
-        latent_trajectory(
-            &p1,
-            lat.view(),
-            &missing,
-            "IDRPPO",
-            LatentProjection::First2,
-        )
-        .unwrap();
+        latent_trajectory(&p1, lat.view(), &missing, "IDRPPO", LatentProjection::First2).unwrap();
         assert_svg(&p1);
         let p2 = d.join("latent_side.svg");
         let lat2 = &lat * 0.5;
         latent_trajectories_side_by_side(
             &p2,
-            &[
-                ("IDRPPO", lat.view(), &missing),
-                ("IDRNPPO", lat2.view(), &missing),
-            ],
+            &[("IDRPPO", lat.view(), &missing), ("IDRNPPO", lat2.view(), &missing)],
             LatentProjection::Oblique,
         )
         .unwrap();
         assert_svg(&p2);
         assert!(matches!(
-            latent_trajectory(
-                &p1,
-                lat.view(),
-                &missing[..5],
-                "x",
-                LatentProjection::First2
-            ),
+            latent_trajectory(&p1, lat.view(), &missing[..5], "x", LatentProjection::First2),
             Err(Error::Shape { .. })
         ));
         // an unwritable path is an I/O error
@@ -803,44 +720,27 @@ mod plots {
         let p = d.join("sticks.svg");
         stick_figure_strip(
             &p,
-            &[
-                ("generated", gen.slice(s![..;3, .., ..])),
-                ("true", truth.slice(s![..;3, .., ..])),
-            ],
+            &[("generated", gen.slice(s![..;3, .., ..])), ("true", truth.slice(s![..;3, .., ..]))],
             &bones,
             StickView::default(),
         )
         .unwrap();
         assert_svg(&p);
-        let bad_view = StickView {
-            horizontal: 1,
-            vertical: 1,
-            center_joint: None,
-        };
+        let bad_view = StickView { horizontal: 1, vertical: 1, center_joint: None };
         assert!(stick_figure_strip(&p, &[("t", truth.view())], &bones, bad_view).is_err());
-        assert!(
-            stick_figure_strip(&p, &[("t", truth.view())], &[(0, 9)], StickView::default())
-                .is_err()
-        );
+        assert!(stick_figure_strip(&p, &[("t", truth.view())], &[(0, 9)], StickView::default())
+            .is_err());
     }
 
     #[test]
     fn error_plots_write_svg() {
         let d = out_dir();
-        let mut a: Vec<f64> = (0..50)
-            .map(|t| (t as f64 * 0.1).sin().abs() * 40.0)
-            .collect();
+        let mut a: Vec<f64> = (0..50).map(|t| (t as f64 * 0.1).sin().abs() * 40.0).collect();
         a[10] = f64::NAN; // a gap in the line
         let b: Vec<f64> = (0..50).map(|t| t as f64).collect();
         let p = d.join("curves.svg");
-        error_curves(
-            &p,
-            &[("IDRPPO", a), ("spline", b)],
-            "per-frame error",
-            "frame",
-            "error (mm)",
-        )
-        .unwrap();
+        error_curves(&p, &[("IDRPPO", a), ("spline", b)], "per-frame error", "frame", "error (mm)")
+            .unwrap();
         assert_svg(&p);
         let p2 = d.join("vs_length.svg");
         let lengths = [5, 15, 30, 60];

@@ -43,7 +43,8 @@ fn case() -> impl Strategy<Value = Case> {
                 }
                 // segments of at least 3 frames
                 let segments: Vec<usize> = (0..=nseg).map(|k| k * (n / (nseg + 1))).collect();
-                let segments = if segments.windows(2).all(|w| w[1] - w[0] >= 3) { segments } else { vec![0] };
+                let segments =
+                    if segments.windows(2).all(|w| w[1] - w[0] >= 3) { segments } else { vec![0] };
                 Case { n, d, q, y, x, log_hyper, w, missing, segments, freedom, lambda }
             })
     })

@@ -44,7 +44,11 @@ fn fills_a_gap_with_distinct_frames_and_keeps_observed_frames() {
     let missing = gap_mask(n, start, len);
     let mut y = p.walk.clone();
     y.slice_mut(s![start..start + len, ..]).fill(f64::NAN); // missing rows carry no values
-    let model = quick().build().unwrap().fit(&TrainingSet::new(y.clone()).with_missing(missing.clone()), None).unwrap();
+    let model = quick()
+        .build()
+        .unwrap()
+        .fit(&TrainingSet::new(y.clone()).with_missing(missing.clone()), None)
+        .unwrap();
     let out = model.predict();
     assert_eq!(out.dim(), p.walk.dim());
     for (t, &is_missing) in missing.iter().enumerate() {
@@ -92,7 +96,11 @@ fn the_ablation_skips_the_projection_from_the_same_start() {
 #[test]
 fn transfer_of_training_poses_returns_the_paired_poses() {
     let p = pair(2, 5);
-    let model = quick().build().unwrap().fit(&TrainingSet::new(p.walk.clone()), Some(p.run.view())).unwrap();
+    let model = quick()
+        .build()
+        .unwrap()
+        .fit(&TrainingSet::new(p.walk.clone()), Some(p.run.view()))
+        .unwrap();
     let out = model.transfer(p.walk.view()).unwrap();
     assert_eq!(out.dim(), p.run.dim());
     let spread = p.run.std_axis(ndarray::Axis(0), 0.0).mapv(|v| v * v).mean().unwrap().sqrt();
@@ -130,7 +138,10 @@ fn bad_inputs_give_clear_errors() {
     let short = p.run.slice(s![..n - 3, ..]).to_owned();
     match cfg.fit(&TrainingSet::new(p.walk.clone()), Some(short.view())) {
         Err(Error::Shape { expected, got, .. }) => {
-            assert!(expected.contains(&n.to_string()) && got.contains(&(n - 3).to_string()), "{expected} / {got}");
+            assert!(
+                expected.contains(&n.to_string()) && got.contains(&(n - 3).to_string()),
+                "{expected} / {got}"
+            );
         }
         other => panic!("expected a shape error, got {other:?}"),
     }
@@ -151,7 +162,10 @@ fn bad_inputs_give_clear_errors() {
     // A non-finite type II motion.
     let mut bad = p.run.clone();
     bad[[3, 2]] = f64::INFINITY;
-    assert!(matches!(cfg.fit(&TrainingSet::new(p.walk.clone()), Some(bad.view())), Err(Error::NonFinite { .. })));
+    assert!(matches!(
+        cfg.fit(&TrainingSet::new(p.walk.clone()), Some(bad.view())),
+        Err(Error::NonFinite { .. })
+    ));
     // Invalid settings are caught before any work.
     let invalid = [
         Idrppo::builder().projection_iterations(0).build(),
@@ -184,7 +198,9 @@ fn several_gaps_and_segments() {
     // A gap that starts a segment is an edge gap even in the middle of the data.
     let mut edge = vec![false; 2 * n];
     edge[n..n + 3].fill(true);
-    let data = TrainingSet::new(ndarray::concatenate![ndarray::Axis(0), a.walk, b.walk]).with_missing(edge).with_segments(vec![0, n]);
+    let data = TrainingSet::new(ndarray::concatenate![ndarray::Axis(0), a.walk, b.walk])
+        .with_missing(edge)
+        .with_segments(vec![0, n]);
     assert!(matches!(quick().build().unwrap().fit(&data, None), Err(Error::GapAtEdge { .. })));
 }
 
@@ -210,8 +226,16 @@ fn improved_variant_fills_distinct_frames_that_meet_the_gap_ends() {
     }
     // With the boundary correction the first and last filled frames continue from the
     // observed neighbours about as smoothly as the motion moves in one frame.
-    let typical = (1..n).map(|t| rms(p.walk.slice(s![t - 1..t, ..]), p.walk.slice(s![t..t + 1, ..]))).fold(0.0, f64::max);
+    let typical = (1..n)
+        .map(|t| rms(p.walk.slice(s![t - 1..t, ..]), p.walk.slice(s![t..t + 1, ..])))
+        .fold(0.0, f64::max);
     let entry = rms(out.slice(s![start - 1..start, ..]), out.slice(s![start..start + 1, ..]));
-    let exit = rms(out.slice(s![start + len - 1..start + len, ..]), out.slice(s![start + len..start + len + 1, ..]));
-    assert!(entry < 2.0 * typical && exit < 2.0 * typical, "entry {entry}, exit {exit}, largest real step {typical}");
+    let exit = rms(
+        out.slice(s![start + len - 1..start + len, ..]),
+        out.slice(s![start + len..start + len + 1, ..]),
+    );
+    assert!(
+        entry < 2.0 * typical && exit < 2.0 * typical,
+        "entry {entry}, exit {exit}, largest real step {typical}"
+    );
 }

@@ -32,9 +32,7 @@ fn manifest(root: &Path) -> Vec<(String, String, Option<usize>)> {
 /// `cmu/35/derived-30fps/*.amc`).
 fn skeleton_for(root: &Path, amc_rel: &str) -> PathBuf {
     let parts: Vec<&str> = amc_rel.split('/').collect();
-    root.join(parts[0])
-        .join(parts[1])
-        .join(format!("{}.asf", parts[1]))
+    root.join(parts[0]).join(parts[1]).join(format!("{}.asf", parts[1]))
 }
 
 #[test]
@@ -92,10 +90,7 @@ fn fk_35_01_frame_1_matches_readme_reference() {
         let j = names.iter().position(|n| n == bone).unwrap();
         for d in 0..3 {
             let got = pos[[0, j, d]];
-            assert!(
-                (got - want[d]).abs() < 0.01,
-                "{bone}[{d}]: {got} vs {want:?}"
-            );
+            assert!((got - want[d]).abs() < 0.01, "{bone}[{d}]: {got} vs {want:?}");
         }
     }
     // Millimetres: 56.444 mm per unit.
@@ -121,9 +116,7 @@ fn amc_and_bvh_of_16_15_agree_on_every_4th_frame() {
             continue;
         }
         // A BVH joint sits at the start of the ASF bone of the same name = its parent's end.
-        let ja = skel
-            .joint_index(&joint.name)
-            .unwrap_or_else(|| panic!("{}", joint.name));
+        let ja = skel.joint_index(&joint.name).unwrap_or_else(|| panic!("{}", joint.name));
         let at = skel.joints()[ja].parent.unwrap_or(0);
         compared += 1;
         for f in (0..a.n_frames()).step_by(4) {
@@ -170,12 +163,7 @@ fn bvh_write_read_round_trip_is_exact() {
 fn acclaim_to_bvh_conversion_keeps_joint_positions() {
     let Some(root) = mocap() else { return };
     let skel = asf::read_asf(root.join("cmu/35/35.asf")).unwrap();
-    let m = amc::read_amc(
-        root.join("cmu/35/derived-30fps/35_17.30fps.amc"),
-        &skel,
-        30.0,
-    )
-    .unwrap();
+    let m = amc::read_amc(root.join("cmu/35/derived-30fps/35_17.30fps.amc"), &skel, 30.0).unwrap();
     let b = bvh::acclaim_to_bvh(&m).unwrap();
     let text = bvh::bvh_string(&b).unwrap();
     let b = bvh::parse_bvh(&text, "<memory>", &bvh::BvhOptions::default()).unwrap();
@@ -185,8 +173,7 @@ fn acclaim_to_bvh_conversion_keeps_joint_positions() {
     let mut worst = 0.0f64;
     for (jb, joint) in bskel.joints().iter().enumerate() {
         let at = if joint.end_site {
-            skel.joint_index(joint.name.trim_end_matches("_End"))
-                .unwrap()
+            skel.joint_index(joint.name.trim_end_matches("_End")).unwrap()
         } else {
             let ja = skel.joint_index(&joint.name).unwrap();
             skel.joints()[ja].parent.unwrap_or(0)
@@ -207,12 +194,9 @@ fn cmu_35_cycles_and_frozen_frames() {
     let Some(root) = mocap() else { return };
     let skel = asf::read_asf(root.join("cmu/35/35.asf")).unwrap();
     let d = root.join("cmu/35/derived-30fps");
-    for (trial, lo, hi) in [
-        ("01", 28.0, 45.0),
-        ("29", 28.0, 45.0),
-        ("17", 18.0, 26.0),
-        ("22", 18.0, 26.0),
-    ] {
+    for (trial, lo, hi) in
+        [("01", 28.0, 45.0), ("29", 28.0, 45.0), ("17", 18.0, 26.0), ("22", 18.0, 26.0)]
+    {
         let m = amc::read_amc(d.join(format!("35_{trial}.30fps.amc")), &skel, 30.0).unwrap();
         let keep = cycles::trim_frozen_end(m.data(), 1e-9);
         if trial == "22" {
@@ -223,10 +207,7 @@ fn cmu_35_cycles_and_frozen_frames() {
         assert!(!c.is_empty(), "35_{trial}: no contacts");
         for w in c.windows(2) {
             let len = w[1] - w[0];
-            assert!(
-                len > lo && len < hi,
-                "35_{trial}: cycle length {len} ({c:?})"
-            );
+            assert!(len > lo && len < hi, "35_{trial}: cycle length {len} ({c:?})");
         }
         let cyc = cycles::cut_cycles(&m, &c, 32, Interp::Cubic).unwrap();
         assert_eq!(cyc.len(), c.len().saturating_sub(1));

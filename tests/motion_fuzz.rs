@@ -201,11 +201,7 @@ proptest! {
 
 fn parse_message(e: Error) -> (String, usize, String) {
     match e {
-        Error::Parse {
-            file,
-            line,
-            message,
-        } => (file.display().to_string(), line, message),
+        Error::Parse { file, line, message } => (file.display().to_string(), line, message),
         other => panic!("expected a parse error, got {other}"),
     }
 }
@@ -235,14 +231,9 @@ fn error_messages_name_file_line_and_expectation() {
     // ASF: unknown parent and a cycle.
     let bad = ASF.replace("lfemur ltibia\n", "lknee ltibia\n");
     let (_, l, m) = parse_message(asf::parse_asf(&bad, "s.asf").unwrap_err());
-    assert!(
-        m.contains("unknown parent bone `lknee`") && l > 40,
-        "{l}: {m}"
-    );
-    let bad = ASF.replace(
-        "root lhipjoint\n    lhipjoint lfemur",
-        "ltibia lhipjoint\n    lhipjoint lfemur",
-    );
+    assert!(m.contains("unknown parent bone `lknee`") && l > 40, "{l}: {m}");
+    let bad = ASF
+        .replace("root lhipjoint\n    lhipjoint lfemur", "ltibia lhipjoint\n    lhipjoint lfemur");
     let (_, _, m) = parse_message(asf::parse_asf(&bad, "s.asf").unwrap_err());
     assert!(m.contains("not connected to the root"), "{m}");
     // Truncated ASF.

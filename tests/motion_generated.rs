@@ -21,33 +21,17 @@ fn generated_layout_is_cmu_like() {
     assert_eq!(m.n_frames(), 33 * 4);
     assert_eq!(
         &m.channel_names()[..7],
-        &[
-            "root.TX",
-            "root.TY",
-            "root.TZ",
-            "root.RX",
-            "root.RY",
-            "root.RZ",
-            "lfemur.rx"
-        ]
+        &["root.TX", "root.TY", "root.TZ", "root.RX", "root.RY", "root.RZ", "lfemur.rx"]
     );
     assert_eq!(m.channel_names()[61], "rthumb.rz");
     let speed = GaitParams::walk().speed_mps();
     assert!((speed - 1.4 * 30.0 / 33.0).abs() < 1e-12);
     // Clavicles and fingers are constant, as in CMU 35.
     let (_, sel) = prepare::drop_constant_channels(m.data(), 1e-9).unwrap();
-    let dropped: Vec<String> = sel
-        .dropped()
-        .iter()
-        .map(|&c| m.channel_names()[c].clone())
-        .collect();
+    let dropped: Vec<String> =
+        sel.dropped().iter().map(|&c| m.channel_names()[c].clone()).collect();
     assert!(dropped.contains(&"lfingers.rx".to_string()), "{dropped:?}");
-    assert!(
-        dropped
-            .iter()
-            .all(|d| d.contains("clavicle") || d.contains("fingers")),
-        "{dropped:?}"
-    );
+    assert!(dropped.iter().all(|d| d.contains("clavicle") || d.contains("fingers")), "{dropped:?}");
 }
 
 #[test]
@@ -68,20 +52,13 @@ fn generated_amc_and_bvh_round_trips_are_exact() {
     let skel = m.skeleton().unwrap();
     for (jb, joint) in back.skeleton().unwrap().joints().iter().enumerate() {
         let at = if joint.end_site {
-            skel.joint_index(joint.name.trim_end_matches("_End"))
-                .unwrap()
+            skel.joint_index(joint.name.trim_end_matches("_End")).unwrap()
         } else {
-            skel.joints()[skel.joint_index(&joint.name).unwrap()]
-                .parent
-                .unwrap_or(0)
+            skel.joints()[skel.joint_index(&joint.name).unwrap()].parent.unwrap_or(0)
         };
         for f in 0..m.n_frames() {
             for d in 0..3 {
-                assert!(
-                    (pa[[f, at, d]] - pb[[f, jb, d]]).abs() < 1e-6,
-                    "{}",
-                    joint.name
-                );
+                assert!((pa[[f, at, d]] - pb[[f, jb, d]]).abs() < 1e-6, "{}", joint.name);
             }
         }
     }
@@ -98,11 +75,7 @@ fn cycle_cutting_finds_the_generated_cycle_length() {
             assert!(c.len() >= 4, "{:?} {side:?}: contacts {c:?}", p.kind);
             for w in c.windows(2) {
                 let len = w[1] - w[0];
-                assert!(
-                    (len - p.cycle_frames as f64).abs() < 1e-6,
-                    "{:?}: {c:?}",
-                    p.kind
-                );
+                assert!((len - p.cycle_frames as f64).abs() < 1e-6, "{:?}: {c:?}", p.kind);
             }
             let cyc = cycles::cut_cycles(&m, &c, 40, Interp::Cubic).unwrap();
             assert_eq!(cyc.len(), c.len() - 1);
@@ -130,11 +103,7 @@ fn run_has_flight_phase_and_walk_has_none() {
     let r = generate::run(&GaitParams::run()).unwrap();
     let hw = generate::foot_heights_mm(&w).unwrap();
     let hr = generate::foot_heights_mm(&r).unwrap();
-    let low_w = hw
-        .rows()
-        .into_iter()
-        .map(|r| r[0].min(r[1]))
-        .fold(f64::NEG_INFINITY, f64::max);
+    let low_w = hw.rows().into_iter().map(|r| r[0].min(r[1])).fold(f64::NEG_INFINITY, f64::max);
     let pen_w = hw.iter().cloned().fold(f64::INFINITY, f64::min);
     assert!(low_w < 15.0, "walk: the lower foot rises to {low_w} mm");
     assert!(pen_w > -15.0, "walk: a foot sinks to {pen_w} mm");
@@ -142,11 +111,7 @@ fn run_has_flight_phase_and_walk_has_none() {
     assert!(fw.iter().all(|f| !f), "walk has no flight");
     let fr = generate::flight_frames(&r, 20.0).unwrap();
     let n_flight = fr.iter().filter(|f| **f).count();
-    assert!(
-        n_flight >= r.n_frames() / 10,
-        "run flight frames: {n_flight} of {}",
-        r.n_frames()
-    );
+    assert!(n_flight >= r.n_frames() / 10, "run flight frames: {n_flight} of {}", r.n_frames());
     let _ = hr;
 }
 

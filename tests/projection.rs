@@ -33,11 +33,7 @@ fn find_gaps_basic() {
     let gaps = find_gaps(&missing, &[]).unwrap();
     assert_eq!(
         gaps,
-        vec![
-            Gap { start: 3, end: 6 },
-            Gap { start: 10, end: 11 },
-            Gap { start: 15, end: 17 }
-        ]
+        vec![Gap { start: 3, end: 6 }, Gap { start: 10, end: 11 }, Gap { start: 15, end: 17 }]
     );
     assert_eq!(gaps[0].len(), 3);
     // Same with two segments 0..12, 12..20.
@@ -50,48 +46,25 @@ fn find_gaps_basic() {
 fn gaps_at_edges_are_errors() {
     let mut m = vec![false; 10];
     m[0] = true;
-    assert!(matches!(
-        find_gaps(&m, &[0]),
-        Err(Error::GapAtEdge {
-            start: 0,
-            end: 1,
-            ..
-        })
-    ));
+    assert!(matches!(find_gaps(&m, &[0]), Err(Error::GapAtEdge { start: 0, end: 1, .. })));
     let mut m = vec![false; 10];
     m[8] = true;
     m[9] = true;
-    assert!(matches!(
-        find_gaps(&m, &[]),
-        Err(Error::GapAtEdge {
-            start: 8,
-            end: 10,
-            ..
-        })
-    ));
+    assert!(matches!(find_gaps(&m, &[]), Err(Error::GapAtEdge { start: 8, end: 10, .. })));
     // A gap ending at a segment boundary (frame 5 is the last of segment 0..6).
     let mut m = vec![false; 12];
     m[4] = true;
     m[5] = true;
     assert!(matches!(
         find_gaps(&m, &[0, 6]),
-        Err(Error::GapAtEdge {
-            start: 4,
-            end: 6,
-            seg_start: 0,
-            seg_end: 6
-        })
+        Err(Error::GapAtEdge { start: 4, end: 6, seg_start: 0, seg_end: 6 })
     ));
     // A gap starting at a segment start.
     let mut m = vec![false; 12];
     m[6] = true;
     assert!(matches!(
         find_gaps(&m, &[0, 6]),
-        Err(Error::GapAtEdge {
-            seg_start: 6,
-            seg_end: 12,
-            ..
-        })
+        Err(Error::GapAtEdge { seg_start: 6, seg_end: 12, .. })
     ));
     // project_gaps reports it too.
     let x = sequence(10, 2);
@@ -107,41 +80,20 @@ fn gaps_at_edges_are_errors() {
 fn bad_masks_and_params() {
     let m = vec![false; 10];
     assert!(matches!(find_gaps(&m, &[1]), Err(Error::InvalidMask(_))));
-    assert!(matches!(
-        find_gaps(&m, &[0, 5, 5]),
-        Err(Error::InvalidMask(_))
-    ));
-    assert!(matches!(
-        find_gaps(&m, &[0, 10]),
-        Err(Error::InvalidMask(_))
-    ));
+    assert!(matches!(find_gaps(&m, &[0, 5, 5]), Err(Error::InvalidMask(_))));
+    assert!(matches!(find_gaps(&m, &[0, 10]), Err(Error::InvalidMask(_))));
     let x = sequence(10, 2);
     assert!(matches!(
         project_gaps(x.view(), &m[..9], &[], &ProjectionParams::default()),
         Err(Error::InvalidMask(_))
     ));
     for p in [
-        ProjectionParams {
-            offset: -1.0,
-            ..Default::default()
-        },
-        ProjectionParams {
-            step: 0.0,
-            ..Default::default()
-        },
-        ProjectionParams {
-            step: 0.6,
-            ..Default::default()
-        },
-        ProjectionParams {
-            tolerance: f64::NAN,
-            ..Default::default()
-        },
+        ProjectionParams { offset: -1.0, ..Default::default() },
+        ProjectionParams { step: 0.0, ..Default::default() },
+        ProjectionParams { step: 0.6, ..Default::default() },
+        ProjectionParams { tolerance: f64::NAN, ..Default::default() },
     ] {
-        assert!(matches!(
-            project_gaps(x.view(), &m, &[], &p),
-            Err(Error::InvalidParameter { .. })
-        ));
+        assert!(matches!(project_gaps(x.view(), &m, &[], &p), Err(Error::InvalidParameter { .. })));
     }
     let mut xn = x.clone();
     xn[[2, 1]] = f64::NAN;
@@ -151,19 +103,13 @@ fn bad_masks_and_params() {
     ));
     let a = array![0.0, 0.0];
     let b = array![1.0, 0.0, 0.0];
-    assert!(matches!(
-        ProjectionObjective::new(a.view(), b.view(), 0.0),
-        Err(Error::Shape { .. })
-    ));
+    assert!(matches!(ProjectionObjective::new(a.view(), b.view(), 0.0), Err(Error::Shape { .. })));
     assert!(matches!(
         ProjectionObjective::new(a.view(), a.view(), -0.5),
         Err(Error::InvalidParameter { .. })
     ));
     let obj = ProjectionObjective::new(a.view(), a.view(), 0.5).unwrap();
-    assert!(matches!(
-        obj.value(Array2::zeros((3, 3)).view()),
-        Err(Error::Shape { .. })
-    ));
+    assert!(matches!(obj.value(Array2::zeros((3, 3)).view()), Err(Error::Shape { .. })));
 }
 
 #[test]
@@ -174,12 +120,7 @@ fn c_zero_puts_points_evenly_on_segment() {
     for m in missing.iter_mut().take(20).skip(8) {
         *m = true;
     }
-    let params = ProjectionParams {
-        iterations: 200,
-        offset: 0.0,
-        tolerance: 1e-12,
-        step: 0.25,
-    };
+    let params = ProjectionParams { iterations: 200, offset: 0.0, tolerance: 1e-12, step: 0.25 };
     let (out, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
     assert_eq!(rep.gaps.len(), 1);
     let a = x.row(7);
@@ -211,12 +152,7 @@ fn c_positive_satisfies_eqs_13_14() {
         *m = true;
     }
     let c = 0.8;
-    let params = ProjectionParams {
-        iterations: 100,
-        offset: c,
-        tolerance: 1e-12,
-        step: 0.25,
-    };
+    let params = ProjectionParams { iterations: 100, offset: c, tolerance: 1e-12, step: 0.25 };
     let (out, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
     let obj = ProjectionObjective::new(x.row(9), x.row(25), c).unwrap();
     check_solution(&obj, &out.slice(s![10..25, ..]).to_owned(), 1e-9);
@@ -240,12 +176,7 @@ fn objective_never_rises() {
     }
     for step in [0.05, 0.25, 0.5] {
         for c in [0.0, 1.5] {
-            let params = ProjectionParams {
-                iterations: 50,
-                offset: c,
-                tolerance: 0.0,
-                step,
-            };
+            let params = ProjectionParams { iterations: 50, offset: c, tolerance: 0.0, step };
             let (_, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
             let h = &rep.gaps[0].objective_history;
             assert_eq!(h.len(), rep.gaps[0].iterations + 1);
@@ -267,10 +198,7 @@ fn zero_iterations_change_nothing() {
     let x = sequence(12, 2);
     let mut missing = vec![false; 12];
     missing[5] = true;
-    let params = ProjectionParams {
-        iterations: 0,
-        ..Default::default()
-    };
+    let params = ProjectionParams { iterations: 0, ..Default::default() };
     let (out, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
     assert_eq!(out, x);
     assert_eq!(rep.gaps[0].iterations, 0);
@@ -296,12 +224,7 @@ fn zero_length_chord() {
         *m = true;
     }
     for c in [0.0, 2.0] {
-        let params = ProjectionParams {
-            iterations: 200,
-            offset: c,
-            tolerance: 1e-12,
-            step: 0.25,
-        };
+        let params = ProjectionParams { iterations: 200, offset: c, tolerance: 1e-12, step: 0.25 };
         let (out, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
         assert!(rep.gaps[0].degenerate);
         assert!(out.iter().all(|v| v.is_finite()));
@@ -334,12 +257,7 @@ fn point_on_line_with_offset_moves_off_it() {
     let mut missing = vec![false; n];
     missing[3] = true;
     missing[4] = true;
-    let params = ProjectionParams {
-        iterations: 100,
-        offset: 0.9,
-        tolerance: 1e-12,
-        step: 0.25,
-    };
+    let params = ProjectionParams { iterations: 100, offset: 0.9, tolerance: 1e-12, step: 0.25 };
     let (out, _) = project_gaps(x.view(), &missing, &[], &params).unwrap();
     let obj = ProjectionObjective::new(x.row(2), x.row(5), 0.9).unwrap();
     check_solution(&obj, &out.slice(s![3..5, ..]).to_owned(), 1e-9);
@@ -358,12 +276,7 @@ fn several_gaps_and_segments() {
     }
     let segs = [0, 10, 27];
     let c = 0.3;
-    let params = ProjectionParams {
-        iterations: 100,
-        offset: c,
-        tolerance: 1e-12,
-        step: 0.5,
-    };
+    let params = ProjectionParams { iterations: 100, offset: c, tolerance: 1e-12, step: 0.5 };
     let (out, rep) = project_gaps(x.view(), &missing, &segs, &params).unwrap();
     assert_eq!(rep.gaps.len(), gaps.len());
     for (r, &(s0, e0)) in rep.gaps.iter().zip(&gaps) {

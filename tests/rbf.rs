@@ -27,9 +27,7 @@ fn mse(a: &Array2<f64>, b: &Array2<f64>) -> f64 {
 fn solve(mut a: Array2<f64>, mut b: Array2<f64>) -> Array2<f64> {
     let n = a.nrows();
     for c in 0..n {
-        let piv = (c..n)
-            .max_by(|&i, &j| a[[i, c]].abs().total_cmp(&a[[j, c]].abs()))
-            .unwrap();
+        let piv = (c..n).max_by(|&i, &j| a[[i, c]].abs().total_cmp(&a[[j, c]].abs())).unwrap();
         for k in 0..n {
             a.swap([c, k], [piv, k]);
         }
@@ -76,10 +74,7 @@ fn interpolates_with_all_centres() {
 #[test]
 fn interpolates_with_bias_and_median_width() {
     let (x, y) = curve(30, 6, 2);
-    let net = RbfParams::new()
-        .epsilon(0.0)
-        .fit(x.view(), y.view())
-        .unwrap();
+    let net = RbfParams::new().epsilon(0.0).fit(x.view(), y.view()).unwrap();
     assert!(net.width() > 0.0);
     let pred = net.predict(x.view()).unwrap();
     let err = (&pred - &y).mapv(f64::abs).fold(0.0f64, |m, &v| m.max(v));
@@ -103,12 +98,7 @@ fn matches_direct_least_squares() {
     // Design matrix with the selected columns in selection order.
     let phi = Array2::from_shape_fn((20, order.len()), |(k, j)| match order[j] {
         Some(c) => {
-            let d: f64 = x
-                .row(k)
-                .iter()
-                .zip(x.row(c))
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum();
+            let d: f64 = x.row(k).iter().zip(x.row(c)).map(|(a, b)| (a - b) * (a - b)).sum();
             (-b * d).exp()
         }
         None => 1.0,
@@ -126,9 +116,7 @@ fn matches_direct_least_squares() {
             None => w_net.row_mut(j).assign(net.bias().unwrap()),
         }
     }
-    let diff = (&w_net - &w_ls)
-        .mapv(f64::abs)
-        .fold(0.0f64, |m, &v| m.max(v));
+    let diff = (&w_net - &w_ls).mapv(f64::abs).fold(0.0f64, |m, &v| m.max(v));
     let scale = w_ls.mapv(f64::abs).fold(0.0f64, |m, &v| m.max(v));
     assert!(diff < 1e-6 * (1.0 + scale), "weights differ by {diff}");
     let fitted = phi.dot(&w_ls);
@@ -139,10 +127,7 @@ fn matches_direct_least_squares() {
 fn stops_at_epsilon() {
     let (x, y) = curve(40, 3, 2);
     let eps = 1e-3;
-    let net = RbfParams::new()
-        .epsilon(eps)
-        .fit(x.view(), y.view())
-        .unwrap();
+    let net = RbfParams::new().epsilon(eps).fit(x.view(), y.view()).unwrap();
     let h = net.error_history();
     assert!(net.training_mse() < eps);
     // All steps but the last were at or above epsilon.
@@ -155,10 +140,7 @@ fn stops_at_epsilon() {
 #[test]
 fn predict_one_matches_predict() {
     let (x, y) = curve(15, 3, 2);
-    let net = RbfParams::new()
-        .epsilon(1e-4)
-        .fit(x.view(), y.view())
-        .unwrap();
+    let net = RbfParams::new().epsilon(1e-4).fit(x.view(), y.view()).unwrap();
     let all = net.predict(x.view()).unwrap();
     for k in 0..15 {
         let one = net.predict_one(x.row(k)).unwrap();
@@ -172,10 +154,7 @@ fn predict_one_matches_predict() {
 fn single_row() {
     let x = array![[1.0, 2.0]];
     let y = array![[3.0]];
-    let net = RbfParams::new()
-        .epsilon(0.0)
-        .fit(x.view(), y.view())
-        .unwrap();
+    let net = RbfParams::new().epsilon(0.0).fit(x.view(), y.view()).unwrap();
     assert!(net.training_mse() < 1e-20);
     let p = net.predict(x.view()).unwrap();
     assert!((p[[0, 0]] - 3.0).abs() < 1e-12);
@@ -200,27 +179,15 @@ fn duplicate_rows_are_skipped() {
 fn bad_inputs_give_errors() {
     let (x, y) = curve(10, 2, 2);
     let p = RbfParams::new();
-    assert!(matches!(
-        p.fit(x.view(), y.slice(ndarray::s![..9, ..])),
-        Err(Error::Shape { .. })
-    ));
+    assert!(matches!(p.fit(x.view(), y.slice(ndarray::s![..9, ..])), Err(Error::Shape { .. })));
     let empty = Array2::<f64>::zeros((0, 2));
-    assert!(matches!(
-        p.fit(empty.view(), empty.view()),
-        Err(Error::TooFewFrames { .. })
-    ));
+    assert!(matches!(p.fit(empty.view(), empty.view()), Err(Error::TooFewFrames { .. })));
     let mut xn = x.clone();
     xn[[3, 1]] = f64::NAN;
-    assert!(matches!(
-        p.fit(xn.view(), y.view()),
-        Err(Error::NonFinite { row: 3, col: 1, .. })
-    ));
+    assert!(matches!(p.fit(xn.view(), y.view()), Err(Error::NonFinite { row: 3, col: 1, .. })));
     let mut yn = y.clone();
     yn[[2, 0]] = f64::INFINITY;
-    assert!(matches!(
-        p.fit(x.view(), yn.view()),
-        Err(Error::NonFinite { .. })
-    ));
+    assert!(matches!(p.fit(x.view(), yn.view()), Err(Error::NonFinite { .. })));
     for bad in [
         RbfParams::new().epsilon(-1.0),
         RbfParams::new().epsilon(f64::NAN),
@@ -229,36 +196,21 @@ fn bad_inputs_give_errors() {
         RbfParams::new().max_centres(0),
         RbfParams::new().dependence_tol(1.0),
     ] {
-        assert!(matches!(
-            bad.fit(x.view(), y.view()),
-            Err(Error::InvalidParameter { .. })
-        ));
+        assert!(matches!(bad.fit(x.view(), y.view()), Err(Error::InvalidParameter { .. })));
     }
     let net = p.fit(x.view(), y.view()).unwrap();
     let wrong = Array2::<f64>::zeros((3, 5));
-    assert!(matches!(
-        net.predict(wrong.view()),
-        Err(Error::Shape { .. })
-    ));
-    assert!(matches!(
-        net.predict_one(Array1::zeros(1).view()),
-        Err(Error::Shape { .. })
-    ));
+    assert!(matches!(net.predict(wrong.view()), Err(Error::Shape { .. })));
+    assert!(matches!(net.predict_one(Array1::zeros(1).view()), Err(Error::Shape { .. })));
     let nan = Array1::from(vec![f64::NAN, 0.0]);
-    assert!(matches!(
-        net.predict_one(nan.view()),
-        Err(Error::NonFinite { .. })
-    ));
+    assert!(matches!(net.predict_one(nan.view()), Err(Error::NonFinite { .. })));
 }
 
 #[cfg(feature = "serde")]
 #[test]
 fn serde_round_trip() {
     let (x, y) = curve(12, 2, 2);
-    let net = RbfParams::new()
-        .epsilon(1e-5)
-        .fit(x.view(), y.view())
-        .unwrap();
+    let net = RbfParams::new().epsilon(1e-5).fit(x.view(), y.view()).unwrap();
     let s = serde_json::to_string(&net).unwrap();
     let back: idrppo::rbf::RbfNetwork = serde_json::from_str(&s).unwrap();
     let a = net.predict(x.view()).unwrap();

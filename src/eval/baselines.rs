@@ -56,11 +56,7 @@ fn observed_frames(y: &ArrayView2<'_, f64>, missing: &[bool]) -> Result<Vec<usiz
     for &t in &obs {
         for (col, v) in y.row(t).iter().enumerate() {
             if !v.is_finite() {
-                return Err(Error::NonFinite {
-                    what: "observed frame",
-                    row: t,
-                    col,
-                });
+                return Err(Error::NonFinite { what: "observed frame", row: t, col });
             }
         }
     }
@@ -333,11 +329,7 @@ fn check_pairs(train_i: &ArrayView2<'_, f64>, train_ii: &ArrayView2<'_, f64>) ->
         });
     }
     if train_i.nrows() == 0 {
-        return Err(Error::TooFewFrames {
-            what: "pose map training pairs",
-            needed: 1,
-            got: 0,
-        });
+        return Err(Error::TooFewFrames { what: "pose map training pairs", needed: 1, got: 0 });
     }
     if train_i.ncols() == 0 || train_ii.ncols() == 0 {
         return Err(Error::Shape {
@@ -373,8 +365,7 @@ fn check_lambda(lambda: f64) -> Result<()> {
 }
 
 fn column_means(a: &ArrayView2<'_, f64>) -> Array1<f64> {
-    a.mean_axis(Axis(0))
-        .unwrap_or_else(|| Array1::zeros(a.ncols()))
+    a.mean_axis(Axis(0)).unwrap_or_else(|| Array1::zeros(a.ncols()))
 }
 
 /// Nearest frame: the training type I frame nearest to the input (Euclidean
@@ -415,12 +406,7 @@ impl NearestFrame {
             let mean = column_means(&train_i);
             let n = train_i.nrows() as f64;
             let inv = Array1::from_iter((0..d).map(|c| {
-                let var = train_i
-                    .column(c)
-                    .iter()
-                    .map(|v| (v - mean[c]).powi(2))
-                    .sum::<f64>()
-                    / n;
+                let var = train_i.column(c).iter().map(|v| (v - mean[c]).powi(2)).sum::<f64>() / n;
                 let sd = var.sqrt();
                 if sd > 1e-12 * (1.0 + mean[c].abs()) {
                     1.0 / sd
@@ -437,12 +423,7 @@ impl NearestFrame {
             row -= &mean;
             row *= &inv_scale;
         }
-        Ok(Self {
-            train_i: scaled,
-            train_ii: train_ii.to_owned(),
-            mean,
-            inv_scale,
-        })
+        Ok(Self { train_i: scaled, train_ii: train_ii.to_owned(), mean, inv_scale })
     }
 
     /// Index of the nearest training frame for each row of `x`.
@@ -529,18 +510,9 @@ impl PcaRidge {
         let l = cholesky_jitter(a.view(), "PCA ridge system")?;
         let b = cholesky_solve(&l, z.t().dot(&yc).view()); // k x d_ii
         let total: f64 = vals.iter().map(|v| v.max(0.0)).sum();
-        let explained = if total > 0.0 {
-            vals.mapv(|v| v.max(0.0) / total)
-        } else {
-            Array1::zeros(vals.len())
-        };
-        Ok(Self {
-            mean_i,
-            mean_ii,
-            map: w.dot(&b),
-            k,
-            explained,
-        })
+        let explained =
+            if total > 0.0 { vals.mapv(|v| v.max(0.0) / total) } else { Array1::zeros(vals.len()) };
+        Ok(Self { mean_i, mean_ii, map: w.dot(&b), k, explained })
     }
 
     /// The number of principal components used.
@@ -664,12 +636,7 @@ impl KernelRidge {
         let yc = &train_ii - &mean_ii;
         let l = cholesky_jitter(k.view(), "kernel ridge system")?;
         let alpha = cholesky_solve(&l, yc.view());
-        Ok(Self {
-            train_i: train_i.to_owned(),
-            alpha,
-            mean_ii,
-            width,
-        })
+        Ok(Self { train_i: train_i.to_owned(), alpha, mean_ii, width })
     }
 
     /// The RBF width used.

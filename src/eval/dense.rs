@@ -10,16 +10,9 @@ use crate::error::{Error, Result};
 /// mean diagonal) when plain factorisation fails.
 pub(crate) fn cholesky_jitter(a: ArrayView2<'_, f64>, what: &'static str) -> Result<Array2<f64>> {
     let n = a.nrows();
-    let mean_diag = if n > 0 {
-        (0..n).map(|i| a[[i, i]].abs()).sum::<f64>() / n as f64
-    } else {
-        0.0
-    };
-    let scale = if mean_diag > 0.0 && mean_diag.is_finite() {
-        mean_diag
-    } else {
-        1.0
-    };
+    let mean_diag =
+        if n > 0 { (0..n).map(|i| a[[i, i]].abs()).sum::<f64>() / n as f64 } else { 0.0 };
+    let scale = if mean_diag > 0.0 && mean_diag.is_finite() { mean_diag } else { 1.0 };
     if let Some(l) = cholesky(a, 0.0) {
         return Ok(l);
     }
@@ -31,11 +24,7 @@ pub(crate) fn cholesky_jitter(a: ArrayView2<'_, f64>, what: &'static str) -> Res
         }
         jitter *= 10.0;
     }
-    Err(Error::NotPositiveDefinite {
-        what,
-        n,
-        max_jitter,
-    })
+    Err(Error::NotPositiveDefinite { what, n, max_jitter })
 }
 
 fn cholesky(a: ArrayView2<'_, f64>, jitter: f64) -> Option<Array2<f64>> {

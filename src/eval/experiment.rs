@@ -23,7 +23,12 @@ pub struct ModelChannels {
 impl ModelChannels {
     /// Channels of `motion` (frames `rows`, all when `None`) whose range exceeds
     /// `tolerance`, without `root.TX` / `root.TZ` when `drop_root_horizontal`.
-    pub fn of(motion: &Motion, rows: Option<&[usize]>, tolerance: f64, drop_root_horizontal: bool) -> Self {
+    pub fn of(
+        motion: &Motion,
+        rows: Option<&[usize]>,
+        tolerance: f64,
+        drop_root_horizontal: bool,
+    ) -> Self {
         let data = motion.data();
         let names = motion.channel_names();
         let kept = (0..data.ncols())
@@ -37,7 +42,9 @@ impl ModelChannels {
                     Some(r) => r.iter().map(|&i| col[i]).collect(),
                     None => col.to_vec(),
                 };
-                let (lo, hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+                let (lo, hi) = vals
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
                 hi - lo > tolerance
             })
             .collect();

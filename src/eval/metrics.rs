@@ -21,11 +21,7 @@ fn shape3(a: &ArrayView3<'_, f64>) -> String {
 /// Check a `frames x joints x 3` array: last axis 3, all values finite.
 fn check_joints(what: &'static str, a: &ArrayView3<'_, f64>) -> Result<()> {
     if a.dim().2 != 3 {
-        return Err(Error::Shape {
-            what,
-            expected: "frames x joints x 3".into(),
-            got: shape3(a),
-        });
+        return Err(Error::Shape { what, expected: "frames x joints x 3".into(), got: shape3(a) });
     }
     for ((row, col, _), v) in a.indexed_iter() {
         if !v.is_finite() {
@@ -37,11 +33,7 @@ fn check_joints(what: &'static str, a: &ArrayView3<'_, f64>) -> Result<()> {
 
 fn check_same3(what: &'static str, a: &ArrayView3<'_, f64>, b: &ArrayView3<'_, f64>) -> Result<()> {
     if a.dim() != b.dim() {
-        return Err(Error::Shape {
-            what,
-            expected: shape3(b),
-            got: shape3(a),
-        });
+        return Err(Error::Shape { what, expected: shape3(b), got: shape3(a) });
     }
     Ok(())
 }
@@ -114,11 +106,7 @@ fn masked_mean(v: &Array1<f64>, mask: Option<&[bool]>) -> Result<f64> {
             .fold((0.0, 0usize), |(s, n), (x, _)| (s + x, n + 1)),
     };
     if n == 0 {
-        return Err(Error::TooFewFrames {
-            what: "mean over selected frames",
-            needed: 1,
-            got: 0,
-        });
+        return Err(Error::TooFewFrames { what: "mean over selected frames", needed: 1, got: 0 });
     }
     Ok(sum / n as f64)
 }
@@ -261,41 +249,22 @@ pub struct ErrorSummary {
 /// infinite values (reported at row = index, column 0).
 pub fn summarize(values: &[f64]) -> Result<ErrorSummary> {
     if values.is_empty() {
-        return Err(Error::TooFewFrames {
-            what: "summary statistics",
-            needed: 1,
-            got: 0,
-        });
+        return Err(Error::TooFewFrames { what: "summary statistics", needed: 1, got: 0 });
     }
     if let Some(row) = values.iter().position(|v| !v.is_finite()) {
-        return Err(Error::NonFinite {
-            what: "values",
-            row,
-            col: 0,
-        });
+        return Err(Error::NonFinite { what: "values", row, col: 0 });
     }
     let n = values.len();
     let mean = values.iter().sum::<f64>() / n as f64;
     let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
-    let median = if n % 2 == 1 {
-        sorted[n / 2]
-    } else {
-        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
-    };
+    let median = if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) };
     let std = if n > 1 {
         (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
     } else {
         0.0
     };
-    Ok(ErrorSummary {
-        n,
-        mean,
-        median,
-        min: sorted[0],
-        max: sorted[n - 1],
-        std,
-    })
+    Ok(ErrorSummary { n, mean, median, min: sorted[0], max: sorted[n - 1], std })
 }
 
 // ---------------------------------------------------------------------------
@@ -333,11 +302,7 @@ pub fn channel_rms(
         if frames.is_some_and(|m| !m[t]) {
             continue;
         }
-        sum += p
-            .iter()
-            .zip(q.iter())
-            .map(|(a, b)| (a - b).powi(2))
-            .sum::<f64>();
+        sum += p.iter().zip(q.iter()).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
         count += p.len();
     }
     if count == 0 {
@@ -430,11 +395,7 @@ pub fn duplicate_frames(
     check_positive("eps", eps)?;
     let (n, j, _) = joints.dim();
     if n < 2 {
-        return Err(Error::TooFewFrames {
-            what: "duplicate-frame rate",
-            needed: 2,
-            got: n,
-        });
+        return Err(Error::TooFewFrames { what: "duplicate-frame rate", needed: 2, got: n });
     }
     let moves: Vec<f64> = (0..n - 1)
         .map(|t| {
@@ -461,11 +422,7 @@ pub fn duplicate_frames_channels(
     check_positive("eps", eps)?;
     let n = y.nrows();
     if n < 2 {
-        return Err(Error::TooFewFrames {
-            what: "duplicate-frame rate",
-            needed: 2,
-            got: n,
-        });
+        return Err(Error::TooFewFrames { what: "duplicate-frame rate", needed: 2, got: n });
     }
     let moves: Vec<f64> = (0..n - 1)
         .map(|t| {
@@ -493,18 +450,10 @@ pub fn jerk_per_frame(joints: ArrayView3<'_, f64>, fps: f64) -> Result<Array1<f6
     check_positive("fps", fps)?;
     let (n, j, _) = joints.dim();
     if n < 4 {
-        return Err(Error::TooFewFrames {
-            what: "jerk (third difference)",
-            needed: 4,
-            got: n,
-        });
+        return Err(Error::TooFewFrames { what: "jerk (third difference)", needed: 4, got: n });
     }
     if j == 0 {
-        return Err(Error::TooFewFrames {
-            what: "jerk (joints)",
-            needed: 1,
-            got: 0,
-        });
+        return Err(Error::TooFewFrames { what: "jerk (joints)", needed: 1, got: 0 });
     }
     let f3 = fps * fps * fps;
     let mut out = Array1::zeros(n - 3);
@@ -632,11 +581,7 @@ pub struct FootContact {
 
 impl Default for FootContact {
     fn default() -> Self {
-        Self {
-            vertical_axis: 1,
-            height_threshold: 30.0,
-            floor: None,
-        }
+        Self { vertical_axis: 1, height_threshold: 30.0, floor: None }
     }
 }
 
@@ -677,11 +622,7 @@ fn contacts(
         check_joint_index("foot joint", f, j)?;
     }
     if n == 0 {
-        return Err(Error::TooFewFrames {
-            what: "foot contact",
-            needed: 1,
-            got: 0,
-        });
+        return Err(Error::TooFewFrames { what: "foot contact", needed: 1, got: 0 });
     }
     let v = cfg.vertical_axis;
     let floor = match cfg.floor {

@@ -27,11 +27,7 @@ pub fn read_amc(path: impl AsRef<Path>, skeleton: &Skeleton, fps: f64) -> Result
 /// Parse AMC text; `file` names the source in error messages.
 pub fn parse_amc(text: &str, skeleton: &Skeleton, fps: f64, file: &str) -> Result<Motion> {
     if skeleton.convention() != Convention::Acclaim {
-        return Err(parse_error(
-            file,
-            1,
-            "AMC needs an Acclaim (ASF) skeleton, not a BVH one",
-        ));
+        return Err(parse_error(file, 1, "AMC needs an Acclaim (ASF) skeleton, not a BVH one"));
     }
     let layout_cols: Vec<usize> = {
         let mut v = Vec::with_capacity(skeleton.n_joints());
@@ -43,15 +39,10 @@ pub fn parse_amc(text: &str, skeleton: &Skeleton, fps: f64, file: &str) -> Resul
         v
     };
     let nch = skeleton.n_channels();
-    let names: HashMap<&str, usize> = skeleton
-        .joints()
-        .iter()
-        .enumerate()
-        .map(|(i, j)| (j.name.as_str(), i))
-        .collect();
-    let with_dofs: Vec<usize> = (0..skeleton.n_joints())
-        .filter(|&i| !skeleton.joints()[i].channels.is_empty())
-        .collect();
+    let names: HashMap<&str, usize> =
+        skeleton.joints().iter().enumerate().map(|(i, j)| (j.name.as_str(), i)).collect();
+    let with_dofs: Vec<usize> =
+        (0..skeleton.n_joints()).filter(|&i| !skeleton.joints()[i].channels.is_empty()).collect();
 
     let mut values: Vec<f64> = Vec::new();
     let mut radians = false;
@@ -97,10 +88,7 @@ pub fn parse_amc(text: &str, skeleton: &Skeleton, fps: f64, file: &str) -> Resul
                 return Err(parse_error(
                     file,
                     line,
-                    format!(
-                        "unexpected header keyword `:{}` after the first frame",
-                        shorten(kw)
-                    ),
+                    format!("unexpected header keyword `:{}` after the first frame", shorten(kw)),
                 ));
             }
             match kw.to_ascii_uppercase().as_str() {
@@ -119,11 +107,7 @@ pub fn parse_amc(text: &str, skeleton: &Skeleton, fps: f64, file: &str) -> Resul
                 ));
             }
             let num: i64 = first.parse().map_err(|_| {
-                parse_error(
-                    file,
-                    line,
-                    format!("frame number `{}` is too large", shorten(first)),
-                )
+                parse_error(file, line, format!("frame number `{}` is too large", shorten(first)))
             })?;
             finish(frame, &mut seen, &mut row, &mut values, line)?;
             if let Some((prev, _)) = frame {
@@ -131,10 +115,7 @@ pub fn parse_amc(text: &str, skeleton: &Skeleton, fps: f64, file: &str) -> Resul
                     return Err(parse_error(
                         file,
                         line,
-                        format!(
-                            "expected frame number {}, found {num}",
-                            prev.saturating_add(1)
-                        ),
+                        format!("expected frame number {}, found {num}", prev.saturating_add(1)),
                     ));
                 }
             }
@@ -176,12 +157,8 @@ pub fn parse_amc(text: &str, skeleton: &Skeleton, fps: f64, file: &str) -> Resul
                 count += 1;
                 continue;
             }
-            let mut v = parse_number(
-                t,
-                file,
-                line,
-                &format!("bone `{first}` value {}", count + 1),
-            )?;
+            let mut v =
+                parse_number(t, file, line, &format!("bone `{first}` value {}", count + 1))?;
             if radians && joint.channels[count].is_rotation() {
                 v = v.to_degrees();
             }
@@ -192,10 +169,7 @@ pub fn parse_amc(text: &str, skeleton: &Skeleton, fps: f64, file: &str) -> Resul
             return Err(parse_error(
                 file,
                 line,
-                format!(
-                    "bone `{first}`: expected {} values, found {count}",
-                    joint.channels.len()
-                ),
+                format!("bone `{first}`: expected {} values, found {count}", joint.channels.len()),
             ));
         }
     }
@@ -221,9 +195,7 @@ pub fn amc_string(motion: &Motion) -> Result<String> {
     let skel = motion
         .skeleton()
         .filter(|s| s.convention() == Convention::Acclaim)
-        .ok_or(Error::NotAvailable(
-            "writing AMC needs a motion with an Acclaim (ASF) skeleton",
-        ))?;
+        .ok_or(Error::NotAvailable("writing AMC needs a motion with an Acclaim (ASF) skeleton"))?;
     let mut out = String::with_capacity(motion.n_frames() * motion.n_channels() * 12);
     out.push_str("# written by idrppo\n:FULLY-SPECIFIED\n:DEGREES\n");
     let data = motion.data();

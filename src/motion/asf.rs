@@ -221,10 +221,7 @@ pub fn parse_asf(text: &str, file: &str) -> Result<Skeleton> {
                     return Err(parse_error(
                         file,
                         line,
-                        format!(
-                            "expected `begin` of a bone block, found `{}`",
-                            shorten(first)
-                        ),
+                        format!("expected `begin` of a bone block, found `{}`", shorten(first)),
                     ));
                 };
                 if first == "end" {
@@ -347,10 +344,7 @@ pub fn parse_asf(text: &str, file: &str) -> Result<Skeleton> {
         return Err(parse_error(
             file,
             end_line,
-            format!(
-                "file ends inside the bone block opened at line {} (truncated?)",
-                b.line
-            ),
+            format!("file ends inside the bone block opened at line {} (truncated?)", b.line),
         ));
     }
     if !root_seen {
@@ -401,18 +395,10 @@ pub fn parse_asf(text: &str, file: &str) -> Result<Skeleton> {
         })?;
         for c in &toks[1..] {
             let ci = *index.get(c).ok_or_else(|| {
-                parse_error(
-                    file,
-                    *line,
-                    format!("hierarchy: unknown child bone `{}`", shorten(c)),
-                )
+                parse_error(file, *line, format!("hierarchy: unknown child bone `{}`", shorten(c)))
             })?;
             if ci == 0 {
-                return Err(parse_error(
-                    file,
-                    *line,
-                    "hierarchy: the root cannot be a child",
-                ));
+                return Err(parse_error(file, *line, "hierarchy: the root cannot be a child"));
             }
             if ci == p {
                 return Err(parse_error(
@@ -447,11 +433,7 @@ pub fn parse_asf(text: &str, file: &str) -> Result<Skeleton> {
         j.offset = [d[0] * len, d[1] * len, d[2] * len];
         j.axis = b.axis;
         j.axis_order = b.axis_order;
-        j.limits = b
-            .limits
-            .chunks(2)
-            .map(|c| (c[0], c.get(1).copied().unwrap_or(c[0])))
-            .collect();
+        j.limits = b.limits.chunks(2).map(|c| (c[0], c.get(1).copied().unwrap_or(c[0]))).collect();
         j.channels = b.dofs;
         joints.push(j);
     }

@@ -35,10 +35,7 @@ pub struct BvhOptions {
 
 impl Default for BvhOptions {
     fn default() -> Self {
-        BvhOptions {
-            unit_mm: 10.0,
-            skip_first_frame: false,
-        }
+        BvhOptions { unit_mm: 10.0, skip_first_frame: false }
     }
 }
 
@@ -46,10 +43,7 @@ impl BvhOptions {
     /// The cgspeed / B. Hahne CMU conversion: ASF length units (56.444 mm) and an inserted
     /// reference pose in frame 1, which is skipped.
     pub fn cgspeed() -> Self {
-        BvhOptions {
-            unit_mm: 25.4 / 0.45,
-            skip_first_frame: true,
-        }
+        BvhOptions { unit_mm: 25.4 / 0.45, skip_first_frame: true }
     }
 }
 
@@ -97,20 +91,13 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhOptions) -> Result<Motion>
     };
     let (l, t) = next("HIERARCHY")?;
     if t != "HIERARCHY" {
-        return Err(parse_error(
-            file,
-            l,
-            format!("expected HIERARCHY, found `{}`", shorten(t)),
-        ));
+        return Err(parse_error(file, l, format!("expected HIERARCHY, found `{}`", shorten(t))));
     }
     let mut joints: Vec<Joint> = Vec::new();
     let mut stack: Vec<usize> = Vec::new();
     loop {
-        let (l, t) = next(if stack.is_empty() {
-            "ROOT"
-        } else {
-            "JOINT, End Site, OFFSET, CHANNELS or }"
-        })?;
+        let (l, t) =
+            next(if stack.is_empty() { "ROOT" } else { "JOINT, End Site, OFFSET, CHANNELS or }" })?;
         match t {
             "ROOT" | "JOINT" | "End" => {
                 if t == "ROOT" && !joints.is_empty() {
@@ -152,11 +139,7 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhOptions) -> Result<Motion>
                     return Err(parse_error(
                         file,
                         l3,
-                        format!(
-                            "expected `{{` after `{}`, found `{}`",
-                            shorten(&name),
-                            shorten(b)
-                        ),
+                        format!("expected `{{` after `{}`, found `{}`", shorten(&name), shorten(b)),
                     ));
                 }
                 if joints.iter().any(|j| j.name == name) {
@@ -190,35 +173,29 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhOptions) -> Result<Motion>
                     return Err(parse_error(file, l, "an End Site cannot have CHANNELS"));
                 }
                 let (ln, tn) = next("the channel count")?;
-                let n: usize = tn
-                    .parse()
-                    .ok()
-                    .filter(|&n| n <= MAX_CHANNELS)
-                    .ok_or_else(|| {
-                        parse_error(
-                            file,
-                            ln,
-                            format!(
-                                "CHANNELS: expected a count 0..={MAX_CHANNELS}, found `{}`",
-                                shorten(tn)
-                            ),
-                        )
-                    })?;
+                let n: usize = tn.parse().ok().filter(|&n| n <= MAX_CHANNELS).ok_or_else(|| {
+                    parse_error(
+                        file,
+                        ln,
+                        format!(
+                            "CHANNELS: expected a count 0..={MAX_CHANNELS}, found `{}`",
+                            shorten(tn)
+                        ),
+                    )
+                })?;
                 let mut chans = Vec::with_capacity(n);
                 for _ in 0..n {
                     let (lc, tc) = next("a channel name")?;
-                    let c = Channel::parse(tc)
-                        .filter(|_| tc.len() == 9)
-                        .ok_or_else(|| {
-                            parse_error(
-                                file,
-                                lc,
-                                format!(
-                                    "expected a channel name such as Zrotation, found `{}`",
-                                    shorten(tc)
-                                ),
-                            )
-                        })?;
+                    let c = Channel::parse(tc).filter(|_| tc.len() == 9).ok_or_else(|| {
+                        parse_error(
+                            file,
+                            lc,
+                            format!(
+                                "expected a channel name such as Zrotation, found `{}`",
+                                shorten(tc)
+                            ),
+                        )
+                    })?;
                     if chans.contains(&c) {
                         return Err(parse_error(file, lc, format!("channel `{tc}` repeated")));
                     }
@@ -250,18 +227,11 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhOptions) -> Result<Motion>
         return Err(parse_error(
             file,
             l,
-            format!(
-                "expected MOTION after the hierarchy, found `{}`",
-                shorten(t)
-            ),
+            format!("expected MOTION after the hierarchy, found `{}`", shorten(t)),
         ));
     }
     let Some(ml) = motion_line else {
-        return Err(parse_error(
-            file,
-            last_line,
-            "no MOTION section (truncated?)",
-        ));
+        return Err(parse_error(file, last_line, "no MOTION section (truncated?)"));
     };
     let root_name = joints[0].name.clone();
     let skeleton = Skeleton::new(root_name, Convention::Bvh, joints, options.unit_mm)
@@ -269,17 +239,9 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhOptions) -> Result<Motion>
     let nch = skeleton.n_channels();
 
     // MOTION section.
-    let mut rest = lines
-        .iter()
-        .enumerate()
-        .skip(ml + 1)
-        .filter(|(_, l)| !l.trim().is_empty());
+    let mut rest = lines.iter().enumerate().skip(ml + 1).filter(|(_, l)| !l.trim().is_empty());
     let (fl, frames_line) = rest.next().ok_or_else(|| {
-        parse_error(
-            file,
-            last_line,
-            "expected `Frames: N` after MOTION (truncated?)",
-        )
+        parse_error(file, last_line, "expected `Frames: N` after MOTION (truncated?)")
     })?;
     let ft: Vec<&str> = frames_line.split_whitespace().collect();
     let n_frames: usize = match ft.as_slice() {
@@ -290,10 +252,7 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhOptions) -> Result<Motion>
         parse_error(
             file,
             fl + 1,
-            format!(
-                "expected `Frames: N`, found `{}`",
-                shorten(frames_line.trim())
-            ),
+            format!("expected `Frames: N`, found `{}`", shorten(frames_line.trim())),
         )
     })?;
     let (tl, time_line) = rest
@@ -306,19 +265,12 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhOptions) -> Result<Motion>
             return Err(parse_error(
                 file,
                 tl + 1,
-                format!(
-                    "expected `Frame Time: T`, found `{}`",
-                    shorten(time_line.trim())
-                ),
+                format!("expected `Frame Time: T`, found `{}`", shorten(time_line.trim())),
             ));
         }
     };
     if frame_time <= 0.0 {
-        return Err(parse_error(
-            file,
-            tl + 1,
-            "Frame Time: expected a positive number",
-        ));
+        return Err(parse_error(file, tl + 1, "Frame Time: expected a positive number"));
     }
     let mut fps = 1.0 / frame_time;
     if !fps.is_finite() {
@@ -400,9 +352,9 @@ fn dfs_order(skel: &Skeleton) -> Vec<usize> {
 /// round-trip decimals, so reading back is exact); an Acclaim one is first converted with
 /// [`acclaim_to_bvh`].
 pub fn bvh_string(motion: &Motion) -> Result<String> {
-    let skel = motion.skeleton().ok_or(Error::NotAvailable(
-        "writing BVH needs a motion with a skeleton",
-    ))?;
+    let skel = motion
+        .skeleton()
+        .ok_or(Error::NotAvailable("writing BVH needs a motion with a skeleton"))?;
     if skel.convention() == Convention::Acclaim {
         return bvh_string(&acclaim_to_bvh(motion)?);
     }
@@ -497,9 +449,7 @@ pub fn acclaim_to_bvh(motion: &Motion) -> Result<Motion> {
     let skel = motion
         .skeleton()
         .filter(|s| s.convention() == Convention::Acclaim)
-        .ok_or(Error::NotAvailable(
-            "acclaim_to_bvh needs a motion with an Acclaim skeleton",
-        ))?;
+        .ok_or(Error::NotAvailable("acclaim_to_bvh needs a motion with an Acclaim skeleton"))?;
     let scale = skel.unit_mm() / 10.0;
     let aj = skel.joints();
     let order = dfs_order(skel);
@@ -525,11 +475,7 @@ pub fn acclaim_to_bvh(motion: &Motion) -> Result<Motion> {
                 ];
             }
             Some(p) => {
-                let o = if aj[p].parent.is_none() {
-                    [0.0; 3]
-                } else {
-                    aj[p].offset
-                };
+                let o = if aj[p].parent.is_none() { [0.0; 3] } else { aj[p].offset };
                 j.offset = [o[0] * scale, o[1] * scale, o[2] * scale];
                 j.channels = zxy.iter().map(|&a| rot_ch(a)).collect();
             }
@@ -541,11 +487,7 @@ pub fn acclaim_to_bvh(motion: &Motion) -> Result<Motion> {
         if is_leaf && a.parent.is_some() {
             let mut e = Joint::new(format!("{}_End", a.name), Some(bvh_index[i]));
             e.end_site = true;
-            e.offset = [
-                a.offset[0] * scale,
-                a.offset[1] * scale,
-                a.offset[2] * scale,
-            ];
+            e.offset = [a.offset[0] * scale, a.offset[1] * scale, a.offset[2] * scale];
             joints.push(e);
             source.push((i, true));
         }

@@ -35,10 +35,7 @@ pub struct ContactParams {
 
 impl Default for ContactParams {
     fn default() -> Self {
-        ContactParams {
-            high_mps: 2.0,
-            low_mps: 1.0,
-        }
+        ContactParams { high_mps: 2.0, low_mps: 1.0 }
     }
 }
 
@@ -57,9 +54,8 @@ pub fn ankle_joint(skeleton: &Skeleton, side: Side) -> Option<usize> {
 /// Horizontal speed (m/s) of a joint between consecutive frames (n − 1 values; value k
 /// belongs to time k + 0.5).
 pub fn horizontal_speed(motion: &Motion, joint: usize) -> Result<Vec<f64>> {
-    let skel = motion.skeleton().ok_or(Error::NotAvailable(
-        "contacts need a motion with a skeleton",
-    ))?;
+    let skel =
+        motion.skeleton().ok_or(Error::NotAvailable("contacts need a motion with a skeleton"))?;
     if joint >= skel.n_joints() {
         return Err(Error::InvalidParameter {
             name: "joint",
@@ -80,9 +76,8 @@ pub fn horizontal_speed(motion: &Motion, joint: usize) -> Result<Vec<f64>> {
 
 /// Contact times (fractional frames, 0-based) of one foot.
 pub fn find_contacts(motion: &Motion, side: Side, params: &ContactParams) -> Result<Vec<f64>> {
-    let skel = motion.skeleton().ok_or(Error::NotAvailable(
-        "contacts need a motion with a skeleton",
-    ))?;
+    let skel =
+        motion.skeleton().ok_or(Error::NotAvailable("contacts need a motion with a skeleton"))?;
     let joint = ankle_joint(skel, side).ok_or(Error::NotAvailable(
         "no ankle joint (ltibia/rtibia, lfoot/rfoot or LeftFoot/RightFoot) in the skeleton",
     ))?;
@@ -110,11 +105,7 @@ pub fn find_contacts_of_joint(
             armed = true;
         } else if armed && v[k] < params.low_mps && k > 0 {
             let (a, b) = (v[k - 1], v[k]);
-            let frac = if a > b {
-                (a - params.low_mps) / (a - b)
-            } else {
-                1.0
-            };
+            let frac = if a > b { (a - params.low_mps) / (a - b) } else { 1.0 };
             out.push((k - 1) as f64 + 0.5 + frac.clamp(0.0, 1.0));
             armed = false;
         }
@@ -160,9 +151,7 @@ impl Cycle {
     /// its duration.
     pub fn to_motion(&self, template: &Motion) -> Result<Motion> {
         let n = self.data.nrows() as f64;
-        template
-            .with_data(self.data.clone())?
-            .with_fps(template.fps() * n / self.length())
+        template.with_data(self.data.clone())?.with_fps(template.fps() * n / self.length())
     }
 }
 
@@ -195,11 +184,7 @@ pub fn cut_cycles(
             });
         }
         let times: Vec<f64> = (0..n).map(|j| a + (b - a) * j as f64 / n as f64).collect();
-        out.push(Cycle {
-            start: a,
-            end: b,
-            data: sample_at(data.view(), &times, interp)?,
-        });
+        out.push(Cycle { start: a, end: b, data: sample_at(data.view(), &times, interp)? });
     }
     Ok(out)
 }

@@ -69,17 +69,13 @@ pub fn mat_vec(a: &Mat3, v: &[f64; 3]) -> [f64; 3] {
 /// Acclaim composition: rotations applied in the given order, first applied first
 /// (`[(X, a), (Y, b), (Z, c)]` gives Rz(c)·Ry(b)·Rx(a)).
 pub fn compose_applied_first(rotations: &[(Axis, f64)]) -> Mat3 {
-    rotations
-        .iter()
-        .fold(IDENTITY, |acc, &(ax, d)| mat_mul(&rotation(ax, d), &acc))
+    rotations.iter().fold(IDENTITY, |acc, &(ax, d)| mat_mul(&rotation(ax, d), &acc))
 }
 
 /// BVH composition: rotations multiplied in listed order (`[(Z, a), (X, b), (Y, c)]`
 /// gives Rz(a)·Rx(b)·Ry(c)).
 pub fn compose_listed(rotations: &[(Axis, f64)]) -> Mat3 {
-    rotations
-        .iter()
-        .fold(IDENTITY, |acc, &(ax, d)| mat_mul(&acc, &rotation(ax, d)))
+    rotations.iter().fold(IDENTITY, |acc, &(ax, d)| mat_mul(&acc, &rotation(ax, d)))
 }
 
 /// Euler angles (degrees) with R = R_a(θ1)·R_b(θ2)·R_c(θ3) for three distinct axes
@@ -101,9 +97,9 @@ pub fn joint_names(skeleton: &Skeleton) -> Vec<String> {
 
 /// World joint positions, frames × joints × 3, in the file's length units.
 pub fn joint_positions(motion: &Motion) -> Result<Array3<f64>> {
-    let skel = motion.skeleton().ok_or(Error::NotAvailable(
-        "forward kinematics needs a motion with a skeleton",
-    ))?;
+    let skel = motion
+        .skeleton()
+        .ok_or(Error::NotAvailable("forward kinematics needs a motion with a skeleton"))?;
     let n = motion.n_frames();
     let nj = skel.n_joints();
     let mut out = Array3::<f64>::zeros((n, nj, 3));
@@ -125,9 +121,7 @@ pub fn joint_positions(motion: &Motion) -> Result<Array3<f64>> {
 pub fn joint_positions_mm(motion: &Motion) -> Result<Array3<f64>> {
     let scale = motion
         .skeleton()
-        .ok_or(Error::NotAvailable(
-            "forward kinematics needs a motion with a skeleton",
-        ))?
+        .ok_or(Error::NotAvailable("forward kinematics needs a motion with a skeleton"))?
         .unit_mm();
     let mut p = joint_positions(motion)?;
     p *= scale;
@@ -264,14 +258,7 @@ mod tests {
     #[test]
     fn euler_listed_inverts_compose_for_all_orders() {
         use Axis::*;
-        let orders = [
-            [X, Y, Z],
-            [X, Z, Y],
-            [Y, X, Z],
-            [Y, Z, X],
-            [Z, X, Y],
-            [Z, Y, X],
-        ];
+        let orders = [[X, Y, Z], [X, Z, Y], [Y, X, Z], [Y, Z, X], [Z, X, Y], [Z, Y, X]];
         for o in orders {
             let angles = [23.0, -41.0, 67.0];
             let r = compose_listed(&[(o[0], angles[0]), (o[1], angles[1]), (o[2], angles[2])]);

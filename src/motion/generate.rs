@@ -143,31 +143,19 @@ impl GaitParams {
     }
     fn validate(&self) -> Result<()> {
         let bad = |name: &'static str, value: String, reason: &'static str| {
-            Err(Error::InvalidParameter {
-                name,
-                value,
-                reason,
-            })
+            Err(Error::InvalidParameter { name, value, reason })
         };
         if !(self.fps.is_finite() && self.fps > 0.0) {
             return bad("fps", self.fps.to_string(), "must be finite and positive");
         }
         if self.cycle_frames < 4 {
-            return bad(
-                "cycle_frames",
-                self.cycle_frames.to_string(),
-                "must be at least 4",
-            );
+            return bad("cycle_frames", self.cycle_frames.to_string(), "must be at least 4");
         }
         if self.n_cycles == 0 {
             return bad("n_cycles", "0".into(), "must be at least 1");
         }
         if !(self.stride_m.is_finite() && self.stride_m >= 0.0 && self.stride_m < 4.0) {
-            return bad(
-                "stride_m",
-                self.stride_m.to_string(),
-                "must be in [0, 4) metres",
-            );
+            return bad("stride_m", self.stride_m.to_string(), "must be in [0, 4) metres");
         }
         if !(self.stance_fraction > 0.2 && self.stance_fraction < 0.8) {
             return bad(
@@ -241,14 +229,7 @@ fn bone_table() -> Vec<(String, String, [f64; 3], f64, [f64; 3], &'static str)> 
     let o = |a: &str| a.to_string();
     for (s, sx) in [("l", 1.0), ("r", -1.0)] {
         let n = |b: &str| format!("{s}{b}");
-        v.push((
-            n("hipjoint"),
-            o("root"),
-            [0.65 * sx, -0.73, 0.19],
-            2.55,
-            [0.0; 3],
-            "",
-        ));
+        v.push((n("hipjoint"), o("root"), [0.65 * sx, -0.73, 0.19], 2.55, [0.0; 3], ""));
         v.push((
             n("femur"),
             n("hipjoint"),
@@ -273,73 +254,17 @@ fn bone_table() -> Vec<(String, String, [f64; 3], f64, [f64; 3], &'static str)> 
             [-90.0, 0.0, 20.0 * sx],
             "rx rz",
         ));
-        v.push((
-            n("toes"),
-            n("foot"),
-            [0.0, 0.0, 1.0],
-            1.15,
-            [-90.0, 0.0, 20.0 * sx],
-            "rx",
-        ));
+        v.push((n("toes"), n("foot"), [0.0, 0.0, 1.0], 1.15, [-90.0, 0.0, 20.0 * sx], "rx"));
     }
-    v.push((
-        o("lowerback"),
-        o("root"),
-        [0.0, 0.994, -0.11],
-        2.03,
-        [0.0; 3],
-        "rx ry rz",
-    ));
-    v.push((
-        o("upperback"),
-        o("lowerback"),
-        [0.0, 1.0, 0.0],
-        2.03,
-        [0.0; 3],
-        "rx ry rz",
-    ));
-    v.push((
-        o("thorax"),
-        o("upperback"),
-        [0.0, 0.998, 0.056],
-        2.06,
-        [0.0; 3],
-        "rx ry rz",
-    ));
-    v.push((
-        o("lowerneck"),
-        o("thorax"),
-        [0.0, 0.993, 0.12],
-        1.72,
-        [0.0; 3],
-        "rx ry rz",
-    ));
-    v.push((
-        o("upperneck"),
-        o("lowerneck"),
-        [0.0, 0.992, -0.127],
-        1.74,
-        [0.0; 3],
-        "rx ry rz",
-    ));
-    v.push((
-        o("head"),
-        o("upperneck"),
-        [0.0, 0.998, -0.056],
-        1.74,
-        [0.0; 3],
-        "rx ry rz",
-    ));
+    v.push((o("lowerback"), o("root"), [0.0, 0.994, -0.11], 2.03, [0.0; 3], "rx ry rz"));
+    v.push((o("upperback"), o("lowerback"), [0.0, 1.0, 0.0], 2.03, [0.0; 3], "rx ry rz"));
+    v.push((o("thorax"), o("upperback"), [0.0, 0.998, 0.056], 2.06, [0.0; 3], "rx ry rz"));
+    v.push((o("lowerneck"), o("thorax"), [0.0, 0.993, 0.12], 1.72, [0.0; 3], "rx ry rz"));
+    v.push((o("upperneck"), o("lowerneck"), [0.0, 0.992, -0.127], 1.74, [0.0; 3], "rx ry rz"));
+    v.push((o("head"), o("upperneck"), [0.0, 0.998, -0.056], 1.74, [0.0; 3], "rx ry rz"));
     for (s, sx) in [("l", 1.0), ("r", -1.0)] {
         let n = |b: &str| format!("{s}{b}");
-        v.push((
-            n("clavicle"),
-            o("thorax"),
-            [0.95 * sx, 0.25, -0.15],
-            3.6,
-            [0.0; 3],
-            "ry rz",
-        ));
+        v.push((n("clavicle"), o("thorax"), [0.95 * sx, 0.25, -0.15], 3.6, [0.0; 3], "ry rz"));
         v.push((
             n("humerus"),
             n("clavicle"),
@@ -356,30 +281,9 @@ fn bone_table() -> Vec<(String, String, [f64; 3], f64, [f64; 3], &'static str)> 
             [180.0, -30.0 * sx, -90.0 * sx],
             "rx",
         ));
-        v.push((
-            n("wrist"),
-            n("radius"),
-            [sx, 0.0, 0.0],
-            1.8,
-            [0.0, 90.0 * sx, 90.0 * sx],
-            "ry",
-        ));
-        v.push((
-            n("hand"),
-            n("wrist"),
-            [sx, 0.0, 0.0],
-            0.55,
-            [0.0, 90.0 * sx, 90.0 * sx],
-            "rx rz",
-        ));
-        v.push((
-            n("fingers"),
-            n("hand"),
-            [sx, 0.0, 0.0],
-            0.45,
-            [0.0, 90.0 * sx, 90.0 * sx],
-            "rx",
-        ));
+        v.push((n("wrist"), n("radius"), [sx, 0.0, 0.0], 1.8, [0.0, 90.0 * sx, 90.0 * sx], "ry"));
+        v.push((n("hand"), n("wrist"), [sx, 0.0, 0.0], 0.55, [0.0, 90.0 * sx, 90.0 * sx], "rx rz"));
+        v.push((n("fingers"), n("hand"), [sx, 0.0, 0.0], 0.45, [0.0, 90.0 * sx, 90.0 * sx], "rx"));
         v.push((
             n("thumb"),
             n("hand"),
@@ -409,11 +313,7 @@ pub fn cmu_skeleton() -> Skeleton {
         let p = joints.iter().position(|j| j.name == *parent).unwrap_or(0);
         let norm = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
         let mut j = Joint::new(name.clone(), Some(p));
-        j.offset = [
-            dir[0] / norm * len,
-            dir[1] / norm * len,
-            dir[2] / norm * len,
-        ];
+        j.offset = [dir[0] / norm * len, dir[1] / norm * len, dir[2] / norm * len];
         j.axis = *axis;
         j.channels = dofs.split_whitespace().filter_map(Channel::parse).collect();
         joints.push(j);
@@ -453,11 +353,7 @@ fn pose(params: &GaitParams, skel: &Skeleton, phi: f64, hip_amp: f64) -> Vec<f64
     }
     let mut set = |name: &str, values: &[f64]| {
         if let Some(i) = skel.joint_index(name) {
-            for (k, v) in values
-                .iter()
-                .enumerate()
-                .take(skel.joints()[i].channels.len())
-            {
+            for (k, v) in values.iter().enumerate().take(skel.joints()[i].channels.len()) {
                 row[col[i] + k] = *v;
             }
         }
@@ -488,17 +384,10 @@ fn pose(params: &GaitParams, skel: &Skeleton, phi: f64, hip_amp: f64) -> Vec<f64
         let ankle = -5.0 + params.ankle_deg * ((tau * (w - 0.1)).sin() - 0.6 * bump(p, s, 12.0));
         set(
             &format!("{side}femur"),
-            &[
-                hip,
-                2.0 * sign * (tau * p).sin(),
-                sign * (3.0 + 2.0 * (tau * p).cos()),
-            ],
+            &[hip, 2.0 * sign * (tau * p).sin(), sign * (3.0 + 2.0 * (tau * p).cos())],
         );
         set(&format!("{side}tibia"), &[knee]);
-        set(
-            &format!("{side}foot"),
-            &[ankle, sign * (-5.0 + 2.0 * (tau * w).sin())],
-        );
+        set(&format!("{side}foot"), &[ankle, sign * (-5.0 + 2.0 * (tau * w).sin())]);
         set(&format!("{side}toes"), &[8.0 * bump(p, s, 10.0)]);
         // Arms swing against the leg of the same side.
         let swing = params.arm_swing_deg * (tau * w).cos();
@@ -507,24 +396,15 @@ fn pose(params: &GaitParams, skel: &Skeleton, phi: f64, hip_amp: f64) -> Vec<f64
         set(&format!("{side}humerus"), &dofs_for_local(axis, &q));
         let elbow = params.elbow_deg + 0.3 * params.arm_swing_deg * (1.0 + (tau * w).cos());
         set(&format!("{side}radius"), &[elbow]);
-        set(
-            &format!("{side}wrist"),
-            &[sign * (5.0 + 3.0 * (tau * w).sin())],
-        );
+        set(&format!("{side}wrist"), &[sign * (5.0 + 3.0 * (tau * w).sin())]);
         set(
             &format!("{side}hand"),
-            &[
-                -20.0 + 4.0 * (tau * w).cos(),
-                sign * (20.0 + 3.0 * (tau * w).sin()),
-            ],
+            &[-20.0 + 4.0 * (tau * w).cos(), sign * (20.0 + 3.0 * (tau * w).sin())],
         );
         set(&format!("{side}fingers"), &[7.125]);
         set(
             &format!("{side}thumb"),
-            &[
-                5.0 + 2.0 * (tau * w).cos(),
-                sign * (30.0 + 2.0 * (tau * w).sin()),
-            ],
+            &[5.0 + 2.0 * (tau * w).cos(), sign * (30.0 + 2.0 * (tau * w).sin())],
         );
         set(&format!("{side}clavicle"), &[0.0, 0.0]);
     }
@@ -534,10 +414,7 @@ fn pose(params: &GaitParams, skel: &Skeleton, phi: f64, hip_amp: f64) -> Vec<f64
     set("lowerback", &[5.0 + 1.5 * bob, -0.3 * twist, 1.5 * roll]);
     set("upperback", &[0.5 + 0.8 * bob, -0.3 * twist, 1.0 * roll]);
     set("thorax", &[-3.0 + 0.5 * bob, -0.4 * twist, 0.5 * roll]);
-    set(
-        "lowerneck",
-        &[-10.0 - params.lean_deg - 1.0 * bob, 0.2 * twist, -roll],
-    );
+    set("lowerneck", &[-10.0 - params.lean_deg - 1.0 * bob, 0.2 * twist, -roll]);
     set("upperneck", &[12.0 - 0.8 * bob, 0.2 * twist, -roll]);
     set("head", &[5.0 - 0.5 * bob, 0.1 * twist, -0.5 * roll]);
     row
@@ -546,15 +423,14 @@ fn pose(params: &GaitParams, skel: &Skeleton, phi: f64, hip_amp: f64) -> Vec<f64
 /// Lowest point of each foot (ankle, ball and toe tip) above the ground y = 0, in mm:
 /// frames × 2 (left, right). Works for any Acclaim skeleton with CMU bone names.
 pub fn foot_heights_mm(motion: &Motion) -> Result<Array2<f64>> {
-    let skel = motion.skeleton().ok_or(Error::NotAvailable(
-        "foot heights need a motion with a skeleton",
-    ))?;
+    let skel = motion
+        .skeleton()
+        .ok_or(Error::NotAvailable("foot heights need a motion with a skeleton"))?;
     let idx = |names: [&str; 3]| -> Result<Vec<usize>> {
         names
             .iter()
             .map(|n| {
-                skel.joint_index(n)
-                    .ok_or(Error::NotAvailable("skeleton lacks CMU foot bones"))
+                skel.joint_index(n).ok_or(Error::NotAvailable("skeleton lacks CMU foot bones"))
             })
             .collect()
     };
@@ -563,19 +439,14 @@ pub fn foot_heights_mm(motion: &Motion) -> Result<Array2<f64>> {
     let p = super::fk::joint_positions_mm(motion)?;
     Ok(Array2::from_shape_fn((motion.n_frames(), 2), |(f, s)| {
         let js = if s == 0 { &left } else { &right };
-        js.iter()
-            .map(|&j| p[[f, j, 1]])
-            .fold(f64::INFINITY, f64::min)
+        js.iter().map(|&j| p[[f, j, 1]]).fold(f64::INFINITY, f64::min)
     }))
 }
 
 /// Frames where both feet are more than `threshold_mm` above the ground.
 pub fn flight_frames(motion: &Motion, threshold_mm: f64) -> Result<Vec<bool>> {
     let h = foot_heights_mm(motion)?;
-    Ok(h.rows()
-        .into_iter()
-        .map(|r| r[0] > threshold_mm && r[1] > threshold_mm)
-        .collect())
+    Ok(h.rows().into_iter().map(|r| r[0] > threshold_mm && r[1] > threshold_mm).collect())
 }
 
 /// A truncated Fourier series through equally spaced samples of one period, as a function
@@ -614,47 +485,29 @@ pub fn generate(params: &GaitParams) -> Result<Motion> {
     let n_cyc = params.cycle_frames;
     let leg_m = (7.5 + 7.95) * UNIT_MM / 1000.0;
     let hip_amp = params.hip_amplitude_deg.unwrap_or_else(|| {
-        (params.stride_m * s / (2.0 * leg_m))
-            .clamp(0.0, 0.9)
-            .asin()
-            .to_degrees()
+        (params.stride_m * s / (2.0 * leg_m)).clamp(0.0, 0.9).asin().to_degrees()
     });
     // One cycle of noise-free poses, then the root height from FK.
-    let phases: Vec<f64> = (0..n_cyc)
-        .map(|j| params.phase + j as f64 / n_cyc as f64)
-        .collect();
+    let phases: Vec<f64> = (0..n_cyc).map(|j| params.phase + j as f64 / n_cyc as f64).collect();
     let mut cycle = Array2::<f64>::zeros((n_cyc, skel.n_channels()));
     for (j, &phi) in phases.iter().enumerate() {
         let row = pose(params, &skel, phi, hip_amp);
-        cycle
-            .row_mut(j)
-            .assign(&ndarray::ArrayView1::from(&row[..]));
+        cycle.row_mut(j).assign(&ndarray::ArrayView1::from(&row[..]));
     }
     let probe = Motion::with_skeleton(cycle.clone(), skel.clone(), params.fps)?;
     let h = foot_heights_mm(&probe)?;
     // Root height that puts the lower foot on the ground, and forward root motion that
     // keeps the lower (stance) ankle still; both smoothed by a low-order Fourier fit.
-    let need: Vec<f64> = h
-        .rows()
-        .into_iter()
-        .map(|r| -r[0].min(r[1]) / UNIT_MM)
-        .collect();
+    let need: Vec<f64> = h.rows().into_iter().map(|r| -r[0].min(r[1]) / UNIT_MM).collect();
     let harmonics = 5.min((n_cyc - 1) / 2);
     let ty_fit = fourier_fit(&need, harmonics);
     let pos = super::fk::joint_positions(&probe)?;
-    let ankles = [
-        skel.joint_index("ltibia").unwrap_or(0),
-        skel.joint_index("rtibia").unwrap_or(0),
-    ];
+    let ankles = [skel.joint_index("ltibia").unwrap_or(0), skel.joint_index("rtibia").unwrap_or(0)];
     let stride_units = params.stride_m * 1000.0 / UNIT_MM;
     let mut steps = Vec::with_capacity(n_cyc);
     for j in 0..n_cyc {
         let k = (j + 1) % n_cyc;
-        let lower = if h[[j, 0]] + h[[k, 0]] <= h[[j, 1]] + h[[k, 1]] {
-            0
-        } else {
-            1
-        };
+        let lower = if h[[j, 0]] + h[[k, 0]] <= h[[j, 1]] + h[[k, 1]] { 0 } else { 1 };
         let x = j as f64 / n_cyc as f64;
         let in_flight = params.kind == GaitKind::Run && {
             let p = (params.phase + x).rem_euclid(0.5);
@@ -664,21 +517,12 @@ pub fn generate(params: &GaitParams) -> Result<Motion> {
         steps.push(if in_flight || d <= 0.0 { f64::NAN } else { d });
     }
     let known: Vec<f64> = steps.iter().copied().filter(|v| v.is_finite()).collect();
-    let mean_known = if known.is_empty() {
-        1.0
-    } else {
-        known.iter().sum::<f64>() / known.len() as f64
-    };
-    let steps: Vec<f64> = steps
-        .iter()
-        .map(|v| if v.is_finite() { *v } else { mean_known })
-        .collect();
+    let mean_known =
+        if known.is_empty() { 1.0 } else { known.iter().sum::<f64>() / known.len() as f64 };
+    let steps: Vec<f64> =
+        steps.iter().map(|v| if v.is_finite() { *v } else { mean_known }).collect();
     let total: f64 = steps.iter().sum();
-    let scale = if total > 0.0 {
-        stride_units / total
-    } else {
-        0.0
-    };
+    let scale = if total > 0.0 { stride_units / total } else { 0.0 };
     // Cumulative forward position within the cycle minus its linear trend.
     let mut acc = 0.0;
     let mut periodic = Vec::with_capacity(n_cyc);

@@ -37,10 +37,7 @@ impl ChannelSelection {
                 got: mask.len().to_string(),
             });
         }
-        Ok(ChannelSelection {
-            kept: (0..mask.len()).filter(|&i| mask[i]).collect(),
-            fill,
-        })
+        Ok(ChannelSelection { kept: (0..mask.len()).filter(|&i| mask[i]).collect(), fill })
     }
     /// Keep the listed columns (in increasing order); dropped ones restore to `fill`.
     pub fn from_indices(kept: &[usize], fill: Vec<f64>) -> Result<ChannelSelection> {
@@ -63,9 +60,7 @@ impl ChannelSelection {
     }
     /// Dropped columns of the full layout.
     pub fn dropped(&self) -> Vec<usize> {
-        (0..self.fill.len())
-            .filter(|i| !self.kept.contains(i))
-            .collect()
+        (0..self.fill.len()).filter(|i| !self.kept.contains(i)).collect()
     }
     /// Number of channels of the full layout.
     pub fn n_full(&self) -> usize {
@@ -107,20 +102,13 @@ pub fn drop_constant_channels(
     tolerance: f64,
 ) -> Result<(Array2<f64>, ChannelSelection)> {
     if data.nrows() == 0 {
-        return Err(Error::TooFewFrames {
-            what: "drop_constant_channels",
-            needed: 1,
-            got: 0,
-        });
+        return Err(Error::TooFewFrames { what: "drop_constant_channels", needed: 1, got: 0 });
     }
     let mut mask = Vec::with_capacity(data.ncols());
     let mut fill = Vec::with_capacity(data.ncols());
     for col in data.columns() {
-        let (lo, hi) = col
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
-                (l.min(v), h.max(v))
-            });
+        let (lo, hi) =
+            col.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
         mask.push((hi - lo).is_nan() || hi - lo > tolerance);
         fill.push(col[0]);
     }
@@ -216,20 +204,10 @@ pub fn differentiate_channels(
     for &c in columns {
         initial.push(if data.nrows() > 0 { data[[0, c]] } else { 0.0 });
         for t in 0..data.nrows() {
-            out[[t, c]] = if t == 0 {
-                0.0
-            } else {
-                data[[t, c]] - data[[t - 1, c]]
-            };
+            out[[t, c]] = if t == 0 { 0.0 } else { data[[t, c]] - data[[t - 1, c]] };
         }
     }
-    Ok((
-        out,
-        Differenced {
-            columns: columns.to_vec(),
-            initial,
-        },
-    ))
+    Ok((out, Differenced { columns: columns.to_vec(), initial }))
 }
 
 /// Unwrap angle columns in place (degrees): add or subtract 360° whenever a column jumps
@@ -303,11 +281,7 @@ fn spline_second_derivatives(y: &[f64]) -> Vec<f64> {
         }
     }
     for i in (0..k).rev() {
-        m[i + 1] = if i + 1 < k {
-            d[i] - c[i] * m[i + 2]
-        } else {
-            d[i]
-        };
+        m[i + 1] = if i + 1 < k { d[i] - c[i] * m[i + 2] } else { d[i] };
     }
     m
 }
@@ -317,11 +291,7 @@ fn spline_second_derivatives(y: &[f64]) -> Vec<f64> {
 pub fn sample_at(data: ArrayView2<'_, f64>, times: &[f64], interp: Interp) -> Result<Array2<f64>> {
     let n = data.nrows();
     if n == 0 {
-        return Err(Error::TooFewFrames {
-            what: "sample_at",
-            needed: 1,
-            got: 0,
-        });
+        return Err(Error::TooFewFrames { what: "sample_at", needed: 1, got: 0 });
     }
     let last = (n - 1) as f64;
     if let Some(&t) = times.iter().find(|t| !(**t >= -1e-9 && **t <= last + 1e-9)) {
@@ -368,11 +338,8 @@ pub fn resample_to_frames(
         });
     }
     let last = data.nrows().saturating_sub(1) as f64;
-    let times: Vec<f64> = if n == 1 {
-        vec![0.0]
-    } else {
-        (0..n).map(|i| last * i as f64 / (n - 1) as f64).collect()
-    };
+    let times: Vec<f64> =
+        if n == 1 { vec![0.0] } else { (0..n).map(|i| last * i as f64 / (n - 1) as f64).collect() };
     sample_at(data, &times, interp)
 }
 
@@ -389,11 +356,7 @@ pub fn resample_fps(motion: &Motion, fps: f64, interp: Interp) -> Result<Motion>
     }
     let n = motion.n_frames();
     if n == 0 {
-        return Err(Error::TooFewFrames {
-            what: "resample_fps",
-            needed: 1,
-            got: 0,
-        });
+        return Err(Error::TooFewFrames { what: "resample_fps", needed: 1, got: 0 });
     }
     let step = motion.fps() / fps;
     let last = (n - 1) as f64;
