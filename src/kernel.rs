@@ -105,8 +105,8 @@ unsafe fn exp_in_place_avx2(v: &mut [f64]) {
 #[inline(always)]
 fn exp_body<const FMA: bool>(v: &mut [f64]) {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 x 2^52: adding it rounds to an integer
     const INV_FACT: [f64; 14] = [
         1.0,
