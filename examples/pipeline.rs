@@ -21,7 +21,33 @@ use idrppo::idrppo::GapPlacement;
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk_run_pair, GaitParams};
 use idrppo::{Idrppo, TrainingSet};
-use ndarray::{s, Axis};
+use ndarray::s;
+
+/// Mean and max joint-position error (mm) over the missing frames, and the duplicate-frame
+/// statistics of the gap with one observed frame on each side.
+fn gap_stats(
+    filled: &idrppo::motion::Motion,
+    truth: &ndarray::Array3<f64>,
+    missing: &[bool],
+    gap_start: usize,
+    gap_len: usize,
+) -> idrppo::Result<(f64, f64, idrppo::eval::DuplicateStats)> {
+    let pred = joint_positions_mm(filled)?;
+    let mean = mean_joint_error(pred.view(), truth.view(), Some(missing))?;
+    let per_frame = idrppo::eval::per_frame_joint_error(pred.view(), truth.view())?;
+    let max = missing
+        .iter()
+        .zip(per_frame.iter())
+        .filter(|(m, _)| **m)
+        .map(|(_, e)| *e)
+        .fold(0.0, f64::max);
+    let dup = duplicate_frames(
+        pred.slice(s![gap_start - 1..gap_start + gap_len + 1, .., ..]),
+        1.0,
+        Displacement::MaxJoint,
+    )?;
+    Ok((mean, max, dup))
+}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut wp = GaitParams::walk();
@@ -82,17 +108,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let config = builder.build()?;
         let model = config.fit(&data, Some(y2.view()))?;
         let filled = walk_ch.restore(model.predict(), &walk)?;
-        let pred = joint_positions_mm(&filled)?;
-        let gap_err = mean_joint_error(pred.view(), truth_walk.view(), Some(&missing))?;
-        let per_frame = idrppo::eval::per_frame_joint_error(pred.view(), truth_walk.view())?;
-        let max_err = missing
-            .iter()
-            .zip(per_frame.iter())
-            .filter(|(m, _)| **m)
-            .map(|(_, e)| *e)
-            .fold(0.0, f64::max);
-        let gap_frames = pred.slice(s![gap_start - 1..gap_start + gap_len + 1, .., ..]);
-        let dup = duplicate_frames(gap_frames, 1.0, Displacement::MaxJoint)?;
+        let (gap_err, max_err, dup) =
+            gap_stats(&filled, &truth_walk, &missing, gap_start, gap_len)?;
         let run_pred = model.transfer(test_y1.view())?;
         let run_motion = run_ch.restore(run_pred.view(), &test_run)?;
         let run_joints = joint_positions_mm(&run_motion)?;
@@ -136,19 +153,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t = Instant::now();
         let filled = filler.fill(y1_gappy.view(), &missing)?;
         let secs = t.elapsed().as_secs_f64();
-        let pred = joint_positions_mm(&walk_ch.restore(filled.view(), &walk)?)?;
-        let gap_err = mean_joint_error(pred.view(), truth_walk.view(), Some(&missing))?;
-        let per_frame = idrppo::eval::per_frame_joint_error(pred.view(), truth_walk.view())?;
-        let max_err = missing
-            .iter()
-            .zip(per_frame.iter())
-            .filter(|(m, _)| **m)
-            .map(|(_, e)| *e)
-            .fold(0.0, f64::max);
-        let dup = duplicate_frames(
-            pred.slice(s![gap_start - 1..gap_start + gap_len + 1, .., ..]),
-            1.0,
-            Displacement::MaxJoint,
+        let (gap_err, max_err, dup) = gap_stats(
+            &walk_ch.restore(filled.view(), &walk)?,
+            &truth_walk,
+            &missing,
+            gap_start,
+            gap_len,
         )?;
         println!(
             "{:<34} {:>9.1} {:>9.1} {:>7.2} {:>9} {:>9} | {:>55.6}",
@@ -161,7 +171,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             secs
         );
     }
-    let _ = Axis(0);
     println!("\ncolumns: gap mm = mean joint-position error over the missing frames; dup = share of consecutive gap frames moving < 1 mm;");
     println!("run mm / run rr = absolute / root-relative error of the transferred test walk against its true paired run.");
     println!("timings: wall seconds of each pipeline step on this machine (one thread, linear algebra: {}).", idrppo::linalg::backend_name());
