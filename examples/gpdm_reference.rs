@@ -13,6 +13,9 @@ use std::time::Instant;
 use idrppo::gidrm::{Gidrm, Start, TrainingSet};
 use idrppo::shared::{read_csv_matrix, shared_path};
 
+/// The original GPDM code's final objective for this fit (reference README).
+const ORIGINAL_FINAL: f64 = -3617.388;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let Some(dir) = shared_path("reference/gpdm-07_01") else {
         eprintln!("reference data not found: set IDRPPO_SHARED to the shared folder (expected ../shared/reference/gpdm-07_01)");
@@ -29,10 +32,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (outer, inner) = (100, 10);
     let gidrm = Gidrm::builder().iterations(outer, inner).tolerance(0.0).build()?;
     let clock = Instant::now();
+    let mut reached: Option<(usize, f64, usize)> = None;
     let model = gidrm.fit_with(
         &TrainingSet::new(y),
         Start { latent: Some(x0), hyper: None },
         &mut |p| {
+            if reached.is_none() && p.objective <= ORIGINAL_FINAL {
+                reached = Some((p.outer + 1, p.elapsed.as_secs_f64(), p.evaluations));
+            }
             if p.outer % 10 == 9 || p.outer == 0 {
                 println!(
                     "outer {:3}: L = {:12.4}  |g| = {:10.4}  evaluations = {:5}  {:7.3} s",
@@ -46,6 +53,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         },
     )?;
     let secs = clock.elapsed().as_secs_f64();
+    match reached {
+        Some((outer, t, evals)) => println!(
+            "the original's final objective {ORIGINAL_FINAL} was reached at outer iteration {outer}, after {t:.3} s and {evals} evaluations"
+        ),
+        None => println!("the original's final objective {ORIGINAL_FINAL} was not reached"),
+    }
     let r = model.report();
     let h = model.hyperparameters();
     println!("final L = {:.4} (original GPDM code: -3617.388; lower is better)", r.final_objective);
