@@ -11,7 +11,8 @@
 //! Env: `PAIRS` training pairs per fold for IDRPPO (deterministic subsample, default 6;
 //! the baselines run on every pair and on the same subsample), `STACK` (1: also fit one
 //! model per fold on one pair per training jog stacked as segments), `S1`, `S3`, `S4`
-//! outer iterations (x 10) of steps 1, 3 and 4 (defaults 20, 10, 20).
+//! outer iterations (x 10) of steps 1, 3 and 4 (defaults 20, 10, 20), `PROJ_ITERS`
+//! L-BFGS steps of the projected back-mapping (`Model::transfer_projected`, default 50).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -106,6 +107,7 @@ fn main() -> Res<()> {
     let s1: usize = env_or("S1", "20").parse()?;
     let s3: usize = env_or("S3", "10").parse()?;
     let s4: usize = env_or("S4", "20").parse()?;
+    let proj_iters: usize = env_or("PROJ_ITERS", "50").parse()?;
     let skel = asf::read_asf(&asf_path)?;
     let mut folds = Vec::new();
     for (jog, walks) in FOLDS {
@@ -141,12 +143,20 @@ fn main() -> Res<()> {
     print!("{log}");
 
     // Per method: per (fold, pair) mean error over the fold's test walk cycles.
-    let names = ["oracle phase", "nearest frame", "PCA ridge", "kernel ridge", "IDRPPO transfer"];
+    let names = [
+        "oracle phase",
+        "nearest frame",
+        "PCA ridge",
+        "kernel ridge",
+        "IDRPPO transfer (paper's g)",
+        "IDRPPO transfer, g + projection",
+    ];
+    const M: usize = 6;
     let mut all_pairs: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 4]; // baselines on every pair
-    let mut sub: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 5]; // the subsample, all methods
-    let mut stacked: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 5];
-    let mut flights: Vec<Vec<f64>> = vec![Vec::new(); 5];
-    let mut cad: Vec<Vec<f64>> = vec![Vec::new(); 5];
+    let mut sub: Vec<Vec<(usize, f64)>> = vec![Vec::new(); M]; // the subsample, all methods
+    let mut stacked: Vec<Vec<(usize, f64)>> = vec![Vec::new(); M];
+    let mut flights: Vec<Vec<f64>> = vec![Vec::new(); M];
+    let mut cad: Vec<Vec<f64>> = vec![Vec::new(); M];
     let mut fit_secs = Vec::new();
     let mut truth_flight = Vec::new();
     for (fi, (jog, jtrial, wtrials)) in folds.iter().enumerate() {
@@ -232,8 +242,11 @@ fn main() -> Res<()> {
                 let (f, c) = (&mut flights[4], &mut cad[4]);
                 let e = evaluate(&|w| Ok(model.transfer(w)?), Some((f, c)))?;
                 sub[4].push((fi, e));
+                let (f, c) = (&mut flights[5], &mut cad[5]);
+                let ep = evaluate(&|w| Ok(model.transfer_projected(w, proj_iters)?), Some((f, c)))?;
+                sub[5].push((fi, ep));
                 eprintln!(
-                    "[{:>6.1}s] fold {jog} pair {pi}/{}: oracle {:.1} NF {:.1} PCA {:.1} KR {:.1} IDRPPO {:.1} ({:.2} s)",
+                    "[{:>6.1}s] fold {jog} pair {pi}/{}: oracle {:.1} NF {:.1} PCA {:.1} KR {:.1} IDRPPO {:.1} projected {ep:.1} ({:.2} s)",
                     clock.elapsed().as_secs_f64(),
                     pairs.len(),
                     sub[0].last().unwrap().1,
@@ -277,12 +290,13 @@ fn main() -> Res<()> {
                 mean_jog += j;
             }
             mean_jog /= js.len() as f64;
-            let maps: [&dyn Fn(ArrayView2<'_, f64>) -> Res<Array2<f64>>; 5] = [
+            let maps: [&dyn Fn(ArrayView2<'_, f64>) -> Res<Array2<f64>>; M] = [
                 &|_w| Ok(mean_jog.clone()),
                 &|w| Ok(nf.predict(w)?),
                 &|w| Ok(pr.predict(w)?),
                 &|w| Ok(kr.predict(w)?),
                 &|w| Ok(model.transfer(w)?),
+                &|w| Ok(model.transfer_projected(w, proj_iters)?),
             ];
             let mut line = format!(
                 "[{:>6.1}s] fold {jog} stacked ({} pairs, {} frames, fit {secs:.1} s):",
@@ -332,17 +346,18 @@ fn main() -> Res<()> {
         }
     };
     table(&mut md, "Every training pair, one pair at a time (baselines):", &all_pairs, 4);
-    table(&mut md, &format!("The deterministic subsample ({pairs_per_fold} pairs per fold, every k-th pair), one pair at a time, every method:"), &sub, 5);
+    table(&mut md, &format!("The deterministic subsample ({pairs_per_fold} pairs per fold, every k-th pair), one pair at a time, every method:"), &sub, M);
     if stack {
-        table(&mut md, "One model per fold on one pair per training jog stacked as segments (oracle = mean training jog at the same phase):", &stacked, 5);
+        table(&mut md, "One model per fold on one pair per training jog stacked as segments (oracle = mean training jog at the same phase):", &stacked, M);
     }
     let nf = mean(&sub[1].iter().map(|p| p.1).collect::<Vec<_>>());
     let or = mean(&sub[0].iter().map(|p| p.1).collect::<Vec<_>>());
     let id = mean(&sub[4].iter().map(|p| p.1).collect::<Vec<_>>());
-    let _ = writeln!(md, "\nShare of the nearest-frame-to-oracle gap closed by IDRPPO (subsample): {:.2} (negative = worse than nearest frame).", (nf - id) / (nf - or));
+    let ip = mean(&sub[5].iter().map(|p| p.1).collect::<Vec<_>>());
+    let _ = writeln!(md, "\nShare of the nearest-frame-to-oracle gap closed by IDRPPO (subsample): {:.2} with the paper's g, {:.2} with g + projection ({proj_iters} L-BFGS steps) (negative = worse than nearest frame).", (nf - id) / (nf - or), (nf - ip) / (nf - or));
     let _ = writeln!(md, "\nPlausibility of predicted running (subsample; flight = both feet joints ({feet_env}) > 30 mm above its own lowest height in the cycle; true test jogs: flight {:.2} [{:.2}, {:.2}]):\n", mean(&truth_flight), truth_flight.iter().cloned().fold(f64::INFINITY, f64::min), truth_flight.iter().cloned().fold(0.0, f64::max));
     let _ = writeln!(md, "| method | flight share mean | min | max | cycles with flight in 0.25-0.36 | cycles with any flight | touch-downs / s |\n|---|---|---|---|---|---|---|");
-    for mi in 0..5 {
+    for mi in 0..M {
         let f = &flights[mi];
         if f.is_empty() {
             continue;

@@ -866,7 +866,7 @@ impl GidrmModel {
         self.check_pose(y.insert_axis(Axis(0)), "pose to project")?;
         let mut g = vec![0.0; x.len()];
         let yc = &y - &self.mean;
-        let v = self.project_eval(x.as_slice().map(|s| s.to_vec()).unwrap_or_else(|| x.to_vec()).as_slice(), yc.view(), &mut g);
+        let v = self.project_eval(&x.to_vec(), yc.view(), &mut g);
         Ok((v, Array1::from(g)))
     }
 

@@ -539,6 +539,38 @@ impl Model {
         f2.predict_mean(x.view())
     }
 
+    /// Beyond the paper: map new type I poses (M x D_I) to type II poses (M x D_II) with
+    /// a refined back-mapping, `f_2(x*)`, where `x* = f_1.project(y, g(y), iterations)`
+    /// ([`GidrmModel::project`]): starting from the paper's RBF back-mapping g, each latent
+    /// point is moved by L-BFGS to minimise the channel-weighted error between `f_1(x)`
+    /// and the given pose. Why: g is a separate regression fitted on the training frames
+    /// only, so on new poses it smooths and loses phase precision; the projection instead
+    /// asks which latent point the type I model itself would explain the pose with.
+    /// [`Model::transfer`] (the paper's g) stays the default. Errors as
+    /// [`Model::transfer`], plus those of [`GidrmModel::project`].
+    pub fn transfer_projected(&self, type1_poses: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
+        let f2 = self.f2.as_ref().ok_or(Error::NotAvailable(
+            "transfer needs a type II motion: fit with Some(type2) to learn f_2",
+        ))?;
+        let x = self.back_map_projected(type1_poses, iterations)?;
+        f2.predict_mean(x.view())
+    }
+
+    /// Latent points of new type I poses: g, then projected onto f_1 (see
+    /// [`Model::transfer_projected`]). Needs no type II motion.
+    pub fn back_map_projected(&self, type1_poses: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
+        let d = self.f1.n_channels();
+        if type1_poses.ncols() != d {
+            return Err(Error::Shape {
+                what: "type I poses",
+                expected: format!("M x {d} (the type I channels)"),
+                got: format!("{}x{}", type1_poses.nrows(), type1_poses.ncols()),
+            });
+        }
+        let x0 = self.g.predict(type1_poses)?;
+        self.f1.project(type1_poses, x0.view(), iterations)
+    }
+
     /// Map one type I pose to a type II pose.
     pub fn transfer_one(&self, pose: ArrayView1<'_, f64>) -> Result<Array1<f64>> {
         let y = self.transfer(pose.insert_axis(Axis(0)))?;
