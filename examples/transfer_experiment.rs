@@ -12,7 +12,8 @@
 //! the baselines run on every pair and on the same subsample), `STACK` (1: also fit one
 //! model per fold on one pair per training jog stacked as segments), `S1`, `S3`, `S4`
 //! outer iterations (x 10) of steps 1, 3 and 4 (defaults 20, 10, 20), `PROJ_ITERS`
-//! L-BFGS steps of the projected back-mapping (`Model::transfer_projected`, default 50).
+//! L-BFGS steps of the projected back-mappings (`Model::transfer_projected`, weighted
+//! and likelihood costs, default 50).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -22,6 +23,8 @@ use idrppo::eval::{
     cadence, foot_contacts, mean_joint_error_root_relative, FootContact, KernelRidge,
     ModelChannels, NearestFrame, PcaRidge, PoseMap,
 };
+use idrppo::gidrm::ProjectionCost;
+use idrppo::idrppo::ProjectionStart;
 use idrppo::motion::cycles::{self, ContactParams, Cycle, Side};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::prepare::Interp;
@@ -150,8 +153,11 @@ fn main() -> Res<()> {
         "kernel ridge",
         "IDRPPO transfer (paper's g)",
         "IDRPPO transfer, g + projection",
+        "IDRPPO transfer, projection from best of g / nearest frame",
+        "IDRPPO transfer, projection from nearest frame",
+        "IDRPPO transfer, g + likelihood projection",
     ];
-    const M: usize = 6;
+    const M: usize = 9;
     let mut all_pairs: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 4]; // baselines on every pair
     let mut sub: Vec<Vec<(usize, f64)>> = vec![Vec::new(); M]; // the subsample, all methods
     let mut stacked: Vec<Vec<(usize, f64)>> = vec![Vec::new(); M];
@@ -245,8 +251,30 @@ fn main() -> Res<()> {
                 let (f, c) = (&mut flights[5], &mut cad[5]);
                 let ep = evaluate(&|w| Ok(model.transfer_projected(w, proj_iters)?), Some((f, c)))?;
                 sub[5].push((fi, ep));
+                let w8 = ProjectionCost::Weighted;
+                let (f, c) = (&mut flights[6], &mut cad[6]);
+                let best = ProjectionStart::Best;
+                let eb = evaluate(
+                    &|w| Ok(model.transfer_projected_with(w, proj_iters, w8, best)?),
+                    Some((f, c)),
+                )?;
+                sub[6].push((fi, eb));
+                let (f, c) = (&mut flights[7], &mut cad[7]);
+                let near = ProjectionStart::NearestFrame;
+                let en = evaluate(
+                    &|w| Ok(model.transfer_projected_with(w, proj_iters, w8, near)?),
+                    Some((f, c)),
+                )?;
+                sub[7].push((fi, en));
+                let (f, c) = (&mut flights[8], &mut cad[8]);
+                let (lik, g0) = (ProjectionCost::Likelihood, ProjectionStart::BackMapping);
+                let el = evaluate(
+                    &|w| Ok(model.transfer_projected_with(w, proj_iters, lik, g0)?),
+                    Some((f, c)),
+                )?;
+                sub[8].push((fi, el));
                 eprintln!(
-                    "[{:>6.1}s] fold {jog} pair {pi}/{}: oracle {:.1} NF {:.1} PCA {:.1} KR {:.1} IDRPPO {:.1} projected {ep:.1} ({:.2} s)",
+                    "[{:>6.1}s] fold {jog} pair {pi}/{}: oracle {:.1} NF {:.1} PCA {:.1} KR {:.1} IDRPPO {:.1} projected {ep:.1} best-start {eb:.1} NF-start {en:.1} likelihood {el:.1} ({:.2} s)",
                     clock.elapsed().as_secs_f64(),
                     pairs.len(),
                     sub[0].last().unwrap().1,
@@ -297,6 +325,18 @@ fn main() -> Res<()> {
                 &|w| Ok(kr.predict(w)?),
                 &|w| Ok(model.transfer(w)?),
                 &|w| Ok(model.transfer_projected(w, proj_iters)?),
+                &|w| {
+                    let (w8, best) = (ProjectionCost::Weighted, ProjectionStart::Best);
+                    Ok(model.transfer_projected_with(w, proj_iters, w8, best)?)
+                },
+                &|w| {
+                    let (w8, near) = (ProjectionCost::Weighted, ProjectionStart::NearestFrame);
+                    Ok(model.transfer_projected_with(w, proj_iters, w8, near)?)
+                },
+                &|w| {
+                    let (lik, g0) = (ProjectionCost::Likelihood, ProjectionStart::BackMapping);
+                    Ok(model.transfer_projected_with(w, proj_iters, lik, g0)?)
+                },
             ];
             let mut line = format!(
                 "[{:>6.1}s] fold {jog} stacked ({} pairs, {} frames, fit {secs:.1} s):",
@@ -354,7 +394,10 @@ fn main() -> Res<()> {
     let or = mean(&sub[0].iter().map(|p| p.1).collect::<Vec<_>>());
     let id = mean(&sub[4].iter().map(|p| p.1).collect::<Vec<_>>());
     let ip = mean(&sub[5].iter().map(|p| p.1).collect::<Vec<_>>());
-    let _ = writeln!(md, "\nShare of the nearest-frame-to-oracle gap closed by IDRPPO (subsample): {:.2} with the paper's g, {:.2} with g + projection ({proj_iters} L-BFGS steps) (negative = worse than nearest frame).", (nf - id) / (nf - or), (nf - ip) / (nf - or));
+    let ib = mean(&sub[6].iter().map(|p| p.1).collect::<Vec<_>>());
+    let inf = mean(&sub[7].iter().map(|p| p.1).collect::<Vec<_>>());
+    let il = mean(&sub[8].iter().map(|p| p.1).collect::<Vec<_>>());
+    let _ = writeln!(md, "\nShare of the nearest-frame-to-oracle gap closed by IDRPPO (subsample): {:.2} with the paper's g, {:.2} with g + projection, {:.2} projecting from the best of g / nearest frame, {:.2} from the nearest frame, {:.2} with g + likelihood projection ({proj_iters} L-BFGS steps) (negative = worse than nearest frame).", (nf - id) / (nf - or), (nf - ip) / (nf - or), (nf - ib) / (nf - or), (nf - inf) / (nf - or), (nf - il) / (nf - or));
     let _ = writeln!(md, "\nPlausibility of predicted running (subsample; flight = both feet joints ({feet_env}) > 30 mm above its own lowest height in the cycle; true test jogs: flight {:.2} [{:.2}, {:.2}]):\n", mean(&truth_flight), truth_flight.iter().cloned().fold(f64::INFINITY, f64::min), truth_flight.iter().cloned().fold(0.0, f64::max));
     let _ = writeln!(md, "| method | flight share mean | min | max | cycles with flight in 0.25-0.36 | cycles with any flight | touch-downs / s |\n|---|---|---|---|---|---|---|");
     for mi in 0..M {

@@ -703,6 +703,23 @@ fn at_outer(e: Error, outer: usize) -> Error {
 /// only matters where the data term is flat (far from every training point).
 pub const PROJECT_PRIOR: f64 = 1e-6;
 
+/// What [`GidrmModel::project_with`] minimises for each pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum ProjectionCost {
+    /// `E(x) = 1/2 sum_d w_d^2 (f(x)_d - y_d)^2` (+ the tiny prior): the pose error alone.
+    /// The default, [`GidrmModel::project`].
+    #[default]
+    Weighted,
+    /// The negative log predictive density of the pose, `E(x) / s(x) + D/2 ln s(x)` (+ the
+    /// tiny prior), with `s(x) = k(x, x) - k_x^T K_Y^-1 k_x` the predictive variance
+    /// (noise included; channel d's is `s / w_d^2`). The `ln s` term keeps x near the
+    /// training points, where f is trustworthy, instead of wherever an off-path
+    /// combination of kernels happens to match the pose (what the GP-LVM does to map a
+    /// pose back). Costs a solve with K_Y per evaluation.
+    Likelihood,
+}
+
 /// The mean and variance of the mapping f at some latent points.
 #[derive(Debug, Clone)]
 pub struct Prediction {
@@ -862,11 +879,21 @@ impl GidrmModel {
     /// (far from the training points, where f is the mean pose); it is negligible
     /// near the data. Exposed for tests and for callers building their own search.
     pub fn project_objective(&self, x: ArrayView1<'_, f64>, y: ArrayView1<'_, f64>) -> Result<(f64, Array1<f64>)> {
+        self.project_objective_with(x, y, ProjectionCost::Weighted)
+    }
+
+    /// [`GidrmModel::project_objective`] for either [`ProjectionCost`].
+    pub fn project_objective_with(
+        &self,
+        x: ArrayView1<'_, f64>,
+        y: ArrayView1<'_, f64>,
+        cost: ProjectionCost,
+    ) -> Result<(f64, Array1<f64>)> {
         self.check_latent(x.insert_axis(Axis(0)))?;
         self.check_pose(y.insert_axis(Axis(0)), "pose to project")?;
         let mut g = vec![0.0; x.len()];
         let yc = &y - &self.mean;
-        let v = self.project_eval(&x.to_vec(), yc.view(), &mut g);
+        let v = self.project_eval(&x.to_vec(), yc.view(), &mut g, cost);
         Ok((v, Array1::from(g)))
     }
 
@@ -881,8 +908,8 @@ impl GidrmModel {
         crate::error::check_finite(what, y)
     }
 
-    /// E(x) and its gradient (into `g`) for a centred pose `yc` = y - mean.
-    fn project_eval(&self, x: &[f64], yc: ArrayView1<'_, f64>, g: &mut [f64]) -> f64 {
+    /// The cost and its gradient (into `g`) for a centred pose `yc` = y - mean.
+    fn project_eval(&self, x: &[f64], yc: ArrayView1<'_, f64>, g: &mut [f64], cost: ProjectionCost) -> f64 {
         let beta1 = self.hyper.observation.inv_width;
         let xo = &self.latent_observed;
         let k: Vec<f64> = xo
@@ -903,8 +930,22 @@ impl GidrmModel {
             value += 0.5 * w2 * e * e;
             r[d] = w2 * e;
         }
-        // dE/dx = sum_i (A_i . r) (-beta1) k_i (x - x_i) + prior x.
-        let c = self.weights_y.dot(&r);
+        // dE/dx = sum_i (A_i . r) (-beta1) k_i (x - x_i).
+        let mut c = self.weights_y.dot(&r);
+        let prior = 0.5 * PROJECT_PRIOR * x.iter().map(|v| v * v).sum::<f64>();
+        let total = match cost {
+            ProjectionCost::Weighted => value,
+            ProjectionCost::Likelihood => {
+                // L = E / s + D/2 ln s; ds/dx = sum_i (-2 v_i) dk_i/dx with v = K_Y^-1 k.
+                let kv = Array1::from(k.clone());
+                let v = self.chol_y.solve_vec(&kv);
+                let s = (self.hyper.observation.self_covariance() - kv.dot(&v)).max(1e-300);
+                let dl_ds = -value / (s * s) + 0.5 * self.n_channels() as f64 / s;
+                // dL/dx = sum_i [c_i / s - 2 dl_ds v_i] dk_i/dx.
+                c.zip_mut_with(&v, |ci, &vi| *ci = *ci / s - 2.0 * dl_ds * vi);
+                value / s + 0.5 * self.n_channels() as f64 * s.ln()
+            }
+        };
         for (j, gj) in g.iter_mut().enumerate() {
             *gj = PROJECT_PRIOR * x[j];
         }
@@ -914,7 +955,7 @@ impl GidrmModel {
                 *gj += s * (x[j] - xi[j]);
             }
         }
-        value + 0.5 * PROJECT_PRIOR * x.iter().map(|v| v * v).sum::<f64>()
+        total + prior
     }
 
     /// Project poses onto the model: for each row y_k of `y` (M x D, caller units), the
@@ -926,6 +967,38 @@ impl GidrmModel {
     /// [`crate::Model::transfer_projected`]). The result never has a higher objective
     /// than its start; `iterations = 0` returns `start`.
     pub fn project(&self, y: ArrayView2<'_, f64>, start: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
+        self.project_with(y, start, iterations, ProjectionCost::Weighted)
+    }
+
+    /// For each pose (rows of `y`, M x D, caller units), the latent point of the observed
+    /// training frame nearest to it in the channel-weighted distance
+    /// `sum_d w_d^2 (y_d - y_id)^2`: a global (nearest-frame) start for [`GidrmModel::project`].
+    pub fn nearest_training_latent(&self, y: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
+        self.check_pose(y, "poses")?;
+        let w2 = self.w.mapv(|v| v * v);
+        let mut out = Array2::zeros((y.nrows(), self.latent_dim()));
+        for (k, yk) in y.rows().into_iter().enumerate() {
+            let yc = &yk - &self.mean;
+            let mut best = (f64::INFINITY, 0);
+            for (i, yi) in self.y_centred.rows().into_iter().enumerate() {
+                let d: f64 = yi.iter().zip(yc.iter()).zip(w2.iter()).map(|((a, b), w)| w * (a - b) * (a - b)).sum();
+                if d < best.0 {
+                    best = (d, i);
+                }
+            }
+            out.row_mut(k).assign(&self.latent_observed.row(best.1));
+        }
+        Ok(out)
+    }
+
+    /// [`GidrmModel::project`] with a choice of [`ProjectionCost`].
+    pub fn project_with(
+        &self,
+        y: ArrayView2<'_, f64>,
+        start: ArrayView2<'_, f64>,
+        iterations: usize,
+        cost: ProjectionCost,
+    ) -> Result<Array2<f64>> {
         self.check_pose(y, "poses to project")?;
         let q = self.latent_dim();
         if start.dim() != (y.nrows(), q) {
@@ -945,7 +1018,7 @@ impl GidrmModel {
             let yc = &yk - &self.mean;
             let mut x = start.row(k).to_vec();
             let mut lbfgs = Lbfgs::new(q, LbfgsSettings::default());
-            lbfgs.minimize(&mut x, &mut grad, iterations, |p, g| Ok(self.project_eval(p, yc.view(), g)))?;
+            lbfgs.minimize(&mut x, &mut grad, iterations, |p, g| Ok(self.project_eval(p, yc.view(), g, cost)))?;
             if let Some(j) = x.iter().position(|v| !v.is_finite()) {
                 return Err(Error::NonFinite { what: "projected latent points", row: k, col: j });
             }

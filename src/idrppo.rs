@@ -20,8 +20,8 @@ use ndarray::{s, Array1, Array2, ArrayView1, ArrayView2, Axis};
 
 use crate::error::{Error, Result};
 use crate::gidrm::{
-    interpolate_missing_latent, whitened_pca, DynamicsWeight, FitReport, Gidrm, GidrmModel, LatentFreedom, Start,
-    TrainingSet,
+    interpolate_missing_latent, whitened_pca, DynamicsWeight, FitReport, Gidrm, GidrmModel, LatentFreedom,
+    ProjectionCost, Start, TrainingSet,
 };
 use crate::projection::{find_gaps, project_gaps, ProjectionParams, ProjectionReport};
 use crate::rbf::{RbfNetwork, RbfParams, Width};
@@ -61,6 +61,21 @@ pub enum GapPlacement {
     /// `docs/results.md`: with free missing points in step 1 they already sit exactly on
     /// the fitted dynamics, so [`GapPlacement::DynamicsBridge`] changes nothing there.
     ObservedBridge,
+}
+
+/// Where [`Model::transfer_projected_with`] starts each pose's latent search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum ProjectionStart {
+    /// The paper's back-mapping g(y). The default.
+    #[default]
+    BackMapping,
+    /// The latent point of the training frame nearest to the pose in the channel-weighted
+    /// distance ([`GidrmModel::nearest_training_latent`]): a global start that does not
+    /// inherit g's phase errors.
+    NearestFrame,
+    /// Whichever of the two has the lower projection cost, pose by pose.
+    Best,
 }
 
 /// The IDRPPO configuration, with every knob of the method. Build with [`Idrppo::builder`].
@@ -549,16 +564,40 @@ impl Model {
     /// [`Model::transfer`] (the paper's g) stays the default. Errors as
     /// [`Model::transfer`], plus those of [`GidrmModel::project`].
     pub fn transfer_projected(&self, type1_poses: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
+        self.transfer_projected_with(type1_poses, iterations, ProjectionCost::Weighted, ProjectionStart::BackMapping)
+    }
+
+    /// [`Model::transfer_projected`] with a choice of [`ProjectionCost`] and
+    /// [`ProjectionStart`].
+    pub fn transfer_projected_with(
+        &self,
+        type1_poses: ArrayView2<'_, f64>,
+        iterations: usize,
+        cost: ProjectionCost,
+        start: ProjectionStart,
+    ) -> Result<Array2<f64>> {
         let f2 = self.f2.as_ref().ok_or(Error::NotAvailable(
             "transfer needs a type II motion: fit with Some(type2) to learn f_2",
         ))?;
-        let x = self.back_map_projected(type1_poses, iterations)?;
+        let x = self.back_map_projected_with(type1_poses, iterations, cost, start)?;
         f2.predict_mean(x.view())
     }
 
     /// Latent points of new type I poses: g, then projected onto f_1 (see
     /// [`Model::transfer_projected`]). Needs no type II motion.
     pub fn back_map_projected(&self, type1_poses: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
+        self.back_map_projected_with(type1_poses, iterations, ProjectionCost::Weighted, ProjectionStart::BackMapping)
+    }
+
+    /// [`Model::back_map_projected`] with a choice of [`ProjectionCost`] and
+    /// [`ProjectionStart`].
+    pub fn back_map_projected_with(
+        &self,
+        type1_poses: ArrayView2<'_, f64>,
+        iterations: usize,
+        cost: ProjectionCost,
+        start: ProjectionStart,
+    ) -> Result<Array2<f64>> {
         let d = self.f1.n_channels();
         if type1_poses.ncols() != d {
             return Err(Error::Shape {
@@ -567,8 +606,23 @@ impl Model {
                 got: format!("{}x{}", type1_poses.nrows(), type1_poses.ncols()),
             });
         }
-        let x0 = self.g.predict(type1_poses)?;
-        self.f1.project(type1_poses, x0.view(), iterations)
+        let x0 = match start {
+            ProjectionStart::BackMapping => self.g.predict(type1_poses)?,
+            ProjectionStart::NearestFrame => self.f1.nearest_training_latent(type1_poses)?,
+            ProjectionStart::Best => {
+                let mut x0 = self.g.predict(type1_poses)?;
+                let xn = self.f1.nearest_training_latent(type1_poses)?;
+                for (k, y) in type1_poses.rows().into_iter().enumerate() {
+                    let eg = self.f1.project_objective_with(x0.row(k), y, cost)?.0;
+                    let en = self.f1.project_objective_with(xn.row(k), y, cost)?.0;
+                    if en < eg {
+                        x0.row_mut(k).assign(&xn.row(k));
+                    }
+                }
+                x0
+            }
+        };
+        self.f1.project_with(type1_poses, x0.view(), iterations, cost)
     }
 
     /// Map one type I pose to a type II pose.

@@ -2,6 +2,10 @@
 //! analytic gradient against central differences, projection of training poses back to
 //! their own latent points, and shape / finiteness errors.
 
+#![allow(clippy::needless_range_loop)]
+
+use idrppo::gidrm::ProjectionCost;
+use idrppo::idrppo::ProjectionStart;
 use idrppo::{Error, Gidrm, GidrmModel, Idrppo, TrainingSet};
 use ndarray::{Array1, Array2, Axis};
 
@@ -27,28 +31,34 @@ fn objective_gradient_matches_central_differences() {
     let m = fitted();
     let y = motion(2 * PERIOD, 1.0);
     let x_lat = m.latent().to_owned();
-    for (k, &frame) in [0usize, 7, 19, 44].iter().enumerate() {
-        // Away from the minimum so the gradient is not ~0.
-        let x = &x_lat.row(frame) + &Array1::from(vec![0.3 - 0.2 * k as f64, -0.25, 0.15]);
-        let yk = y.row((frame + 11) % y.nrows());
-        let (v, g) = m.project_objective(x.view(), yk).unwrap();
-        assert!(v.is_finite() && v > 0.0);
-        let h = 1e-4;
-        for j in 0..3 {
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[j] += h;
-            xm[j] -= h;
-            let fd = (m.project_objective(xp.view(), yk).unwrap().0
-                - m.project_objective(xm.view(), yk).unwrap().0)
-                / (2.0 * h);
-            // h = 1e-4: f(x) = k(x)^T K^-1 Y sums large terms of both signs (K^-1 Y is big on
-            // noise-free data), so smaller steps drown in rounding; the match is ~1e-7.
-            let tol = 1e-6 * (1.0 + fd.abs().max(g[j].abs())) + 100.0 * f64::EPSILON * v / h;
-            assert!(
-                (fd - g[j]).abs() < tol,
-                "frame {frame} dim {j}: analytic {} vs central {fd}",
-                g[j]
-            );
+    for cost in [ProjectionCost::Weighted, ProjectionCost::Likelihood] {
+        for (k, &frame) in [0usize, 7, 19, 44].iter().enumerate() {
+            // Away from the minimum so the gradient is not ~0.
+            let x = &x_lat.row(frame) + &Array1::from(vec![0.3 - 0.2 * k as f64, -0.25, 0.15]);
+            let yk = y.row((frame + 11) % y.nrows());
+            let (v, g) = m.project_objective_with(x.view(), yk, cost).unwrap();
+            assert!(v.is_finite());
+            let h = 1e-4;
+            for j in 0..3 {
+                let (mut xp, mut xm) = (x.clone(), x.clone());
+                xp[j] += h;
+                xm[j] -= h;
+                let fd = (m.project_objective_with(xp.view(), yk, cost).unwrap().0
+                    - m.project_objective_with(xm.view(), yk, cost).unwrap().0)
+                    / (2.0 * h);
+                // h = 1e-4: f(x) = k(x)^T K^-1 Y sums large terms of both signs (K^-1 Y is big on
+                // noise-free data), so smaller steps drown in rounding; the match is ~1e-7.
+                // The likelihood's s(x) = k(x,x) - k^T K^-1 k is itself a difference of nearly
+                // equal terms on near-noise-free data: a looser relative tolerance there.
+                let rel = if cost == ProjectionCost::Weighted { 1e-6 } else { 2e-5 };
+                let tol =
+                    rel * (1.0 + fd.abs().max(g[j].abs())) + 100.0 * f64::EPSILON * v.abs() / h;
+                assert!(
+                    (fd - g[j]).abs() < tol,
+                    "{cost:?} frame {frame} dim {j}: analytic {} vs central {fd}",
+                    g[j]
+                );
+            }
         }
     }
 }
@@ -89,6 +99,17 @@ fn projecting_training_poses_recovers_their_latent_points() {
         assert!(
             dist < 0.5 * start_dist,
             "frame {}: |x - x_i| = {dist}, start was {start_dist}",
+            frames[k]
+        );
+    }
+    // The likelihood cost also brings training poses back near their own latent points.
+    let xl = m.project_with(yk.view(), start.view(), 200, ProjectionCost::Likelihood).unwrap();
+    for k in 0..frames.len() {
+        let dist: f64 = (&xl.row(k) - &truth.row(k)).mapv(|v| v * v).sum().sqrt();
+        let start_dist: f64 = (&start.row(k) - &truth.row(k)).mapv(|v| v * v).sum().sqrt();
+        assert!(
+            dist < 0.5 * start_dist,
+            "likelihood, frame {}: {dist} vs start {start_dist}",
             frames[k]
         );
     }
@@ -157,4 +178,41 @@ fn transfer_projected_maps_training_poses_and_checks_inputs() {
     ));
     let no_f2 = cfg.fit(&TrainingSet::new(y1.clone()), None).unwrap();
     assert!(matches!(no_f2.transfer_projected(y1.view(), 5), Err(Error::NotAvailable(_))));
+}
+
+#[test]
+fn nearest_training_latent_and_starts() {
+    let m = fitted();
+    let y = motion(2 * PERIOD, 1.0);
+    // Training poses map to their own latent points.
+    let xn = m.nearest_training_latent(y.view()).unwrap();
+    assert_eq!(xn, m.latent().to_owned());
+    assert!(matches!(
+        m.nearest_training_latent(y.slice(ndarray::s![.., ..3])),
+        Err(Error::Shape { .. })
+    ));
+
+    let y2 = motion(2 * PERIOD, 1.6);
+    let cfg = Idrppo::builder()
+        .step1_iterations(10, 10)
+        .step3_iterations(5, 10)
+        .step4_iterations(10, 10)
+        .build()
+        .unwrap();
+    let model = cfg.fit(&TrainingSet::new(y.clone()), Some(y2.view())).unwrap();
+    // A shifted, scaled copy of the walk: not a training pose.
+    let probe = motion(2 * PERIOD, 1.1).mapv(|v| v + 0.05);
+    let w8 = ProjectionCost::Weighted;
+    let cost = |x: &Array2<f64>| -> f64 {
+        (0..probe.nrows())
+            .map(|k| model.f1().project_objective(x.row(k), probe.row(k)).unwrap().0)
+            .sum()
+    };
+    let from = |start| model.back_map_projected_with(probe.view(), 50, w8, start).unwrap();
+    let (xg, xb) = (from(ProjectionStart::BackMapping), from(ProjectionStart::Best));
+    let xnf = from(ProjectionStart::NearestFrame);
+    assert!(cost(&xb).is_finite() && cost(&xg).is_finite() && cost(&xnf).is_finite());
+    let out = model.transfer_projected_with(probe.view(), 50, w8, ProjectionStart::Best).unwrap();
+    assert_eq!(out.dim(), y2.dim());
+    assert!(out.iter().all(|v| v.is_finite()));
 }
