@@ -146,23 +146,53 @@ fn main() -> Res<()> {
     print!("{log}");
 
     // Per method: per (fold, pair) mean error over the fold's test walk cycles.
-    let names = [
+    // The projected back-mappings (beyond the paper): name, cost, start.
+    let variants: [(&str, ProjectionCost, ProjectionStart); 6] = [
+        (
+            "IDRPPO, g + projection (weighted)",
+            ProjectionCost::Weighted,
+            ProjectionStart::BackMapping,
+        ),
+        (
+            "IDRPPO, projection (weighted) from best of g / nearest frame",
+            ProjectionCost::Weighted,
+            ProjectionStart::Best,
+        ),
+        (
+            "IDRPPO, projection (weighted) from nearest frame",
+            ProjectionCost::Weighted,
+            ProjectionStart::NearestFrame,
+        ),
+        (
+            "IDRPPO, g + likelihood projection",
+            ProjectionCost::Likelihood,
+            ProjectionStart::BackMapping,
+        ),
+        (
+            "IDRPPO, g + unweighted projection",
+            ProjectionCost::Unweighted,
+            ProjectionStart::BackMapping,
+        ),
+        (
+            "IDRPPO, unweighted projection from nearest frame",
+            ProjectionCost::Unweighted,
+            ProjectionStart::NearestFrame,
+        ),
+    ];
+    let mut names: Vec<&str> = vec![
         "oracle phase",
         "nearest frame",
         "PCA ridge",
         "kernel ridge",
         "IDRPPO transfer (paper's g)",
-        "IDRPPO transfer, g + projection",
-        "IDRPPO transfer, projection from best of g / nearest frame",
-        "IDRPPO transfer, projection from nearest frame",
-        "IDRPPO transfer, g + likelihood projection",
     ];
-    const M: usize = 9;
+    names.extend(variants.iter().map(|v| v.0));
+    let m_all = names.len();
     let mut all_pairs: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 4]; // baselines on every pair
-    let mut sub: Vec<Vec<(usize, f64)>> = vec![Vec::new(); M]; // the subsample, all methods
-    let mut stacked: Vec<Vec<(usize, f64)>> = vec![Vec::new(); M];
-    let mut flights: Vec<Vec<f64>> = vec![Vec::new(); M];
-    let mut cad: Vec<Vec<f64>> = vec![Vec::new(); M];
+    let mut sub: Vec<Vec<(usize, f64)>> = vec![Vec::new(); m_all]; // the subsample, all methods
+    let mut stacked: Vec<Vec<(usize, f64)>> = vec![Vec::new(); m_all];
+    let mut flights: Vec<Vec<f64>> = vec![Vec::new(); m_all];
+    let mut cad: Vec<Vec<f64>> = vec![Vec::new(); m_all];
     let mut fit_secs = Vec::new();
     let mut truth_flight = Vec::new();
     for (fi, (jog, jtrial, wtrials)) in folds.iter().enumerate() {
@@ -248,33 +278,19 @@ fn main() -> Res<()> {
                 let (f, c) = (&mut flights[4], &mut cad[4]);
                 let e = evaluate(&|w| Ok(model.transfer(w)?), Some((f, c)))?;
                 sub[4].push((fi, e));
-                let (f, c) = (&mut flights[5], &mut cad[5]);
-                let ep = evaluate(&|w| Ok(model.transfer_projected(w, proj_iters)?), Some((f, c)))?;
-                sub[5].push((fi, ep));
-                let w8 = ProjectionCost::Weighted;
-                let (f, c) = (&mut flights[6], &mut cad[6]);
-                let best = ProjectionStart::Best;
-                let eb = evaluate(
-                    &|w| Ok(model.transfer_projected_with(w, proj_iters, w8, best)?),
-                    Some((f, c)),
-                )?;
-                sub[6].push((fi, eb));
-                let (f, c) = (&mut flights[7], &mut cad[7]);
-                let near = ProjectionStart::NearestFrame;
-                let en = evaluate(
-                    &|w| Ok(model.transfer_projected_with(w, proj_iters, w8, near)?),
-                    Some((f, c)),
-                )?;
-                sub[7].push((fi, en));
-                let (f, c) = (&mut flights[8], &mut cad[8]);
-                let (lik, g0) = (ProjectionCost::Likelihood, ProjectionStart::BackMapping);
-                let el = evaluate(
-                    &|w| Ok(model.transfer_projected_with(w, proj_iters, lik, g0)?),
-                    Some((f, c)),
-                )?;
-                sub[8].push((fi, el));
+                let mut line = String::new();
+                for (vi, &(_, cost, start)) in variants.iter().enumerate() {
+                    let mi = 5 + vi;
+                    let (f, c) = (&mut flights[mi], &mut cad[mi]);
+                    let ev = evaluate(
+                        &|w| Ok(model.transfer_projected_with(w, proj_iters, cost, start)?),
+                        Some((f, c)),
+                    )?;
+                    sub[mi].push((fi, ev));
+                    let _ = write!(line, " {ev:.1}");
+                }
                 eprintln!(
-                    "[{:>6.1}s] fold {jog} pair {pi}/{}: oracle {:.1} NF {:.1} PCA {:.1} KR {:.1} IDRPPO {:.1} projected {ep:.1} best-start {eb:.1} NF-start {en:.1} likelihood {el:.1} ({:.2} s)",
+                    "[{:>6.1}s] fold {jog} pair {pi}/{}: oracle {:.1} NF {:.1} PCA {:.1} KR {:.1} IDRPPO {:.1} projections{line} ({:.2} s)",
                     clock.elapsed().as_secs_f64(),
                     pairs.len(),
                     sub[0].last().unwrap().1,
@@ -318,26 +334,19 @@ fn main() -> Res<()> {
                 mean_jog += j;
             }
             mean_jog /= js.len() as f64;
-            let maps: [&dyn Fn(ArrayView2<'_, f64>) -> Res<Array2<f64>>; M] = [
-                &|_w| Ok(mean_jog.clone()),
-                &|w| Ok(nf.predict(w)?),
-                &|w| Ok(pr.predict(w)?),
-                &|w| Ok(kr.predict(w)?),
-                &|w| Ok(model.transfer(w)?),
-                &|w| Ok(model.transfer_projected(w, proj_iters)?),
-                &|w| {
-                    let (w8, best) = (ProjectionCost::Weighted, ProjectionStart::Best);
-                    Ok(model.transfer_projected_with(w, proj_iters, w8, best)?)
-                },
-                &|w| {
-                    let (w8, near) = (ProjectionCost::Weighted, ProjectionStart::NearestFrame);
-                    Ok(model.transfer_projected_with(w, proj_iters, w8, near)?)
-                },
-                &|w| {
-                    let (lik, g0) = (ProjectionCost::Likelihood, ProjectionStart::BackMapping);
-                    Ok(model.transfer_projected_with(w, proj_iters, lik, g0)?)
-                },
+            let mut maps: Vec<Box<dyn Fn(ArrayView2<'_, f64>) -> Res<Array2<f64>> + '_>> = vec![
+                Box::new(|_w| Ok(mean_jog.clone())),
+                Box::new(|w| Ok(nf.predict(w)?)),
+                Box::new(|w| Ok(pr.predict(w)?)),
+                Box::new(|w| Ok(kr.predict(w)?)),
+                Box::new(|w| Ok(model.transfer(w)?)),
             ];
+            for &(_, cost, start) in &variants {
+                let model = &model;
+                maps.push(Box::new(move |w| {
+                    Ok(model.transfer_projected_with(w, proj_iters, cost, start)?)
+                }));
+            }
             let mut line = format!(
                 "[{:>6.1}s] fold {jog} stacked ({} pairs, {} frames, fit {secs:.1} s):",
                 clock.elapsed().as_secs_f64(),
@@ -345,7 +354,7 @@ fn main() -> Res<()> {
                 w_all.nrows()
             );
             for (mi, map) in maps.iter().enumerate() {
-                let e = evaluate(*map, None)?;
+                let e = evaluate(map.as_ref(), None)?;
                 stacked[mi].push((fi, e));
                 let _ = write!(line, " {} {e:.1}", names[mi]);
             }
@@ -386,21 +395,23 @@ fn main() -> Res<()> {
         }
     };
     table(&mut md, "Every training pair, one pair at a time (baselines):", &all_pairs, 4);
-    table(&mut md, &format!("The deterministic subsample ({pairs_per_fold} pairs per fold, every k-th pair), one pair at a time, every method:"), &sub, M);
+    table(&mut md, &format!("The deterministic subsample ({pairs_per_fold} pairs per fold, every k-th pair), one pair at a time, every method:"), &sub, m_all);
     if stack {
-        table(&mut md, "One model per fold on one pair per training jog stacked as segments (oracle = mean training jog at the same phase):", &stacked, M);
+        table(&mut md, "One model per fold on one pair per training jog stacked as segments (oracle = mean training jog at the same phase):", &stacked, m_all);
     }
     let nf = mean(&sub[1].iter().map(|p| p.1).collect::<Vec<_>>());
     let or = mean(&sub[0].iter().map(|p| p.1).collect::<Vec<_>>());
     let id = mean(&sub[4].iter().map(|p| p.1).collect::<Vec<_>>());
-    let ip = mean(&sub[5].iter().map(|p| p.1).collect::<Vec<_>>());
-    let ib = mean(&sub[6].iter().map(|p| p.1).collect::<Vec<_>>());
-    let inf = mean(&sub[7].iter().map(|p| p.1).collect::<Vec<_>>());
-    let il = mean(&sub[8].iter().map(|p| p.1).collect::<Vec<_>>());
-    let _ = writeln!(md, "\nShare of the nearest-frame-to-oracle gap closed by IDRPPO (subsample): {:.2} with the paper's g, {:.2} with g + projection, {:.2} projecting from the best of g / nearest frame, {:.2} from the nearest frame, {:.2} with g + likelihood projection ({proj_iters} L-BFGS steps) (negative = worse than nearest frame).", (nf - id) / (nf - or), (nf - ip) / (nf - or), (nf - ib) / (nf - or), (nf - inf) / (nf - or), (nf - il) / (nf - or));
+    let share =
+        |mi: usize| (nf - mean(&sub[mi].iter().map(|p| p.1).collect::<Vec<_>>())) / (nf - or);
+    let _ = write!(md, "\nShare of the nearest-frame-to-oracle gap closed (subsample; negative = worse than nearest frame): {:.2} by the paper's g", (nf - id) / (nf - or));
+    for (vi, v) in variants.iter().enumerate() {
+        let _ = write!(md, "; {:.2} by {}", share(5 + vi), v.0);
+    }
+    let _ = writeln!(md, " ({proj_iters} L-BFGS steps).");
     let _ = writeln!(md, "\nPlausibility of predicted running (subsample; flight = both feet joints ({feet_env}) > 30 mm above its own lowest height in the cycle; true test jogs: flight {:.2} [{:.2}, {:.2}]):\n", mean(&truth_flight), truth_flight.iter().cloned().fold(f64::INFINITY, f64::min), truth_flight.iter().cloned().fold(0.0, f64::max));
     let _ = writeln!(md, "| method | flight share mean | min | max | cycles with flight in 0.25-0.36 | cycles with any flight | touch-downs / s |\n|---|---|---|---|---|---|---|");
-    for mi in 0..M {
+    for mi in 0..m_all {
         let f = &flights[mi];
         if f.is_empty() {
             continue;

@@ -718,6 +718,10 @@ pub enum ProjectionCost {
     /// combination of kernels happens to match the pose (what the GP-LVM does to map a
     /// pose back). Costs a solve with K_Y per evaluation.
     Likelihood,
+    /// `1/2 |f(x) - y|^2` (+ the tiny prior): the pose error with every channel weighted
+    /// alike, in the caller's units. W is ~ 1 / (channel scale), so the weighted cost lets
+    /// channels that barely move (and their noise) dominate; this one does not.
+    Unweighted,
 }
 
 /// The mean and variance of the mapping f at some latent points.
@@ -926,7 +930,7 @@ impl GidrmModel {
         let mut r = Array1::<f64>::zeros(self.n_channels());
         for d in 0..r.len() {
             let e = f[d] - yc[d];
-            let w2 = self.w[d] * self.w[d];
+            let w2 = if cost == ProjectionCost::Unweighted { 1.0 } else { self.w[d] * self.w[d] };
             value += 0.5 * w2 * e * e;
             r[d] = w2 * e;
         }
@@ -934,7 +938,7 @@ impl GidrmModel {
         let mut c = self.weights_y.dot(&r);
         let prior = 0.5 * PROJECT_PRIOR * x.iter().map(|v| v * v).sum::<f64>();
         let total = match cost {
-            ProjectionCost::Weighted => value,
+            ProjectionCost::Weighted | ProjectionCost::Unweighted => value,
             ProjectionCost::Likelihood => {
                 // L = E / s + D/2 ln s; ds/dx = sum_i (-2 v_i) dk_i/dx with v = K_Y^-1 k.
                 let kv = Array1::from(k.clone());
@@ -971,11 +975,12 @@ impl GidrmModel {
     }
 
     /// For each pose (rows of `y`, M x D, caller units), the latent point of the observed
-    /// training frame nearest to it in the channel-weighted distance
-    /// `sum_d w_d^2 (y_d - y_id)^2`: a global (nearest-frame) start for [`GidrmModel::project`].
-    pub fn nearest_training_latent(&self, y: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
+    /// training frame nearest to it in the distance of `cost`: `sum_d w_d^2 (y_d - y_id)^2`,
+    /// or plain Euclidean for [`ProjectionCost::Unweighted`]. A global (nearest-frame)
+    /// start for [`GidrmModel::project_with`].
+    pub fn nearest_training_latent(&self, y: ArrayView2<'_, f64>, cost: ProjectionCost) -> Result<Array2<f64>> {
         self.check_pose(y, "poses")?;
-        let w2 = self.w.mapv(|v| v * v);
+        let w2 = if cost == ProjectionCost::Unweighted { Array1::ones(self.n_channels()) } else { self.w.mapv(|v| v * v) };
         let mut out = Array2::zeros((y.nrows(), self.latent_dim()));
         for (k, yk) in y.rows().into_iter().enumerate() {
             let yc = &yk - &self.mean;

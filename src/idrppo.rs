@@ -608,10 +608,10 @@ impl Model {
         }
         let x0 = match start {
             ProjectionStart::BackMapping => self.g.predict(type1_poses)?,
-            ProjectionStart::NearestFrame => self.f1.nearest_training_latent(type1_poses)?,
+            ProjectionStart::NearestFrame => self.f1.nearest_training_latent(type1_poses, cost)?,
             ProjectionStart::Best => {
                 let mut x0 = self.g.predict(type1_poses)?;
-                let xn = self.f1.nearest_training_latent(type1_poses)?;
+                let xn = self.f1.nearest_training_latent(type1_poses, cost)?;
                 for (k, y) in type1_poses.rows().into_iter().enumerate() {
                     let eg = self.f1.project_objective_with(x0.row(k), y, cost)?.0;
                     let en = self.f1.project_objective_with(xn.row(k), y, cost)?.0;

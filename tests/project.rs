@@ -31,7 +31,7 @@ fn objective_gradient_matches_central_differences() {
     let m = fitted();
     let y = motion(2 * PERIOD, 1.0);
     let x_lat = m.latent().to_owned();
-    for cost in [ProjectionCost::Weighted, ProjectionCost::Likelihood] {
+    for cost in [ProjectionCost::Weighted, ProjectionCost::Likelihood, ProjectionCost::Unweighted] {
         for (k, &frame) in [0usize, 7, 19, 44].iter().enumerate() {
             // Away from the minimum so the gradient is not ~0.
             let x = &x_lat.row(frame) + &Array1::from(vec![0.3 - 0.2 * k as f64, -0.25, 0.15]);
@@ -50,7 +50,7 @@ fn objective_gradient_matches_central_differences() {
                 // noise-free data), so smaller steps drown in rounding; the match is ~1e-7.
                 // The likelihood's s(x) = k(x,x) - k^T K^-1 k is itself a difference of nearly
                 // equal terms on near-noise-free data: a looser relative tolerance there.
-                let rel = if cost == ProjectionCost::Weighted { 1e-6 } else { 2e-5 };
+                let rel = if cost == ProjectionCost::Likelihood { 2e-5 } else { 1e-6 };
                 let tol =
                     rel * (1.0 + fd.abs().max(g[j].abs())) + 100.0 * f64::EPSILON * v.abs() / h;
                 assert!(
@@ -185,10 +185,11 @@ fn nearest_training_latent_and_starts() {
     let m = fitted();
     let y = motion(2 * PERIOD, 1.0);
     // Training poses map to their own latent points.
-    let xn = m.nearest_training_latent(y.view()).unwrap();
+    let xn = m.nearest_training_latent(y.view(), ProjectionCost::Weighted).unwrap();
+    assert_eq!(m.nearest_training_latent(y.view(), ProjectionCost::Unweighted).unwrap(), xn);
     assert_eq!(xn, m.latent().to_owned());
     assert!(matches!(
-        m.nearest_training_latent(y.slice(ndarray::s![.., ..3])),
+        m.nearest_training_latent(y.slice(ndarray::s![.., ..3]), ProjectionCost::Weighted),
         Err(Error::Shape { .. })
     ));
 
