@@ -563,6 +563,12 @@ impl Model {
     /// asks which latent point the type I model itself would explain the pose with.
     /// [`Model::transfer`] (the paper's g) stays the default. Errors as
     /// [`Model::transfer`], plus those of [`GidrmModel::project`].
+    ///
+    /// Measured on CMU 35 walk -> jog (`docs/results.md` section 2.1): with several pairs
+    /// stacked it beats g (31.3 vs 33.5 mm); one pair at a time it does not (44.2 vs 43.5),
+    /// because W lets barely-moving channels decide the phase. There
+    /// [`ProjectionCost::Unweighted`] via [`Model::transfer_projected_with`] is better
+    /// (40.2 from g, 39.8 from the nearest frame), still not below a nearest-frame lookup.
     pub fn transfer_projected(&self, type1_poses: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
         self.transfer_projected_with(type1_poses, iterations, ProjectionCost::Weighted, ProjectionStart::BackMapping)
     }
