@@ -12,8 +12,8 @@
 //! the baselines run on every pair and on the same subsample), `STACK` (1: also fit one
 //! model per fold on one pair per training jog stacked as segments), `S1`, `S3`, `S4`
 //! outer iterations (x 10) of steps 1, 3 and 4 (defaults 20, 10, 20), `PROJ_ITERS`
-//! L-BFGS steps of the projected back-mappings (`Model::transfer_projected`, weighted
-//! and likelihood costs, default 50).
+//! L-BFGS steps of the projected back-mappings (`Model::transfer_projected_with`: weighted,
+//! likelihood and unweighted costs, g or nearest-frame starts; default 50).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -33,6 +33,8 @@ use idrppo::{Idrppo, TrainingSet};
 use ndarray::{Array2, ArrayView2, Axis};
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
+/// A map from walk poses to predicted jog poses (one method of the comparison).
+type PoseFn<'a> = dyn Fn(ArrayView2<'_, f64>) -> Res<Array2<f64>> + 'a;
 
 const FOLDS: [(&str, &[&str]); 8] = [
     ("17", &["01", "09", "28"]),
@@ -259,7 +261,7 @@ fn main() -> Res<()> {
             let nf = NearestFrame::fit(tw.view(), tj.view())?;
             let pr = PcaRidge::fit(tw.view(), tj.view(), 8, 1e-3)?;
             let kr = KernelRidge::fit(tw.view(), tj.view(), 1e-3)?;
-            let maps: [&dyn Fn(ArrayView2<'_, f64>) -> Res<Array2<f64>>; 4] =
+            let maps: [&PoseFn; 4] =
                 [&|_w| Ok(tj.clone()), &|w| Ok(nf.predict(w)?), &|w| Ok(pr.predict(w)?), &|w| {
                     Ok(kr.predict(w)?)
                 }];
@@ -334,7 +336,7 @@ fn main() -> Res<()> {
                 mean_jog += j;
             }
             mean_jog /= js.len() as f64;
-            let mut maps: Vec<Box<dyn Fn(ArrayView2<'_, f64>) -> Res<Array2<f64>> + '_>> = vec![
+            let mut maps: Vec<Box<PoseFn>> = vec![
                 Box::new(|_w| Ok(mean_jog.clone())),
                 Box::new(|w| Ok(nf.predict(w)?)),
                 Box::new(|w| Ok(pr.predict(w)?)),
