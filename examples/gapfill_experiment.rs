@@ -345,9 +345,9 @@ fn main() -> Res<()> {
                 Ok((filled, latent)) => {
                     let (row, pf, joints) =
                         score(&filled, &ch, motion, &truths[gap.trial], &missing, gap, secs)?;
-                    let _ = write!(
+                    let _ = writeln!(
                         tsv,
-                        "{}\t{gi}\t{tname}\t{}\t{}\t{:.2}\t{:.2}\t{:.3}\t{:.3}\t{:.3}\t{:.3}\n",
+                        "{}\t{gi}\t{tname}\t{}\t{}\t{:.2}\t{:.2}\t{:.3}\t{:.3}\t{:.3}\t{:.3}",
                         gap.len,
                         gap.start,
                         m.key,
@@ -453,6 +453,7 @@ fn main() -> Res<()> {
     let idx = |label_prefix: &str| labels.iter().position(|l| l.starts_with(label_prefix));
     let (lin, spl, nppo) = (idx("linear"), idx("natural spline"), idx("IDRNPPO"));
     for &len in &lengths {
+        #[allow(clippy::needless_range_loop)] // mi indexes results and labels together
         for mi in baselines.len()..nm {
             let mine = results.get(&(len, mi)).cloned().unwrap_or_default();
             let cmp = |other: Option<usize>| -> String {
@@ -545,7 +546,7 @@ fn main() -> Res<()> {
             }
         }
         let rows_ref: Vec<(&str, ndarray::ArrayView3<f64>)> =
-            rows.iter().map(|(n, v)| (n.as_str(), v.clone())).collect();
+            rows.iter().map(|(n, v)| (n.as_str(), *v)).collect();
         plot::stick_figure_strip(
             outdir.join("gapfill_sticks.svg"),
             &rows_ref,

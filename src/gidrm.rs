@@ -129,7 +129,11 @@ impl TrainingSet {
     pub fn validate(&self, q: usize) -> Result<()> {
         let (n, d) = self.y.dim();
         if n < q + 2 {
-            return Err(Error::TooFewFrames { what: "GIDRM fit (q + 2 frames)", needed: q + 2, got: n });
+            return Err(Error::TooFewFrames {
+                what: "GIDRM fit (q + 2 frames)",
+                needed: q + 2,
+                got: n,
+            });
         }
         if q == 0 || q >= d {
             return Err(Error::InvalidParameter {
@@ -147,7 +151,9 @@ impl TrainingSet {
         }
         let n_obs = self.missing.iter().filter(|m| !**m).count();
         if n_obs < 2 {
-            return Err(Error::InvalidMask(format!("{n_obs} of {n} frames observed; at least 2 are needed")));
+            return Err(Error::InvalidMask(format!(
+                "{n_obs} of {n} frames observed; at least 2 are needed"
+            )));
         }
         let s = &self.segment_starts;
         if s.first() != Some(&0) {
@@ -160,11 +166,17 @@ impl TrainingSet {
                 )));
             }
             if s[k] - s[k - 1] < 2 {
-                return Err(Error::InvalidMask(format!("segment at frame {} has fewer than 2 frames", s[k - 1])));
+                return Err(Error::InvalidMask(format!(
+                    "segment at frame {} has fewer than 2 frames",
+                    s[k - 1]
+                )));
             }
         }
         if n - s[s.len() - 1] < 2 {
-            return Err(Error::InvalidMask(format!("last segment (from frame {}) has fewer than 2 frames", s[s.len() - 1])));
+            return Err(Error::InvalidMask(format!(
+                "last segment (from frame {}) has fewer than 2 frames",
+                s[s.len() - 1]
+            )));
         }
         for (i, row) in self.y.rows().into_iter().enumerate() {
             if self.missing[i] {
@@ -326,15 +338,27 @@ impl GidrmBuilder {
     pub fn build(self) -> Result<Gidrm> {
         let g = self.0;
         if g.latent_dim == 0 {
-            return Err(Error::InvalidParameter { name: "latent_dim", value: "0".into(), reason: "q must be at least 1" });
+            return Err(Error::InvalidParameter {
+                name: "latent_dim",
+                value: "0".into(),
+                reason: "q must be at least 1",
+            });
         }
         if let DynamicsWeight::Custom(v) = g.dynamics_weight {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::InvalidParameter { name: "dynamics_weight", value: v.to_string(), reason: "lambda must be finite and positive" });
+                return Err(Error::InvalidParameter {
+                    name: "dynamics_weight",
+                    value: v.to_string(),
+                    reason: "lambda must be finite and positive",
+                });
             }
         }
         if !(g.kappa.is_finite() && g.kappa > 0.0) {
-            return Err(Error::InvalidParameter { name: "kappa", value: g.kappa.to_string(), reason: "kappa must be finite and positive" });
+            return Err(Error::InvalidParameter {
+                name: "kappa",
+                value: g.kappa.to_string(),
+                reason: "kappa must be finite and positive",
+            });
         }
         if g.outer_iterations == 0 || g.inner_iterations == 0 {
             return Err(Error::InvalidParameter {
@@ -344,10 +368,18 @@ impl GidrmBuilder {
             });
         }
         if !(g.tolerance.is_finite() && g.tolerance >= 0.0) {
-            return Err(Error::InvalidParameter { name: "tolerance", value: g.tolerance.to_string(), reason: "must be finite and >= 0" });
+            return Err(Error::InvalidParameter {
+                name: "tolerance",
+                value: g.tolerance.to_string(),
+                reason: "must be finite and >= 0",
+            });
         }
         if g.lbfgs_memory == 0 {
-            return Err(Error::InvalidParameter { name: "lbfgs_memory", value: "0".into(), reason: "must be at least 1" });
+            return Err(Error::InvalidParameter {
+                name: "lbfgs_memory",
+                value: "0".into(),
+                reason: "must be at least 1",
+            });
         }
         g.hyper.validate()?;
         Ok(g)
@@ -465,8 +497,12 @@ pub fn interpolate_missing_latent(
             got: format!("{}x{}", observed_latent.nrows(), q),
         });
     }
-    if segment_starts.iter().any(|&s| s >= n.max(1)) || segment_starts.windows(2).any(|w| w[1] <= w[0]) {
-        return Err(Error::InvalidMask(format!("segment starts {segment_starts:?} for {n} frames")));
+    if segment_starts.iter().any(|&s| s >= n.max(1))
+        || segment_starts.windows(2).any(|w| w[1] <= w[0])
+    {
+        return Err(Error::InvalidMask(format!(
+            "segment starts {segment_starts:?} for {n} frames"
+        )));
     }
     let mut x = Array2::zeros((n, q));
     let mut k = 0;
@@ -580,12 +616,21 @@ impl Gidrm {
         let lambda = self.dynamics_weight.value(d, q);
         let layout = Layout::new(n, q, &data.missing, &data.segment_starts);
         let settings = ObjectiveSettings { lambda, kappa: self.kappa };
-        let mut objective =
-            Objective::new(layout.clone(), settings, y_centred.clone(), latent.clone(), free_rows, Array1::ones(d))?;
+        let mut objective = Objective::new(
+            layout.clone(),
+            settings,
+            y_centred.clone(),
+            latent.clone(),
+            free_rows,
+            Array1::ones(d),
+        )?;
         let mut theta = objective.pack(latent.view(), &hyper);
 
         let mut report = FitReport::default();
-        let mut lbfgs = Lbfgs::new(theta.len(), LbfgsSettings { memory: self.lbfgs_memory, ..LbfgsSettings::default() });
+        let mut lbfgs = Lbfgs::new(
+            theta.len(),
+            LbfgsSettings { memory: self.lbfgs_memory, ..LbfgsSettings::default() },
+        );
         let mut grad = vec![0.0; theta.len()];
         let mut evaluations = 0;
         let mut small_steps = 0;
@@ -594,25 +639,36 @@ impl Gidrm {
             let w = objective.closed_form_w(&theta).map_err(|e| at_outer(e, outer))?;
             objective.set_w(w);
             if outer == 0 {
-                report.initial_objective = objective.evaluate(&theta, None).map_err(|e| at_outer(e, outer))?;
+                report.initial_objective =
+                    objective.evaluate(&theta, None).map_err(|e| at_outer(e, outer))?;
             }
             let (next, value, grad_norm, iters, stopped) = match self.optimizer {
                 Optimizer::Lbfgs => {
                     let (value, iters, stop) = lbfgs
-                        .minimize(&mut theta, &mut grad, self.inner_iterations, |p, g| objective.evaluate(p, Some(g)))
+                        .minimize(&mut theta, &mut grad, self.inner_iterations, |p, g| {
+                            objective.evaluate(p, Some(g))
+                        })
                         .map_err(|e| at_outer(e, outer))?;
                     let norm = grad.iter().map(|v| v * v).sum::<f64>().sqrt();
                     evaluations = lbfgs.evaluations;
                     (theta.clone(), value, norm, iters, stop == Stop::LineSearch)
                 }
-                Optimizer::ArgminLbfgs => self.inner_run(&objective, theta.clone(), outer, &mut evaluations)?,
+                Optimizer::ArgminLbfgs => {
+                    self.inner_run(&objective, theta.clone(), outer, &mut evaluations)?
+                }
             };
             theta = next;
             report.inner_iterations += iters;
             report.line_search_stops += usize::from(stopped);
             report.outer_iterations = outer + 1;
             report.objective_history.push(value);
-            observer(&Progress { outer, objective: value, gradient_norm: grad_norm, evaluations, elapsed: clock.elapsed() });
+            observer(&Progress {
+                outer,
+                objective: value,
+                gradient_norm: grad_norm,
+                evaluations,
+                elapsed: clock.elapsed(),
+            });
             // A line search that finds no decrease even along steepest descent means the
             // objective is flat to rounding: count it like a negligible step.
             if stopped || previous - value <= self.tolerance * (1.0 + value.abs()) {
@@ -649,7 +705,14 @@ impl Gidrm {
         let problem = Problem::new(objective);
         // Evaluate the start first: a failure here is a genuine error of the model.
         let (v0, g0) = problem.eval(&theta).map_err(|_| {
-            at_outer(problem.failure.borrow_mut().take().unwrap_or(Error::Optimizer { outer, message: "evaluation failed".into() }), outer)
+            at_outer(
+                problem
+                    .failure
+                    .borrow_mut()
+                    .take()
+                    .unwrap_or(Error::Optimizer { outer, message: "evaluation failed".into() }),
+                outer,
+            )
         })?;
         let _ = v0;
         // The first L-BFGS step is steepest descent with unit length; scale it so it moves
@@ -659,8 +722,11 @@ impl Gidrm {
             .with_bounds(1e-20, 1e20)
             .map_err(|e| Error::Optimizer { outer, message: e.to_string() })?;
         let mut linesearch = linesearch;
-        argmin::solver::linesearch::LineSearch::initial_step_length(&mut linesearch, (1.0 / g0_norm).min(1.0))
-            .map_err(|e| Error::Optimizer { outer, message: e.to_string() })?;
+        argmin::solver::linesearch::LineSearch::initial_step_length(
+            &mut linesearch,
+            (1.0 / g0_norm).min(1.0),
+        )
+        .map_err(|e| Error::Optimizer { outer, message: e.to_string() })?;
         let solver = LBFGS::new(linesearch, self.lbfgs_memory)
             .with_tolerance_grad(1e-12)
             .and_then(|s| s.with_tolerance_cost(1e-15))
@@ -674,7 +740,9 @@ impl Gidrm {
         };
         *evaluations += problem.evaluations.get();
         if let Some(e) = problem.failure.borrow_mut().take() {
-            if matches!(e, Error::Diverged { .. } | Error::NonFinite { .. }) && problem.best.borrow().is_none() {
+            if matches!(e, Error::Diverged { .. } | Error::NonFinite { .. })
+                && problem.best.borrow().is_none()
+            {
                 return Err(at_outer(e, outer));
             }
         }
@@ -685,7 +753,10 @@ impl Gidrm {
             .ok_or(Error::Optimizer { outer, message: "no successful evaluation".into() })?;
         let grad_norm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
         if !value.is_finite() || best.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Diverged { outer, reason: "non-finite objective or parameters".into() });
+            return Err(Error::Diverged {
+                outer,
+                reason: "non-finite objective or parameters".into(),
+            });
         }
         Ok((best, value, grad_norm, iters, stopped))
     }
@@ -771,7 +842,8 @@ impl GidrmModel {
         report: FitReport,
     ) -> Result<Self> {
         let latent_observed = latent.select(Axis(0), &layout.observed);
-        let chol_y = Cholesky::factor(hyper.observation.matrix(latent_observed.view()).view(), "K_Y")?;
+        let chol_y =
+            Cholesky::factor(hyper.observation.matrix(latent_observed.view()).view(), "K_Y")?;
         let weights_y = chol_y.solve(y_centred.view());
         let dyn_inputs = latent.select(Axis(0), &layout.pairs_in);
         let dyn_outputs = latent.select(Axis(0), &layout.pairs_out);
@@ -882,7 +954,11 @@ impl GidrmModel {
     /// The tiny prior ([`PROJECT_PRIOR`]) only keeps x from drifting where f is flat
     /// (far from the training points, where f is the mean pose); it is negligible
     /// near the data. Exposed for tests and for callers building their own search.
-    pub fn project_objective(&self, x: ArrayView1<'_, f64>, y: ArrayView1<'_, f64>) -> Result<(f64, Array1<f64>)> {
+    pub fn project_objective(
+        &self,
+        x: ArrayView1<'_, f64>,
+        y: ArrayView1<'_, f64>,
+    ) -> Result<(f64, Array1<f64>)> {
         self.project_objective_with(x, y, ProjectionCost::Weighted)
     }
 
@@ -913,13 +989,21 @@ impl GidrmModel {
     }
 
     /// The cost and its gradient (into `g`) for a centred pose `yc` = y - mean.
-    fn project_eval(&self, x: &[f64], yc: ArrayView1<'_, f64>, g: &mut [f64], cost: ProjectionCost) -> f64 {
+    fn project_eval(
+        &self,
+        x: &[f64],
+        yc: ArrayView1<'_, f64>,
+        g: &mut [f64],
+        cost: ProjectionCost,
+    ) -> f64 {
         let beta1 = self.hyper.observation.inv_width;
         let xo = &self.latent_observed;
         let k: Vec<f64> = xo
             .rows()
             .into_iter()
-            .map(|xi| (-0.5 * beta1 * xi.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum::<f64>()).exp())
+            .map(|xi| {
+                (-0.5 * beta1 * xi.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum::<f64>()).exp()
+            })
             .collect();
         // f(x) - mean = sum_i k_i A_i, A = K_Y^-1 Y_centred.
         let mut f = Array1::<f64>::zeros(self.n_channels());
@@ -970,7 +1054,12 @@ impl GidrmModel {
     /// path it lands on (the IDRPPO back-mapping g is a good start, see
     /// [`crate::Model::transfer_projected`]). The result never has a higher objective
     /// than its start; `iterations = 0` returns `start`.
-    pub fn project(&self, y: ArrayView2<'_, f64>, start: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
+    pub fn project(
+        &self,
+        y: ArrayView2<'_, f64>,
+        start: ArrayView2<'_, f64>,
+        iterations: usize,
+    ) -> Result<Array2<f64>> {
         self.project_with(y, start, iterations, ProjectionCost::Weighted)
     }
 
@@ -978,15 +1067,28 @@ impl GidrmModel {
     /// training frame nearest to it in the distance of `cost`: `sum_d w_d^2 (y_d - y_id)^2`,
     /// or plain Euclidean for [`ProjectionCost::Unweighted`]. A global (nearest-frame)
     /// start for [`GidrmModel::project_with`].
-    pub fn nearest_training_latent(&self, y: ArrayView2<'_, f64>, cost: ProjectionCost) -> Result<Array2<f64>> {
+    pub fn nearest_training_latent(
+        &self,
+        y: ArrayView2<'_, f64>,
+        cost: ProjectionCost,
+    ) -> Result<Array2<f64>> {
         self.check_pose(y, "poses")?;
-        let w2 = if cost == ProjectionCost::Unweighted { Array1::ones(self.n_channels()) } else { self.w.mapv(|v| v * v) };
+        let w2 = if cost == ProjectionCost::Unweighted {
+            Array1::ones(self.n_channels())
+        } else {
+            self.w.mapv(|v| v * v)
+        };
         let mut out = Array2::zeros((y.nrows(), self.latent_dim()));
         for (k, yk) in y.rows().into_iter().enumerate() {
             let yc = &yk - &self.mean;
             let mut best = (f64::INFINITY, 0);
             for (i, yi) in self.y_centred.rows().into_iter().enumerate() {
-                let d: f64 = yi.iter().zip(yc.iter()).zip(w2.iter()).map(|((a, b), w)| w * (a - b) * (a - b)).sum();
+                let d: f64 = yi
+                    .iter()
+                    .zip(yc.iter())
+                    .zip(w2.iter())
+                    .map(|((a, b), w)| w * (a - b) * (a - b))
+                    .sum();
                 if d < best.0 {
                     best = (d, i);
                 }
@@ -1023,7 +1125,9 @@ impl GidrmModel {
             let yc = &yk - &self.mean;
             let mut x = start.row(k).to_vec();
             let mut lbfgs = Lbfgs::new(q, LbfgsSettings::default());
-            lbfgs.minimize(&mut x, &mut grad, iterations, |p, g| Ok(self.project_eval(p, yc.view(), g, cost)))?;
+            lbfgs.minimize(&mut x, &mut grad, iterations, |p, g| {
+                Ok(self.project_eval(p, yc.view(), g, cost))
+            })?;
             if let Some(j) = x.iter().position(|v| !v.is_finite()) {
                 return Err(Error::NonFinite { what: "projected latent points", row: k, col: j });
             }
@@ -1058,7 +1162,10 @@ impl GidrmModel {
         for t in 0..n {
             x = self.dynamics_step(x.view());
             if x.iter().any(|v| !v.is_finite()) {
-                return Err(Error::Diverged { outer: t, reason: "dynamics rollout became non-finite".into() });
+                return Err(Error::Diverged {
+                    outer: t,
+                    reason: "dynamics rollout became non-finite".into(),
+                });
             }
             out.row_mut(t).assign(&x);
         }

@@ -20,8 +20,8 @@ use ndarray::{s, Array1, Array2, ArrayView1, ArrayView2, Axis};
 
 use crate::error::{Error, Result};
 use crate::gidrm::{
-    interpolate_missing_latent, whitened_pca, DynamicsWeight, FitReport, Gidrm, GidrmModel, LatentFreedom,
-    ProjectionCost, Start, TrainingSet,
+    interpolate_missing_latent, whitened_pca, DynamicsWeight, FitReport, Gidrm, GidrmModel,
+    LatentFreedom, ProjectionCost, Start, TrainingSet,
 };
 use crate::projection::{find_gaps, project_gaps, ProjectionParams, ProjectionReport};
 use crate::rbf::{RbfNetwork, RbfParams, Width};
@@ -224,21 +224,41 @@ impl IdrppoBuilder {
             c.gidrm(outer, inner, LatentFreedom::Free)?;
         }
         if c.projection_iterations == 0 {
-            return Err(Error::InvalidParameter { name: "projection_iterations", value: "0".into(), reason: "S21 must be at least 1" });
+            return Err(Error::InvalidParameter {
+                name: "projection_iterations",
+                value: "0".into(),
+                reason: "S21 must be at least 1",
+            });
         }
         if !(c.offset.is_finite() && c.offset >= 0.0) {
-            return Err(Error::InvalidParameter { name: "offset", value: c.offset.to_string(), reason: "c must be finite and >= 0" });
+            return Err(Error::InvalidParameter {
+                name: "offset",
+                value: c.offset.to_string(),
+                reason: "c must be finite and >= 0",
+            });
         }
         if !(c.epsilon1.is_finite() && c.epsilon1 >= 0.0) {
-            return Err(Error::InvalidParameter { name: "epsilon1", value: c.epsilon1.to_string(), reason: "must be finite and >= 0" });
+            return Err(Error::InvalidParameter {
+                name: "epsilon1",
+                value: c.epsilon1.to_string(),
+                reason: "must be finite and >= 0",
+            });
         }
         if let Width::Fixed(b) = c.width {
             if !(b.is_finite() && b > 0.0) {
-                return Err(Error::InvalidParameter { name: "width", value: b.to_string(), reason: "b must be finite and positive" });
+                return Err(Error::InvalidParameter {
+                    name: "width",
+                    value: b.to_string(),
+                    reason: "b must be finite and positive",
+                });
             }
         }
         if c.max_centres == Some(0) {
-            return Err(Error::InvalidParameter { name: "max_centres", value: "0".into(), reason: "must be at least 1" });
+            return Err(Error::InvalidParameter {
+                name: "max_centres",
+                value: "0".into(),
+                reason: "must be at least 1",
+            });
         }
         Ok(c)
     }
@@ -324,7 +344,9 @@ impl Idrppo {
     /// (`docs/results.md`); for shorter gaps the spline is better. Everything else as
     /// [`Idrppo::builder`].
     pub fn improved() -> IdrppoBuilder {
-        IdrppoBuilder::default().gap_placement(GapPlacement::ObservedBridge).boundary_correction(true)
+        IdrppoBuilder::default()
+            .gap_placement(GapPlacement::ObservedBridge)
+            .boundary_correction(true)
     }
 
     fn gidrm(&self, outer: usize, inner: usize, freedom: LatentFreedom) -> Result<Gidrm> {
@@ -371,7 +393,9 @@ impl Idrppo {
             if y2.nrows() != n {
                 return Err(Error::Shape {
                     what: "type II motion",
-                    expected: format!("{n} frames (paired frame by frame with the type I motion's {n})"),
+                    expected: format!(
+                        "{n} frames (paired frame by frame with the type I motion's {n})"
+                    ),
                     got: format!("{} frames x {} channels", y2.nrows(), y2.ncols()),
                 });
             }
@@ -396,7 +420,8 @@ impl Idrppo {
                     starts.push(k);
                 }
             }
-            let data_o = TrainingSet::new(type1.y().select(Axis(0), &observed)).with_segments(starts);
+            let data_o =
+                TrainingSet::new(type1.y().select(Axis(0), &observed)).with_segments(starts);
             let m1 = self.gidrm(o1, i1, LatentFreedom::Free)?.fit_with(
                 &data_o,
                 Start { latent: Some(x_start.select(Axis(0), &observed)), hyper: None },
@@ -424,7 +449,11 @@ impl Idrppo {
         if !gaps.is_empty() {
             match self.placement {
                 GapPlacement::Projection => {
-                    let params = ProjectionParams { iterations: self.projection_iterations, offset: self.offset, ..Default::default() };
+                    let params = ProjectionParams {
+                        iterations: self.projection_iterations,
+                        offset: self.offset,
+                        ..Default::default()
+                    };
                     let (x, rep) = project_gaps(x1.view(), &missing, &segments, &params)?;
                     x1 = x;
                     projection = Some(rep);
@@ -432,17 +461,30 @@ impl Idrppo {
                 GapPlacement::None => {}
                 GapPlacement::DynamicsBridge | GapPlacement::ObservedBridge => {
                     for gap in &gaps {
-                        let bridge = dynamics_bridge(&m1, x1.row(gap.start - 1), x1.row(gap.end), gap.len())?;
+                        let bridge = dynamics_bridge(
+                            &m1,
+                            x1.row(gap.start - 1),
+                            x1.row(gap.end),
+                            gap.len(),
+                        )?;
                         x1.slice_mut(s![gap.start..gap.end, ..]).assign(&bridge);
                     }
                 }
             }
         }
-        let placement = PlacementReport { placement: self.placement, projection, seconds: t.elapsed().as_secs_f64() };
+        let placement = PlacementReport {
+            placement: self.placement,
+            projection,
+            seconds: t.elapsed().as_secs_f64(),
+        };
 
         // Step 3: refit (f_1), then the back-mapping g.
         let t = Instant::now();
-        let freedom = if self.refit_moves_missing { LatentFreedom::Free } else { LatentFreedom::FixedRows(missing.clone()) };
+        let freedom = if self.refit_moves_missing {
+            LatentFreedom::Free
+        } else {
+            LatentFreedom::FixedRows(missing.clone())
+        };
         let (o3, i3) = self.step3;
         let f1 = self.gidrm(o3, i3, freedom)?.fit_with(
             type1,
@@ -498,15 +540,26 @@ impl Idrppo {
                 let data2 = TrainingSet::new(y2.to_owned()).with_segments(segments.clone());
                 let f2 = self.gidrm(o4, i4, LatentFreedom::Fixed)?.fit_with(
                     &data2,
-                    Start { latent: Some(f1.latent().to_owned()), hyper: Some(*f1.hyperparameters()) },
+                    Start {
+                        latent: Some(f1.latent().to_owned()),
+                        hyper: Some(*f1.hyperparameters()),
+                    },
                     &mut |_| {},
                 )?;
-                let rep = StepReport { fit: f2.report().clone(), seconds: t.elapsed().as_secs_f64() };
+                let rep =
+                    StepReport { fit: f2.report().clone(), seconds: t.elapsed().as_secs_f64() };
                 (Some(f2), Some(rep))
             }
             None => (None, None),
         };
-        let report = PipelineReport { step1, placement, step3, back_mapping, step4, total_seconds: clock.elapsed().as_secs_f64() };
+        let report = PipelineReport {
+            step1,
+            placement,
+            step3,
+            back_mapping,
+            step4,
+            total_seconds: clock.elapsed().as_secs_f64(),
+        };
         Ok(Model { config: self.clone(), f1, g, f2, completed, missing, report })
     }
 }
@@ -569,8 +622,17 @@ impl Model {
     /// because W lets barely-moving channels decide the phase. There
     /// [`ProjectionCost::Unweighted`] via [`Model::transfer_projected_with`] is better
     /// (40.2 from g, 39.8 from the nearest frame), still not below a nearest-frame lookup.
-    pub fn transfer_projected(&self, type1_poses: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
-        self.transfer_projected_with(type1_poses, iterations, ProjectionCost::Weighted, ProjectionStart::BackMapping)
+    pub fn transfer_projected(
+        &self,
+        type1_poses: ArrayView2<'_, f64>,
+        iterations: usize,
+    ) -> Result<Array2<f64>> {
+        self.transfer_projected_with(
+            type1_poses,
+            iterations,
+            ProjectionCost::Weighted,
+            ProjectionStart::BackMapping,
+        )
     }
 
     /// [`Model::transfer_projected`] with a choice of [`ProjectionCost`] and
@@ -591,8 +653,17 @@ impl Model {
 
     /// Latent points of new type I poses: g, then projected onto f_1 (see
     /// [`Model::transfer_projected`]). Needs no type II motion.
-    pub fn back_map_projected(&self, type1_poses: ArrayView2<'_, f64>, iterations: usize) -> Result<Array2<f64>> {
-        self.back_map_projected_with(type1_poses, iterations, ProjectionCost::Weighted, ProjectionStart::BackMapping)
+    pub fn back_map_projected(
+        &self,
+        type1_poses: ArrayView2<'_, f64>,
+        iterations: usize,
+    ) -> Result<Array2<f64>> {
+        self.back_map_projected_with(
+            type1_poses,
+            iterations,
+            ProjectionCost::Weighted,
+            ProjectionStart::BackMapping,
+        )
     }
 
     /// [`Model::back_map_projected`] with a choice of [`ProjectionCost`] and
@@ -699,7 +770,8 @@ impl Model {
     /// Load from a JSON file written by [`Model::save_json`].
     #[cfg(feature = "serde")]
     pub fn load_json(path: &std::path::Path) -> Result<Self> {
-        let json = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let json = std::fs::read_to_string(path)
+            .map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
         Self::from_json(&json)
     }
 }

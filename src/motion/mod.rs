@@ -223,10 +223,7 @@ impl Skeleton {
             reason,
         };
         if joints.is_empty() {
-            return Err(bad(
-                "a skeleton needs at least a root joint",
-                "0 joints".into(),
-            ));
+            return Err(bad("a skeleton needs at least a root joint", "0 joints".into()));
         }
         if !(unit_mm.is_finite() && unit_mm > 0.0) {
             return Err(Error::InvalidParameter {
@@ -272,13 +269,7 @@ impl Skeleton {
                 joints[first].name.clone(),
             ));
         }
-        Ok(Skeleton {
-            name: name.into(),
-            convention,
-            joints,
-            unit_mm,
-            topo,
-        })
+        Ok(Skeleton { name: name.into(), convention, joints, unit_mm, topo })
     }
 
     /// The skeleton's name (ASF `:name`, BVH root name or given).
@@ -323,9 +314,7 @@ impl Skeleton {
     }
     /// Children of a joint, in joint order.
     pub fn children(&self, joint: usize) -> Vec<usize> {
-        (0..self.joints.len())
-            .filter(|&i| self.joints[i].parent == Some(joint))
-            .collect()
+        (0..self.joints.len()).filter(|&i| self.joints[i].parent == Some(joint)).collect()
     }
     /// Every channel as (joint index, channel), joints in order, each joint's channels in
     /// file order. This is the column layout of a [`Motion`] with this skeleton.
@@ -378,12 +367,7 @@ impl Motion {
                 got: format!("{}x{}", data.nrows(), data.ncols()),
             });
         }
-        Ok(Motion {
-            data,
-            channel_names,
-            fps,
-            skeleton: None,
-        })
+        Ok(Motion { data, channel_names, fps, skeleton: None })
     }
 
     /// A motion whose columns follow [`Skeleton::channel_layout`].
@@ -397,12 +381,7 @@ impl Motion {
                 got: format!("{}x{}", data.nrows(), data.ncols()),
             });
         }
-        Ok(Motion {
-            data,
-            channel_names: names,
-            fps,
-            skeleton: Some(skeleton),
-        })
+        Ok(Motion { data, channel_names: names, fps, skeleton: Some(skeleton) })
     }
 
     /// The same layout, skeleton and frame rate with other data (same number of columns).
@@ -516,10 +495,8 @@ fn check_fps(fps: f64) -> Result<()> {
 
 /// Read a file as text (invalid UTF-8 is replaced, so parsers report it as a bad token).
 pub(crate) fn read_text(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes =
+        std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     Ok(match String::from_utf8(bytes) {
         Ok(s) => s,
         Err(e) => String::from_utf8_lossy(e.as_bytes()).into_owned(),
@@ -528,19 +505,12 @@ pub(crate) fn read_text(path: &Path) -> Result<String> {
 
 /// Write text to a file.
 pub(crate) fn write_text(path: &Path, text: &str) -> Result<()> {
-    std::fs::write(path, text).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::write(path, text).map_err(|source| Error::Io { path: path.to_path_buf(), source })
 }
 
 /// A parse error.
 pub(crate) fn parse_error(file: &str, line: usize, message: impl Into<String>) -> Error {
-    Error::Parse {
-        file: file.into(),
-        line,
-        message: message.into(),
-    }
+    Error::Parse { file: file.into(), line, message: message.into() }
 }
 
 /// Parse a finite number, or say what was expected.
@@ -550,10 +520,7 @@ pub(crate) fn parse_number(token: &str, file: &str, line: usize, what: &str) -> 
         Ok(_) => Err(parse_error(
             file,
             line,
-            format!(
-                "{what}: expected a finite number, found `{}`",
-                shorten(token)
-            ),
+            format!("{what}: expected a finite number, found `{}`", shorten(token)),
         )),
         Err(_) => Err(parse_error(
             file,
