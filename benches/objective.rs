@@ -28,7 +28,7 @@ fn objective(y: &Array2<f64>, q: usize) -> (Objective, Vec<f64>) {
     let yc = y - &mean;
     let x = whitened_pca(yc.view(), q).unwrap();
     let obj = Objective::new(
-        Layout::new(n, q, &vec![false; n], &[0]),
+        Layout::new(n, q, &vec![false; n], &[0]).unwrap(),
         ObjectiveSettings { lambda: 1.0, kappa: 1e3 },
         yc,
         x.clone(),

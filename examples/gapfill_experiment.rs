@@ -87,6 +87,16 @@ fn learned_methods(s1: usize, s3: usize) -> Res<Vec<Learned>> {
             extra: false,
         },
         Learned {
+            key: "obs-bridge-opt-bc",
+            label: "observed bridge, optimised + boundary corr.",
+            config: base()
+                .gap_placement(GapPlacement::ObservedBridge)
+                .bridge_iterations(50)
+                .boundary_correction(true)
+                .build()?,
+            extra: false,
+        },
+        Learned {
             key: "obs-bridge-seg-bc",
             label: "observed bridge + other trial + boundary corr.",
             config: base()

@@ -42,10 +42,10 @@ fn main() {
     let mut a = y.clone();
     t("solve 130x50", || {
         a.assign(&y);
-        c.solve_in_place(&mut a);
+        c.solve_in_place(&mut a).unwrap();
     });
     let mut inv = Array2::zeros((n, n));
-    t("inverse", || c.inverse_into(&mut inv));
+    t("inverse", || c.inverse_into(&mut inv).unwrap());
     let mut g = Array2::zeros((n, n));
     t("A A^T", || general_mat_mul(-0.5, &a, &a.t(), 0.0, &mut g));
     t("scaled_add", || g.scaled_add(0.5, &inv));

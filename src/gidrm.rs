@@ -7,8 +7,9 @@
 //! hyperparameters, W, the mapping f (mean and variance) and the latent dynamics.
 //!
 //! The fit is the original code's schedule: `outer_iterations` times { set W in closed
-//! form; run `inner_iterations` L-BFGS steps (Moré-Thuente line search, argmin) on
-//! `[X, ln alpha, ln beta]` }, stopping early once the objective stops changing.
+//! form; run `inner_iterations` L-BFGS steps on `[X, ln beta, ln alpha]` }, stopping early
+//! once the objective stops changing. The L-BFGS is the crate's own ([`crate::optim`],
+//! default) or argmin's with a Moré-Thuente line search ([`Optimizer::ArgminLbfgs`]).
 //!
 //! Missing frames: the observation term uses only the observed rows (the exact marginal
 //! over the missing ones), the dynamics term covers every frame, so missing frames'
@@ -614,7 +615,7 @@ impl Gidrm {
             }
         };
         let lambda = self.dynamics_weight.value(d, q);
-        let layout = Layout::new(n, q, &data.missing, &data.segment_starts);
+        let layout = Layout::new(n, q, &data.missing, &data.segment_starts)?;
         let settings = ObjectiveSettings { lambda, kappa: self.kappa };
         let mut objective = Objective::new(
             layout.clone(),
@@ -844,11 +845,11 @@ impl GidrmModel {
         let latent_observed = latent.select(Axis(0), &layout.observed);
         let chol_y =
             Cholesky::factor(hyper.observation.matrix(latent_observed.view()).view(), "K_Y")?;
-        let weights_y = chol_y.solve(y_centred.view());
+        let weights_y = chol_y.solve(y_centred.view())?;
         let dyn_inputs = latent.select(Axis(0), &layout.pairs_in);
         let dyn_outputs = latent.select(Axis(0), &layout.pairs_out);
         let chol_x = Cholesky::factor(hyper.dynamics.matrix(dyn_inputs.view()).view(), "K_X")?;
-        let weights_x = chol_x.solve(dyn_outputs.view());
+        let weights_x = chol_x.solve(dyn_outputs.view())?;
         Ok(Self {
             latent,
             hyper,
@@ -928,7 +929,7 @@ impl GidrmModel {
         self.check_latent(x)?;
         let kx = self.hyper.observation.cross(x, self.latent_observed.view()); // M x No
         let mean = kx.dot(&self.weights_y) + &self.mean;
-        let v = self.chol_y.solve(kx.t());
+        let v = self.chol_y.solve(kx.t())?;
         let quad = (&kx * &v.t()).sum_axis(Axis(1));
         let kss = self.hyper.observation.self_covariance();
         let variance = quad.mapv(|s| (kss - s).max(0.0));
@@ -973,7 +974,7 @@ impl GidrmModel {
         self.check_pose(y.insert_axis(Axis(0)), "pose to project")?;
         let mut g = vec![0.0; x.len()];
         let yc = &y - &self.mean;
-        let v = self.project_eval(&x.to_vec(), yc.view(), &mut g, cost);
+        let v = self.project_eval(&x.to_vec(), yc.view(), &mut g, cost)?;
         Ok((v, Array1::from(g)))
     }
 
@@ -995,7 +996,7 @@ impl GidrmModel {
         yc: ArrayView1<'_, f64>,
         g: &mut [f64],
         cost: ProjectionCost,
-    ) -> f64 {
+    ) -> Result<f64> {
         let beta1 = self.hyper.observation.inv_width;
         let xo = &self.latent_observed;
         let k: Vec<f64> = xo
@@ -1026,7 +1027,7 @@ impl GidrmModel {
             ProjectionCost::Likelihood => {
                 // L = E / s + D/2 ln s; ds/dx = sum_i (-2 v_i) dk_i/dx with v = K_Y^-1 k.
                 let kv = Array1::from(k.clone());
-                let v = self.chol_y.solve_vec(&kv);
+                let v = self.chol_y.solve_vec(&kv)?;
                 let s = (self.hyper.observation.self_covariance() - kv.dot(&v)).max(1e-300);
                 let dl_ds = -value / (s * s) + 0.5 * self.n_channels() as f64 / s;
                 // dL/dx = sum_i [c_i / s - 2 dl_ds v_i] dk_i/dx.
@@ -1043,7 +1044,7 @@ impl GidrmModel {
                 *gj += s * (x[j] - xi[j]);
             }
         }
-        total + prior
+        Ok(total + prior)
     }
 
     /// Project poses onto the model: for each row y_k of `y` (M x D, caller units), the
@@ -1126,7 +1127,7 @@ impl GidrmModel {
             let mut x = start.row(k).to_vec();
             let mut lbfgs = Lbfgs::new(q, LbfgsSettings::default());
             lbfgs.minimize(&mut x, &mut grad, iterations, |p, g| {
-                Ok(self.project_eval(p, yc.view(), g, cost))
+                self.project_eval(p, yc.view(), g, cost)
             })?;
             if let Some(j) = x.iter().position(|v| !v.is_finite()) {
                 return Err(Error::NonFinite { what: "projected latent points", row: k, col: j });
@@ -1146,6 +1147,33 @@ impl GidrmModel {
     pub fn dynamics_mean(&self, x: ArrayView1<'_, f64>) -> Result<Array1<f64>> {
         self.check_latent(x.insert_axis(Axis(0)))?;
         Ok(self.dynamics_step(x))
+    }
+
+    /// Dynamics mean at `x` and its Jacobian `J[a][b] = d mean_a / d x_b` (q x q), for
+    /// callers that optimise latent paths under the learned dynamics.
+    pub fn dynamics_mean_jacobian(
+        &self,
+        x: ArrayView1<'_, f64>,
+    ) -> Result<(Array1<f64>, Array2<f64>)> {
+        self.check_latent(x.insert_axis(Axis(0)))?;
+        let dk = self.hyper.dynamics;
+        let q = self.latent_dim();
+        let mut mean = Array1::zeros(q);
+        let mut jac = Array2::zeros((q, q));
+        for (j, xj) in self.dyn_inputs.rows().into_iter().enumerate() {
+            let e = dk.rbf_amplitude * (-0.5 * dk.rbf_inv_width * sq_dist(x, xj)).exp();
+            let k = e + dk.linear * x.dot(&xj);
+            let wj = self.weights_x.row(j);
+            mean.scaled_add(k, &wj);
+            // d k_j / d x = -alpha2 e (x - x_j) + alpha3 x_j
+            for b in 0..q {
+                let dkb = -dk.rbf_inv_width * e * (x[b] - xj[b]) + dk.linear * xj[b];
+                for a in 0..q {
+                    jac[[a, b]] += wj[a] * dkb;
+                }
+            }
+        }
+        Ok((mean, jac))
     }
 
     fn dynamics_step(&self, x: ArrayView1<'_, f64>) -> Array1<f64> {

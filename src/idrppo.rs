@@ -98,6 +98,8 @@ pub struct Idrppo {
     missing_start: MissingStart,
     #[cfg_attr(feature = "serde", serde(default))]
     boundary_correction: bool,
+    #[cfg_attr(feature = "serde", serde(default))]
+    bridge_iterations: usize,
 }
 
 impl Default for Idrppo {
@@ -123,6 +125,7 @@ impl Default for Idrppo {
             placement: GapPlacement::Projection,
             missing_start: MissingStart::Interpolate,
             boundary_correction: false,
+            bridge_iterations: 0,
         }
     }
 }
@@ -214,6 +217,13 @@ impl IdrppoBuilder {
     /// `docs/results.md`.
     pub fn boundary_correction(mut self, yes: bool) -> Self {
         self.0.boundary_correction = yes;
+        self
+    }
+    /// L-BFGS iterations of [`optimise_bridge`] after the dynamics bridges
+    /// ([`GapPlacement::DynamicsBridge`], [`GapPlacement::ObservedBridge`]); 0 (default)
+    /// keeps the rollout with its linear end correction.
+    pub fn bridge_iterations(mut self, iterations: usize) -> Self {
+        self.0.bridge_iterations = iterations;
         self
     }
     /// Check the configuration.
@@ -412,13 +422,24 @@ impl Idrppo {
         let (o1, i1) = self.step1;
         let observed_only = self.placement == GapPlacement::ObservedBridge && !gaps.is_empty();
         let (m1, mut x1) = if observed_only {
-            // The observed frames alone; a new segment wherever a gap or a segment start cuts the time line.
-            let observed = type1.observed();
-            let mut starts = vec![0];
-            for k in 1..observed.len() {
-                if observed[k] != observed[k - 1] + 1 || segments.contains(&observed[k]) {
-                    starts.push(k);
+            // The observed frames alone, one segment per run of consecutive observed frames
+            // (a gap or a segment start cuts the time line). A run of a single frame has no
+            // dynamics pair: it is left out of step 1 and keeps its PCA start until step 3.
+            let all_observed = type1.observed();
+            let mut runs: Vec<Vec<usize>> = Vec::new();
+            for (k, &r) in all_observed.iter().enumerate() {
+                let cut = k == 0 || r != all_observed[k - 1] + 1 || segments.contains(&r);
+                match runs.last_mut() {
+                    Some(run) if !cut => run.push(r),
+                    _ => runs.push(vec![r]),
                 }
+            }
+            runs.retain(|run| run.len() >= 2);
+            let mut observed = Vec::new();
+            let mut starts = Vec::new();
+            for run in &runs {
+                starts.push(observed.len());
+                observed.extend_from_slice(run);
             }
             let data_o =
                 TrainingSet::new(type1.y().select(Axis(0), &observed)).with_segments(starts);
@@ -461,12 +482,14 @@ impl Idrppo {
                 GapPlacement::None => {}
                 GapPlacement::DynamicsBridge | GapPlacement::ObservedBridge => {
                     for gap in &gaps {
-                        let bridge = dynamics_bridge(
-                            &m1,
-                            x1.row(gap.start - 1),
-                            x1.row(gap.end),
-                            gap.len(),
-                        )?;
+                        let a = x1.row(gap.start - 1).to_owned();
+                        let b = x1.row(gap.end).to_owned();
+                        let mut bridge = dynamics_bridge(&m1, a.view(), b.view(), gap.len())?;
+                        if self.bridge_iterations > 0 {
+                            let iters = self.bridge_iterations;
+                            bridge =
+                                optimise_bridge(&m1, a.view(), b.view(), bridge.view(), iters)?.0;
+                        }
                         x1.slice_mut(s![gap.start..gap.end, ..]).assign(&bridge);
                     }
                 }
@@ -582,6 +605,70 @@ pub fn dynamics_bridge(
         out.row_mut(i).scaled_add(f, &miss);
     }
     Ok(out)
+}
+
+/// Refine a gap's latent points (M x q, e.g. from [`dynamics_bridge`]) so the whole path
+/// A, x_1 .. x_M, B follows the learned dynamics with both ends held: minimise
+/// `E = 1/2 sum_t |x_{t+1} - mean(x_t)|^2` over the M free points by L-BFGS with the
+/// dynamics mean's analytic Jacobian. The forward rollout's linear end correction
+/// spreads a phase error evenly; this spreads it where the dynamics allow. Returns the
+/// points and the energy before and after.
+pub fn optimise_bridge(
+    model: &GidrmModel,
+    a: ArrayView1<'_, f64>,
+    b: ArrayView1<'_, f64>,
+    start: ArrayView2<'_, f64>,
+    iterations: usize,
+) -> Result<(Array2<f64>, f64, f64)> {
+    let (m, q) = start.dim();
+    if q != model.latent_dim() || a.len() != q || b.len() != q {
+        return Err(Error::Shape {
+            what: "bridge ends and start",
+            expected: format!("points of {} latent dimensions", model.latent_dim()),
+            got: format!("A: {}, B: {}, start: {m}x{q}", a.len(), b.len()),
+        });
+    }
+    let energy = |theta: &[f64], grad: &mut [f64]| -> Result<f64> {
+        grad.iter_mut().for_each(|g| *g = 0.0);
+        let point = |t: usize| -> ArrayView1<'_, f64> {
+            if t == 0 {
+                a.view()
+            } else if t == m + 1 {
+                b.view()
+            } else {
+                ArrayView1::from(&theta[(t - 1) * q..t * q])
+            }
+        };
+        let mut e = 0.0;
+        for t in 0..=m {
+            let (mean, jac) = model.dynamics_mean_jacobian(point(t))?;
+            let r = &point(t + 1) - &mean;
+            e += 0.5 * r.dot(&r);
+            if t + 1 <= m {
+                for c in 0..q {
+                    grad[t * q + c] += r[c];
+                }
+            }
+            if t >= 1 {
+                let jt_r = jac.t().dot(&r);
+                for c in 0..q {
+                    grad[(t - 1) * q + c] -= jt_r[c];
+                }
+            }
+        }
+        Ok(e)
+    };
+    let mut theta: Vec<f64> = start.iter().copied().collect();
+    let mut grad = vec![0.0; theta.len()];
+    let before = energy(&theta, &mut grad)?;
+    let mut lbfgs = crate::optim::Lbfgs::new(theta.len(), crate::optim::LbfgsSettings::default());
+    let (after, _, _) = lbfgs.minimize(&mut theta, &mut grad, iterations, energy)?;
+    let out = Array2::from_shape_vec((m, q), theta).map_err(|e| Error::Shape {
+        what: "bridge points",
+        expected: format!("{m}x{q}"),
+        got: e.to_string(),
+    })?;
+    Ok((out, before, after))
 }
 
 impl Model {

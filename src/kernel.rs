@@ -84,7 +84,7 @@ fn fill_unit_rbf(inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
 /// arguments are <= 0, and such entries are far below what a covariance resolves).
 /// Dispatched at run time to an AVX2 + FMA version where the processor has it: the
 /// kernels' `exp` calls are a tenth of the objective's time.
-pub fn exp_in_place(v: &mut [f64]) {
+pub(crate) fn exp_in_place(v: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {

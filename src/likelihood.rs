@@ -105,7 +105,22 @@ impl Layout {
         latent_dim: usize,
         missing: &[bool],
         segment_starts: &[usize],
-    ) -> Self {
+    ) -> Result<Self> {
+        if missing.len() != n_frames {
+            return Err(Error::Shape {
+                what: "missing-frame mask",
+                expected: format!("{n_frames} entries"),
+                got: missing.len().to_string(),
+            });
+        }
+        if segment_starts.first() != Some(&0)
+            || segment_starts.windows(2).any(|w| w[1] <= w[0])
+            || segment_starts.iter().any(|&s| s >= n_frames)
+        {
+            return Err(Error::InvalidMask(format!(
+                "segment starts {segment_starts:?} must begin at 0, increase and stay below {n_frames}"
+            )));
+        }
         let observed = (0..n_frames).filter(|&i| !missing[i]).collect();
         let mut pairs_in = Vec::new();
         let mut pairs_out = Vec::new();
@@ -116,14 +131,14 @@ impl Layout {
                 pairs_out.push(t + 1);
             }
         }
-        Self {
+        Ok(Self {
             n_frames,
             latent_dim,
             observed,
             pairs_in,
             pairs_out,
             firsts: segment_starts.to_vec(),
-        }
+        })
     }
 }
 
@@ -236,7 +251,14 @@ impl Objective {
         }
         let mut row_slot = vec![None; n];
         for (k, &r) in free_rows.iter().enumerate() {
-            row_slot[r] = Some(k);
+            match row_slot.get_mut(r) {
+                Some(slot @ None) => *slot = Some(k),
+                _ => {
+                    return Err(Error::InvalidMask(format!(
+                        "free latent row {r} is repeated or not below {n} frames"
+                    )))
+                }
+            }
         }
         let z = |r, c| Array2::<f64>::zeros((r, c));
         let ws = Workspace {
@@ -350,7 +372,7 @@ impl Objective {
         let xo = x.select(Axis(0), &self.layout.observed);
         let k = h.observation.matrix(xo.view());
         let chol = Cholesky::factor(k.view(), "K_Y")?;
-        let a = chol.solve(self.y_obs.view());
+        let a = chol.solve(self.y_obs.view())?;
         let no = self.layout.observed.len() as f64;
         let inv_k2 = 1.0 / (self.settings.kappa * self.settings.kappa);
         let quad = (&self.y_obs * &a).sum_axis(Axis(0));
@@ -388,7 +410,7 @@ impl Objective {
         let chol = Cholesky::factor(ws.k.view(), "K_Y")?;
         ws.max_jitter = ws.max_jitter.max(chol.jitter());
         ws.a.assign(&self.yw);
-        chol.solve_in_place(&mut ws.a);
+        chol.solve_in_place(&mut ws.a)?;
         let quad: f64 = self.yw.iter().zip(ws.a.iter()).map(|(u, v)| u * v).sum();
         let kappa2 = self.settings.kappa * self.settings.kappa;
         let sum_ln_w: f64 = self.w.iter().map(|v| v.ln()).sum();
@@ -411,7 +433,7 @@ impl Objective {
         let cholx = Cholesky::factor(ws.kx.view(), "K_X")?;
         ws.max_jitter = ws.max_jitter.max(cholx.jitter());
         ws.b.assign(&ws.xout);
-        cholx.solve_in_place(&mut ws.b);
+        cholx.solve_in_place(&mut ws.b)?;
         let tr: f64 = ws.xout.iter().zip(ws.b.iter()).map(|(u, v)| u * v).sum();
         let first_sq: f64 = lay.firsts.iter().map(|&r| ws.x.row(r).dot(&ws.x.row(r))).sum();
         let lambda = self.settings.lambda;
@@ -431,7 +453,7 @@ impl Objective {
         let Some(grad) = grad else { return Ok(value) };
 
         // ---- observation gradient: G = dL/dK_Y = 1/2 (D K^-1 - A A^T) ----
-        chol.inverse_into(&mut ws.kinv);
+        chol.inverse_into(&mut ws.kinv)?;
         general_mat_mul(-0.5, &ws.a, &ws.a.t(), 0.0, &mut ws.g);
         ws.g.scaled_add(0.5 * d, &ws.kinv);
         // H = G o E (elementwise); dL/d beta1 = -1/2 sum H o r2;
@@ -458,7 +480,7 @@ impl Objective {
         }
 
         // ---- dynamics gradient: Gx = lambda/2 (q Kx^-1 - B B^T) ----
-        cholx.inverse_into(&mut ws.kxinv);
+        cholx.inverse_into(&mut ws.kxinv)?;
         general_mat_mul(-0.5 * lambda, &ws.b, &ws.b.t(), 0.0, &mut ws.gx);
         ws.gx.scaled_add(0.5 * lambda * qf, &ws.kxinv);
         let (mut s_amp, mut s_wid, mut s_lin) = (0.0, 0.0, 0.0);

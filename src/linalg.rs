@@ -80,42 +80,66 @@ impl Cholesky {
         2.0 * self.l.diag().iter().map(|v| v.ln()).sum::<f64>()
     }
 
+    fn check_rows(&self, what: &'static str, rows: usize, cols: usize) -> Result<()> {
+        if rows != self.dim() {
+            return Err(Error::Shape {
+                what,
+                expected: format!(
+                    "{} rows (the factor is {}x{})",
+                    self.dim(),
+                    self.dim(),
+                    self.dim()
+                ),
+                got: format!("{rows}x{cols}"),
+            });
+        }
+        Ok(())
+    }
+
     /// Solve A X = B in place (B is n x k; it is overwritten with X).
-    pub fn solve_in_place(&self, b: &mut Array2<f64>) {
-        debug_assert_eq!(b.nrows(), self.dim());
+    pub fn solve_in_place(&self, b: &mut Array2<f64>) -> Result<()> {
+        self.check_rows("right-hand side", b.nrows(), b.ncols())?;
         if !b.is_standard_layout() {
             *b = b.as_standard_layout().into_owned();
         }
         backend::cholesky_solve_in_place(&self.l, b);
+        Ok(())
     }
 
     /// Solve A X = B, returning X.
-    pub fn solve(&self, b: ArrayView2<'_, f64>) -> Array2<f64> {
+    pub fn solve(&self, b: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
         let mut x = b.as_standard_layout().into_owned();
-        self.solve_in_place(&mut x);
-        x
+        self.solve_in_place(&mut x)?;
+        Ok(x)
     }
 
     /// Solve A x = b for one vector.
-    pub fn solve_vec(&self, b: &Array1<f64>) -> Array1<f64> {
-        let n = b.len();
-        let mut x = b.clone().into_shape_with_order((n, 1)).expect("a vector is n x 1");
-        self.solve_in_place(&mut x);
-        x.into_shape_with_order(n).expect("n x 1 is a vector")
+    pub fn solve_vec(&self, b: &Array1<f64>) -> Result<Array1<f64>> {
+        let x = self.solve(b.view().insert_axis(ndarray::Axis(1)))?;
+        Ok(x.column(0).to_owned())
     }
 
     /// A^-1 from the factor, written into `out` (n x n). Needed only where every entry of
     /// the inverse is used (the trace terms of the likelihood gradient).
-    pub fn inverse_into(&self, out: &mut Array2<f64>) {
-        debug_assert_eq!(out.dim(), (self.dim(), self.dim()));
+    pub fn inverse_into(&self, out: &mut Array2<f64>) -> Result<()> {
+        self.check_rows("inverse buffer", out.nrows(), out.ncols())?;
+        if out.ncols() != self.dim() || !(out.is_standard_layout() || out.t().is_standard_layout())
+        {
+            return Err(Error::Shape {
+                what: "inverse buffer",
+                expected: format!("a contiguous {}x{} matrix", self.dim(), self.dim()),
+                got: format!("{}x{}", out.nrows(), out.ncols()),
+            });
+        }
         backend::cholesky_inverse(&self.l, out);
+        Ok(())
     }
 
     /// A^-1 from the factor.
     pub fn inverse(&self) -> Array2<f64> {
         let n = self.dim();
         let mut out = Array2::zeros((n, n));
-        self.inverse_into(&mut out);
+        backend::cholesky_inverse(&self.l, &mut out);
         out
     }
 }
@@ -328,7 +352,7 @@ mod tests {
         let det: f64 = 4.0 * (5.0 * 3.0 - 1.0) - 2.0 * (2.0 * 3.0 - 0.6) + 0.6 * (2.0 - 5.0 * 0.6);
         assert!((c.log_det() - det.ln()).abs() < 1e-12);
         let b = array![[1.0, 0.0], [2.0, 1.0], [3.0, -1.0]];
-        let x = c.solve(b.view());
+        let x = c.solve(b.view()).unwrap();
         assert!((a.dot(&x) - &b).iter().all(|v| v.abs() < 1e-12));
     }
 

@@ -147,6 +147,13 @@ impl Lbfgs {
         F: FnMut(&[f64], &mut [f64]) -> Result<f64>,
     {
         let n = x.len();
+        if g.len() != n || self.s.first().is_some_and(|v| v.len() != n) {
+            return Err(crate::error::Error::Shape {
+                what: "L-BFGS parameters and gradient",
+                expected: format!("{} entries", self.s.first().map_or(n, |v| v.len())),
+                got: format!("{} parameters, {} gradient entries", n, g.len()),
+            });
+        }
         let mut fx = f(x, g)?;
         self.evaluations += 1;
         let mut d = vec![0.0; n];
@@ -300,7 +307,8 @@ where
         step *= 4.0;
     }
     // zoom phase
-    let (mut hi, mut f_hi) = hi_step?;
+    // Out of evaluations while still extrapolating: keep the last point that passed Armijo.
+    let Some((mut hi, mut f_hi)) = hi_step else { return have_lo.then_some(false) };
     while used < st.max_line_evaluations {
         used += 1;
         let width = hi - lo.step;

@@ -39,7 +39,7 @@ fn start_hyper() -> Hyperparameters {
 
 fn objective(g: &Golden, lambda: f64, w: Array1<f64>) -> Objective {
     let (n, d) = g.y.dim();
-    let layout = Layout::new(n, 3, &vec![false; n], &[0]);
+    let layout = Layout::new(n, 3, &vec![false; n], &[0]).unwrap();
     Objective::new(
         layout,
         ObjectiveSettings { lambda, kappa: 1e3 },

@@ -53,7 +53,7 @@ fn case() -> impl Strategy<Value = Case> {
 fn build(c: &Case) -> (Objective, Vec<f64>) {
     let y = Array2::from_shape_vec((c.n, c.d), c.y.clone()).unwrap();
     let x = Array2::from_shape_vec((c.n, c.q), c.x.clone()).unwrap();
-    let layout = Layout::new(c.n, c.q, &c.missing, &c.segments);
+    let layout = Layout::new(c.n, c.q, &c.missing, &c.segments).unwrap();
     let y_obs = y.select(Axis(0), &layout.observed);
     let free: Vec<usize> = match c.freedom {
         0 => (0..c.n).collect(),

@@ -239,3 +239,69 @@ fn improved_variant_fills_distinct_frames_that_meet_the_gap_ends() {
         "entry {entry}, exit {exit}, largest real step {typical}"
     );
 }
+
+#[test]
+fn dynamics_jacobian_matches_central_differences_and_the_bridge_lowers_its_energy() {
+    let p = pair(2, 11);
+    let model = idrppo::Gidrm::builder()
+        .iterations(10, 10)
+        .build()
+        .unwrap()
+        .fit(&TrainingSet::new(p.walk.clone()))
+        .unwrap();
+    let q = model.latent_dim();
+    for t in [3usize, 17, 40] {
+        let x = model.latent().row(t).to_owned();
+        let (mean, jac) = model.dynamics_mean_jacobian(x.view()).unwrap();
+        assert!((&mean - &model.dynamics_mean(x.view()).unwrap()).iter().all(|v| v.abs() < 1e-12));
+        for b in 0..q {
+            let h = 1e-6;
+            let mut xp = x.clone();
+            xp[b] += h;
+            let mut xm = x.clone();
+            xm[b] -= h;
+            let fd = (model.dynamics_mean(xp.view()).unwrap()
+                - model.dynamics_mean(xm.view()).unwrap())
+                / (2.0 * h);
+            for a in 0..q {
+                assert!(
+                    (fd[a] - jac[[a, b]]).abs() < 1e-6 * (1.0 + jac[[a, b]].abs()),
+                    "J[{a}][{b}] = {} vs {}",
+                    jac[[a, b]],
+                    fd[a]
+                );
+            }
+        }
+    }
+    let (a, b) = (model.latent().row(10).to_owned(), model.latent().row(31).to_owned());
+    let start = idrppo::idrppo::dynamics_bridge(&model, a.view(), b.view(), 20).unwrap();
+    let (points, before, after) =
+        idrppo::idrppo::optimise_bridge(&model, a.view(), b.view(), start.view(), 50).unwrap();
+    assert_eq!(points.dim(), (20, q));
+    assert!(after <= before && after.is_finite(), "energy {before} -> {after}");
+    let wrong = ndarray::Array2::<f64>::zeros((20, q + 1));
+    assert!(matches!(
+        idrppo::idrppo::optimise_bridge(&model, a.view(), b.view(), wrong.view(), 5),
+        Err(Error::Shape { .. })
+    ));
+}
+
+#[test]
+fn observed_bridge_accepts_a_single_observed_frame_between_gaps() {
+    let p = pair(3, 12);
+    let n = p.walk.nrows();
+    // frame 0 observed, 1..4 missing, 5 observed alone, 6..9 missing, then observed.
+    let mut missing = vec![false; n];
+    missing[1..5].fill(true);
+    missing[6..10].fill(true);
+    let data = TrainingSet::new(p.walk.clone()).with_missing(missing);
+    let model = Idrppo::improved()
+        .step1_iterations(10, 10)
+        .step3_iterations(5, 10)
+        .bridge_iterations(20)
+        .build()
+        .unwrap()
+        .fit(&data, None)
+        .unwrap();
+    assert!(model.predict().iter().all(|v| v.is_finite()));
+}
