@@ -6,7 +6,8 @@
 //! ```
 //! Environment knobs (defaults are what `docs/results.md` reports):
 //! `GAPS` gaps per length (20), `LENGTHS` (5,10,15,30,45,60), `TRIALS` (02,05,09,13,03,07),
-//! `METHODS` (comma list of method keys, default all but obs-bridge-fix), `S1`, `S3` (outer iterations of
+//! `METHODS` (comma list of method keys, default all but obs-bridge-fix; `docs/results.md` ran
+//! idrnppo,idrppo,bridge,obs-bridge,obs-bridge-bc,obs-bridge-opt-bc,obs-bridge-seg-bc,obs-bridge-seg), `S1`, `S3` (outer iterations of
 //! steps 1 and 3, inner 10; defaults 20 and 10), `EXTRA` extra trials given to the
 //! `+seg` methods as extra segments (1).
 //!

@@ -102,7 +102,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let variants = [
         ("IDRPPO (paper: projection)", Idrppo::builder()),
         ("IDRNPPO (ablation: no projection)", Idrppo::builder().gap_placement(GapPlacement::None)),
-        ("improved (observed bridge + ends)", Idrppo::improved()),
+        ("improved (Idrppo::improved())", Idrppo::improved()),
     ];
     for (name, builder) in variants {
         let config = builder.build()?;

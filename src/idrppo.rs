@@ -349,13 +349,15 @@ impl Idrppo {
     }
 
     /// A builder for the crate's improved gap filling: [`GapPlacement::ObservedBridge`]
-    /// with the boundary correction. On real CMU walks it beats the paper's IDRPPO, its
-    /// IDRNPPO ablation and, from 15 frames (0.5 s) up, linear and spline interpolation
-    /// (`docs/results.md`); for shorter gaps the spline is better. Everything else as
-    /// [`Idrppo::builder`].
+    /// (dynamics learned from the observed frames), the bridge optimised under that
+    /// dynamics with both ends held (50 iterations), and the boundary correction. On real
+    /// CMU walks it beats the paper's IDRPPO and its IDRNPPO ablation at every gap length,
+    /// and linear and spline interpolation from 10 frames (1/3 s) up (`docs/results.md`);
+    /// for shorter gaps the spline is better. Everything else as [`Idrppo::builder`].
     pub fn improved() -> IdrppoBuilder {
         IdrppoBuilder::default()
             .gap_placement(GapPlacement::ObservedBridge)
+            .bridge_iterations(50)
             .boundary_correction(true)
     }
 
