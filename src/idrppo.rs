@@ -646,7 +646,7 @@ pub fn optimise_bridge(
             let (mean, jac) = model.dynamics_mean_jacobian(point(t))?;
             let r = &point(t + 1) - &mean;
             e += 0.5 * r.dot(&r);
-            if t + 1 <= m {
+            if t < m {
                 for c in 0..q {
                     grad[t * q + c] += r[c];
                 }
