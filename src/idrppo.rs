@@ -674,6 +674,13 @@ pub fn optimise_bridge(
 }
 
 impl Model {
+    /// f_2, or the error that says transfer needs a type II motion.
+    fn f2_for_transfer(&self) -> Result<&GidrmModel> {
+        self.f2.as_ref().ok_or(Error::NotAvailable(
+            "transfer needs a type II motion: fit with Some(type2) to learn f_2",
+        ))
+    }
+
     /// The completed type I motion: observed frames unchanged, missing frames f_1(X_1).
     pub fn predict(&self) -> ArrayView2<'_, f64> {
         self.completed.view()
@@ -681,9 +688,7 @@ impl Model {
 
     /// Map new type I poses (M x D_I) to type II poses (M x D_II): f_2(g(y)).
     pub fn transfer(&self, type1_poses: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
-        let f2 = self.f2.as_ref().ok_or(Error::NotAvailable(
-            "transfer needs a type II motion: fit with Some(type2) to learn f_2",
-        ))?;
+        let f2 = self.f2_for_transfer()?;
         let d = self.f1.n_channels();
         if type1_poses.ncols() != d {
             return Err(Error::Shape {
@@ -733,9 +738,7 @@ impl Model {
         cost: ProjectionCost,
         start: ProjectionStart,
     ) -> Result<Array2<f64>> {
-        let f2 = self.f2.as_ref().ok_or(Error::NotAvailable(
-            "transfer needs a type II motion: fit with Some(type2) to learn f_2",
-        ))?;
+        let f2 = self.f2_for_transfer()?;
         let x = self.back_map_projected_with(type1_poses, iterations, cost, start)?;
         f2.predict_mean(x.view())
     }
