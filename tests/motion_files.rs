@@ -5,7 +5,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use idrppo::motion::{amc, asf, bvh, fk, Motion};
+use idrppo::motion::{amc, asf, bvh, fk};
 
 fn mocap() -> Option<PathBuf> {
     common::shared_or_skip("data/mocap/MANIFEST.tsv").map(|p| p.parent().unwrap().to_path_buf())
@@ -130,14 +130,6 @@ fn amc_and_bvh_of_16_15_agree_on_every_4th_frame() {
     assert!(worst < 0.01, "worst difference {worst} cm");
 }
 
-fn assert_exact(a: &Motion, b: &Motion) {
-    assert_eq!(a.channel_names(), b.channel_names());
-    assert_eq!(a.data().shape(), b.data().shape());
-    for (x, y) in a.data().iter().zip(b.data().iter()) {
-        assert_eq!(x.to_bits(), y.to_bits(), "{x} vs {y}");
-    }
-}
-
 #[test]
 fn amc_write_read_round_trip_is_exact() {
     let Some(root) = mocap() else { return };
@@ -145,7 +137,7 @@ fn amc_write_read_round_trip_is_exact() {
     let m = amc::read_amc(root.join("cmu/35/35_01.amc"), &skel, 120.0).unwrap();
     let text = amc::amc_string(&m).unwrap();
     let back = amc::parse_amc(&text, &skel, 120.0, "<memory>").unwrap();
-    assert_exact(&m, &back);
+    common::assert_exact(&m, &back);
 }
 
 #[test]
@@ -154,7 +146,7 @@ fn bvh_write_read_round_trip_is_exact() {
     let m = bvh::read_bvh(root.join("cmu/16/16_15.bvh")).unwrap();
     let text = bvh::bvh_string(&m).unwrap();
     let back = bvh::parse_bvh(&text, "<memory>", &bvh::BvhOptions::default()).unwrap();
-    assert_exact(&m, &back);
+    common::assert_exact(&m, &back);
     assert_eq!(m.skeleton(), back.skeleton());
     assert!((m.fps() - back.fps()).abs() < 1e-9);
 }

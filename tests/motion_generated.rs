@@ -1,18 +1,11 @@
 //! Generated gaits: round trips, cycles, resampling, flight phase. No data files needed.
 
+mod common;
 use idrppo::motion::cycles::{self, ContactParams, Side};
 use idrppo::motion::generate::{self, GaitParams};
 use idrppo::motion::prepare::{self, Interp};
 use idrppo::motion::{amc, bvh, fk, Motion};
 use ndarray::Array2;
-
-fn assert_exact(a: &Motion, b: &Motion) {
-    assert_eq!(a.channel_names(), b.channel_names());
-    assert_eq!(a.data().shape(), b.data().shape());
-    for (x, y) in a.data().iter().zip(b.data().iter()) {
-        assert_eq!(x.to_bits(), y.to_bits(), "{x} vs {y}");
-    }
-}
 
 #[test]
 fn generated_layout_is_cmu_like() {
@@ -41,11 +34,11 @@ fn generated_amc_and_bvh_round_trips_are_exact() {
     let m = generate::walk(&p).unwrap();
     let text = amc::amc_string(&m).unwrap();
     let back = amc::parse_amc(&text, m.skeleton().unwrap(), m.fps(), "<memory>").unwrap();
-    assert_exact(&m, &back);
+    common::assert_exact(&m, &back);
     let b = bvh::acclaim_to_bvh(&m).unwrap();
     let text = bvh::bvh_string(&b).unwrap();
     let back = bvh::parse_bvh(&text, "<memory>", &bvh::BvhOptions::default()).unwrap();
-    assert_exact(&b, &back);
+    common::assert_exact(&b, &back);
     // And the BVH conversion keeps the joint positions.
     let pa = fk::joint_positions_mm(&m).unwrap();
     let pb = fk::joint_positions_mm(&back).unwrap();

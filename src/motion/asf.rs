@@ -361,14 +361,7 @@ pub fn parse_asf(text: &str, file: &str) -> Result<Skeleton> {
         ));
     }
     if root.channels.is_empty() {
-        root.channels = vec![
-            Channel::Translation(Axis::X),
-            Channel::Translation(Axis::Y),
-            Channel::Translation(Axis::Z),
-            Channel::Rotation(Axis::X),
-            Channel::Rotation(Axis::Y),
-            Channel::Rotation(Axis::Z),
-        ];
+        root.channels = Channel::acclaim_root();
     }
 
     // Indices: root 0, bones 1.. in bonedata order.

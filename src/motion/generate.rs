@@ -300,14 +300,7 @@ fn bone_table() -> Vec<(String, String, [f64; 3], f64, [f64; 3], &'static str)> 
 pub fn cmu_skeleton() -> Skeleton {
     let table = bone_table();
     let mut root = Joint::new("root", None);
-    root.channels = vec![
-        Channel::Translation(Axis::X),
-        Channel::Translation(Axis::Y),
-        Channel::Translation(Axis::Z),
-        Channel::Rotation(Axis::X),
-        Channel::Rotation(Axis::Y),
-        Channel::Rotation(Axis::Z),
-    ];
+    root.channels = Channel::acclaim_root();
     let mut joints = vec![root];
     for (name, parent, dir, len, axis, dofs) in &table {
         let p = joints.iter().position(|j| j.name == *parent).unwrap_or(0);

@@ -90,6 +90,18 @@ pub enum Channel {
 }
 
 impl Channel {
+    /// The Acclaim root's channels, `TX TY TZ RX RY RZ` (the ASF default `order`).
+    pub fn acclaim_root() -> Vec<Channel> {
+        vec![
+            Channel::Translation(Axis::X),
+            Channel::Translation(Axis::Y),
+            Channel::Translation(Axis::Z),
+            Channel::Rotation(Axis::X),
+            Channel::Rotation(Axis::Y),
+            Channel::Rotation(Axis::Z),
+        ]
+    }
+
     /// The axis.
     pub fn axis(self) -> Axis {
         match self {

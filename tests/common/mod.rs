@@ -18,3 +18,12 @@ pub fn shared_or_skip(relative: &str) -> Option<PathBuf> {
         }
     }
 }
+
+/// Two motions are identical: channel names, shape and every value to the bit.
+pub fn assert_exact(a: &idrppo::motion::Motion, b: &idrppo::motion::Motion) {
+    assert_eq!(a.channel_names(), b.channel_names());
+    assert_eq!(a.data().shape(), b.data().shape());
+    for (x, y) in a.data().iter().zip(b.data().iter()) {
+        assert_eq!(x.to_bits(), y.to_bits(), "{x} vs {y}");
+    }
+}
