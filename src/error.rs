@@ -114,6 +114,48 @@ pub enum Error {
     /// Serialisation of a model failed.
     #[error("serialisation failed: {0}")]
     Serde(String),
+    /// A NaN or infinite value given as motion data: a `Motion` holds finite values only.
+    #[error("non-finite value {value} in {what} at frame {frame}, channel `{channel}`: a Motion holds finite values only (mark missing values NaN and use Motion::with_data_and_missing or a read_*_with_missing reader)")]
+    NonFiniteMotion {
+        /// Which input.
+        what: &'static str,
+        /// Frame (row, 0-based) of the first offending value.
+        frame: usize,
+        /// Name of its channel.
+        channel: String,
+        /// The value.
+        value: f64,
+    },
+    /// A channel with missing values has no observed value to fill them from.
+    #[error("channel `{channel}` has no observed value (all {frames} frames missing): nothing to fill it from; drop the channel or give at least one value")]
+    NoObservedValue {
+        /// The channel's name.
+        channel: String,
+        /// Number of frames.
+        frames: usize,
+    },
+    /// Forward kinematics produced a non-finite position (channel values too large).
+    #[error("forward kinematics gives a non-finite position at frame {frame}, joint `{joint}`: the motion's values or the skeleton's offsets are too large")]
+    FkOverflow {
+        /// Frame (0-based).
+        frame: usize,
+        /// The joint's name.
+        joint: String,
+    },
+    /// A motion or skeleton file exceeds one of the readers' limits.
+    #[error("{}:{line}: {what} exceeds the reader limit {limit} = {max} (raise it in motion::Limits if the file is genuine)", file.display())]
+    LimitExceeded {
+        /// The file (or `<memory>`).
+        file: PathBuf,
+        /// 1-based line number where the limit was reached.
+        line: usize,
+        /// The limit's name (`max_depth`, `max_joints`, `max_frames`).
+        limit: &'static str,
+        /// Its value.
+        max: usize,
+        /// What exceeded it.
+        what: String,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

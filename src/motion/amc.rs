@@ -7,6 +7,10 @@
 //! frame; frame numbers must increase by one. Radians are converted to degrees. The
 //! frame rate is not stored in AMC files, so it is an argument (CMU: 120; the derived
 //! subject-35 files: 30).
+//!
+//! Values must be finite: [`read_amc`] refuses `nan` and `inf` tokens with a parse error.
+//! [`read_amc_with_missing`] reads a `nan` token as a missing value and returns the
+//! missing mask. At most [`MAX_FRAMES`] frames are read ([`Error::LimitExceeded`]).
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -14,7 +18,10 @@ use std::path::Path;
 
 use ndarray::Array2;
 
-use super::{fmt_f64, parse_error, parse_number, shorten, Convention, Motion, Skeleton};
+use super::{
+    check_finite_motion, fmt_f64, limit_error, parse_error, parse_value, shorten, Convention,
+    Motion, Skeleton, MAX_FRAMES,
+};
 use crate::{Error, Result};
 
 /// Read an AMC file for `skeleton` at `fps` frames per second.
@@ -24,178 +31,244 @@ pub fn read_amc(path: impl AsRef<Path>, skeleton: &Skeleton, fps: f64) -> Result
     parse_amc(&text, skeleton, fps, &super::display_name(path))
 }
 
+/// Read an AMC file in which a `nan` value marks a missing value: the motion (missing
+/// values replaced by finite placeholders, as [`Motion::with_data_and_missing`] does) and
+/// the missing mask, frames × channels. `inf` is still a parse error.
+pub fn read_amc_with_missing(
+    path: impl AsRef<Path>,
+    skeleton: &Skeleton,
+    fps: f64,
+) -> Result<(Motion, Array2<bool>)> {
+    let path = path.as_ref();
+    let text = super::read_text(path)?;
+    parse_amc_with_missing(&text, skeleton, fps, &super::display_name(path))
+}
+
 /// Parse AMC text; `file` names the source in error messages.
 pub fn parse_amc(text: &str, skeleton: &Skeleton, fps: f64, file: &str) -> Result<Motion> {
+    Ok(parse(text, skeleton, fps, file, false)?.0)
+}
+
+/// Parse AMC text in which `nan` marks a missing value (see [`read_amc_with_missing`]).
+pub fn parse_amc_with_missing(
+    text: &str,
+    skeleton: &Skeleton,
+    fps: f64,
+    file: &str,
+) -> Result<(Motion, Array2<bool>)> {
+    let (motion, mask) = parse(text, skeleton, fps, file, true)?;
+    let mask = mask.unwrap_or_else(|| Array2::from_elem(motion.data().dim(), false));
+    Ok((motion, mask))
+}
+
+fn parse(
+    text: &str,
+    skeleton: &Skeleton,
+    fps: f64,
+    file: &str,
+    missing: bool,
+) -> Result<(Motion, Option<Array2<bool>>)> {
     if skeleton.convention() != Convention::Acclaim {
         return Err(parse_error(file, 1, "AMC needs an Acclaim (ASF) skeleton, not a BVH one"));
     }
-    let layout_cols: Vec<usize> = {
-        let mut v = Vec::with_capacity(skeleton.n_joints());
-        let mut c = 0;
-        for j in skeleton.joints() {
-            v.push(c);
-            c += j.channels.len();
-        }
-        v
-    };
-    let nch = skeleton.n_channels();
-    let names: HashMap<&str, usize> =
-        skeleton.joints().iter().enumerate().map(|(i, j)| (j.name.as_str(), i)).collect();
-    let with_dofs: Vec<usize> =
-        (0..skeleton.n_joints()).filter(|&i| !skeleton.joints()[i].channels.is_empty()).collect();
-
-    let mut values: Vec<f64> = Vec::new();
-    let mut radians = false;
-    let mut frame: Option<(i64, usize)> = None; // (number, line)
-    let mut seen = vec![false; skeleton.n_joints()];
-    let mut row = vec![0.0; nch];
-    let mut n_frames = 0usize;
-
-    let finish = |frame: Option<(i64, usize)>,
-                  seen: &mut Vec<bool>,
-                  row: &mut Vec<f64>,
-                  values: &mut Vec<f64>,
-                  at_line: usize|
-     -> Result<()> {
-        if let Some((num, fline)) = frame {
-            if let Some(&missing) = with_dofs.iter().find(|&&i| !seen[i]) {
-                return Err(parse_error(
-                    file,
-                    at_line,
-                    format!(
-                        "frame {num} (line {fline}) has no line for bone `{}` (truncated file?)",
-                        skeleton.joints()[missing].name
-                    ),
-                ));
-            }
-            values.extend_from_slice(row);
-            seen.iter_mut().for_each(|s| *s = false);
-        }
-        Ok(())
-    };
-
+    let mut r = Reader::new(skeleton, file, missing);
     let mut last_line = 0;
     for (idx, raw) in text.lines().enumerate() {
-        let line = idx + 1;
-        last_line = line;
+        last_line = idx + 1;
+        r.line(idx + 1, raw)?;
+    }
+    let end = last_line.max(1);
+    r.finish_frame(end)?;
+    if r.n_frames == 0 {
+        return Err(parse_error(file, end, "no frames found (expected a frame number line)"));
+    }
+    let (n, nch) = (r.n_frames, r.row.len());
+    let data = Array2::from_shape_vec((n, nch), r.values).map_err(|e| Error::Shape {
+        what: "AMC data",
+        expected: format!("{n}x{nch}"),
+        got: e.to_string(),
+    })?;
+    Motion::with_skeleton_checked(data, skeleton.clone(), fps, missing)
+}
+
+/// The state of an AMC read: values so far, the open frame and its bones.
+struct Reader<'a> {
+    skeleton: &'a Skeleton,
+    file: &'a str,
+    missing: bool,
+    /// First column of each joint.
+    first_col: Vec<usize>,
+    names: HashMap<&'a str, usize>,
+    /// Joints with channels (each must appear once per frame).
+    with_dofs: Vec<usize>,
+    values: Vec<f64>,
+    radians: bool,
+    /// The open frame: (number, line).
+    frame: Option<(i64, usize)>,
+    seen: Vec<bool>,
+    row: Vec<f64>,
+    n_frames: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn new(skeleton: &'a Skeleton, file: &'a str, missing: bool) -> Reader<'a> {
+        let joints = skeleton.joints();
+        let mut first_col = Vec::with_capacity(joints.len());
+        let mut c = 0;
+        for j in joints {
+            first_col.push(c);
+            c += j.channels.len();
+        }
+        Reader {
+            skeleton,
+            file,
+            missing,
+            first_col,
+            names: joints.iter().enumerate().map(|(i, j)| (j.name.as_str(), i)).collect(),
+            with_dofs: (0..joints.len()).filter(|&i| !joints[i].channels.is_empty()).collect(),
+            values: Vec::new(),
+            radians: false,
+            frame: None,
+            seen: vec![false; joints.len()],
+            row: vec![0.0; c],
+            n_frames: 0,
+        }
+    }
+
+    fn line(&mut self, line: usize, raw: &str) -> Result<()> {
+        let file = self.file;
         let mut toks = raw.split_whitespace();
-        let Some(first) = toks.next() else { continue };
+        let Some(first) = toks.next() else { return Ok(()) };
         if first.starts_with('#') {
-            continue;
+            return Ok(());
         }
         if let Some(kw) = first.strip_prefix(':') {
-            if frame.is_some() {
-                return Err(parse_error(
-                    file,
-                    line,
-                    format!("unexpected header keyword `:{}` after the first frame", shorten(kw)),
-                ));
+            if self.frame.is_some() {
+                let message =
+                    format!("unexpected header keyword `:{}` after the first frame", shorten(kw));
+                return Err(parse_error(file, line, message));
             }
             match kw.to_ascii_uppercase().as_str() {
-                "DEGREES" => radians = false,
-                "RADIANS" => radians = true,
+                "DEGREES" => self.radians = false,
+                "RADIANS" => self.radians = true,
                 _ => {}
             }
-            continue;
+            return Ok(());
         }
         if first.bytes().all(|b| b.is_ascii_digit()) {
             if toks.next().is_some() {
-                return Err(parse_error(
-                    file,
-                    line,
-                    "frame number line: expected only the frame number",
-                ));
+                let message = "frame number line: expected only the frame number";
+                return Err(parse_error(file, line, message));
             }
-            let num: i64 = first.parse().map_err(|_| {
-                parse_error(file, line, format!("frame number `{}` is too large", shorten(first)))
-            })?;
-            finish(frame, &mut seen, &mut row, &mut values, line)?;
-            if let Some((prev, _)) = frame {
-                if prev.checked_add(1) != Some(num) {
-                    return Err(parse_error(
-                        file,
-                        line,
-                        format!("expected frame number {}, found {num}", prev.saturating_add(1)),
-                    ));
-                }
-            }
-            frame = Some((num, line));
-            n_frames += 1;
-            continue;
+            return self.frame_number(line, first);
         }
-        let Some(&ji) = names.get(first) else {
-            return Err(parse_error(
+        self.bone_line(line, first, toks)
+    }
+
+    /// A frame number line: closes the open frame, opens the next.
+    fn frame_number(&mut self, line: usize, token: &str) -> Result<()> {
+        let file = self.file;
+        let num: i64 = token.parse().map_err(|_| {
+            parse_error(file, line, format!("frame number `{}` is too large", shorten(token)))
+        })?;
+        self.finish_frame(line)?;
+        if let Some((prev, _)) = self.frame {
+            if prev.checked_add(1) != Some(num) {
+                let message =
+                    format!("expected frame number {}, found {num}", prev.saturating_add(1));
+                return Err(parse_error(file, line, message));
+            }
+        }
+        let max = MAX_FRAMES;
+        if self.n_frames >= max {
+            return Err(limit_error(
                 file,
                 line,
-                if frame.is_none() {
-                    format!("expected a frame number, found `{}`", shorten(first))
-                } else {
-                    format!("unknown bone `{}` (not in the skeleton)", shorten(first))
-                },
-            ));
-        };
-        let Some((num, _)) = frame else {
-            return Err(parse_error(
-                file,
-                line,
-                format!("expected a frame number before bone `{}`", shorten(first)),
-            ));
-        };
-        let joint = &skeleton.joints()[ji];
-        if seen[ji] {
-            return Err(parse_error(
-                file,
-                line,
-                format!("bone `{first}` appears twice in frame {num}"),
+                "max_frames",
+                max,
+                format!("more than {max} frames"),
             ));
         }
-        seen[ji] = true;
-        let base = layout_cols[ji];
+        self.frame = Some((num, line));
+        self.n_frames += 1;
+        Ok(())
+    }
+
+    /// `bone v1 v2 ..` inside a frame.
+    fn bone_line<'t>(
+        &mut self,
+        line: usize,
+        bone: &str,
+        toks: impl Iterator<Item = &'t str>,
+    ) -> Result<()> {
+        let file = self.file;
+        let Some(&ji) = self.names.get(bone) else {
+            let message = if self.frame.is_none() {
+                format!("expected a frame number, found `{}`", shorten(bone))
+            } else {
+                format!("unknown bone `{}` (not in the skeleton)", shorten(bone))
+            };
+            return Err(parse_error(file, line, message));
+        };
+        let Some((num, _)) = self.frame else {
+            let message = format!("expected a frame number before bone `{}`", shorten(bone));
+            return Err(parse_error(file, line, message));
+        };
+        if self.seen[ji] {
+            return Err(parse_error(
+                file,
+                line,
+                format!("bone `{bone}` appears twice in frame {num}"),
+            ));
+        }
+        self.seen[ji] = true;
+        let channels = &self.skeleton.joints()[ji].channels;
+        let base = self.first_col[ji];
         let mut count = 0;
         for t in toks {
-            if count >= joint.channels.len() {
-                count += 1;
-                continue;
+            if count < channels.len() {
+                let what = format!("bone `{bone}` value {}", count + 1);
+                let mut v = parse_value(t, file, line, &what, self.missing)?;
+                if self.radians && channels[count].is_rotation() {
+                    v = v.to_degrees();
+                }
+                self.row[base + count] = v;
             }
-            let mut v =
-                parse_number(t, file, line, &format!("bone `{first}` value {}", count + 1))?;
-            if radians && joint.channels[count].is_rotation() {
-                v = v.to_degrees();
-            }
-            row[base + count] = v;
             count += 1;
         }
-        if count != joint.channels.len() {
-            return Err(parse_error(
-                file,
-                line,
-                format!("bone `{first}`: expected {} values, found {count}", joint.channels.len()),
-            ));
+        if count != channels.len() {
+            let message =
+                format!("bone `{bone}`: expected {} values, found {count}", channels.len());
+            return Err(parse_error(file, line, message));
         }
+        Ok(())
     }
-    finish(frame, &mut seen, &mut row, &mut values, last_line.max(1))?;
-    if n_frames == 0 {
-        return Err(parse_error(
-            file,
-            last_line.max(1),
-            "no frames found (expected a frame number line)",
-        ));
+
+    /// Close the open frame (if any): every bone with dofs must have had its line.
+    fn finish_frame(&mut self, at_line: usize) -> Result<()> {
+        let Some((num, fline)) = self.frame else { return Ok(()) };
+        if let Some(&missing) = self.with_dofs.iter().find(|&&i| !self.seen[i]) {
+            let message = format!(
+                "frame {num} (line {fline}) has no line for bone `{}` (truncated file?)",
+                self.skeleton.joints()[missing].name
+            );
+            return Err(parse_error(self.file, at_line, message));
+        }
+        self.values.extend_from_slice(&self.row);
+        self.seen.iter_mut().for_each(|s| *s = false);
+        Ok(())
     }
-    let data = Array2::from_shape_vec((n_frames, nch), values).map_err(|e| Error::Shape {
-        what: "AMC data",
-        expected: format!("{n_frames}x{nch}"),
-        got: e.to_string(),
-    })?;
-    Motion::with_skeleton(data, skeleton.clone(), fps)
 }
 
 /// The motion as AMC text (`:FULLY-SPECIFIED`, `:DEGREES`, frames numbered from 1, bones
-/// in skeleton order, values as shortest round-trip decimals so reading back is exact).
+/// in skeleton order, values as shortest round-trip decimals so reading back is exact). A
+/// non-finite value (which a [`Motion`] cannot hold) is an error, never written.
 pub fn amc_string(motion: &Motion) -> Result<String> {
     let skel = motion
         .skeleton()
         .filter(|s| s.convention() == Convention::Acclaim)
         .ok_or(Error::NotAvailable("writing AMC needs a motion with an Acclaim (ASF) skeleton"))?;
+    check_finite_motion("AMC output", motion.data(), motion.channel_names())?;
     let mut out = String::with_capacity(motion.n_frames() * motion.n_channels() * 12);
     out.push_str("# written by idrppo\n:FULLY-SPECIFIED\n:DEGREES\n");
     let data = motion.data();

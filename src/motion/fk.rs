@@ -16,7 +16,7 @@
 
 use ndarray::{Array3, ArrayView1};
 
-use super::{Axis, Channel, Convention, Motion, Skeleton};
+use super::{Axis, Channel, Convention, Joint, Motion, Skeleton};
 use crate::{Error, Result};
 
 /// A 3×3 rotation matrix, row-major.
@@ -96,6 +96,8 @@ pub fn joint_names(skeleton: &Skeleton) -> Vec<String> {
 }
 
 /// World joint positions, frames × joints × 3, in the file's length units.
+/// [`Error::FkOverflow`] if a position is not finite (values too large); iterative, so
+/// any nesting depth is fine.
 pub fn joint_positions(motion: &Motion) -> Result<Array3<f64>> {
     let skel = motion
         .skeleton()
@@ -107,7 +109,7 @@ pub fn joint_positions(motion: &Motion) -> Result<Array3<f64>> {
     let mut pos = vec![[0.0; 3]; nj];
     let mut rot = vec![IDENTITY; nj];
     for (f, row) in motion.data().rows().into_iter().enumerate() {
-        fk.frame(row, &mut pos, &mut rot);
+        fk.frame(f, row, &mut pos, &mut rot)?;
         for (j, p) in pos.iter().enumerate() {
             for d in 0..3 {
                 out[[f, j, d]] = p[d];
@@ -125,6 +127,10 @@ pub fn joint_positions_mm(motion: &Motion) -> Result<Array3<f64>> {
         .unit_mm();
     let mut p = joint_positions(motion)?;
     p *= scale;
+    if let Some(((frame, j, _), _)) = p.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        let joint = motion.skeleton().map(|s| s.joints()[j].name.clone()).unwrap_or_default();
+        return Err(Error::FkOverflow { frame, joint });
+    }
     Ok(p)
 }
 
@@ -153,6 +159,8 @@ pub(crate) struct Fk<'a> {
     c: Vec<(Mat3, Mat3)>,
     /// Per joint: first column of its channels.
     first_col: Vec<usize>,
+    /// Number of channels (the length of a frame's row).
+    n_channels: usize,
 }
 
 impl<'a> Fk<'a> {
@@ -175,79 +183,109 @@ impl<'a> Fk<'a> {
                 (m, transpose(&m))
             })
             .collect();
-        Fk { skel, c, first_col }
+        Fk { skel, c, first_col, n_channels: col }
     }
 
-    /// Positions and world rotations of every joint for one frame (row of channel values).
-    pub(crate) fn frame(&self, row: ArrayView1<'_, f64>, pos: &mut [[f64; 3]], rot: &mut [Mat3]) {
+    /// Positions and world rotations of every joint for frame `f` (its channel values in
+    /// `row`). [`Error::Shape`] for a row of the wrong length, [`Error::FkOverflow`] for a
+    /// non-finite position.
+    pub(crate) fn frame(
+        &self,
+        f: usize,
+        row: ArrayView1<'_, f64>,
+        pos: &mut [[f64; 3]],
+        rot: &mut [Mat3],
+    ) -> Result<()> {
         let joints = self.skel.joints();
+        let nj = joints.len();
+        if row.len() != self.n_channels || pos.len() != nj || rot.len() != nj {
+            return Err(Error::Shape {
+                what: "forward kinematics frame",
+                expected: format!("{} values and {nj} joints", self.n_channels),
+                got: format!(
+                    "{} values, {} positions, {} rotations",
+                    row.len(),
+                    pos.len(),
+                    rot.len()
+                ),
+            });
+        }
         for &i in self.skel.topological_order() {
             let j = &joints[i];
-            let base = self.first_col[i];
-            let mut t = [0.0; 3];
-            let mut has_t = false;
-            let mut rots: [(Axis, f64); 3] = [(Axis::X, 0.0); 3];
-            let mut nr = 0;
-            for (k, ch) in j.channels.iter().enumerate() {
-                let v = row.get(base + k).copied().unwrap_or(0.0);
-                match *ch {
-                    Channel::Translation(a) => {
-                        t[a.index()] += v;
-                        has_t = true;
-                    }
-                    Channel::Rotation(a) => {
-                        if nr < 3 {
-                            rots[nr] = (a, v);
-                            nr += 1;
-                        }
-                    }
+            let dofs = Dofs::of(j, row, self.first_col[i]);
+            let (p, r) = match (self.skel.convention(), j.parent) {
+                (Convention::Acclaim, None) => acclaim_root(j, &dofs),
+                (Convention::Acclaim, Some(p)) => {
+                    let m = compose_applied_first(&dofs.rots[..dofs.nr]);
+                    let (c, ci) = &self.c[i];
+                    let r = mat_mul(&rot[p], &mat_mul(&mat_mul(c, &m), ci));
+                    (add(pos[p], mat_vec(&r, &add(j.offset, dofs.t))), r)
                 }
+                (Convention::Bvh, None) => {
+                    let r = compose_listed(&dofs.rots[..dofs.nr]);
+                    (if dofs.has_t { dofs.t } else { j.offset }, r)
+                }
+                (Convention::Bvh, Some(p)) => {
+                    let r = mat_mul(&rot[p], &compose_listed(&dofs.rots[..dofs.nr]));
+                    (add(pos[p], mat_vec(&rot[p], &add(j.offset, dofs.t))), r)
+                }
+            };
+            if !p.iter().all(|v| v.is_finite()) {
+                return Err(Error::FkOverflow { frame: f, joint: j.name.clone() });
             }
-            match self.skel.convention() {
-                Convention::Acclaim => match j.parent {
-                    None => {
-                        // Root: orientation + rotation values, in the root's axis order.
-                        let mut angles = j.axis;
-                        for &(a, v) in &rots[..nr] {
-                            angles[a.index()] += v;
-                        }
-                        let o = j.axis_order;
-                        rot[i] = compose_applied_first(&[
-                            (o[0], angles[o[0].index()]),
-                            (o[1], angles[o[1].index()]),
-                            (o[2], angles[o[2].index()]),
-                        ]);
-                        pos[i] = [j.offset[0] + t[0], j.offset[1] + t[1], j.offset[2] + t[2]];
-                    }
-                    Some(p) => {
-                        let m = compose_applied_first(&rots[..nr]);
-                        let (c, ci) = &self.c[i];
-                        let local = mat_mul(&mat_mul(c, &m), ci);
-                        rot[i] = mat_mul(&rot[p], &local);
-                        let v = mat_vec(
-                            &rot[i],
-                            &[j.offset[0] + t[0], j.offset[1] + t[1], j.offset[2] + t[2]],
-                        );
-                        pos[i] = [pos[p][0] + v[0], pos[p][1] + v[1], pos[p][2] + v[2]];
-                    }
-                },
-                Convention::Bvh => {
-                    let local = compose_listed(&rots[..nr]);
-                    match j.parent {
-                        None => {
-                            rot[i] = local;
-                            pos[i] = if has_t { t } else { j.offset };
-                        }
-                        Some(p) => {
-                            rot[i] = mat_mul(&rot[p], &local);
-                            let off = [j.offset[0] + t[0], j.offset[1] + t[1], j.offset[2] + t[2]];
-                            let v = mat_vec(&rot[p], &off);
-                            pos[i] = [pos[p][0] + v[0], pos[p][1] + v[1], pos[p][2] + v[2]];
-                        }
-                    }
+            pos[i] = p;
+            rot[i] = r;
+        }
+        Ok(())
+    }
+}
+
+fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// The Acclaim root: orientation + rotation values in the root's axis order; position
+/// + translation values.
+fn acclaim_root(j: &Joint, dofs: &Dofs) -> ([f64; 3], Mat3) {
+    let mut angles = j.axis;
+    for &(a, v) in &dofs.rots[..dofs.nr] {
+        angles[a.index()] += v;
+    }
+    let o = j.axis_order;
+    let r = compose_applied_first(&[
+        (o[0], angles[o[0].index()]),
+        (o[1], angles[o[1].index()]),
+        (o[2], angles[o[2].index()]),
+    ]);
+    (add(j.offset, dofs.t), r)
+}
+
+/// One joint's channel values in a frame: the translation and up to three rotations.
+struct Dofs {
+    t: [f64; 3],
+    has_t: bool,
+    rots: [(Axis, f64); 3],
+    nr: usize,
+}
+
+impl Dofs {
+    fn of(j: &Joint, row: ArrayView1<'_, f64>, base: usize) -> Dofs {
+        let mut d = Dofs { t: [0.0; 3], has_t: false, rots: [(Axis::X, 0.0); 3], nr: 0 };
+        for (k, ch) in j.channels.iter().enumerate() {
+            let v = row.get(base + k).copied().unwrap_or(0.0);
+            match *ch {
+                Channel::Translation(a) => {
+                    d.t[a.index()] += v;
+                    d.has_t = true;
                 }
+                Channel::Rotation(a) if d.nr < 3 => {
+                    d.rots[d.nr] = (a, v);
+                    d.nr += 1;
+                }
+                Channel::Rotation(_) => {}
             }
         }
+        d
     }
 }
 
