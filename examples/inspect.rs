@@ -54,7 +54,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let constant: Vec<&str> =
         sel.dropped().iter().map(|&c| motion.channel_names()[c].as_str()).collect();
     println!("constant channels ({}): {}", constant.len(), constant.join(" "));
-    let keep = cycles::trim_frozen_end(motion.data(), 1e-9);
+    let keep = cycles::trim_frozen_end(motion.data(), 1e-9)?;
     if keep < motion.n_frames() {
         println!("frozen frames at the end: {}", motion.n_frames() - keep);
     }

@@ -59,7 +59,7 @@ struct Trial {
 
 fn load(dir: &std::path::Path, skel: &idrppo::motion::Skeleton, t: &str) -> Res<Trial> {
     let m = amc::read_amc(dir.join(format!("35_{t}.30fps.amc")), skel, 30.0)?;
-    let keep = cycles::trim_frozen_end(m.data(), 1e-9);
+    let keep = cycles::trim_frozen_end(m.data(), 1e-9)?;
     let m = m.frames(0, keep)?;
     let c = cycles::find_contacts(&m, Side::Left, &ContactParams::default())?;
     let cyc = cycles::cut_cycles(&m, &c, N, Interp::Cubic)?;

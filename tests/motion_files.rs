@@ -190,7 +190,7 @@ fn cmu_35_cycles_and_frozen_frames() {
         [("01", 28.0, 45.0), ("29", 28.0, 45.0), ("17", 18.0, 26.0), ("22", 18.0, 26.0)]
     {
         let m = amc::read_amc(d.join(format!("35_{trial}.30fps.amc")), &skel, 30.0).unwrap();
-        let keep = cycles::trim_frozen_end(m.data(), 1e-9);
+        let keep = cycles::trim_frozen_end(m.data(), 1e-9).unwrap();
         if trial == "22" {
             assert!(keep < m.n_frames(), "35_22 ends with frozen frames");
         }

@@ -9,8 +9,9 @@
 
 use ndarray::{Array2, ArrayView2};
 
-use super::prepare::{sample_at, unwrap_angles, Interp};
+use super::prepare::{check_frame_count, check_tolerance, sample_at, unwrap_angles, Interp};
 use super::{Convention, Motion, Skeleton};
+use crate::error::check_finite;
 use crate::{Error, Result};
 
 pub use super::prepare::resample_to_frames as resample_frames;
@@ -115,7 +116,10 @@ pub fn find_contacts_of_joint(
 
 /// Number of frames to keep after removing frozen repeated frames at the end (frames whose
 /// values all equal the previous frame's within `tolerance`; the first of the run stays).
-pub fn trim_frozen_end(data: ArrayView2<'_, f64>, tolerance: f64) -> usize {
+/// `tolerance` must be finite and not negative, `data` finite.
+pub fn trim_frozen_end(data: ArrayView2<'_, f64>, tolerance: f64) -> Result<usize> {
+    check_tolerance(tolerance)?;
+    check_finite("trim_frozen_end data", data)?;
     let mut n = data.nrows();
     while n >= 2 {
         let same = data
@@ -128,7 +132,7 @@ pub fn trim_frozen_end(data: ArrayView2<'_, f64>, tolerance: f64) -> usize {
         }
         n -= 1;
     }
-    n
+    Ok(n)
 }
 
 /// One gait cycle resampled to a fixed number of frames.
@@ -164,13 +168,7 @@ pub fn cut_cycles(
     n: usize,
     interp: Interp,
 ) -> Result<Vec<Cycle>> {
-    if n == 0 {
-        return Err(Error::InvalidParameter {
-            name: "n",
-            value: "0".into(),
-            reason: "must be at least 1",
-        });
-    }
+    check_frame_count("n", n)?;
     let mut data = motion.data().to_owned();
     unwrap_angles(&mut data, &motion.rotation_channels())?;
     let mut out = Vec::new();

@@ -21,8 +21,9 @@ use std::f64::consts::PI;
 
 use ndarray::Array2;
 
+pub use super::cmu_skeleton::cmu_skeleton;
 use super::fk::{compose_listed, euler_listed, mat_mul, rotation, transpose, Mat3};
-use super::{Axis, Channel, Convention, Joint, Motion, Skeleton};
+use super::{Axis, Motion, Skeleton};
 use crate::{Error, Result};
 
 /// Millimetres per ASF length unit of the generated skeleton (CMU: 25.4 / 0.45).
@@ -154,6 +155,10 @@ impl GaitParams {
         if self.n_cycles == 0 {
             return bad("n_cycles", "0".into(), "must be at least 1");
         }
+        if self.cycle_frames.checked_mul(self.n_cycles).is_none_or(|n| n > super::MAX_FRAMES) {
+            let value = format!("{} x {}", self.cycle_frames, self.n_cycles);
+            return bad("cycle_frames x n_cycles", value, "must be at most motion::MAX_FRAMES");
+        }
         if !(self.stride_m.is_finite() && self.stride_m >= 0.0 && self.stride_m < 4.0) {
             return bad("stride_m", self.stride_m.to_string(), "must be in [0, 4) metres");
         }
@@ -219,100 +224,6 @@ impl SplitMix64 {
         let u2 = self.next_f64();
         (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
     }
-}
-
-/// (name, parent, direction, length, axis, dofs) of the CMU-like bones, in CMU
-/// `:bonedata` order.
-#[allow(clippy::type_complexity)]
-fn bone_table() -> Vec<(String, String, [f64; 3], f64, [f64; 3], &'static str)> {
-    let mut v = Vec::new();
-    let o = |a: &str| a.to_string();
-    for (s, sx) in [("l", 1.0), ("r", -1.0)] {
-        let n = |b: &str| format!("{s}{b}");
-        v.push((n("hipjoint"), o("root"), [0.65 * sx, -0.73, 0.19], 2.55, [0.0; 3], ""));
-        v.push((
-            n("femur"),
-            n("hipjoint"),
-            [0.342 * sx, -0.94, 0.0],
-            7.5,
-            [0.0, 0.0, 20.0 * sx],
-            "rx ry rz",
-        ));
-        v.push((
-            n("tibia"),
-            n("femur"),
-            [0.342 * sx, -0.94, 0.0],
-            7.95,
-            [0.0, 0.0, 20.0 * sx],
-            "rx",
-        ));
-        v.push((
-            n("foot"),
-            n("tibia"),
-            [0.09 * sx, -0.26, 0.96],
-            2.3,
-            [-90.0, 0.0, 20.0 * sx],
-            "rx rz",
-        ));
-        v.push((n("toes"), n("foot"), [0.0, 0.0, 1.0], 1.15, [-90.0, 0.0, 20.0 * sx], "rx"));
-    }
-    v.push((o("lowerback"), o("root"), [0.0, 0.994, -0.11], 2.03, [0.0; 3], "rx ry rz"));
-    v.push((o("upperback"), o("lowerback"), [0.0, 1.0, 0.0], 2.03, [0.0; 3], "rx ry rz"));
-    v.push((o("thorax"), o("upperback"), [0.0, 0.998, 0.056], 2.06, [0.0; 3], "rx ry rz"));
-    v.push((o("lowerneck"), o("thorax"), [0.0, 0.993, 0.12], 1.72, [0.0; 3], "rx ry rz"));
-    v.push((o("upperneck"), o("lowerneck"), [0.0, 0.992, -0.127], 1.74, [0.0; 3], "rx ry rz"));
-    v.push((o("head"), o("upperneck"), [0.0, 0.998, -0.056], 1.74, [0.0; 3], "rx ry rz"));
-    for (s, sx) in [("l", 1.0), ("r", -1.0)] {
-        let n = |b: &str| format!("{s}{b}");
-        v.push((n("clavicle"), o("thorax"), [0.95 * sx, 0.25, -0.15], 3.6, [0.0; 3], "ry rz"));
-        v.push((
-            n("humerus"),
-            n("clavicle"),
-            [sx, 0.0, 0.0],
-            5.2,
-            [180.0, -30.0 * sx, -90.0 * sx],
-            "rx ry rz",
-        ));
-        v.push((
-            n("radius"),
-            n("humerus"),
-            [sx, 0.0, 0.0],
-            3.6,
-            [180.0, -30.0 * sx, -90.0 * sx],
-            "rx",
-        ));
-        v.push((n("wrist"), n("radius"), [sx, 0.0, 0.0], 1.8, [0.0, 90.0 * sx, 90.0 * sx], "ry"));
-        v.push((n("hand"), n("wrist"), [sx, 0.0, 0.0], 0.55, [0.0, 90.0 * sx, 90.0 * sx], "rx rz"));
-        v.push((n("fingers"), n("hand"), [sx, 0.0, 0.0], 0.45, [0.0, 90.0 * sx, 90.0 * sx], "rx"));
-        v.push((
-            n("thumb"),
-            n("hand"),
-            [0.707 * sx, 0.0, 0.707],
-            0.64,
-            [-90.0, 45.0 * sx, 0.0],
-            "rx rz",
-        ));
-    }
-    v
-}
-
-/// The CMU-like skeleton (Acclaim convention, 31 joints, 62 channels).
-pub fn cmu_skeleton() -> Skeleton {
-    let table = bone_table();
-    let mut root = Joint::new("root", None);
-    root.channels = Channel::acclaim_root();
-    let mut joints = vec![root];
-    for (name, parent, dir, len, axis, dofs) in &table {
-        let p = joints.iter().position(|j| j.name == *parent).unwrap_or(0);
-        let norm = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
-        let mut j = Joint::new(name.clone(), Some(p));
-        j.offset = [dir[0] / norm * len, dir[1] / norm * len, dir[2] / norm * len];
-        j.axis = *axis;
-        j.channels = dofs.split_whitespace().filter_map(Channel::parse).collect();
-        joints.push(j);
-    }
-    Skeleton::new("generated-cmu", Convention::Acclaim, joints, UNIT_MM)
-        .expect("the built-in skeleton is valid")
 }
 
 /// Smooth periodic bump centred at `c` (cycles), width set by `kappa`; 1 at the centre.
@@ -470,33 +381,19 @@ fn fourier_fit(y: &[f64], harmonics: usize) -> impl Fn(f64) -> f64 {
     }
 }
 
-/// Generate a gait.
-pub fn generate(params: &GaitParams) -> Result<Motion> {
-    params.validate()?;
-    let skel = cmu_skeleton();
+/// The forward root motion within a cycle (minus its linear trend) that keeps the lower
+/// (stance) ankle still, as a low-order Fourier fit over the cycle phase.
+fn forward_fit(
+    params: &GaitParams,
+    skel: &Skeleton,
+    h: ndarray::ArrayView2<'_, f64>,
+    pos: ndarray::ArrayView3<'_, f64>,
+    harmonics: usize,
+) -> impl Fn(f64) -> f64 {
     let s = params.stance_fraction;
     let n_cyc = params.cycle_frames;
-    let leg_m = (7.5 + 7.95) * UNIT_MM / 1000.0;
-    let hip_amp = params.hip_amplitude_deg.unwrap_or_else(|| {
-        (params.stride_m * s / (2.0 * leg_m)).clamp(0.0, 0.9).asin().to_degrees()
-    });
-    // One cycle of noise-free poses, then the root height from FK.
-    let phases: Vec<f64> = (0..n_cyc).map(|j| params.phase + j as f64 / n_cyc as f64).collect();
-    let mut cycle = Array2::<f64>::zeros((n_cyc, skel.n_channels()));
-    for (j, &phi) in phases.iter().enumerate() {
-        let row = pose(params, &skel, phi, hip_amp);
-        cycle.row_mut(j).assign(&ndarray::ArrayView1::from(&row[..]));
-    }
-    let probe = Motion::with_skeleton(cycle.clone(), skel.clone(), params.fps)?;
-    let h = foot_heights_mm(&probe)?;
-    // Root height that puts the lower foot on the ground, and forward root motion that
-    // keeps the lower (stance) ankle still; both smoothed by a low-order Fourier fit.
-    let need: Vec<f64> = h.rows().into_iter().map(|r| -r[0].min(r[1]) / UNIT_MM).collect();
-    let harmonics = 5.min((n_cyc - 1) / 2);
-    let ty_fit = fourier_fit(&need, harmonics);
-    let pos = super::fk::joint_positions(&probe)?;
-    let ankles = [skel.joint_index("ltibia").unwrap_or(0), skel.joint_index("rtibia").unwrap_or(0)];
     let stride_units = params.stride_m * 1000.0 / UNIT_MM;
+    let ankles = [skel.joint_index("ltibia").unwrap_or(0), skel.joint_index("rtibia").unwrap_or(0)];
     let mut steps = Vec::with_capacity(n_cyc);
     for j in 0..n_cyc {
         let k = (j + 1) % n_cyc;
@@ -523,7 +420,36 @@ pub fn generate(params: &GaitParams) -> Result<Motion> {
         periodic.push(acc - stride_units * j as f64 / n_cyc as f64);
         acc += d * scale;
     }
-    let tz_fit = fourier_fit(&periodic, harmonics);
+    fourier_fit(&periodic, harmonics)
+}
+
+/// Generate a gait.
+pub fn generate(params: &GaitParams) -> Result<Motion> {
+    params.validate()?;
+    let skel = cmu_skeleton();
+    let s = params.stance_fraction;
+    let n_cyc = params.cycle_frames;
+    let leg_m = (7.5 + 7.95) * UNIT_MM / 1000.0;
+    let hip_amp = params.hip_amplitude_deg.unwrap_or_else(|| {
+        (params.stride_m * s / (2.0 * leg_m)).clamp(0.0, 0.9).asin().to_degrees()
+    });
+    // One cycle of noise-free poses, then the root height from FK.
+    let phases: Vec<f64> = (0..n_cyc).map(|j| params.phase + j as f64 / n_cyc as f64).collect();
+    let mut cycle = Array2::<f64>::zeros((n_cyc, skel.n_channels()));
+    for (j, &phi) in phases.iter().enumerate() {
+        let row = pose(params, &skel, phi, hip_amp);
+        cycle.row_mut(j).assign(&ndarray::ArrayView1::from(&row[..]));
+    }
+    let probe = Motion::with_skeleton(cycle.clone(), skel.clone(), params.fps)?;
+    let h = foot_heights_mm(&probe)?;
+    // Root height that puts the lower foot on the ground, and forward root motion that
+    // keeps the lower (stance) ankle still; both smoothed by a low-order Fourier fit.
+    let need: Vec<f64> = h.rows().into_iter().map(|r| -r[0].min(r[1]) / UNIT_MM).collect();
+    let harmonics = 5.min((n_cyc - 1) / 2);
+    let ty_fit = fourier_fit(&need, harmonics);
+    let pos = super::fk::joint_positions(&probe)?;
+    let stride_units = params.stride_m * 1000.0 / UNIT_MM;
+    let tz_fit = forward_fit(params, &skel, h.view(), pos.view(), harmonics);
     let lift_units = params.flight_height_m * 1000.0 / UNIT_MM;
     let n = n_cyc * params.n_cycles;
     let mut data = Array2::<f64>::zeros((n, skel.n_channels()));

@@ -46,6 +46,7 @@ use crate::{Error, Result};
 pub mod amc;
 pub mod asf;
 pub mod bvh;
+mod cmu_skeleton;
 pub mod cycles;
 mod data;
 pub mod fk;

@@ -14,7 +14,8 @@
 
 use ndarray::{Array2, ArrayView2, Axis as NdAxis};
 
-use super::Motion;
+use super::{Motion, MAX_FRAMES};
+use crate::error::check_finite;
 use crate::{Error, Result};
 
 /// Which channels were kept, and the values of the dropped ones, so data can be restored
@@ -29,6 +30,7 @@ pub struct ChannelSelection {
 impl ChannelSelection {
     /// Keep the channels where `mask` is true; dropped channels restore to `fill`
     /// (one value per channel of the full layout).
+    /// The fill values must be finite.
     pub fn from_mask(mask: &[bool], fill: Vec<f64>) -> Result<ChannelSelection> {
         if mask.len() != fill.len() {
             return Err(Error::Shape {
@@ -36,6 +38,9 @@ impl ChannelSelection {
                 expected: format!("{} entries (one per fill value)", fill.len()),
                 got: mask.len().to_string(),
             });
+        }
+        if let Some(col) = fill.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { what: "channel fill values", row: 0, col });
         }
         Ok(ChannelSelection { kept: (0..mask.len()).filter(|&i| mask[i]).collect(), fill })
     }
@@ -60,7 +65,9 @@ impl ChannelSelection {
     }
     /// Dropped columns of the full layout.
     pub fn dropped(&self) -> Vec<usize> {
-        (0..self.fill.len()).filter(|i| !self.kept.contains(i)).collect()
+        let mut kept = vec![false; self.fill.len()];
+        self.kept.iter().for_each(|&k| kept[k] = true);
+        (0..self.fill.len()).filter(|&i| !kept[i]).collect()
     }
     /// Number of channels of the full layout.
     pub fn n_full(&self) -> usize {
@@ -77,7 +84,8 @@ impl ChannelSelection {
         }
         Ok(full.select(NdAxis(1), &self.kept))
     }
-    /// Back to the full layout: kept columns from `reduced`, dropped ones from the fill values.
+    /// Back to the full layout: kept columns from `reduced`, dropped ones from the fill
+    /// values. `reduced` must be finite.
     pub fn restore(&self, reduced: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
         if reduced.ncols() != self.kept.len() {
             return Err(Error::Shape {
@@ -86,6 +94,7 @@ impl ChannelSelection {
                 got: format!("{}x{}", reduced.nrows(), reduced.ncols()),
             });
         }
+        check_finite("reduced data", reduced)?;
         let mut out =
             Array2::from_shape_fn((reduced.nrows(), self.fill.len()), |(_, c)| self.fill[c]);
         for (k, &c) in self.kept.iter().enumerate() {
@@ -97,6 +106,7 @@ impl ChannelSelection {
 
 /// Drop channels whose range (max − min) is at most `tolerance`. Returns the reduced data
 /// and the selection that restores it (dropped channels come back as their first value).
+/// `data` must be finite and `tolerance` finite and not negative.
 pub fn drop_constant_channels(
     data: ArrayView2<'_, f64>,
     tolerance: f64,
@@ -104,12 +114,14 @@ pub fn drop_constant_channels(
     if data.nrows() == 0 {
         return Err(Error::TooFewFrames { what: "drop_constant_channels", needed: 1, got: 0 });
     }
+    check_tolerance(tolerance)?;
+    check_finite("drop_constant_channels data", data)?;
     let mut mask = Vec::with_capacity(data.ncols());
     let mut fill = Vec::with_capacity(data.ncols());
     for col in data.columns() {
         let (lo, hi) =
             col.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
-        mask.push((hi - lo).is_nan() || hi - lo > tolerance);
+        mask.push(hi - lo > tolerance);
         fill.push(col[0]);
     }
     let sel = ChannelSelection::from_mask(&mask, fill)?;
@@ -166,6 +178,16 @@ impl Differenced {
     /// Undo [`differentiate_channels`]: cumulative sums starting from the initial values.
     pub fn integrate(&self, data: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
         check_columns(data, &self.columns)?;
+        if self.initial.len() != self.columns.len() {
+            return Err(Error::Shape {
+                what: "Differenced::initial",
+                expected: format!("{} values (one per column)", self.columns.len()),
+                got: self.initial.len().to_string(),
+            });
+        }
+        if let Some(col) = self.initial.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { what: "Differenced::initial", row: 0, col });
+        }
         let mut out = data.to_owned();
         for (&c, &x0) in self.columns.iter().zip(&self.initial) {
             let mut acc = x0;
@@ -180,7 +202,21 @@ impl Differenced {
     }
 }
 
+/// A tolerance: finite and not negative.
+pub(crate) fn check_tolerance(tolerance: f64) -> Result<()> {
+    if tolerance.is_finite() && tolerance >= 0.0 {
+        return Ok(());
+    }
+    Err(Error::InvalidParameter {
+        name: "tolerance",
+        value: tolerance.to_string(),
+        reason: "must be finite and not negative",
+    })
+}
+
+/// Columns in range, and the data finite.
 fn check_columns(data: ArrayView2<'_, f64>, cols: &[usize]) -> Result<()> {
+    check_finite("motion data", data)?;
     if let Some(&c) = cols.iter().find(|&&c| c >= data.ncols()) {
         return Err(Error::InvalidParameter {
             name: "column",
@@ -287,12 +323,20 @@ fn spline_second_derivatives(y: &[f64]) -> Vec<f64> {
 }
 
 /// Values of every column at fractional frame times (0 = first frame). Times must lie in
-/// `[0, n_frames − 1]`.
+/// `[0, n_frames − 1]`, at most [`MAX_FRAMES`] of them; `data` must be finite.
 pub fn sample_at(data: ArrayView2<'_, f64>, times: &[f64], interp: Interp) -> Result<Array2<f64>> {
     let n = data.nrows();
     if n == 0 {
         return Err(Error::TooFewFrames { what: "sample_at", needed: 1, got: 0 });
     }
+    if times.len() > MAX_FRAMES || times.len().checked_mul(data.ncols()).is_none() {
+        return Err(Error::InvalidParameter {
+            name: "sample times",
+            value: times.len().to_string(),
+            reason: "more than motion::MAX_FRAMES (10 million) times",
+        });
+    }
+    check_finite("sample_at data", data)?;
     let last = (n - 1) as f64;
     if let Some(&t) = times.iter().find(|t| !(**t >= -1e-9 && **t <= last + 1e-9)) {
         return Err(Error::InvalidParameter {
@@ -324,19 +368,26 @@ pub fn sample_at(data: ArrayView2<'_, f64>, times: &[f64], interp: Interp) -> Re
     Ok(out)
 }
 
-/// Resample to exactly `n` frames spanning the same first and last frame.
+/// A number of output frames: 1 to [`MAX_FRAMES`].
+pub(crate) fn check_frame_count(name: &'static str, n: usize) -> Result<()> {
+    if (1..=MAX_FRAMES).contains(&n) {
+        return Ok(());
+    }
+    Err(Error::InvalidParameter {
+        name,
+        value: n.to_string(),
+        reason: "must be between 1 and motion::MAX_FRAMES (10 million)",
+    })
+}
+
+/// Resample to exactly `n` frames (1 to [`MAX_FRAMES`]) spanning the same first and last
+/// frame. `data` must be finite.
 pub fn resample_to_frames(
     data: ArrayView2<'_, f64>,
     n: usize,
     interp: Interp,
 ) -> Result<Array2<f64>> {
-    if n == 0 {
-        return Err(Error::InvalidParameter {
-            name: "n",
-            value: "0".into(),
-            reason: "must be at least 1",
-        });
-    }
+    check_frame_count("n", n)?;
     let last = data.nrows().saturating_sub(1) as f64;
     let times: Vec<f64> =
         if n == 1 { vec![0.0] } else { (0..n).map(|i| last * i as f64 / (n - 1) as f64).collect() };
@@ -360,7 +411,15 @@ pub fn resample_fps(motion: &Motion, fps: f64, interp: Interp) -> Result<Motion>
     }
     let step = motion.fps() / fps;
     let last = (n - 1) as f64;
-    let m = (last / step + 1e-9).floor() as usize + 1;
+    let m = (last / step + 1e-9).floor();
+    if m.is_nan() || m >= MAX_FRAMES as f64 {
+        return Err(Error::InvalidParameter {
+            name: "fps",
+            value: fps.to_string(),
+            reason: "would give more than motion::MAX_FRAMES frames",
+        });
+    }
+    let m = m as usize + 1;
     let times: Vec<f64> = (0..m).map(|i| (i as f64 * step).min(last)).collect();
     let mut data = motion.data().to_owned();
     unwrap_angles(&mut data, &motion.rotation_channels())?;
