@@ -247,11 +247,12 @@ fn fill_missing(mut data: Array2<f64>, names: &[String]) -> Result<(Array2<f64>,
                 (Some(p), false) => (t..end).for_each(|k| col[k] = col[p]),
                 (None, true) => (t..end).for_each(|k| col[k] = col[end]),
                 (Some(p), true) => {
+                    // (1 − u)·a + u·b stays finite for any finite a and b.
                     let (a, b) = (col[p], col[end]);
                     let span = (end - p) as f64;
                     for k in t..end {
                         let u = (k - p) as f64 / span;
-                        col[k] = a + (b - a) * u;
+                        col[k] = (1.0 - u) * a + u * b;
                     }
                 }
             }

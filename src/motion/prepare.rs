@@ -198,6 +198,7 @@ impl Differenced {
                 out[[t, c]] = acc;
             }
         }
+        check_finite("integrated differences (values too large)", out.view())?;
         Ok(out)
     }
 }
@@ -243,6 +244,7 @@ pub fn differentiate_channels(
             out[[t, c]] = if t == 0 { 0.0 } else { data[[t, c]] - data[[t - 1, c]] };
         }
     }
+    check_finite("frame differences (values too large)", out.view())?;
     Ok((out, Differenced { columns: columns.to_vec(), initial }))
 }
 
@@ -250,6 +252,7 @@ pub fn differentiate_channels(
 /// by more than 180° between frames (GPmat `smoothAngleChannels`).
 pub fn unwrap_angles(data: &mut Array2<f64>, columns: &[usize]) -> Result<()> {
     check_columns(data.view(), columns)?;
+    let mut out = data.clone();
     for &c in columns {
         let mut offset = 0.0;
         let mut prev_raw = None;
@@ -262,9 +265,11 @@ pub fn unwrap_angles(data: &mut Array2<f64>, columns: &[usize]) -> Result<()> {
                 }
             }
             prev_raw = Some(raw);
-            data[[t, c]] = raw + offset;
+            out[[t, c]] = raw + offset;
         }
     }
+    check_finite("unwrapped angles (values too large)", out.view())?;
+    *data = out;
     Ok(())
 }
 
@@ -365,6 +370,7 @@ pub fn sample_at(data: ArrayView2<'_, f64>, times: &[f64], interp: Interp) -> Re
             out[[k, c]] = lin + ((v * v * v - v) * m[i] + (u * u * u - u) * m[i + 1]) / 6.0;
         }
     }
+    check_finite("interpolated values (input values too large)", out.view())?;
     Ok(out)
 }
 

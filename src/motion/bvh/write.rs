@@ -137,8 +137,12 @@ pub fn acclaim_to_bvh(motion: &Motion) -> Result<Motion> {
             }
             let local = match aj[i].parent {
                 None => {
-                    for d in 0..3 {
-                        out[col + d] = pos[i][d] * scale;
+                    let p = pos[i].map(|v| v * scale);
+                    if !p.iter().all(|v| v.is_finite()) {
+                        return Err(Error::FkOverflow { frame: f, joint: aj[i].name.clone() });
+                    }
+                    for (d, v) in p.into_iter().enumerate() {
+                        out[col + d] = v;
                     }
                     col += 3;
                     rot[i]
