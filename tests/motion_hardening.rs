@@ -164,6 +164,14 @@ fn deserialised_motions_and_skeletons_are_checked() {
     let bad = skel.replacen("\"parent\":0", "\"parent\":999", 1);
     assert_ne!(bad, skel);
     assert!(serde_json::from_str::<Skeleton>(&bad).is_err());
+    // A channel selection keeping a column past the layout is refused on load.
+    let (_, sel) = prepare::drop_constant_channels(m.data(), 1e-9).unwrap();
+    let json = serde_json::to_string(&sel).unwrap();
+    let back: prepare::ChannelSelection = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, sel);
+    let bad = json.replacen("\"kept\":[0", "\"kept\":[999", 1);
+    assert_ne!(bad, json);
+    assert!(serde_json::from_str::<prepare::ChannelSelection>(&bad).is_err());
 }
 
 // ---- Readers: nan / inf tokens ----------------------------------------------------------

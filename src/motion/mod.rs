@@ -6,27 +6,32 @@
 //! * [`Skeleton`], [`Joint`], [`Channel`], [`Axis`], [`Convention`]: a skeleton read from
 //!   ASF or BVH, or built in code ([`generate::cmu_skeleton`]).
 //! * [`Motion`]: frames × channels (`Array2<f64>`, angles in degrees), channel names,
-//!   frame rate and an optional skeleton; finite values only (see below). Accessors [`Motion::data`],
-//!   [`Motion::channel_names`], [`Motion::fps`], [`Motion::n_frames`], [`Motion::skeleton`].
+//!   frame rate and an optional skeleton; finite values only (see below). Accessors
+//!   [`Motion::data`], [`Motion::channel_names`], [`Motion::fps`], [`Motion::n_frames`],
+//!   [`Motion::skeleton`]; new data through [`Motion::with_data`] or
+//!   [`Motion::with_data_and_missing`].
 //! * [`asf`]: `read_asf(path) -> Result<Skeleton>`, `parse_asf(&str, name) -> Result<Skeleton>`.
 //! * [`amc`]: `read_amc(path, &Skeleton, fps) -> Result<Motion>`, `parse_amc(&str, &Skeleton, fps, name)`,
+//!   `read_amc_with_missing` / `parse_amc_with_missing` (`-> Result<(Motion, Array2<bool>)>`),
 //!   `write_amc(path, &Motion)`, `amc_string(&Motion) -> Result<String>`.
 //! * [`bvh`]: `read_bvh(path) -> Result<Motion>`, `read_bvh_with(path, &BvhOptions)`,
-//!   `parse_bvh(&str, name, &BvhOptions)`, `write_bvh(path, &Motion)`, `bvh_string(&Motion)`,
-//!   `acclaim_to_bvh(&Motion) -> Result<Motion>`.
+//!   `parse_bvh(&str, name, &BvhOptions)`, `read_bvh_with_missing(path, &BvhOptions)` /
+//!   `parse_bvh_with_missing` (`-> Result<(Motion, Array2<bool>)>`), `write_bvh(path, &Motion)`,
+//!   `bvh_string(&Motion)`, `acclaim_to_bvh(&Motion) -> Result<Motion>`.
+//! * [`Limits`], [`MAX_DEPTH`], [`MAX_JOINTS`], [`MAX_FRAMES`]: what the readers accept.
 //! * [`fk`]: `joint_positions_mm(&Motion) -> Result<Array3<f64>>` (frames × joints × 3, mm),
 //!   `joint_positions(&Motion)` (file length units), `root_relative(&Array3) -> Array3`,
 //!   `joint_names(&Skeleton) -> Vec<String>`.
 //! * [`prepare`]: `drop_constant_channels` / [`prepare::ChannelSelection::restore`],
 //!   `differentiate_channels` / [`prepare::Differenced::integrate`], `unwrap_angles`,
 //!   `wrap_angles`, `resample_to_frames`, `resample_fps`, `sample_at`, channel masks.
-//! * [`cycles`]: `find_contacts`, `cut_cycles`, `resample_frames`, `trim_frozen_end`.
+//! * [`cycles`]: `find_contacts`, `cut_cycles`, `resample_frames`, `trim_frozen_end`
+//!   (`-> Result<usize>`).
 //! * [`generate`]: [`generate::GaitParams`], `walk`, `run`, `walk_run_pair`, `cmu_skeleton`.
 //!
 //! Conventions: Y is up. Angles in a [`Motion`] are degrees. Lengths are in the file's
 //! units; [`Skeleton::unit_mm`] converts them to millimetres (ASF: 25.4 / `length`
 //! from `:units`, i.e. 56.444 mm for CMU; BVH: 10 by default, centimetres).
-
 //!
 //! # Finite data, missing values and reader limits
 //!

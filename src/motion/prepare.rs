@@ -22,6 +22,7 @@ use crate::{Error, Result};
 /// to the full layout.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "SelectionRepr"))]
 pub struct ChannelSelection {
     kept: Vec<usize>,
     fill: Vec<f64>,
@@ -101,6 +102,30 @@ impl ChannelSelection {
             out.column_mut(c).assign(&reduced.column(k));
         }
         Ok(out)
+    }
+}
+
+/// The serialised form of a [`ChannelSelection`]; loading checks it like
+/// [`ChannelSelection::from_indices`] (kept columns increasing and in range, fill finite).
+#[cfg(feature = "serde")]
+#[derive(serde::Deserialize)]
+struct SelectionRepr {
+    kept: Vec<usize>,
+    fill: Vec<f64>,
+}
+
+#[cfg(feature = "serde")]
+impl TryFrom<SelectionRepr> for ChannelSelection {
+    type Error = Error;
+    fn try_from(r: SelectionRepr) -> Result<ChannelSelection> {
+        if r.kept.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(Error::InvalidParameter {
+                name: "kept channel",
+                value: format!("{:?}", r.kept),
+                reason: "must be strictly increasing",
+            });
+        }
+        ChannelSelection::from_indices(&r.kept, r.fill)
     }
 }
 

@@ -311,7 +311,7 @@ impl Skeleton {
         (0..self.joints.len()).filter(|&i| self.joints[i].parent == Some(joint)).collect()
     }
     /// Every channel as (joint index, channel), joints in order, each joint's channels in
-    /// file order. This is the column layout of a [`Motion`] with this skeleton.
+    /// file order. This is the column layout of a [`Motion`](super::Motion) with this skeleton.
     pub fn channel_layout(&self) -> Vec<(usize, Channel)> {
         self.joints
             .iter()
