@@ -36,9 +36,7 @@ impl Motion {
     /// A motion whose columns follow [`Skeleton::channel_layout`]. Every value must be
     /// finite.
     pub fn with_skeleton(data: Array2<f64>, skeleton: Skeleton, fps: f64) -> Result<Motion> {
-        let (motion, mask) = Motion::with_skeleton_checked(data, skeleton, fps, false)?;
-        debug_assert!(mask.is_none());
-        Ok(motion)
+        Ok(Motion::with_skeleton_checked(data, skeleton, fps, false)?.0)
     }
 
     /// [`Motion::with_skeleton`], or with `missing`, [`Motion::with_data_and_missing`]'s
