@@ -143,7 +143,7 @@ pub enum Error {
         joint: String,
     },
     /// A motion or skeleton file exceeds one of the readers' limits.
-    #[error("{}:{line}: {what} exceeds the reader limit {limit} = {max} (raise it in motion::Limits if the file is genuine)", file.display())]
+    #[error("{}:{line}: {what} exceeds the reader limit {limit} = {max}; {fix}", file.display())]
     LimitExceeded {
         /// The file (or `<memory>`).
         file: PathBuf,
@@ -155,6 +155,8 @@ pub enum Error {
         max: usize,
         /// What exceeded it.
         what: String,
+        /// What to do about it.
+        fix: &'static str,
     },
 }
 

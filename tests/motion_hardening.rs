@@ -37,10 +37,15 @@ fn assert_non_finite_motion(e: Error, frame: usize, channel: &str) {
 
 #[track_caller]
 fn assert_limit(e: Error, limit: &str) {
+    let message = e.to_string();
     match e {
-        Error::LimitExceeded { limit: l, file, .. } => {
+        Error::LimitExceeded { limit: l, file, fix, .. } => {
             assert_eq!(l, limit);
-            assert!(!file.as_os_str().is_empty());
+            // The message names the file, the limit and the fix.
+            let file = file.display().to_string();
+            assert!(message.starts_with(&file) && message.contains(limit), "{message}");
+            let bvh = file.ends_with(".bvh");
+            assert_eq!(fix.contains("BvhOptions::limits"), bvh, "{message}");
         }
         other => panic!("expected LimitExceeded {limit}, got {other}"),
     }

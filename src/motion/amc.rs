@@ -20,7 +20,7 @@ use ndarray::Array2;
 
 use super::{
     check_finite_motion, fmt_f64, limit_error, parse_error, parse_value, shorten, Convention,
-    Motion, Skeleton, MAX_FRAMES,
+    Motion, Skeleton, FIXED_LIMIT_FIX, MAX_FRAMES,
 };
 use crate::{Error, Result};
 
@@ -187,6 +187,7 @@ impl<'a> Reader<'a> {
                 "max_frames",
                 max,
                 format!("more than {max} frames"),
+                FIXED_LIMIT_FIX,
             ));
         }
         self.frame = Some((num, line));

@@ -16,7 +16,7 @@ use std::path::Path;
 
 use super::{
     limit_error, parse_error, parse_number, shorten, Axis, Channel, Convention, Joint, Skeleton,
-    MAX_DEPTH, MAX_JOINTS,
+    FIXED_LIMIT_FIX, MAX_DEPTH, MAX_JOINTS,
 };
 use crate::Result;
 
@@ -247,7 +247,14 @@ impl<'a> Parser<'a> {
             }
             if self.bones.len() + 1 >= MAX_JOINTS {
                 let what = format!("more than {MAX_JOINTS} joints");
-                return Err(limit_error(file, line, "max_joints", MAX_JOINTS, what));
+                return Err(limit_error(
+                    file,
+                    line,
+                    "max_joints",
+                    MAX_JOINTS,
+                    what,
+                    FIXED_LIMIT_FIX,
+                ));
             }
             self.current = Some(BoneBuild::new(line));
             self.in_limits = false;
@@ -427,7 +434,7 @@ fn check_tree(joints: &[Joint], file: &str, line: usize) -> Result<()> {
     while let Some((i, depth)) = stack.pop() {
         if depth > MAX_DEPTH {
             let what = format!("bone nesting deeper than {MAX_DEPTH}");
-            return Err(limit_error(file, line, "max_depth", MAX_DEPTH, what));
+            return Err(limit_error(file, line, "max_depth", MAX_DEPTH, what, FIXED_LIMIT_FIX));
         }
         reached[i] = true;
         stack.extend(children[i].iter().map(|&c| (c, depth + 1)));

@@ -98,9 +98,16 @@ pub(crate) fn limit_error(
     limit: &'static str,
     max: usize,
     what: impl Into<String>,
+    fix: &'static str,
 ) -> Error {
-    Error::LimitExceeded { file: file.into(), line, limit, max, what: what.into() }
+    Error::LimitExceeded { file: file.into(), line, limit, max, what: what.into(), fix }
 }
+
+/// The fix named by a BVH limit error.
+pub(crate) const BVH_LIMIT_FIX: &str = "if the file is genuine, raise it in BvhOptions::limits";
+/// The fix named by an ASF or AMC limit error.
+pub(crate) const FIXED_LIMIT_FIX: &str =
+    "the ASF and AMC readers use the default motion::Limits; split the file or convert it to BVH";
 
 /// Read a file as text (invalid UTF-8 is replaced, so parsers report it as a bad token).
 pub(crate) fn read_text(path: &Path) -> Result<String> {

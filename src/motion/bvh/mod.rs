@@ -25,7 +25,7 @@ use ndarray::Array2;
 
 use super::{
     limit_error, parse_error, parse_number, parse_value, shorten, Channel, Convention, Joint,
-    Limits, Motion, Skeleton,
+    Limits, Motion, Skeleton, BVH_LIMIT_FIX,
 };
 use crate::{Error, Result};
 
@@ -250,11 +250,11 @@ impl Hierarchy {
         }
         if self.stack.len() >= limits.max_depth {
             let what = format!("joint nesting deeper than {}", limits.max_depth);
-            return Err(limit_error(file, l, "max_depth", limits.max_depth, what));
+            return Err(limit_error(file, l, "max_depth", limits.max_depth, what, BVH_LIMIT_FIX));
         }
         if self.joints.len() >= limits.max_joints {
             let what = format!("more than {} joints", limits.max_joints);
-            return Err(limit_error(file, l, "max_joints", limits.max_joints, what));
+            return Err(limit_error(file, l, "max_joints", limits.max_joints, what, BVH_LIMIT_FIX));
         }
         let (name, end_site) = match (t, parent) {
             ("End", Some(p)) => {
@@ -376,7 +376,14 @@ impl MotionSection<'_> {
         })?;
         let max = self.limits.max_frames;
         if n > max {
-            return Err(limit_error(self.file, line, "max_frames", max, format!("`Frames: {n}`")));
+            return Err(limit_error(
+                self.file,
+                line,
+                "max_frames",
+                max,
+                format!("`Frames: {n}`"),
+                BVH_LIMIT_FIX,
+            ));
         }
         Ok(n)
     }
