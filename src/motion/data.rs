@@ -79,6 +79,18 @@ impl Motion {
     /// Errors: [`Error::Shape`] for a wrong number of columns, [`Error::NonFiniteMotion`]
     /// for an infinite value (only NaN means missing), [`Error::NoObservedValue`] for a
     /// channel with missing values and no observed one.
+    ///
+    /// ```
+    /// use idrppo::motion::Motion;
+    /// use ndarray::array;
+    ///
+    /// let template = Motion::new(array![[0.0, 0.0]], vec!["a.rx".into(), "a.ry".into()], 30.0)?;
+    /// let data = array![[1.0, 5.0], [f64::NAN, 6.0], [3.0, f64::NAN]];
+    /// let (motion, missing) = template.with_data_and_missing(data)?;
+    /// assert_eq!(missing, array![[false, false], [true, false], [false, true]]);
+    /// assert_eq!(motion.data(), array![[1.0, 5.0], [2.0, 6.0], [3.0, 6.0]]);
+    /// # Ok::<(), idrppo::Error>(())
+    /// ```
     pub fn with_data_and_missing(&self, data: Array2<f64>) -> Result<(Motion, Array2<bool>)> {
         check_columns(&data, self.channel_names.len(), "one per channel")?;
         let (data, mask) = fill_missing(data, &self.channel_names)?;
