@@ -1,0 +1,171 @@
+//! The command line, as clap types.
+
+use std::ops::Range;
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Fill missing frames of motion-capture takes and turn walking into running (IDRPPO).
+#[derive(Debug, Parser)]
+#[command(name = "idrppo", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Fill whole missing frames of a take (observed frames are written back unchanged).
+    Fill(FillArgs),
+    /// Learn walking -> running from unpaired clips and apply it to a new walk.
+    Transfer(TransferArgs),
+    /// Print what a file holds: frames, rate, channels, constant channels, gait cycles, gaps.
+    Inspect(InspectArgs),
+    /// Convert between AMC and BVH (by the output's extension).
+    Convert(ConvertArgs),
+    /// Joint-position error of a filled take against the truth over some frames, in mm.
+    Score(ScoreArgs),
+}
+
+/// How to read an AMC file (ignored for BVH, which carries its own skeleton and rate).
+#[derive(Debug, Clone, Args)]
+pub struct ReadArgs {
+    /// The ASF skeleton, for AMC files.
+    #[arg(long, value_name = "S.asf")]
+    pub skeleton: Option<PathBuf>,
+    /// The frame rate of AMC files (AMC does not store it).
+    #[arg(long, value_name = "F", default_value_t = 120.0)]
+    pub fps: f64,
+}
+
+/// A fill method on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// The crate's improved IDRPPO (`Idrppo::improved()`): the best measured model fill.
+    Improved,
+    /// The paper's IDRPPO as published (`Idrppo::builder()`).
+    Paper,
+    /// The paper's ablation without projection (IDRNPPO).
+    Ablation,
+    /// Natural cubic spline through the observed frames, per channel.
+    Spline,
+    /// Linear interpolation between the frames either side, per channel.
+    Linear,
+}
+
+/// `idrppo fill`.
+#[derive(Debug, Args)]
+pub struct FillArgs {
+    /// The take to fill (.bvh, or .amc with --skeleton).
+    #[arg(value_name = "IN")]
+    pub input: PathBuf,
+    /// Missing frames a..b: 0-based, end exclusive, in the input's frames; repeat for
+    /// several gaps (e.g. --missing 400..520 --missing 900..960). Rows of NaN in a BVH
+    /// file are gaps too.
+    #[arg(long = "missing", value_name = "A..B", value_parser = parse_range)]
+    pub missing: Vec<Range<usize>>,
+    /// Where to write the filled take (.bvh or .amc).
+    #[arg(long, value_name = "OUT")]
+    pub out: PathBuf,
+    /// How to fill.
+    #[arg(long, value_enum, default_value_t = MethodArg::Improved)]
+    pub method: MethodArg,
+    /// The rate the model works at; the result comes back at the input's rate.
+    #[arg(long, value_name = "FPS", default_value_t = 30.0)]
+    pub working_fps: f64,
+    /// Seconds of observed motion either side of a gap that the model learns from.
+    #[arg(long, value_name = "SECONDS")]
+    pub window: Option<f64>,
+    /// Fit even when a dense fit is larger than the size guard allows.
+    #[arg(long)]
+    pub force: bool,
+    /// Write a JSON report (per gap: method, window, iterations, objective, seconds).
+    #[arg(long, value_name = "R.json")]
+    pub report: Option<PathBuf>,
+    /// How to read AMC.
+    #[command(flatten)]
+    pub read: ReadArgs,
+}
+
+/// `idrppo transfer`.
+#[derive(Debug, Args)]
+pub struct TransferArgs {
+    /// Type I clips to learn from (e.g. walks); repeat for several.
+    #[arg(long = "from", value_name = "WALK", required = true)]
+    pub from: Vec<PathBuf>,
+    /// Type II clips to learn from (e.g. jogs); repeat for several.
+    #[arg(long = "to", value_name = "JOG", required = true)]
+    pub to: Vec<PathBuf>,
+    /// The type I take to turn into type II.
+    #[arg(value_name = "INPUT")]
+    pub input: PathBuf,
+    /// Where to write the result (.bvh or .amc).
+    #[arg(long, value_name = "OUT")]
+    pub out: PathBuf,
+    /// Keep the input's timing instead of the type II cadence.
+    #[arg(long)]
+    pub keep_timing: bool,
+    /// Write a JSON report.
+    #[arg(long, value_name = "R.json")]
+    pub report: Option<PathBuf>,
+    /// How to read AMC.
+    #[command(flatten)]
+    pub read: ReadArgs,
+}
+
+/// `idrppo inspect`.
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// The file to inspect (.bvh, or .amc with --skeleton).
+    #[arg(value_name = "FILE")]
+    pub file: PathBuf,
+    /// How to read AMC.
+    #[command(flatten)]
+    pub read: ReadArgs,
+}
+
+/// `idrppo convert`.
+#[derive(Debug, Args)]
+pub struct ConvertArgs {
+    /// The file to read (.bvh, or .amc with --skeleton).
+    #[arg(value_name = "IN")]
+    pub input: PathBuf,
+    /// The file to write (.bvh or .amc).
+    #[arg(value_name = "OUT")]
+    pub output: PathBuf,
+    /// How to read AMC.
+    #[command(flatten)]
+    pub read: ReadArgs,
+}
+
+/// `idrppo score`.
+#[derive(Debug, Args)]
+pub struct ScoreArgs {
+    /// The true take.
+    #[arg(value_name = "TRUTH")]
+    pub truth: PathBuf,
+    /// The filled take (same skeleton and frames).
+    #[arg(value_name = "FILLED")]
+    pub filled: PathBuf,
+    /// Frames to score a..b (0-based, end exclusive); repeat for several ranges.
+    #[arg(long = "frames", value_name = "A..B", value_parser = parse_range, required = true)]
+    pub frames: Vec<Range<usize>>,
+    /// How to read AMC.
+    #[command(flatten)]
+    pub read: ReadArgs,
+}
+
+/// Parse `a..b` (0-based, end exclusive).
+pub fn parse_range(s: &str) -> Result<Range<usize>, String> {
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("'{s}' is not a frame range: write A..B, e.g. 400..520"))?;
+    let a: usize = a.trim().parse().map_err(|_| format!("'{a}' in '{s}' is not a frame number"))?;
+    let b: usize = b.trim().parse().map_err(|_| format!("'{b}' in '{s}' is not a frame number"))?;
+    if b <= a {
+        return Err(format!("'{s}' is empty: the end (exclusive) must be after the start"));
+    }
+    Ok(a..b)
+}

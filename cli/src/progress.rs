@@ -1,0 +1,1 @@
+//! Progress bars on stderr (indicatif), fed by the library's observer.
