@@ -49,6 +49,11 @@ pub fn write_motion(path: &Path, motion: &Motion) -> Result<(), String> {
     }
     match format {
         Format::Bvh => bvh::write_bvh(path, motion).map_err(|e| e.to_string()),
-        Format::Amc => amc::write_amc(path, motion).map_err(|e| e.to_string()),
+        Format::Amc => amc::write_amc(path, motion).map_err(|e| {
+            format!(
+                "{}: {e} (AMC keeps an ASF skeleton's channels: write a .bvh file instead)",
+                path.display()
+            )
+        }),
     }
 }
