@@ -114,6 +114,34 @@ pub enum Error {
     /// Serialisation of a model failed.
     #[error("serialisation failed: {0}")]
     Serde(String),
+    /// A capture's channels differ from those a model was fitted on.
+    #[error("{what}: the capture's channels differ from the model's: missing {missing:?}, extra {extra:?} (apply the model to captures of the skeleton it was fitted on, or fit it on this one)")]
+    ChannelMismatch {
+        /// What was being applied.
+        what: &'static str,
+        /// Channels the model needs that the capture lacks.
+        missing: Vec<String>,
+        /// Channels of the capture the model does not know.
+        extra: Vec<String>,
+    },
+    /// A dense fit larger than the frame budget was refused before it started.
+    #[error("{what}: a dense fit on {frames} frames exceeds the budget of {budget} frames; use a local window, a lower working rate, or force it")]
+    TooLarge {
+        /// Which fit.
+        what: String,
+        /// Frames the fit would use.
+        frames: usize,
+        /// The budget.
+        budget: usize,
+    },
+    /// A clip has no complete gait cycle.
+    #[error("{clip}: no complete gait cycle found ({found} foot contacts; a cycle needs two contacts of the same foot): give a longer clip of steady walking or running")]
+    NoGaitCycle {
+        /// Which clip (for instance `type I clip 2`).
+        clip: String,
+        /// Contacts found.
+        found: usize,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

@@ -72,6 +72,7 @@
 pub mod error;
 pub use error::{Error, Result};
 pub mod eval;
+pub mod fill;
 pub mod gidrm;
 pub mod idrppo;
 pub mod kernel;

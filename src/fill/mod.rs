@@ -1,0 +1,440 @@
+//! Gap filling at the level of a [`Motion`]: a capture and its missing frames in, the
+//! completed capture out, every channel filled from observed frames only.
+//!
+//! - The channels that move (on the observed frames) are filled by the [`FillMethod`]:
+//!   a model ([`crate::Idrppo`]) fitted on a local [`Window`] around each gap at a
+//!   working rate, or a natural cubic spline, or linear interpolation.
+//! - The root's horizontal translation, which the model of the pose does not see, is
+//!   filled as [`RootPath`] says (spline and linear methods fill it like every other
+//!   channel).
+//! - Constant channels hold their observed value; observed frames come out
+//!   bit-identical; the values of the input inside a gap are never read.
+//!
+//! ```
+//! use idrppo::fill::{FillMethod, Filler, Gaps};
+//! use idrppo::motion::generate::{walk, GaitParams};
+//! # fn main() -> idrppo::Result<()> {
+//! let motion = walk(&GaitParams { n_cycles: 2, ..GaitParams::walk() })?;
+//! let gaps = Gaps::single(motion.n_frames(), 30..40)?;
+//! let filled = Filler::builder().method(FillMethod::Spline).build()?.fill(&motion, &gaps)?;
+//! assert_eq!(filled.motion.data().row(29), motion.data().row(29));
+//! # Ok(())
+//! # }
+//! ```
+
+mod channels;
+mod gaps;
+mod model;
+mod root;
+mod window;
+
+use std::ops::Range;
+use std::time::Instant;
+
+use ndarray::{Array2, Axis};
+
+pub use channels::ChannelSelection;
+pub use gaps::Gaps;
+pub use root::RootPath;
+pub use window::Window;
+
+use crate::eval::baselines::{GapFiller, LinearInterpolation, NaturalCubicSpline};
+use crate::motion::prepare::unwrap_angles;
+use crate::motion::Motion;
+use crate::{Error, Idrppo, Result};
+
+/// What fills the moving channels.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FillMethod {
+    /// A model of the motion, fitted on the observed frames of a window around each gap.
+    Model(Idrppo),
+    /// Natural cubic spline through the observed frames, every channel.
+    Spline,
+    /// Linear interpolation between the frames on each side, every channel.
+    Linear,
+}
+
+impl Default for FillMethod {
+    /// The crate's improved IDRPPO ([`Idrppo::improved`]), the best measured filler.
+    fn default() -> Self {
+        FillMethod::Model(Idrppo::improved().build().unwrap_or_default())
+    }
+}
+
+/// Which method filled a gap, as recorded in the report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum MethodUsed {
+    /// A model fit.
+    Model,
+    /// The natural cubic spline.
+    Spline,
+    /// Linear interpolation.
+    Linear,
+}
+
+/// Builder of [`Filler`]; [`FillerBuilder::build`] checks every value.
+#[derive(Debug, Clone)]
+pub struct FillerBuilder {
+    method: FillMethod,
+    root_path: RootPath,
+    constant_tolerance: f64,
+    working_fps: f64,
+    window: Window,
+    max_frames: usize,
+    force: bool,
+}
+
+impl Default for FillerBuilder {
+    fn default() -> Self {
+        FillerBuilder {
+            method: FillMethod::default(),
+            root_path: RootPath::default(),
+            constant_tolerance: 1e-9,
+            working_fps: 30.0,
+            window: Window::Auto,
+            max_frames: 1000,
+            force: false,
+        }
+    }
+}
+
+impl FillerBuilder {
+    /// What fills the moving channels (default: [`FillMethod::default`]).
+    pub fn method(mut self, method: FillMethod) -> Self {
+        self.method = method;
+        self
+    }
+    /// How the root's horizontal path is filled by a model method (default
+    /// [`RootPath::ModelVelocity`]).
+    pub fn root_path(mut self, root_path: RootPath) -> Self {
+        self.root_path = root_path;
+        self
+    }
+    /// A channel whose range over the observed frames is at most this is constant and
+    /// holds its observed value (default 1e-9).
+    pub fn constant_tolerance(mut self, tolerance: f64) -> Self {
+        self.constant_tolerance = tolerance;
+        self
+    }
+    /// The rate the model works at (default 30 fps). A faster capture is decimated to
+    /// about this rate (every k-th frame, k = round(input / working)) for the model, and
+    /// the filled frames are brought back to the input rate by a spline through the
+    /// observed frames and the model's frames.
+    pub fn working_fps(mut self, fps: f64) -> Self {
+        self.working_fps = fps;
+        self
+    }
+    /// The window around each gap the model is fitted on (default [`Window::Auto`]).
+    pub fn window(mut self, window: Window) -> Self {
+        self.window = window;
+        self
+    }
+    /// The largest number of (working) frames of one dense fit (default 1000, about
+    /// 100 s for the default model); a larger fit is refused with [`Error::TooLarge`].
+    pub fn max_frames(mut self, frames: usize) -> Self {
+        self.max_frames = frames;
+        self
+    }
+    /// Run fits larger than [`FillerBuilder::max_frames`] anyway (default false).
+    pub fn force(mut self, force: bool) -> Self {
+        self.force = force;
+        self
+    }
+    /// Check the values.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a negative or non-finite tolerance, a working rate
+    /// that is not finite and positive, an empty window, or a zero frame budget.
+    pub fn build(self) -> Result<Filler> {
+        if !(self.constant_tolerance.is_finite() && self.constant_tolerance >= 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "constant_tolerance",
+                value: self.constant_tolerance.to_string(),
+                reason: "must be finite and non-negative",
+            });
+        }
+        if !(self.working_fps.is_finite() && self.working_fps > 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "working_fps",
+                value: self.working_fps.to_string(),
+                reason: "must be finite and positive",
+            });
+        }
+        if self.max_frames == 0 {
+            return Err(Error::InvalidParameter {
+                name: "max_frames",
+                value: "0".into(),
+                reason: "must be at least 1",
+            });
+        }
+        Ok(Filler {
+            method: self.method,
+            root_path: self.root_path,
+            constant_tolerance: self.constant_tolerance,
+            working_fps: self.working_fps,
+            window: self.window.check()?,
+            max_frames: self.max_frames,
+            force: self.force,
+        })
+    }
+}
+
+/// Checked gap-filling parameters. Build with [`Filler::builder`], then
+/// [`Filler::fill`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Filler {
+    pub(crate) method: FillMethod,
+    pub(crate) root_path: RootPath,
+    pub(crate) constant_tolerance: f64,
+    pub(crate) working_fps: f64,
+    pub(crate) window: Window,
+    pub(crate) max_frames: usize,
+    pub(crate) force: bool,
+}
+
+/// What one gap's fill did.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct GapReport {
+    /// The gap (input frames).
+    pub gap: Range<usize>,
+    /// The method that filled it.
+    pub method: MethodUsed,
+    /// The input frames the fit used (shared by the gaps of one window).
+    pub window: Range<usize>,
+    /// The rate the model worked at (the input rate when not decimated).
+    pub working_fps: f64,
+    /// Optimiser iterations of the window's fit (0 for spline and linear).
+    pub iterations: usize,
+    /// Final objective of the window's fit (`None` for spline and linear).
+    pub objective: Option<f64>,
+    /// Seconds of the window's fit.
+    pub seconds: f64,
+}
+
+/// What a fill did, gap by gap.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct FillReport {
+    /// One entry per gap, in order.
+    pub gaps: Vec<GapReport>,
+    /// The channels the method filled (the moving channels; for a model, without the
+    /// root's horizontal translation, which [`FillReport::root_path`] filled).
+    pub channels: ChannelSelection,
+    /// How the root's horizontal path was filled (`None` for spline and linear, which
+    /// fill it like every channel, or without a root translation).
+    pub root_path: Option<RootPath>,
+    /// Seconds of the whole fill.
+    pub seconds: f64,
+}
+
+/// A completed motion and what was done to it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Filled {
+    /// The input with its gaps filled (observed frames bit-identical).
+    pub motion: Motion,
+    /// Per-gap report.
+    pub report: FillReport,
+}
+
+/// What [`Filler::fill_with`] reports: a window's fit starting (`done` false) or
+/// finished (`done` true).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FillProgress {
+    /// Window index (0-based).
+    pub window: usize,
+    /// Number of windows.
+    pub of: usize,
+    /// The input frames of the window.
+    pub frames: Range<usize>,
+    /// Whether the window's fit has finished.
+    pub done: bool,
+}
+
+impl Filler {
+    /// A builder with the defaults.
+    pub fn builder() -> FillerBuilder {
+        FillerBuilder::default()
+    }
+    /// The fill method.
+    pub fn method(&self) -> &FillMethod {
+        &self.method
+    }
+    /// The root path of a model method.
+    pub fn root_path(&self) -> RootPath {
+        self.root_path
+    }
+    /// The constant-channel tolerance.
+    pub fn constant_tolerance(&self) -> f64 {
+        self.constant_tolerance
+    }
+    /// The working rate.
+    pub fn working_fps(&self) -> f64 {
+        self.working_fps
+    }
+    /// The window.
+    pub fn window(&self) -> Window {
+        self.window
+    }
+    /// The frame budget of one fit.
+    pub fn max_frames(&self) -> usize {
+        self.max_frames
+    }
+    /// Whether fits over the budget run anyway.
+    pub fn force(&self) -> bool {
+        self.force
+    }
+
+    /// Fill `gaps` of `motion`.
+    ///
+    /// # Errors
+    /// [`Error::Shape`] when the gaps belong to a motion of another length,
+    /// [`Error::TooLarge`] when a model fit would exceed the frame budget (checked before
+    /// any fit starts), and the errors of the model fit.
+    pub fn fill(&self, motion: &Motion, gaps: &Gaps) -> Result<Filled> {
+        self.fill_with(motion, gaps, &mut |_| {})
+    }
+
+    /// [`Filler::fill`], reporting each window's fit to `observer`.
+    pub fn fill_with(
+        &self,
+        motion: &Motion,
+        gaps: &Gaps,
+        observer: &mut dyn FnMut(&FillProgress),
+    ) -> Result<Filled> {
+        let clock = Instant::now();
+        let n = motion.n_frames();
+        if gaps.n_frames() != n {
+            return Err(Error::Shape {
+                what: "gaps",
+                expected: format!("gaps of a motion of {n} frames"),
+                got: format!("gaps of {} frames", gaps.n_frames()),
+            });
+        }
+        let mask = gaps.mask();
+        let observed: Vec<usize> = (0..n).filter(|&t| !mask[t]).collect();
+        let moving = ChannelSelection::moving_on(motion, &observed, self.constant_tolerance)?;
+        let free = observed_only(motion, gaps)?;
+        let mut filled = free.clone();
+        let (channels, root_path, reports) = match &self.method {
+            FillMethod::Spline | FillMethod::Linear => {
+                let (used, filler): (MethodUsed, &dyn GapFiller) = match self.method {
+                    FillMethod::Linear => (MethodUsed::Linear, &LinearInterpolation),
+                    _ => (MethodUsed::Spline, &NaturalCubicSpline),
+                };
+                let t = Instant::now();
+                fill_columns(&mut filled, 0..n, moving.kept(), &mask, filler)?;
+                let secs = t.elapsed().as_secs_f64();
+                let reports = gaps
+                    .ranges()
+                    .iter()
+                    .map(|g| GapReport {
+                        gap: g.clone(),
+                        method: used,
+                        window: 0..n,
+                        working_fps: motion.fps(),
+                        iterations: 0,
+                        objective: None,
+                        seconds: secs,
+                    })
+                    .collect();
+                (moving, None, reports)
+            }
+            FillMethod::Model(config) => {
+                model::fill_model(self, config, motion, gaps, &moving, &mut filled, observer)?
+            }
+        };
+        let out = write_gaps(motion, gaps, &filled, channels.kept(), &root_columns(motion))?;
+        Ok(Filled {
+            motion: out,
+            report: FillReport {
+                gaps: reports,
+                channels,
+                root_path,
+                seconds: clock.elapsed().as_secs_f64(),
+            },
+        })
+    }
+}
+
+fn root_columns(motion: &Motion) -> Vec<usize> {
+    root::RootColumns::of(motion).map(|r| vec![r.tx, r.tz]).unwrap_or_default()
+}
+
+/// The motion's data with each gap's rows replaced by the frame before the gap, and
+/// rotation channels unwrapped: nothing of a gap's own values survives.
+fn observed_only(motion: &Motion, gaps: &Gaps) -> Result<Array2<f64>> {
+    let mut data = motion.data().to_owned();
+    for g in gaps.ranges() {
+        let before = data.row(g.start - 1).to_owned();
+        for t in g.clone() {
+            data.row_mut(t).assign(&before);
+        }
+    }
+    unwrap_angles(&mut data, &motion.rotation_channels())?;
+    Ok(data)
+}
+
+/// Fill `columns` of `data` over the frames `rows` where `missing` (indexed like
+/// `data`'s rows) is true, by `filler`.
+fn fill_columns(
+    data: &mut Array2<f64>,
+    rows: Range<usize>,
+    columns: &[usize],
+    missing: &[bool],
+    filler: &dyn GapFiller,
+) -> Result<()> {
+    if columns.is_empty() || !missing[rows.clone()].iter().any(|&m| m) {
+        return Ok(());
+    }
+    let idx: Vec<usize> = rows.clone().collect();
+    let sub = data.select(Axis(0), &idx).select(Axis(1), columns);
+    let out = filler.fill(sub.view(), &missing[rows.clone()])?;
+    for (i, t) in rows.enumerate() {
+        if missing[t] {
+            for (k, &c) in columns.iter().enumerate() {
+                data[[t, c]] = out[[i, k]];
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The output: the input's data with the gap rows of the filled channels (`kept` and
+/// the root translation) from `filled`, rotations brought back next to the previous
+/// frame's value, and every other channel holding its value at the frame before.
+fn write_gaps(
+    motion: &Motion,
+    gaps: &Gaps,
+    filled: &Array2<f64>,
+    kept: &[usize],
+    root: &[usize],
+) -> Result<Motion> {
+    let mut out = motion.data().to_owned();
+    let rotations = motion.rotation_channels();
+    let mask = gaps.mask();
+    for c in 0..out.ncols() {
+        let is_filled = kept.contains(&c) || root.contains(&c);
+        let is_rotation = rotations.contains(&c);
+        let wrapped = is_rotation
+            && motion.data().column(c).iter().zip(&mask).all(|(v, &m)| m || v.abs() <= 180.0);
+        for g in gaps.ranges() {
+            for t in g.clone() {
+                out[[t, c]] = if !is_filled {
+                    out[[t - 1, c]]
+                } else if is_rotation {
+                    let v = filled[[t, c]];
+                    let mut w = v - 360.0 * ((v - out[[t - 1, c]]) / 360.0).round();
+                    if wrapped && w.abs() > 180.0 {
+                        w -= 360.0 * (w / 360.0).round();
+                    }
+                    w
+                } else {
+                    filled[[t, c]]
+                };
+            }
+        }
+    }
+    motion.with_data(out)
+}

@@ -1,0 +1,170 @@
+//! Motion-level gap filling: observed frames bit-identical, no truth leaks, the model
+//! beats linear interpolation, gap validation, the working rate and the size guard.
+
+use idrppo::fill::{FillMethod, Filler, Gaps, MethodUsed, RootPath, Window};
+use idrppo::motion::fk::joint_positions_mm;
+use idrppo::motion::generate::{walk, GaitParams};
+use idrppo::motion::Motion;
+use idrppo::{Error, Idrppo};
+
+fn generated_walk(cycles: usize, fps: f64) -> Motion {
+    let mut p = GaitParams::walk();
+    p.n_cycles = cycles;
+    p.noise_deg = 0.2;
+    p.cycle_frames = (33.0 * fps / 30.0).round() as usize;
+    p.fps = fps;
+    walk(&p).unwrap()
+}
+
+fn quick_model() -> FillMethod {
+    FillMethod::Model(
+        Idrppo::improved().step1_iterations(10, 10).step3_iterations(5, 10).build().unwrap(),
+    )
+}
+
+fn filler(method: FillMethod, root: RootPath) -> Filler {
+    Filler::builder().method(method).root_path(root).build().unwrap()
+}
+
+/// Mean joint-position error (mm) over the frames of `range`.
+fn gap_error(a: &Motion, b: &Motion, range: std::ops::Range<usize>) -> f64 {
+    let pa = joint_positions_mm(a).unwrap();
+    let pb = joint_positions_mm(b).unwrap();
+    let nj = pa.dim().1;
+    let mut sum = 0.0;
+    for t in range.clone() {
+        for j in 0..nj {
+            let d: f64 = (0..3).map(|k| (pa[[t, j, k]] - pb[[t, j, k]]).powi(2)).sum();
+            sum += d.sqrt();
+        }
+    }
+    sum / (range.len() * nj) as f64
+}
+
+fn assert_observed_identical(input: &Motion, output: &Motion, gaps: &Gaps) {
+    let mask = gaps.mask();
+    assert_eq!(input.data().dim(), output.data().dim());
+    for t in (0..input.n_frames()).filter(|&t| !mask[t]) {
+        assert!(input.data().row(t) == output.data().row(t), "observed frame {t} changed");
+    }
+}
+
+/// The same motion with the gap's values replaced by nonsense.
+fn corrupted(motion: &Motion, gaps: &Gaps) -> Motion {
+    let mut data = motion.data().to_owned();
+    for r in gaps.ranges() {
+        for t in r.clone() {
+            for c in 0..data.ncols() {
+                data[[t, c]] = 1000.0 + 37.0 * c as f64 - 11.0 * t as f64;
+            }
+        }
+    }
+    motion.with_data(data).unwrap()
+}
+
+#[test]
+fn gaps_are_checked_sorted_and_merged() {
+    let g = Gaps::new(100, &[50..60, 10..20, 15..25, 25..30]).unwrap();
+    assert_eq!(g.ranges(), &[10..30, 50..60]);
+    assert_eq!(g.n_missing(), 30);
+    assert_eq!(Gaps::from_mask(&g.mask()).unwrap(), g);
+    assert!(matches!(Gaps::single(100, 0..5), Err(Error::GapAtEdge { start: 0, end: 5, .. })));
+    assert!(matches!(
+        Gaps::single(100, 90..100),
+        Err(Error::GapAtEdge { start: 90, end: 100, .. })
+    ));
+    let e = Gaps::single(100, 90..120).unwrap_err().to_string();
+    assert!(e.contains("90..120") && e.contains("100 frames"), "{e}");
+    #[allow(clippy::reversed_empty_ranges)]
+    let e = Gaps::new(100, &[30..30, 40..35]).unwrap_err().to_string();
+    assert!(e.contains("30..30") && e.contains("empty"), "{e}");
+    assert!(Gaps::new(100, &[]).unwrap().is_empty());
+    let mut mask = vec![false; 10];
+    mask[0] = true;
+    assert!(matches!(Gaps::from_mask(&mask), Err(Error::GapAtEdge { .. })));
+    // Gaps of a motion of another length.
+    let m = generated_walk(2, 30.0);
+    let f = filler(FillMethod::Spline, RootPath::Interpolate);
+    assert!(matches!(f.fill(&m, &Gaps::single(50, 10..20).unwrap()), Err(Error::Shape { .. })));
+}
+
+#[test]
+fn filler_parameters_are_checked() {
+    assert!(Filler::builder().working_fps(0.0).build().is_err());
+    assert!(Filler::builder().constant_tolerance(f64::NAN).build().is_err());
+    assert!(Filler::builder().window(Window::Frames(0)).build().is_err());
+    assert!(Filler::builder().window(Window::Seconds(-1.0)).build().is_err());
+    assert!(Filler::builder().max_frames(0).build().is_err());
+}
+
+#[test]
+fn spline_and_linear_keep_observed_frames_and_read_no_truth() {
+    let m = generated_walk(3, 30.0);
+    let gaps = Gaps::new(m.n_frames(), &[20..32, 60..75]).unwrap();
+    for method in [FillMethod::Spline, FillMethod::Linear] {
+        let f = filler(method, RootPath::Interpolate);
+        let a = f.fill(&m, &gaps).unwrap();
+        assert_observed_identical(&m, &a.motion, &gaps);
+        let b = f.fill(&corrupted(&m, &gaps), &gaps).unwrap();
+        assert!(a.motion.data() == b.motion.data(), "the gap's true values changed the output");
+        assert_eq!(a.report.gaps.len(), 2);
+        // The root moves forward through the gap: the filled root is not frozen.
+        let tz = m.channel_index("root.TZ").unwrap();
+        let d = a.motion.data();
+        assert!((d[[70, tz]] - d[[60, tz]]).abs() > 1.0);
+    }
+}
+
+#[test]
+fn the_model_keeps_observed_frames_reads_no_truth_and_beats_linear() {
+    let m = generated_walk(3, 30.0);
+    let gaps = Gaps::single(m.n_frames(), 40..62).unwrap();
+    let linear = filler(FillMethod::Linear, RootPath::Interpolate).fill(&m, &gaps).unwrap();
+    let e_lin = gap_error(&linear.motion, &m, 40..62);
+    for root in [RootPath::ModelVelocity, RootPath::Interpolate] {
+        let f = filler(quick_model(), root);
+        let a = f.fill(&m, &gaps).unwrap();
+        assert_observed_identical(&m, &a.motion, &gaps);
+        let b = f.fill(&corrupted(&m, &gaps), &gaps).unwrap();
+        assert!(a.motion.data() == b.motion.data(), "{root:?}: the gap's true values leaked");
+        let e = gap_error(&a.motion, &m, 40..62);
+        assert!(e < 0.8 * e_lin, "{root:?}: model {e:.1} mm vs linear {e_lin:.1} mm");
+        let r = &a.report.gaps[0];
+        assert_eq!(r.method, MethodUsed::Model);
+        assert!(r.iterations > 0 && r.objective.is_some_and(f64::is_finite));
+        assert_eq!(a.report.root_path, Some(root));
+        assert!(!a.report.channels.names().contains(&"root.TX"));
+    }
+}
+
+#[test]
+fn a_fast_capture_is_filled_at_the_working_rate_in_local_windows() {
+    let m = generated_walk(6, 120.0);
+    let n = m.n_frames();
+    let gaps = Gaps::new(n, &[100..160, 170..200, 600..680]).unwrap();
+    let f = Filler::builder().method(quick_model()).window(Window::Seconds(1.0)).build().unwrap();
+    let mut seen = Vec::new();
+    let out = f.fill_with(&m, &gaps, &mut |p| seen.push((p.window, p.done))).unwrap();
+    assert_observed_identical(&m, &out.motion, &gaps);
+    let r = &out.report.gaps;
+    assert_eq!(r.len(), 3);
+    // The two near gaps share a window; the far one has its own.
+    assert_eq!(r[0].window, r[1].window);
+    assert_ne!(r[0].window, r[2].window);
+    assert!(r.iter().all(|g| (g.working_fps - 30.0).abs() < 1e-9), "{r:?}");
+    assert!(r[2].window.len() < n / 2);
+    assert_eq!(seen, vec![(0, false), (0, true), (1, false), (1, true)]);
+    let lin = filler(FillMethod::Linear, RootPath::Interpolate).fill(&m, &gaps).unwrap();
+    assert!(gap_error(&out.motion, &m, 600..680) < gap_error(&lin.motion, &m, 600..680));
+    // The whole take as one dense fit is refused before it starts.
+    let whole = Filler::builder()
+        .method(quick_model())
+        .window(Window::Whole)
+        .working_fps(120.0)
+        .max_frames(500)
+        .build()
+        .unwrap();
+    let e = whole.fill(&m, &gaps).unwrap_err();
+    assert!(matches!(e, Error::TooLarge { budget: 500, .. }), "{e}");
+    assert!(e.to_string().contains("window"), "{e}");
+}
