@@ -32,7 +32,7 @@ fn inspect(a: InspectArgs) -> Result<(), String> {
     let constant: Vec<&str> =
         kept.dropped().iter().map(|&c| motion.channel_names()[c].as_str()).collect();
     println!("constant channels: {} {}", constant.len(), constant.join(" "));
-    let keep = cycles::trim_frozen_end(motion.data(), 1e-9);
+    let keep = cycles::trim_frozen_end(motion.data(), 1e-9).map_err(|e| e.to_string())?;
     if keep < motion.n_frames() {
         println!("frozen frames at the end: {}", motion.n_frames() - keep);
     }
