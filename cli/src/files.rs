@@ -43,7 +43,8 @@ pub fn read_motion(path: &Path, read: &ReadArgs) -> Result<Motion, String> {
 /// A row with only some channels NaN is refused: whole frames only.
 pub fn read_motion_with_gaps(path: &Path, read: &ReadArgs) -> Result<(Motion, Vec<bool>), String> {
     let (motion, missing) = match format_of(path)? {
-        Format::Bvh => bvh::read_bvh_with_missing(path, &bvh::BvhOptions::default()).map_err(|e| e.to_string())?,
+        Format::Bvh => bvh::read_bvh_with_missing(path, &bvh::BvhOptions::default())
+            .map_err(|e| e.to_string())?,
         Format::Amc => {
             let skeleton = read_skeleton(path, read)?;
             amc::read_amc_with_missing(path, &skeleton, read.fps).map_err(|e| e.to_string())?

@@ -13,9 +13,10 @@ impl Bar {
     /// A bar of `len` steps labelled `what`.
     pub fn new(len: u64, what: &str) -> Bar {
         let bar = ProgressBar::new(len);
-        let style = ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ({elapsed})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> ");
+        let style =
+            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ({elapsed})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> ");
         bar.set_style(style);
         bar.set_prefix(what.to_string());
         Bar { bar }
