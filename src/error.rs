@@ -125,7 +125,7 @@ pub enum Error {
         extra: Vec<String>,
     },
     /// A dense fit larger than the frame budget was refused before it started.
-    #[error("{what}: a dense fit on {frames} frames exceeds the budget of {budget} frames; use a local window, a lower working rate, or force it")]
+    #[error("{what}: a dense fit on {frames} frames exceeds the budget of {budget} frames; {fix}")]
     TooLarge {
         /// Which fit.
         what: String,
@@ -133,6 +133,8 @@ pub enum Error {
         frames: usize,
         /// The budget.
         budget: usize,
+        /// What to do instead.
+        fix: &'static str,
     },
     /// A clip has no complete gait cycle.
     #[error("{clip}: no complete gait cycle found ({found} foot contacts; a cycle needs two contacts of the same foot): give a longer clip of steady walking or running")]

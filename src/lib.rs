@@ -85,6 +85,7 @@ pub mod plot;
 pub mod projection;
 pub mod rbf;
 pub mod shared;
+pub mod transfer;
 
 pub use gidrm::{Gidrm, GidrmModel, TrainingSet};
 pub use idrppo::{Idrppo, Model};

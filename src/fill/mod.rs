@@ -25,7 +25,7 @@
 mod channels;
 mod gaps;
 mod model;
-mod root;
+pub(crate) mod root;
 mod window;
 
 use std::ops::Range;
@@ -345,7 +345,7 @@ impl Filler {
                 model::fill_model(self, config, motion, gaps, &moving, &mut filled, observer)?
             }
         };
-        let out = write_gaps(motion, gaps, &filled, channels.kept(), &root_columns(motion))?;
+        let out = write_gaps(motion, gaps, &filled, channels.kept(), &root_translation(motion))?;
         Ok(Filled {
             motion: out,
             report: FillReport {
@@ -358,7 +358,7 @@ impl Filler {
     }
 }
 
-fn root_columns(motion: &Motion) -> Vec<usize> {
+fn root_translation(motion: &Motion) -> Vec<usize> {
     root::RootColumns::of(motion).map(|r| vec![r.tx, r.tz]).unwrap_or_default()
 }
 

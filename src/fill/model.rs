@@ -63,6 +63,7 @@ pub(super) fn fill_model(
                 ),
                 frames: g.working.len(),
                 budget: filler.max_frames,
+                fix: "use a local window (Window::Seconds), a lower working rate, or force it",
             });
         }
     }

@@ -1,0 +1,431 @@
+//! Transfer at the level of [`Motion`]s: learn type I -> type II (walking -> running)
+//! from unpaired clips of any length, then apply it to a new type I capture.
+//!
+//! [`Transfer::learn`] finds the gait cycles of every clip (left-foot contacts, frozen
+//! end frames trimmed), resamples each to the same number of frames, pairs type I with
+//! type II cycles inside the library ([`Pairing`]) and fits the IDRPPO model on the
+//! pairs stacked as segments. [`TransferModel::apply`] maps each frame's pose and retimes
+//! the result to the type II cadence with a running root path ([`Timing`]).
+//!
+//! ```
+//! use idrppo::motion::generate::{run, walk, GaitParams};
+//! use idrppo::transfer::{Pairing, Transfer};
+//! use idrppo::Idrppo;
+//! # fn main() -> idrppo::Result<()> {
+//! let (walk, jog) = (walk(&GaitParams::walk())?, run(&GaitParams::run())?);
+//! let quick = Idrppo::builder().step1_iterations(5, 10).step3_iterations(2, 10).step4_iterations(5, 10);
+//! let transfer = Transfer::builder().config(quick.build()?).frames_per_cycle(32).pairing(Pairing::Count(2));
+//! let model = transfer.build()?.learn(&[walk.clone()], &[jog])?;
+//! let running = model.apply(&walk)?;
+//! assert!(running.n_frames() < walk.n_frames()); // a jog's cycles are shorter
+//! # Ok(())
+//! # }
+//! ```
+
+mod pairing;
+mod retime;
+
+use std::time::Instant;
+
+use ndarray::{Array2, ArrayView2};
+
+pub use pairing::Pairing;
+pub use retime::Timing;
+
+use crate::fill::root::RootColumns;
+use crate::fill::ChannelSelection;
+use crate::motion::cycles::{ContactParams, Side};
+use crate::motion::prepare::{sample_at, unwrap_angles, wrap_angles, Interp};
+use crate::motion::Motion;
+use crate::{Error, Idrppo, Model, Result, TrainingSet};
+
+/// The one call into the IDRPPO pipeline for learning a transfer.
+fn fit_pairs(
+    config: &Idrppo,
+    y1: Array2<f64>,
+    starts: Vec<usize>,
+    y2: ArrayView2<'_, f64>,
+) -> Result<Model> {
+    config.fit(&TrainingSet::new(y1).with_segments(starts), Some(y2))
+}
+
+/// The one call into a fitted model for applying a transfer.
+fn map_poses(model: &Model, type1: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
+    model.transfer(type1)
+}
+
+/// Builder of [`Transfer`]; [`TransferBuilder::build`] checks every value.
+#[derive(Debug, Clone)]
+pub struct TransferBuilder {
+    config: Idrppo,
+    frames_per_cycle: usize,
+    pairing: Pairing,
+    timing: Timing,
+    constant_tolerance: f64,
+    max_frames: usize,
+    force: bool,
+}
+
+impl Default for TransferBuilder {
+    fn default() -> Self {
+        TransferBuilder {
+            config: Idrppo::default(),
+            frames_per_cycle: 64,
+            pairing: Pairing::default(),
+            timing: Timing::default(),
+            constant_tolerance: 1e-6,
+            max_frames: 1000,
+            force: false,
+        }
+    }
+}
+
+impl TransferBuilder {
+    /// The IDRPPO configuration fitted on the pairs (default: the paper's,
+    /// [`Idrppo::builder`]).
+    pub fn config(mut self, config: Idrppo) -> Self {
+        self.config = config;
+        self
+    }
+    /// Frames each cycle is resampled to (default 64).
+    pub fn frames_per_cycle(mut self, n: usize) -> Self {
+        self.frames_per_cycle = n;
+        self
+    }
+    /// Which cycle pairs are fitted (default [`Pairing::Count`] of 8).
+    pub fn pairing(mut self, pairing: Pairing) -> Self {
+        self.pairing = pairing;
+        self
+    }
+    /// The output's timing (default [`Timing::TypeII`]).
+    pub fn timing(mut self, timing: Timing) -> Self {
+        self.timing = timing;
+        self
+    }
+    /// A channel whose range over a type's clips is at most this is constant (default
+    /// 1e-6): the model does not see it, and the output holds the type II value.
+    pub fn constant_tolerance(mut self, tolerance: f64) -> Self {
+        self.constant_tolerance = tolerance;
+        self
+    }
+    /// The largest number of stacked frames (pairs x frames per cycle) of the fit
+    /// (default 1000); a larger fit is refused with [`Error::TooLarge`].
+    pub fn max_frames(mut self, frames: usize) -> Self {
+        self.max_frames = frames;
+        self
+    }
+    /// Run fits larger than the budget anyway (default false).
+    pub fn force(mut self, force: bool) -> Self {
+        self.force = force;
+        self
+    }
+    /// Check the values.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for fewer than 4 frames per cycle, zero pairs, a
+    /// negative or non-finite tolerance or a zero budget.
+    pub fn build(self) -> Result<Transfer> {
+        let bad =
+            |name, value: String, reason| Err(Error::InvalidParameter { name, value, reason });
+        if self.frames_per_cycle < 4 {
+            return bad(
+                "frames_per_cycle",
+                self.frames_per_cycle.to_string(),
+                "must be at least 4",
+            );
+        }
+        if self.pairing == Pairing::Count(0) {
+            return bad("pairing", "Count(0)".into(), "must fit at least one pair");
+        }
+        if !(self.constant_tolerance.is_finite() && self.constant_tolerance >= 0.0) {
+            return bad(
+                "constant_tolerance",
+                self.constant_tolerance.to_string(),
+                "must be finite and non-negative",
+            );
+        }
+        if self.max_frames == 0 {
+            return bad("max_frames", "0".into(), "must be at least 1");
+        }
+        Ok(Transfer {
+            config: self.config,
+            frames_per_cycle: self.frames_per_cycle,
+            pairing: self.pairing,
+            timing: self.timing,
+            constant_tolerance: self.constant_tolerance,
+            max_frames: self.max_frames,
+            force: self.force,
+        })
+    }
+}
+
+/// Checked transfer parameters. Build with [`Transfer::builder`], then
+/// [`Transfer::learn`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transfer {
+    pub(crate) config: Idrppo,
+    pub(crate) frames_per_cycle: usize,
+    pub(crate) pairing: Pairing,
+    pub(crate) timing: Timing,
+    pub(crate) constant_tolerance: f64,
+    pub(crate) max_frames: usize,
+    pub(crate) force: bool,
+}
+
+/// What [`Transfer::learn_with`] reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TransferProgress {
+    /// The cycles are cut and paired; the fit starts.
+    Fitting {
+        /// Pairs fitted.
+        pairs: usize,
+        /// Stacked frames of the fit.
+        frames: usize,
+    },
+    /// The fit has finished.
+    Done,
+}
+
+/// What a transfer learned from.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct TransferReport {
+    /// Complete cycles found in each type I clip.
+    pub type1_cycles: Vec<usize>,
+    /// Complete cycles found in each type II clip.
+    pub type2_cycles: Vec<usize>,
+    /// The (type I cycle, type II cycle) pairs fitted, counting cycles over all clips.
+    pub pairs: Vec<(usize, usize)>,
+    /// Mean type I cycle duration, seconds.
+    pub type1_cycle_seconds: f64,
+    /// Mean type II cycle duration, seconds.
+    pub type2_cycle_seconds: f64,
+    /// Mean type II forward speed of the root (file units per second).
+    pub type2_speed: f64,
+    /// Seconds of the whole learning.
+    pub seconds: f64,
+}
+
+/// A learned type I -> type II transfer: the fitted model, the channels it was fitted
+/// on for each type, and the type II cadence and speed.
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct TransferModel {
+    model: Model,
+    type1_channels: ChannelSelection,
+    type2_channels: ChannelSelection,
+    /// One frame of a type II clip: its layout, skeleton and constant channels.
+    type2_frame: Motion,
+    timing: Timing,
+    report: TransferReport,
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// The channels that move in any clip of one type, without the root translation.
+fn type_channels(clips: &[Motion], kind: &'static str, tol: f64) -> Result<ChannelSelection> {
+    let first = clips.first().ok_or(Error::TooFewFrames { what: kind, needed: 1, got: 0 })?;
+    let mut kept = Vec::new();
+    for clip in clips {
+        ChannelSelection::from_indices(first, &[])?.check(clip).map_err(|e| match e {
+            Error::ChannelMismatch { missing, extra, .. } => {
+                Error::ChannelMismatch { what: kind, missing, extra }
+            }
+            e => e,
+        })?;
+        let sel = ChannelSelection::moving(clip, tol)?;
+        kept.extend(sel.names().iter().filter_map(|n| first.channel_index(n)));
+    }
+    let root: Vec<usize> = RootColumns::of(first).map(|r| vec![r.tx, r.tz]).unwrap_or_default();
+    Ok(ChannelSelection::from_indices(first, &kept)?.without(&root))
+}
+
+impl Transfer {
+    /// A builder with the defaults.
+    pub fn builder() -> TransferBuilder {
+        TransferBuilder::default()
+    }
+    /// The IDRPPO configuration.
+    pub fn config(&self) -> &Idrppo {
+        &self.config
+    }
+    /// Frames per resampled cycle.
+    pub fn frames_per_cycle(&self) -> usize {
+        self.frames_per_cycle
+    }
+    /// The pairing.
+    pub fn pairing(&self) -> Pairing {
+        self.pairing
+    }
+    /// The output timing.
+    pub fn timing(&self) -> Timing {
+        self.timing
+    }
+
+    /// Learn from type I clips and type II clips (unpaired, any lengths, each with a
+    /// skeleton and at least one complete gait cycle).
+    ///
+    /// # Errors
+    /// [`Error::TooFewFrames`] for an empty list, [`Error::ChannelMismatch`] when the
+    /// clips of one type have different channels, [`Error::NoGaitCycle`] naming a clip
+    /// without a complete cycle, [`Error::TooLarge`] when the stacked pairs exceed the
+    /// budget (checked before the fit), and the errors of the fit.
+    pub fn learn(&self, type1: &[Motion], type2: &[Motion]) -> Result<TransferModel> {
+        self.learn_with(type1, type2, &mut |_| {})
+    }
+
+    /// [`Transfer::learn`], reporting to `observer`.
+    pub fn learn_with(
+        &self,
+        type1: &[Motion],
+        type2: &[Motion],
+        observer: &mut dyn FnMut(&TransferProgress),
+    ) -> Result<TransferModel> {
+        let clock = Instant::now();
+        let ch1 = type_channels(type1, "type I clips", self.constant_tolerance)?;
+        let ch2 = type_channels(type2, "type II clips", self.constant_tolerance)?;
+        let (n, side, contacts) = (self.frames_per_cycle, Side::Left, ContactParams::default());
+        let c1 = pairing::cycles_of(type1, "type I", n, side, &contacts)?;
+        let c2 = pairing::cycles_of(type2, "type II", n, side, &contacts)?;
+        let pairs = pairing::choose_pairs(c1.data.len(), c2.data.len(), self.pairing);
+        let frames = pairs.len() * n;
+        if frames > self.max_frames && !self.force {
+            return Err(Error::TooLarge {
+                what: format!("transfer fit on {} pairs of {n} frames", pairs.len()),
+                frames,
+                budget: self.max_frames,
+                fix: "fit fewer pairs (Pairing::Count), fewer frames per cycle, or force it",
+            });
+        }
+        let (y1, starts, y2) = pairing::stack(&c1, &c2, &pairs, &ch1, &ch2)?;
+        observer(&TransferProgress::Fitting { pairs: pairs.len(), frames });
+        let model = fit_pairs(&self.config, y1, starts, y2.view())?;
+        observer(&TransferProgress::Done);
+        Ok(TransferModel {
+            model,
+            type1_channels: ch1,
+            type2_channels: ch2,
+            type2_frame: type2[0].frames(0, 1)?,
+            timing: self.timing,
+            report: TransferReport {
+                type1_cycles: c1.per_clip,
+                type2_cycles: c2.per_clip,
+                pairs,
+                type1_cycle_seconds: mean(&c1.seconds),
+                type2_cycle_seconds: mean(&c2.seconds),
+                type2_speed: mean(&c2.speed),
+                seconds: clock.elapsed().as_secs_f64(),
+            },
+        })
+    }
+}
+
+impl TransferModel {
+    /// The fitted IDRPPO model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+    /// The type I channels the model reads.
+    pub fn type1_channels(&self) -> &ChannelSelection {
+        &self.type1_channels
+    }
+    /// The type II channels the model writes.
+    pub fn type2_channels(&self) -> &ChannelSelection {
+        &self.type2_channels
+    }
+    /// What was learned from.
+    pub fn report(&self) -> &TransferReport {
+        &self.report
+    }
+    /// The same model with another output timing.
+    pub fn with_timing(mut self, timing: Timing) -> TransferModel {
+        self.timing = timing;
+        self
+    }
+
+    /// The type II motion for a type I capture (same skeleton and channels as the type I
+    /// clips learned from), at the input's frame rate, in the type II clips' layout.
+    ///
+    /// # Errors
+    /// [`Error::ChannelMismatch`] naming the missing and extra channels when the capture's
+    /// channels differ from the type I clips', and the errors of the mapping.
+    pub fn apply(&self, motion: &Motion) -> Result<Motion> {
+        let cols = self.type1_channels.columns_in(motion).map_err(|e| match e {
+            Error::ChannelMismatch { missing, extra, .. } => {
+                Error::ChannelMismatch { what: "transfer input", missing, extra }
+            }
+            e => e,
+        })?;
+        let mut data = motion.data().to_owned();
+        unwrap_angles(&mut data, &motion.rotation_channels())?;
+        let x = data.select(ndarray::Axis(1), &cols);
+        let y = map_poses(&self.model, x.view())?;
+        let n = motion.n_frames();
+        let in_cycle = retime::cycle_seconds(motion, Side::Left, &ContactParams::default())
+            .unwrap_or(self.report.type1_cycle_seconds);
+        let times: Vec<f64> = match self.timing {
+            Timing::TypeII => retime::retimed_times(n, self.report.type2_cycle_seconds / in_cycle),
+            Timing::Input => (0..n).map(|t| t as f64).collect(),
+        };
+        let y = sample_at(y.view(), &times, Interp::Cubic)?;
+        let template = &self.type2_frame;
+        let mut out = Array2::from_shape_fn((times.len(), template.n_channels()), |(_, c)| {
+            template.data()[[0, c]]
+        });
+        for (k, &c) in self.type2_channels.kept().iter().enumerate() {
+            out.column_mut(c).assign(&y.column(k));
+        }
+        if let (Some(r_in), Some(r_out)) = (RootColumns::of(motion), RootColumns::of(template)) {
+            self.root_path(motion, &data, &times, in_cycle, r_in, r_out, &mut out)?;
+        }
+        wrap_angles(&mut out, &template.rotation_channels())?;
+        template.with_data(out)?.with_fps(motion.fps())
+    }
+
+    /// The output root: running along the input's direction (or the input's own path
+    /// with [`Timing::Input`]), facing the input's heading plus the model's yaw swing.
+    #[allow(clippy::too_many_arguments)]
+    fn root_path(
+        &self,
+        motion: &Motion,
+        unwrapped: &Array2<f64>,
+        times: &[f64],
+        in_cycle: f64,
+        r_in: RootColumns,
+        r_out: RootColumns,
+        out: &mut Array2<f64>,
+    ) -> Result<()> {
+        let path = match self.timing {
+            Timing::TypeII => retime::running_path(
+                motion,
+                r_in,
+                times,
+                0.5 * in_cycle * motion.fps(),
+                self.report.type2_speed,
+            ),
+            Timing::Input => {
+                times.iter().map(|&t| pairing::root_xz(motion, r_in.tx, r_in.tz, t)).collect()
+            }
+        };
+        for (k, p) in path.iter().enumerate() {
+            out[[k, r_out.tx]] = p.0;
+            out[[k, r_out.tz]] = p.1;
+        }
+        if let (Some(yi), Some(yo)) = (r_in.yaw, r_out.yaw) {
+            let heading =
+                sample_at(unwrapped.slice(ndarray::s![.., yi..yi + 1]), times, Interp::Linear)?;
+            let swing = out.column(yo).to_owned();
+            let m = if self.type2_channels.kept().contains(&yo) {
+                mean(&swing.to_vec())
+            } else {
+                swing[0]
+            };
+            for k in 0..out.nrows() {
+                out[[k, yo]] = heading[[k, 0]] + swing[k] - m;
+            }
+        }
+        Ok(())
+    }
+}

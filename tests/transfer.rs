@@ -1,0 +1,148 @@
+//! Motion-level transfer from unpaired clips: the type II cadence, a forward-running
+//! root, the channel record, and the errors for clips without cycles and mismatched
+//! captures.
+
+mod common;
+
+use idrppo::motion::cycles::{find_contacts, ContactParams, Side};
+use idrppo::motion::generate::{run, walk, GaitParams};
+use idrppo::motion::{amc, asf, Motion};
+use idrppo::transfer::{Pairing, Timing, Transfer, TransferModel};
+use idrppo::{Error, Idrppo};
+
+fn quick() -> Transfer {
+    let config = Idrppo::builder()
+        .step1_iterations(5, 10)
+        .step3_iterations(3, 10)
+        .step4_iterations(5, 10)
+        .build()
+        .unwrap();
+    Transfer::builder()
+        .config(config)
+        .frames_per_cycle(32)
+        .pairing(Pairing::Count(3))
+        .build()
+        .unwrap()
+}
+
+fn clips() -> (Motion, Motion, Motion) {
+    let w = walk(&GaitParams { noise_deg: 0.2, ..GaitParams::walk() }).unwrap();
+    let w2 =
+        walk(&GaitParams { noise_deg: 0.2, seed: 7, n_cycles: 3, ..GaitParams::walk() }).unwrap();
+    let r = run(&GaitParams { noise_deg: 0.2, ..GaitParams::run() }).unwrap();
+    (w, w2, r)
+}
+
+/// Mean frames per cycle of a motion's left-foot contacts.
+fn frames_per_cycle(m: &Motion) -> f64 {
+    let c = find_contacts(m, Side::Left, &ContactParams::default()).unwrap();
+    assert!(c.len() >= 2, "no cycle in the output: contacts {c:?}");
+    (c[c.len() - 1] - c[0]) / (c.len() - 1) as f64
+}
+
+fn forward_distance(m: &Motion) -> f64 {
+    let (tx, tz) = (m.channel_index("root.TX").unwrap(), m.channel_index("root.TZ").unwrap());
+    let d = m.data();
+    let n = m.n_frames() - 1;
+    ((d[[n, tx]] - d[[0, tx]]).powi(2) + (d[[n, tz]] - d[[0, tz]]).powi(2)).sqrt()
+}
+
+#[test]
+fn transfer_runs_at_the_type2_cadence_and_moves_forward() {
+    let (w, w2, r) = clips();
+    let model = quick().learn(std::slice::from_ref(&w), std::slice::from_ref(&r)).unwrap();
+    let rep = model.report();
+    assert_eq!(rep.pairs.len(), 3);
+    assert!(rep.type1_cycles[0] >= 2 && rep.type2_cycles[0] >= 2, "{rep:?}");
+    let out = model.apply(&w2).unwrap();
+    assert_eq!(out.channel_names(), r.channel_names());
+    assert_eq!(out.fps(), w2.fps());
+    let want = rep.type2_cycle_seconds * w2.fps();
+    let got = frames_per_cycle(&out);
+    assert!((got - want).abs() <= 1.0, "output cycle {got:.2} frames, type II {want:.2}");
+    assert!((got - frames_per_cycle(&w2)).abs() > 5.0, "the walk's cadence was kept");
+    // The root runs forward at about the type II speed.
+    let seconds = (out.n_frames() - 1) as f64 / out.fps();
+    let speed = forward_distance(&out) / seconds;
+    assert!(speed > 0.9 * rep.type2_speed && speed < 1.1 * rep.type2_speed, "{speed} vs {rep:?}");
+    // At the input's timing: the input's frames and its root path.
+    let same = model.clone().with_timing(Timing::Input).apply(&w2).unwrap();
+    assert_eq!(same.n_frames(), w2.n_frames());
+    let tz = w2.channel_index("root.TZ").unwrap();
+    assert!(same.data().column(tz) == w2.data().column(tz));
+}
+
+#[test]
+fn transfer_errors_name_the_clip_and_the_channels() {
+    let (w, _, r) = clips();
+    let short = w.frames(0, 12).unwrap();
+    match quick().learn(std::slice::from_ref(&w), &[r.clone(), short.clone()]) {
+        Err(Error::NoGaitCycle { clip, .. }) => assert_eq!(clip, "type II clip 1"),
+        other => panic!("expected NoGaitCycle, got {other:?}"),
+    }
+    let e = quick().learn(&[short], std::slice::from_ref(&r)).unwrap_err();
+    assert!(e.to_string().contains("type I clip 0"), "{e}");
+    assert!(matches!(
+        quick().learn(&[], std::slice::from_ref(&r)),
+        Err(Error::TooFewFrames { .. })
+    ));
+    let big = Transfer::builder().pairing(Pairing::All).max_frames(100).build().unwrap();
+    assert!(matches!(
+        big.learn(std::slice::from_ref(&w), std::slice::from_ref(&r)),
+        Err(Error::TooLarge { .. })
+    ));
+    assert!(Transfer::builder().frames_per_cycle(2).build().is_err());
+    assert!(Transfer::builder().pairing(Pairing::Count(0)).build().is_err());
+
+    let model = quick().learn(std::slice::from_ref(&w), &[r]).unwrap();
+    // A capture with one channel renamed and one dropped.
+    let mut names = w.channel_names().to_vec();
+    names[10] = "extra.rx".into();
+    let keep: Vec<usize> = (0..names.len()).filter(|&c| c != 20).collect();
+    let data = w.data().select(ndarray::Axis(1), &keep);
+    let names: Vec<String> = keep.iter().map(|&c| names[c].clone()).collect();
+    let other = Motion::new(data, names, 30.0).unwrap();
+    match model.apply(&other) {
+        Err(Error::ChannelMismatch { missing, extra, .. }) => {
+            assert_eq!(missing, vec![w.channel_names()[10].clone(), w.channel_names()[20].clone()]);
+            assert_eq!(extra, vec!["extra.rx".to_string()]);
+        }
+        other => panic!("expected ChannelMismatch, got {other:?}"),
+    }
+}
+
+#[cfg(feature = "serde")]
+#[test]
+fn a_transfer_model_saves_its_channels() {
+    let (w, w2, r) = clips();
+    let model = quick().learn(&[w], &[r]).unwrap();
+    let json = serde_json::to_string(&model).unwrap();
+    let back: TransferModel = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.type1_channels(), model.type1_channels());
+    assert!(back.type1_channels().names().contains(&"lfemur.rx"));
+    assert!(back.apply(&w2).unwrap().data() == model.apply(&w2).unwrap().data());
+}
+
+#[test]
+fn real_walk_to_jog_on_cmu_35() {
+    let (Some(asf_path), Some(dir)) = (
+        common::shared_or_skip("data/mocap/cmu/35/35.asf"),
+        common::shared_or_skip("data/mocap/cmu/35/derived-30fps"),
+    ) else {
+        return;
+    };
+    let skel = asf::read_asf(asf_path).unwrap();
+    let read = |t: &str| amc::read_amc(dir.join(format!("35_{t}.30fps.amc")), &skel, 30.0).unwrap();
+    let model = quick().learn(&[read("01"), read("02")], &[read("17"), read("18")]).unwrap();
+    let rep = model.report();
+    // Real walks are about 34 frames a cycle, jogs about 22 (findings).
+    assert!((rep.type1_cycle_seconds * 30.0 - 34.3).abs() < 3.0, "{rep:?}");
+    assert!((rep.type2_cycle_seconds * 30.0 - 22.3).abs() < 2.0, "{rep:?}");
+    let test_walk = read("05");
+    let out = model.apply(&test_walk).unwrap();
+    let got = frames_per_cycle(&out);
+    assert!((got - rep.type2_cycle_seconds * 30.0).abs() <= 1.0, "{got} vs {rep:?}");
+    // The jog runs faster than the walk it came from.
+    let speed = |m: &Motion| forward_distance(m) * m.fps() / (m.n_frames() - 1) as f64;
+    assert!(speed(&out) > 1.3 * speed(&test_walk), "{} vs {}", speed(&out), speed(&test_walk));
+}
