@@ -1,10 +1,12 @@
 //! Motion-level gap filling: observed frames bit-identical, no truth leaks, the model
 //! beats linear interpolation, gap validation, the working rate and the size guard.
 
+mod common;
+
 use idrppo::fill::{FillMethod, Filler, Gaps, MethodUsed, RootPath, Window};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
-use idrppo::motion::Motion;
+use idrppo::motion::{amc, asf, Motion};
 use idrppo::{Error, Idrppo};
 
 fn generated_walk(cycles: usize, fps: f64) -> Motion {
@@ -167,4 +169,38 @@ fn a_fast_capture_is_filled_at_the_working_rate_in_local_windows() {
     let e = whole.fill(&m, &gaps).unwrap_err();
     assert!(matches!(e, Error::TooLarge { budget: 500, .. }), "{e}");
     assert!(e.to_string().contains("window"), "{e}");
+}
+
+#[test]
+fn gaps_from_an_entry_mask_take_whole_frames_only() {
+    let mut m = ndarray::Array2::from_elem((10, 3), false);
+    m.row_mut(4).fill(true);
+    m.row_mut(5).fill(true);
+    assert_eq!(Gaps::from_entry_mask(m.view()).unwrap(), Gaps::single(10, 4..6).unwrap());
+    m[[7, 1]] = true;
+    let e = Gaps::from_entry_mask(m.view()).unwrap_err().to_string();
+    assert!(e.contains("frame 7") && e.contains("1 of 3"), "{e}");
+}
+
+#[test]
+fn real_walk_gap_on_cmu_35_is_filled_honestly() {
+    let (Some(asf_path), Some(amc_path)) = (
+        common::shared_or_skip("data/mocap/cmu/35/35.asf"),
+        common::shared_or_skip("data/mocap/cmu/35/derived-30fps/35_02.30fps.amc"),
+    ) else {
+        return;
+    };
+    let m = amc::read_amc(amc_path, &asf::read_asf(asf_path).unwrap(), 30.0).unwrap();
+    let gaps = Gaps::single(m.n_frames(), 40..70).unwrap();
+    let model = Filler::builder().build().unwrap().fill(&m, &gaps).unwrap();
+    assert_observed_identical(&m, &model.motion, &gaps);
+    let b = Filler::builder().build().unwrap().fill(&corrupted(&m, &gaps), &gaps).unwrap();
+    assert!(model.motion.data() == b.motion.data(), "the gap's true values leaked");
+    let e_model = gap_error(&model.motion, &m, 40..70);
+    for method in [FillMethod::Linear, FillMethod::Spline] {
+        let other = filler(method.clone(), RootPath::Interpolate).fill(&m, &gaps).unwrap();
+        let e = gap_error(&other.motion, &m, 40..70);
+        assert!(e_model < 0.8 * e, "{method:?}: model {e_model:.1} mm vs {e:.1} mm");
+    }
+    assert_eq!(model.report.root_path, Some(RootPath::ModelVelocity));
 }

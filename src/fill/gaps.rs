@@ -85,6 +85,29 @@ impl Gaps {
         Gaps::new(mask.len(), &ranges)
     }
 
+    /// Whole-frame gaps from a per-entry mask (frames x channels, `true` = missing), as
+    /// returned for a capture with NaN entries: a frame is missing when all its entries
+    /// are.
+    ///
+    /// # Errors
+    /// [`Error::InvalidMask`] naming the first frame with only some channels missing
+    /// (partial gaps are not supported: mark the whole frame missing), and the errors
+    /// of [`Gaps::new`].
+    pub fn from_entry_mask(mask: ndarray::ArrayView2<'_, bool>) -> Result<Gaps> {
+        let mut frames = Vec::with_capacity(mask.nrows());
+        for (t, row) in mask.rows().into_iter().enumerate() {
+            let missing = row.iter().filter(|&&m| m).count();
+            if missing > 0 && missing < row.len() {
+                return Err(Error::InvalidMask(format!(
+                    "frame {t} has {missing} of {} channels missing: only whole missing frames can be filled; mark the whole frame missing",
+                    row.len()
+                )));
+            }
+            frames.push(missing > 0);
+        }
+        Gaps::from_mask(&frames)
+    }
+
     /// The gaps, sorted and merged.
     pub fn ranges(&self) -> &[Range<usize>] {
         &self.ranges

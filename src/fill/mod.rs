@@ -10,14 +10,25 @@
 //! - Constant channels hold their observed value; observed frames come out
 //!   bit-identical; the values of the input inside a gap are never read.
 //!
+//! Fill two gaps of a capture read from AMC (here a generated walk written to a
+//! temporary file) and write the result:
+//!
 //! ```
 //! use idrppo::fill::{FillMethod, Filler, Gaps};
-//! use idrppo::motion::generate::{walk, GaitParams};
+//! use idrppo::motion::{amc, generate};
+//! use idrppo::Idrppo;
 //! # fn main() -> idrppo::Result<()> {
-//! let motion = walk(&GaitParams { n_cycles: 2, ..GaitParams::walk() })?;
-//! let gaps = Gaps::single(motion.n_frames(), 30..40)?;
-//! let filled = Filler::builder().method(FillMethod::Spline).build()?.fill(&motion, &gaps)?;
-//! assert_eq!(filled.motion.data().row(29), motion.data().row(29));
+//! # let dir = std::env::temp_dir().join(format!("idrppo-fill-doc-{}", std::process::id()));
+//! # std::fs::create_dir_all(&dir).map_err(|source| idrppo::Error::Io { path: dir.clone(), source })?;
+//! # let path = dir.join("walk.amc");
+//! # amc::write_amc(&path, &generate::walk(&generate::GaitParams::walk())?)?;
+//! let motion = amc::read_amc(&path, &generate::cmu_skeleton(), 30.0)?;
+//! let gaps = Gaps::new(motion.n_frames(), &[40..60, 90..100])?;
+//! let quick = Idrppo::improved().step1_iterations(10, 10).step3_iterations(5, 10).build()?;
+//! let filled = Filler::builder().method(FillMethod::Model(quick)).build()?.fill(&motion, &gaps)?;
+//! amc::write_amc(dir.join("filled.amc"), &filled.motion)?;
+//! assert_eq!(filled.motion.data().row(39), motion.data().row(39)); // observed: unchanged
+//! # std::fs::remove_dir_all(&dir).ok();
 //! # Ok(())
 //! # }
 //! ```

@@ -16,8 +16,9 @@ pub enum RootPath {
     /// The per-frame horizontal root velocity, rotated into the root's heading frame, is
     /// modelled with the pose (two extra channels); across a gap it is integrated from the
     /// frame before and the drift is corrected linearly so the path lands on the frame
-    /// after. Measured better than [`RootPath::Interpolate`] on CMU walks (see
-    /// `crate::fill`), hence the default.
+    /// after. The default: on real CMU walks it gives the lower absolute joint error at
+    /// every gap length measured, with the root's own path about half as far off
+    /// (`examples/root_path.rs`).
     #[default]
     ModelVelocity,
 }
