@@ -116,8 +116,7 @@ fn transfer_errors_name_the_clip_and_the_channels() {
 fn a_transfer_model_saves_its_channels() {
     let (w, w2, r) = clips();
     let model = quick().learn(&[w], &[r]).unwrap();
-    let json = serde_json::to_string(&model).unwrap();
-    let back: TransferModel = serde_json::from_str(&json).unwrap();
+    let back = TransferModel::from_json(&model.to_json().unwrap()).unwrap();
     assert_eq!(back.type1_channels(), model.type1_channels());
     assert!(back.type1_channels().names().contains(&"lfemur.rx"));
     assert!(back.apply(&w2).unwrap().data() == model.apply(&w2).unwrap().data());

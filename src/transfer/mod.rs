@@ -339,6 +339,18 @@ impl TransferModel {
     pub fn report(&self) -> &TransferReport {
         &self.report
     }
+    /// The transfer model as JSON (exact: floats round-trip), channel record included.
+    #[cfg(feature = "serde")]
+    pub fn to_json(&self) -> Result<String> {
+        serde_json::to_string(self).map_err(|e| Error::Serde(e.to_string()))
+    }
+
+    /// A transfer model from JSON written by [`TransferModel::to_json`].
+    #[cfg(feature = "serde")]
+    pub fn from_json(json: &str) -> Result<TransferModel> {
+        serde_json::from_str(json).map_err(|e| Error::Serde(e.to_string()))
+    }
+
     /// The same model with another output timing.
     pub fn with_timing(mut self, timing: Timing) -> TransferModel {
         self.timing = timing;
