@@ -204,3 +204,36 @@ fn real_walk_gap_on_cmu_35_is_filled_honestly() {
     }
     assert_eq!(model.report.root_path, Some(RootPath::ModelVelocity));
 }
+
+#[test]
+fn channel_selection_checks_rows_names_and_captures() {
+    use idrppo::fill::ChannelSelection;
+    let m = generated_walk(2, 30.0);
+    let n = m.n_frames();
+    assert!(matches!(
+        ChannelSelection::moving_on(&m, &[0, n], 1e-9),
+        Err(Error::InvalidParameter { name: "row", .. })
+    ));
+    assert!(ChannelSelection::from_indices(&m, &[m.n_channels()]).is_err());
+    match ChannelSelection::from_names(&m, &["lfemur.rx", "nose.rx"]) {
+        Err(Error::ChannelMismatch { missing, .. }) => assert_eq!(missing, vec!["nose.rx"]),
+        other => panic!("expected ChannelMismatch, got {other:?}"),
+    }
+    let sel = ChannelSelection::moving(&m, 1e-9).unwrap();
+    assert!(sel.names().contains(&"lfemur.rx") && sel.len() < m.n_channels());
+    assert_eq!(sel.joint_names()[0], "root");
+    assert_eq!(sel.select(&m).unwrap().ncols(), sel.len());
+    let shorter = Motion::new(
+        m.data().slice(ndarray::s![.., 1..]).to_owned(),
+        m.channel_names()[1..].to_vec(),
+        30.0,
+    )
+    .unwrap();
+    match sel.select(&shorter) {
+        Err(Error::ChannelMismatch { missing, extra, .. }) => {
+            assert_eq!(missing, vec![m.channel_names()[0].clone()]);
+            assert!(extra.is_empty());
+        }
+        other => panic!("expected ChannelMismatch, got {other:?}"),
+    }
+}
