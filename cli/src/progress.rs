@@ -32,6 +32,16 @@ impl Bar {
         }
     }
 
+    /// Show what is running.
+    pub fn message(&self, msg: String) {
+        self.bar.set_message(msg);
+    }
+
+    /// One step done.
+    pub fn step(&self) {
+        self.bar.inc(1);
+    }
+
     /// Done: clear the bar.
     pub fn finish(&self) {
         self.bar.finish_and_clear();

@@ -64,7 +64,7 @@ pub(crate) fn cycles_of(
 ) -> Result<Cycles> {
     let mut out = Cycles { data: vec![], seconds: vec![], speed: vec![], per_clip: vec![] };
     for (k, clip) in clips.iter().enumerate() {
-        let keep = trim_frozen_end(clip.data(), 1e-9);
+        let keep = trim_frozen_end(clip.data(), 1e-9)?;
         let clip = clip.frames(0, keep)?;
         let c = find_contacts(&clip, side, contacts)?;
         if c.len() < 2 {
