@@ -162,3 +162,248 @@ fn real_files_inspect_and_convert() {
     assert_eq!(back.n_frames(), 102);
     assert_eq!(back.fps(), 30.0);
 }
+
+/// A generated walk (30 fps, a little noise) written as BVH, and the motion.
+fn generated_walk_bvh(dir: &Path, name: &str) -> (PathBuf, idrppo::motion::Motion) {
+    let walk = generate::walk(&GaitParams { noise_deg: 0.3, ..GaitParams::walk() }).unwrap();
+    let path = dir.join(name);
+    bvh::write_bvh(&path, &walk).unwrap();
+    (path, walk)
+}
+
+/// The absolute mean error `idrppo score` prints.
+fn scored_mean(truth: &Path, filled: &Path, frames: &str) -> f64 {
+    let o =
+        idrppo(&["score", truth.to_str().unwrap(), filled.to_str().unwrap(), "--frames", frames]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    let mean = out.lines().find(|l| l.starts_with("mean")).unwrap();
+    mean.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[test]
+fn fill_writes_observed_frames_unchanged_and_beats_linear_on_a_long_gap() {
+    let dir = scratch("fill");
+    let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
+    let t = truth.to_str().unwrap();
+    let model_out = dir.join("model.bvh");
+    let report = dir.join("report.json");
+    let o = idrppo(&[
+        "fill",
+        t,
+        "--missing",
+        "40..64",
+        "--out",
+        model_out.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let linear_out = dir.join("linear.bvh");
+    let o = idrppo(&[
+        "fill",
+        "--method",
+        "linear",
+        t,
+        "--out",
+        linear_out.to_str().unwrap(),
+        "--missing",
+        "40..64",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let a = bvh::read_bvh(&truth).unwrap();
+    let b = bvh::read_bvh(&model_out).unwrap();
+    assert_eq!(a.n_frames(), b.n_frames());
+    for f in (0..40).chain(64..a.n_frames()) {
+        assert_eq!(a.data().row(f), b.data().row(f), "observed frame {f} changed");
+    }
+    let model = scored_mean(&truth, &model_out, "40..64");
+    let linear = scored_mean(&truth, &linear_out, "40..64");
+    assert!(model < linear, "model {model} mm should beat linear {linear} mm on a 24-frame gap");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(json["gaps"].as_array().map(Vec::len), Some(1), "{json}");
+    assert_eq!(json["gaps"][0]["gap"]["start"], 40);
+}
+
+#[test]
+fn fill_takes_rows_of_nan_as_gaps() {
+    let dir = scratch("fill_nan");
+    let (truth, walk) = generated_walk_bvh(&dir, "walk.bvh");
+    // Frames 30..36 as rows of NaN in the file's motion section.
+    let text = std::fs::read_to_string(&truth).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let first = lines.iter().position(|l| l.starts_with("Frame Time")).unwrap() + 1;
+    let n_channels = bvh::read_bvh(&truth).unwrap().n_channels();
+    assert!(n_channels >= walk.n_channels());
+    let nan_row = vec!["nan"; n_channels].join(" ");
+    let holed: Vec<String> =
+        lines
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                if (first + 30..first + 36).contains(&i) {
+                    nan_row.clone()
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect();
+    let holed_path = dir.join("holed.bvh");
+    std::fs::write(&holed_path, holed.join("\n") + "\n").unwrap();
+    let out = dir.join("filled.bvh");
+    let o = idrppo(&[
+        "fill",
+        holed_path.to_str().unwrap(),
+        "--method",
+        "spline",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let filled = bvh::read_bvh(&out).unwrap();
+    assert!(filled.data().iter().all(|v| v.is_finite()));
+    let err = scored_mean(&truth, &out, "30..36");
+    assert!(err < 30.0, "a 6-frame spline fill is close to the truth: {err} mm");
+}
+
+#[test]
+fn fill_user_errors_name_the_problem_and_exit_1() {
+    let dir = scratch("fill_errors");
+    let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
+    let t = truth.to_str().unwrap();
+    let out = dir.join("out.bvh");
+    let o = out.to_str().unwrap();
+    let r = idrppo(&["fill", t, "--missing", "0..10", "--out", o]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(stderr(&r).contains("edge"), "a gap at the start: {}", stderr(&r));
+    let r = idrppo(&["fill", t, "--missing", "100..100000", "--out", o]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(stderr(&r).contains("outside the take"), "{}", stderr(&r));
+    let r = idrppo(&["fill", t, "--out", o]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(stderr(&r).contains("nothing to fill"), "{}", stderr(&r));
+    let r = idrppo(&["fill", t, "--missing", "40..50", "--out", o, "--working-fps", "0"]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(stderr(&r).contains("working"), "{}", stderr(&r));
+    let r = idrppo(&["fill", t, "--missing", "40..50", "--out", o, "--method", "magic"]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(!out.exists(), "no output file after an error");
+}
+
+#[test]
+fn transfer_of_a_generated_walk_runs_at_the_jog_cadence() {
+    let dir = scratch("transfer");
+    let walk = generate::walk(&GaitParams::walk()).unwrap();
+    let jog = generate::run(&GaitParams::run()).unwrap();
+    let (w, j) = (dir.join("walk.bvh"), dir.join("jog.bvh"));
+    bvh::write_bvh(&w, &walk).unwrap();
+    bvh::write_bvh(&j, &jog).unwrap();
+    let out = dir.join("running.bvh");
+    let o = idrppo(&[
+        "transfer",
+        "--from",
+        w.to_str().unwrap(),
+        "--to",
+        j.to_str().unwrap(),
+        w.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let running = bvh::read_bvh(&out).unwrap();
+    // 33-frame walking cycles retimed to 21-frame running cycles.
+    let expected = walk.n_frames() as f64 * 21.0 / 33.0;
+    assert!(
+        (running.n_frames() as f64 - expected).abs() <= 3.0,
+        "{} frames, expected about {expected:.0}",
+        running.n_frames()
+    );
+    let o = idrppo(&[
+        "transfer",
+        "--from",
+        w.to_str().unwrap(),
+        "--to",
+        j.to_str().unwrap(),
+        "--keep-timing",
+        w.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(bvh::read_bvh(&out).unwrap().n_frames(), walk.n_frames());
+}
+
+#[test]
+fn real_files_fill_and_transfer() {
+    let Some(cmu) = shared_mocap() else { return };
+    let dir = scratch("real_fill");
+    let asf = cmu.join("35/35.asf");
+    let s = asf.to_str().unwrap();
+    let take = cmu.join("35/derived-30fps/35_02.30fps.amc");
+    let out = dir.join("35_02.filled.amc");
+    let o = idrppo(&[
+        "fill",
+        "--skeleton",
+        s,
+        "--fps",
+        "30",
+        take.to_str().unwrap(),
+        "--missing",
+        "40..70",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = idrppo(&[
+        "score",
+        "--skeleton",
+        s,
+        "--fps",
+        "30",
+        take.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--frames",
+        "40..70",
+    ]);
+    let mean: f64 = stdout(&r)
+        .lines()
+        .find(|l| l.starts_with("mean"))
+        .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        .unwrap();
+    assert!(mean < 60.0, "a 1-s gap of a real walk: {mean} mm");
+    let jog = cmu.join("35/derived-30fps/35_19.30fps.amc");
+    let running = dir.join("35_03.running.bvh");
+    let o = idrppo(&[
+        "transfer",
+        "--skeleton",
+        s,
+        "--fps",
+        "30",
+        "--from",
+        take.to_str().unwrap(),
+        "--to",
+        jog.to_str().unwrap(),
+        cmu.join("35/derived-30fps/35_03.30fps.amc").to_str().unwrap(),
+        "--out",
+        running.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        bvh::read_bvh(&running).unwrap().n_frames() < 107,
+        "retimed to the jog's shorter cycles"
+    );
+    // A 120-fps BVH of another person fills too (working rate 30 fps).
+    let bvh16 = cmu.join("16/16_15.bvh");
+    let out16 = dir.join("16_15.filled.bvh");
+    let o = idrppo(&[
+        "fill",
+        bvh16.to_str().unwrap(),
+        "--missing",
+        "200..260",
+        "--out",
+        out16.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
