@@ -114,6 +114,36 @@ pub enum Error {
     /// Serialisation of a model failed.
     #[error("serialisation failed: {0}")]
     Serde(String),
+    /// A capture's channels differ from those a model was fitted on.
+    #[error("{what}: the capture's channels differ from the model's: missing {missing:?}, extra {extra:?} (apply the model to captures of the skeleton it was fitted on, or fit it on this one)")]
+    ChannelMismatch {
+        /// What was being applied.
+        what: &'static str,
+        /// Channels the model needs that the capture lacks.
+        missing: Vec<String>,
+        /// Channels of the capture the model does not know.
+        extra: Vec<String>,
+    },
+    /// A dense fit larger than the frame budget was refused before it started.
+    #[error("{what}: a dense fit on {frames} frames exceeds the budget of {budget} frames; {fix}")]
+    TooLarge {
+        /// Which fit.
+        what: String,
+        /// Frames the fit would use.
+        frames: usize,
+        /// The budget.
+        budget: usize,
+        /// What to do instead.
+        fix: &'static str,
+    },
+    /// A clip has no complete gait cycle.
+    #[error("{clip}: no complete gait cycle found ({found} foot contacts; a cycle needs two contacts of the same foot): give a longer clip of steady walking or running")]
+    NoGaitCycle {
+        /// Which clip (for instance `type I clip 2`).
+        clip: String,
+        /// Contacts found.
+        found: usize,
+    },
     /// A NaN or infinite value given as motion data: a `Motion` holds finite values only.
     #[error("non-finite value {value} in {what} at frame {frame}, channel `{channel}`: a Motion holds finite values only (mark missing values NaN and use Motion::with_data_and_missing or a read_*_with_missing reader)")]
     NonFiniteMotion {

@@ -72,6 +72,7 @@
 pub mod error;
 pub use error::{Error, Result};
 pub mod eval;
+pub mod fill;
 pub mod gidrm;
 pub mod idrppo;
 pub mod kernel;
@@ -84,6 +85,7 @@ pub mod plot;
 pub mod projection;
 pub mod rbf;
 pub mod shared;
+pub mod transfer;
 
 pub use gidrm::{Gidrm, GidrmModel, TrainingSet};
 pub use idrppo::{Idrppo, Model};
