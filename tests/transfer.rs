@@ -4,7 +4,6 @@
 
 mod common;
 
-use idrppo::motion::cycles::{find_contacts, ContactParams, Side};
 use idrppo::motion::generate::{run, walk, GaitParams};
 use idrppo::motion::{amc, asf, Motion};
 use idrppo::transfer::{Pairing, Timing, Transfer, TransferModel};
@@ -33,11 +32,21 @@ fn clips() -> (Motion, Motion, Motion) {
     (w, w2, r)
 }
 
-/// Mean frames per cycle of a motion's left-foot contacts.
+/// Frames per cycle of a motion: the lag (8..60 frames, refined by a parabola) at which
+/// the left hip's flexion best repeats itself. Independent of the contact rule, which
+/// a small slide of the stance foot can fool.
 fn frames_per_cycle(m: &Motion) -> f64 {
-    let c = find_contacts(m, Side::Left, &ContactParams::default()).unwrap();
-    assert!(c.len() >= 2, "no cycle in the output: contacts {c:?}");
-    (c[c.len() - 1] - c[0]) / (c.len() - 1) as f64
+    let c = m.channel_index("lfemur.rx").unwrap();
+    let x = m.data().column(c).to_owned();
+    let x = &x - x.mean().unwrap();
+    let n = x.len();
+    let corr = |lag: usize| -> f64 {
+        let (a, b) = (x.slice(ndarray::s![..n - lag]), x.slice(ndarray::s![lag..]));
+        a.dot(&b) / (a.dot(&a) * b.dot(&b)).sqrt()
+    };
+    let best = (8..60.min(n / 2)).max_by(|&a, &b| corr(a).total_cmp(&corr(b))).unwrap();
+    let (l, c0, r) = (corr(best - 1), corr(best), corr(best + 1));
+    best as f64 + 0.5 * (l - r) / (l - 2.0 * c0 + r)
 }
 
 fn forward_distance(m: &Motion) -> f64 {
@@ -144,4 +153,41 @@ fn real_walk_to_jog_on_cmu_35() {
     // The jog runs faster than the walk it came from.
     let speed = |m: &Motion| forward_distance(m) * m.fps() / (m.n_frames() - 1) as f64;
     assert!(speed(&out) > 1.3 * speed(&test_walk), "{} vs {}", speed(&out), speed(&test_walk));
+}
+
+#[test]
+fn the_running_root_follows_the_input_direction() {
+    let (w, w2, r) = clips();
+    let model = quick().learn(std::slice::from_ref(&w), std::slice::from_ref(&r)).unwrap();
+    // The test walk turned by 90 degrees: it travels along +X.
+    let (tx, tz, ry) = (
+        w2.channel_index("root.TX").unwrap(),
+        w2.channel_index("root.TZ").unwrap(),
+        w2.channel_index("root.RY").unwrap(),
+    );
+    let mut d = w2.data().to_owned();
+    for t in 0..d.nrows() {
+        let (x, z) = (d[[t, tx]], d[[t, tz]]);
+        d[[t, tx]] = z;
+        d[[t, tz]] = -x;
+        d[[t, ry]] += 90.0;
+    }
+    let turned = w2.with_data(d).unwrap();
+    let out = model.apply(&turned).unwrap();
+    let o = out.data();
+    let n = out.n_frames() - 1;
+    let (dx, dz) = (o[[n, tx]] - o[[0, tx]], o[[n, tz]] - o[[0, tz]]);
+    assert!(dx > 0.0 && dz.abs() < 0.1 * dx, "output travels ({dx:.1}, {dz:.1})");
+    // It faces the input's heading: the mean yaw turned with the input.
+    let mean = |m: &Motion| m.data().column(ry).mean().unwrap();
+    let plain = model.apply(&w2).unwrap();
+    assert!((mean(&out) - mean(&plain) - 90.0).abs() < 5.0, "{} {}", mean(&out), mean(&plain));
+    // And the pose does not depend on the direction (at the input's timing, which does
+    // not depend on the contacts found).
+    let input_timing = model.with_timing(Timing::Input);
+    let (a, b) = (input_timing.apply(&turned).unwrap(), input_timing.apply(&w2).unwrap());
+    let femur = w2.channel_index("lfemur.rx").unwrap();
+    for (a, b) in a.data().column(femur).iter().zip(b.data().column(femur)) {
+        assert!((a - b).abs() < 1.0, "{a} vs {b}");
+    }
 }

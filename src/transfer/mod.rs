@@ -372,11 +372,20 @@ impl TransferModel {
         })?;
         let mut data = motion.data().to_owned();
         unwrap_angles(&mut data, &motion.rotation_channels())?;
-        let x = data.select(ndarray::Axis(1), &cols);
-        let y = map_poses(&self.model, x.view())?;
         let n = motion.n_frames();
         let in_cycle = retime::cycle_seconds(motion, Side::Left, &ContactParams::default())
             .unwrap_or(self.report.type1_cycle_seconds);
+        let half = 0.5 * in_cycle * motion.fps();
+        // The model sees the yaw's swing about its running mean (as it was trained on
+        // each cycle's yaw about its mean), so the transfer holds in any direction.
+        let r_in = RootColumns::of(motion);
+        let heading = r_in.and_then(|r| r.yaw).map(|yi| {
+            let h = retime::running_mean(data.column(yi), half);
+            data.column_mut(yi).zip_mut_with(&h, |v, m| *v -= m);
+            h
+        });
+        let x = data.select(ndarray::Axis(1), &cols);
+        let y = map_poses(&self.model, x.view())?;
         let times: Vec<f64> = match self.timing {
             Timing::TypeII => retime::retimed_times(n, self.report.type2_cycle_seconds / in_cycle),
             Timing::Input => (0..n).map(|t| t as f64).collect(),
@@ -389,53 +398,39 @@ impl TransferModel {
         for (k, &c) in self.type2_channels.kept().iter().enumerate() {
             out.column_mut(c).assign(&y.column(k));
         }
-        if let (Some(r_in), Some(r_out)) = (RootColumns::of(motion), RootColumns::of(template)) {
-            self.root_path(motion, &data, &times, in_cycle, r_in, r_out, &mut out)?;
+        if let (Some(r_in), Some(r_out)) = (r_in, RootColumns::of(template)) {
+            let velocity = y.slice(ndarray::s![.., self.type2_channels.len()..]);
+            let path = match self.timing {
+                Timing::TypeII => retime::running_path(motion, r_in, &times, half, velocity),
+                Timing::Input => {
+                    times.iter().map(|&t| pairing::root_xz(motion, r_in.tx, r_in.tz, t)).collect()
+                }
+            };
+            self.root_path(&path, heading, &times, r_out, &mut out)?;
         }
         wrap_angles(&mut out, &template.rotation_channels())?;
         template.with_data(out)?.with_fps(motion.fps())
     }
 
-    /// The output root: running along the input's direction (or the input's own path
-    /// with [`Timing::Input`]), facing the input's heading plus the model's yaw swing.
-    #[allow(clippy::too_many_arguments)]
+    /// Write the output root: the horizontal `path`, and the yaw facing the input's
+    /// heading (the running mean of its yaw) plus the model's yaw swing.
     fn root_path(
         &self,
-        motion: &Motion,
-        unwrapped: &Array2<f64>,
+        path: &[(f64, f64)],
+        heading: Option<ndarray::Array1<f64>>,
         times: &[f64],
-        in_cycle: f64,
-        r_in: RootColumns,
         r_out: RootColumns,
         out: &mut Array2<f64>,
     ) -> Result<()> {
-        let path = match self.timing {
-            Timing::TypeII => retime::running_path(
-                motion,
-                r_in,
-                times,
-                0.5 * in_cycle * motion.fps(),
-                self.report.type2_speed,
-            ),
-            Timing::Input => {
-                times.iter().map(|&t| pairing::root_xz(motion, r_in.tx, r_in.tz, t)).collect()
-            }
-        };
         for (k, p) in path.iter().enumerate() {
             out[[k, r_out.tx]] = p.0;
             out[[k, r_out.tz]] = p.1;
         }
-        if let (Some(yi), Some(yo)) = (r_in.yaw, r_out.yaw) {
-            let heading =
-                sample_at(unwrapped.slice(ndarray::s![.., yi..yi + 1]), times, Interp::Linear)?;
-            let swing = out.column(yo).to_owned();
-            let m = if self.type2_channels.kept().contains(&yo) {
-                mean(&swing.to_vec())
-            } else {
-                swing[0]
-            };
+        if let (Some(h), Some(yo)) = (heading, r_out.yaw) {
+            let h = sample_at(h.insert_axis(ndarray::Axis(1)).view(), times, Interp::Linear)?;
+            let modelled = self.type2_channels.kept().contains(&yo);
             for k in 0..out.nrows() {
-                out[[k, yo]] = heading[[k, 0]] + swing[k] - m;
+                out[[k, yo]] = h[[k, 0]] + if modelled { out[[k, yo]] } else { 0.0 };
             }
         }
         Ok(())

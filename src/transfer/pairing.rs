@@ -4,7 +4,9 @@ use ndarray::{concatenate, Array2, Axis};
 
 use crate::fill::root::RootColumns;
 use crate::fill::ChannelSelection;
-use crate::motion::cycles::{cut_cycles, find_contacts, trim_frozen_end, ContactParams, Side};
+use crate::motion::cycles::{
+    cut_cycles, find_contacts, trim_frozen_end, ContactParams, Cycle, Side,
+};
 use crate::motion::prepare::Interp;
 use crate::motion::Motion;
 use crate::{Error, Result};
@@ -37,7 +39,40 @@ pub(crate) struct Cycles {
     /// Root horizontal speed over each cycle (file units per second), when the clip has
     /// a root translation.
     pub speed: Vec<f64>,
+    /// Per frame of each cycle, the root's horizontal velocity (file units per second)
+    /// along and across the cycle's direction of travel (zero without a root).
+    pub velocity: Vec<Array2<f64>>,
     pub per_clip: Vec<usize>,
+}
+
+/// The unit vector across a direction of travel, used both ways (learning and
+/// applying), so the side of a sideways velocity is kept.
+pub(crate) fn across(d: (f64, f64)) -> (f64, f64) {
+    (d.1, -d.0)
+}
+
+/// The cycle's root velocity along and across its travel, per resampled frame.
+fn cycle_velocity(clip: &Motion, cy: &Cycle, root: RootColumns) -> (f64, Array2<f64>) {
+    let n = cy.data.nrows();
+    let seconds = cy.length() / clip.fps();
+    let p = |j: usize| {
+        if j < n {
+            (cy.data[[j, root.tx]], cy.data[[j, root.tz]])
+        } else {
+            root_xz(clip, root.tx, root.tz, cy.end)
+        }
+    };
+    let (a, b) = (p(0), p(n));
+    let dist = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+    let dir = if dist > 1e-12 { ((b.0 - a.0) / dist, (b.1 - a.1) / dist) } else { (0.0, 1.0) };
+    let side = across(dir);
+    let rate = n as f64 / seconds;
+    let v = Array2::from_shape_fn((n, 2), |(j, k)| {
+        let (dx, dz) = ((p(j + 1).0 - p(j).0) * rate, (p(j + 1).1 - p(j).1) * rate);
+        let axis = if k == 0 { dir } else { side };
+        dx * axis.0 + dz * axis.1
+    });
+    (dist / seconds, v)
 }
 
 /// The root horizontal position (file units) of `motion` at fractional frame `t`.
@@ -62,7 +97,8 @@ pub(crate) fn cycles_of(
     side: Side,
     contacts: &ContactParams,
 ) -> Result<Cycles> {
-    let mut out = Cycles { data: vec![], seconds: vec![], speed: vec![], per_clip: vec![] };
+    let mut out =
+        Cycles { data: vec![], seconds: vec![], speed: vec![], velocity: vec![], per_clip: vec![] };
     for (k, clip) in clips.iter().enumerate() {
         let keep = trim_frozen_end(clip.data(), 1e-9);
         let clip = clip.frames(0, keep)?;
@@ -74,14 +110,18 @@ pub(crate) fn cycles_of(
         let root = RootColumns::of(&clip);
         for cy in &cyc {
             let seconds = cy.length() / clip.fps();
-            let speed = root.map_or(0.0, |r| {
-                let (a, b) =
-                    (root_xz(&clip, r.tx, r.tz, cy.start), root_xz(&clip, r.tx, r.tz, cy.end));
-                ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt() / seconds
-            });
-            out.data.push(cy.data.clone());
+            let (speed, velocity) =
+                root.map_or((0.0, Array2::zeros((n, 2))), |r| cycle_velocity(&clip, cy, r));
+            let mut data = cy.data.clone();
+            // Each cycle's yaw about its mean: the heading is not the type's business.
+            if let Some(y) = root.and_then(|r| r.yaw) {
+                let m = data.column(y).sum() / data.nrows() as f64;
+                data.column_mut(y).mapv_inplace(|v| v - m);
+            }
+            out.data.push(data);
             out.seconds.push(seconds);
             out.speed.push(speed);
+            out.velocity.push(velocity);
         }
         out.per_clip.push(cyc.len());
     }
@@ -110,8 +150,18 @@ pub(crate) fn stack(
 ) -> Result<(Array2<f64>, Vec<usize>, Array2<f64>)> {
     let a: Vec<Array2<f64>> =
         pairs.iter().map(|&(i, _)| c1.data[i].select(Axis(1), ch1.kept())).collect();
-    let b: Vec<Array2<f64>> =
-        pairs.iter().map(|&(_, j)| c2.data[j].select(Axis(1), ch2.kept())).collect();
+    let b: Vec<Array2<f64>> = pairs
+        .iter()
+        .map(|&(_, j)| {
+            let poses = c2.data[j].select(Axis(1), ch2.kept());
+            concatenate(Axis(1), &[poses.view(), c2.velocity[j].view()])
+        })
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| Error::Shape {
+            what: "type II cycles",
+            expected: "one row of velocity per frame".into(),
+            got: e.to_string(),
+        })?;
     let starts = a.iter().scan(0, |s, m| Some(std::mem::replace(s, *s + m.nrows()))).collect();
     let shape = |e: ndarray::ShapeError| Error::Shape {
         what: "stacked cycles",
