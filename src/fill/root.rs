@@ -17,7 +17,7 @@ pub enum RootPath {
     /// modelled with the pose (two extra channels); across a gap it is integrated from the
     /// frame before and the drift is corrected linearly so the path lands on the frame
     /// after. The default: on real CMU walks it gives the lower absolute joint error at
-    /// every gap length measured, with the root's own path about half as far off
+    /// every gap length measured, with the root's own path 35-50 % closer to the truth
     /// (`examples/root_path.rs`).
     #[default]
     ModelVelocity,
@@ -63,9 +63,11 @@ fn rotate(x: f64, z: f64, deg: f64) -> (f64, f64) {
 }
 
 /// Heading-relative horizontal velocity per frame (frames x 2): frame t holds the
-/// displacement from t - 1 to t, rotated by minus the heading at t. Frames where t or
-/// t - 1 is missing (and frame 0) get the linear interpolation of the valid ones, so
-/// no value depends on a missing frame.
+/// central difference (p[t + 1] − p[t − 1]) / 2, rotated by minus the heading at t (the
+/// central difference measured lower errors on real gaps than the backward one: less
+/// noise for the model). Frames where t − 1, t or t + 1 is missing (and the first and
+/// last frames) get the linear interpolation of the valid ones, so no value depends on
+/// a missing frame.
 pub(crate) fn heading_velocity(
     pos: ArrayView2<'_, f64>,
     heading: &[f64],
@@ -74,10 +76,13 @@ pub(crate) fn heading_velocity(
     let n = pos.nrows();
     let mut v = Array2::<f64>::zeros((n, 2));
     let mut invalid = vec![true; n];
-    for t in 1..n {
-        if !missing[t] && !missing[t - 1] {
-            let (x, z) =
-                rotate(pos[[t, 0]] - pos[[t - 1, 0]], pos[[t, 1]] - pos[[t - 1, 1]], -heading[t]);
+    for t in 1..n.saturating_sub(1) {
+        if !missing[t] && !missing[t - 1] && !missing[t + 1] {
+            let (x, z) = rotate(
+                0.5 * (pos[[t + 1, 0]] - pos[[t - 1, 0]]),
+                0.5 * (pos[[t + 1, 1]] - pos[[t - 1, 1]]),
+                -heading[t],
+            );
             v[[t, 0]] = x;
             v[[t, 1]] = z;
             invalid[t] = false;
@@ -137,29 +142,55 @@ pub(crate) fn integrate_gaps(
 mod tests {
     use super::*;
 
-    #[test]
-    fn velocity_integrates_back_to_a_turning_path() {
-        // A path turning at constant rate, heading along the motion.
-        let n = 40;
-        let heading: Vec<f64> = (0..n).map(|t| 2.0 * t as f64).collect();
-        let mut pos = Array2::<f64>::zeros((n, 2));
-        for t in 1..n {
-            let (dx, dz) = rotate(0.0, 3.0, heading[t]);
+    /// A path of `n` frames stepping `step` along the heading of each frame.
+    fn path(heading: &[f64], step: f64) -> Array2<f64> {
+        let mut pos = Array2::<f64>::zeros((heading.len(), 2));
+        for t in 1..heading.len() {
+            let (dx, dz) = rotate(0.0, step, heading[t]);
             pos[[t, 0]] = pos[[t - 1, 0]] + dx;
             pos[[t, 1]] = pos[[t - 1, 1]] + dz;
         }
-        let missing: Vec<bool> = (0..n).map(|t| (15..25).contains(&t)).collect();
+        pos
+    }
+
+    fn refill(pos: &Array2<f64>, heading: &[f64], missing: &[bool]) -> Array2<f64> {
+        let v = heading_velocity(pos.view(), heading, missing).unwrap();
+        let mut filled = pos.clone();
+        for (t, &m) in missing.iter().enumerate() {
+            if m {
+                filled.row_mut(t).fill(0.0);
+            }
+        }
+        integrate_gaps(&mut filled, v.view(), heading, missing);
+        filled
+    }
+
+    #[test]
+    fn velocity_integrates_back_to_a_straight_path_in_any_heading() {
+        let heading = vec![30.0; 40];
+        let pos = path(&heading, 3.0);
+        let missing: Vec<bool> = (0..40).map(|t| (15..25).contains(&t)).collect();
         let v = heading_velocity(pos.view(), &heading, &missing).unwrap();
-        // The velocity is constant in the heading frame; the placeholders interpolate it.
-        for t in 1..n {
+        for t in 1..39 {
             assert!((v[[t, 1]] - 3.0).abs() < 1e-9 && v[[t, 0]].abs() < 1e-9, "t={t}");
         }
-        let mut filled = pos.clone();
-        filled.slice_mut(ndarray::s![15..25, ..]).fill(0.0);
-        integrate_gaps(&mut filled, v.view(), &heading, &missing);
-        for t in 0..n {
-            for c in 0..2 {
-                assert!((filled[[t, c]] - pos[[t, c]]).abs() < 1e-9, "t={t}");
+        let filled = refill(&pos, &heading, &missing);
+        assert!(filled.abs_diff_eq(&pos, 1e-9));
+    }
+
+    #[test]
+    fn a_turning_path_lands_on_the_far_side_of_the_gap() {
+        let heading: Vec<f64> = (0..40).map(|t| 2.0 * t as f64).collect();
+        let pos = path(&heading, 3.0);
+        let missing: Vec<bool> = (0..40).map(|t| (15..25).contains(&t)).collect();
+        let filled = refill(&pos, &heading, &missing);
+        for t in 0..40 {
+            let e = ((filled[[t, 0]] - pos[[t, 0]]).powi(2)
+                + (filled[[t, 1]] - pos[[t, 1]]).powi(2))
+            .sqrt();
+            assert!(e < 0.2, "t={t}: {e}");
+            if !missing[t] {
+                assert!(filled.row(t) == pos.row(t));
             }
         }
     }
