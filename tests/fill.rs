@@ -237,3 +237,14 @@ fn channel_selection_checks_rows_names_and_captures() {
         other => panic!("expected ChannelMismatch, got {other:?}"),
     }
 }
+
+#[test]
+fn a_bvh_capture_has_its_root_path_filled_too() {
+    let m = idrppo::motion::bvh::acclaim_to_bvh(&generated_walk(3, 30.0)).unwrap();
+    let gaps = Gaps::single(m.n_frames(), 40..60).unwrap();
+    let out = filler(quick_model(), RootPath::ModelVelocity).fill(&m, &gaps).unwrap();
+    assert_observed_identical(&m, &out.motion, &gaps);
+    assert_eq!(out.report.root_path, Some(RootPath::ModelVelocity), "{:?}", m.channel_names());
+    let lin = filler(FillMethod::Linear, RootPath::Interpolate).fill(&m, &gaps).unwrap();
+    assert!(gap_error(&out.motion, &m, 40..60) < gap_error(&lin.motion, &m, 40..60));
+}
