@@ -9,6 +9,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use idrppo::gidrm::{whitened_pca, Gidrm, Start, TrainingSet};
 use idrppo::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings};
+use idrppo::Iterations;
 use ndarray::{Array1, Array2, Axis};
 
 /// A smooth periodic motion: D channels of phase-shifted harmonics (about 33 frames a cycle).
@@ -74,13 +75,18 @@ fn reference_data() -> (Array2<f64>, Option<Array2<f64>>) {
 fn bench_fit(c: &mut Criterion) {
     let (y, x0) = reference_data();
     let data = TrainingSet::new(y);
-    let gidrm = Gidrm::builder().iterations(100, 10).tolerance(0.0).build().unwrap();
+    let gidrm =
+        Gidrm::builder().iterations(Iterations::new(100, 10)).tolerance(0.0).build().unwrap();
     let mut group = c.benchmark_group("reference_fit");
     group.sample_size(10);
     group.bench_function("100x10/N130_D50_q3", |b| {
         b.iter(|| {
             let m = gidrm
-                .fit_with(&data, Start { latent: x0.clone(), hyper: None }, &mut |_| {})
+                .fit_with(
+                    &data,
+                    Start { latent: x0.clone(), hyper: None },
+                    &mut idrppo::observer::Silent,
+                )
                 .unwrap();
             black_box(m.objective())
         })

@@ -8,6 +8,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use idrppo::eval::ModelChannels;
+use idrppo::idrppo::GapPlacement;
 use idrppo::motion::generate::{walk_run_pair, GaitParams};
 use idrppo::{Idrppo, TrainingSet};
 
@@ -22,12 +23,13 @@ fn bench_pipeline(c: &mut Criterion) {
     let data = TrainingSet::new(y1).with_missing(missing);
     let mut group = c.benchmark_group("pipeline");
     group.sample_size(10);
-    for (name, projection) in
-        [("idrppo/N132_gap30_paired", true), ("idrnppo/N132_gap30_paired", false)]
-    {
-        let cfg = Idrppo::builder().projection(projection).build().unwrap();
+    for (name, placement) in [
+        ("idrppo/N132_gap30_paired", GapPlacement::default()),
+        ("idrnppo/N132_gap30_paired", GapPlacement::None),
+    ] {
+        let cfg = Idrppo::builder().gap_placement(placement).build().unwrap();
         group.bench_function(name, |b| {
-            b.iter(|| black_box(cfg.fit(&data, Some(y2.view())).unwrap().report().total_seconds))
+            b.iter(|| black_box(cfg.fit(&data, Some(y2.view())).unwrap().predict().len()))
         });
     }
     group.finish();

@@ -3,7 +3,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use idrppo::projection::{project_gaps, ProjectionParams};
+use idrppo::projection::Projection;
 use ndarray::Array2;
 
 fn bench_projection(c: &mut Criterion) {
@@ -19,10 +19,16 @@ fn bench_projection(c: &mut Criterion) {
             *v = true;
         }
         // tolerance 0: always run all S21 = 100 iterations.
-        let params = ProjectionParams { iterations: 100, offset: 0.5, tolerance: 0.0, step: 0.25 };
+        let params = Projection::builder()
+            .iterations(100)
+            .offset(0.5)
+            .tolerance(0.0)
+            .step(0.25)
+            .build()
+            .unwrap();
         group.bench_with_input(BenchmarkId::new("s21_100", m), &m, |b, _| {
             b.iter(|| {
-                project_gaps(black_box(latent.view()), black_box(&missing), &[], &params).unwrap()
+                params.project_gaps(black_box(latent.view()), black_box(&missing), &[0]).unwrap()
             })
         });
     }

@@ -4,7 +4,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use idrppo::rbf::{RbfParams, Width};
+use idrppo::rbf::{Rbf, Width};
 use ndarray::Array2;
 
 /// Smooth gait-like synthetic data: N frames of a D-channel sinusoid mixture and
@@ -27,12 +27,12 @@ fn bench_fit(c: &mut Criterion) {
     for &n in &[130usize, 500] {
         let (y, x) = data(n, 50, 3);
         // epsilon = 0: select up to the cap (all N candidates), the worst case.
-        let params_all = RbfParams::new().epsilon(0.0);
+        let params_all = Rbf::builder().epsilon(0.0).build().unwrap();
         // A realistic tolerance.
-        let params_eps = RbfParams::new().epsilon(1e-6);
+        let params_eps = Rbf::builder().epsilon(1e-6).build().unwrap();
         // A narrow width (b = 0.5, about 1/30 of the median rule): Phi is well
         // conditioned, so all N centres are selected: the full O(N^2 Nk) loop.
-        let params_narrow = RbfParams::new().epsilon(0.0).width(Width::Fixed(0.5));
+        let params_narrow = Rbf::builder().epsilon(0.0).width(Width::Fixed(0.5)).build().unwrap();
         for (name, p) in [
             ("all_centres", &params_all),
             ("eps_1e-6", &params_eps),
@@ -44,8 +44,8 @@ fn bench_fit(c: &mut Criterion) {
                 net.n_centres(),
                 net.bias().is_some(),
                 net.width(),
-                net.training_mse(),
-                net.stop_reason()
+                net.selection().unwrap().training_mse,
+                net.selection().unwrap().stop_reason
             );
         }
         group.bench_with_input(BenchmarkId::new("all_centres", n), &n, |b, _| {

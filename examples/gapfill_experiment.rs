@@ -29,7 +29,8 @@ use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{self, GaitParams, SplitMix64};
 use idrppo::motion::{amc, asf, Motion};
 use idrppo::plot;
-use idrppo::{Idrppo, TrainingSet};
+use idrppo::Iterations;
+use idrppo::{Gidrm, Idrppo, TrainingSet};
 use ndarray::{s, Array2, Axis};
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
@@ -49,80 +50,63 @@ struct Learned {
 fn learned_methods(s1: usize, s3: usize) -> Res<Vec<Learned>> {
     let base = || {
         Idrppo::builder()
-            .step1_iterations(s1, 10)
-            .step3_iterations(s3, 10)
-            .dynamics_weight(DynamicsWeight::Balanced)
+            .latent_learning(Iterations::new(s1, 10))
+            .refit(Iterations::new(s3, 10))
+            .gidrm(
+                Gidrm::builder().dynamics_weight(DynamicsWeight::Balanced).build().expect("valid"),
+            )
+    };
+    let bridge = |iterations, boundary_correction| GapPlacement::ObservedBridge {
+        iterations,
+        boundary_correction,
     };
     Ok(vec![
         Learned {
             key: "idrnppo",
             label: "IDRNPPO (no projection)",
-            config: base().projection(false).build()?,
+            config: base().gap_placement(GapPlacement::None).build()?,
             extra: false,
         },
         Learned {
             key: "idrppo",
             label: "IDRPPO (paper, projection)",
-            config: base().projection(true).build()?,
-            extra: false,
-        },
-        Learned {
-            key: "bridge",
-            label: "IDRPPO + dynamics bridge",
-            config: base().gap_placement(GapPlacement::DynamicsBridge).build()?,
+            config: base().build()?,
             extra: false,
         },
         Learned {
             key: "obs-bridge",
             label: "observed-only dynamics bridge",
-            config: base().gap_placement(GapPlacement::ObservedBridge).build()?,
+            config: base().gap_placement(bridge(0, false)).build()?,
             extra: false,
         },
         Learned {
             key: "obs-bridge-bc",
             label: "observed bridge + boundary correction",
-            config: base()
-                .gap_placement(GapPlacement::ObservedBridge)
-                .boundary_correction(true)
-                .build()?,
+            config: base().gap_placement(bridge(0, true)).build()?,
             extra: false,
         },
         Learned {
             key: "obs-bridge-opt-bc",
             label: "observed bridge, optimised + boundary corr.",
-            config: base()
-                .gap_placement(GapPlacement::ObservedBridge)
-                .bridge_iterations(50)
-                .boundary_correction(true)
-                .build()?,
+            config: base().gap_placement(bridge(50, true)).build()?,
             extra: false,
         },
         Learned {
             key: "obs-bridge-seg-bc",
             label: "observed bridge + other trial + boundary corr.",
-            config: base()
-                .gap_placement(GapPlacement::ObservedBridge)
-                .refit_moves_missing(false)
-                .boundary_correction(true)
-                .build()?,
+            config: base().gap_placement(bridge(0, true)).refit_moves_missing(false).build()?,
             extra: true,
         },
         Learned {
             key: "obs-bridge-fix",
             label: "observed bridge, refit holds gap",
-            config: base()
-                .gap_placement(GapPlacement::ObservedBridge)
-                .refit_moves_missing(false)
-                .build()?,
+            config: base().gap_placement(bridge(0, false)).refit_moves_missing(false).build()?,
             extra: false,
         },
         Learned {
             key: "obs-bridge-seg",
             label: "observed bridge + other trial",
-            config: base()
-                .gap_placement(GapPlacement::ObservedBridge)
-                .refit_moves_missing(false)
-                .build()?,
+            config: base().gap_placement(bridge(0, false)).refit_moves_missing(false).build()?,
             extra: true,
         },
     ])

@@ -11,7 +11,9 @@
 use std::time::Instant;
 
 use idrppo::gidrm::{Gidrm, Start, TrainingSet};
+use idrppo::observer::Progress;
 use idrppo::shared::{read_csv_matrix, shared_path};
+use idrppo::Iterations;
 
 /// The original GPDM code's final objective for this fit (reference README).
 const ORIGINAL_FINAL: f64 = -3617.388;
@@ -30,32 +32,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         idrppo::linalg::backend_name()
     );
     let (outer, inner) = (100, 10);
-    let gidrm = Gidrm::builder().iterations(outer, inner).tolerance(0.0).build()?;
+    let gidrm =
+        Gidrm::builder().iterations(Iterations::new(outer, inner)).tolerance(0.0).build()?;
     let clock = Instant::now();
-    let mut reached: Option<(usize, f64, usize)> = None;
+    let mut reached: Option<(usize, f64)> = None;
     let model = gidrm.fit_with(
         &TrainingSet::new(y),
         Start { latent: Some(x0), hyper: None },
-        &mut |p| {
+        &mut |p: &Progress| {
             if reached.is_none() && p.objective <= ORIGINAL_FINAL {
-                reached = Some((p.outer + 1, p.elapsed.as_secs_f64(), p.evaluations));
+                reached = Some((p.iteration + 1, clock.elapsed().as_secs_f64()));
             }
-            if p.outer % 10 == 9 || p.outer == 0 {
+            if p.iteration % 10 == 9 || p.iteration == 0 {
                 println!(
-                    "outer {:3}: L = {:12.4}  |g| = {:10.4}  evaluations = {:5}  {:7.3} s",
-                    p.outer + 1,
+                    "outer {:3}: L = {:12.4}  {:7.3} s",
+                    p.iteration + 1,
                     p.objective,
-                    p.gradient_norm,
-                    p.evaluations,
-                    p.elapsed.as_secs_f64()
+                    clock.elapsed().as_secs_f64()
                 );
             }
         },
     )?;
     let secs = clock.elapsed().as_secs_f64();
     match reached {
-        Some((outer, t, evals)) => println!(
-            "the original's final objective {ORIGINAL_FINAL} was reached at outer iteration {outer}, after {t:.3} s and {evals} evaluations"
+        Some((outer, t)) => println!(
+            "the original's final objective {ORIGINAL_FINAL} was reached at outer iteration {outer}, after {t:.3} s"
         ),
         None => println!("the original's final objective {ORIGINAL_FINAL} was not reached"),
     }

@@ -115,7 +115,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let run_joints = joint_positions_mm(&run_motion)?;
         let run_err = mean_joint_error(run_joints.view(), truth_run.view(), None)?;
         let run_rr = mean_joint_error_root_relative(run_joints.view(), truth_run.view(), 0, None)?;
-        let r = model.report();
+        let r = model.report().expect("a fitted model has its report");
         println!(
             "{:<34} {:>9.1} {:>9.1} {:>7.2} {:>9.1} {:>9.1} | {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>7.3}",
             name,

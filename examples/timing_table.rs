@@ -19,6 +19,7 @@ use idrppo::idrppo::GapPlacement;
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk_run_pair, GaitParams};
 use idrppo::motion::{amc, asf, Motion};
+use idrppo::Iterations;
 use idrppo::{Idrppo, TrainingSet};
 use ndarray::s;
 
@@ -70,14 +71,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         [("defaults 50x10/20x10/20x10", 50, 20, 20), ("experiments 20x10/10x10/20x10", 20, 10, 20)]
     {
         for (name, placement) in [
-            ("IDRPPO (paper)", GapPlacement::Projection),
+            ("IDRPPO (paper)", GapPlacement::default()),
             ("IDRNPPO", GapPlacement::None),
-            ("observed bridge", GapPlacement::ObservedBridge),
+            (
+                "observed bridge",
+                GapPlacement::ObservedBridge { iterations: 0, boundary_correction: false },
+            ),
         ] {
             let cfg = Idrppo::builder()
-                .step1_iterations(s1, 10)
-                .step3_iterations(s3, 10)
-                .step4_iterations(s4, 10)
+                .latent_learning(Iterations::new(s1, 10))
+                .refit(Iterations::new(s3, 10))
+                .type2_mapping(Iterations::new(s4, 10))
                 .gap_placement(placement)
                 .build()?;
             let t = Instant::now();

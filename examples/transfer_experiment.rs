@@ -23,13 +23,13 @@ use idrppo::eval::{
     cadence, foot_contacts, mean_joint_error_root_relative, FootContact, KernelRidge,
     ModelChannels, NearestFrame, PcaRidge, PoseMap,
 };
-use idrppo::gidrm::ProjectionCost;
-use idrppo::idrppo::ProjectionStart;
+use idrppo::gidrm::LatentSearchCost;
+use idrppo::idrppo::SearchStart;
 use idrppo::motion::cycles::{self, ContactParams, Cycle, Side};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::prepare::Interp;
 use idrppo::motion::{amc, asf, Motion};
-use idrppo::{Idrppo, TrainingSet};
+use idrppo::{Idrppo, Iterations, TrainingSet};
 use ndarray::{Array2, ArrayView2, Axis};
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
@@ -123,9 +123,9 @@ fn main() -> Res<()> {
     let walk_ch = ModelChannels::of(&folds[0].2[0].motion, None, 1e-6, true);
     let jog_ch = ModelChannels::of(&folds[0].1.motion, None, 1e-6, true);
     let config = Idrppo::builder()
-        .step1_iterations(s1, 10)
-        .step3_iterations(s3, 10)
-        .step4_iterations(s4, 10)
+        .latent_learning(Iterations::new(s1, 10))
+        .refit(Iterations::new(s3, 10))
+        .type2_mapping(Iterations::new(s4, 10))
         .build()?;
     let feet_env = env_or("FEET", "ltoes,rtoes");
     let ankles: Vec<usize> = feet_env.split(',').filter_map(|n| skel.joint_index(n)).collect();
@@ -149,36 +149,32 @@ fn main() -> Res<()> {
 
     // Per method: per (fold, pair) mean error over the fold's test walk cycles.
     // The projected back-mappings (beyond the paper): name, cost, start.
-    let variants: [(&str, ProjectionCost, ProjectionStart); 6] = [
-        (
-            "IDRPPO, g + projection (weighted)",
-            ProjectionCost::Weighted,
-            ProjectionStart::BackMapping,
-        ),
+    let variants: [(&str, LatentSearchCost, SearchStart); 6] = [
+        ("IDRPPO, g + projection (weighted)", LatentSearchCost::Weighted, SearchStart::BackMapping),
         (
             "IDRPPO, projection (weighted) from best of g / nearest frame",
-            ProjectionCost::Weighted,
-            ProjectionStart::Best,
+            LatentSearchCost::Weighted,
+            SearchStart::Best,
         ),
         (
             "IDRPPO, projection (weighted) from nearest frame",
-            ProjectionCost::Weighted,
-            ProjectionStart::NearestFrame,
+            LatentSearchCost::Weighted,
+            SearchStart::NearestFrame,
         ),
         (
             "IDRPPO, g + likelihood projection",
-            ProjectionCost::Likelihood,
-            ProjectionStart::BackMapping,
+            LatentSearchCost::Likelihood,
+            SearchStart::BackMapping,
         ),
         (
             "IDRPPO, g + unweighted projection",
-            ProjectionCost::Unweighted,
-            ProjectionStart::BackMapping,
+            LatentSearchCost::Unweighted,
+            SearchStart::BackMapping,
         ),
         (
             "IDRPPO, unweighted projection from nearest frame",
-            ProjectionCost::Unweighted,
-            ProjectionStart::NearestFrame,
+            LatentSearchCost::Unweighted,
+            SearchStart::NearestFrame,
         ),
     ];
     let mut names: Vec<&str> = vec![
@@ -285,7 +281,7 @@ fn main() -> Res<()> {
                     let mi = 5 + vi;
                     let (f, c) = (&mut flights[mi], &mut cad[mi]);
                     let ev = evaluate(
-                        &|w| Ok(model.transfer_projected_with(w, proj_iters, cost, start)?),
+                        &|w| Ok(model.transfer_searched(w, proj_iters, cost, start)?),
                         Some((f, c)),
                     )?;
                     sub[mi].push((fi, ev));
@@ -346,7 +342,7 @@ fn main() -> Res<()> {
             for &(_, cost, start) in &variants {
                 let model = &model;
                 maps.push(Box::new(move |w| {
-                    Ok(model.transfer_projected_with(w, proj_iters, cost, start)?)
+                    Ok(model.transfer_searched(w, proj_iters, cost, start)?)
                 }));
             }
             let mut line = format!(

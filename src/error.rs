@@ -81,6 +81,12 @@ pub enum Error {
         /// What was non-finite.
         reason: String,
     },
+    /// A computation outside any iteration loop produced a non-finite value.
+    #[error("non-finite result: {what}")]
+    NonFiniteResult {
+        /// What became non-finite, and where.
+        what: String,
+    },
     /// The optimiser itself failed.
     #[error("optimiser failed at outer iteration {outer}: {message}")]
     Optimizer {
@@ -114,6 +120,52 @@ pub enum Error {
     /// Serialisation of a model failed.
     #[error("serialisation failed: {0}")]
     Serde(String),
+    /// A saved model is not well-formed JSON, or lacks a field or has one of the wrong type.
+    #[error("malformed model JSON at line {line}, column {column}: {message}")]
+    MalformedJson {
+        /// 1-based line of the problem.
+        line: usize,
+        /// 1-based column of the problem.
+        column: usize,
+        /// What the JSON reader found.
+        message: String,
+    },
+    /// A saved model is well-formed JSON but does not describe a usable model.
+    #[error("invalid saved model: {what}: {reason}")]
+    InvalidModel {
+        /// Which part of the model.
+        what: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A saved model of a format version this build does not read.
+    #[error("unsupported model format version {found}: this build reads version {supported}")]
+    UnsupportedFormat {
+        /// The version in the file.
+        found: u32,
+        /// The version this build reads and writes.
+        supported: u32,
+    },
+    /// A numerical routine (eigensolver, ...) failed to converge.
+    #[error("{what} did not converge")]
+    NoConvergence {
+        /// Which routine, on what.
+        what: &'static str,
+    },
+    /// An input that must not be empty was empty (no joints, no channels, ...).
+    #[error("{what} is empty")]
+    Empty {
+        /// Which input.
+        what: &'static str,
+    },
+    /// A figure could not be drawn or written.
+    #[error("plot {}: {message}", path.display())]
+    Plot {
+        /// The figure's path.
+        path: PathBuf,
+        /// What the plotting backend reported.
+        message: String,
+    },
 }
 
 /// `Result` with this crate's [`Error`].
@@ -124,6 +176,28 @@ pub(crate) fn check_finite(what: &'static str, a: ndarray::ArrayView2<'_, f64>) 
     for ((row, col), v) in a.indexed_iter() {
         if !v.is_finite() {
             return Err(Error::NonFinite { what, row, col });
+        }
+    }
+    Ok(())
+}
+
+/// Largest magnitude accepted in input data: beyond it squares and kernel sums overflow
+/// (1e150 squared is 1e300), so such a value is refused naming the input.
+pub(crate) const MAX_INPUT_MAGNITUDE: f64 = 1e150;
+
+/// Check that every value of an input matrix is finite and below [`MAX_INPUT_MAGNITUDE`]
+/// in magnitude (values beyond it overflow inside the fit).
+pub(crate) fn check_input(what: &'static str, a: ndarray::ArrayView2<'_, f64>) -> Result<()> {
+    for ((row, col), v) in a.indexed_iter() {
+        if !v.is_finite() {
+            return Err(Error::NonFinite { what, row, col });
+        }
+        if v.abs() > MAX_INPUT_MAGNITUDE {
+            return Err(Error::InvalidParameter {
+                name: what,
+                value: format!("{v:e} at row {row}, column {col}"),
+                reason: "input values beyond 1e150 in magnitude overflow the kernels; rescale the data (e.g. to mm or degrees)",
+            });
         }
     }
     Ok(())

@@ -179,6 +179,23 @@ impl ObservationKernel {
         })
     }
 
+    /// Cross-covariances k(x, b_j) of one point against the rows of `b` (no noise term).
+    pub fn cross_one(&self, x: ArrayView1<'_, f64>, b: ArrayView2<'_, f64>) -> Array1<f64> {
+        let half = -0.5 * self.inv_width;
+        Array1::from_iter(b.rows().into_iter().map(|bj| (half * sq_dist(x, bj)).exp()))
+    }
+
+    /// k(x, b) (no noise term) and its gradient in x: `-beta1 (x - b) k(x, b)`.
+    pub fn cross_one_gradient(
+        &self,
+        x: ArrayView1<'_, f64>,
+        b: ArrayView1<'_, f64>,
+    ) -> (f64, Array1<f64>) {
+        let k = (-0.5 * self.inv_width * sq_dist(x, b)).exp();
+        let grad = (&x - &b) * (-self.inv_width * k);
+        (k, grad)
+    }
+
     /// k(x, x) including the noise: 1 + 1/beta2.
     pub fn self_covariance(&self) -> f64 {
         1.0 + 1.0 / self.precision
@@ -234,9 +251,65 @@ impl DynamicsKernel {
     }
 }
 
+impl DynamicsKernel {
+    /// k(x, b) (no noise term) and its gradient in x:
+    /// `-alpha2 alpha1 e (x - b) + alpha3 b` with `e = exp(-alpha2/2 |x - b|^2)`.
+    pub fn cross_one_gradient(
+        &self,
+        x: ArrayView1<'_, f64>,
+        b: ArrayView1<'_, f64>,
+    ) -> (f64, Array1<f64>) {
+        let e = self.rbf_amplitude * (-0.5 * self.rbf_inv_width * sq_dist(x, b)).exp();
+        let k = e + self.linear * x.dot(&b);
+        let grad = (&x - &b) * (-self.rbf_inv_width * e) + &b * self.linear;
+        (k, grad)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ndarray::array;
+
+    /// Central differences of `f` at `x`, one coordinate at a time.
+    fn central(f: impl Fn(ArrayView1<'_, f64>) -> f64, x: &Array1<f64>) -> Array1<f64> {
+        let h = 1e-6;
+        Array1::from_iter((0..x.len()).map(|j| {
+            let (mut a, mut b) = (x.clone(), x.clone());
+            a[j] += h;
+            b[j] -= h;
+            (f(a.view()) - f(b.view())) / (2.0 * h)
+        }))
+    }
+
+    #[test]
+    fn observation_cross_gradient_matches_central_differences() {
+        let k = ObservationKernel { inv_width: 1.7, precision: 30.0 };
+        let b = array![0.3, -0.8, 1.1];
+        let x = array![0.1, -0.2, 0.7];
+        let (v, g) = k.cross_one_gradient(x.view(), b.view());
+        let bm = b.clone().insert_axis(ndarray::Axis(0));
+        assert!((v - k.cross_one(x.view(), bm.view())[0]).abs() < 1e-15);
+        let fd = central(|p| k.cross_one_gradient(p, b.view()).0, &x);
+        for (a, e) in g.iter().zip(fd.iter()) {
+            assert!((a - e).abs() < 1e-8 * (1.0 + e.abs()), "{a} vs {e}");
+        }
+    }
+
+    #[test]
+    fn dynamics_cross_gradient_matches_central_differences() {
+        let k =
+            DynamicsKernel { rbf_amplitude: 0.7, rbf_inv_width: 2.3, linear: 0.4, precision: 50.0 };
+        let b = array![0.5, 0.2, -1.0];
+        let x = array![-0.3, 0.9, 0.4];
+        let (v, g) = k.cross_one_gradient(x.view(), b.view());
+        let bm = b.clone().insert_axis(ndarray::Axis(0));
+        assert!((v - k.cross_one(x.view(), bm.view())[0]).abs() < 1e-15);
+        let fd = central(|p| k.cross_one_gradient(p, b.view()).0, &x);
+        for (a, e) in g.iter().zip(fd.iter()) {
+            assert!((a - e).abs() < 1e-8 * (1.0 + e.abs()), "{a} vs {e}");
+        }
+    }
 
     #[test]
     fn vectorised_exp_matches_std_exp() {

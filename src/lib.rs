@@ -9,13 +9,17 @@
 //! - [`kernel`]: the observation RBF + noise and the dynamics RBF + linear + noise kernels.
 //! - [`likelihood`]: the GIDRM negative log posterior (a GPDM with per-channel scales W)
 //!   and its analytic gradient, reproducing the original GPDM code's values.
-//! - [`gidrm`]: the model: [`Gidrm`] (a validated configuration), [`Gidrm::fit`],
-//!   [`GidrmModel`] with the mapping f (mean and variance), the latent dynamics, rollouts.
+//! - [`gidrm`]: the model: [`Gidrm`] (the checked parameters), [`Gidrm::fit`],
+//!   [`GidrmModel`] with the mapping f (mean and variance), the latent dynamics, rollouts,
+//!   and the pose -> latent search.
 //! - [`rbf`]: the back-mapping g, an RBF network whose centres are chosen by orthogonal
 //!   forward selection.
-//! - [`projection`]: projection position optimisation of missing frames' latent points.
+//! - [`projection`]: projection position optimisation of missing frames' latent points
+//!   (eqs. 13-16).
 //! - [`idrppo`]: the whole procedure: [`Idrppo`] (builder with every knob), [`Model`]
-//!   with [`Model::predict`] (the completed motion) and [`Model::transfer`].
+//!   with [`Model::predict`] (the completed motion), [`Model::transfer`] and
+//!   [`Model::from_gidrm`] (a model from a GIDRM fitted on its own).
+//! - [`observer`]: the progress of every fit ([`observer::Observer`], [`observer::Stage`]).
 //! - [`motion`]: ASF/AMC and BVH readers and writers, forward kinematics in mm, data
 //!   preparation, gait-cycle cutting, generated walking and running.
 //! - [`eval`]: metrics (HumanEva-style joint errors, duplicate frames, jerk, foot skating,
@@ -30,7 +34,7 @@
 //! ```
 //! use idrppo::eval::ModelChannels;
 //! use idrppo::motion::generate::{walk_run_pair, GaitParams};
-//! use idrppo::{Idrppo, TrainingSet};
+//! use idrppo::{Idrppo, Iterations, TrainingSet};
 //!
 //! # fn main() -> idrppo::Result<()> {
 //! let mut walk_params = GaitParams::walk();
@@ -45,9 +49,9 @@
 //! let data = TrainingSet::new(y_walk.clone()).with_missing(missing);
 //!
 //! let model = Idrppo::builder()
-//!     .step1_iterations(10, 10)
-//!     .step3_iterations(5, 10)
-//!     .step4_iterations(5, 10)
+//!     .latent_learning(Iterations::new(10, 10))
+//!     .refit(Iterations::new(5, 10))
+//!     .type2_mapping(Iterations::new(5, 10))
 //!     .build()?
 //!     .fit(&data, Some(y_run.view()))?;
 //! let completed = model.predict();           // observed frames unchanged, gap filled
@@ -65,8 +69,8 @@
 //!   faer (needs `libopenblas-dev` or `liblapack-dev` installed). The default build is
 //!   pure Rust.
 //!
-//! The library prints nothing; fits report progress through an observer callback
-//! ([`Gidrm::fit_with`]). Bad input returns an [`Error`], never a panic.
+//! The library prints nothing; fits report progress through an observer
+//! ([`Gidrm::fit_with`], [`Idrppo::fit_with`]). Bad input returns an [`Error`], never a panic.
 #![warn(missing_docs)]
 
 pub mod error;
@@ -78,6 +82,7 @@ pub mod kernel;
 pub mod likelihood;
 pub mod linalg;
 pub mod motion;
+pub mod observer;
 pub mod optim;
 #[cfg(feature = "plot")]
 pub mod plot;
@@ -85,7 +90,7 @@ pub mod projection;
 pub mod rbf;
 pub mod shared;
 
-pub use gidrm::{Gidrm, GidrmModel, TrainingSet};
+pub use gidrm::{Gidrm, GidrmModel, Iterations, TrainingSet};
 pub use idrppo::{Idrppo, Model};
 
 /// The README's usage snippet, compiled and run as a doc test.

@@ -448,7 +448,7 @@ impl Objective {
 
         let value = obs_value + dyn_value;
         if !value.is_finite() {
-            return Err(Error::Diverged { outer: 0, reason: format!("objective is {value}") });
+            return Err(Error::NonFiniteResult { what: format!("GIDRM objective is {value}") });
         }
         let Some(grad) = grad else { return Ok(value) };
 
@@ -534,10 +534,7 @@ impl Objective {
         grad[off + 1] = g_ln_beta2;
         grad[off + 2..off + N_HYPER].copy_from_slice(&g_ln_alpha);
         if let Some(i) = grad.iter().position(|v| !v.is_finite()) {
-            return Err(Error::Diverged {
-                outer: 0,
-                reason: format!("gradient entry {i} is not finite"),
-            });
+            return Err(Error::NonFiniteResult { what: format!("GIDRM gradient entry {i}") });
         }
         Ok(value)
     }

@@ -271,7 +271,7 @@ mod backend {
         let n = a.nrows();
         let evd = view(a)
             .self_adjoint_eigen(Side::Lower)
-            .map_err(|_| Error::NotAvailable("symmetric eigendecomposition did not converge"))?;
+            .map_err(|_| Error::NoConvergence { what: "symmetric eigendecomposition" })?;
         let s = evd.S();
         let u = evd.U();
         let vals = Array1::from_iter((0..n).map(|i| s[i]));
@@ -324,7 +324,7 @@ mod backend {
 
     pub fn symmetric_eigen_ascending(a: &Array2<f64>) -> Result<(Array1<f64>, Array2<f64>)> {
         a.eigh(UPLO::Lower)
-            .map_err(|_| Error::NotAvailable("symmetric eigendecomposition did not converge"))
+            .map_err(|_| Error::NoConvergence { what: "symmetric eigendecomposition" })
     }
 }
 

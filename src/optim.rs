@@ -1,6 +1,7 @@
 //! A small L-BFGS minimiser with a strong-Wolfe line search, written for the GIDRM fit.
 //!
-//! Why not only argmin's `LBFGS` (still available, see [`crate::gidrm::Optimizer`]):
+//! Why not only argmin's `LBFGS` (still available, see [`crate::gidrm::Optimizer`]; its adapter is at the end of
+//! this module):
 //! the GIDRM schedule alternates a closed-form W update with short inner runs, and
 //! argmin's solver restarts its curvature memory every run and starts each run with a
 //! unit steepest-descent step (on real data the gradient norm is in the thousands, so
@@ -9,7 +10,13 @@
 //! objective cannot be evaluated (a failed factorisation, an overflow) shortens the step
 //! instead of ending the fit. Buffers are allocated once per run, not per iteration.
 
-use crate::error::Result;
+use std::cell::{Cell, RefCell};
+
+use argmin::core::{CostFunction, Executor, Gradient, State};
+use argmin::solver::linesearch::{LineSearch, MoreThuenteLineSearch};
+use argmin::solver::quasinewton::LBFGS;
+
+use crate::error::{Error, Result};
 
 /// L-BFGS settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -347,6 +354,143 @@ where
         }
     }
     have_lo.then_some(false)
+}
+
+// ---- argmin adapter: the GIDRM objective as an argmin problem ----
+
+/// A remembered evaluation: (objective, parameters, gradient).
+type Evaluated = (f64, Vec<f64>, Vec<f64>);
+
+/// The argmin problem: one objective, cost and gradient computed together and cached,
+/// the best point seen kept (a failed line search then falls back to it).
+struct Problem<'a> {
+    objective: &'a crate::likelihood::Objective,
+    last: RefCell<Option<Evaluated>>,
+    best: RefCell<Option<Evaluated>>,
+    failure: RefCell<Option<Error>>,
+    evaluations: Cell<usize>,
+}
+
+impl<'a> Problem<'a> {
+    fn new(objective: &'a crate::likelihood::Objective) -> Self {
+        Self {
+            objective,
+            last: RefCell::new(None),
+            best: RefCell::new(None),
+            failure: RefCell::new(None),
+            evaluations: Cell::new(0),
+        }
+    }
+
+    fn eval(&self, p: &[f64]) -> std::result::Result<(f64, Vec<f64>), argmin::core::Error> {
+        if let Some((v, lp, g)) = self.last.borrow().as_ref() {
+            if lp.as_slice() == p {
+                return Ok((*v, g.clone()));
+            }
+        }
+        let mut grad = vec![0.0; p.len()];
+        let value = match self.objective.evaluate(p, Some(&mut grad)) {
+            Ok(v) => v,
+            Err(e) => {
+                let msg = e.to_string();
+                *self.failure.borrow_mut() = Some(e);
+                return Err(argmin::core::Error::msg(msg));
+            }
+        };
+        self.evaluations.set(self.evaluations.get() + 1);
+        let better = self.best.borrow().as_ref().is_none_or(|(b, _, _)| value < *b);
+        if better {
+            *self.best.borrow_mut() = Some((value, p.to_vec(), grad.clone()));
+        }
+        *self.last.borrow_mut() = Some((value, p.to_vec(), grad.clone()));
+        Ok((value, grad))
+    }
+}
+
+/// argmin owns its problem; this borrows ours so its state survives the run.
+struct Borrowed<'p, 'a>(&'p Problem<'a>);
+
+impl CostFunction for Borrowed<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, p: &Self::Param) -> std::result::Result<f64, argmin::core::Error> {
+        self.0.eval(p).map(|(v, _)| v)
+    }
+}
+
+impl Gradient for Borrowed<'_, '_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, p: &Self::Param) -> std::result::Result<Vec<f64>, argmin::core::Error> {
+        self.0.eval(p).map(|(_, g)| g)
+    }
+}
+
+/// What one argmin run did.
+pub(crate) struct ArgminRun {
+    /// The best parameters found.
+    pub(crate) theta: Vec<f64>,
+    /// Their objective.
+    pub(crate) value: f64,
+    /// Iterations run.
+    pub(crate) iterations: usize,
+    /// Whether a line-search failure ended the run.
+    pub(crate) line_search_stop: bool,
+    /// Objective evaluations.
+    pub(crate) evaluations: usize,
+}
+
+/// One run of argmin's L-BFGS (Moré-Thuente line search, first step scaled to move the
+/// parameters by at most 1) on a GIDRM objective from `theta`. Errors are those of the
+/// objective at the start, or [`Error::Optimizer`] / [`Error::NonFiniteResult`].
+pub(crate) fn argmin_lbfgs(
+    objective: &crate::likelihood::Objective,
+    theta: Vec<f64>,
+    memory: usize,
+    iterations: usize,
+) -> Result<ArgminRun> {
+    let optimizer =
+        |e: &dyn std::fmt::Display| Error::Optimizer { outer: 0, message: e.to_string() };
+    let problem = Problem::new(objective);
+    // Evaluate the start first: a failure here is a genuine error of the model.
+    let (_, g0) = problem
+        .eval(&theta)
+        .map_err(|e| problem.failure.borrow_mut().take().unwrap_or_else(|| optimizer(&e)))?;
+    let g0_norm = g0.iter().map(|g| g * g).sum::<f64>().sqrt();
+    let mut linesearch =
+        MoreThuenteLineSearch::new().with_bounds(1e-20, 1e20).map_err(|e| optimizer(&e))?;
+    LineSearch::initial_step_length(&mut linesearch, (1.0 / g0_norm).min(1.0))
+        .map_err(|e| optimizer(&e))?;
+    let solver = LBFGS::new(linesearch, memory)
+        .with_tolerance_grad(1e-12)
+        .and_then(|s| s.with_tolerance_cost(1e-15))
+        .map_err(|e| optimizer(&e))?;
+    let result = Executor::new(Borrowed(&problem), solver)
+        .configure(|state| state.param(theta).max_iters(iterations as u64))
+        .run();
+    let (iters, stopped) = match &result {
+        Ok(r) => (r.state().get_iter() as usize, false),
+        Err(_) => (iterations, true),
+    };
+    if let Some(e) = problem.failure.borrow_mut().take() {
+        if matches!(e, Error::NonFiniteResult { .. } | Error::NonFinite { .. })
+            && problem.best.borrow().is_none()
+        {
+            return Err(e);
+        }
+    }
+    let (value, best, _) =
+        problem.best.borrow_mut().take().ok_or_else(|| optimizer(&"no successful evaluation"))?;
+    if !value.is_finite() || best.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NonFiniteResult { what: "argmin L-BFGS parameters".into() });
+    }
+    Ok(ArgminRun {
+        theta: best,
+        value,
+        iterations: iters,
+        line_search_stop: stopped,
+        evaluations: problem.evaluations.get(),
+    })
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! generated beside true frames (Figs. 3-4), per-frame error curves (Fig. 6) and
 //! error against gap length.
 //!
-//! Every function writes one SVG file and returns [`Error::Io`] (with the path)
+//! Every function writes one SVG file and returns [`Error::Plot`] (with the path)
 //! when drawing or writing fails, [`Error::Shape`] / [`Error::InvalidParameter`] /
 //! [`Error::NonFinite`] for unusable input. Text is laid out with plotters' built-in
 //! size estimate (no font files are read); SVG viewers render it with their own
@@ -17,10 +17,7 @@ use plotters::prelude::*;
 use crate::error::{check_finite, Error, Result};
 
 fn plot_err<E: std::fmt::Display>(path: &Path, e: E) -> Error {
-    Error::Io {
-        path: path.to_path_buf(),
-        source: std::io::Error::other(format!("plotting failed: {e}")),
-    }
+    Error::Plot { path: path.to_path_buf(), message: e.to_string() }
 }
 
 /// A padded `[lo, hi]` range of the finite values, widened when degenerate.
@@ -181,7 +178,7 @@ fn draw_latent_panel<DB: DrawingBackend>(
 ///
 /// # Errors
 /// [`Error::Shape`] for an empty latent or a mask of the wrong length,
-/// [`Error::NonFinite`], [`Error::Io`] when drawing or writing fails.
+/// [`Error::NonFinite`], [`Error::Plot`] when drawing or writing fails.
 pub fn latent_trajectory(
     path: impl AsRef<Path>,
     latent: ArrayView2<'_, f64>,
@@ -255,7 +252,7 @@ impl Default for StickView {
 /// # Errors
 /// [`Error::Shape`] unless each row is `frames x joints x 3` with the same joint
 /// count and at least one frame; [`Error::InvalidParameter`] for no rows, a bad
-/// axis or joint index; [`Error::NonFinite`]; [`Error::Io`].
+/// axis or joint index; [`Error::NonFinite`]; [`Error::Plot`].
 pub fn stick_figure_strip(
     path: impl AsRef<Path>,
     rows: &[(&str, ArrayView3<'_, f64>)],
@@ -466,7 +463,7 @@ fn draw_lines<S: AsRef<str>, V: AsRef<[f64]>>(
 ///
 /// # Errors
 /// [`Error::InvalidParameter`] when there is no series or no finite value;
-/// [`Error::Io`] when drawing or writing fails.
+/// [`Error::Plot`] when drawing or writing fails.
 pub fn error_curves<S: AsRef<str>, V: AsRef<[f64]>>(
     path: impl AsRef<Path>,
     series: &[(S, V)],
@@ -494,7 +491,7 @@ pub fn error_curves<S: AsRef<str>, V: AsRef<[f64]>>(
 /// # Errors
 /// [`Error::Shape`] when a method's value count differs from `lengths.len()`;
 /// [`Error::InvalidParameter`] when there is no length, no method or no finite
-/// value; [`Error::Io`] when drawing or writing fails.
+/// value; [`Error::Plot`] when drawing or writing fails.
 pub fn error_vs_length<S: AsRef<str>, V: AsRef<[f64]>>(
     path: impl AsRef<Path>,
     lengths: &[usize],

@@ -49,6 +49,7 @@
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 
 use crate::error::{check_finite, Error, Result};
+use crate::observer::{Observer, Progress, Silent, Stage};
 
 /// Relative threshold for a zero-length chord.
 const CHORD_TOL: f64 = 1e-12;
@@ -77,49 +78,15 @@ impl Gap {
     }
 }
 
-/// Validate the segment starts for a sequence of `n` frames and return them as
-/// `(start, end)` pairs. An empty list means a single segment.
-fn segments(n: usize, segment_starts: &[usize]) -> Result<Vec<(usize, usize)>> {
-    if segment_starts.is_empty() {
-        return Ok(if n == 0 { Vec::new() } else { vec![(0, n)] });
-    }
-    if segment_starts[0] != 0 {
-        return Err(Error::InvalidMask(format!(
-            "the first segment must start at frame 0, got {}",
-            segment_starts[0]
-        )));
-    }
-    for w in segment_starts.windows(2) {
-        if w[1] <= w[0] {
-            return Err(Error::InvalidMask(format!(
-                "segment starts must be strictly increasing, got {} then {}",
-                w[0], w[1]
-            )));
-        }
-    }
-    if let Some(&last) = segment_starts.last() {
-        if last >= n {
-            return Err(Error::InvalidMask(format!(
-                "segment start {last} is not below the number of frames {n}"
-            )));
-        }
-    }
-    Ok(segment_starts
-        .iter()
-        .enumerate()
-        .map(|(i, &s)| (s, segment_starts.get(i + 1).copied().unwrap_or(n)))
-        .collect())
-}
-
 /// The gaps (maximal runs of missing frames within each segment), in frame order.
 ///
 /// `missing[k]` is true for a missing frame; `segment_starts` lists the first
-/// frame of each stacked sequence (strictly increasing, starting at 0; an empty
-/// list means one sequence). Errors: [`Error::InvalidMask`] for a bad segment
-/// list, [`Error::GapAtEdge`] for a gap touching the start or end of its
-/// segment (it has no observed frame on one side).
+/// frame of each stacked sequence (strictly increasing, starting at 0; `&[0]` for
+/// one sequence). Errors: [`Error::InvalidMask`] for a bad segment list,
+/// [`Error::GapAtEdge`] for a gap touching the start or end of its segment (it has no
+/// observed frame on one side).
 pub fn find_gaps(missing: &[bool], segment_starts: &[usize]) -> Result<Vec<Gap>> {
-    let segs = segments(missing.len(), segment_starts)?;
+    let segs = crate::gidrm::training::segment_ranges(missing.len(), segment_starts)?;
     let mut gaps = Vec::new();
     for (s, e) in segs {
         let mut k = s;
@@ -328,50 +295,77 @@ impl ProjectionObjective {
     }
 }
 
-/// Settings of [`project_gaps`].
-#[derive(Debug, Clone, PartialEq)]
+/// The checked settings of the projection position optimisation (eqs. 13-16). Build
+/// with [`Projection::builder`]; run with [`Projection::project_gaps`].
+///
+/// Defaults: 100 iterations (the paper's S21), offset c = 0, tolerance 1e-10, step 0.25.
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct ProjectionParams {
-    /// Maximum number of gradient steps per gap (the paper's S21). Default 100.
-    pub iterations: usize,
-    /// The offset c >= 0 from the line AB (eq. 14). Default 0.
-    pub offset: f64,
-    /// Stop a gap early once the gradient's Frobenius norm is below this. Default 1e-10.
-    pub tolerance: f64,
-    /// Fixed gradient step, in (0, 0.5]. Default 0.25.
-    pub step: f64,
+pub struct Projection {
+    pub(crate) iterations: usize,
+    pub(crate) offset: f64,
+    pub(crate) tolerance: f64,
+    pub(crate) step: f64,
 }
 
-impl Default for ProjectionParams {
+impl Default for Projection {
     fn default() -> Self {
         Self { iterations: 100, offset: 0.0, tolerance: 1e-10, step: 0.25 }
     }
 }
 
-impl ProjectionParams {
-    fn validate(&self) -> Result<()> {
-        if !(self.offset.is_finite() && self.offset >= 0.0) {
+/// Unchecked, consuming builder for [`Projection`]; [`ProjectionBuilder::build`] checks.
+#[derive(Debug, Clone, Default)]
+pub struct ProjectionBuilder {
+    p: Projection,
+}
+
+impl ProjectionBuilder {
+    /// Most gradient steps per gap (the paper's S21; default 100; 0 leaves the points).
+    pub fn iterations(mut self, s21: usize) -> Self {
+        self.p.iterations = s21;
+        self
+    }
+    /// The offset c >= 0 from the line AB (eq. 14; default 0).
+    pub fn offset(mut self, c: f64) -> Self {
+        self.p.offset = c;
+        self
+    }
+    /// Stop a gap early once the gradient's Frobenius norm is below this (default 1e-10).
+    pub fn tolerance(mut self, tolerance: f64) -> Self {
+        self.p.tolerance = tolerance;
+        self
+    }
+    /// Fixed gradient step, in (0, 0.5] (default 0.25).
+    pub fn step(mut self, step: f64) -> Self {
+        self.p.step = step;
+        self
+    }
+    /// Check the settings. Errors: [`Error::InvalidParameter`] naming the bad value.
+    pub fn build(self) -> Result<Projection> {
+        let p = self.p;
+        if !(p.offset.is_finite() && p.offset >= 0.0) {
             return Err(Error::InvalidParameter {
                 name: "offset",
-                value: format!("{}", self.offset),
+                value: format!("{}", p.offset),
                 reason: "must be finite and >= 0",
             });
         }
-        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+        if !(p.tolerance.is_finite() && p.tolerance >= 0.0) {
             return Err(Error::InvalidParameter {
                 name: "tolerance",
-                value: format!("{}", self.tolerance),
+                value: format!("{}", p.tolerance),
                 reason: "must be finite and >= 0",
             });
         }
-        if !(self.step > 0.0 && self.step <= 0.5) {
+        if !(p.step > 0.0 && p.step <= 0.5) {
             return Err(Error::InvalidParameter {
                 name: "step",
-                value: format!("{}", self.step),
+                value: format!("{}", p.step),
                 reason: "must be in (0, 0.5]",
             });
         }
-        Ok(())
+        Ok(p)
     }
 }
 
@@ -403,81 +397,118 @@ pub struct ProjectionReport {
     pub gaps: Vec<GapReport>,
 }
 
-/// Move the missing frames' latent points of every gap towards the positions of
-/// eqs. 13-14, starting from their given positions (see the module docs).
-///
-/// `latent` holds every frame's latent point (N x q); only rows with
-/// `missing[k] == true` change. `segment_starts` as in [`find_gaps`].
-/// Returns the new latent matrix and a per-gap report.
-///
-/// Errors: [`Error::InvalidMask`] if `missing` does not have N entries or the
-/// segments are bad, [`Error::GapAtEdge`], [`Error::Shape`] for q = 0,
-/// [`Error::NonFinite`], [`Error::InvalidParameter`].
-pub fn project_gaps(
-    latent: ArrayView2<'_, f64>,
-    missing: &[bool],
-    segment_starts: &[usize],
-    params: &ProjectionParams,
-) -> Result<(Array2<f64>, ProjectionReport)> {
-    params.validate()?;
-    let (n, q) = latent.dim();
-    if missing.len() != n {
-        return Err(Error::InvalidMask(format!(
-            "the mask has {} entries for {n} frames",
-            missing.len()
-        )));
+impl Projection {
+    /// A builder with the defaults (see the type documentation).
+    pub fn builder() -> ProjectionBuilder {
+        ProjectionBuilder::default()
     }
-    if q == 0 && n > 0 {
-        return Err(Error::Shape {
-            what: "latent points",
-            expected: "at least one column".into(),
-            got: format!("{n}x0"),
-        });
+    /// Most gradient steps per gap (S21).
+    pub fn iterations(&self) -> usize {
+        self.iterations
     }
-    check_finite("latent points", latent)?;
-    let gaps = find_gaps(missing, segment_starts)?;
-    let mut out = latent.to_owned();
-    let mut report = ProjectionReport::default();
-    for gap in gaps {
-        let obj = ProjectionObjective::new(
-            latent.row(gap.start - 1),
-            latent.row(gap.end),
-            params.offset,
-        )?;
-        let fallback = obj.fallback_direction();
-        let mut x = latent.slice(ndarray::s![gap.start..gap.end, ..]).to_owned();
-        let (mut f, mut g) = obj.eval(x.view(), fallback.as_ref());
-        let mut history = vec![f];
-        let mut gnorm = norm_all(&g);
-        let mut it = 0;
-        while it < params.iterations && gnorm >= params.tolerance {
-            x.scaled_add(-params.step, &g);
-            (f, g) = obj.eval(x.view(), fallback.as_ref());
-            gnorm = norm_all(&g);
-            history.push(f);
-            it += 1;
+    /// The offset c.
+    pub fn offset(&self) -> f64 {
+        self.offset
+    }
+    /// The early-stop gradient tolerance.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+    /// The fixed gradient step.
+    pub fn step(&self) -> f64 {
+        self.step
+    }
+
+    /// Move the missing frames' latent points of every gap towards the positions of
+    /// eqs. 13-14, starting from their given positions (see the module docs).
+    ///
+    /// `latent` holds every frame's latent point (N x q); only rows with
+    /// `missing[k] == true` change. `segment_starts` as in [`find_gaps`].
+    /// Returns the new latent matrix and a per-gap report.
+    ///
+    /// Errors: [`Error::InvalidMask`] if `missing` does not have N entries or the
+    /// segments are bad, [`Error::GapAtEdge`], [`Error::Shape`] for q = 0,
+    /// [`Error::NonFinite`].
+    pub fn project_gaps(
+        &self,
+        latent: ArrayView2<'_, f64>,
+        missing: &[bool],
+        segment_starts: &[usize],
+    ) -> Result<(Array2<f64>, ProjectionReport)> {
+        self.project_gaps_with(latent, missing, segment_starts, &mut Silent)
+    }
+
+    /// [`Projection::project_gaps`], reporting each gradient step to `observer`
+    /// (stage [`Stage::Placement`]).
+    pub fn project_gaps_with(
+        &self,
+        latent: ArrayView2<'_, f64>,
+        missing: &[bool],
+        segment_starts: &[usize],
+        observer: &mut dyn Observer,
+    ) -> Result<(Array2<f64>, ProjectionReport)> {
+        let params = self;
+        let (n, q) = latent.dim();
+        if missing.len() != n {
+            return Err(Error::InvalidMask(format!(
+                "the mask has {} entries for {n} frames",
+                missing.len()
+            )));
         }
-        if !f.is_finite() {
-            return Err(Error::Diverged {
-                outer: 0,
-                reason: format!(
-                    "projection objective of gap {}..{} became non-finite",
-                    gap.start, gap.end
-                ),
+        if q == 0 && n > 0 {
+            return Err(Error::Shape {
+                what: "latent points",
+                expected: "at least one column".into(),
+                got: format!("{n}x0"),
             });
         }
-        out.slice_mut(ndarray::s![gap.start..gap.end, ..]).assign(&x);
-        report.gaps.push(GapReport {
-            gap,
-            objective_before: history[0],
-            objective_after: f,
-            iterations: it,
-            gradient_norm: gnorm,
-            objective_history: history,
-            degenerate: obj.is_degenerate(),
-        });
+        check_finite("latent points", latent)?;
+        let gaps = find_gaps(missing, segment_starts)?;
+        let mut out = latent.to_owned();
+        let mut report = ProjectionReport::default();
+        for gap in gaps {
+            let obj = ProjectionObjective::new(
+                latent.row(gap.start - 1),
+                latent.row(gap.end),
+                params.offset,
+            )?;
+            let fallback = obj.fallback_direction();
+            let mut x = latent.slice(ndarray::s![gap.start..gap.end, ..]).to_owned();
+            let (mut f, mut g) = obj.eval(x.view(), fallback.as_ref());
+            let mut history = vec![f];
+            let mut gnorm = norm_all(&g);
+            let mut it = 0;
+            while it < params.iterations && gnorm >= params.tolerance {
+                x.scaled_add(-params.step, &g);
+                (f, g) = obj.eval(x.view(), fallback.as_ref());
+                gnorm = norm_all(&g);
+                history.push(f);
+                observer.observe(&Progress {
+                    stage: Stage::Placement,
+                    iteration: it,
+                    max_iterations: params.iterations,
+                    objective: f,
+                });
+                it += 1;
+            }
+            if !f.is_finite() {
+                return Err(Error::NonFiniteResult {
+                    what: format!("projection objective of gap {}..{}", gap.start, gap.end),
+                });
+            }
+            out.slice_mut(ndarray::s![gap.start..gap.end, ..]).assign(&x);
+            report.gaps.push(GapReport {
+                gap,
+                objective_before: history[0],
+                objective_after: f,
+                iterations: it,
+                gradient_norm: gnorm,
+                objective_history: history,
+                degenerate: obj.is_degenerate(),
+            });
+        }
+        Ok((out, report))
     }
-    Ok((out, report))
 }
 
 fn norm(v: ArrayView1<'_, f64>) -> f64 {

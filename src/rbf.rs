@@ -20,7 +20,7 @@
 //! candidate `w` the error reduction ratio is
 //! `err = (sum_o g_o^2) (w^T w) / tr(T^T T)`, `g_o = w^T t_o / w^T w`;
 //! the largest is taken. A candidate whose deflated squared norm falls below
-//! [`RbfParams::dependence_tol`] times its original squared norm is numerically
+//! [`RbfBuilder::dependence_tol`] times its original squared norm is numerically
 //! dependent on the chosen ones and is never selected.
 //!
 //! Selection stops as soon as the mean squared training error
@@ -54,29 +54,23 @@ pub enum Width {
     MedianHeuristic,
 }
 
-/// Settings of the orthogonal-forward-selection RBF fit (builder style).
+/// The checked settings of the orthogonal-forward-selection RBF fit. Build with
+/// [`Rbf::builder`]; fit with [`Rbf::fit`].
 ///
 /// Defaults: `epsilon = 1e-6`, [`Width::MedianHeuristic`], `max_centres = N`
 /// (all training rows), bias on, `dependence_tol = 1e-10`.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct RbfParams {
-    epsilon: f64,
-    width: Width,
-    max_centres: Option<usize>,
-    bias: bool,
-    dependence_tol: f64,
+pub struct Rbf {
+    pub(crate) epsilon: f64,
+    pub(crate) width: Width,
+    pub(crate) max_centres: Option<usize>,
+    pub(crate) bias: bool,
+    pub(crate) dependence_tol: f64,
 }
 
-impl Default for RbfParams {
+impl Default for Rbf {
     fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl RbfParams {
-    /// The default settings (see the type documentation).
-    pub fn new() -> Self {
         Self {
             epsilon: 1e-6,
             width: Width::MedianHeuristic,
@@ -85,31 +79,39 @@ impl RbfParams {
             dependence_tol: 1e-10,
         }
     }
+}
 
+/// Unchecked, consuming builder for [`Rbf`]; [`RbfBuilder::build`] checks every value.
+#[derive(Debug, Clone, Default)]
+pub struct RbfBuilder {
+    r: Rbf,
+}
+
+impl RbfBuilder {
     /// Stop once the mean squared training error `||T - Phi W||^2 / (N Dout)` is
     /// strictly below `epsilon` (the paper's epsilon_1, eq. 12). Must be `>= 0`;
     /// `0` selects up to the cap.
     pub fn epsilon(mut self, epsilon: f64) -> Self {
-        self.epsilon = epsilon;
+        self.r.epsilon = epsilon;
         self
     }
 
     /// The Gaussian width rule.
     pub fn width(mut self, width: Width) -> Self {
-        self.width = width;
+        self.r.width = width;
         self
     }
 
     /// At most this many RBF centres (the bias is not counted). Must be `>= 1`;
     /// values above N are clamped to N.
     pub fn max_centres(mut self, max_centres: usize) -> Self {
-        self.max_centres = Some(max_centres);
+        self.r.max_centres = Some(max_centres);
         self
     }
 
     /// Whether a constant (bias) column is a candidate too (default `true`).
     pub fn bias(mut self, bias: bool) -> Self {
-        self.bias = bias;
+        self.r.bias = bias;
         self
     }
 
@@ -117,39 +119,21 @@ impl RbfParams {
     /// is treated as linearly dependent on the chosen columns and skipped.
     /// Must be in `[0, 1)`; default `1e-10`.
     pub fn dependence_tol(mut self, tol: f64) -> Self {
-        self.dependence_tol = tol;
+        self.r.dependence_tol = tol;
         self
     }
 
-    /// The configured `epsilon`.
-    pub fn get_epsilon(&self) -> f64 {
-        self.epsilon
-    }
-
-    /// The configured width rule.
-    pub fn get_width(&self) -> Width {
-        self.width
-    }
-
-    /// The configured cap on the number of centres (`None` = N).
-    pub fn get_max_centres(&self) -> Option<usize> {
-        self.max_centres
-    }
-
-    /// Whether the bias column is a candidate.
-    pub fn get_bias(&self) -> bool {
-        self.bias
-    }
-
-    fn validate(&self) -> Result<()> {
-        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
+    /// Check the settings. Errors: [`Error::InvalidParameter`] naming the bad value.
+    pub fn build(self) -> Result<Rbf> {
+        let r = self.r;
+        if !(r.epsilon.is_finite() && r.epsilon >= 0.0) {
             return Err(Error::InvalidParameter {
                 name: "epsilon",
-                value: format!("{}", self.epsilon),
+                value: format!("{}", r.epsilon),
                 reason: "must be finite and >= 0",
             });
         }
-        if let Width::Fixed(b) = self.width {
+        if let Width::Fixed(b) = r.width {
             if !(b.is_finite() && b > 0.0) {
                 return Err(Error::InvalidParameter {
                     name: "width",
@@ -158,24 +142,53 @@ impl RbfParams {
                 });
             }
         }
-        if self.max_centres == Some(0) {
+        if r.max_centres == Some(0) {
             return Err(Error::InvalidParameter {
                 name: "max_centres",
                 value: "0".into(),
                 reason: "must be at least 1",
             });
         }
-        if !(self.dependence_tol.is_finite()
-            && self.dependence_tol >= 0.0
-            && self.dependence_tol < 1.0)
-        {
+        if !(r.dependence_tol.is_finite() && r.dependence_tol >= 0.0 && r.dependence_tol < 1.0) {
             return Err(Error::InvalidParameter {
                 name: "dependence_tol",
-                value: format!("{}", self.dependence_tol),
+                value: format!("{}", r.dependence_tol),
                 reason: "must be in [0, 1)",
             });
         }
-        Ok(())
+        Ok(r)
+    }
+}
+
+impl Rbf {
+    /// A builder with the defaults (see the type documentation).
+    pub fn builder() -> RbfBuilder {
+        RbfBuilder::default()
+    }
+
+    /// The configured `epsilon`.
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+
+    /// The configured width rule.
+    pub fn width(&self) -> Width {
+        self.width
+    }
+
+    /// The configured cap on the number of centres (`None` = N).
+    pub fn max_centres(&self) -> Option<usize> {
+        self.max_centres
+    }
+
+    /// Whether the bias column is a candidate.
+    pub fn bias(&self) -> bool {
+        self.bias
+    }
+
+    /// The numerical-dependence tolerance.
+    pub fn dependence_tol(&self) -> f64 {
+        self.dependence_tol
     }
 
     /// Fit an RBF network mapping `inputs` (N x Din) to `targets` (N x Dout).
@@ -188,7 +201,6 @@ impl RbfParams {
         inputs: ArrayView2<'_, f64>,
         targets: ArrayView2<'_, f64>,
     ) -> Result<RbfNetwork> {
-        self.validate()?;
         let (n, din) = inputs.dim();
         let dout = targets.ncols();
         if n == 0 {
@@ -248,16 +260,18 @@ impl RbfParams {
             weights,
             bias,
             width: b,
-            selected: centre_rows,
-            selection_order: sel
-                .columns
-                .iter()
-                .map(|&c| if c == n { None } else { Some(c) })
-                .collect(),
-            error_history: sel.history,
-            initial_mse: sel.initial_mse,
-            training_mse,
-            stop_reason: sel.stop_reason,
+            selection: Some(SelectionRecord {
+                selected: centre_rows,
+                selection_order: sel
+                    .columns
+                    .iter()
+                    .map(|&c| if c == n { None } else { Some(c) })
+                    .collect(),
+                error_history: sel.history,
+                initial_mse: sel.initial_mse,
+                training_mse,
+                stop_reason: sel.stop_reason,
+            }),
         })
     }
 }
@@ -275,6 +289,26 @@ pub enum StopReason {
     NoCandidates,
 }
 
+/// What the forward selection did (kept by a fitted network, not by one rebuilt from
+/// its parts).
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SelectionRecord {
+    /// Training-row indices of the centres, in selection order.
+    pub selected: Vec<usize>,
+    /// Every selected column in order: `Some(row)` for a centre, `None` for the bias.
+    pub selection_order: Vec<Option<usize>>,
+    /// The mean squared training error `||T - Phi W||^2 / (N Dout)` after each
+    /// selection step (one entry per selected column, the bias included).
+    pub error_history: Vec<f64>,
+    /// The mean squared training error before any column was selected, `||T||^2 / (N Dout)`.
+    pub initial_mse: f64,
+    /// The final mean squared training error.
+    pub training_mse: f64,
+    /// Why the selection stopped.
+    pub stop_reason: StopReason,
+}
+
 /// A fitted Gaussian RBF network.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -283,12 +317,7 @@ pub struct RbfNetwork {
     weights: Array2<f64>,
     bias: Option<Array1<f64>>,
     width: f64,
-    selected: Vec<usize>,
-    selection_order: Vec<Option<usize>>,
-    error_history: Vec<f64>,
-    initial_mse: f64,
-    training_mse: f64,
-    stop_reason: StopReason,
+    selection: Option<SelectionRecord>,
 }
 
 impl RbfNetwork {
@@ -361,35 +390,49 @@ impl RbfNetwork {
         self.weights.ncols()
     }
 
-    /// Training-row indices of the centres, in selection order.
-    pub fn selected_rows(&self) -> &[usize] {
-        &self.selected
+    /// What the forward selection did; `None` for a network rebuilt from its parts.
+    pub fn selection(&self) -> Option<&SelectionRecord> {
+        self.selection.as_ref()
     }
 
-    /// Every selected column in order: `Some(row)` for a centre, `None` for the bias.
-    pub fn selection_order(&self) -> &[Option<usize>] {
-        &self.selection_order
-    }
-
-    /// The mean squared training error `||T - Phi W||^2 / (N Dout)` after each
-    /// selection step (one entry per selected column, the bias included).
-    pub fn error_history(&self) -> &[f64] {
-        &self.error_history
-    }
-
-    /// The mean squared training error before any column was selected, `||T||^2 / (N Dout)`.
-    pub fn initial_mse(&self) -> f64 {
-        self.initial_mse
-    }
-
-    /// The final mean squared training error.
-    pub fn training_mse(&self) -> f64 {
-        self.training_mse
-    }
-
-    /// Why the selection stopped.
-    pub fn stop_reason(&self) -> StopReason {
-        self.stop_reason
+    /// A network from its defining parts: centres (Nk x Din), weights (Nk x Dout), an
+    /// optional bias (Dout) and the width b, all checked: sizes against each other,
+    /// every value finite, `b > 0`, Din and Dout at least 1. Errors:
+    /// [`Error::InvalidModel`] naming the part.
+    pub fn from_parts(
+        centres: Array2<f64>,
+        weights: Array2<f64>,
+        bias: Option<Array1<f64>>,
+        width: f64,
+    ) -> Result<Self> {
+        let bad = |what: &str, reason: String| Error::InvalidModel {
+            what: format!("RBF network {what}"),
+            reason,
+        };
+        let (nk, din) = centres.dim();
+        let dout = weights.ncols();
+        if weights.nrows() != nk {
+            return Err(bad("weights", format!("{} rows for {nk} centres", weights.nrows())));
+        }
+        if din == 0 || dout == 0 {
+            return Err(bad("centres", format!("input dimension {din}, output dimension {dout}")));
+        }
+        if let Some(b) = &bias {
+            if b.len() != dout {
+                return Err(bad("bias", format!("{} entries for {dout} outputs", b.len())));
+            }
+        }
+        if !(width.is_finite() && width > 0.0) {
+            return Err(bad("width", format!("{width} must be finite and positive")));
+        }
+        let values = centres.iter().chain(weights.iter()).chain(bias.iter().flatten());
+        if values.clone().any(|v| !v.is_finite() || v.abs() > crate::error::MAX_INPUT_MAGNITUDE) {
+            return Err(bad(
+                "values",
+                "a centre, weight or bias is not finite or overflows".into(),
+            ));
+        }
+        Ok(Self { centres, weights, bias, width, selection: None })
     }
 }
 
@@ -641,9 +684,10 @@ mod tests {
     fn bias_only_fits_constant() {
         let x = array![[0.0], [1.0], [2.0], [3.0]];
         let t = array![[5.0], [5.0], [5.0], [5.0]];
-        let net = RbfParams::new().epsilon(1e-12).fit(x.view(), t.view()).unwrap();
-        assert_eq!(net.selection_order()[0], None);
+        let net = Rbf::builder().epsilon(1e-12).build().unwrap().fit(x.view(), t.view()).unwrap();
+        let record = net.selection().unwrap();
+        assert_eq!(record.selection_order[0], None);
         assert_eq!(net.n_centres(), 0);
-        assert!(net.training_mse() < 1e-20);
+        assert!(record.training_mse < 1e-20);
     }
 }

@@ -6,10 +6,11 @@
 mod common;
 
 use idrppo::gidrm::{
-    interpolate_missing_latent, whitened_pca, DynamicsWeight, LatentFreedom, Progress, Start,
+    interpolate_missing_latent, whitened_pca, DynamicsWeight, Iterations, LatentFreedom, Start,
 };
 use idrppo::kernel::{DynamicsKernel, ObservationKernel};
 use idrppo::likelihood::Hyperparameters;
+use idrppo::observer::{Progress, Silent, Stage};
 use idrppo::shared::read_csv_matrix;
 use idrppo::{Error, Gidrm, GidrmModel, TrainingSet};
 use ndarray::{s, Array1, Array2, ArrayView2, Axis};
@@ -54,7 +55,11 @@ fn noisy_motion(n: usize, seed: u64) -> Array2<f64> {
 }
 
 fn config(q: usize, outer: usize, inner: usize) -> Gidrm {
-    Gidrm::builder().latent_dim(q).iterations(outer, inner).build().expect("valid configuration")
+    Gidrm::builder()
+        .latent_dim(q)
+        .iterations(Iterations::new(outer, inner))
+        .build()
+        .expect("valid configuration")
 }
 
 fn small() -> Gidrm {
@@ -102,7 +107,32 @@ fn empty_motion_is_too_few_frames() {
     let err = small().fit(&TrainingSet::new(Array2::zeros((0, D)))).unwrap_err();
     assert!(matches!(err, Error::TooFewFrames { needed: 5, got: 0, .. }), "{err:?}");
     let err = small().fit(&TrainingSet::new(Array2::zeros((0, 0)))).unwrap_err();
-    assert!(matches!(err, Error::TooFewFrames { .. }), "{err:?}");
+    assert!(matches!(err, Error::Empty { .. }), "{err:?}");
+}
+
+#[test]
+fn huge_values_in_the_data_are_refused_naming_the_input() {
+    let mut y = noisy_motion(40, 3);
+    y[[7, 2]] = 1e300;
+    let err = small().fit(&TrainingSet::new(y)).unwrap_err();
+    match err {
+        Error::InvalidParameter { name, value, .. } => {
+            assert_eq!(name, "motion (observed frames)");
+            assert!(value.contains("frame 7, channel 2"), "{value}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn rollout_of_a_huge_length_is_an_error_not_a_panic() {
+    let model = small().fit(&TrainingSet::new(noisy_motion(40, 4))).unwrap();
+    let x0 = model.latent().row(0).to_owned();
+    for n in [usize::MAX / 16, usize::MAX, 1 << 40] {
+        let err = model.rollout(x0.view(), n).unwrap_err();
+        assert!(matches!(err, Error::InvalidParameter { name: "rollout steps", .. }), "{err:?}");
+    }
+    assert_eq!(model.rollout(x0.view(), 5).unwrap().dim(), (5, 3));
 }
 
 #[test]
@@ -227,7 +257,7 @@ fn non_positive_or_non_finite_hyperparameters_are_invalid() {
             );
             // The same values given as a start.
             let err = small()
-                .fit_with(&data, Start { latent: None, hyper: Some(h) }, &mut |_| {})
+                .fit_with(&data, Start { latent: None, hyper: Some(h) }, &mut Silent)
                 .unwrap_err();
             assert!(
                 matches!(err, Error::InvalidParameter { .. }),
@@ -253,7 +283,7 @@ fn bad_kappa_lambda_iterations_tolerance_memory_are_invalid() {
         );
     }
     for (outer, inner) in [(0, 10), (10, 0), (0, 0)] {
-        let err = Gidrm::builder().iterations(outer, inner).build().unwrap_err();
+        let err = Gidrm::builder().iterations(Iterations::new(outer, inner)).build().unwrap_err();
         assert!(
             matches!(err, Error::InvalidParameter { name: "iterations", .. }),
             "{outer} x {inner}: {err:?}"
@@ -275,7 +305,7 @@ fn initial_latent_of_wrong_shape_or_non_finite_is_rejected() {
     let data = TrainingSet::new(noisy_motion(40, 1));
     for shape in [(40, 2), (40, 4), (39, 3), (41, 3), (0, 3)] {
         let start = Start { latent: Some(Array2::zeros(shape)), hyper: None };
-        let err = small().fit_with(&data, start, &mut |_| {}).unwrap_err();
+        let err = small().fit_with(&data, start, &mut Silent).unwrap_err();
         assert!(
             matches!(err, Error::Shape { what: "initial latent points", .. }),
             "{shape:?}: {err:?}"
@@ -284,7 +314,7 @@ fn initial_latent_of_wrong_shape_or_non_finite_is_rejected() {
     let mut x = Array2::from_shape_fn((40, 3), |(i, j)| (i as f64 * 0.1 + j as f64).sin());
     x[[5, 1]] = f64::NAN;
     let err =
-        small().fit_with(&data, Start { latent: Some(x), hyper: None }, &mut |_| {}).unwrap_err();
+        small().fit_with(&data, Start { latent: Some(x), hyper: None }, &mut Silent).unwrap_err();
     assert!(matches!(err, Error::NonFinite { row: 5, col: 1, .. }), "{err:?}");
 }
 
@@ -293,7 +323,7 @@ fn fixed_rows_mask_of_wrong_length_is_a_shape_error() {
     let data = TrainingSet::new(noisy_motion(40, 1));
     for len in [0, 39, 41] {
         let g = Gidrm::builder()
-            .iterations(2, 2)
+            .iterations(Iterations::new(2, 2))
             .latent_freedom(LatentFreedom::FixedRows(vec![true; len]))
             .build()
             .unwrap();
@@ -372,7 +402,7 @@ fn fit_is_monotone_and_reconstructs_the_training_frames() {
 fn argmin_optimizer_is_monotone_too() {
     let data = TrainingSet::new(noisy_motion(N, 12));
     let g = Gidrm::builder()
-        .iterations(10, 10)
+        .iterations(Iterations::new(10, 10))
         .optimizer(idrppo::gidrm::Optimizer::ArgminLbfgs)
         .build()
         .unwrap();
@@ -445,20 +475,23 @@ fn fixed_latent_keeps_x_exactly() {
     });
     let g = Gidrm::builder()
         .latent_dim(2)
-        .iterations(10, 5)
+        .iterations(Iterations::new(10, 5))
         .latent_freedom(LatentFreedom::Fixed)
         .build()
         .unwrap();
     let model =
-        g.fit_with(&data, Start { latent: Some(x0.clone()), hyper: None }, &mut |_| {}).unwrap();
+        g.fit_with(&data, Start { latent: Some(x0.clone()), hyper: None }, &mut Silent).unwrap();
     assert_eq!(model.latent(), x0.view());
     assert_monotone(&model);
     // The hyperparameters did move.
     assert_ne!(*model.hyperparameters(), Hyperparameters::default());
 
     // From the default start, X is the whitened PCA of the centred data.
-    let g3 =
-        Gidrm::builder().iterations(3, 3).latent_freedom(LatentFreedom::Fixed).build().unwrap();
+    let g3 = Gidrm::builder()
+        .iterations(Iterations::new(3, 3))
+        .latent_freedom(LatentFreedom::Fixed)
+        .build()
+        .unwrap();
     let model = g3.fit(&data).unwrap();
     let yc = &y - &y.mean_axis(Axis(0)).unwrap();
     let pca = whitened_pca(yc.view(), 3).unwrap();
@@ -475,12 +508,12 @@ fn fixed_rows_keep_exactly_those_rows() {
         whitened_pca(yc.view(), 3).unwrap()
     };
     let g = Gidrm::builder()
-        .iterations(10, 10)
+        .iterations(Iterations::new(10, 10))
         .latent_freedom(LatentFreedom::FixedRows(fixed.clone()))
         .build()
         .unwrap();
     let model =
-        g.fit_with(&data, Start { latent: Some(x0.clone()), hyper: None }, &mut |_| {}).unwrap();
+        g.fit_with(&data, Start { latent: Some(x0.clone()), hyper: None }, &mut Silent).unwrap();
     assert_monotone(&model);
     let mut moved = 0;
     for (t, &is_fixed) in fixed.iter().enumerate() {
@@ -499,7 +532,7 @@ fn warm_start_from_a_converged_model_does_not_increase_the_objective() {
     let data = TrainingSet::new(noisy_motion(N, 16));
     let model = config(3, 60, 10).fit(&data).unwrap();
     assert_monotone(&model);
-    let again = config(3, 5, 10).fit_with(&data, Start::warm(&model), &mut |_| {}).unwrap();
+    let again = config(3, 5, 10).fit_with(&data, Start::warm(&model), &mut Silent).unwrap();
     let l = model.objective();
     assert!(
         (again.report().initial_objective - l).abs() < 1e-7 * (1.0 + l.abs()),
@@ -517,23 +550,20 @@ fn warm_start_from_a_converged_model_does_not_increase_the_objective() {
 #[test]
 fn observer_sees_each_outer_iteration_once() {
     let data = TrainingSet::new(noisy_motion(N, 17));
-    let g = Gidrm::builder().iterations(8, 5).tolerance(0.0).build().unwrap();
+    let g = Gidrm::builder().iterations(Iterations::new(8, 5)).tolerance(0.0).build().unwrap();
     let mut seen: Vec<Progress> = Vec::new();
-    let model = g.fit_with(&data, Start::default(), &mut |p| seen.push(*p)).unwrap();
+    let model = g.fit_with(&data, Start::default(), &mut |p: &Progress| seen.push(*p)).unwrap();
     let r = model.report();
     assert_eq!(r.outer_iterations, 8, "tolerance 0 must not stop early");
     assert!(!r.converged);
     assert_eq!(seen.len(), r.outer_iterations);
     for (k, p) in seen.iter().enumerate() {
-        assert_eq!(p.outer, k);
-        assert!(p.objective.is_finite() && p.gradient_norm.is_finite() && p.gradient_norm >= 0.0);
+        assert_eq!(p.iteration, k);
+        assert_eq!(p.stage, Stage::Gidrm);
+        assert_eq!(p.max_iterations, 8);
+        assert!(p.objective.is_finite());
         assert_eq!(p.objective, r.objective_history[k]);
-        if k > 0 {
-            assert!(p.evaluations >= seen[k - 1].evaluations);
-            assert!(p.elapsed >= seen[k - 1].elapsed);
-        }
     }
-    assert!(seen.last().unwrap().evaluations <= r.evaluations);
     assert!(r.evaluations > 0);
     assert!(r.inner_iterations > 0 && r.inner_iterations <= 8 * 5);
 }
@@ -542,7 +572,7 @@ fn observer_sees_each_outer_iteration_once() {
 fn balanced_and_custom_weights_are_reported() {
     let data = TrainingSet::new(noisy_motion(N, 18));
     let g = Gidrm::builder()
-        .iterations(5, 5)
+        .iterations(Iterations::new(5, 5))
         .dynamics_weight(DynamicsWeight::Balanced)
         .build()
         .unwrap();
@@ -551,7 +581,7 @@ fn balanced_and_custom_weights_are_reported() {
     assert_monotone(&model);
     let g = Gidrm::builder()
         .latent_dim(2)
-        .iterations(5, 5)
+        .iterations(Iterations::new(5, 5))
         .dynamics_weight(DynamicsWeight::Custom(2.5))
         .kappa(50.0)
         .build()
@@ -703,11 +733,11 @@ fn custom_start_hyperparameters_are_used() {
             precision: 100.0,
         },
     };
-    let g = Gidrm::builder().iterations(1, 1).build().unwrap();
-    let a = g.fit_with(&data, Start { latent: None, hyper: Some(h) }, &mut |_| {}).unwrap();
+    let g = Gidrm::builder().iterations(Iterations::new(1, 1)).build().unwrap();
+    let a = g.fit_with(&data, Start { latent: None, hyper: Some(h) }, &mut Silent).unwrap();
     let b = g.fit(&data).unwrap();
     assert_ne!(a.report().initial_objective, b.report().initial_objective);
-    let gh = Gidrm::builder().iterations(1, 1).hyperparameters(h).build().unwrap();
+    let gh = Gidrm::builder().iterations(Iterations::new(1, 1)).hyperparameters(h).build().unwrap();
     let c = gh.fit(&data).unwrap();
     assert_eq!(a.report().initial_objective, c.report().initial_objective);
 }
@@ -721,7 +751,7 @@ fn degenerate_data_gives_a_model_or_an_error_never_a_panic() {
     let model = g.fit(&TrainingSet::new(y)).expect("a constant channel is fine");
     assert!(model.objective().is_finite());
     assert!(model.w().iter().all(|w| w.is_finite() && *w > 0.0));
-    // Constant motion, duplicated frames, rank-one motion: Ok or Err, but no panic.
+    // Constant motion, duplicated frames, rank-one motion: each fits to a usable model.
     let constant = Array2::from_elem((20, D), 0.25);
     let repeated =
         ndarray::concatenate(Axis(0), &[clean_motion(10).view(), clean_motion(10).view()]).unwrap();
@@ -736,7 +766,7 @@ fn degenerate_data_gives_a_model_or_an_error_never_a_panic() {
                     "{label}"
                 );
             }
-            Err(e) => eprintln!("{label}: {e}"),
+            Err(e) => panic!("{label}: {e:?}"),
         }
     }
 }

@@ -142,17 +142,18 @@ fn balanced_dynamics_weight() {
 #[test]
 fn reference_fit_reaches_the_original_objective() {
     use idrppo::gidrm::Start;
-    use idrppo::{Gidrm, TrainingSet};
+    use idrppo::observer::Silent;
+    use idrppo::{Gidrm, Iterations, TrainingSet};
     let Some(g) = load() else { return };
     let model = Gidrm::builder()
-        .iterations(100, 10)
+        .iterations(Iterations::new(100, 10))
         .tolerance(0.0)
         .build()
         .unwrap()
         .fit_with(
             &TrainingSet::new(g.y.clone()),
             Start { latent: Some(g.x0.clone()), hyper: None },
-            &mut |_| {},
+            &mut Silent,
         )
         .unwrap();
     let r = model.report();

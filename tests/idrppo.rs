@@ -4,8 +4,10 @@
 use idrppo::eval::ModelChannels;
 use idrppo::idrppo::GapPlacement;
 use idrppo::motion::generate::{walk_run_pair, GaitParams};
-use idrppo::rbf::Width;
-use idrppo::{Error, Idrppo, TrainingSet};
+use idrppo::observer::{Progress, Stage};
+use idrppo::projection::Projection;
+use idrppo::rbf::{Rbf, Width};
+use idrppo::{Error, Gidrm, GidrmModel, Idrppo, Iterations, Model, TrainingSet};
 use ndarray::{s, Array2};
 
 struct Pair {
@@ -25,7 +27,19 @@ fn pair(cycles: usize, seed: u64) -> Pair {
 }
 
 fn quick() -> idrppo::idrppo::IdrppoBuilder {
-    Idrppo::builder().step1_iterations(15, 10).step3_iterations(5, 10).step4_iterations(5, 10)
+    Idrppo::builder()
+        .latent_learning(Iterations::new(15, 10))
+        .refit(Iterations::new(5, 10))
+        .type2_mapping(Iterations::new(5, 10))
+}
+
+/// Linear interpolation of each channel across the gap start..start+len.
+fn linear_fill(y: &Array2<f64>, start: usize, len: usize) -> Array2<f64> {
+    let (a, b) = (y.row(start - 1), y.row(start + len));
+    Array2::from_shape_fn((len, y.ncols()), |(i, c)| {
+        let f = (i + 1) as f64 / (len + 1) as f64;
+        a[c] * (1.0 - f) + b[c] * f
+    })
 }
 
 fn gap_mask(n: usize, start: usize, len: usize) -> Vec<bool> {
@@ -62,14 +76,14 @@ fn fills_a_gap_with_distinct_frames_and_keeps_observed_frames() {
         let step = (&out.row(t + 1) - &out.row(t)).mapv(f64::abs).fold(0.0f64, |m, &v| m.max(v));
         assert!(step > 1e-3, "frames {t} and {} are duplicates (max channel change {step})", t + 1);
     }
-    // The error stays bounded: below the spread of the motion itself.
+    // The filled frames beat linear interpolation across the gap.
     let truth = p.walk.slice(s![start..start + len, ..]);
     let filled = out.slice(s![start..start + len, ..]);
-    let spread = p.walk.std_axis(ndarray::Axis(0), 0.0).mapv(|v| v * v).mean().unwrap().sqrt();
     let err = rms(filled, truth);
-    assert!(err < 1.5 * spread, "gap RMS error {err} vs motion spread {spread}");
+    let linear = rms(linear_fill(&p.walk, start, len).view(), truth);
+    assert!(err < linear, "gap RMS error {err} vs linear interpolation {linear}");
     // The report says what each step did.
-    let r = model.report();
+    let r = model.report().expect("a fitted model has its report");
     let proj = r.placement.projection.as_ref().expect("projection ran");
     assert_eq!(proj.gaps.len(), 1);
     assert!(proj.gaps[0].objective_after <= proj.gaps[0].objective_before);
@@ -85,12 +99,14 @@ fn the_ablation_skips_the_projection_from_the_same_start() {
     let missing = gap_mask(n, 30, 10);
     let data = TrainingSet::new(p.walk.clone()).with_missing(missing);
     let with = quick().build().unwrap().fit(&data, None).unwrap();
-    let without = quick().projection(false).build().unwrap().fit(&data, None).unwrap();
-    assert!(with.report().placement.projection.is_some());
-    assert!(without.report().placement.projection.is_none());
+    let without =
+        quick().gap_placement(GapPlacement::None).build().unwrap().fit(&data, None).unwrap();
+    let (rw, ro) = (with.report().unwrap(), without.report().unwrap());
+    assert!(rw.placement.projection.is_some());
+    assert!(ro.placement.projection.is_none());
     assert_eq!(without.config().placement(), GapPlacement::None);
     // Step 1 is identical for both: the same start and the same fit.
-    assert_eq!(with.report().step1.fit.final_objective, without.report().step1.fit.final_objective);
+    assert_eq!(rw.step1.fit.final_objective, ro.step1.fit.final_objective);
 }
 
 #[test]
@@ -108,25 +124,7 @@ fn transfer_of_training_poses_returns_the_paired_poses() {
     assert!(err < 0.05 * spread, "transfer RMS error {err} vs run spread {spread}");
     let one = model.transfer_one(p.walk.row(3)).unwrap();
     assert!((&one - &out.row(3)).mapv(f64::abs).iter().all(|v| *v < 1e-9));
-    assert!(model.report().step4.is_some());
-}
-
-#[cfg(feature = "serde")]
-#[test]
-fn saved_model_predicts_exactly_what_the_original_did() {
-    let p = pair(2, 6);
-    let n = p.walk.nrows();
-    let data = TrainingSet::new(p.walk.clone()).with_missing(gap_mask(n, 20, 6));
-    let model = quick().build().unwrap().fit(&data, Some(p.run.view())).unwrap();
-    let path = std::env::temp_dir().join(format!("idrppo_model_{}.json", std::process::id()));
-    model.save_json(&path).unwrap();
-    let loaded = idrppo::Model::load_json(&path).unwrap();
-    std::fs::remove_file(&path).ok();
-    assert_eq!(loaded.predict(), model.predict());
-    let probe = p.walk.slice(s![..10, ..]);
-    assert_eq!(loaded.transfer(probe).unwrap(), model.transfer(probe).unwrap());
-    assert_eq!(loaded.report(), model.report());
-    assert!(matches!(idrppo::Model::from_json("{not json"), Err(Error::Serde(_))));
+    assert!(model.report().unwrap().step4.is_some());
 }
 
 #[test]
@@ -168,15 +166,14 @@ fn bad_inputs_give_clear_errors() {
     ));
     // Invalid settings are caught before any work.
     let invalid = [
-        Idrppo::builder().projection_iterations(0).build(),
-        Idrppo::builder().offset(-1.0).build(),
-        Idrppo::builder().epsilon1(f64::NAN).build(),
-        Idrppo::builder().width(Width::Fixed(0.0)).build(),
-        Idrppo::builder().max_centres(0).build(),
-        Idrppo::builder().step1_iterations(0, 10).build(),
-        Idrppo::builder().step4_iterations(5, 0).build(),
-        Idrppo::builder().kappa(-1.0).build(),
-        Idrppo::builder().latent_dim(0).build(),
+        Projection::builder().offset(-1.0).build().map(|_| ()),
+        Rbf::builder().epsilon(f64::NAN).build().map(|_| ()),
+        Rbf::builder().width(Width::Fixed(0.0)).build().map(|_| ()),
+        Rbf::builder().max_centres(0).build().map(|_| ()),
+        Idrppo::builder().latent_learning(Iterations::new(0, 10)).build().map(|_| ()),
+        Idrppo::builder().type2_mapping(Iterations::new(5, 0)).build().map(|_| ()),
+        Gidrm::builder().kappa(-1.0).build().map(|_| ()),
+        Gidrm::builder().latent_dim(0).build().map(|_| ()),
     ];
     for r in invalid {
         assert!(matches!(r, Err(Error::InvalidParameter { .. })), "{r:?}");
@@ -193,7 +190,7 @@ fn several_gaps_and_segments() {
     missing[(n + 20)..(n + 26)].fill(true);
     let data = TrainingSet::new(y).with_missing(missing.clone()).with_segments(vec![0, n]);
     let model = quick().build().unwrap().fit(&data, None).unwrap();
-    assert_eq!(model.report().placement.projection.as_ref().unwrap().gaps.len(), 2);
+    assert_eq!(model.report().unwrap().placement.projection.as_ref().unwrap().gaps.len(), 2);
     assert!(model.predict().iter().all(|v| v.is_finite()));
     // A gap that starts a segment is an edge gap even in the middle of the data.
     let mut edge = vec![false; 2 * n];
@@ -212,13 +209,16 @@ fn improved_variant_fills_distinct_frames_that_meet_the_gap_ends() {
     let missing = gap_mask(n, start, len);
     let data = TrainingSet::new(p.walk.clone()).with_missing(missing);
     let model = Idrppo::improved()
-        .step1_iterations(15, 10)
-        .step3_iterations(5, 10)
+        .latent_learning(Iterations::new(15, 10))
+        .refit(Iterations::new(5, 10))
         .build()
         .unwrap()
         .fit(&data, None)
         .unwrap();
-    assert_eq!(model.config().placement(), GapPlacement::ObservedBridge);
+    assert_eq!(
+        model.config().placement(),
+        GapPlacement::ObservedBridge { iterations: 50, boundary_correction: true }
+    );
     let out = model.predict();
     for t in (start - 1)..(start + len) {
         let step = (&out.row(t + 1) - &out.row(t)).mapv(f64::abs).fold(0.0f64, |m, &v| m.max(v));
@@ -244,7 +244,7 @@ fn improved_variant_fills_distinct_frames_that_meet_the_gap_ends() {
 fn dynamics_jacobian_matches_central_differences_and_the_bridge_lowers_its_energy() {
     let p = pair(2, 11);
     let model = idrppo::Gidrm::builder()
-        .iterations(10, 10)
+        .iterations(Iterations::new(10, 10))
         .build()
         .unwrap()
         .fit(&TrainingSet::new(p.walk.clone()))
@@ -295,13 +295,115 @@ fn observed_bridge_accepts_a_single_observed_frame_between_gaps() {
     missing[1..5].fill(true);
     missing[6..10].fill(true);
     let data = TrainingSet::new(p.walk.clone()).with_missing(missing);
-    let model = Idrppo::improved()
-        .step1_iterations(10, 10)
-        .step3_iterations(5, 10)
-        .bridge_iterations(20)
+    let model = Idrppo::builder()
+        .gap_placement(GapPlacement::ObservedBridge { iterations: 20, boundary_correction: true })
+        .latent_learning(Iterations::new(10, 10))
+        .refit(Iterations::new(5, 10))
         .build()
         .unwrap()
         .fit(&data, None)
         .unwrap();
     assert!(model.predict().iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn observed_bridge_with_one_observed_frame_each_side_says_what_is_wrong() {
+    let p = pair(1, 13);
+    let n = p.walk.nrows();
+    // Only frames 0 and n - 1 observed: no run of 2 consecutive observed frames.
+    let mut missing = vec![true; n];
+    missing[0] = false;
+    missing[n - 1] = false;
+    let data = TrainingSet::new(p.walk.clone()).with_missing(missing);
+    let err = Idrppo::improved().build().unwrap().fit(&data, None).unwrap_err();
+    match err {
+        Error::InvalidMask(msg) => {
+            assert!(
+                msg.contains("ObservedBridge") && msg.contains("GapPlacement::Projection"),
+                "{msg}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn a_type2_motion_without_channels_fails_before_any_fit() {
+    let p = pair(2, 14);
+    let n = p.walk.nrows();
+    let empty = Array2::<f64>::zeros((n, 0));
+    let mut stages = Vec::new();
+    let r = Idrppo::builder().build().unwrap().fit_with(
+        &TrainingSet::new(p.walk.clone()),
+        Some(empty.view()),
+        &mut |p: &Progress| stages.push(p.stage),
+    );
+    assert!(matches!(r, Err(Error::Shape { what: "type II motion", .. })), "{r:?}");
+    assert!(stages.is_empty(), "steps ran before the check: {stages:?}");
+}
+
+#[test]
+fn every_step_reports_its_stage() {
+    let p = pair(2, 15);
+    let n = p.walk.nrows();
+    let data = TrainingSet::new(p.walk.clone()).with_missing(gap_mask(n, 20, 6));
+    let mut stages: Vec<Stage> = Vec::new();
+    quick()
+        .build()
+        .unwrap()
+        .fit_with(&data, Some(p.run.view()), &mut |p: &Progress| {
+            assert!(p.iteration < p.max_iterations && p.objective.is_finite(), "{p:?}");
+            if stages.last() != Some(&p.stage) {
+                stages.push(p.stage);
+            }
+        })
+        .unwrap();
+    assert_eq!(
+        stages,
+        [
+            Stage::LatentLearning,
+            Stage::Placement,
+            Stage::Refit,
+            Stage::BackMapping,
+            Stage::Type2Mapping
+        ]
+    );
+    let mut stages: Vec<Stage> = Vec::new();
+    Idrppo::improved()
+        .latent_learning(Iterations::new(3, 5))
+        .refit(Iterations::new(2, 5))
+        .build()
+        .unwrap()
+        .fit_with(&data, None, &mut |p: &Progress| {
+            if stages.last() != Some(&p.stage) {
+                stages.push(p.stage);
+            }
+        })
+        .unwrap();
+    assert_eq!(stages, [Stage::LatentLearning, Stage::Bridge, Stage::Refit, Stage::BackMapping]);
+}
+
+#[test]
+fn a_model_from_a_gidrm_fitted_alone_transfers_like_the_pipeline() {
+    let p = pair(2, 16);
+    let f1: GidrmModel = Gidrm::builder()
+        .iterations(Iterations::new(10, 10))
+        .build()
+        .unwrap()
+        .fit(&TrainingSet::new(p.walk.clone()))
+        .unwrap();
+    let config = quick().build().unwrap();
+    let model = Model::from_gidrm(f1, p.run.view(), &config).unwrap();
+    assert!(model.report().is_none());
+    assert_eq!(model.predict(), p.walk.view());
+    let out = model.transfer(p.walk.view()).unwrap();
+    let spread = p.run.std_axis(ndarray::Axis(0), 0.0).mapv(|v| v * v).mean().unwrap().sqrt();
+    let err = rms(out.view(), p.run.view());
+    assert!(err < 0.05 * spread, "transfer RMS error {err} vs run spread {spread}");
+    // A type II motion of another length or without channels is refused.
+    let f1 = model.f1().clone();
+    let short = p.run.slice(s![..10, ..]);
+    assert!(matches!(Model::from_gidrm(f1.clone(), short, &config), Err(Error::Shape { .. })));
+    let none = Array2::<f64>::zeros((p.run.nrows(), 0));
+    assert!(matches!(Model::from_gidrm(f1, none.view(), &config), Err(Error::Shape { .. })));
 }

@@ -1,6 +1,6 @@
 //! Tests of the projection position optimisation.
 
-use idrppo::projection::{find_gaps, project_gaps, Gap, ProjectionObjective, ProjectionParams};
+use idrppo::projection::{find_gaps, Gap, Projection, ProjectionObjective};
 use idrppo::Error;
 use ndarray::{array, s, Array1, Array2};
 use proptest::prelude::*;
@@ -30,7 +30,7 @@ fn find_gaps_basic() {
     for k in [3, 4, 5, 10, 15, 16] {
         missing[k] = true;
     }
-    let gaps = find_gaps(&missing, &[]).unwrap();
+    let gaps = find_gaps(&missing, &[0]).unwrap();
     assert_eq!(
         gaps,
         vec![Gap { start: 3, end: 6 }, Gap { start: 10, end: 11 }, Gap { start: 15, end: 17 }]
@@ -50,7 +50,7 @@ fn gaps_at_edges_are_errors() {
     let mut m = vec![false; 10];
     m[8] = true;
     m[9] = true;
-    assert!(matches!(find_gaps(&m, &[]), Err(Error::GapAtEdge { start: 8, end: 10, .. })));
+    assert!(matches!(find_gaps(&m, &[0]), Err(Error::GapAtEdge { start: 8, end: 10, .. })));
     // A gap ending at a segment boundary (frame 5 is the last of segment 0..6).
     let mut m = vec![false; 12];
     m[4] = true;
@@ -71,7 +71,7 @@ fn gaps_at_edges_are_errors() {
     let mut m = vec![false; 10];
     m[0] = true;
     assert!(matches!(
-        project_gaps(x.view(), &m, &[], &ProjectionParams::default()),
+        Projection::default().project_gaps(x.view(), &m, &[0]),
         Err(Error::GapAtEdge { .. })
     ));
 }
@@ -84,21 +84,23 @@ fn bad_masks_and_params() {
     assert!(matches!(find_gaps(&m, &[0, 10]), Err(Error::InvalidMask(_))));
     let x = sequence(10, 2);
     assert!(matches!(
-        project_gaps(x.view(), &m[..9], &[], &ProjectionParams::default()),
+        Projection::default().project_gaps(x.view(), &m[..9], &[0]),
         Err(Error::InvalidMask(_))
     ));
     for p in [
-        ProjectionParams { offset: -1.0, ..Default::default() },
-        ProjectionParams { step: 0.0, ..Default::default() },
-        ProjectionParams { step: 0.6, ..Default::default() },
-        ProjectionParams { tolerance: f64::NAN, ..Default::default() },
+        Projection::builder().offset(-1.0),
+        Projection::builder().step(0.0),
+        Projection::builder().step(0.6),
+        Projection::builder().tolerance(f64::NAN),
     ] {
-        assert!(matches!(project_gaps(x.view(), &m, &[], &p), Err(Error::InvalidParameter { .. })));
+        assert!(matches!(p.build(), Err(Error::InvalidParameter { .. })));
     }
+    // An empty segment list is refused (one sequence is &[0]).
+    assert!(matches!(find_gaps(&m, &[]), Err(Error::InvalidMask(_))));
     let mut xn = x.clone();
     xn[[2, 1]] = f64::NAN;
     assert!(matches!(
-        project_gaps(xn.view(), &m, &[], &ProjectionParams::default()),
+        Projection::default().project_gaps(xn.view(), &m, &[0]),
         Err(Error::NonFinite { .. })
     ));
     let a = array![0.0, 0.0];
@@ -120,8 +122,14 @@ fn c_zero_puts_points_evenly_on_segment() {
     for m in missing.iter_mut().take(20).skip(8) {
         *m = true;
     }
-    let params = ProjectionParams { iterations: 200, offset: 0.0, tolerance: 1e-12, step: 0.25 };
-    let (out, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
+    let params = Projection::builder()
+        .iterations(200)
+        .offset(0.0)
+        .tolerance(1e-12)
+        .step(0.25)
+        .build()
+        .unwrap();
+    let (out, rep) = params.project_gaps(x.view(), &missing, &[0]).unwrap();
     assert_eq!(rep.gaps.len(), 1);
     let a = x.row(7);
     let b = x.row(20);
@@ -152,8 +160,14 @@ fn c_positive_satisfies_eqs_13_14() {
         *m = true;
     }
     let c = 0.8;
-    let params = ProjectionParams { iterations: 100, offset: c, tolerance: 1e-12, step: 0.25 };
-    let (out, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
+    let params = Projection::builder()
+        .iterations(100)
+        .offset(c)
+        .tolerance(1e-12)
+        .step(0.25)
+        .build()
+        .unwrap();
+    let (out, rep) = params.project_gaps(x.view(), &missing, &[0]).unwrap();
     let obj = ProjectionObjective::new(x.row(9), x.row(25), c).unwrap();
     check_solution(&obj, &out.slice(s![10..25, ..]).to_owned(), 1e-9);
     // Each point keeps its side: the residual direction is unchanged.
@@ -176,8 +190,14 @@ fn objective_never_rises() {
     }
     for step in [0.05, 0.25, 0.5] {
         for c in [0.0, 1.5] {
-            let params = ProjectionParams { iterations: 50, offset: c, tolerance: 0.0, step };
-            let (_, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
+            let params = Projection::builder()
+                .iterations(50)
+                .offset(c)
+                .tolerance(0.0)
+                .step(step)
+                .build()
+                .unwrap();
+            let (_, rep) = params.project_gaps(x.view(), &missing, &[0]).unwrap();
             let h = &rep.gaps[0].objective_history;
             assert_eq!(h.len(), rep.gaps[0].iterations + 1);
             for w in h.windows(2) {
@@ -198,8 +218,8 @@ fn zero_iterations_change_nothing() {
     let x = sequence(12, 2);
     let mut missing = vec![false; 12];
     missing[5] = true;
-    let params = ProjectionParams { iterations: 0, ..Default::default() };
-    let (out, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
+    let params = Projection::builder().iterations(0).build().unwrap();
+    let (out, rep) = params.project_gaps(x.view(), &missing, &[0]).unwrap();
     assert_eq!(out, x);
     assert_eq!(rep.gaps[0].iterations, 0);
     assert_eq!(rep.gaps[0].objective_before, rep.gaps[0].objective_after);
@@ -224,8 +244,14 @@ fn zero_length_chord() {
         *m = true;
     }
     for c in [0.0, 2.0] {
-        let params = ProjectionParams { iterations: 200, offset: c, tolerance: 1e-12, step: 0.25 };
-        let (out, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
+        let params = Projection::builder()
+            .iterations(200)
+            .offset(c)
+            .tolerance(1e-12)
+            .step(0.25)
+            .build()
+            .unwrap();
+        let (out, rep) = params.project_gaps(x.view(), &missing, &[0]).unwrap();
         assert!(rep.gaps[0].degenerate);
         assert!(out.iter().all(|v| v.is_finite()));
         let a = x.row(0);
@@ -257,8 +283,14 @@ fn point_on_line_with_offset_moves_off_it() {
     let mut missing = vec![false; n];
     missing[3] = true;
     missing[4] = true;
-    let params = ProjectionParams { iterations: 100, offset: 0.9, tolerance: 1e-12, step: 0.25 };
-    let (out, _) = project_gaps(x.view(), &missing, &[], &params).unwrap();
+    let params = Projection::builder()
+        .iterations(100)
+        .offset(0.9)
+        .tolerance(1e-12)
+        .step(0.25)
+        .build()
+        .unwrap();
+    let (out, _) = params.project_gaps(x.view(), &missing, &[0]).unwrap();
     let obj = ProjectionObjective::new(x.row(2), x.row(5), 0.9).unwrap();
     check_solution(&obj, &out.slice(s![3..5, ..]).to_owned(), 1e-9);
 }
@@ -276,8 +308,9 @@ fn several_gaps_and_segments() {
     }
     let segs = [0, 10, 27];
     let c = 0.3;
-    let params = ProjectionParams { iterations: 100, offset: c, tolerance: 1e-12, step: 0.5 };
-    let (out, rep) = project_gaps(x.view(), &missing, &segs, &params).unwrap();
+    let params =
+        Projection::builder().iterations(100).offset(c).tolerance(1e-12).step(0.5).build().unwrap();
+    let (out, rep) = params.project_gaps(x.view(), &missing, &segs).unwrap();
     assert_eq!(rep.gaps.len(), gaps.len());
     for (r, &(s0, e0)) in rep.gaps.iter().zip(&gaps) {
         assert_eq!(r.gap, Gap { start: s0, end: e0 });
@@ -351,8 +384,8 @@ proptest! {
         let mut missing = vec![true; m + 2];
         missing[0] = false;
         missing[m + 1] = false;
-        let params = ProjectionParams { iterations: 300, offset: c, tolerance: 1e-12, step };
-        let (out, rep) = project_gaps(x.view(), &missing, &[], &params).unwrap();
+        let params = Projection::builder().iterations(300).offset(c).tolerance(1e-12).step(step).build().unwrap();
+        let (out, rep) = params.project_gaps(x.view(), &missing, &[0]).unwrap();
         let h = &rep.gaps[0].objective_history;
         for w in h.windows(2) {
             prop_assert!(w[1] <= w[0] * (1.0 + 1e-12) + 1e-20 * (1.0 + h[0]));

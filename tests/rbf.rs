@@ -1,6 +1,6 @@
 //! Tests of the orthogonal-forward-selection RBF network.
 
-use idrppo::rbf::{RbfParams, StopReason, Width};
+use idrppo::rbf::{Rbf, StopReason, Width};
 use idrppo::Error;
 use ndarray::{array, Array1, Array2};
 use proptest::prelude::*;
@@ -59,10 +59,12 @@ fn solve(mut a: Array2<f64>, mut b: Array2<f64>) -> Array2<f64> {
 #[test]
 fn interpolates_with_all_centres() {
     let (x, y) = curve(25, 4, 3);
-    let net = RbfParams::new()
+    let net = Rbf::builder()
         .epsilon(0.0)
         .width(Width::Fixed(2.0))
         .bias(false)
+        .build()
+        .unwrap()
         .fit(x.view(), y.view())
         .unwrap();
     assert_eq!(net.n_centres(), 25);
@@ -74,26 +76,28 @@ fn interpolates_with_all_centres() {
 #[test]
 fn interpolates_with_bias_and_median_width() {
     let (x, y) = curve(30, 6, 2);
-    let net = RbfParams::new().epsilon(0.0).fit(x.view(), y.view()).unwrap();
+    let net = Rbf::builder().epsilon(0.0).build().unwrap().fit(x.view(), y.view()).unwrap();
     assert!(net.width() > 0.0);
     let pred = net.predict(x.view()).unwrap();
     let err = (&pred - &y).mapv(f64::abs).fold(0.0f64, |m, &v| m.max(v));
     // Near-dependent columns may be skipped, so allow a small residual.
     assert!(err < 1e-4, "max interpolation error {err}");
-    assert!(net.training_mse() < 1e-9);
+    assert!(net.selection().unwrap().training_mse < 1e-9);
 }
 
 #[test]
 fn matches_direct_least_squares() {
     let (x, y) = curve(20, 3, 2);
-    let net = RbfParams::new()
+    let net = Rbf::builder()
         .epsilon(0.0)
         .max_centres(6)
         .width(Width::Fixed(1.0))
+        .build()
+        .unwrap()
         .fit(x.view(), y.view())
         .unwrap();
     assert_eq!(net.n_centres(), 6);
-    let order = net.selection_order().to_vec();
+    let order = net.selection().unwrap().selection_order.to_vec();
     let b = net.width();
     // Design matrix with the selected columns in selection order.
     let phi = Array2::from_shape_fn((20, order.len()), |(k, j)| match order[j] {
@@ -120,16 +124,16 @@ fn matches_direct_least_squares() {
     let scale = w_ls.mapv(f64::abs).fold(0.0f64, |m, &v| m.max(v));
     assert!(diff < 1e-6 * (1.0 + scale), "weights differ by {diff}");
     let fitted = phi.dot(&w_ls);
-    assert!((mse(&fitted, &y) - net.training_mse()).abs() < 1e-10);
+    assert!((mse(&fitted, &y) - net.selection().unwrap().training_mse).abs() < 1e-10);
 }
 
 #[test]
 fn stops_at_epsilon() {
     let (x, y) = curve(40, 3, 2);
     let eps = 1e-3;
-    let net = RbfParams::new().epsilon(eps).fit(x.view(), y.view()).unwrap();
-    let h = net.error_history();
-    assert!(net.training_mse() < eps);
+    let net = Rbf::builder().epsilon(eps).build().unwrap().fit(x.view(), y.view()).unwrap();
+    let h = &net.selection().unwrap().error_history;
+    assert!(net.selection().unwrap().training_mse < eps);
     // All steps but the last were at or above epsilon.
     for &e in &h[..h.len() - 1] {
         assert!(e >= eps);
@@ -140,7 +144,7 @@ fn stops_at_epsilon() {
 #[test]
 fn predict_one_matches_predict() {
     let (x, y) = curve(15, 3, 2);
-    let net = RbfParams::new().epsilon(1e-4).fit(x.view(), y.view()).unwrap();
+    let net = Rbf::builder().epsilon(1e-4).build().unwrap().fit(x.view(), y.view()).unwrap();
     let all = net.predict(x.view()).unwrap();
     for k in 0..15 {
         let one = net.predict_one(x.row(k)).unwrap();
@@ -154,8 +158,8 @@ fn predict_one_matches_predict() {
 fn single_row() {
     let x = array![[1.0, 2.0]];
     let y = array![[3.0]];
-    let net = RbfParams::new().epsilon(0.0).fit(x.view(), y.view()).unwrap();
-    assert!(net.training_mse() < 1e-20);
+    let net = Rbf::builder().epsilon(0.0).build().unwrap().fit(x.view(), y.view()).unwrap();
+    assert!(net.selection().unwrap().training_mse < 1e-20);
     let p = net.predict(x.view()).unwrap();
     assert!((p[[0, 0]] - 3.0).abs() < 1e-12);
 }
@@ -164,21 +168,23 @@ fn single_row() {
 fn duplicate_rows_are_skipped() {
     let x = array![[0.0], [0.0], [1.0], [1.0], [2.0]];
     let y = array![[1.0], [1.0], [2.0], [2.0], [0.0]];
-    let net = RbfParams::new()
+    let net = Rbf::builder()
         .epsilon(0.0)
         .bias(false)
         .width(Width::Fixed(1.0))
+        .build()
+        .unwrap()
         .fit(x.view(), y.view())
         .unwrap();
     assert_eq!(net.n_centres(), 3);
-    assert!(net.training_mse() < 1e-20);
-    assert!(net.error_history().iter().all(|v| v.is_finite()));
+    assert!(net.selection().unwrap().training_mse < 1e-20);
+    assert!(net.selection().unwrap().error_history.iter().all(|v| v.is_finite()));
 }
 
 #[test]
 fn bad_inputs_give_errors() {
     let (x, y) = curve(10, 2, 2);
-    let p = RbfParams::new();
+    let p = Rbf::builder().build().unwrap();
     assert!(matches!(p.fit(x.view(), y.slice(ndarray::s![..9, ..])), Err(Error::Shape { .. })));
     let empty = Array2::<f64>::zeros((0, 2));
     assert!(matches!(p.fit(empty.view(), empty.view()), Err(Error::TooFewFrames { .. })));
@@ -189,14 +195,14 @@ fn bad_inputs_give_errors() {
     yn[[2, 0]] = f64::INFINITY;
     assert!(matches!(p.fit(x.view(), yn.view()), Err(Error::NonFinite { .. })));
     for bad in [
-        RbfParams::new().epsilon(-1.0),
-        RbfParams::new().epsilon(f64::NAN),
-        RbfParams::new().width(Width::Fixed(0.0)),
-        RbfParams::new().width(Width::Fixed(-2.0)),
-        RbfParams::new().max_centres(0),
-        RbfParams::new().dependence_tol(1.0),
+        Rbf::builder().epsilon(-1.0),
+        Rbf::builder().epsilon(f64::NAN),
+        Rbf::builder().width(Width::Fixed(0.0)),
+        Rbf::builder().width(Width::Fixed(-2.0)),
+        Rbf::builder().max_centres(0),
+        Rbf::builder().dependence_tol(1.0),
     ] {
-        assert!(matches!(bad.fit(x.view(), y.view()), Err(Error::InvalidParameter { .. })));
+        assert!(matches!(bad.build(), Err(Error::InvalidParameter { .. })));
     }
     let net = p.fit(x.view(), y.view()).unwrap();
     let wrong = Array2::<f64>::zeros((3, 5));
@@ -210,13 +216,13 @@ fn bad_inputs_give_errors() {
 #[test]
 fn serde_round_trip() {
     let (x, y) = curve(12, 2, 2);
-    let net = RbfParams::new().epsilon(1e-5).fit(x.view(), y.view()).unwrap();
+    let net = Rbf::builder().epsilon(1e-5).build().unwrap().fit(x.view(), y.view()).unwrap();
     let s = serde_json::to_string(&net).unwrap();
     let back: idrppo::rbf::RbfNetwork = serde_json::from_str(&s).unwrap();
     let a = net.predict(x.view()).unwrap();
     let b = back.predict(x.view()).unwrap();
     assert!((&a - &b).mapv(f64::abs).sum() < 1e-10);
-    assert_eq!(net.selection_order(), back.selection_order());
+    assert_eq!(net.selection().unwrap().selection_order, back.selection().unwrap().selection_order);
 }
 
 fn data_strategy() -> impl Strategy<Value = (Array2<f64>, Array2<f64>, f64)> {
@@ -249,36 +255,36 @@ proptest! {
         bias in any::<bool>(),
     ) {
         let n = x.nrows();
-        let net = RbfParams::new()
+        let net = Rbf::builder()
             .epsilon(eps)
             .width(Width::Fixed(b))
             .max_centres(cap)
             .bias(bias)
-            .fit(x.view(), y.view())
+            .build().unwrap().fit(x.view(), y.view())
             .unwrap();
-        let h = net.error_history();
-        let mut prev = net.initial_mse();
+        let h = &net.selection().unwrap().error_history;
+        let mut prev = net.selection().unwrap().initial_mse;
         for &e in h {
             prop_assert!(e <= prev * (1.0 + 1e-12) + 1e-15, "error rose: {} -> {}", prev, e);
             prev = e;
         }
         prop_assert!(net.n_centres() <= cap.min(n));
         prop_assert_eq!(h.len(), net.n_centres() + usize::from(net.bias().is_some()));
-        match net.stop_reason() {
-            StopReason::Epsilon => prop_assert!(net.training_mse() < eps),
+        match net.selection().unwrap().stop_reason {
+            StopReason::Epsilon => prop_assert!(net.selection().unwrap().training_mse < eps),
             StopReason::MaxCentres => {
-                prop_assert!(net.training_mse() >= eps);
+                prop_assert!(net.selection().unwrap().training_mse >= eps);
                 prop_assert_eq!(net.n_centres(), cap.min(n));
             }
             StopReason::NoCandidates => {
-                prop_assert!(net.training_mse() >= eps);
+                prop_assert!(net.selection().unwrap().training_mse >= eps);
                 prop_assert!(net.n_centres() < cap.min(n));
             }
         }
         let pred = net.predict(x.view()).unwrap();
         let m = mse(&pred, &y);
-        prop_assert!((m - net.training_mse()).abs() <= 1e-8 * (1.0 + net.initial_mse()),
-            "predicted mse {} vs recorded {}", m, net.training_mse());
+        prop_assert!((m - net.selection().unwrap().training_mse).abs() <= 1e-8 * (1.0 + net.selection().unwrap().initial_mse),
+            "predicted mse {} vs recorded {}", m, net.selection().unwrap().training_mse);
     }
 
     /// With all centres on distinct, well-separated points the fit interpolates.
@@ -289,11 +295,11 @@ proptest! {
         let y = Array2::from_shape_fn((n, dout), |(k, o)| {
             (((k * 31 + o * 17) as u64 + seed) % 13) as f64 / 13.0 - 0.5
         });
-        let net = RbfParams::new()
+        let net = Rbf::builder()
             .epsilon(0.0)
             .width(Width::Fixed(1.0))
             .bias(false)
-            .fit(x.view(), y.view())
+            .build().unwrap().fit(x.view(), y.view())
             .unwrap();
         prop_assert_eq!(net.n_centres(), n);
         let pred = net.predict(x.view()).unwrap();

@@ -1,0 +1,275 @@
+//! The fit loop (`docs/model.md` section 2): the original code's schedule, `outer` times
+//! { W in closed form; `inner` L-BFGS steps on `[X, ln beta, ln alpha]` }, stopping early
+//! once the objective stops changing.
+
+use std::time::Instant;
+
+use ndarray::{Array1, Array2, Axis};
+
+use super::init::{interpolate_missing_latent, whitened_pca};
+use super::model::GidrmModel;
+use super::params::{Gidrm, LatentFreedom, Optimizer};
+use super::training::TrainingSet;
+use crate::error::{Error, Result};
+use crate::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings};
+use crate::observer::{Observer, Progress, Silent, Stage};
+use crate::optim::{argmin_lbfgs, Lbfgs, LbfgsSettings, Stop};
+
+/// Where a fit starts: latent points and hyperparameters (both optional).
+#[derive(Debug, Clone, Default)]
+pub struct Start {
+    /// Initial latent points (N x q); `None` = whitened PCA of the observed rows, with
+    /// missing frames' points interpolated linearly between the nearest observed ones.
+    pub latent: Option<Array2<f64>>,
+    /// Initial hyperparameters; `None` = the parameters' own.
+    pub hyper: Option<Hyperparameters>,
+}
+
+impl Start {
+    /// Warm start from a previous fit: its latent points and hyperparameters.
+    pub fn warm(model: &GidrmModel) -> Self {
+        Self { latent: Some(model.latent().to_owned()), hyper: Some(*model.hyperparameters()) }
+    }
+}
+
+/// What a fit did.
+#[derive(Debug, Clone, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct FitReport {
+    /// Outer iterations run.
+    pub outer_iterations: usize,
+    /// Inner (L-BFGS) iterations run, in total.
+    pub inner_iterations: usize,
+    /// Objective + gradient evaluations.
+    pub evaluations: usize,
+    /// Objective at the start (with the first closed-form W).
+    pub initial_objective: f64,
+    /// Objective after each outer iteration.
+    pub objective_history: Vec<f64>,
+    /// Final objective (after a last closed-form W update).
+    pub final_objective: f64,
+    /// Whether the fit stopped early because the objective stopped changing.
+    pub converged: bool,
+    /// Inner runs that ended on a line-search failure (the best point found was kept).
+    pub line_search_stops: usize,
+    /// Largest diagonal jitter any factorisation needed (0 = none).
+    pub max_jitter: f64,
+    /// Wall time in seconds.
+    pub seconds: f64,
+}
+
+/// Everything the loop needs, prepared and checked from the data and the start.
+struct Prepared {
+    objective: Objective,
+    theta: Vec<f64>,
+    mean: Array1<f64>,
+    y_observed: Array2<f64>,
+    lambda: f64,
+}
+
+/// One inner run's outcome.
+struct Inner {
+    value: f64,
+    iterations: usize,
+    line_search_stop: bool,
+}
+
+impl Gidrm {
+    /// Fit from whitened PCA and the configured hyperparameters, silently.
+    pub fn fit(&self, data: &TrainingSet) -> Result<GidrmModel> {
+        self.fit_with(data, Start::default(), &mut Silent)
+    }
+
+    /// Fit from a given start, reporting each outer iteration to `observer`
+    /// (stage [`Stage::Gidrm`]).
+    pub fn fit_with(
+        &self,
+        data: &TrainingSet,
+        start: Start,
+        observer: &mut dyn Observer,
+    ) -> Result<GidrmModel> {
+        self.fit_staged(data, start, Stage::Gidrm, observer)
+    }
+
+    /// [`Gidrm::fit_with`] reporting under `stage` (the IDRPPO steps).
+    pub(crate) fn fit_staged(
+        &self,
+        data: &TrainingSet,
+        start: Start,
+        stage: Stage,
+        observer: &mut dyn Observer,
+    ) -> Result<GidrmModel> {
+        let clock = Instant::now();
+        let mut p = self.prepare(data, start)?;
+        let mut report = FitReport::default();
+        let mut lbfgs = Lbfgs::new(
+            p.theta.len(),
+            LbfgsSettings { memory: self.lbfgs_memory, ..LbfgsSettings::default() },
+        );
+        let mut grad = vec![0.0; p.theta.len()];
+        let mut small_steps = 0;
+        let mut previous = f64::INFINITY;
+        let max = self.iterations.outer;
+        for outer in 0..max {
+            let w = p.objective.closed_form_w(&p.theta).map_err(|e| at_outer(e, outer))?;
+            p.objective.set_w(w);
+            if outer == 0 {
+                report.initial_objective =
+                    p.objective.evaluate(&p.theta, None).map_err(|e| at_outer(e, outer))?;
+            }
+            let inner = self
+                .inner_run(&p.objective, &mut p.theta, &mut grad, &mut lbfgs, &mut report)
+                .map_err(|e| at_outer(e, outer))?;
+            let value = inner.value;
+            report.inner_iterations += inner.iterations;
+            report.line_search_stops += usize::from(inner.line_search_stop);
+            report.outer_iterations = outer + 1;
+            report.objective_history.push(value);
+            observer.observe(&Progress {
+                stage,
+                iteration: outer,
+                max_iterations: max,
+                objective: value,
+            });
+            // A line search that finds no decrease even along steepest descent means the
+            // objective is flat to rounding: count it like a negligible step.
+            if inner.line_search_stop || previous - value <= self.tolerance * (1.0 + value.abs()) {
+                small_steps += 1;
+                if small_steps >= 2 {
+                    report.converged = true;
+                    break;
+                }
+            } else {
+                small_steps = 0;
+            }
+            previous = value;
+        }
+        let w = p.objective.closed_form_w(&p.theta)?;
+        p.objective.set_w(w.clone());
+        report.final_objective = p.objective.evaluate(&p.theta, None)?;
+        report.max_jitter = p.objective.max_jitter();
+        let (latent, hyper) = p.objective.unpack(&p.theta);
+        report.seconds = clock.elapsed().as_secs_f64();
+        let missing: Vec<bool> = data.missing().to_vec();
+        GidrmModel::assemble(
+            super::model::Parts {
+                latent,
+                hyper,
+                w,
+                mean: p.mean,
+                y_observed: p.y_observed,
+                missing,
+                segment_starts: data.segment_starts().to_vec(),
+                lambda: p.lambda,
+                kappa: self.kappa,
+            },
+            Some(report),
+        )
+    }
+
+    /// Check the data and the start, and build the objective and the first parameters.
+    fn prepare(&self, data: &TrainingSet, start: Start) -> Result<Prepared> {
+        let q = self.latent_dim;
+        data.validate(q)?;
+        let (n, d) = data.y().dim();
+        let observed = data.observed();
+        let y_observed = data.y().select(Axis(0), &observed);
+        let mean = y_observed.mean_axis(Axis(0)).ok_or(Error::TooFewFrames {
+            what: "GIDRM fit (observed frames)",
+            needed: 2,
+            got: 0,
+        })?;
+        let y_centred = &y_observed - &mean;
+        let latent = match start.latent {
+            Some(x) => {
+                if x.dim() != (n, q) {
+                    return Err(Error::Shape {
+                        what: "initial latent points",
+                        expected: format!("{n}x{q}"),
+                        got: format!("{}x{}", x.nrows(), x.ncols()),
+                    });
+                }
+                crate::error::check_input("initial latent points", x.view())?;
+                x
+            }
+            None => {
+                let xo = whitened_pca(y_centred.view(), q)?;
+                interpolate_missing_latent(xo.view(), data.missing(), data.segment_starts())?
+            }
+        };
+        let hyper = start.hyper.unwrap_or(self.hyper);
+        hyper.validate()?;
+        let free_rows = self.free_rows(n)?;
+        let lambda = self.dynamics_weight.value(d, q);
+        let layout = Layout::new(n, q, data.missing(), data.segment_starts())?;
+        let settings = ObjectiveSettings { lambda, kappa: self.kappa };
+        let objective = Objective::new(
+            layout,
+            settings,
+            y_centred,
+            latent.clone(),
+            free_rows,
+            Array1::ones(d),
+        )?;
+        let theta = objective.pack(latent.view(), &hyper);
+        Ok(Prepared { objective, theta, mean, y_observed, lambda })
+    }
+
+    /// The latent rows the optimiser moves, from the latent freedom.
+    fn free_rows(&self, n: usize) -> Result<Vec<usize>> {
+        Ok(match &self.freedom {
+            LatentFreedom::Free => (0..n).collect(),
+            LatentFreedom::Fixed => Vec::new(),
+            LatentFreedom::FixedRows(mask) => {
+                if mask.len() != n {
+                    return Err(Error::Shape {
+                        what: "fixed-rows mask",
+                        expected: format!("{n} entries"),
+                        got: mask.len().to_string(),
+                    });
+                }
+                (0..n).filter(|&i| !mask[i]).collect()
+            }
+        })
+    }
+
+    /// One inner run of the configured optimiser, updating `theta` in place.
+    fn inner_run(
+        &self,
+        objective: &Objective,
+        theta: &mut Vec<f64>,
+        grad: &mut [f64],
+        lbfgs: &mut Lbfgs,
+        report: &mut FitReport,
+    ) -> Result<Inner> {
+        let inner = self.iterations.inner;
+        match self.optimizer {
+            Optimizer::Lbfgs => {
+                let (value, iterations, stop) =
+                    lbfgs.minimize(theta, grad, inner, |p, g| objective.evaluate(p, Some(g)))?;
+                report.evaluations = lbfgs.evaluations;
+                Ok(Inner { value, iterations, line_search_stop: stop == Stop::LineSearch })
+            }
+            Optimizer::ArgminLbfgs => {
+                let run = argmin_lbfgs(objective, theta.clone(), self.lbfgs_memory, inner)?;
+                *theta = run.theta;
+                report.evaluations += run.evaluations;
+                Ok(Inner {
+                    value: run.value,
+                    iterations: run.iterations,
+                    line_search_stop: run.line_search_stop,
+                })
+            }
+        }
+    }
+}
+
+/// Errors from inside the loop, tagged with the outer iteration they happened at.
+fn at_outer(e: Error, outer: usize) -> Error {
+    match e {
+        Error::Diverged { reason, .. } => Error::Diverged { outer, reason },
+        Error::NonFiniteResult { what } => Error::Diverged { outer, reason: what },
+        Error::Optimizer { message, .. } => Error::Optimizer { outer, message },
+        other => other,
+    }
+}

@@ -1,0 +1,268 @@
+//! The GIDRM's parameters: [`Gidrm`] (checked) built by [`GidrmBuilder`] (unchecked).
+
+use crate::error::{Error, Result};
+use crate::likelihood::Hyperparameters;
+
+/// Weight lambda of the dynamics term.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum DynamicsWeight {
+    /// lambda = 1: the plain GPDM (the paper, the reference values).
+    Plain,
+    /// lambda = D / q: the balanced GPDM, which keeps the latent trajectory smooth when D >> q.
+    Balanced,
+    /// Any positive value.
+    Custom(f64),
+}
+
+impl DynamicsWeight {
+    /// The value of lambda for `d` channels and latent dimension `q` (`q >= 1`).
+    pub fn value(&self, d: usize, q: usize) -> f64 {
+        match *self {
+            DynamicsWeight::Plain => 1.0,
+            DynamicsWeight::Balanced => d as f64 / q.max(1) as f64,
+            DynamicsWeight::Custom(v) => v,
+        }
+    }
+}
+
+/// The minimiser of the inner runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Optimizer {
+    /// This crate's L-BFGS ([`crate::optim::Lbfgs`]): curvature memory kept across the W
+    /// updates, failed trial points shorten the step. The default.
+    #[default]
+    Lbfgs,
+    /// argmin's `LBFGS` with a Moré-Thuente line search, restarted every outer iteration.
+    ArgminLbfgs,
+}
+
+/// Which latent points the optimiser may move.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum LatentFreedom {
+    /// Every latent point is optimised.
+    Free,
+    /// X is held fixed: only the hyperparameters and W are fitted (the paper's f_2).
+    Fixed,
+    /// Rows marked `true` are held fixed; the others move.
+    FixedRows(Vec<bool>),
+}
+
+/// Outer x inner iteration counts of a fit: `outer` times { W in closed form; `inner`
+/// L-BFGS steps } (the paper's S11 x S12, S31 x S32, S41 x S42).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Iterations {
+    /// Outer iterations (closed-form W updates).
+    pub outer: usize,
+    /// L-BFGS steps per outer iteration.
+    pub inner: usize,
+}
+
+impl Iterations {
+    /// `outer` x `inner` iterations.
+    pub fn new(outer: usize, inner: usize) -> Self {
+        Self { outer, inner }
+    }
+
+    /// Both counts at least 1, else [`Error::InvalidParameter`] naming `name`.
+    pub(crate) fn check(&self, name: &'static str) -> Result<()> {
+        if self.outer == 0 || self.inner == 0 {
+            return Err(Error::InvalidParameter {
+                name,
+                value: format!("{} x {}", self.outer, self.inner),
+                reason: "outer and inner iteration counts must be at least 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The checked parameters of a GIDRM fit. Build with [`Gidrm::builder`]; fit with
+/// [`Gidrm::fit`].
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Gidrm {
+    pub(crate) latent_dim: usize,
+    pub(crate) dynamics_weight: DynamicsWeight,
+    pub(crate) kappa: f64,
+    pub(crate) iterations: Iterations,
+    pub(crate) tolerance: f64,
+    pub(crate) lbfgs_memory: usize,
+    pub(crate) hyper: Hyperparameters,
+    pub(crate) freedom: LatentFreedom,
+    pub(crate) optimizer: Optimizer,
+}
+
+impl Default for Gidrm {
+    /// q = 3, lambda = 1, kappa = 1e3, 100 x 10 iterations, tolerance 1e-10, L-BFGS
+    /// memory 10, the original code's hyperparameters, every latent point free.
+    fn default() -> Self {
+        Self {
+            latent_dim: 3,
+            dynamics_weight: DynamicsWeight::Plain,
+            kappa: 1e3,
+            iterations: Iterations::new(100, 10),
+            tolerance: 1e-10,
+            lbfgs_memory: 10,
+            hyper: Hyperparameters::default(),
+            freedom: LatentFreedom::Free,
+            optimizer: Optimizer::Lbfgs,
+        }
+    }
+}
+
+/// Unchecked, consuming builder for [`Gidrm`]; [`GidrmBuilder::build`] checks every value.
+#[derive(Debug, Clone, Default)]
+pub struct GidrmBuilder {
+    g: Gidrm,
+}
+
+impl GidrmBuilder {
+    /// Latent dimension q (default 3).
+    pub fn latent_dim(mut self, q: usize) -> Self {
+        self.g.latent_dim = q;
+        self
+    }
+    /// Dynamics weight lambda (default [`DynamicsWeight::Plain`]).
+    pub fn dynamics_weight(mut self, w: DynamicsWeight) -> Self {
+        self.g.dynamics_weight = w;
+        self
+    }
+    /// Scale kappa of the half-normal prior on w (default 1e3, as the original code).
+    pub fn kappa(mut self, kappa: f64) -> Self {
+        self.g.kappa = kappa;
+        self
+    }
+    /// Outer x inner iterations (default 100 x 10).
+    pub fn iterations(mut self, iterations: Iterations) -> Self {
+        self.g.iterations = iterations;
+        self
+    }
+    /// Early stop when an outer iteration lowers the objective by less than
+    /// `tolerance x (1 + |L|)` twice in a row (default 1e-10; 0 disables).
+    pub fn tolerance(mut self, tolerance: f64) -> Self {
+        self.g.tolerance = tolerance;
+        self
+    }
+    /// L-BFGS memory (default 10).
+    pub fn lbfgs_memory(mut self, m: usize) -> Self {
+        self.g.lbfgs_memory = m;
+        self
+    }
+    /// Initial hyperparameters (default beta = [1, e], alpha = [0.1, 1, 0.9, e]).
+    pub fn hyperparameters(mut self, h: Hyperparameters) -> Self {
+        self.g.hyper = h;
+        self
+    }
+    /// Which latent points may move (default all).
+    pub fn latent_freedom(mut self, f: LatentFreedom) -> Self {
+        self.g.freedom = f;
+        self
+    }
+    /// The inner minimiser (default [`Optimizer::Lbfgs`]).
+    pub fn optimizer(mut self, o: Optimizer) -> Self {
+        self.g.optimizer = o;
+        self
+    }
+    /// Check the parameters: q >= 1, lambda and kappa finite and positive, iterations
+    /// at least 1 x 1, tolerance finite and >= 0, memory >= 1, hyperparameters finite and
+    /// positive. Errors: [`Error::InvalidParameter`] naming the first bad value.
+    pub fn build(self) -> Result<Gidrm> {
+        self.g.check()?;
+        Ok(self.g)
+    }
+}
+
+impl Gidrm {
+    /// Every value in range (what [`GidrmBuilder::build`] checks).
+    pub(crate) fn check(&self) -> Result<()> {
+        let g = self;
+        if g.latent_dim == 0 {
+            return Err(Error::InvalidParameter {
+                name: "latent_dim",
+                value: "0".into(),
+                reason: "q must be at least 1",
+            });
+        }
+        if let DynamicsWeight::Custom(v) = g.dynamics_weight {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::InvalidParameter {
+                    name: "dynamics_weight",
+                    value: v.to_string(),
+                    reason: "lambda must be finite and positive",
+                });
+            }
+        }
+        if !(g.kappa.is_finite() && g.kappa > 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "kappa",
+                value: g.kappa.to_string(),
+                reason: "kappa must be finite and positive",
+            });
+        }
+        g.iterations.check("iterations")?;
+        if !(g.tolerance.is_finite() && g.tolerance >= 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "tolerance",
+                value: g.tolerance.to_string(),
+                reason: "must be finite and >= 0",
+            });
+        }
+        if g.lbfgs_memory == 0 {
+            return Err(Error::InvalidParameter {
+                name: "lbfgs_memory",
+                value: "0".into(),
+                reason: "must be at least 1",
+            });
+        }
+        g.hyper.validate()
+    }
+
+    /// A builder with the defaults of [`Gidrm::default`].
+    pub fn builder() -> GidrmBuilder {
+        GidrmBuilder::default()
+    }
+    /// Latent dimension q.
+    pub fn latent_dim(&self) -> usize {
+        self.latent_dim
+    }
+    /// Dynamics weight lambda.
+    pub fn dynamics_weight(&self) -> DynamicsWeight {
+        self.dynamics_weight
+    }
+    /// kappa of the prior on w.
+    pub fn kappa(&self) -> f64 {
+        self.kappa
+    }
+    /// Outer x inner iteration counts.
+    pub fn iterations(&self) -> Iterations {
+        self.iterations
+    }
+    /// Early-stop tolerance.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+    /// L-BFGS memory.
+    pub fn lbfgs_memory(&self) -> usize {
+        self.lbfgs_memory
+    }
+    /// Initial hyperparameters.
+    pub fn hyperparameters(&self) -> &Hyperparameters {
+        &self.hyper
+    }
+    /// Which latent points may move.
+    pub fn latent_freedom(&self) -> &LatentFreedom {
+        &self.freedom
+    }
+    /// The inner minimiser.
+    pub fn optimizer(&self) -> Optimizer {
+        self.optimizer
+    }
+    /// These parameters with other (checked) iterations and latent freedom: one IDRPPO step.
+    pub(crate) fn for_step(&self, iterations: Iterations, freedom: LatentFreedom) -> Gidrm {
+        Gidrm { iterations, freedom, ..self.clone() }
+    }
+}

@@ -1,0 +1,172 @@
+//! Saved models (feature `serde`): JSON holding only what defines the model, with a
+//! format version; every cache is rebuilt and every part checked on load.
+//!
+//! Stored: the parameters ([`Idrppo`]), and for f_1 and f_2 the latent points, the
+//! hyperparameters, W, the channel means, the observed training frames, the missing
+//! mask and the segment starts, lambda and kappa; for g the centres, weights, bias and
+//! width. Not stored: Cholesky factors and weight vectors (rebuilt), the completed
+//! motion (recomputed from f_1), fit reports.
+
+use ndarray::{Array1, Array2};
+use serde::{Deserialize, Serialize};
+
+use super::model::{completion, Model};
+use super::params::Idrppo;
+use crate::error::{Error, Result};
+use crate::gidrm::model::Parts;
+use crate::gidrm::GidrmModel;
+use crate::rbf::RbfNetwork;
+
+/// The saved-model format this build reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Hyperparameters beyond these bounds are refused on load (far outside any fit).
+const HYPER_RANGE: (f64, f64) = (1e-100, 1e100);
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SavedRbf {
+    centres: Array2<f64>,
+    weights: Array2<f64>,
+    bias: Option<Array1<f64>>,
+    width: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SavedModel {
+    format_version: u32,
+    config: Idrppo,
+    f1: Parts,
+    g: SavedRbf,
+    f2: Option<Parts>,
+}
+
+#[derive(Deserialize)]
+struct VersionOnly {
+    format_version: Option<u32>,
+}
+
+fn malformed(e: serde_json::Error) -> Error {
+    Error::MalformedJson { line: e.line(), column: e.column(), message: e.to_string() }
+}
+
+/// An error of one part, named in the message.
+fn in_part(part: &str, e: Error) -> Error {
+    match e {
+        Error::InvalidModel { what, reason } => {
+            Error::InvalidModel { what: format!("{part}: {what}"), reason }
+        }
+        other => Error::InvalidModel { what: part.to_string(), reason: other.to_string() },
+    }
+}
+
+fn gidrm_from(part: &str, parts: Parts) -> Result<GidrmModel> {
+    let (lo, hi) = HYPER_RANGE;
+    if parts.hyper.to_array().iter().any(|v| !(*v >= lo && *v <= hi)) {
+        return Err(Error::InvalidModel {
+            what: format!("{part}: hyperparameters"),
+            reason: format!("every hyperparameter must lie in [{lo:e}, {hi:e}]"),
+        });
+    }
+    GidrmModel::assemble(parts, None).map_err(|e| in_part(part, e))
+}
+
+impl Model {
+    /// The model as JSON (exact: floats round-trip), format [`FORMAT_VERSION`].
+    pub fn to_json(&self) -> Result<String> {
+        let saved = SavedModel {
+            format_version: FORMAT_VERSION,
+            config: self.config.clone(),
+            f1: self.f1.parts.clone(),
+            g: SavedRbf {
+                centres: self.g.centres().clone(),
+                weights: self.g.weights().clone(),
+                bias: self.g.bias().cloned(),
+                width: self.g.width(),
+            },
+            f2: self.f2.as_ref().map(|f2| f2.parts.clone()),
+        };
+        serde_json::to_string(&saved).map_err(|e| Error::Serde(e.to_string()))
+    }
+
+    /// A model from JSON written by [`Model::to_json`], checked completely: sizes
+    /// against each other, finite values, positive precisions and widths, masks and
+    /// segments in range, latent_dim > 0; every cache rebuilt. Errors:
+    /// [`Error::MalformedJson`] (not JSON, a missing or mistyped field),
+    /// [`Error::UnsupportedFormat`] (another format version), [`Error::InvalidModel`]
+    /// naming the inconsistent part, [`Error::InvalidParameter`] for bad parameters.
+    pub fn from_json(json: &str) -> Result<Self> {
+        let version: VersionOnly = serde_json::from_str(json).map_err(malformed)?;
+        match version.format_version {
+            Some(FORMAT_VERSION) => {}
+            found => {
+                return Err(Error::UnsupportedFormat {
+                    found: found.unwrap_or(0),
+                    supported: FORMAT_VERSION,
+                })
+            }
+        }
+        let saved: SavedModel = serde_json::from_str(json).map_err(malformed)?;
+        saved.config.check().map_err(|e| in_part("config", e))?;
+        let q = saved.config.gidrm.latent_dim;
+        let f1 = gidrm_from("f1", saved.f1)?;
+        if f1.latent_dim() != q {
+            return Err(Error::InvalidModel {
+                what: "f1: latent".into(),
+                reason: format!(
+                    "{} latent dimensions, the config says latent_dim = {q}",
+                    f1.latent_dim()
+                ),
+            });
+        }
+        let g =
+            RbfNetwork::from_parts(saved.g.centres, saved.g.weights, saved.g.bias, saved.g.width)
+                .map_err(|e| in_part("g", e))?;
+        if g.input_dim() != f1.n_channels() || g.output_dim() != q {
+            return Err(Error::InvalidModel {
+                what: "g".into(),
+                reason: format!(
+                    "maps {} -> {} dimensions, f1 needs {} -> {q}",
+                    g.input_dim(),
+                    g.output_dim(),
+                    f1.n_channels()
+                ),
+            });
+        }
+        let f2 = match saved.f2 {
+            Some(parts) => {
+                let f2 = gidrm_from("f2", parts)?;
+                if f2.latent().dim() != f1.latent().dim() {
+                    return Err(Error::InvalidModel {
+                        what: "f2: latent".into(),
+                        reason: format!(
+                            "{:?}, f1's latent points are {:?}",
+                            f2.latent().dim(),
+                            f1.latent().dim()
+                        ),
+                    });
+                }
+                Some(f2)
+            }
+            None => None,
+        };
+        let completed = completion(&f1, saved.config.placement.boundary_correction())
+            .map_err(|e| in_part("f1 completion", e))?;
+        Ok(Model::new(saved.config, f1, g, f2, completed, None))
+    }
+
+    /// Save as JSON to `path`.
+    pub fn save_json(&self, path: &std::path::Path) -> Result<()> {
+        let json = self.to_json()?;
+        std::fs::write(path, json).map_err(|source| Error::Io { path: path.to_path_buf(), source })
+    }
+
+    /// Load from a JSON file written by [`Model::save_json`] (checked as
+    /// [`Model::from_json`]).
+    pub fn load_json(path: &std::path::Path) -> Result<Self> {
+        let json = std::fs::read_to_string(path)
+            .map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        Self::from_json(&json)
+    }
+}

@@ -1,0 +1,93 @@
+//! Progress of a fit: one observer type for every fit of the crate.
+//!
+//! A fit calls [`Observer::observe`] after each of its iterations with a [`Progress`]:
+//! which [`Stage`] of the procedure is running, the iteration, the most it will run and
+//! the objective there. Any `FnMut(&Progress)` closure is an observer; [`Silent`] is the
+//! one that does nothing (what `fit` uses). The library itself prints nothing.
+//!
+//! ```
+//! use idrppo::observer::{Progress, Stage};
+//! use idrppo::motion::generate::{walk_run_pair, GaitParams};
+//! use idrppo::{Idrppo, Iterations, TrainingSet};
+//!
+//! # fn main() -> idrppo::Result<()> {
+//! let (walk, _) = walk_run_pair(&GaitParams::walk(), &GaitParams::run())?;
+//! let y = walk.data().to_owned();
+//! let y = y.select(ndarray::Axis(1), &[3, 4, 5, 6, 7, 8, 9, 10]);
+//! let missing: Vec<bool> = (0..y.nrows()).map(|t| (20..26).contains(&t)).collect();
+//! let data = TrainingSet::new(y).with_missing(missing);
+//! let config = Idrppo::builder()
+//!     .latent_learning(Iterations::new(3, 5))
+//!     .refit(Iterations::new(2, 5))
+//!     .build()?;
+//! let mut stages: Vec<Stage> = Vec::new();
+//! let mut observer = |p: &Progress| {
+//!     if stages.last() != Some(&p.stage) {
+//!         stages.push(p.stage);
+//!     }
+//! };
+//! config.fit_with(&data, None, &mut observer)?;
+//! assert_eq!(stages, [Stage::LatentLearning, Stage::Placement, Stage::Refit, Stage::BackMapping]);
+//! # Ok(())
+//! # }
+//! ```
+
+/// Which part of a fit is running.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Stage {
+    /// A GIDRM fit on its own ([`crate::Gidrm::fit_with`]).
+    Gidrm,
+    /// IDRPPO step 1: the GIDRM of the type I motion, missing frames free (S11 x S12).
+    LatentLearning,
+    /// IDRPPO step 2: placement of the missing frames' latent points (S21).
+    Placement,
+    /// IDRPPO step 3: the refit f_1 (S31 x S32).
+    Refit,
+    /// IDRPPO step 3: the back-mapping g (one report per selected centre).
+    BackMapping,
+    /// IDRPPO step 4: f_2 with the latent points fixed (S41 x S42).
+    Type2Mapping,
+    /// Beyond the paper: the optimised dynamics bridge of one gap.
+    Bridge,
+    /// Gap `index` (0-based) of `of` of a motion being filled.
+    Gap {
+        /// Which gap.
+        index: usize,
+        /// How many gaps there are.
+        of: usize,
+    },
+}
+
+/// What an observer sees after one iteration of a fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// The part of the fit running.
+    pub stage: Stage,
+    /// The iteration just finished (0-based) within the stage.
+    pub iteration: usize,
+    /// The most iterations the stage will run (it may stop earlier).
+    pub max_iterations: usize,
+    /// The stage's objective after the iteration.
+    pub objective: f64,
+}
+
+/// Receives the [`Progress`] of a fit.
+pub trait Observer {
+    /// Called after each iteration.
+    fn observe(&mut self, progress: &Progress);
+}
+
+impl<F: FnMut(&Progress)> Observer for F {
+    fn observe(&mut self, progress: &Progress) {
+        self(progress)
+    }
+}
+
+/// The observer that does nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Silent;
+
+impl Observer for Silent {
+    fn observe(&mut self, _progress: &Progress) {}
+}
