@@ -17,6 +17,7 @@ pub const MAX_ROLLOUT_ENTRIES: usize = 1 << 27;
 /// What defines a fitted GIDRM: everything else is rebuilt from it.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub(crate) struct Parts {
     /// Latent points, N x q.
     pub(crate) latent: Array2<f64>,
