@@ -200,6 +200,39 @@ impl ObservationKernel {
     pub fn self_covariance(&self) -> f64 {
         1.0 + 1.0 / self.precision
     }
+
+    /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric) for
+    /// `K = k(x_i, x_j)` filled by [`ObservationKernel::fill_matrix`] from squared
+    /// distances `r2` (its RBF factor in `rbf`), writes `h = g o rbf` and returns
+    /// `[dL/d ln beta1, dL/d ln beta2]`. With `dx`, also writes dL/dx (n x q) into it:
+    /// `dL/dx_i = -2 beta1 (rowsum(h)_i x_i - (h X)_i)`.
+    pub fn backprop(
+        &self,
+        g: &Array2<f64>,
+        rbf: &Array2<f64>,
+        r2: &Array2<f64>,
+        x: ArrayView2<'_, f64>,
+        h: &mut Array2<f64>,
+        dx: Option<&mut Array2<f64>>,
+    ) -> [f64; 2] {
+        let mut s_width = 0.0;
+        Zip::from(&mut *h).and(g).and(rbf).and(r2).for_each(|h, &g, &e, &r2| {
+            *h = g * e;
+            s_width += *h * r2;
+        });
+        let tr_g: f64 = g.diag().sum();
+        if let Some(dx) = dx {
+            ndarray::linalg::general_mat_mul(1.0, &*h, &x, 0.0, dx);
+            let c = -2.0 * self.inv_width;
+            for (i, mut row) in dx.rows_mut().into_iter().enumerate() {
+                let rowsum: f64 = h.row(i).sum();
+                for (m, v) in row.iter_mut().enumerate() {
+                    *v = c * (rowsum * x[[i, m]] - *v);
+                }
+            }
+        }
+        [self.inv_width * (-0.5 * s_width), -tr_g / self.precision]
+    }
 }
 
 impl DynamicsKernel {
@@ -252,6 +285,51 @@ impl DynamicsKernel {
 }
 
 impl DynamicsKernel {
+    /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric) for the
+    /// matrix filled by [`DynamicsKernel::fill_matrix`] (its unit RBF factor `rbf`, the
+    /// squared distances `r2`, the Gram matrix `gram`), writes `h = g o rbf` and returns
+    /// `[dL/d ln alpha1, dL/d ln alpha2, dL/d ln alpha3, dL/d ln alpha4]`. With `dx` and
+    /// its buffer `gx` (both n x q), also writes dL/dx into `dx`: the RBF part
+    /// `-2 alpha1 alpha2 (rowsum(h)_i x_i - (h X)_i)` plus the linear part `2 alpha3 (g X)_i`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backprop(
+        &self,
+        g: &Array2<f64>,
+        rbf: &Array2<f64>,
+        r2: &Array2<f64>,
+        gram: &Array2<f64>,
+        x: ArrayView2<'_, f64>,
+        h: &mut Array2<f64>,
+        dx: Option<(&mut Array2<f64>, &mut Array2<f64>)>,
+    ) -> [f64; 4] {
+        let (mut s_amp, mut s_wid, mut s_lin) = (0.0, 0.0, 0.0);
+        Zip::from(&mut *h).and(g).and(rbf).and(r2).for_each(|h, &g, &e, &r2| {
+            *h = g * e;
+            s_amp += *h;
+            s_wid += *h * r2;
+        });
+        Zip::from(g).and(gram).for_each(|&g, &k| s_lin += g * k);
+        let tr_g: f64 = g.diag().sum();
+        if let Some((dx, gx)) = dx {
+            ndarray::linalg::general_mat_mul(1.0, &*h, &x, 0.0, dx);
+            ndarray::linalg::general_mat_mul(1.0, g, &x, 0.0, gx);
+            let c_rbf = -2.0 * self.rbf_amplitude * self.rbf_inv_width;
+            let c_lin = 2.0 * self.linear;
+            for (k, mut row) in dx.rows_mut().into_iter().enumerate() {
+                let rowsum: f64 = h.row(k).sum();
+                for (m, v) in row.iter_mut().enumerate() {
+                    *v = c_rbf * (rowsum * x[[k, m]] - *v) + c_lin * gx[[k, m]];
+                }
+            }
+        }
+        [
+            self.rbf_amplitude * s_amp,
+            -0.5 * self.rbf_amplitude * self.rbf_inv_width * s_wid,
+            self.linear * s_lin,
+            -tr_g / self.precision,
+        ]
+    }
+
     /// k(x, b) (no noise term) and its gradient in x:
     /// `-alpha2 alpha1 e (x - b) + alpha3 b` with `e = exp(-alpha2/2 |x - b|^2)`.
     pub fn cross_one_gradient(
@@ -308,6 +386,91 @@ mod tests {
         let fd = central(|p| k.cross_one_gradient(p, b.view()).0, &x);
         for (a, e) in g.iter().zip(fd.iter()) {
             assert!((a - e).abs() < 1e-8 * (1.0 + e.abs()), "{a} vs {e}");
+        }
+    }
+
+    /// A symmetric "dL/dK" and points for the backprop tests.
+    fn backprop_case() -> (Array2<f64>, Array2<f64>) {
+        let x = Array2::from_shape_fn((5, 2), |(i, j)| ((i * 3 + j) as f64 * 0.7).sin());
+        let g = Array2::from_shape_fn((5, 5), |(i, j)| (((i + j) * 7 % 5) as f64 - 2.0) * 0.3);
+        (x, g)
+    }
+
+    fn frobenius(a: &Array2<f64>, b: &Array2<f64>) -> f64 {
+        a.iter().zip(b.iter()).map(|(u, v)| u * v).sum()
+    }
+
+    #[test]
+    fn observation_backprop_matches_central_differences() {
+        let (x, g) = backprop_case();
+        let k = ObservationKernel { inv_width: 1.3, precision: 20.0 };
+        let l = |k: ObservationKernel, x: &Array2<f64>| frobenius(&g, &k.matrix(x.view()));
+        let n = x.nrows();
+        let mut r2 = Array2::zeros((n, n));
+        fill_sq_dists(x.view(), &mut r2);
+        let (mut km, mut rbf) = (Array2::zeros((n, n)), Array2::zeros((n, n)));
+        k.fill_matrix(&r2, &mut km, &mut rbf);
+        let (mut h, mut dx) = (Array2::zeros((n, n)), Array2::zeros(x.dim()));
+        let d = k.backprop(&g, &rbf, &r2, x.view(), &mut h, Some(&mut dx));
+        let e: f64 = 1e-6;
+        for (i, want) in d.iter().enumerate() {
+            let mut a = k.to_array();
+            let mut b = k.to_array();
+            a[i] *= e.exp();
+            b[i] *= (-e).exp();
+            let fd = (l(ObservationKernel::from_array(a), &x)
+                - l(ObservationKernel::from_array(b), &x))
+                / (2.0 * e);
+            assert!(
+                (fd - want).abs() < 1e-6 * (1.0 + fd.abs()),
+                "ln beta{}: {want} vs {fd}",
+                i + 1
+            );
+        }
+        for ((i, m), want) in dx.indexed_iter() {
+            let (mut a, mut b) = (x.clone(), x.clone());
+            a[[i, m]] += e;
+            b[[i, m]] -= e;
+            let fd = (l(k, &a) - l(k, &b)) / (2.0 * e);
+            assert!((fd - want).abs() < 1e-6 * (1.0 + fd.abs()), "x[{i}][{m}]: {want} vs {fd}");
+        }
+    }
+
+    #[test]
+    fn dynamics_backprop_matches_central_differences() {
+        let (x, g) = backprop_case();
+        let k =
+            DynamicsKernel { rbf_amplitude: 0.6, rbf_inv_width: 1.7, linear: 0.8, precision: 40.0 };
+        let l = |k: DynamicsKernel, x: &Array2<f64>| frobenius(&g, &k.matrix(x.view()));
+        let n = x.nrows();
+        let mut r2 = Array2::zeros((n, n));
+        fill_sq_dists(x.view(), &mut r2);
+        let (mut km, mut rbf, mut gram) =
+            (Array2::zeros((n, n)), Array2::zeros((n, n)), Array2::zeros((n, n)));
+        k.fill_matrix(x.view(), &r2, &mut km, &mut rbf, &mut gram);
+        let (mut h, mut dx, mut gx) =
+            (Array2::zeros((n, n)), Array2::zeros(x.dim()), Array2::zeros(x.dim()));
+        let d = k.backprop(&g, &rbf, &r2, &gram, x.view(), &mut h, Some((&mut dx, &mut gx)));
+        let e: f64 = 1e-6;
+        for (i, want) in d.iter().enumerate() {
+            let mut a = k.to_array();
+            let mut b = k.to_array();
+            a[i] *= e.exp();
+            b[i] *= (-e).exp();
+            let fd = (l(DynamicsKernel::from_array(a), &x) - l(DynamicsKernel::from_array(b), &x))
+                / (2.0 * e);
+            assert!(
+                (fd - want).abs() < 1e-6 * (1.0 + fd.abs()),
+                "ln alpha{}: {want} vs {fd}",
+                i + 1
+            );
+        }
+        for ((i, m), want) in dx.indexed_iter() {
+            let (mut a, mut b) = (x.clone(), x.clone());
+            a[[i, m]] += e;
+            b[[i, m]] -= e;
+            let fd = (l(k, &a) - l(k, &b)) / (2.0 * e);
+            assert!((fd - want).abs() < 1e-6 * (1.0 + fd.abs()), "x[{i}][{m}]: {want} vs {fd}");
         }
     }
 

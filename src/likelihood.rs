@@ -21,7 +21,7 @@ use std::cell::RefCell;
 use std::f64::consts::PI;
 
 use ndarray::linalg::general_mat_mul;
-use ndarray::{Array1, Array2, ArrayView2, Axis, Zip};
+use ndarray::{Array1, Array2, ArrayView2, Axis};
 
 use crate::error::{Error, Result};
 use crate::kernel::{fill_sq_dists, DynamicsKernel, ObservationKernel};
@@ -456,25 +456,22 @@ impl Objective {
         chol.inverse_into(&mut ws.kinv)?;
         general_mat_mul(-0.5, &ws.a, &ws.a.t(), 0.0, &mut ws.g);
         ws.g.scaled_add(0.5 * d, &ws.kinv);
-        // H = G o E (elementwise); dL/d beta1 = -1/2 sum H o r2;
-        // dL/dx_i = -2 beta1 sum_j H_ij (x_i - x_j) = -2 beta1 (rowsum(H) x_i - (H X)_i).
-        let mut s_width = 0.0;
-        Zip::from(&mut ws.h).and(&ws.g).and(&ws.rbf).and(&ws.r2).for_each(|h, &g, &e, &r2| {
-            *h = g * e;
-            s_width += *h * r2;
-        });
-        let tr_g: f64 = ws.g.diag().sum();
-        let g_ln_beta1 = beta.inv_width * (-0.5 * s_width) + 1.0;
-        let g_ln_beta2 = -tr_g / beta.precision + 1.0;
         ws.gradx.fill(0.0);
         let x_free = !self.free_rows.is_empty();
+        let [d_beta1, d_beta2] = beta.backprop(
+            &ws.g,
+            &ws.rbf,
+            &ws.r2,
+            ws.xo.view(),
+            &mut ws.h,
+            x_free.then_some(&mut ws.hx_o),
+        );
+        let g_ln_beta1 = d_beta1 + 1.0;
+        let g_ln_beta2 = d_beta2 + 1.0;
         if x_free {
-            general_mat_mul(1.0, &ws.h, &ws.xo, 0.0, &mut ws.hx_o);
             for (i, &r) in lay.observed.iter().enumerate() {
-                let rowsum: f64 = ws.h.row(i).sum();
                 for m in 0..q {
-                    ws.gradx[[r, m]] +=
-                        -2.0 * beta.inv_width * (rowsum * ws.xo[[i, m]] - ws.hx_o[[i, m]]);
+                    ws.gradx[[r, m]] += ws.hx_o[[i, m]];
                 }
             }
         }
@@ -483,32 +480,20 @@ impl Objective {
         cholx.inverse_into(&mut ws.kxinv)?;
         general_mat_mul(-0.5 * lambda, &ws.b, &ws.b.t(), 0.0, &mut ws.gx);
         ws.gx.scaled_add(0.5 * lambda * qf, &ws.kxinv);
-        let (mut s_amp, mut s_wid, mut s_lin) = (0.0, 0.0, 0.0);
-        Zip::from(&mut ws.hxx).and(&ws.gx).and(&ws.rbfx).and(&ws.r2x).for_each(|h, &g, &e, &r2| {
-            *h = g * e;
-            s_amp += *h;
-            s_wid += *h * r2;
-        });
-        Zip::from(&ws.gx).and(&ws.gram).for_each(|&g, &k| s_lin += g * k);
-        let tr_gx: f64 = ws.gx.diag().sum();
-        let g_ln_alpha = [
-            alpha.rbf_amplitude * s_amp + 1.0,
-            -0.5 * alpha.rbf_amplitude * alpha.rbf_inv_width * s_wid + 1.0,
-            alpha.linear * s_lin + 1.0,
-            -tr_gx / alpha.precision + 1.0,
-        ];
+        let d_alpha = alpha.backprop(
+            &ws.gx,
+            &ws.rbfx,
+            &ws.r2x,
+            &ws.gram,
+            ws.xin.view(),
+            &mut ws.hxx,
+            x_free.then_some((&mut ws.hx_in, &mut ws.gx_in)),
+        );
+        let g_ln_alpha = d_alpha.map(|v| v + 1.0);
         if x_free {
-            // d/dx_i of the rbf part: -2 alpha1 alpha2 (rowsum(Hx) x_i - (Hx Xin)_i);
-            // of the linear part: 2 alpha3 (Gx Xin)_i.
-            general_mat_mul(1.0, &ws.hxx, &ws.xin, 0.0, &mut ws.hx_in);
-            general_mat_mul(1.0, &ws.gx, &ws.xin, 0.0, &mut ws.gx_in);
-            let c_rbf = -2.0 * alpha.rbf_amplitude * alpha.rbf_inv_width;
-            let c_lin = 2.0 * alpha.linear;
             for (k, &r) in lay.pairs_in.iter().enumerate() {
-                let rowsum: f64 = ws.hxx.row(k).sum();
                 for m in 0..q {
-                    ws.gradx[[r, m]] += c_rbf * (rowsum * ws.xin[[k, m]] - ws.hx_in[[k, m]])
-                        + c_lin * ws.gx_in[[k, m]];
+                    ws.gradx[[r, m]] += ws.hx_in[[k, m]];
                 }
             }
             for (k, &ro) in lay.pairs_out.iter().enumerate() {
