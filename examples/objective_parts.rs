@@ -2,8 +2,9 @@
 //! evaluation at N = 130 frames, D = 50 channels, q = 3, timed over 2000 repetitions.
 //!
 //! `cargo run --release --example objective_parts`
-use idrppo::kernel::{fill_sq_dists, DynamicsKernel, ObservationKernel};
+use idrppo::kernel::{DynamicsKernel, ObservationKernel};
 use idrppo::linalg::Cholesky;
+use idrppo::numeric::fill_sq_dists;
 use ndarray::{linalg::general_mat_mul, Array2};
 use std::time::Instant;
 /// Time `f`: 50 warm-up calls, then the mean of 2000.

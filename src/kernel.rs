@@ -9,6 +9,8 @@
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Zip};
 
+use crate::numeric::{exp_in_place, fill_sq_dists, sq_dist};
+
 /// Hyperparameters of the observation kernel (the paper's beta).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -47,97 +49,13 @@ impl Default for DynamicsKernel {
     }
 }
 
-/// Squared Euclidean distance between two rows.
-#[inline]
-pub fn sq_dist(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
-    a.iter().zip(b.iter()).map(|(x, y)| (x - y) * (x - y)).sum()
-}
-
-/// Fill `r2` (n x n) with the pairwise squared distances of the rows of `x`, as
-/// `|x_i|^2 + |x_j|^2 - 2 x_i.x_j` from one matrix product (clamped at 0; the
-/// cancellation error, about 1e-16 |x|^2, is far below what the kernels resolve).
-pub fn fill_sq_dists(x: ArrayView2<'_, f64>, r2: &mut Array2<f64>) {
-    let n = x.nrows();
-    debug_assert_eq!(r2.dim(), (n, n));
-    ndarray::linalg::general_mat_mul(1.0, &x, &x.t(), 0.0, r2);
-    let norms: Vec<f64> = r2.diag().to_vec();
-    for (i, mut row) in r2.rows_mut().into_iter().enumerate() {
-        let ni = norms[i];
-        for (v, nj) in row.iter_mut().zip(&norms) {
-            *v = (ni + nj - 2.0 * *v).max(0.0);
-        }
-        row[i] = 0.0;
-    }
-}
-
 /// `rbf = exp(-inv_width/2 r2)`, entrywise, on the whole (contiguous) buffer.
 fn fill_unit_rbf(inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
     let half = -0.5 * inv_width;
     Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
-    exp_in_place(rbf.as_slice_memory_order_mut().expect("contiguous buffer"));
-}
-
-/// `exp` of every entry of `v`, in place, by a branch-free routine the compiler
-/// vectorises: x = n ln2 + r with |r| <= ln2/2 (Cody-Waite split of ln2), exp(r) by its
-/// degree-13 Taylor polynomial (truncation below 2e-17 relative), times 2^n built from
-/// the exponent bits. Accurate to a few ulp; arguments below -708 give 0 (the kernels'
-/// arguments are <= 0, and such entries are far below what a covariance resolves).
-/// Dispatched at run time to an AVX2 + FMA version where the processor has it: the
-/// kernels' `exp` calls are a tenth of the objective's time.
-pub(crate) fn exp_in_place(v: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the required CPU features were detected at run time.
-            unsafe { exp_in_place_avx2(v) };
-            return;
-        }
-    }
-    exp_body::<false>(v);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn exp_in_place_avx2(v: &mut [f64]) {
-    exp_body::<true>(v);
-}
-
-#[inline(always)]
-fn exp_body<const FMA: bool>(v: &mut [f64]) {
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 0.693_147_180_369_123_8;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 x 2^52: adding it rounds to an integer
-    const INV_FACT: [f64; 14] = [
-        1.0,
-        1.0,
-        1.0 / 2.0,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5040.0,
-        1.0 / 40320.0,
-        1.0 / 362880.0,
-        1.0 / 3628800.0,
-        1.0 / 39916800.0,
-        1.0 / 479001600.0,
-        1.0 / 6227020800.0,
-    ];
-    let madd = |a: f64, b: f64, c: f64| if FMA { a.mul_add(b, c) } else { a * b + c };
-    for x in v.iter_mut() {
-        let xc = x.clamp(-708.0, 709.0);
-        let t = xc * LOG2E + ROUND;
-        let n = t - ROUND;
-        let r = madd(-n, LN2_LO, madd(-n, LN2_HI, xc));
-        let mut p = INV_FACT[13];
-        for &c in INV_FACT[..13].iter().rev() {
-            p = madd(p, r, c);
-        }
-        // n sits in the low mantissa bits of t: 2^n = (n + 1023) << 52, in integer lanes.
-        let k = t.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(1023);
-        let y = p * f64::from_bits(k << 52);
-        *x = if *x < -708.0 { 0.0 } else { y };
+    match rbf.as_slice_memory_order_mut() {
+        Some(v) => exp_in_place(v),
+        None => rbf.mapv_inplace(f64::exp),
     }
 }
 
@@ -471,22 +389,6 @@ mod tests {
             b[[i, m]] -= e;
             let fd = (l(k, &a) - l(k, &b)) / (2.0 * e);
             assert!((fd - want).abs() < 1e-6 * (1.0 + fd.abs()), "x[{i}][{m}]: {want} vs {fd}");
-        }
-    }
-
-    #[test]
-    fn vectorised_exp_matches_std_exp() {
-        let mut xs: Vec<f64> = (0..20001).map(|i| -750.0 + 0.0375 * i as f64).collect();
-        xs.extend([0.0, -1e-300, -1e-12, -0.3465735902799726, 0.3465735902799726, 1.0, 5.0]);
-        let mut ys = xs.clone();
-        exp_in_place(&mut ys);
-        for (&x, &y) in xs.iter().zip(&ys) {
-            let want = x.exp();
-            if x < -708.0 {
-                assert_eq!(y, 0.0, "exp({x}) flushes to 0");
-            } else {
-                assert!(((y - want) / want).abs() < 5e-16, "exp({x}) = {y}, want {want}");
-            }
         }
     }
 }

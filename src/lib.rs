@@ -82,6 +82,7 @@ pub mod kernel;
 pub mod likelihood;
 pub mod linalg;
 pub mod motion;
+pub mod numeric;
 pub mod observer;
 pub mod optim;
 #[cfg(feature = "plot")]

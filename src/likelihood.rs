@@ -24,8 +24,9 @@ use ndarray::linalg::general_mat_mul;
 use ndarray::{Array1, Array2, ArrayView2, Axis};
 
 use crate::error::{Error, Result};
-use crate::kernel::{fill_sq_dists, DynamicsKernel, ObservationKernel};
+use crate::kernel::{DynamicsKernel, ObservationKernel};
 use crate::linalg::Cholesky;
+use crate::numeric::fill_sq_dists;
 
 /// Number of hyperparameters in the parameter vector (2 observation + 4 dynamics).
 pub const N_HYPER: usize = 6;

@@ -42,6 +42,7 @@
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 
 use crate::error::{check_finite, Error, Result};
+use crate::numeric::{pairwise_sq_dists, sq_dist};
 
 /// How the Gaussian width `b` in `exp(-b |x - c|^2)` is chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -231,7 +232,7 @@ impl Rbf {
         check_finite("RBF targets", targets)?;
 
         let x = inputs.as_standard_layout().into_owned();
-        let dist = pairwise_sq_dist(x.view());
+        let dist = pairwise_sq_dists(x.view());
         let b = match self.width {
             Width::Fixed(b) => b,
             Width::MedianHeuristic => median_heuristic(dist.view()),
@@ -339,7 +340,7 @@ impl RbfNetwork {
         let mut phi = Array2::<f64>::zeros((m, nc));
         for (i, xi) in inputs.outer_iter().enumerate() {
             for (j, cj) in self.centres.outer_iter().enumerate() {
-                phi[[i, j]] = (-self.width * sq_dist_view(xi, cj)).exp();
+                phi[[i, j]] = (-self.width * sq_dist(xi, cj)).exp();
             }
         }
         let mut out = phi.dot(&self.weights);
@@ -436,67 +437,12 @@ impl RbfNetwork {
     }
 }
 
-/// Squared Euclidean distance, with four independent accumulators (vectorises).
-fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let ca = a.chunks_exact(4);
-    let cb = b.chunks_exact(4);
-    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| (x - y) * (x - y)).sum();
-    for (x, y) in ca.zip(cb) {
-        for l in 0..4 {
-            let d = x[l] - y[l];
-            acc[l] += d * d;
-        }
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
-}
-
-/// All pairwise squared distances of the rows of `x` (standard layout), N x N.
-fn pairwise_sq_dist(x: ArrayView2<'_, f64>) -> Array2<f64> {
-    let n = x.nrows();
-    let rows: Vec<&[f64]> = x.outer_iter().map(|r| r.to_slice().unwrap_or(&[])).collect();
-    let mut d = Array2::zeros((n, n));
-    for i in 0..n {
-        for j in (i + 1)..n {
-            let v = sq_dist(rows[i], rows[j]);
-            d[[i, j]] = v;
-            d[[j, i]] = v;
-        }
-    }
-    d
-}
-
-fn sq_dist_view(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
-    match (a.as_slice(), b.as_slice()) {
-        (Some(a), Some(b)) => sq_dist(a, b),
-        _ => a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum(),
-    }
-}
-
-/// `1 / median pairwise squared distance` (see the module documentation).
-/// `dist` is the N x N matrix of pairwise squared distances.
+/// `b = 1 / median pairwise squared distance` (see the module documentation), from the
+/// one median-distance rule of [`crate::numeric::median_pairwise_sq_dist`].
 fn median_heuristic(dist: ArrayView2<'_, f64>) -> f64 {
-    let n = dist.nrows();
-    if n < 2 {
-        return 1.0;
-    }
-    let mut d = Vec::with_capacity(n * (n - 1) / 2);
-    for i in 0..n {
-        for j in (i + 1)..n {
-            d.push(dist[[i, j]]);
-        }
-    }
-    let mid = (d.len() - 1) / 2;
-    let (_, &mut med, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
-    if med > 0.0 && med.is_finite() {
-        return 1.0 / med;
-    }
-    let (sum, count) =
-        d.iter().filter(|&&v| v > 0.0).fold((0.0, 0usize), |(s, c), &v| (s + v, c + 1));
-    if count > 0 && sum.is_finite() && sum > 0.0 {
-        count as f64 / sum
-    } else {
-        1.0
+    match crate::numeric::median_pairwise_sq_dist(dist) {
+        Some(m) => 1.0 / m,
+        None => 1.0,
     }
 }
 
@@ -668,17 +614,6 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 mod tests {
     use super::*;
     use ndarray::array;
-
-    #[test]
-    fn median_heuristic_simple() {
-        // Points 0, 1, 3 on a line: squared distances 1, 9, 4 -> median 4.
-        let x = array![[0.0], [1.0], [3.0]];
-        assert!((median_heuristic(pairwise_sq_dist(x.view()).view()) - 0.25).abs() < 1e-15);
-        let single = array![[2.0, 3.0]];
-        assert_eq!(median_heuristic(pairwise_sq_dist(single.view()).view()), 1.0);
-        let dup = array![[1.0], [1.0], [1.0]];
-        assert_eq!(median_heuristic(pairwise_sq_dist(dup.view()).view()), 1.0);
-    }
 
     #[test]
     fn bias_only_fits_constant() {

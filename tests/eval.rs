@@ -703,11 +703,11 @@ mod plots {
             latent_trajectory(&p1, lat.view(), &missing[..5], "x", LatentProjection::First2),
             Err(Error::Shape { .. })
         ));
-        // an unwritable path is an I/O error
+        // an unwritable path is a plot error naming the path
         let bad = d.join("no_such_dir").join("x.svg"); // the folder does not exist
         assert!(matches!(
             latent_trajectory(&bad, lat.view(), &missing, "x", LatentProjection::First2),
-            Err(Error::Io { .. })
+            Err(Error::Plot { .. })
         ));
     }
 

@@ -16,8 +16,9 @@
 
 use ndarray::{Array1, Array2, ArrayView2, Axis};
 
-use super::dense::{cholesky_jitter, cholesky_solve, symmetric_eigen};
 use crate::error::{check_finite, Error, Result};
+use crate::linalg::{symmetric_eigen_descending, Cholesky};
+use crate::numeric::{natural_spline_second_derivatives, pairwise_sq_dists, sq_dist};
 
 // ---------------------------------------------------------------------------
 // Gap filling
@@ -166,49 +167,6 @@ impl GapFiller for LinearInterpolation {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NaturalCubicSpline;
 
-/// Second derivatives of the natural spline at the knots `x` for every channel
-/// (rows of `vals`: knot x channel). Tridiagonal solve (Thomas algorithm).
-fn natural_second_derivatives(x: &[f64], vals: &Array2<f64>) -> Array2<f64> {
-    let m = x.len();
-    let d = vals.ncols();
-    let mut mm = Array2::<f64>::zeros((m, d));
-    if m < 3 {
-        return mm;
-    }
-    // Unknowns M_1..M_{m-2}; equation i (1..m-2):
-    // h_{i-1} M_{i-1} + 2 (h_{i-1} + h_i) M_i + h_i M_{i+1} = 6 (s_i - s_{i-1})
-    let h: Vec<f64> = x.windows(2).map(|w| w[1] - w[0]).collect();
-    let k = m - 2;
-    let mut diag: Vec<f64> = (1..=k).map(|i| 2.0 * (h[i - 1] + h[i])).collect();
-    let mut rhs = Array2::<f64>::zeros((k, d));
-    for i in 1..=k {
-        for c in 0..d {
-            let s1 = (vals[[i + 1, c]] - vals[[i, c]]) / h[i];
-            let s0 = (vals[[i, c]] - vals[[i - 1, c]]) / h[i - 1];
-            rhs[[i - 1, c]] = 6.0 * (s1 - s0);
-        }
-    }
-    // forward elimination: sub-diagonal of row r (r >= 1) is h[r], super of row r is h[r + 1]
-    for r in 1..k {
-        let w = h[r] / diag[r - 1];
-        diag[r] -= w * h[r];
-        for c in 0..d {
-            let prev = rhs[[r - 1, c]];
-            rhs[[r, c]] -= w * prev;
-        }
-    }
-    for c in 0..d {
-        let mut next = 0.0;
-        for r in (0..k).rev() {
-            let sup = if r + 1 < k { h[r + 1] } else { 0.0 };
-            let v = (rhs[[r, c]] - sup * next) / diag[r];
-            mm[[r + 1, c]] = v;
-            next = v;
-        }
-    }
-    mm
-}
-
 impl GapFiller for NaturalCubicSpline {
     fn name(&self) -> &str {
         "natural cubic spline"
@@ -217,7 +175,7 @@ impl GapFiller for NaturalCubicSpline {
         let obs = observed_frames(&y, missing)?;
         let x: Vec<f64> = obs.iter().map(|&t| t as f64).collect();
         let vals = y.select(Axis(0), &obs);
-        let m2 = natural_second_derivatives(&x, &vals);
+        let m2 = natural_spline_second_derivatives(&x, vals.view());
         fill_with(y, missing, |out, obs, k, t| {
             let (a, b) = (obs[k], obs[k + 1]);
             let h = (b - a) as f64;
@@ -500,15 +458,15 @@ impl PcaRidge {
         let xc = &train_i - &mean_i;
         let yc = &train_ii - &mean_ii;
         let cov = xc.t().dot(&xc);
-        let (vals, vecs) = symmetric_eigen(cov.view());
+        let (vals, vecs) = symmetric_eigen_descending(cov.view())?;
         let w = vecs.slice(ndarray::s![.., ..k]).to_owned(); // d x k
         let z = xc.dot(&w); // n x k
         let mut a = z.t().dot(&z);
         for i in 0..k {
             a[[i, i]] += lambda;
         }
-        let l = cholesky_jitter(a.view(), "PCA ridge system")?;
-        let b = cholesky_solve(&l, z.t().dot(&yc).view()); // k x d_ii
+        let l = Cholesky::factor(a.view(), "PCA ridge system")?;
+        let b = l.solve(z.t().dot(&yc).view())?; // k x d_ii
         let total: f64 = vals.iter().map(|v| v.max(0.0)).sum();
         let explained =
             if total > 0.0 { vals.mapv(|v| v.max(0.0) / total) } else { Array1::zeros(vals.len()) };
@@ -551,10 +509,6 @@ pub struct KernelRidge {
     width: f64,
 }
 
-fn sq_dist(a: ndarray::ArrayView1<'_, f64>, b: ndarray::ArrayView1<'_, f64>) -> f64 {
-    a.iter().zip(b.iter()).map(|(p, q)| (p - q).powi(2)).sum()
-}
-
 impl KernelRidge {
     /// Fit with the median-heuristic width and ridge parameter `lambda >= 0`.
     ///
@@ -572,8 +526,8 @@ impl KernelRidge {
         Self::fit_with_width(train_i, train_ii, width, lambda)
     }
 
-    /// The median heuristic: the median Euclidean distance between distinct
-    /// training frames (zero distances excluded).
+    /// The median heuristic: the square root of the crate's median-distance rule
+    /// ([`crate::numeric::median_pairwise_sq_dist`]) over the training frames.
     ///
     /// # Errors
     /// [`Error::NonFinite`]; [`Error::InvalidParameter`] when there is no nonzero
@@ -581,25 +535,13 @@ impl KernelRidge {
     pub fn median_width(train_i: ArrayView2<'_, f64>) -> Result<f64> {
         check_finite("train_i", train_i)?;
         let n = train_i.nrows();
-        let mut d: Vec<f64> = Vec::with_capacity(n * n.saturating_sub(1) / 2);
-        for i in 0..n {
-            for j in i + 1..n {
-                let v = sq_dist(train_i.row(i), train_i.row(j));
-                if v > 0.0 {
-                    d.push(v);
-                }
-            }
-        }
-        if d.is_empty() {
-            return Err(Error::InvalidParameter {
+        crate::numeric::median_pairwise_sq_dist(pairwise_sq_dists(train_i).view())
+            .map(f64::sqrt)
+            .ok_or(Error::InvalidParameter {
                 name: "train_i",
                 value: format!("{n} frames"),
                 reason: "median-heuristic width needs at least two distinct frames",
-            });
-        }
-        let mid = d.len() / 2;
-        let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
-        Ok(m.sqrt())
+            })
     }
 
     /// Fit with a given RBF `width > 0` and ridge parameter `lambda >= 0`.
@@ -634,8 +576,8 @@ impl KernelRidge {
         }
         let mean_ii = column_means(&train_ii);
         let yc = &train_ii - &mean_ii;
-        let l = cholesky_jitter(k.view(), "kernel ridge system")?;
-        let alpha = cholesky_solve(&l, yc.view());
+        let l = Cholesky::factor(k.view(), "kernel ridge system")?;
+        let alpha = l.solve(yc.view())?;
         Ok(Self { train_i: train_i.to_owned(), alpha, mean_ii, width })
     }
 

@@ -12,7 +12,6 @@
 //! matrices are `frames x channels` (angles in degrees, already unwrapped).
 
 pub mod baselines;
-mod dense;
 pub mod experiment;
 pub mod metrics;
 

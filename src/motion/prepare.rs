@@ -258,34 +258,6 @@ pub enum Interp {
     Cubic,
 }
 
-/// Second derivatives of a natural cubic spline through equally spaced values.
-fn spline_second_derivatives(y: &[f64]) -> Vec<f64> {
-    let n = y.len();
-    let mut m = vec![0.0; n];
-    if n < 3 {
-        return m;
-    }
-    // Thomas algorithm for m[i-1] + 4 m[i] + m[i+1] = 6 (y[i+1] - 2 y[i] + y[i-1]).
-    let k = n - 2;
-    let mut c = vec![0.0; k];
-    let mut d = vec![0.0; k];
-    for i in 0..k {
-        let rhs = 6.0 * (y[i + 2] - 2.0 * y[i + 1] + y[i]);
-        if i == 0 {
-            c[i] = 1.0 / 4.0;
-            d[i] = rhs / 4.0;
-        } else {
-            let den = 4.0 - c[i - 1];
-            c[i] = 1.0 / den;
-            d[i] = (rhs - d[i - 1]) / den;
-        }
-    }
-    for i in (0..k).rev() {
-        m[i + 1] = if i + 1 < k { d[i] - c[i] * m[i + 2] } else { d[i] };
-    }
-    m
-}
-
 /// Values of every column at fractional frame times (0 = first frame). Times must lie in
 /// `[0, n_frames − 1]`.
 pub fn sample_at(data: ArrayView2<'_, f64>, times: &[f64], interp: Interp) -> Result<Array2<f64>> {
@@ -302,12 +274,14 @@ pub fn sample_at(data: ArrayView2<'_, f64>, times: &[f64], interp: Interp) -> Re
         });
     }
     let mut out = Array2::<f64>::zeros((times.len(), data.ncols()));
+    let knots: Vec<f64> = (0..n).map(|t| t as f64).collect();
+    let m2 = match interp {
+        Interp::Cubic => crate::numeric::natural_spline_second_derivatives(&knots, data),
+        Interp::Linear => Array2::zeros(data.dim()),
+    };
     for (c, col) in data.columns().into_iter().enumerate() {
         let y: Vec<f64> = col.to_vec();
-        let m = match interp {
-            Interp::Cubic => spline_second_derivatives(&y),
-            Interp::Linear => vec![0.0; n],
-        };
+        let m: Vec<f64> = m2.column(c).to_vec();
         for (k, &t) in times.iter().enumerate() {
             let t = t.clamp(0.0, last);
             let i = (t.floor() as usize).min(n.saturating_sub(2));
