@@ -1,4 +1,4 @@
-//! The two covariance functions of the GIDRM (paper eqs. 2-3, `docs/model.md` section 2).
+//! The two covariance functions of the GIDRM (paper eqs. 2-3, `docs/model.md` section 1).
 //!
 //! Kernels are small `Copy` values holding their hyperparameters; they fill matrices
 //! into caller-owned buffers so the objective's hot path allocates nothing, and they
