@@ -183,6 +183,40 @@ struct Workspace {
     max_jitter: f64,
 }
 
+impl Workspace {
+    /// Buffers for N = `base_x.nrows()` frames, `no` observed, `np` dynamics pairs, D = `d`.
+    fn new(base_x: &Array2<f64>, no: usize, np: usize, d: usize) -> Self {
+        let (n, q) = base_x.dim();
+        let z = |r, c| Array2::<f64>::zeros((r, c));
+        Workspace {
+            x: base_x.clone(),
+            xo: z(no, q),
+            r2: z(no, no),
+            k: z(no, no),
+            rbf: z(no, no),
+            kinv: z(no, no),
+            g: z(no, no),
+            h: z(no, no),
+            hx_o: z(no, q),
+            a: z(no, d),
+            xin: z(np, q),
+            xout: z(np, q),
+            r2x: z(np, np),
+            kx: z(np, np),
+            rbfx: z(np, np),
+            gram: z(np, np),
+            kxinv: z(np, np),
+            gx: z(np, np),
+            hxx: z(np, np),
+            hx_in: z(np, q),
+            gx_in: z(np, q),
+            b: z(np, q),
+            gradx: z(n, q),
+            max_jitter: 0.0,
+        }
+    }
+}
+
 /// The negative log posterior of a GIDRM for fixed data, W and settings, as a function
 /// of the packed parameter vector. Cheap to evaluate repeatedly: see the module docs.
 #[derive(Debug)]
@@ -261,33 +295,7 @@ impl Objective {
                 }
             }
         }
-        let z = |r, c| Array2::<f64>::zeros((r, c));
-        let ws = Workspace {
-            x: base_x.clone(),
-            xo: z(no, q),
-            r2: z(no, no),
-            k: z(no, no),
-            rbf: z(no, no),
-            kinv: z(no, no),
-            g: z(no, no),
-            h: z(no, no),
-            hx_o: z(no, q),
-            a: z(no, d),
-            xin: z(np, q),
-            xout: z(np, q),
-            r2x: z(np, np),
-            kx: z(np, np),
-            rbfx: z(np, np),
-            gram: z(np, np),
-            kxinv: z(np, np),
-            gx: z(np, np),
-            hxx: z(np, np),
-            hx_in: z(np, q),
-            gx_in: z(np, q),
-            b: z(np, q),
-            gradx: z(n, q),
-            max_jitter: 0.0,
-        };
+        let ws = Workspace::new(&base_x, no, np, d);
         let yw = &y_obs * &w;
         Ok(Self {
             layout,
@@ -395,18 +403,47 @@ impl Objective {
         let mut guard = self.ws.borrow_mut();
         let ws = &mut *guard;
         let hyper = self.unpack_into(theta, &mut ws.x);
+        let (obs_value, chol) = self.observation_term(ws, hyper.observation)?;
+        let (dyn_value, cholx) = self.dynamics_term(ws, hyper.dynamics)?;
+        let value = obs_value + dyn_value;
+        if !value.is_finite() {
+            return Err(Error::NonFiniteResult { what: format!("GIDRM objective is {value}") });
+        }
+        let Some(grad) = grad else { return Ok(value) };
+        ws.gradx.fill(0.0);
+        let [g_ln_beta1, g_ln_beta2] = self.observation_gradient(ws, hyper.observation, &chol)?;
+        let g_ln_alpha = self.dynamics_gradient(ws, hyper.dynamics, &cholx)?;
+        let q = self.layout.latent_dim;
+        // ---- pack ----
+        for (k, &r) in self.free_rows.iter().enumerate() {
+            for m in 0..q {
+                grad[k * q + m] = ws.gradx[[r, m]];
+            }
+        }
+        let off = self.free_rows.len() * q;
+        grad[off] = g_ln_beta1;
+        grad[off + 1] = g_ln_beta2;
+        grad[off + 2..off + N_HYPER].copy_from_slice(&g_ln_alpha);
+        if let Some(i) = grad.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFiniteResult { what: format!("GIDRM gradient entry {i}") });
+        }
+        Ok(value)
+    }
+
+    /// The observation term of L (eq. 4 with W): K_Y on the observed frames, its factor
+    /// and `A = K_Y^-1 Y W` left in the workspace.
+    fn observation_term(
+        &self,
+        ws: &mut Workspace,
+        beta: ObservationKernel,
+    ) -> Result<(f64, Cholesky)> {
         let lay = &self.layout;
-        let q = lay.latent_dim;
         let d = self.y_obs.ncols() as f64;
         let no = lay.observed.len();
-        let np = lay.pairs_in.len();
-
-        // ---- observation term ----
         for (i, &r) in lay.observed.iter().enumerate() {
             ws.xo.row_mut(i).assign(&ws.x.row(r));
         }
         fill_sq_dists(ws.xo.view(), &mut ws.r2);
-        let beta = hyper.observation;
         beta.fill_matrix(&ws.r2, &mut ws.k, &mut ws.rbf);
         let chol = Cholesky::factor(ws.k.view(), "K_Y")?;
         ws.max_jitter = ws.max_jitter.max(chol.jitter());
@@ -422,14 +459,20 @@ impl Objective {
             + beta.precision.ln()
             + sum_w2 / (2.0 * kappa2)
             - (d * 2f64.ln() - 0.5 * d * (2.0 * PI * kappa2).ln());
+        Ok((obs_value, chol))
+    }
 
-        // ---- dynamics term ----
+    /// The dynamics term of L (eq. 3): K_X on the dynamics pairs, its factor and
+    /// `B = K_X^-1 Xout` left in the workspace.
+    fn dynamics_term(&self, ws: &mut Workspace, alpha: DynamicsKernel) -> Result<(f64, Cholesky)> {
+        let lay = &self.layout;
+        let q = lay.latent_dim;
+        let np = lay.pairs_in.len();
         for k in 0..np {
             ws.xin.row_mut(k).assign(&ws.x.row(lay.pairs_in[k]));
             ws.xout.row_mut(k).assign(&ws.x.row(lay.pairs_out[k]));
         }
         fill_sq_dists(ws.xin.view(), &mut ws.r2x);
-        let alpha = hyper.dynamics;
         alpha.fill_matrix(ws.xin.view(), &ws.r2x, &mut ws.kx, &mut ws.rbfx, &mut ws.gram);
         let cholx = Cholesky::factor(ws.kx.view(), "K_X")?;
         ws.max_jitter = ws.max_jitter.max(cholx.jitter());
@@ -446,19 +489,25 @@ impl Objective {
                 + 0.5 * lay.firsts.len() as f64 * qf * ln_2pi()
                 + 0.5 * first_sq)
             + alpha.to_array().iter().map(|v| v.ln()).sum::<f64>();
+        Ok((dyn_value, cholx))
+    }
 
-        let value = obs_value + dyn_value;
-        if !value.is_finite() {
-            return Err(Error::NonFiniteResult { what: format!("GIDRM objective is {value}") });
-        }
-        let Some(grad) = grad else { return Ok(value) };
-
-        // ---- observation gradient: G = dL/dK_Y = 1/2 (D K^-1 - A A^T) ----
+    /// The observation term's gradient: G = dL/dK_Y = 1/2 (D K^-1 - A A^T), through the
+    /// kernel ([`ObservationKernel::backprop`]); adds dL/dX into the workspace and
+    /// returns dL/d ln beta (priors included).
+    fn observation_gradient(
+        &self,
+        ws: &mut Workspace,
+        beta: ObservationKernel,
+        chol: &Cholesky,
+    ) -> Result<[f64; 2]> {
+        let lay = &self.layout;
+        let q = lay.latent_dim;
+        let d = self.y_obs.ncols() as f64;
+        let x_free = !self.free_rows.is_empty();
         chol.inverse_into(&mut ws.kinv)?;
         general_mat_mul(-0.5, &ws.a, &ws.a.t(), 0.0, &mut ws.g);
         ws.g.scaled_add(0.5 * d, &ws.kinv);
-        ws.gradx.fill(0.0);
-        let x_free = !self.free_rows.is_empty();
         let [d_beta1, d_beta2] = beta.backprop(
             &ws.g,
             &ws.rbf,
@@ -476,8 +525,23 @@ impl Objective {
                 }
             }
         }
+        Ok([g_ln_beta1, g_ln_beta2])
+    }
 
-        // ---- dynamics gradient: Gx = lambda/2 (q Kx^-1 - B B^T) ----
+    /// The dynamics term's gradient: Gx = lambda/2 (q Kx^-1 - B B^T), through the kernel
+    /// ([`DynamicsKernel::backprop`]); adds dL/dX into the workspace and returns
+    /// dL/d ln alpha (priors included).
+    fn dynamics_gradient(
+        &self,
+        ws: &mut Workspace,
+        alpha: DynamicsKernel,
+        cholx: &Cholesky,
+    ) -> Result<[f64; 4]> {
+        let lay = &self.layout;
+        let q = lay.latent_dim;
+        let qf = q as f64;
+        let lambda = self.settings.lambda;
+        let x_free = !self.free_rows.is_empty();
         cholx.inverse_into(&mut ws.kxinv)?;
         general_mat_mul(-0.5 * lambda, &ws.b, &ws.b.t(), 0.0, &mut ws.gx);
         ws.gx.scaled_add(0.5 * lambda * qf, &ws.kxinv);
@@ -508,20 +572,6 @@ impl Objective {
                 }
             }
         }
-
-        // ---- pack ----
-        for (k, &r) in self.free_rows.iter().enumerate() {
-            for m in 0..q {
-                grad[k * q + m] = ws.gradx[[r, m]];
-            }
-        }
-        let off = self.free_rows.len() * q;
-        grad[off] = g_ln_beta1;
-        grad[off + 1] = g_ln_beta2;
-        grad[off + 2..off + N_HYPER].copy_from_slice(&g_ln_alpha);
-        if let Some(i) = grad.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFiniteResult { what: format!("GIDRM gradient entry {i}") });
-        }
-        Ok(value)
+        Ok(g_ln_alpha)
     }
 }

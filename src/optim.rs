@@ -319,24 +319,10 @@ where
     while used < st.max_line_evaluations {
         used += 1;
         let width = hi - lo.step;
-        let mut t = if f_hi.is_finite() {
-            let denom = 2.0 * (f_hi - lo.f - lo.slope * width);
-            if denom > 0.0 {
-                lo.step - lo.slope * width * width / denom
-            } else {
-                lo.step + 0.5 * width
-            }
-        } else {
-            lo.step + 0.2 * width
-        };
-        let (a, b) = (lo.step + 0.1 * width, lo.step + 0.9 * width);
-        let (l, u) = if a < b { (a, b) } else { (b, a) };
-        if !(t >= l && t <= u) {
-            t = lo.step + 0.5 * width;
-        }
         if width.abs() < 1e-14 * (1.0 + lo.step.abs()) {
             break;
         }
+        let t = zoom_trial(lo, hi, f_hi);
         let ok = probe(x0, d, t, trial, f, evals);
         if !ok || !armijo(trial) || trial.f >= lo.f {
             hi = t;
@@ -354,6 +340,30 @@ where
         }
     }
     have_lo.then_some(false)
+}
+
+/// The next trial step of the zoom phase between `lo` and `hi`: the minimiser of the
+/// quadratic through f(lo), f'(lo) and f(hi), kept within the middle 80% of the
+/// interval (bisection otherwise; a fifth of the way when f(hi) is not finite).
+fn zoom_trial(lo: &Point, hi: f64, f_hi: f64) -> f64 {
+    let width = hi - lo.step;
+    let t = if f_hi.is_finite() {
+        let denom = 2.0 * (f_hi - lo.f - lo.slope * width);
+        if denom > 0.0 {
+            lo.step - lo.slope * width * width / denom
+        } else {
+            lo.step + 0.5 * width
+        }
+    } else {
+        lo.step + 0.2 * width
+    };
+    let (a, b) = (lo.step + 0.1 * width, lo.step + 0.9 * width);
+    let (l, u) = if a < b { (a, b) } else { (b, a) };
+    if t >= l && t <= u {
+        t
+    } else {
+        lo.step + 0.5 * width
+    }
 }
 
 // ---- argmin adapter: the GIDRM objective as an argmin problem ----
