@@ -37,7 +37,7 @@ fn objective(y: &Array2<f64>, q: usize) -> (Objective, Vec<f64>) {
         Array1::ones(y.ncols()),
     )
     .unwrap();
-    let theta = obj.pack(x.view(), &Hyperparameters::default());
+    let theta = obj.pack(x.view(), &Hyperparameters::default()).unwrap();
     (obj, theta)
 }
 

@@ -27,15 +27,13 @@ fn main() {
     let y =
         Array2::from_shape_fn((n, d), |(i, j)| ((i as f64) * 0.19 * (1.0 + j as f64 * 0.1)).cos());
     let mut r2 = Array2::zeros((n, n));
-    let mut k = Array2::zeros((n, n));
-    let mut e = Array2::zeros((n, n));
-    let mut gram = Array2::zeros((n, n));
     t("sqdist", || fill_sq_dists(x.view(), &mut r2));
     let ok = ObservationKernel::default();
-    t("obs fill", || ok.fill_matrix(&r2, &mut k, &mut e));
+    t("obs matrix", || drop(ok.matrix(x.view())));
     let dk = DynamicsKernel::default();
-    t("dyn fill", || dk.fill_matrix(x.view(), &r2, &mut k, &mut e, &mut gram));
-    ok.fill_matrix(&r2, &mut k, &mut e);
+    t("dyn matrix", || drop(dk.matrix(x.view())));
+    let k = ok.matrix(x.view());
+    let e = k.clone();
     t("chol", || {
         let _ = Cholesky::factor(k.view(), "k").unwrap();
     });

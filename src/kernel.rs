@@ -71,7 +71,7 @@ impl ObservationKernel {
     }
 
     /// Fill the kernel matrix `k` and its RBF factor `rbf` from squared distances `r2`.
-    pub fn fill_matrix(&self, r2: &Array2<f64>, k: &mut Array2<f64>, rbf: &mut Array2<f64>) {
+    pub(crate) fn fill_matrix(&self, r2: &Array2<f64>, k: &mut Array2<f64>, rbf: &mut Array2<f64>) {
         fill_unit_rbf(self.inv_width, r2, rbf);
         k.assign(rbf);
         let noise = 1.0 / self.precision;
@@ -90,7 +90,7 @@ impl ObservationKernel {
     }
 
     /// Cross-covariances k(a_i, b_j) between distinct points (no noise term).
-    pub fn cross(&self, a: ArrayView2<'_, f64>, b: ArrayView2<'_, f64>) -> Array2<f64> {
+    pub(crate) fn cross(&self, a: ArrayView2<'_, f64>, b: ArrayView2<'_, f64>) -> Array2<f64> {
         let half = -0.5 * self.inv_width;
         Array2::from_shape_fn((a.nrows(), b.nrows()), |(i, j)| {
             (half * sq_dist(a.row(i), b.row(j))).exp()
@@ -98,13 +98,13 @@ impl ObservationKernel {
     }
 
     /// Cross-covariances k(x, b_j) of one point against the rows of `b` (no noise term).
-    pub fn cross_one(&self, x: ArrayView1<'_, f64>, b: ArrayView2<'_, f64>) -> Array1<f64> {
+    pub(crate) fn cross_one(&self, x: ArrayView1<'_, f64>, b: ArrayView2<'_, f64>) -> Array1<f64> {
         let half = -0.5 * self.inv_width;
         Array1::from_iter(b.rows().into_iter().map(|bj| (half * sq_dist(x, bj)).exp()))
     }
 
     /// k(x, b) (no noise term) and its gradient in x: `-beta1 (x - b) k(x, b)`.
-    pub fn cross_one_gradient(
+    pub(crate) fn cross_one_gradient(
         &self,
         x: ArrayView1<'_, f64>,
         b: ArrayView1<'_, f64>,
@@ -124,7 +124,7 @@ impl ObservationKernel {
     /// distances `r2` (its RBF factor in `rbf`), writes `h = g o rbf` and returns
     /// `[dL/d ln beta1, dL/d ln beta2]`. With `dx`, also writes dL/dx (n x q) into it:
     /// `dL/dx_i = -2 beta1 (rowsum(h)_i x_i - (h X)_i)`.
-    pub fn backprop(
+    pub(crate) fn backprop(
         &self,
         g: &Array2<f64>,
         rbf: &Array2<f64>,
@@ -166,7 +166,7 @@ impl DynamicsKernel {
 
     /// Fill the kernel matrix `k`, the unit RBF factor `rbf` (exp(-alpha2/2 r^2)) and the
     /// Gram matrix `gram` (x_i . x_j) of the rows of `x`, given their squared distances.
-    pub fn fill_matrix(
+    pub(crate) fn fill_matrix(
         &self,
         x: ArrayView2<'_, f64>,
         r2: &Array2<f64>,
@@ -194,7 +194,7 @@ impl DynamicsKernel {
     }
 
     /// Cross-covariances k(x, b_j) of one point against the rows of `b` (no noise term).
-    pub fn cross_one(&self, x: ArrayView1<'_, f64>, b: ArrayView2<'_, f64>) -> Array1<f64> {
+    pub(crate) fn cross_one(&self, x: ArrayView1<'_, f64>, b: ArrayView2<'_, f64>) -> Array1<f64> {
         let half = -0.5 * self.rbf_inv_width;
         Array1::from_iter(b.rows().into_iter().map(|bj| {
             self.rbf_amplitude * (half * sq_dist(x, bj)).exp() + self.linear * x.dot(&bj)
@@ -210,7 +210,7 @@ impl DynamicsKernel {
     /// its buffer `gx` (both n x q), also writes dL/dx into `dx`: the RBF part
     /// `-2 alpha1 alpha2 (rowsum(h)_i x_i - (h X)_i)` plus the linear part `2 alpha3 (g X)_i`.
     #[allow(clippy::too_many_arguments)]
-    pub fn backprop(
+    pub(crate) fn backprop(
         &self,
         g: &Array2<f64>,
         rbf: &Array2<f64>,
@@ -250,7 +250,7 @@ impl DynamicsKernel {
 
     /// k(x, b) (no noise term) and its gradient in x:
     /// `-alpha2 alpha1 e (x - b) + alpha3 b` with `e = exp(-alpha2/2 |x - b|^2)`.
-    pub fn cross_one_gradient(
+    pub(crate) fn cross_one_gradient(
         &self,
         x: ArrayView1<'_, f64>,
         b: ArrayView1<'_, f64>,

@@ -332,26 +332,51 @@ impl Objective {
     }
 
     /// Position of latent entry (row, dim) in the parameter vector, if that row is free.
+    /// `None` for a fixed row or an entry out of range.
     pub fn x_index(&self, row: usize, dim: usize) -> Option<usize> {
-        self.row_slot[row].map(|k| k * self.layout.latent_dim + dim)
+        if dim >= self.layout.latent_dim {
+            return None;
+        }
+        self.row_slot.get(row).copied().flatten().map(|k| k * self.layout.latent_dim + dim)
     }
 
-    /// Pack latent points and hyperparameters into a parameter vector.
-    pub fn pack(&self, x: ArrayView2<'_, f64>, hyper: &Hyperparameters) -> Vec<f64> {
-        let q = self.layout.latent_dim;
+    /// Pack latent points (N x q) and hyperparameters into a parameter vector.
+    /// Errors: [`Error::Shape`] for latent points of another shape.
+    pub fn pack(&self, x: ArrayView2<'_, f64>, hyper: &Hyperparameters) -> Result<Vec<f64>> {
+        let (n, q) = (self.layout.n_frames, self.layout.latent_dim);
+        if x.dim() != (n, q) {
+            return Err(Error::Shape {
+                what: "latent points to pack",
+                expected: format!("{n}x{q}"),
+                got: format!("{}x{}", x.nrows(), x.ncols()),
+            });
+        }
         let mut theta = Vec::with_capacity(self.n_params());
         for &r in &self.free_rows {
             theta.extend((0..q).map(|j| x[[r, j]]));
         }
         theta.extend(hyper.to_array().iter().map(|v| v.ln()));
-        theta
+        Ok(theta)
+    }
+
+    fn check_len(&self, theta: &[f64]) -> Result<()> {
+        if theta.len() != self.n_params() {
+            return Err(Error::Shape {
+                what: "parameter vector",
+                expected: format!("{}", self.n_params()),
+                got: format!("{}", theta.len()),
+            });
+        }
+        Ok(())
     }
 
     /// Unpack a parameter vector into latent points (N x q) and hyperparameters.
-    pub fn unpack(&self, theta: &[f64]) -> (Array2<f64>, Hyperparameters) {
+    /// Errors: [`Error::Shape`] for a vector of another length.
+    pub fn unpack(&self, theta: &[f64]) -> Result<(Array2<f64>, Hyperparameters)> {
+        self.check_len(theta)?;
         let mut x = self.base_x.clone();
         let h = self.unpack_into(theta, &mut x);
-        (x, h)
+        Ok((x, h))
     }
 
     fn unpack_into(&self, theta: &[f64], x: &mut Array2<f64>) -> Hyperparameters {
@@ -377,7 +402,7 @@ impl Objective {
     /// Closed-form channel scales for the latent points and hyperparameters in `theta`:
     /// `w_d = sqrt(No / (y_d^T K_Y^-1 y_d + 1/kappa^2))`, the exact minimiser of L in w.
     pub fn closed_form_w(&self, theta: &[f64]) -> Result<Array1<f64>> {
-        let (x, h) = self.unpack(theta);
+        let (x, h) = self.unpack(theta)?;
         let xo = x.select(Axis(0), &self.layout.observed);
         let k = h.observation.matrix(xo.view());
         let chol = Cholesky::factor(k.view(), "K_Y")?;
@@ -390,12 +415,15 @@ impl Objective {
 
     /// The objective value at `theta`; when `grad` is given, also its gradient.
     pub fn evaluate(&self, theta: &[f64], grad: Option<&mut [f64]>) -> Result<f64> {
-        if theta.len() != self.n_params() {
-            return Err(Error::Shape {
-                what: "parameter vector",
-                expected: format!("{}", self.n_params()),
-                got: format!("{}", theta.len()),
-            });
+        self.check_len(theta)?;
+        if let Some(g) = &grad {
+            if g.len() != theta.len() {
+                return Err(Error::Shape {
+                    what: "gradient buffer",
+                    expected: format!("{}", theta.len()),
+                    got: format!("{}", g.len()),
+                });
+            }
         }
         if let Some(i) = theta.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFinite { what: "parameter vector", row: i, col: 0 });

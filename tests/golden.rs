@@ -83,7 +83,7 @@ fn objective_and_gradient_at_x0_with_unit_w() {
     let Some(g) = load() else { return };
     let n = g.y.nrows();
     let obj = objective(&g, 1.0, Array1::ones(g.y.ncols()));
-    let theta = obj.pack(g.x0.view(), &start_hyper());
+    let theta = obj.pack(g.x0.view(), &start_hyper()).unwrap();
     let mut grad = vec![0.0; theta.len()];
     let value = obj.evaluate(&theta, Some(&mut grad)).unwrap();
     assert!(rel(value, 34195.5458227653) < 1e-10, "L = {value:.10}");
@@ -113,7 +113,7 @@ fn closed_form_w_and_objective_with_it() {
     let dir = common::shared_or_skip(REF).unwrap();
     let w_ref = read_csv_matrix(&dir.join("w_closedform_at_X0.csv")).unwrap();
     let mut obj = objective(&g, 1.0, Array1::ones(g.y.ncols()));
-    let theta = obj.pack(g.x0.view(), &start_hyper());
+    let theta = obj.pack(g.x0.view(), &start_hyper()).unwrap();
     let w = obj.closed_form_w(&theta).unwrap();
     assert_eq!(w.len(), w_ref.len());
     for (a, b) in w.iter().zip(w_ref.iter()) {
@@ -132,7 +132,7 @@ fn balanced_dynamics_weight() {
     let Some(g) = load() else { return };
     let lambda = g.y.ncols() as f64 / 3.0;
     let obj = objective(&g, lambda, Array1::ones(g.y.ncols()));
-    let theta = obj.pack(g.x0.view(), &start_hyper());
+    let theta = obj.pack(g.x0.view(), &start_hyper()).unwrap();
     let value = obj.evaluate(&theta, None).unwrap();
     assert!(rel(value, 37523.2482685871) < 1e-10, "L = {value:.10}");
 }

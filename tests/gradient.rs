@@ -70,7 +70,7 @@ fn build(c: &Case) -> (Objective, Vec<f64>) {
         Array1::from(c.w.clone()),
     )
     .unwrap();
-    let theta = obj.pack(x.view(), &h);
+    let theta = obj.pack(x.view(), &h).unwrap();
     (obj, theta)
 }
 

@@ -148,7 +148,7 @@ impl Gidrm {
         p.objective.set_w(w.clone());
         report.final_objective = p.objective.evaluate(&p.theta, None)?;
         report.max_jitter = p.objective.max_jitter();
-        let (latent, hyper) = p.objective.unpack(&p.theta);
+        let (latent, hyper) = p.objective.unpack(&p.theta)?;
         report.seconds = clock.elapsed().as_secs_f64();
         let missing: Vec<bool> = data.missing().to_vec();
         GidrmModel::assemble(
@@ -211,7 +211,7 @@ impl Gidrm {
             free_rows,
             Array1::ones(d),
         )?;
-        let theta = objective.pack(latent.view(), &hyper);
+        let theta = objective.pack(latent.view(), &hyper)?;
         Ok(Prepared { objective, theta, mean, y_observed, lambda })
     }
 

@@ -59,7 +59,6 @@ impl GidrmModel {
         cost: LatentSearchCost,
     ) -> Result<f64> {
         let obs = self.hyperparameters().observation;
-        let beta1 = obs.inv_width;
         let xo = &self.latent_observed;
         let k = obs.cross_one(ArrayView1::from(x), xo.view());
         // f(x) - mean = sum_i k_i A_i, A = K_Y^-1 Y_centred.
@@ -73,7 +72,7 @@ impl GidrmModel {
             value += 0.5 * w2 * e * e;
             r[c] = w2 * e;
         }
-        // dE/dx = sum_i (A_i . r) (-beta1) k_i (x - x_i).
+        // coef_i = A_i . r (the weighted residual seen by kernel i).
         let mut coef = self.weights_y.dot(&r);
         let prior = 0.5 * LATENT_SEARCH_PRIOR * x.iter().map(|v| v * v).sum::<f64>();
         let total = match cost {
@@ -90,10 +89,12 @@ impl GidrmModel {
         for (j, gj) in g.iter_mut().enumerate() {
             *gj = LATENT_SEARCH_PRIOR * x[j];
         }
+        // dE/dx = sum_i coef_i dk(x, x_i)/dx, the kernel's own gradient.
+        let xv = ArrayView1::from(x);
         for (i, xi) in xo.rows().into_iter().enumerate() {
-            let s = -beta1 * coef[i] * k[i];
-            for (j, gj) in g.iter_mut().enumerate() {
-                *gj += s * (x[j] - xi[j]);
+            let (_, dk) = obs.cross_one_gradient(xv, xi);
+            for (gj, dkj) in g.iter_mut().zip(dk.iter()) {
+                *gj += coef[i] * dkj;
             }
         }
         Ok(total + prior)
