@@ -12,8 +12,8 @@
 //! - [`gidrm`]: the model: [`Gidrm`] (the checked parameters), [`Gidrm::fit`],
 //!   [`GidrmModel`] with the mapping f (mean and variance), the latent dynamics, rollouts,
 //!   and the pose -> latent search.
-//! - [`rbf`]: the back-mapping g, an RBF network whose centres are chosen by orthogonal
-//!   forward selection.
+//! - [`rbf`]: the back-mapping g ([`rbf::Rbf`] -> [`rbf::RbfNetwork`]), an RBF network
+//!   whose centres are chosen by orthogonal forward selection.
 //! - [`projection`]: projection position optimisation of missing frames' latent points
 //!   (eqs. 13-16).
 //! - [`idrppo`]: the whole procedure: [`Idrppo`] (builder with every knob), [`Model`]
@@ -25,7 +25,9 @@
 //! - [`eval`]: metrics (HumanEva-style joint errors, duplicate frames, jerk, foot skating,
 //!   flight), gap-filling and transfer baselines; `plot` (feature `plot`): SVG figures.
 //! - [`linalg`]: the one linear-algebra seam (faer by default, LAPACK as a feature);
-//!   [`optim`]: the L-BFGS used by the fits.
+//!   [`optim`]: the L-BFGS used by the fits and the adapter to argmin's;
+//!   [`numeric`]: squared distances, the median-distance rule, the vectorised `exp`,
+//!   the natural cubic spline.
 //!
 //! ## Quick start
 //!
@@ -63,7 +65,8 @@
 //! ```
 //!
 //! ## Features
-//! - `serde` (default): save and load fitted models as JSON ([`Model::save_json`]).
+//! - `serde` (default): save and load fitted models as JSON ([`Model::save_json`]); a
+//!   saved model holds only what defines it, is versioned and is checked completely on load.
 //! - `plot` (default): SVG figures through plotters (pure Rust).
 //! - `openblas-system` / `netlib-system`: use LAPACK through `ndarray-linalg` instead of
 //!   faer (needs `libopenblas-dev` or `liblapack-dev` installed). The default build is

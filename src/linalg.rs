@@ -18,7 +18,6 @@ const JITTER_MAX: f64 = 1e-2;
 
 /// A Cholesky factor `A + jitter I = L L^T` of a symmetric positive definite matrix.
 #[derive(Debug, Clone)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Cholesky {
     /// Lower-triangular factor, column-major (Fortran) layout, which faer works on
     /// natively; the strict upper part is zero.

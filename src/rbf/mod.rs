@@ -1,8 +1,9 @@
 //! Gaussian radial-basis-function networks whose centres are chosen by orthogonal
 //! forward selection (orthogonal least squares).
 //!
-//! This is the back-mapping `g` of IDRPPO (poses -> latent points, paper eqs. 5-12),
-//! but it is a general regressor: any inputs (N x Din) to any outputs (N x Dout).
+//! This is the back-mapping `g` of IDRPPO (poses -> latent points, paper eqs. 5-12,
+//! `docs/model.md` section 3), but it is a general regressor: any inputs (N x Din) to any
+//! outputs (N x Dout). Settings: [`Rbf`] (built by [`RbfBuilder`]); fit: [`Rbf::fit`].
 //!
 //! # Model
 //!
