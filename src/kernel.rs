@@ -103,15 +103,21 @@ impl ObservationKernel {
         Array1::from_iter(b.rows().into_iter().map(|bj| (half * sq_dist(x, bj)).exp()))
     }
 
-    /// k(x, b) (no noise term) and its gradient in x: `-beta1 (x - b) k(x, b)`.
-    pub(crate) fn cross_one_gradient(
+    /// k(x, b) (no noise term), adding `scale` times its gradient in x,
+    /// `-beta1 (x - b) k(x, b)`, into `out`.
+    pub(crate) fn add_cross_gradient(
         &self,
         x: ArrayView1<'_, f64>,
         b: ArrayView1<'_, f64>,
-    ) -> (f64, Array1<f64>) {
+        scale: f64,
+        out: &mut [f64],
+    ) -> f64 {
         let k = (-0.5 * self.inv_width * sq_dist(x, b)).exp();
-        let grad = (&x - &b) * (-self.inv_width * k);
-        (k, grad)
+        let c = -self.inv_width * k * scale;
+        for ((o, xj), bj) in out.iter_mut().zip(x.iter()).zip(b.iter()) {
+            *o += c * (xj - bj);
+        }
+        k
     }
 
     /// k(x, x) including the noise: 1 + 1/beta2.
@@ -248,17 +254,21 @@ impl DynamicsKernel {
         ]
     }
 
-    /// k(x, b) (no noise term) and its gradient in x:
-    /// `-alpha2 alpha1 e (x - b) + alpha3 b` with `e = exp(-alpha2/2 |x - b|^2)`.
-    pub(crate) fn cross_one_gradient(
+    /// k(x, b) (no noise term), adding `scale` times its gradient in x,
+    /// `-alpha2 alpha1 e (x - b) + alpha3 b` with `e = exp(-alpha2/2 |x - b|^2)`, into `out`.
+    pub(crate) fn add_cross_gradient(
         &self,
         x: ArrayView1<'_, f64>,
         b: ArrayView1<'_, f64>,
-    ) -> (f64, Array1<f64>) {
+        scale: f64,
+        out: &mut [f64],
+    ) -> f64 {
         let e = self.rbf_amplitude * (-0.5 * self.rbf_inv_width * sq_dist(x, b)).exp();
-        let k = e + self.linear * x.dot(&b);
-        let grad = (&x - &b) * (-self.rbf_inv_width * e) + &b * self.linear;
-        (k, grad)
+        let c = -self.rbf_inv_width * e;
+        for ((o, xj), bj) in out.iter_mut().zip(x.iter()).zip(b.iter()) {
+            *o += scale * (c * (xj - bj) + self.linear * bj);
+        }
+        e + self.linear * x.dot(&b)
     }
 }
 
@@ -283,10 +293,11 @@ mod tests {
         let k = ObservationKernel { inv_width: 1.7, precision: 30.0 };
         let b = array![0.3, -0.8, 1.1];
         let x = array![0.1, -0.2, 0.7];
-        let (v, g) = k.cross_one_gradient(x.view(), b.view());
+        let mut g = Array1::zeros(3);
+        let v = k.add_cross_gradient(x.view(), b.view(), 1.0, g.as_slice_mut().unwrap());
         let bm = b.clone().insert_axis(ndarray::Axis(0));
         assert!((v - k.cross_one(x.view(), bm.view())[0]).abs() < 1e-15);
-        let fd = central(|p| k.cross_one_gradient(p, b.view()).0, &x);
+        let fd = central(|p| k.add_cross_gradient(p, b.view(), 0.0, &mut [0.0; 3]), &x);
         for (a, e) in g.iter().zip(fd.iter()) {
             assert!((a - e).abs() < 1e-8 * (1.0 + e.abs()), "{a} vs {e}");
         }
@@ -298,10 +309,11 @@ mod tests {
             DynamicsKernel { rbf_amplitude: 0.7, rbf_inv_width: 2.3, linear: 0.4, precision: 50.0 };
         let b = array![0.5, 0.2, -1.0];
         let x = array![-0.3, 0.9, 0.4];
-        let (v, g) = k.cross_one_gradient(x.view(), b.view());
+        let mut g = Array1::zeros(3);
+        let v = k.add_cross_gradient(x.view(), b.view(), 1.0, g.as_slice_mut().unwrap());
         let bm = b.clone().insert_axis(ndarray::Axis(0));
         assert!((v - k.cross_one(x.view(), bm.view())[0]).abs() < 1e-15);
-        let fd = central(|p| k.cross_one_gradient(p, b.view()).0, &x);
+        let fd = central(|p| k.add_cross_gradient(p, b.view(), 0.0, &mut [0.0; 3]), &x);
         for (a, e) in g.iter().zip(fd.iter()) {
             assert!((a - e).abs() < 1e-8 * (1.0 + e.abs()), "{a} vs {e}");
         }

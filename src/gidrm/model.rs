@@ -291,13 +291,15 @@ impl GidrmModel {
         let q = self.latent_dim();
         let mut mean = Array1::zeros(q);
         let mut jac = Array2::zeros((q, q));
+        let mut dk_dx = vec![0.0; q];
         for (j, xj) in self.dyn_inputs.rows().into_iter().enumerate() {
-            let (k, dk_dx) = dk.cross_one_gradient(x, xj);
+            dk_dx.fill(0.0);
+            let k = dk.add_cross_gradient(x, xj, 1.0, &mut dk_dx);
             let wj = self.weights_x.row(j);
             mean.scaled_add(k, &wj);
-            for b in 0..q {
+            for (b, dkb) in dk_dx.iter().enumerate() {
                 for a in 0..q {
-                    jac[[a, b]] += wj[a] * dk_dx[b];
+                    jac[[a, b]] += wj[a] * dkb;
                 }
             }
         }

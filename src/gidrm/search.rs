@@ -92,10 +92,7 @@ impl GidrmModel {
         // dE/dx = sum_i coef_i dk(x, x_i)/dx, the kernel's own gradient.
         let xv = ArrayView1::from(x);
         for (i, xi) in xo.rows().into_iter().enumerate() {
-            let (_, dk) = obs.cross_one_gradient(xv, xi);
-            for (gj, dkj) in g.iter_mut().zip(dk.iter()) {
-                *gj += coef[i] * dkj;
-            }
+            obs.add_cross_gradient(xv, xi, coef[i], g);
         }
         Ok(total + prior)
     }
