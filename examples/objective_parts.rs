@@ -2,8 +2,9 @@
 //! evaluation at N = 130 frames, D = 50 channels, q = 3, timed over 2000 repetitions.
 //!
 //! `cargo run --release --example objective_parts`
-use idrppo::kernel::{fill_sq_dists, DynamicsKernel, ObservationKernel};
+use idrppo::kernel::{DynamicsKernel, ObservationKernel};
 use idrppo::linalg::Cholesky;
+use idrppo::numeric::fill_sq_dists;
 use ndarray::{linalg::general_mat_mul, Array2};
 use std::time::Instant;
 /// Time `f`: 50 warm-up calls, then the mean of 2000.
@@ -26,15 +27,13 @@ fn main() {
     let y =
         Array2::from_shape_fn((n, d), |(i, j)| ((i as f64) * 0.19 * (1.0 + j as f64 * 0.1)).cos());
     let mut r2 = Array2::zeros((n, n));
-    let mut k = Array2::zeros((n, n));
-    let mut e = Array2::zeros((n, n));
-    let mut gram = Array2::zeros((n, n));
     t("sqdist", || fill_sq_dists(x.view(), &mut r2));
     let ok = ObservationKernel::default();
-    t("obs fill", || ok.fill_matrix(&r2, &mut k, &mut e));
+    t("obs matrix", || drop(ok.matrix(x.view())));
     let dk = DynamicsKernel::default();
-    t("dyn fill", || dk.fill_matrix(x.view(), &r2, &mut k, &mut e, &mut gram));
-    ok.fill_matrix(&r2, &mut k, &mut e);
+    t("dyn matrix", || drop(dk.matrix(x.view())));
+    let k = ok.matrix(x.view());
+    let e = k.clone();
     t("chol", || {
         let _ = Cholesky::factor(k.view(), "k").unwrap();
     });

@@ -1,4 +1,4 @@
-//! The two covariance functions of the GIDRM (paper eqs. 2-3, `docs/model.md` section 2).
+//! The two covariance functions of the GIDRM (paper eqs. 2-3, `docs/model.md` section 1).
 //!
 //! Kernels are small `Copy` values holding their hyperparameters; they fill matrices
 //! into caller-owned buffers so the objective's hot path allocates nothing, and they
@@ -8,6 +8,8 @@
 //! - Dynamics: `k_X(x, x') = alpha1 exp(-alpha2/2 |x - x'|^2) + alpha3 x.x' + delta(x, x') / alpha4`.
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Zip};
+
+use crate::numeric::{exp_in_place, fill_sq_dists, sq_dist};
 
 /// Hyperparameters of the observation kernel (the paper's beta).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,97 +49,13 @@ impl Default for DynamicsKernel {
     }
 }
 
-/// Squared Euclidean distance between two rows.
-#[inline]
-pub fn sq_dist(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
-    a.iter().zip(b.iter()).map(|(x, y)| (x - y) * (x - y)).sum()
-}
-
-/// Fill `r2` (n x n) with the pairwise squared distances of the rows of `x`, as
-/// `|x_i|^2 + |x_j|^2 - 2 x_i.x_j` from one matrix product (clamped at 0; the
-/// cancellation error, about 1e-16 |x|^2, is far below what the kernels resolve).
-pub fn fill_sq_dists(x: ArrayView2<'_, f64>, r2: &mut Array2<f64>) {
-    let n = x.nrows();
-    debug_assert_eq!(r2.dim(), (n, n));
-    ndarray::linalg::general_mat_mul(1.0, &x, &x.t(), 0.0, r2);
-    let norms: Vec<f64> = r2.diag().to_vec();
-    for (i, mut row) in r2.rows_mut().into_iter().enumerate() {
-        let ni = norms[i];
-        for (v, nj) in row.iter_mut().zip(&norms) {
-            *v = (ni + nj - 2.0 * *v).max(0.0);
-        }
-        row[i] = 0.0;
-    }
-}
-
 /// `rbf = exp(-inv_width/2 r2)`, entrywise, on the whole (contiguous) buffer.
 fn fill_unit_rbf(inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
     let half = -0.5 * inv_width;
     Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
-    exp_in_place(rbf.as_slice_memory_order_mut().expect("contiguous buffer"));
-}
-
-/// `exp` of every entry of `v`, in place, by a branch-free routine the compiler
-/// vectorises: x = n ln2 + r with |r| <= ln2/2 (Cody-Waite split of ln2), exp(r) by its
-/// degree-13 Taylor polynomial (truncation below 2e-17 relative), times 2^n built from
-/// the exponent bits. Accurate to a few ulp; arguments below -708 give 0 (the kernels'
-/// arguments are <= 0, and such entries are far below what a covariance resolves).
-/// Dispatched at run time to an AVX2 + FMA version where the processor has it: the
-/// kernels' `exp` calls are a tenth of the objective's time.
-pub(crate) fn exp_in_place(v: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the required CPU features were detected at run time.
-            unsafe { exp_in_place_avx2(v) };
-            return;
-        }
-    }
-    exp_body::<false>(v);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn exp_in_place_avx2(v: &mut [f64]) {
-    exp_body::<true>(v);
-}
-
-#[inline(always)]
-fn exp_body<const FMA: bool>(v: &mut [f64]) {
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 0.693_147_180_369_123_8;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 x 2^52: adding it rounds to an integer
-    const INV_FACT: [f64; 14] = [
-        1.0,
-        1.0,
-        1.0 / 2.0,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5040.0,
-        1.0 / 40320.0,
-        1.0 / 362880.0,
-        1.0 / 3628800.0,
-        1.0 / 39916800.0,
-        1.0 / 479001600.0,
-        1.0 / 6227020800.0,
-    ];
-    let madd = |a: f64, b: f64, c: f64| if FMA { a.mul_add(b, c) } else { a * b + c };
-    for x in v.iter_mut() {
-        let xc = x.clamp(-708.0, 709.0);
-        let t = xc * LOG2E + ROUND;
-        let n = t - ROUND;
-        let r = madd(-n, LN2_LO, madd(-n, LN2_HI, xc));
-        let mut p = INV_FACT[13];
-        for &c in INV_FACT[..13].iter().rev() {
-            p = madd(p, r, c);
-        }
-        // n sits in the low mantissa bits of t: 2^n = (n + 1023) << 52, in integer lanes.
-        let k = t.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(1023);
-        let y = p * f64::from_bits(k << 52);
-        *x = if *x < -708.0 { 0.0 } else { y };
+    match rbf.as_slice_memory_order_mut() {
+        Some(v) => exp_in_place(v),
+        None => rbf.mapv_inplace(f64::exp),
     }
 }
 
@@ -153,7 +71,7 @@ impl ObservationKernel {
     }
 
     /// Fill the kernel matrix `k` and its RBF factor `rbf` from squared distances `r2`.
-    pub fn fill_matrix(&self, r2: &Array2<f64>, k: &mut Array2<f64>, rbf: &mut Array2<f64>) {
+    pub(crate) fn fill_matrix(&self, r2: &Array2<f64>, k: &mut Array2<f64>, rbf: &mut Array2<f64>) {
         fill_unit_rbf(self.inv_width, r2, rbf);
         k.assign(rbf);
         let noise = 1.0 / self.precision;
@@ -172,16 +90,72 @@ impl ObservationKernel {
     }
 
     /// Cross-covariances k(a_i, b_j) between distinct points (no noise term).
-    pub fn cross(&self, a: ArrayView2<'_, f64>, b: ArrayView2<'_, f64>) -> Array2<f64> {
+    pub(crate) fn cross(&self, a: ArrayView2<'_, f64>, b: ArrayView2<'_, f64>) -> Array2<f64> {
         let half = -0.5 * self.inv_width;
         Array2::from_shape_fn((a.nrows(), b.nrows()), |(i, j)| {
             (half * sq_dist(a.row(i), b.row(j))).exp()
         })
     }
 
+    /// Cross-covariances k(x, b_j) of one point against the rows of `b` (no noise term).
+    pub(crate) fn cross_one(&self, x: ArrayView1<'_, f64>, b: ArrayView2<'_, f64>) -> Array1<f64> {
+        let half = -0.5 * self.inv_width;
+        Array1::from_iter(b.rows().into_iter().map(|bj| (half * sq_dist(x, bj)).exp()))
+    }
+
+    /// k(x, b) (no noise term), adding `scale` times its gradient in x,
+    /// `-beta1 (x - b) k(x, b)`, into `out`.
+    pub(crate) fn add_cross_gradient(
+        &self,
+        x: ArrayView1<'_, f64>,
+        b: ArrayView1<'_, f64>,
+        scale: f64,
+        out: &mut [f64],
+    ) -> f64 {
+        let k = (-0.5 * self.inv_width * sq_dist(x, b)).exp();
+        let c = -self.inv_width * k * scale;
+        for ((o, xj), bj) in out.iter_mut().zip(x.iter()).zip(b.iter()) {
+            *o += c * (xj - bj);
+        }
+        k
+    }
+
     /// k(x, x) including the noise: 1 + 1/beta2.
     pub fn self_covariance(&self) -> f64 {
         1.0 + 1.0 / self.precision
+    }
+
+    /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric) for
+    /// `K = k(x_i, x_j)` filled by [`ObservationKernel::fill_matrix`] from squared
+    /// distances `r2` (its RBF factor in `rbf`), writes `h = g o rbf` and returns
+    /// `[dL/d ln beta1, dL/d ln beta2]`. With `dx`, also writes dL/dx (n x q) into it:
+    /// `dL/dx_i = -2 beta1 (rowsum(h)_i x_i - (h X)_i)`.
+    pub(crate) fn backprop(
+        &self,
+        g: &Array2<f64>,
+        rbf: &Array2<f64>,
+        r2: &Array2<f64>,
+        x: ArrayView2<'_, f64>,
+        h: &mut Array2<f64>,
+        dx: Option<&mut Array2<f64>>,
+    ) -> [f64; 2] {
+        let mut s_width = 0.0;
+        Zip::from(&mut *h).and(g).and(rbf).and(r2).for_each(|h, &g, &e, &r2| {
+            *h = g * e;
+            s_width += *h * r2;
+        });
+        let tr_g: f64 = g.diag().sum();
+        if let Some(dx) = dx {
+            ndarray::linalg::general_mat_mul(1.0, &*h, &x, 0.0, dx);
+            let c = -2.0 * self.inv_width;
+            for (i, mut row) in dx.rows_mut().into_iter().enumerate() {
+                let rowsum: f64 = h.row(i).sum();
+                for (m, v) in row.iter_mut().enumerate() {
+                    *v = c * (rowsum * x[[i, m]] - *v);
+                }
+            }
+        }
+        [self.inv_width * (-0.5 * s_width), -tr_g / self.precision]
     }
 }
 
@@ -198,7 +172,7 @@ impl DynamicsKernel {
 
     /// Fill the kernel matrix `k`, the unit RBF factor `rbf` (exp(-alpha2/2 r^2)) and the
     /// Gram matrix `gram` (x_i . x_j) of the rows of `x`, given their squared distances.
-    pub fn fill_matrix(
+    pub(crate) fn fill_matrix(
         &self,
         x: ArrayView2<'_, f64>,
         r2: &Array2<f64>,
@@ -226,7 +200,7 @@ impl DynamicsKernel {
     }
 
     /// Cross-covariances k(x, b_j) of one point against the rows of `b` (no noise term).
-    pub fn cross_one(&self, x: ArrayView1<'_, f64>, b: ArrayView2<'_, f64>) -> Array1<f64> {
+    pub(crate) fn cross_one(&self, x: ArrayView1<'_, f64>, b: ArrayView2<'_, f64>) -> Array1<f64> {
         let half = -0.5 * self.rbf_inv_width;
         Array1::from_iter(b.rows().into_iter().map(|bj| {
             self.rbf_amplitude * (half * sq_dist(x, bj)).exp() + self.linear * x.dot(&bj)
@@ -234,23 +208,199 @@ impl DynamicsKernel {
     }
 }
 
+impl DynamicsKernel {
+    /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric) for the
+    /// matrix filled by [`DynamicsKernel::fill_matrix`] (its unit RBF factor `rbf`, the
+    /// squared distances `r2`, the Gram matrix `gram`), writes `h = g o rbf` and returns
+    /// `[dL/d ln alpha1, dL/d ln alpha2, dL/d ln alpha3, dL/d ln alpha4]`. With `dx` and
+    /// its buffer `gx` (both n x q), also writes dL/dx into `dx`: the RBF part
+    /// `-2 alpha1 alpha2 (rowsum(h)_i x_i - (h X)_i)` plus the linear part `2 alpha3 (g X)_i`.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn backprop(
+        &self,
+        g: &Array2<f64>,
+        rbf: &Array2<f64>,
+        r2: &Array2<f64>,
+        gram: &Array2<f64>,
+        x: ArrayView2<'_, f64>,
+        h: &mut Array2<f64>,
+        dx: Option<(&mut Array2<f64>, &mut Array2<f64>)>,
+    ) -> [f64; 4] {
+        let (mut s_amp, mut s_wid, mut s_lin) = (0.0, 0.0, 0.0);
+        Zip::from(&mut *h).and(g).and(rbf).and(r2).for_each(|h, &g, &e, &r2| {
+            *h = g * e;
+            s_amp += *h;
+            s_wid += *h * r2;
+        });
+        Zip::from(g).and(gram).for_each(|&g, &k| s_lin += g * k);
+        let tr_g: f64 = g.diag().sum();
+        if let Some((dx, gx)) = dx {
+            ndarray::linalg::general_mat_mul(1.0, &*h, &x, 0.0, dx);
+            ndarray::linalg::general_mat_mul(1.0, g, &x, 0.0, gx);
+            let c_rbf = -2.0 * self.rbf_amplitude * self.rbf_inv_width;
+            let c_lin = 2.0 * self.linear;
+            for (k, mut row) in dx.rows_mut().into_iter().enumerate() {
+                let rowsum: f64 = h.row(k).sum();
+                for (m, v) in row.iter_mut().enumerate() {
+                    *v = c_rbf * (rowsum * x[[k, m]] - *v) + c_lin * gx[[k, m]];
+                }
+            }
+        }
+        [
+            self.rbf_amplitude * s_amp,
+            -0.5 * self.rbf_amplitude * self.rbf_inv_width * s_wid,
+            self.linear * s_lin,
+            -tr_g / self.precision,
+        ]
+    }
+
+    /// k(x, b) (no noise term), adding `scale` times its gradient in x,
+    /// `-alpha2 alpha1 e (x - b) + alpha3 b` with `e = exp(-alpha2/2 |x - b|^2)`, into `out`.
+    pub(crate) fn add_cross_gradient(
+        &self,
+        x: ArrayView1<'_, f64>,
+        b: ArrayView1<'_, f64>,
+        scale: f64,
+        out: &mut [f64],
+    ) -> f64 {
+        let e = self.rbf_amplitude * (-0.5 * self.rbf_inv_width * sq_dist(x, b)).exp();
+        let c = -self.rbf_inv_width * e;
+        for ((o, xj), bj) in out.iter_mut().zip(x.iter()).zip(b.iter()) {
+            *o += scale * (c * (xj - bj) + self.linear * bj);
+        }
+        e + self.linear * x.dot(&b)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ndarray::array;
+
+    /// Central differences of `f` at `x`, one coordinate at a time.
+    fn central(f: impl Fn(ArrayView1<'_, f64>) -> f64, x: &Array1<f64>) -> Array1<f64> {
+        let h = 1e-6;
+        Array1::from_iter((0..x.len()).map(|j| {
+            let (mut a, mut b) = (x.clone(), x.clone());
+            a[j] += h;
+            b[j] -= h;
+            (f(a.view()) - f(b.view())) / (2.0 * h)
+        }))
+    }
 
     #[test]
-    fn vectorised_exp_matches_std_exp() {
-        let mut xs: Vec<f64> = (0..20001).map(|i| -750.0 + 0.0375 * i as f64).collect();
-        xs.extend([0.0, -1e-300, -1e-12, -0.3465735902799726, 0.3465735902799726, 1.0, 5.0]);
-        let mut ys = xs.clone();
-        exp_in_place(&mut ys);
-        for (&x, &y) in xs.iter().zip(&ys) {
-            let want = x.exp();
-            if x < -708.0 {
-                assert_eq!(y, 0.0, "exp({x}) flushes to 0");
-            } else {
-                assert!(((y - want) / want).abs() < 5e-16, "exp({x}) = {y}, want {want}");
-            }
+    fn observation_cross_gradient_matches_central_differences() {
+        let k = ObservationKernel { inv_width: 1.7, precision: 30.0 };
+        let b = array![0.3, -0.8, 1.1];
+        let x = array![0.1, -0.2, 0.7];
+        let mut g = Array1::zeros(3);
+        let v = k.add_cross_gradient(x.view(), b.view(), 1.0, g.as_slice_mut().unwrap());
+        let bm = b.clone().insert_axis(ndarray::Axis(0));
+        assert!((v - k.cross_one(x.view(), bm.view())[0]).abs() < 1e-15);
+        let fd = central(|p| k.add_cross_gradient(p, b.view(), 0.0, &mut [0.0; 3]), &x);
+        for (a, e) in g.iter().zip(fd.iter()) {
+            assert!((a - e).abs() < 1e-8 * (1.0 + e.abs()), "{a} vs {e}");
+        }
+    }
+
+    #[test]
+    fn dynamics_cross_gradient_matches_central_differences() {
+        let k =
+            DynamicsKernel { rbf_amplitude: 0.7, rbf_inv_width: 2.3, linear: 0.4, precision: 50.0 };
+        let b = array![0.5, 0.2, -1.0];
+        let x = array![-0.3, 0.9, 0.4];
+        let mut g = Array1::zeros(3);
+        let v = k.add_cross_gradient(x.view(), b.view(), 1.0, g.as_slice_mut().unwrap());
+        let bm = b.clone().insert_axis(ndarray::Axis(0));
+        assert!((v - k.cross_one(x.view(), bm.view())[0]).abs() < 1e-15);
+        let fd = central(|p| k.add_cross_gradient(p, b.view(), 0.0, &mut [0.0; 3]), &x);
+        for (a, e) in g.iter().zip(fd.iter()) {
+            assert!((a - e).abs() < 1e-8 * (1.0 + e.abs()), "{a} vs {e}");
+        }
+    }
+
+    /// A symmetric "dL/dK" and points for the backprop tests.
+    fn backprop_case() -> (Array2<f64>, Array2<f64>) {
+        let x = Array2::from_shape_fn((5, 2), |(i, j)| ((i * 3 + j) as f64 * 0.7).sin());
+        let g = Array2::from_shape_fn((5, 5), |(i, j)| (((i + j) * 7 % 5) as f64 - 2.0) * 0.3);
+        (x, g)
+    }
+
+    fn frobenius(a: &Array2<f64>, b: &Array2<f64>) -> f64 {
+        a.iter().zip(b.iter()).map(|(u, v)| u * v).sum()
+    }
+
+    #[test]
+    fn observation_backprop_matches_central_differences() {
+        let (x, g) = backprop_case();
+        let k = ObservationKernel { inv_width: 1.3, precision: 20.0 };
+        let l = |k: ObservationKernel, x: &Array2<f64>| frobenius(&g, &k.matrix(x.view()));
+        let n = x.nrows();
+        let mut r2 = Array2::zeros((n, n));
+        fill_sq_dists(x.view(), &mut r2);
+        let (mut km, mut rbf) = (Array2::zeros((n, n)), Array2::zeros((n, n)));
+        k.fill_matrix(&r2, &mut km, &mut rbf);
+        let (mut h, mut dx) = (Array2::zeros((n, n)), Array2::zeros(x.dim()));
+        let d = k.backprop(&g, &rbf, &r2, x.view(), &mut h, Some(&mut dx));
+        let e: f64 = 1e-6;
+        for (i, want) in d.iter().enumerate() {
+            let mut a = k.to_array();
+            let mut b = k.to_array();
+            a[i] *= e.exp();
+            b[i] *= (-e).exp();
+            let fd = (l(ObservationKernel::from_array(a), &x)
+                - l(ObservationKernel::from_array(b), &x))
+                / (2.0 * e);
+            assert!(
+                (fd - want).abs() < 1e-6 * (1.0 + fd.abs()),
+                "ln beta{}: {want} vs {fd}",
+                i + 1
+            );
+        }
+        for ((i, m), want) in dx.indexed_iter() {
+            let (mut a, mut b) = (x.clone(), x.clone());
+            a[[i, m]] += e;
+            b[[i, m]] -= e;
+            let fd = (l(k, &a) - l(k, &b)) / (2.0 * e);
+            assert!((fd - want).abs() < 1e-6 * (1.0 + fd.abs()), "x[{i}][{m}]: {want} vs {fd}");
+        }
+    }
+
+    #[test]
+    fn dynamics_backprop_matches_central_differences() {
+        let (x, g) = backprop_case();
+        let k =
+            DynamicsKernel { rbf_amplitude: 0.6, rbf_inv_width: 1.7, linear: 0.8, precision: 40.0 };
+        let l = |k: DynamicsKernel, x: &Array2<f64>| frobenius(&g, &k.matrix(x.view()));
+        let n = x.nrows();
+        let mut r2 = Array2::zeros((n, n));
+        fill_sq_dists(x.view(), &mut r2);
+        let (mut km, mut rbf, mut gram) =
+            (Array2::zeros((n, n)), Array2::zeros((n, n)), Array2::zeros((n, n)));
+        k.fill_matrix(x.view(), &r2, &mut km, &mut rbf, &mut gram);
+        let (mut h, mut dx, mut gx) =
+            (Array2::zeros((n, n)), Array2::zeros(x.dim()), Array2::zeros(x.dim()));
+        let d = k.backprop(&g, &rbf, &r2, &gram, x.view(), &mut h, Some((&mut dx, &mut gx)));
+        let e: f64 = 1e-6;
+        for (i, want) in d.iter().enumerate() {
+            let mut a = k.to_array();
+            let mut b = k.to_array();
+            a[i] *= e.exp();
+            b[i] *= (-e).exp();
+            let fd = (l(DynamicsKernel::from_array(a), &x) - l(DynamicsKernel::from_array(b), &x))
+                / (2.0 * e);
+            assert!(
+                (fd - want).abs() < 1e-6 * (1.0 + fd.abs()),
+                "ln alpha{}: {want} vs {fd}",
+                i + 1
+            );
+        }
+        for ((i, m), want) in dx.indexed_iter() {
+            let (mut a, mut b) = (x.clone(), x.clone());
+            a[[i, m]] += e;
+            b[[i, m]] -= e;
+            let fd = (l(k, &a) - l(k, &b)) / (2.0 * e);
+            assert!((fd - want).abs() < 1e-6 * (1.0 + fd.abs()), "x[{i}][{m}]: {want} vs {fd}");
         }
     }
 }

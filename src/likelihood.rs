@@ -21,11 +21,12 @@ use std::cell::RefCell;
 use std::f64::consts::PI;
 
 use ndarray::linalg::general_mat_mul;
-use ndarray::{Array1, Array2, ArrayView2, Axis, Zip};
+use ndarray::{Array1, Array2, ArrayView2, Axis};
 
 use crate::error::{Error, Result};
-use crate::kernel::{fill_sq_dists, DynamicsKernel, ObservationKernel};
+use crate::kernel::{DynamicsKernel, ObservationKernel};
 use crate::linalg::Cholesky;
+use crate::numeric::fill_sq_dists;
 
 /// Number of hyperparameters in the parameter vector (2 observation + 4 dynamics).
 pub const N_HYPER: usize = 6;
@@ -182,6 +183,40 @@ struct Workspace {
     max_jitter: f64,
 }
 
+impl Workspace {
+    /// Buffers for N = `base_x.nrows()` frames, `no` observed, `np` dynamics pairs, D = `d`.
+    fn new(base_x: &Array2<f64>, no: usize, np: usize, d: usize) -> Self {
+        let (n, q) = base_x.dim();
+        let z = |r, c| Array2::<f64>::zeros((r, c));
+        Workspace {
+            x: base_x.clone(),
+            xo: z(no, q),
+            r2: z(no, no),
+            k: z(no, no),
+            rbf: z(no, no),
+            kinv: z(no, no),
+            g: z(no, no),
+            h: z(no, no),
+            hx_o: z(no, q),
+            a: z(no, d),
+            xin: z(np, q),
+            xout: z(np, q),
+            r2x: z(np, np),
+            kx: z(np, np),
+            rbfx: z(np, np),
+            gram: z(np, np),
+            kxinv: z(np, np),
+            gx: z(np, np),
+            hxx: z(np, np),
+            hx_in: z(np, q),
+            gx_in: z(np, q),
+            b: z(np, q),
+            gradx: z(n, q),
+            max_jitter: 0.0,
+        }
+    }
+}
+
 /// The negative log posterior of a GIDRM for fixed data, W and settings, as a function
 /// of the packed parameter vector. Cheap to evaluate repeatedly: see the module docs.
 #[derive(Debug)]
@@ -260,33 +295,7 @@ impl Objective {
                 }
             }
         }
-        let z = |r, c| Array2::<f64>::zeros((r, c));
-        let ws = Workspace {
-            x: base_x.clone(),
-            xo: z(no, q),
-            r2: z(no, no),
-            k: z(no, no),
-            rbf: z(no, no),
-            kinv: z(no, no),
-            g: z(no, no),
-            h: z(no, no),
-            hx_o: z(no, q),
-            a: z(no, d),
-            xin: z(np, q),
-            xout: z(np, q),
-            r2x: z(np, np),
-            kx: z(np, np),
-            rbfx: z(np, np),
-            gram: z(np, np),
-            kxinv: z(np, np),
-            gx: z(np, np),
-            hxx: z(np, np),
-            hx_in: z(np, q),
-            gx_in: z(np, q),
-            b: z(np, q),
-            gradx: z(n, q),
-            max_jitter: 0.0,
-        };
+        let ws = Workspace::new(&base_x, no, np, d);
         let yw = &y_obs * &w;
         Ok(Self {
             layout,
@@ -323,26 +332,51 @@ impl Objective {
     }
 
     /// Position of latent entry (row, dim) in the parameter vector, if that row is free.
+    /// `None` for a fixed row or an entry out of range.
     pub fn x_index(&self, row: usize, dim: usize) -> Option<usize> {
-        self.row_slot[row].map(|k| k * self.layout.latent_dim + dim)
+        if dim >= self.layout.latent_dim {
+            return None;
+        }
+        self.row_slot.get(row).copied().flatten().map(|k| k * self.layout.latent_dim + dim)
     }
 
-    /// Pack latent points and hyperparameters into a parameter vector.
-    pub fn pack(&self, x: ArrayView2<'_, f64>, hyper: &Hyperparameters) -> Vec<f64> {
-        let q = self.layout.latent_dim;
+    /// Pack latent points (N x q) and hyperparameters into a parameter vector.
+    /// Errors: [`Error::Shape`] for latent points of another shape.
+    pub fn pack(&self, x: ArrayView2<'_, f64>, hyper: &Hyperparameters) -> Result<Vec<f64>> {
+        let (n, q) = (self.layout.n_frames, self.layout.latent_dim);
+        if x.dim() != (n, q) {
+            return Err(Error::Shape {
+                what: "latent points to pack",
+                expected: format!("{n}x{q}"),
+                got: format!("{}x{}", x.nrows(), x.ncols()),
+            });
+        }
         let mut theta = Vec::with_capacity(self.n_params());
         for &r in &self.free_rows {
             theta.extend((0..q).map(|j| x[[r, j]]));
         }
         theta.extend(hyper.to_array().iter().map(|v| v.ln()));
-        theta
+        Ok(theta)
+    }
+
+    fn check_len(&self, theta: &[f64]) -> Result<()> {
+        if theta.len() != self.n_params() {
+            return Err(Error::Shape {
+                what: "parameter vector",
+                expected: format!("{}", self.n_params()),
+                got: format!("{}", theta.len()),
+            });
+        }
+        Ok(())
     }
 
     /// Unpack a parameter vector into latent points (N x q) and hyperparameters.
-    pub fn unpack(&self, theta: &[f64]) -> (Array2<f64>, Hyperparameters) {
+    /// Errors: [`Error::Shape`] for a vector of another length.
+    pub fn unpack(&self, theta: &[f64]) -> Result<(Array2<f64>, Hyperparameters)> {
+        self.check_len(theta)?;
         let mut x = self.base_x.clone();
         let h = self.unpack_into(theta, &mut x);
-        (x, h)
+        Ok((x, h))
     }
 
     fn unpack_into(&self, theta: &[f64], x: &mut Array2<f64>) -> Hyperparameters {
@@ -368,7 +402,7 @@ impl Objective {
     /// Closed-form channel scales for the latent points and hyperparameters in `theta`:
     /// `w_d = sqrt(No / (y_d^T K_Y^-1 y_d + 1/kappa^2))`, the exact minimiser of L in w.
     pub fn closed_form_w(&self, theta: &[f64]) -> Result<Array1<f64>> {
-        let (x, h) = self.unpack(theta);
+        let (x, h) = self.unpack(theta)?;
         let xo = x.select(Axis(0), &self.layout.observed);
         let k = h.observation.matrix(xo.view());
         let chol = Cholesky::factor(k.view(), "K_Y")?;
@@ -381,12 +415,15 @@ impl Objective {
 
     /// The objective value at `theta`; when `grad` is given, also its gradient.
     pub fn evaluate(&self, theta: &[f64], grad: Option<&mut [f64]>) -> Result<f64> {
-        if theta.len() != self.n_params() {
-            return Err(Error::Shape {
-                what: "parameter vector",
-                expected: format!("{}", self.n_params()),
-                got: format!("{}", theta.len()),
-            });
+        self.check_len(theta)?;
+        if let Some(g) = &grad {
+            if g.len() != theta.len() {
+                return Err(Error::Shape {
+                    what: "gradient buffer",
+                    expected: format!("{}", theta.len()),
+                    got: format!("{}", g.len()),
+                });
+            }
         }
         if let Some(i) = theta.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFinite { what: "parameter vector", row: i, col: 0 });
@@ -394,18 +431,47 @@ impl Objective {
         let mut guard = self.ws.borrow_mut();
         let ws = &mut *guard;
         let hyper = self.unpack_into(theta, &mut ws.x);
+        let (obs_value, chol) = self.observation_term(ws, hyper.observation)?;
+        let (dyn_value, cholx) = self.dynamics_term(ws, hyper.dynamics)?;
+        let value = obs_value + dyn_value;
+        if !value.is_finite() {
+            return Err(Error::NonFiniteResult { what: format!("GIDRM objective is {value}") });
+        }
+        let Some(grad) = grad else { return Ok(value) };
+        ws.gradx.fill(0.0);
+        let [g_ln_beta1, g_ln_beta2] = self.observation_gradient(ws, hyper.observation, &chol)?;
+        let g_ln_alpha = self.dynamics_gradient(ws, hyper.dynamics, &cholx)?;
+        let q = self.layout.latent_dim;
+        // ---- pack ----
+        for (k, &r) in self.free_rows.iter().enumerate() {
+            for m in 0..q {
+                grad[k * q + m] = ws.gradx[[r, m]];
+            }
+        }
+        let off = self.free_rows.len() * q;
+        grad[off] = g_ln_beta1;
+        grad[off + 1] = g_ln_beta2;
+        grad[off + 2..off + N_HYPER].copy_from_slice(&g_ln_alpha);
+        if let Some(i) = grad.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFiniteResult { what: format!("GIDRM gradient entry {i}") });
+        }
+        Ok(value)
+    }
+
+    /// The observation term of L (eq. 4 with W): K_Y on the observed frames, its factor
+    /// and `A = K_Y^-1 Y W` left in the workspace.
+    fn observation_term(
+        &self,
+        ws: &mut Workspace,
+        beta: ObservationKernel,
+    ) -> Result<(f64, Cholesky)> {
         let lay = &self.layout;
-        let q = lay.latent_dim;
         let d = self.y_obs.ncols() as f64;
         let no = lay.observed.len();
-        let np = lay.pairs_in.len();
-
-        // ---- observation term ----
         for (i, &r) in lay.observed.iter().enumerate() {
             ws.xo.row_mut(i).assign(&ws.x.row(r));
         }
         fill_sq_dists(ws.xo.view(), &mut ws.r2);
-        let beta = hyper.observation;
         beta.fill_matrix(&ws.r2, &mut ws.k, &mut ws.rbf);
         let chol = Cholesky::factor(ws.k.view(), "K_Y")?;
         ws.max_jitter = ws.max_jitter.max(chol.jitter());
@@ -421,14 +487,20 @@ impl Objective {
             + beta.precision.ln()
             + sum_w2 / (2.0 * kappa2)
             - (d * 2f64.ln() - 0.5 * d * (2.0 * PI * kappa2).ln());
+        Ok((obs_value, chol))
+    }
 
-        // ---- dynamics term ----
+    /// The dynamics term of L (eq. 3): K_X on the dynamics pairs, its factor and
+    /// `B = K_X^-1 Xout` left in the workspace.
+    fn dynamics_term(&self, ws: &mut Workspace, alpha: DynamicsKernel) -> Result<(f64, Cholesky)> {
+        let lay = &self.layout;
+        let q = lay.latent_dim;
+        let np = lay.pairs_in.len();
         for k in 0..np {
             ws.xin.row_mut(k).assign(&ws.x.row(lay.pairs_in[k]));
             ws.xout.row_mut(k).assign(&ws.x.row(lay.pairs_out[k]));
         }
         fill_sq_dists(ws.xin.view(), &mut ws.r2x);
-        let alpha = hyper.dynamics;
         alpha.fill_matrix(ws.xin.view(), &ws.r2x, &mut ws.kx, &mut ws.rbfx, &mut ws.gram);
         let cholx = Cholesky::factor(ws.kx.view(), "K_X")?;
         ws.max_jitter = ws.max_jitter.max(cholx.jitter());
@@ -445,70 +517,76 @@ impl Objective {
                 + 0.5 * lay.firsts.len() as f64 * qf * ln_2pi()
                 + 0.5 * first_sq)
             + alpha.to_array().iter().map(|v| v.ln()).sum::<f64>();
+        Ok((dyn_value, cholx))
+    }
 
-        let value = obs_value + dyn_value;
-        if !value.is_finite() {
-            return Err(Error::Diverged { outer: 0, reason: format!("objective is {value}") });
-        }
-        let Some(grad) = grad else { return Ok(value) };
-
-        // ---- observation gradient: G = dL/dK_Y = 1/2 (D K^-1 - A A^T) ----
+    /// The observation term's gradient: G = dL/dK_Y = 1/2 (D K^-1 - A A^T), through the
+    /// kernel ([`ObservationKernel::backprop`]); adds dL/dX into the workspace and
+    /// returns dL/d ln beta (priors included).
+    fn observation_gradient(
+        &self,
+        ws: &mut Workspace,
+        beta: ObservationKernel,
+        chol: &Cholesky,
+    ) -> Result<[f64; 2]> {
+        let lay = &self.layout;
+        let q = lay.latent_dim;
+        let d = self.y_obs.ncols() as f64;
+        let x_free = !self.free_rows.is_empty();
         chol.inverse_into(&mut ws.kinv)?;
         general_mat_mul(-0.5, &ws.a, &ws.a.t(), 0.0, &mut ws.g);
         ws.g.scaled_add(0.5 * d, &ws.kinv);
-        // H = G o E (elementwise); dL/d beta1 = -1/2 sum H o r2;
-        // dL/dx_i = -2 beta1 sum_j H_ij (x_i - x_j) = -2 beta1 (rowsum(H) x_i - (H X)_i).
-        let mut s_width = 0.0;
-        Zip::from(&mut ws.h).and(&ws.g).and(&ws.rbf).and(&ws.r2).for_each(|h, &g, &e, &r2| {
-            *h = g * e;
-            s_width += *h * r2;
-        });
-        let tr_g: f64 = ws.g.diag().sum();
-        let g_ln_beta1 = beta.inv_width * (-0.5 * s_width) + 1.0;
-        let g_ln_beta2 = -tr_g / beta.precision + 1.0;
-        ws.gradx.fill(0.0);
-        let x_free = !self.free_rows.is_empty();
+        let [d_beta1, d_beta2] = beta.backprop(
+            &ws.g,
+            &ws.rbf,
+            &ws.r2,
+            ws.xo.view(),
+            &mut ws.h,
+            x_free.then_some(&mut ws.hx_o),
+        );
+        let g_ln_beta1 = d_beta1 + 1.0;
+        let g_ln_beta2 = d_beta2 + 1.0;
         if x_free {
-            general_mat_mul(1.0, &ws.h, &ws.xo, 0.0, &mut ws.hx_o);
             for (i, &r) in lay.observed.iter().enumerate() {
-                let rowsum: f64 = ws.h.row(i).sum();
                 for m in 0..q {
-                    ws.gradx[[r, m]] +=
-                        -2.0 * beta.inv_width * (rowsum * ws.xo[[i, m]] - ws.hx_o[[i, m]]);
+                    ws.gradx[[r, m]] += ws.hx_o[[i, m]];
                 }
             }
         }
+        Ok([g_ln_beta1, g_ln_beta2])
+    }
 
-        // ---- dynamics gradient: Gx = lambda/2 (q Kx^-1 - B B^T) ----
+    /// The dynamics term's gradient: Gx = lambda/2 (q Kx^-1 - B B^T), through the kernel
+    /// ([`DynamicsKernel::backprop`]); adds dL/dX into the workspace and returns
+    /// dL/d ln alpha (priors included).
+    fn dynamics_gradient(
+        &self,
+        ws: &mut Workspace,
+        alpha: DynamicsKernel,
+        cholx: &Cholesky,
+    ) -> Result<[f64; 4]> {
+        let lay = &self.layout;
+        let q = lay.latent_dim;
+        let qf = q as f64;
+        let lambda = self.settings.lambda;
+        let x_free = !self.free_rows.is_empty();
         cholx.inverse_into(&mut ws.kxinv)?;
         general_mat_mul(-0.5 * lambda, &ws.b, &ws.b.t(), 0.0, &mut ws.gx);
         ws.gx.scaled_add(0.5 * lambda * qf, &ws.kxinv);
-        let (mut s_amp, mut s_wid, mut s_lin) = (0.0, 0.0, 0.0);
-        Zip::from(&mut ws.hxx).and(&ws.gx).and(&ws.rbfx).and(&ws.r2x).for_each(|h, &g, &e, &r2| {
-            *h = g * e;
-            s_amp += *h;
-            s_wid += *h * r2;
-        });
-        Zip::from(&ws.gx).and(&ws.gram).for_each(|&g, &k| s_lin += g * k);
-        let tr_gx: f64 = ws.gx.diag().sum();
-        let g_ln_alpha = [
-            alpha.rbf_amplitude * s_amp + 1.0,
-            -0.5 * alpha.rbf_amplitude * alpha.rbf_inv_width * s_wid + 1.0,
-            alpha.linear * s_lin + 1.0,
-            -tr_gx / alpha.precision + 1.0,
-        ];
+        let d_alpha = alpha.backprop(
+            &ws.gx,
+            &ws.rbfx,
+            &ws.r2x,
+            &ws.gram,
+            ws.xin.view(),
+            &mut ws.hxx,
+            x_free.then_some((&mut ws.hx_in, &mut ws.gx_in)),
+        );
+        let g_ln_alpha = d_alpha.map(|v| v + 1.0);
         if x_free {
-            // d/dx_i of the rbf part: -2 alpha1 alpha2 (rowsum(Hx) x_i - (Hx Xin)_i);
-            // of the linear part: 2 alpha3 (Gx Xin)_i.
-            general_mat_mul(1.0, &ws.hxx, &ws.xin, 0.0, &mut ws.hx_in);
-            general_mat_mul(1.0, &ws.gx, &ws.xin, 0.0, &mut ws.gx_in);
-            let c_rbf = -2.0 * alpha.rbf_amplitude * alpha.rbf_inv_width;
-            let c_lin = 2.0 * alpha.linear;
             for (k, &r) in lay.pairs_in.iter().enumerate() {
-                let rowsum: f64 = ws.hxx.row(k).sum();
                 for m in 0..q {
-                    ws.gradx[[r, m]] += c_rbf * (rowsum * ws.xin[[k, m]] - ws.hx_in[[k, m]])
-                        + c_lin * ws.gx_in[[k, m]];
+                    ws.gradx[[r, m]] += ws.hx_in[[k, m]];
                 }
             }
             for (k, &ro) in lay.pairs_out.iter().enumerate() {
@@ -522,23 +600,6 @@ impl Objective {
                 }
             }
         }
-
-        // ---- pack ----
-        for (k, &r) in self.free_rows.iter().enumerate() {
-            for m in 0..q {
-                grad[k * q + m] = ws.gradx[[r, m]];
-            }
-        }
-        let off = self.free_rows.len() * q;
-        grad[off] = g_ln_beta1;
-        grad[off + 1] = g_ln_beta2;
-        grad[off + 2..off + N_HYPER].copy_from_slice(&g_ln_alpha);
-        if let Some(i) = grad.iter().position(|v| !v.is_finite()) {
-            return Err(Error::Diverged {
-                outer: 0,
-                reason: format!("gradient entry {i} is not finite"),
-            });
-        }
-        Ok(value)
+        Ok(g_ln_alpha)
     }
 }

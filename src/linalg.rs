@@ -18,7 +18,6 @@ const JITTER_MAX: f64 = 1e-2;
 
 /// A Cholesky factor `A + jitter I = L L^T` of a symmetric positive definite matrix.
 #[derive(Debug, Clone)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Cholesky {
     /// Lower-triangular factor, column-major (Fortran) layout, which faer works on
     /// natively; the strict upper part is zero.
@@ -271,7 +270,7 @@ mod backend {
         let n = a.nrows();
         let evd = view(a)
             .self_adjoint_eigen(Side::Lower)
-            .map_err(|_| Error::NotAvailable("symmetric eigendecomposition did not converge"))?;
+            .map_err(|_| Error::NoConvergence { what: "symmetric eigendecomposition" })?;
         let s = evd.S();
         let u = evd.U();
         let vals = Array1::from_iter((0..n).map(|i| s[i]));
@@ -324,7 +323,7 @@ mod backend {
 
     pub fn symmetric_eigen_ascending(a: &Array2<f64>) -> Result<(Array1<f64>, Array2<f64>)> {
         a.eigh(UPLO::Lower)
-            .map_err(|_| Error::NotAvailable("symmetric eigendecomposition did not converge"))
+            .map_err(|_| Error::NoConvergence { what: "symmetric eigendecomposition" })
     }
 }
 

@@ -7,7 +7,7 @@ use idrppo::fill::{FillMethod, Filler, Gaps, MethodUsed, RootPath, Window};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::{amc, asf, Motion};
-use idrppo::{Error, Idrppo};
+use idrppo::{Error, Idrppo, Iterations};
 
 fn generated_walk(cycles: usize, fps: f64) -> Motion {
     let mut p = GaitParams::walk();
@@ -20,7 +20,11 @@ fn generated_walk(cycles: usize, fps: f64) -> Motion {
 
 fn quick_model() -> FillMethod {
     FillMethod::Model(
-        Idrppo::improved().step1_iterations(10, 10).step3_iterations(5, 10).build().unwrap(),
+        Idrppo::improved()
+            .latent_learning(Iterations::new(10, 10))
+            .refit(Iterations::new(5, 10))
+            .build()
+            .unwrap(),
     )
 }
 

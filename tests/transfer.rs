@@ -7,13 +7,13 @@ mod common;
 use idrppo::motion::generate::{run, walk, GaitParams};
 use idrppo::motion::{amc, asf, Motion};
 use idrppo::transfer::{Pairing, Timing, Transfer, TransferModel};
-use idrppo::{Error, Idrppo};
+use idrppo::{Error, Idrppo, Iterations};
 
 fn quick() -> Transfer {
     let config = Idrppo::builder()
-        .step1_iterations(5, 10)
-        .step3_iterations(3, 10)
-        .step4_iterations(5, 10)
+        .latent_learning(Iterations::new(5, 10))
+        .refit(Iterations::new(3, 10))
+        .type2_mapping(Iterations::new(5, 10))
         .build()
         .unwrap();
     Transfer::builder()

@@ -16,7 +16,7 @@
 //! ```
 //! use idrppo::fill::{FillMethod, Filler, Gaps};
 //! use idrppo::motion::{amc, generate};
-//! use idrppo::Idrppo;
+//! use idrppo::{Idrppo, Iterations};
 //! # fn main() -> idrppo::Result<()> {
 //! # let dir = std::env::temp_dir().join(format!("idrppo-fill-doc-{}", std::process::id()));
 //! # std::fs::create_dir_all(&dir).map_err(|source| idrppo::Error::Io { path: dir.clone(), source })?;
@@ -24,7 +24,7 @@
 //! # amc::write_amc(&path, &generate::walk(&generate::GaitParams::walk())?)?;
 //! let motion = amc::read_amc(&path, &generate::cmu_skeleton(), 30.0)?;
 //! let gaps = Gaps::new(motion.n_frames(), &[40..60, 90..100])?;
-//! let quick = Idrppo::improved().step1_iterations(10, 10).step3_iterations(5, 10).build()?;
+//! let quick = Idrppo::improved().latent_learning(Iterations::new(10, 10)).refit(Iterations::new(5, 10)).build()?;
 //! let filled = Filler::builder().method(FillMethod::Model(quick)).build()?.fill(&motion, &gaps)?;
 //! amc::write_amc(dir.join("filled.amc"), &filled.motion)?;
 //! assert_eq!(filled.motion.data().row(39), motion.data().row(39)); // observed: unchanged
@@ -55,6 +55,9 @@ use crate::motion::Motion;
 use crate::{Error, Idrppo, Result};
 
 /// What fills the moving channels.
+// The model's parameters are a few hundred bytes held once per filler: not worth a Box
+// in the user's way.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum FillMethod {
     /// A model of the motion, fitted on the observed frames of a window around each gap.

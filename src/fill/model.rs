@@ -20,9 +20,11 @@ fn fit_model(
     missing: Vec<bool>,
 ) -> Result<(Array2<f64>, usize, f64)> {
     let model = config.fit(&TrainingSet::new(y).with_missing(missing), None)?;
-    let r = model.report();
-    let iterations = r.step1.fit.inner_iterations + r.step3.fit.inner_iterations;
-    Ok((model.predict().to_owned(), iterations, r.step3.fit.final_objective))
+    // A model fitted here always carries its fit record (only loaded models lack one).
+    let (iterations, objective) = model.report().map_or((0, f64::NAN), |r| {
+        (r.step1.fit.inner_iterations + r.step3.fit.inner_iterations, r.step3.fit.final_objective)
+    });
+    Ok((model.predict().to_owned(), iterations, objective))
 }
 
 /// Outcome of filling the model's channels.

@@ -10,10 +10,10 @@
 //! ```
 //! use idrppo::motion::generate::{run, walk, GaitParams};
 //! use idrppo::transfer::{Pairing, Transfer};
-//! use idrppo::Idrppo;
+//! use idrppo::{Idrppo, Iterations};
 //! # fn main() -> idrppo::Result<()> {
 //! let (walk, jog) = (walk(&GaitParams::walk())?, run(&GaitParams::run())?);
-//! let quick = Idrppo::builder().step1_iterations(5, 10).step3_iterations(2, 10).step4_iterations(5, 10);
+//! let quick = Idrppo::builder().latent_learning(Iterations::new(5, 10)).refit(Iterations::new(2, 10)).type2_mapping(Iterations::new(5, 10));
 //! let transfer = Transfer::builder().config(quick.build()?).frames_per_cycle(32).pairing(Pairing::Count(2));
 //! let model = transfer.build()?.learn(&[walk.clone()], &[jog])?;
 //! let running = model.apply(&walk)?;
