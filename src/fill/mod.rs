@@ -33,6 +33,7 @@
 //! # }
 //! ```
 
+mod auto;
 mod channels;
 mod gaps;
 mod model;
@@ -44,6 +45,7 @@ use std::time::Instant;
 
 use ndarray::{Array2, Axis};
 
+pub use auto::{AutoFill, AutoFillBuilder, AutoMetric, AutoReport, CandidateErrors};
 pub use channels::ChannelSelection;
 pub use gaps::Gaps;
 pub use root::RootPath;
@@ -63,6 +65,9 @@ pub enum FillMethod {
     Spline,
     /// Linear interpolation between the frames on each side, every channel.
     Linear,
+    /// Per gap, the spline, the model or their blend, whichever measured best on gaps of
+    /// the same length simulated in the take's observed frames ([`AutoFill`]).
+    Auto(AutoFill),
 }
 
 impl Default for FillMethod {
@@ -82,6 +87,8 @@ pub enum MethodUsed {
     Spline,
     /// Linear interpolation.
     Linear,
+    /// The spline near the gap's ends and the model in its middle ([`AutoFill`]).
+    Blend,
 }
 
 /// Builder of [`Filler`]; [`FillerBuilder::build`] checks every value.
@@ -222,6 +229,9 @@ pub struct GapReport {
     pub objective: Option<f64>,
     /// Seconds of the window's fit.
     pub seconds: f64,
+    /// What [`FillMethod::Auto`] measured and chose (`None` for the other methods).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub auto: Option<AutoReport>,
 }
 
 /// What a fill did, gap by gap.
@@ -348,12 +358,16 @@ impl Filler {
                         iterations: 0,
                         objective: None,
                         seconds: secs,
+                        auto: None,
                     })
                     .collect();
                 (moving, None, reports)
             }
             FillMethod::Model(config) => {
                 model::fill_model(self, config, motion, gaps, &moving, &mut filled, observer)?
+            }
+            FillMethod::Auto(auto) => {
+                auto::fill_auto(self, auto, motion, gaps, &moving, &mut filled, observer)?
             }
         };
         let out = write_gaps(motion, gaps, &filled, channels.kept(), &root_translation(motion))?;

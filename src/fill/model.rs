@@ -52,21 +52,7 @@ pub(super) fn fill_model(
     let fps = motion.fps();
     let step = working_step(fps, filler.working_fps);
     let groups = groups(gaps, fps, filler.window, step);
-    if !filler.force {
-        if let Some(g) = groups.iter().find(|g| g.working.len() > filler.max_frames) {
-            return Err(Error::TooLarge {
-                what: format!(
-                    "gap filling of frames {}..{} at {:.1} fps",
-                    g.frames.start,
-                    g.frames.end,
-                    fps / g.step as f64
-                ),
-                frames: g.working.len(),
-                budget: filler.max_frames,
-                fix: "use a local window (Window::Seconds), a lower working rate, or force it",
-            });
-        }
-    }
+    check_budget(filler, &groups, fps)?;
     let velocity_root = root.filter(|_| filler.root_path == RootPath::ModelVelocity);
     let mask = gaps.mask();
     let mut reports = Vec::new();
@@ -89,9 +75,31 @@ pub(super) fn fill_model(
             iterations: run.map_or(0, |r| r.0),
             objective: run.map(|r| r.1),
             seconds,
+            auto: None,
         }));
     }
     Ok((channels, root.map(|_| filler.root_path), reports))
+}
+
+/// [`Error::TooLarge`] when a window's fit exceeds the filler's frame budget (unless
+/// forced).
+pub(super) fn check_budget(filler: &Filler, groups: &[Group], fps: f64) -> Result<()> {
+    if !filler.force {
+        if let Some(g) = groups.iter().find(|g| g.working.len() > filler.max_frames) {
+            return Err(Error::TooLarge {
+                what: format!(
+                    "gap filling of frames {}..{} at {:.1} fps",
+                    g.frames.start,
+                    g.frames.end,
+                    fps / g.step as f64
+                ),
+                frames: g.working.len(),
+                budget: filler.max_frames,
+                fix: "use a local window (Window::Seconds), a lower working rate, or force it",
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Headings (degrees) of the working frames from the filled data (0 without a yaw).

@@ -1,0 +1,192 @@
+//! The auto fill method: its decision on generated walks (short gaps to the spline or
+//! the blend, long gaps in a periodic walk to the model), its error never far above the
+//! worse of spline and model, observed frames bit-identical, no truth read, the fallback,
+//! determinism.
+
+use std::ops::Range;
+
+use idrppo::fill::{AutoFill, FillMethod, Filled, Filler, Gaps, MethodUsed, Window};
+use idrppo::motion::fk::joint_positions_mm;
+use idrppo::motion::generate::{walk, GaitParams};
+use idrppo::motion::Motion;
+use idrppo::{Error, Idrppo};
+
+/// A generated walk of `cycles` cycles (33 frames each, 30 fps) with white noise of
+/// `noise_deg` on the moving rotations.
+fn noisy_walk(cycles: usize, noise_deg: f64) -> Motion {
+    let mut p = GaitParams::walk();
+    p.n_cycles = cycles;
+    p.noise_deg = noise_deg;
+    p.seed = 7;
+    walk(&p).unwrap()
+}
+
+fn quick() -> Idrppo {
+    Idrppo::improved().step1_iterations(10, 10).step3_iterations(5, 10).build().unwrap()
+}
+
+fn auto(seed: u64) -> FillMethod {
+    FillMethod::Auto(AutoFill::builder().model(quick()).seed(seed).build().unwrap())
+}
+
+fn fill(m: &Motion, method: FillMethod, gap: Range<usize>) -> Filled {
+    let gaps = Gaps::single(m.n_frames(), gap).unwrap();
+    Filler::builder().method(method).build().unwrap().fill(m, &gaps).unwrap()
+}
+
+/// Mean joint-position error (mm) over the frames of `range`.
+fn gap_error(a: &Motion, b: &Motion, range: Range<usize>) -> f64 {
+    let pa = joint_positions_mm(a).unwrap();
+    let pb = joint_positions_mm(b).unwrap();
+    let nj = pa.dim().1;
+    let mut sum = 0.0;
+    for t in range.clone() {
+        for j in 0..nj {
+            let d: f64 = (0..3).map(|k| (pa[[t, j, k]] - pb[[t, j, k]]).powi(2)).sum();
+            sum += d.sqrt();
+        }
+    }
+    sum / (range.len() * nj) as f64
+}
+
+/// The simulated gaps have the real gap's length, lie in the window in observed frames
+/// with observed frames either side, and never overlap the real gap.
+fn check_simulated(out: &Filled, gap: &Range<usize>, expected: usize) {
+    let r = &out.report.gaps[0];
+    let a = r.auto.as_ref().expect("auto report");
+    assert_eq!(a.simulated.len(), expected, "{a:?}");
+    for s in &a.simulated {
+        assert_eq!(s.len(), gap.len());
+        assert!(s.start > r.window.start && s.end < r.window.end, "{s:?} in {:?}", r.window);
+        assert!(s.end < gap.start || s.start > gap.end, "{s:?} touches the real gap {gap:?}");
+    }
+    let e = a.errors.expect("measured errors");
+    assert!([e.spline, e.model, e.blend].iter().all(|v| v.is_finite() && *v >= 0.0), "{e:?}");
+    assert!(!a.fallback);
+}
+
+#[test]
+fn a_short_gap_goes_to_the_spline_or_the_blend() {
+    // Three frames; on this exactly periodic walk the model is strong from four frames
+    // up, but at three the spline and the blend (mostly spline there) still measure
+    // better.
+    let m = noisy_walk(6, 0.05);
+    let gap = 60..63;
+    let out = fill(&m, auto(1), gap.clone());
+    check_simulated(&out, &gap, 3);
+    let r = &out.report.gaps[0];
+    assert!(matches!(r.method, MethodUsed::Spline | MethodUsed::Blend), "{r:?}");
+    let e = r.auto.as_ref().unwrap().errors.unwrap();
+    assert!(e.spline.min(e.blend) < e.model, "the spline should measure better: {e:?}");
+    // With stronger noise the interpolating spline overshoots between noisy frames and
+    // the (smoothing) model measures better, which is then what auto picks.
+    let out = fill(&noisy_walk(6, 0.5), auto(1), 100..104);
+    let r = &out.report.gaps[0];
+    let e = r.auto.as_ref().unwrap().errors.unwrap();
+    let best = e.spline.min(e.model).min(e.blend);
+    let chosen = match r.method {
+        MethodUsed::Spline => e.spline,
+        MethodUsed::Model => e.model,
+        _ => e.blend,
+    };
+    assert_eq!(chosen, best, "{r:?}");
+}
+
+#[test]
+fn a_long_gap_in_a_periodic_walk_goes_to_the_model() {
+    let m = noisy_walk(8, 0.5);
+    let gap = 110..150; // 40 frames, more than a 33-frame cycle
+    let out = fill(&m, auto(1), gap.clone());
+    check_simulated(&out, &gap, 3);
+    let r = &out.report.gaps[0];
+    assert!(matches!(r.method, MethodUsed::Model | MethodUsed::Blend), "{r:?}");
+    let e = r.auto.as_ref().unwrap().errors.unwrap();
+    assert!(e.model < 0.5 * e.spline, "the model should measure far better: {e:?}");
+    assert!(r.iterations > 0 && r.objective.is_some());
+    assert!(out.report.root_path.is_some());
+    // The real gap: auto at least as good as the spline there.
+    let spline = fill(&m, FillMethod::Spline, gap.clone());
+    assert!(gap_error(&out.motion, &m, gap.clone()) < gap_error(&spline.motion, &m, gap));
+}
+
+/// The same motion with the gap's values replaced by nonsense.
+fn corrupted(motion: &Motion, gap: &Range<usize>) -> Motion {
+    let mut data = motion.data().to_owned();
+    for t in gap.clone() {
+        for c in 0..data.ncols() {
+            data[[t, c]] = 1000.0 + 37.0 * c as f64 - 11.0 * t as f64;
+        }
+    }
+    motion.with_data(data).unwrap()
+}
+
+#[test]
+fn auto_is_never_much_worse_than_the_worse_candidate_keeps_observed_frames_and_is_seeded() {
+    let m = noisy_walk(6, 0.5);
+    let gap = 95..110;
+    let out = fill(&m, auto(3), gap.clone());
+    let e_auto = gap_error(&out.motion, &m, gap.clone());
+    let spline = fill(&m, FillMethod::Spline, gap.clone());
+    let model = fill(&m, FillMethod::Model(quick()), gap.clone());
+    let (e_s, e_m) =
+        (gap_error(&spline.motion, &m, gap.clone()), gap_error(&model.motion, &m, gap.clone()));
+    assert!(
+        e_auto <= 1.05 * e_s.max(e_m) + 1.0,
+        "auto {e_auto:.1}, spline {e_s:.1}, model {e_m:.1}"
+    );
+    // What was chosen is what fills the gap: the spline's or the model's own fill.
+    let chosen = match out.report.gaps[0].method {
+        MethodUsed::Spline => Some(&spline),
+        MethodUsed::Model => Some(&model),
+        _ => None,
+    };
+    if let Some(c) = chosen {
+        let d = (&c.motion.data() - &out.motion.data()).mapv(f64::abs);
+        assert!(d.iter().all(|&v| v < 1e-9), "differs from the chosen method by {}", d.sum());
+    }
+    // Observed frames bit-identical, the gap's truth never read, same seed same output.
+    for t in (0..m.n_frames()).filter(|t| !gap.contains(t)) {
+        assert!(m.data().row(t) == out.motion.data().row(t), "observed frame {t} changed");
+    }
+    let again = fill(&corrupted(&m, &gap), auto(3), gap.clone());
+    assert!(again.motion.data() == out.motion.data(), "truth leaked or not deterministic");
+    let (a, b) = (&again.report.gaps[0], &out.report.gaps[0]);
+    assert_eq!(
+        (a.method, &a.auto.as_ref().unwrap().simulated),
+        (b.method, &b.auto.as_ref().unwrap().simulated)
+    );
+    assert_eq!(a.auto.as_ref().unwrap().errors, b.auto.as_ref().unwrap().errors);
+}
+
+#[test]
+fn with_no_room_to_simulate_long_gaps_go_to_the_model_and_short_ones_to_the_spline() {
+    let m = noisy_walk(3, 0.5);
+    let gaps = Gaps::new(m.n_frames(), &[20..25, 60..80]).unwrap();
+    let f = Filler::builder().method(auto(1)).window(Window::Frames(10)).build().unwrap();
+    let out = f.fill(&m, &gaps).unwrap();
+    let r = &out.report.gaps;
+    assert_eq!((r[0].method, r[1].method), (MethodUsed::Spline, MethodUsed::Model), "{r:?}");
+    for g in r {
+        let a = g.auto.as_ref().unwrap();
+        assert!(a.fallback && a.errors.is_none() && a.simulated.is_empty(), "{a:?}");
+    }
+    let spline = Filler::builder().method(FillMethod::Spline).build().unwrap().fill(&m, &gaps);
+    let spline = spline.unwrap();
+    assert!(
+        (20..25).all(|t| spline.motion.data().row(t) == out.motion.data().row(t)),
+        "the short gap is the spline's"
+    );
+}
+
+#[test]
+fn auto_settings_are_checked() {
+    assert!(matches!(
+        AutoFill::builder().simulations(0).build(),
+        Err(Error::InvalidParameter { name: "simulations", .. })
+    ));
+    assert!(AutoFill::builder().blend_seconds(0.0).build().is_err());
+    assert!(AutoFill::builder().long_gap_seconds(f64::NAN).build().is_err());
+    let a = AutoFill::builder().simulations(5).seed(9).build().unwrap();
+    assert_eq!((a.simulations(), a.seed()), (5, 9));
+    assert_eq!(a.model(), &Idrppo::improved().build().unwrap());
+}
