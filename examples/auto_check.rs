@@ -23,7 +23,7 @@ fn error_mm(filled: &Motion, truth: &Motion, gaps: &Gaps) -> Res<f64> {
 }
 
 fn main() -> Res<()> {
-    let per: usize = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(2);
+    let per: usize = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(3);
     let takes: [(&str, &str, &[&str], f64); 2] = [
         (
             "35",
@@ -37,14 +37,16 @@ fn main() -> Res<()> {
         ),
         ("07", "07/07.asf", &["07/07_01.amc"], 120.0),
     ];
+    let auto5 = AutoFill::builder().simulations(5).build()?;
     let methods = [
         ("spline", Filler::builder().method(FillMethod::Spline).build()?),
+        ("linear", Filler::builder().method(FillMethod::Linear).build()?),
         ("model", Filler::builder().build()?),
         ("auto", Filler::builder().method(FillMethod::Auto(AutoFill::default())).build()?),
+        ("auto(5 sims)", Filler::builder().method(FillMethod::Auto(auto5)).build()?),
     ];
-    println!(
-        "subject  len@30fps  gaps   spline    model     auto   auto chose (spline/blend/model)"
-    );
+    println!("mean absolute joint error, mm (auto: 3 simulated gaps per gap, the default)");
+    println!("subject  len@30fps  gaps   spline   linear    model     auto  auto(5)   auto chose (spline/blend/model)");
     for (subject, skel, files, fps) in takes {
         let Some(skel) = idrppo::shared::shared_path(&format!("data/mocap/cmu/{skel}")) else {
             println!("{subject}: shared CMU data not found");
@@ -59,7 +61,7 @@ fn main() -> Res<()> {
             .map(|p| amc::read_amc(p, &skel, fps))
             .collect::<Result<_, _>>()?;
         for len in [5usize, 15, 30] {
-            let (mut sums, mut count, mut chose) = ([0.0; 3], 0, [0; 3]);
+            let (mut sums, mut count, mut chose) = ([0.0; 5], 0, [0; 3]);
             for m in &motions {
                 for _ in 0..per {
                     let l = len * scale;
@@ -69,7 +71,7 @@ fn main() -> Res<()> {
                     for (k, (_, f)) in methods.iter().enumerate() {
                         let out = f.fill(m, &gaps)?;
                         sums[k] += error_mm(&out.motion, m, &gaps)?;
-                        if k == 2 {
+                        if k == 3 {
                             chose[match out.report.gaps[0].method {
                                 MethodUsed::Spline => 0,
                                 MethodUsed::Blend => 1,
@@ -80,11 +82,9 @@ fn main() -> Res<()> {
                     count += 1;
                 }
             }
-            let [s, md, a] = sums.map(|v| v / count as f64);
-            println!(
-                "{subject:>7}  {len:>9}  {count:>4}  {s:7.1}  {md:7.1}  {a:7.1}   {}/{}/{}",
-                chose[0], chose[1], chose[2]
-            );
+            let [s, l, md, a, a5] = sums.map(|v| v / count as f64);
+            let c = chose.map(|v| v.to_string()).join("/");
+            println!("{subject:>7}  {len:>9}  {count:>4}  {s:7.1}  {l:7.1}  {md:7.1}  {a:7.1}  {a5:7.1}   {c}");
         }
     }
     Ok(())

@@ -190,3 +190,28 @@ fn auto_settings_are_checked() {
     assert_eq!((a.simulations(), a.seed()), (5, 9));
     assert_eq!(a.model(), &Idrppo::improved().build().unwrap());
 }
+
+#[test]
+fn without_a_skeleton_channels_are_scored_and_the_report_round_trips() {
+    let w = noisy_walk(6, 0.5);
+    let m = Motion::new(w.data().to_owned(), w.channel_names().to_vec(), 30.0).unwrap();
+    let out = fill(&m, auto(2), 80..120);
+    let r = &out.report.gaps[0];
+    let e = r.auto.as_ref().unwrap().errors.unwrap();
+    assert_eq!(e.metric, idrppo::fill::AutoMetric::ScaledChannels);
+    assert!(e.model < e.spline, "a 40-frame gap of a periodic walk: {e:?}");
+    assert_ne!(r.method, MethodUsed::Spline);
+    #[cfg(feature = "serde")]
+    {
+        let json = serde_json::to_string(&out.report).unwrap();
+        let back: idrppo::fill::FillReport = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, out.report);
+        // A report written before the auto field existed still reads.
+        let spline = fill(&m, FillMethod::Spline, 80..120).report;
+        let json = serde_json::to_string(&spline).unwrap();
+        assert!(json.contains(",\"auto\":null"));
+        let old = json.replace(",\"auto\":null", "");
+        let back: idrppo::fill::FillReport = serde_json::from_str(&old).unwrap();
+        assert_eq!(back, spline);
+    }
+}

@@ -3,7 +3,9 @@
 //!
 //! - The channels that move (on the observed frames) are filled by the [`FillMethod`]:
 //!   a model ([`crate::Idrppo`]) fitted on a local [`Window`] around each gap at a
-//!   working rate, or a natural cubic spline, or linear interpolation.
+//!   working rate, or a natural cubic spline, or linear interpolation, or, per gap,
+//!   whichever of the spline, the model and their blend measured best on gaps of the
+//!   same length simulated in the take's observed frames ([`FillMethod::Auto`]).
 //! - The root's horizontal translation, which the model of the pose does not see, is
 //!   filled as [`RootPath`] says (spline and linear methods fill it like every other
 //!   channel).
