@@ -393,7 +393,8 @@ fn fill_window(ctx: &Ctx, g: &Group, out: &mut Array2<f64>) -> Result<(Vec<GapRe
         .iter()
         .enumerate()
         .map(|(k, gap)| {
-            let fitted = fit.as_ref().map(|f| &f.1[k]);
+            let fitted = fit.as_ref().filter(|_| decisions[k].0 != Candidate::Spline);
+            let fitted = fitted.and_then(|f| f.1.get(k));
             GapReport {
                 gap: gap.clone(),
                 method: decisions[k].0.used(),
