@@ -8,6 +8,22 @@
 //! ```text
 //! cargo run --release --example auto_check -- [GAPS_PER_TAKE_AND_LENGTH]
 //! ```
+//!
+//! With the default 3 gaps per take and length (takes 35_02, 35_05, 35_09 and 07_01;
+//! about 7 minutes on two shared cores):
+//!
+//! ```text
+//! subject  len@30fps  gaps   spline   linear    model     auto  auto(5)   auto chose spline/blend/model (fallbacks)
+//!      35          5     9      6.2     14.1     10.4      6.1      6.1   8/1/0 (0)
+//!      35         15     9     28.1     54.4     19.4     20.4     19.8   1/6/2 (0)
+//!      35         30     9     82.4    105.1     27.9     27.8     27.8   0/1/8 (8)
+//!      07          5     3      6.3     16.3     14.2      6.8      6.4   1/2/0 (0)
+//!      07         15     3     41.7     86.4     28.3     37.2     37.2   2/1/0 (0)
+//!      07         30     3    152.2    185.6     93.6     93.6     93.6   0/0/3 (3)
+//! ```
+//!
+//! These takes are short (3-3.5 s), so a 30-frame gap leaves no room for a simulated
+//! gap with context on both sides: those gaps go to the model by the fallback.
 
 use idrppo::eval::metrics::mean_joint_error;
 use idrppo::fill::{AutoFill, FillMethod, Filler, Gaps, MethodUsed};
@@ -46,7 +62,7 @@ fn main() -> Res<()> {
         ("auto(5 sims)", Filler::builder().method(FillMethod::Auto(auto5)).build()?),
     ];
     println!("mean absolute joint error, mm (auto: 3 simulated gaps per gap, the default)");
-    println!("subject  len@30fps  gaps   spline   linear    model     auto  auto(5)   auto chose (spline/blend/model)");
+    println!("subject  len@30fps  gaps   spline   linear    model     auto  auto(5)   auto chose spline/blend/model (fallbacks)");
     for (subject, skel, files, fps) in takes {
         let Some(skel) = idrppo::shared::shared_path(&format!("data/mocap/cmu/{skel}")) else {
             println!("{subject}: shared CMU data not found");
@@ -61,7 +77,7 @@ fn main() -> Res<()> {
             .map(|p| amc::read_amc(p, &skel, fps))
             .collect::<Result<_, _>>()?;
         for len in [5usize, 15, 30] {
-            let (mut sums, mut count, mut chose) = ([0.0; 5], 0, [0; 3]);
+            let (mut sums, mut count, mut chose) = ([0.0; 5], 0, [0; 4]);
             for m in &motions {
                 for _ in 0..per {
                     let l = len * scale;
@@ -72,18 +88,20 @@ fn main() -> Res<()> {
                         let out = f.fill(m, &gaps)?;
                         sums[k] += error_mm(&out.motion, m, &gaps)?;
                         if k == 3 {
-                            chose[match out.report.gaps[0].method {
+                            let r = &out.report.gaps[0];
+                            chose[match r.method {
                                 MethodUsed::Spline => 0,
                                 MethodUsed::Blend => 1,
                                 _ => 2,
                             }] += 1;
+                            chose[3] += usize::from(r.auto.as_ref().is_some_and(|a| a.fallback));
                         }
                     }
                     count += 1;
                 }
             }
             let [s, l, md, a, a5] = sums.map(|v| v / count as f64);
-            let c = chose.map(|v| v.to_string()).join("/");
+            let c = format!("{}/{}/{} ({})", chose[0], chose[1], chose[2], chose[3]);
             println!("{subject:>7}  {len:>9}  {count:>4}  {s:7.1}  {l:7.1}  {md:7.1}  {a:7.1}  {a5:7.1}   {c}");
         }
     }
