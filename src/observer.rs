@@ -50,13 +50,20 @@ pub enum Stage {
     Type2Mapping,
     /// Beyond the paper: the optimised dynamics bridge of one gap.
     Bridge,
-    /// Gap `index` (0-based) of `of` of a motion being filled.
-    Gap {
-        /// Which gap.
+    /// A Motion-level fill ([`crate::fill::Filler::fill_with`]) has finished window
+    /// `index` (0-based) of `of`; the objective is the window's final fit objective (0
+    /// when the window needed no model fit). The fits inside a window report their own
+    /// stages before it.
+    Window {
+        /// Which window.
         index: usize,
-        /// How many gaps there are.
+        /// How many windows there are.
         of: usize,
     },
+    /// A transfer ([`crate::transfer::Transfer::learn_with`]) has cut and paired its
+    /// cycles: `iteration` is the number of pairs, `max_iterations` the stacked frames;
+    /// the IDRPPO fit's stages follow.
+    Pairing,
 }
 
 /// What an observer sees after one iteration of a fit.

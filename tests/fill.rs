@@ -7,6 +7,7 @@ use idrppo::fill::{FillMethod, Filler, Gaps, MethodUsed, RootPath, Window};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::{amc, asf, Motion};
+use idrppo::observer::{Progress, Stage};
 use idrppo::{Error, Idrppo, Iterations};
 
 fn generated_walk(cycles: usize, fps: f64) -> Motion {
@@ -150,7 +151,16 @@ fn a_fast_capture_is_filled_at_the_working_rate_in_local_windows() {
     let gaps = Gaps::new(n, &[100..160, 170..200, 600..680]).unwrap();
     let f = Filler::builder().method(quick_model()).window(Window::Seconds(1.0)).build().unwrap();
     let mut seen = Vec::new();
-    let out = f.fill_with(&m, &gaps, &mut |p| seen.push((p.window, p.done))).unwrap();
+    let out = f
+        .fill_with(&m, &gaps, &mut |p: &Progress| {
+            if let Stage::Window { index, of } = p.stage {
+                seen.push((index, of));
+            } else {
+                // The window's own fits report between the window events.
+                assert!(matches!(p.stage, Stage::LatentLearning | Stage::Placement | Stage::Refit | Stage::BackMapping | Stage::Bridge), "{p:?}");
+            }
+        })
+        .unwrap();
     assert_observed_identical(&m, &out.motion, &gaps);
     let r = &out.report.gaps;
     assert_eq!(r.len(), 3);
@@ -159,7 +169,7 @@ fn a_fast_capture_is_filled_at_the_working_rate_in_local_windows() {
     assert_ne!(r[0].window, r[2].window);
     assert!(r.iter().all(|g| (g.working_fps - 30.0).abs() < 1e-9), "{r:?}");
     assert!(r[2].window.len() < n / 2);
-    assert_eq!(seen, vec![(0, false), (0, true), (1, false), (1, true)]);
+    assert_eq!(seen, vec![(0, 2), (1, 2)]);
     let lin = filler(FillMethod::Linear, RootPath::Interpolate).fill(&m, &gaps).unwrap();
     assert!(gap_error(&out.motion, &m, 600..680) < gap_error(&lin.motion, &m, 600..680));
     // The whole take as one dense fit is refused before it starts.

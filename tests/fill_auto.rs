@@ -9,7 +9,7 @@ use idrppo::fill::{AutoFill, FillMethod, Filled, Filler, Gaps, MethodUsed, Windo
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::Motion;
-use idrppo::{Error, Idrppo};
+use idrppo::{Error, Idrppo, Iterations};
 
 /// A generated walk of `cycles` cycles (33 frames each, 30 fps) with white noise of
 /// `noise_deg` on the moving rotations.
@@ -22,7 +22,7 @@ fn noisy_walk(cycles: usize, noise_deg: f64) -> Motion {
 }
 
 fn quick() -> Idrppo {
-    Idrppo::improved().step1_iterations(10, 10).step3_iterations(5, 10).build().unwrap()
+    Idrppo::improved().latent_learning(Iterations::new(10, 10)).refit(Iterations::new(5, 10)).build().unwrap()
 }
 
 fn auto(seed: u64) -> FillMethod {

@@ -2,6 +2,7 @@
 
 use idrppo::fill::{FillMethod, Filler, Gaps, Window};
 use idrppo::idrppo::GapPlacement;
+use idrppo::observer::Progress;
 use idrppo::Idrppo;
 
 use crate::args::{FillArgs, MethodArg};
@@ -42,9 +43,9 @@ pub fn run(a: FillArgs) -> Result<(), String> {
         builder = builder.window(Window::Seconds(s));
     }
     let filler = builder.build().map_err(|e| e.to_string())?;
-    let mut bar = Bar::new(gaps.ranges().len() as u64, "fill");
+    let bar = Bar::new(gaps.ranges().len() as u64, "fill");
     let filled = filler
-        .fill_with(&motion, &gaps, &mut |p| bar.window(p))
+        .fill_with(&motion, &gaps, &mut |p: &Progress| bar.observe(p))
         .map_err(|e| format!("{}: {e}", a.input.display()))?;
     bar.finish();
     write_motion(&a.out, &filled.motion)?;

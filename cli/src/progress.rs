@@ -1,7 +1,7 @@
 //! Progress bars on stderr (indicatif), fed by the library's observers. Hidden when
 //! stderr is not a terminal, so logs and tests see only the final lines.
 
-use idrppo::fill::FillProgress;
+use idrppo::observer::{Progress, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// One bar over the windows (fits) of a fill or the stages of a transfer.
@@ -22,24 +22,25 @@ impl Bar {
         Bar { bar }
     }
 
-    /// A window's fit started or finished.
-    pub fn window(&mut self, p: &FillProgress) {
-        self.bar.set_length(p.of as u64);
-        if p.done {
-            self.bar.set_position(p.window as u64 + 1);
-        } else {
-            self.bar.set_message(format!("fitting frames {}..{}", p.frames.start, p.frames.end));
+    /// What a fit reports: a finished window moves the bar, the fits inside it show
+    /// their stage and iteration.
+    pub fn observe(&self, p: &Progress) {
+        match p.stage {
+            Stage::Window { index, of } => {
+                self.bar.set_length(of as u64);
+                self.bar.set_position(index as u64 + 1);
+            }
+            Stage::Pairing => self.bar.set_message(format!(
+                "fitting {} cycle pairs ({} frames)",
+                p.iteration, p.max_iterations
+            )),
+            stage => self.bar.set_message(format!(
+                "{stage:?} {}/{} objective {:.1}",
+                p.iteration + 1,
+                p.max_iterations,
+                p.objective
+            )),
         }
-    }
-
-    /// Show what is running.
-    pub fn message(&self, msg: String) {
-        self.bar.set_message(msg);
-    }
-
-    /// One step done.
-    pub fn step(&self) {
-        self.bar.inc(1);
     }
 
     /// Done: clear the bar.

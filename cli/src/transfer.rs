@@ -1,7 +1,8 @@
 //! `idrppo transfer`: learn type I -> type II from unpaired clips with the library's
 //! [`Transfer`], apply it to a new type I take, write the result.
 
-use idrppo::transfer::{Timing, Transfer, TransferProgress};
+use idrppo::observer::Progress;
+use idrppo::transfer::{Timing, Transfer};
 
 use crate::args::TransferArgs;
 use crate::files::{read_motion, write_motion};
@@ -19,12 +20,7 @@ pub fn run(a: TransferArgs) -> Result<(), String> {
     let transfer = Transfer::builder().timing(timing).build().map_err(|e| e.to_string())?;
     let bar = Bar::new(1, "transfer");
     let model = transfer
-        .learn_with(&type1, &type2, &mut |p: &TransferProgress| match p {
-            TransferProgress::Fitting { pairs, frames } => {
-                bar.message(format!("fitting {pairs} cycle pairs ({frames} frames)"))
-            }
-            TransferProgress::Done => bar.step(),
-        })
+        .learn_with(&type1, &type2, &mut |p: &Progress| bar.observe(p))
         .map_err(|e| e.to_string())?;
     bar.finish();
     let out = model.apply(&input).map_err(|e| format!("{}: {e}", a.input.display()))?;

@@ -11,7 +11,8 @@ use ndarray::{s, Array2, Axis};
 use super::model::{check_budget, fill_model};
 use super::root::RootColumns;
 use super::window::{groups, working_step, Group};
-use super::{fill_columns, ChannelSelection, FillProgress, Filler, GapReport, Gaps, MethodUsed};
+use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
+use crate::observer::{Observer, Progress, Silent, Stage};
 use super::{RootPath, Window};
 use crate::eval::baselines::NaturalCubicSpline;
 use crate::eval::metrics::per_frame_joint_error;
@@ -272,7 +273,7 @@ pub(super) fn fill_auto(
     gaps: &Gaps,
     moving: &ChannelSelection,
     filled: &mut Array2<f64>,
-    observer: &mut dyn FnMut(&FillProgress),
+    observer: &mut dyn Observer,
 ) -> Result<AutoFilled> {
     let n = motion.n_frames();
     let mask = gaps.mask();
@@ -306,13 +307,16 @@ pub(super) fn fill_auto(
     let mut reports = Vec::new();
     let mut model_ran = false;
     for (i, g) in groups.iter().enumerate() {
-        let progress =
-            |done| FillProgress { window: i, of: groups.len(), frames: g.frames.clone(), done };
-        observer(&progress(false));
         let (r, ran) = fill_window(&ctx, g, &mut out)?;
         model_ran |= ran;
+        let objective = r.iter().find_map(|g| g.objective).unwrap_or(0.0);
         reports.extend(r);
-        observer(&progress(true));
+        observer.observe(&Progress {
+            stage: Stage::Window { index: i, of: groups.len() },
+            iteration: i,
+            max_iterations: groups.len(),
+            objective,
+        });
     }
     *filled = out;
     if model_ran {
@@ -478,7 +482,7 @@ fn fit_window(
     let slice = ctx.motion.frames(a, g.frames.end)?;
     let mut sub = work.slice(s![a..g.frames.end, ..]).to_owned();
     let (_, _, reports) =
-        fill_model(&ctx.filler, ctx.config, &slice, &sub_gaps, ctx.moving, &mut sub, &mut |_| {})?;
+        fill_model(&ctx.filler, ctx.config, &slice, &sub_gaps, ctx.moving, &mut sub, &mut Silent)?;
     work.slice_mut(s![a..g.frames.end, ..]).assign(&sub);
     let real: Vec<GapReport> = reports
         .into_iter()

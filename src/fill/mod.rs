@@ -56,6 +56,7 @@ pub use window::Window;
 use crate::eval::baselines::{GapFiller, LinearInterpolation, NaturalCubicSpline};
 use crate::motion::prepare::unwrap_angles;
 use crate::motion::Motion;
+use crate::observer::{Observer, Silent};
 use crate::{Error, Idrppo, Result};
 
 /// What fills the moving channels.
@@ -264,20 +265,6 @@ pub struct Filled {
     pub report: FillReport,
 }
 
-/// What [`Filler::fill_with`] reports: a window's fit starting (`done` false) or
-/// finished (`done` true).
-#[derive(Debug, Clone, PartialEq)]
-pub struct FillProgress {
-    /// Window index (0-based).
-    pub window: usize,
-    /// Number of windows.
-    pub of: usize,
-    /// The input frames of the window.
-    pub frames: Range<usize>,
-    /// Whether the window's fit has finished.
-    pub done: bool,
-}
-
 impl Filler {
     /// A builder with the defaults.
     pub fn builder() -> FillerBuilder {
@@ -319,15 +306,16 @@ impl Filler {
     /// [`Error::TooLarge`] when a model fit would exceed the frame budget (checked before
     /// any fit starts), and the errors of the model fit.
     pub fn fill(&self, motion: &Motion, gaps: &Gaps) -> Result<Filled> {
-        self.fill_with(motion, gaps, &mut |_| {})
+        self.fill_with(motion, gaps, &mut Silent)
     }
 
-    /// [`Filler::fill`], reporting each window's fit to `observer`.
+    /// [`Filler::fill`], reporting to `observer`: the stages of each window's model fits,
+    /// then [`Stage::Window`](crate::observer::Stage::Window) when the window is done.
     pub fn fill_with(
         &self,
         motion: &Motion,
         gaps: &Gaps,
-        observer: &mut dyn FnMut(&FillProgress),
+        observer: &mut dyn Observer,
     ) -> Result<Filled> {
         let clock = Instant::now();
         let n = motion.n_frames();

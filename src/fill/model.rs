@@ -7,7 +7,8 @@ use ndarray::{concatenate, s, Array2, Axis};
 
 use super::root::{heading_velocity, integrate_gaps, RootColumns, RootPath};
 use super::window::{groups, working_step, Group};
-use super::{fill_columns, ChannelSelection, FillProgress, Filler, GapReport, Gaps, MethodUsed};
+use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
+use crate::observer::{Observer, Progress, Stage};
 use crate::eval::baselines::NaturalCubicSpline;
 use crate::motion::Motion;
 use crate::{Error, Idrppo, Result, TrainingSet};
@@ -18,8 +19,9 @@ fn fit_model(
     config: &Idrppo,
     y: Array2<f64>,
     missing: Vec<bool>,
+    observer: &mut dyn Observer,
 ) -> Result<(Array2<f64>, usize, f64)> {
-    let model = config.fit(&TrainingSet::new(y).with_missing(missing), None)?;
+    let model = config.fit_with(&TrainingSet::new(y).with_missing(missing), None, observer)?;
     // A model fitted here always carries its fit record (only loaded models lack one).
     let (iterations, objective) = model.report().map_or((0, f64::NAN), |r| {
         (r.step1.fit.inner_iterations + r.step3.fit.inner_iterations, r.step3.fit.final_objective)
@@ -38,7 +40,7 @@ pub(super) fn fill_model(
     gaps: &Gaps,
     moving: &ChannelSelection,
     filled: &mut Array2<f64>,
-    observer: &mut dyn FnMut(&FillProgress),
+    observer: &mut dyn Observer,
 ) -> Result<ModelFill> {
     let root = RootColumns::of(motion)
         .filter(|r| moving.kept().contains(&r.tx) || moving.kept().contains(&r.tz));
@@ -59,16 +61,18 @@ pub(super) fn fill_model(
     let mask = gaps.mask();
     let mut reports = Vec::new();
     for (i, g) in groups.iter().enumerate() {
-        let progress =
-            |done| FillProgress { window: i, of: groups.len(), frames: g.frames.clone(), done };
-        observer(&progress(false));
         let clock = Instant::now();
-        let run = fill_group(config, g, &mask, channels.kept(), velocity_root, filled)?;
+        let run = fill_group(config, g, &mask, channels.kept(), velocity_root, filled, observer)?;
         if let (Some(r), None) = (root, velocity_root) {
             fill_columns(filled, g.frames.clone(), &[r.tx, r.tz], &mask, &NaturalCubicSpline)?;
         }
         let seconds = clock.elapsed().as_secs_f64();
-        observer(&progress(true));
+        observer.observe(&Progress {
+            stage: Stage::Window { index: i, of: groups.len() },
+            iteration: i,
+            max_iterations: groups.len(),
+            objective: run.map_or(0.0, |r| r.1),
+        });
         reports.extend(g.gaps.iter().map(|gap| GapReport {
             gap: gap.clone(),
             method: if run.is_some() { MethodUsed::Model } else { MethodUsed::Spline },
@@ -120,6 +124,7 @@ fn fill_group(
     cols: &[usize],
     root: Option<RootColumns>,
     filled: &mut Array2<f64>,
+    observer: &mut dyn Observer,
 ) -> Result<Option<(usize, f64)>> {
     let wmask: Vec<bool> = g.working.iter().map(|&t| mask[t]).collect();
     let mut knot_cols = cols.to_vec();
@@ -134,7 +139,7 @@ fn fill_group(
             let v = heading_velocity(pos.view(), &headings(filled, &g.working, r), &wmask)?;
             y = concatenate![Axis(1), y, v];
         }
-        let (pred, iterations, objective) = fit_model(config, y, wmask.clone())?;
+        let (pred, iterations, objective) = fit_model(config, y, wmask.clone(), observer)?;
         for (j, &t) in g.working.iter().enumerate().filter(|(j, _)| wmask[*j]) {
             for (k, &c) in cols.iter().enumerate() {
                 filled[[t, c]] = pred[[j, k]];

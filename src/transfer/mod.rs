@@ -37,6 +37,7 @@ use crate::fill::ChannelSelection;
 use crate::motion::cycles::{ContactParams, Side};
 use crate::motion::prepare::{sample_at, unwrap_angles, wrap_angles, Interp};
 use crate::motion::Motion;
+use crate::observer::{Observer, Progress, Silent, Stage};
 use crate::{Error, Idrppo, Model, Result, TrainingSet};
 
 /// The one call into the IDRPPO pipeline for learning a transfer.
@@ -45,8 +46,9 @@ fn fit_pairs(
     y1: Array2<f64>,
     starts: Vec<usize>,
     y2: ArrayView2<'_, f64>,
+    observer: &mut dyn Observer,
 ) -> Result<Model> {
-    config.fit(&TrainingSet::new(y1).with_segments(starts), Some(y2))
+    config.fit_with(&TrainingSet::new(y1).with_segments(starts), Some(y2), observer)
 }
 
 /// The one call into a fitted model for applying a transfer.
@@ -172,20 +174,6 @@ pub struct Transfer {
     pub(crate) force: bool,
 }
 
-/// What [`Transfer::learn_with`] reports.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TransferProgress {
-    /// The cycles are cut and paired; the fit starts.
-    Fitting {
-        /// Pairs fitted.
-        pairs: usize,
-        /// Stacked frames of the fit.
-        frames: usize,
-    },
-    /// The fit has finished.
-    Done,
-}
-
 /// What a transfer learned from.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -273,7 +261,7 @@ impl Transfer {
     /// without a complete cycle, [`Error::TooLarge`] when the stacked pairs exceed the
     /// budget (checked before the fit), and the errors of the fit.
     pub fn learn(&self, type1: &[Motion], type2: &[Motion]) -> Result<TransferModel> {
-        self.learn_with(type1, type2, &mut |_| {})
+        self.learn_with(type1, type2, &mut Silent)
     }
 
     /// [`Transfer::learn`], reporting to `observer`.
@@ -281,7 +269,7 @@ impl Transfer {
         &self,
         type1: &[Motion],
         type2: &[Motion],
-        observer: &mut dyn FnMut(&TransferProgress),
+        observer: &mut dyn Observer,
     ) -> Result<TransferModel> {
         let clock = Instant::now();
         let ch1 = type_channels(type1, "type I clips", self.constant_tolerance)?;
@@ -300,9 +288,13 @@ impl Transfer {
             });
         }
         let (y1, starts, y2) = pairing::stack(&c1, &c2, &pairs, &ch1, &ch2)?;
-        observer(&TransferProgress::Fitting { pairs: pairs.len(), frames });
-        let model = fit_pairs(&self.config, y1, starts, y2.view())?;
-        observer(&TransferProgress::Done);
+        observer.observe(&Progress {
+            stage: Stage::Pairing,
+            iteration: pairs.len(),
+            max_iterations: frames,
+            objective: 0.0,
+        });
+        let model = fit_pairs(&self.config, y1, starts, y2.view(), observer)?;
         Ok(TransferModel {
             model,
             type1_channels: ch1,
