@@ -39,8 +39,9 @@ fn padded_range(values: impl Iterator<Item = f64>, pad: f64) -> Option<(f64, f64
     Some((lo - pad * span, hi + pad * span))
 }
 
-fn color(i: usize) -> RGBColor {
-    // A fixed, readable cycle (Tableau 10).
+/// Colour `i` of `n` series: the Tableau 10 cycle for up to 10 series, evenly spaced
+/// hues beyond, so no two series of one figure share a colour.
+fn color(i: usize, n: usize) -> RGBColor {
     const C: [(u8, u8, u8); 10] = [
         (31, 119, 180),
         (255, 127, 14),
@@ -53,8 +54,37 @@ fn color(i: usize) -> RGBColor {
         (188, 189, 34),
         (23, 190, 207),
     ];
-    let (r, g, b) = C[i % C.len()];
+    if n <= C.len() {
+        let (r, g, b) = C[i % C.len()];
+        return RGBColor(r, g, b);
+    }
+    let (r, g, b) = HSLColor(i as f64 / n as f64, 0.7, 0.45).rgb();
     RGBColor(r, g, b)
+}
+
+/// Width in pixels of the legend column drawn right of a line chart.
+pub const LEGEND_WIDTH: u32 = 300;
+
+/// A legend in its own area (beside the plot, never over data): one entry a line,
+/// a coloured swatch (a line, or a dot when `dot`) and the label.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    path: &Path,
+    entries: &[(String, RGBColor, bool)],
+) -> Result<()> {
+    let style = ("sans-serif", 15).into_font().color(&BLACK);
+    for (k, (label, col, dot)) in entries.iter().enumerate() {
+        let y = 40 + 24 * k as i32;
+        if *dot {
+            area.draw(&Circle::new((22, y), 4, col.filled())).map_err(|e| plot_err(path, e))?;
+        } else {
+            area.draw(&Rectangle::new([(10, y - 2), (34, y + 2)], col.filled()))
+                .map_err(|e| plot_err(path, e))?;
+        }
+        area.draw(&Text::new(label.clone(), (42, y - 8), style.clone()))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------
@@ -111,13 +141,16 @@ fn check_latent(latent: &ArrayView2<'_, f64>, missing: &[bool]) -> Result<()> {
 }
 
 fn draw_latent_panel<DB: DrawingBackend>(
-    area: &DrawingArea<DB, plotters::coord::Shift>,
+    panel: &DrawingArea<DB, plotters::coord::Shift>,
     path: &Path,
     title: &str,
     latent: &ArrayView2<'_, f64>,
     missing: &[bool],
     projection: LatentProjection,
 ) -> Result<()> {
+    let (area, legend) = panel.split_horizontally(panel.dim_in_pixel().0 as i32 - 130);
+    let area = &area;
+    let legend = &legend;
     let pts = project(latent, projection);
     let (x0, x1) = padded_range(pts.iter().map(|p| p.0), 0.05).unwrap_or((-1.0, 1.0));
     let (y0, y1) = padded_range(pts.iter().map(|p| p.1), 0.05).unwrap_or((-1.0, 1.0));
@@ -143,7 +176,7 @@ fn draw_latent_panel<DB: DrawingBackend>(
     chart
         .draw_series(LineSeries::new(pts.iter().copied(), line.stroke_width(1)))
         .map_err(|e| plot_err(path, e))?;
-    let obs = color(0);
+    let obs = color(0, 2);
     chart
         .draw_series(
             pts.iter()
@@ -151,10 +184,8 @@ fn draw_latent_panel<DB: DrawingBackend>(
                 .filter(|(_, &m)| !m)
                 .map(|(p, _)| Circle::new(*p, 2, obs.filled())),
         )
-        .map_err(|e| plot_err(path, e))?
-        .label("observed")
-        .legend(move |(x, y)| Circle::new((x + 10, y), 3, obs.filled()));
-    let mis = color(3);
+        .map_err(|e| plot_err(path, e))?;
+    let mis = color(3, 4);
     chart
         .draw_series(
             pts.iter()
@@ -162,16 +193,9 @@ fn draw_latent_panel<DB: DrawingBackend>(
                 .filter(|(_, &m)| m)
                 .map(|(p, _)| Circle::new(*p, 4, mis.filled())),
         )
-        .map_err(|e| plot_err(path, e))?
-        .label("missing")
-        .legend(move |(x, y)| Circle::new((x + 10, y), 4, mis.filled()));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
         .map_err(|e| plot_err(path, e))?;
+    let entries = [("observed".to_string(), obs, true), ("missing".to_string(), mis, true)];
+    draw_legend(legend, path, &entries)?;
     Ok(())
 }
 
@@ -213,7 +237,7 @@ pub fn latent_trajectories_side_by_side(
     for (_, latent, missing) in panels {
         check_latent(latent, missing)?;
     }
-    let w = 520 * panels.len() as u32;
+    let w = 650 * panels.len() as u32;
     let root = SVGBackend::new(path, (w, 480)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let areas = root.split_evenly((1, panels.len()));
@@ -354,7 +378,7 @@ pub fn stick_figure_strip(
             .margin(5)
             .build_cartesian_2d(x_lo..x_hi, vlo..vhi)
             .map_err(|e| plot_err(path, e))?;
-        let col = color(ri);
+        let col = color(ri, rows.len());
         for t in 0..fr.dim().0 {
             let dx = t as f64 * spacing - offset(fr, t);
             let p = |k: usize| (fr[[t, k, h]] + dx, fr[[t, k, v]]);
@@ -419,9 +443,10 @@ fn draw_lines<S: AsRef<str>, V: AsRef<[f64]>>(
     } else {
         y0
     };
-    let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
+    let root = SVGBackend::new(path, (800 + LEGEND_WIDTH, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let mut builder = ChartBuilder::on(&root);
+    let (plot_area, legend) = root.split_horizontally(800);
+    let mut builder = ChartBuilder::on(&plot_area);
     builder.margin(15).x_label_area_size(40).y_label_area_size(60);
     if !title.is_empty() {
         builder.caption(title, ("sans-serif", 22));
@@ -429,20 +454,14 @@ fn draw_lines<S: AsRef<str>, V: AsRef<[f64]>>(
     let mut chart =
         builder.build_cartesian_2d(x_range.0..x_range.1, y0..y1).map_err(|e| plot_err(path, e))?;
     chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(|e| plot_err(path, e))?;
+    let mut entries = Vec::new();
     for (i, (label, values)) in series.iter().enumerate() {
-        let col = color(i);
-        let runs = finite_runs(values.as_ref(), xs);
-        let mut first = true;
-        for run in runs {
-            let ann = chart
+        let col = color(i, series.len());
+        entries.push((label.as_ref().to_string(), col, false));
+        for run in finite_runs(values.as_ref(), xs) {
+            chart
                 .draw_series(LineSeries::new(run.iter().copied(), col.stroke_width(2)))
                 .map_err(|e| plot_err(path, e))?;
-            if first {
-                ann.label(label.as_ref()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
-                });
-                first = false;
-            }
             if markers {
                 chart
                     .draw_series(run.iter().map(|p| Circle::new(*p, 3, col.filled())))
@@ -450,13 +469,7 @@ fn draw_lines<S: AsRef<str>, V: AsRef<[f64]>>(
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
+    draw_legend(&legend, path, &entries)?;
     root.present().map_err(|e| plot_err(path, e))
 }
 

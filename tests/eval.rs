@@ -671,11 +671,118 @@ mod plots {
         Scratch(d)
     }
 
-    fn assert_svg(p: &std::path::Path) {
+    /// The drawn elements of an SVG written by plotters.
+    struct Svg {
+        /// (stroke colour, points) of every polyline.
+        polylines: Vec<(String, Vec<(f64, f64)>)>,
+        /// (x, y, content) of every text.
+        texts: Vec<(f64, f64, String)>,
+        /// (fill colour, x, y) of every circle.
+        circles: Vec<(String, f64, f64)>,
+        /// Width of the document.
+        width: f64,
+    }
+
+    fn attr(tag: &str, name: &str) -> Option<String> {
+        let key = format!(" {name}=\"");
+        let i = tag.find(&key)? + key.len();
+        Some(tag[i..].split('"').next()?.to_string())
+    }
+
+    fn num(tag: &str, name: &str) -> f64 {
+        attr(tag, name).unwrap().parse().unwrap()
+    }
+
+    fn elements<'a>(s: &'a str, open: &str) -> Vec<&'a str> {
+        s.match_indices(open).map(|(i, _)| &s[i..i + s[i..].find('>').unwrap()]).collect()
+    }
+
+    /// Read an SVG, check it is one, parse what was drawn, remove the file.
+    fn read_svg(p: &std::path::Path) -> Svg {
         let s = std::fs::read_to_string(p).unwrap();
-        assert!(s.len() > 200, "{} is too small", p.display());
-        assert!(s.contains("<svg"), "{} is not SVG", p.display());
         std::fs::remove_file(p).unwrap();
+        assert!(s.starts_with("<svg"), "{} is not SVG", p.display());
+        let polylines = elements(&s, "<polyline")
+            .into_iter()
+            .map(|t| {
+                let pts = attr(t, "points").unwrap();
+                let pts = pts
+                    .split_whitespace()
+                    .map(|xy| {
+                        let (x, y) = xy.split_once(',').unwrap();
+                        (x.parse().unwrap(), y.parse().unwrap())
+                    })
+                    .collect();
+                (attr(t, "stroke").unwrap(), pts)
+            })
+            .collect();
+        let texts = s
+            .match_indices("<text")
+            .map(|(i, _)| {
+                let tag = &s[i..i + s[i..].find('>').unwrap()];
+                let body = &s[i + tag.len() + 1..];
+                let content = body[..body.find("</text>").unwrap()].trim().to_string();
+                (num(tag, "x"), num(tag, "y"), content)
+            })
+            .collect();
+        let circles = elements(&s, "<circle")
+            .into_iter()
+            .map(|t| (attr(t, "fill").unwrap(), num(t, "cx"), num(t, "cy")))
+            .collect();
+        let width = num(elements(&s, "<svg")[0], "width");
+        Svg { polylines, texts, circles, width }
+    }
+
+    impl Svg {
+        /// The data lines: polylines in a colour (axes and ticks are black).
+        fn series(&self) -> Vec<&(String, Vec<(f64, f64)>)> {
+            self.polylines.iter().filter(|(c, _)| c != "#000000").collect()
+        }
+        /// The plot area: the box spanned by the black axis lines.
+        fn plot_box(&self) -> (f64, f64, f64, f64) {
+            let axes: Vec<(f64, f64)> = self
+                .polylines
+                .iter()
+                .filter(|(c, p)| c == "#000000" && p.len() == 2)
+                .flat_map(|(_, p)| p.iter().copied())
+                .collect();
+            let f = |g: fn(&(f64, f64)) -> f64, min: bool| {
+                axes.iter().map(g).fold(if min { f64::INFINITY } else { 0.0 }, |a, b| {
+                    if min {
+                        a.min(b)
+                    } else {
+                        a.max(b)
+                    }
+                })
+            };
+            (f(|p| p.0, true), f(|p| p.0, false), f(|p| p.1, true), f(|p| p.1, false))
+        }
+        fn text_x(&self, content: &str) -> f64 {
+            self.texts
+                .iter()
+                .find(|t| t.2 == content)
+                .unwrap_or_else(|| panic!("no text {content}"))
+                .0
+        }
+    }
+
+    /// A line chart: one coloured polyline per series (colours all different), every
+    /// data point inside the axes' box, every legend label right of that box.
+    fn assert_line_chart(svg: &Svg, labels: &[&str]) {
+        let series = svg.series();
+        assert_eq!(series.len(), labels.len(), "one polyline per series");
+        let colours: std::collections::BTreeSet<&String> = series.iter().map(|s| &s.0).collect();
+        assert_eq!(colours.len(), labels.len(), "every series has its own colour");
+        let (x0, x1, y0, y1) = svg.plot_box();
+        for (_, pts) in &series {
+            for &(x, y) in pts {
+                assert!(x >= x0 && x <= x1 && y >= y0 && y <= y1, "({x}, {y}) outside the plot");
+            }
+        }
+        for l in labels {
+            let x = svg.text_x(l);
+            assert!(x > x1 && x < svg.width, "legend label {l} at x = {x} is over the plot");
+        }
     }
 
     #[test]
@@ -689,7 +796,20 @@ mod plots {
         let missing = mask_from(n, &[20..30]);
         let p1 = d.join("latent.svg");
         latent_trajectory(&p1, lat.view(), &missing, "IDRPPO", LatentProjection::First2).unwrap();
-        assert_svg(&p1);
+        let svg = read_svg(&p1);
+        // One grey trajectory line through all points, a dot per frame plus two legend dots.
+        let grey: Vec<_> = svg.polylines.iter().filter(|(c, _)| c == "#969696").collect();
+        assert_eq!(grey.len(), 1);
+        assert_eq!(grey[0].1.len(), n);
+        assert_eq!(svg.circles.len(), n + 2);
+        let red = svg.circles.iter().filter(|c| c.0 == "#D62728").count();
+        assert_eq!(red, 10 + 1, "ten missing frames and the legend's dot");
+        let (_, x1, _, _) = svg.plot_box();
+        assert!(
+            svg.text_x("observed") > x1 && svg.text_x("missing") > x1,
+            "legend beside the plot"
+        );
+        assert!(svg.texts.iter().any(|t| t.2 == "IDRPPO"));
         let p2 = d.join("latent_side.svg");
         let lat2 = &lat * 0.5;
         latent_trajectories_side_by_side(
@@ -698,7 +818,9 @@ mod plots {
             LatentProjection::Oblique,
         )
         .unwrap();
-        assert_svg(&p2);
+        let svg = read_svg(&p2);
+        assert_eq!(svg.polylines.iter().filter(|(c, _)| c == "#969696").count(), 2);
+        assert!(svg.texts.iter().any(|t| t.2 == "IDRNPPO"));
         assert!(matches!(
             latent_trajectory(&p1, lat.view(), &missing[..5], "x", LatentProjection::First2),
             Err(Error::Shape { .. })
@@ -725,7 +847,16 @@ mod plots {
             StickView::default(),
         )
         .unwrap();
-        assert_svg(&p);
+        let svg = read_svg(&p);
+        // 4 frames per row, 4 bones per frame, each row in its own colour.
+        let bones_drawn = svg.series();
+        assert_eq!(bones_drawn.len(), 2 * 4 * bones.len());
+        let colours: std::collections::BTreeSet<&String> =
+            bones_drawn.iter().map(|b| &b.0).collect();
+        assert_eq!(colours.len(), 2);
+        assert!(
+            svg.texts.iter().any(|t| t.2 == "generated") && svg.texts.iter().any(|t| t.2 == "true")
+        );
         let bad_view = StickView { horizontal: 1, vertical: 1, center_joint: None };
         assert!(stick_figure_strip(&p, &[("t", truth.view())], &bones, bad_view).is_err());
         assert!(stick_figure_strip(&p, &[("t", truth.view())], &[(0, 9)], StickView::default())
@@ -741,7 +872,14 @@ mod plots {
         let p = d.join("curves.svg");
         error_curves(&p, &[("IDRPPO", a), ("spline", b)], "per-frame error", "frame", "error (mm)")
             .unwrap();
-        assert_svg(&p);
+        let svg = read_svg(&p);
+        // The NaN splits IDRPPO's line in two: three polylines, two colours.
+        assert_eq!(svg.series().len(), 3);
+        let colours: std::collections::BTreeSet<&String> =
+            svg.series().iter().map(|s| &s.0).collect();
+        assert_eq!(colours.len(), 2);
+        let (_, x1, _, _) = svg.plot_box();
+        assert!(svg.text_x("IDRPPO") > x1 && svg.text_x("spline") > x1);
         let p2 = d.join("vs_length.svg");
         let lengths = [5, 15, 30, 60];
         error_vs_length(
@@ -750,12 +888,22 @@ mod plots {
             &[
                 ("linear", vec![15.0, 68.0, 134.0, 200.0]),
                 ("spline", vec![11.0, 39.0, 106.0, 190.0]),
+                ("IDRPPO", vec![20.0, 63.0, 116.0, 104.0]),
             ],
             "gap filling",
             "mean error (mm)",
         )
         .unwrap();
-        assert_svg(&p2);
+        let svg = read_svg(&p2);
+        assert_line_chart(&svg, &["linear", "spline", "IDRPPO"]);
+        assert!(svg.series().iter().all(|s| s.1.len() == lengths.len()));
+        // Eleven methods (the old figure's count) still get eleven colours.
+        let many: Vec<(String, Vec<f64>)> =
+            (0..11).map(|k| (format!("m{k}"), vec![k as f64, 1.0 + k as f64, 2.0, 3.0])).collect();
+        error_vs_length(&p2, &lengths, &many, "", "mm").unwrap();
+        let labels: Vec<String> = (0..11).map(|k| format!("m{k}")).collect();
+        let labels: Vec<&str> = labels.iter().map(|s| s.as_str()).collect();
+        assert_line_chart(&read_svg(&p2), &labels);
         assert!(matches!(
             error_vs_length(&p2, &lengths, &[("x", vec![1.0])], "", "mm"),
             Err(Error::Shape { .. })

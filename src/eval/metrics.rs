@@ -131,6 +131,12 @@ fn dist3(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
 pub fn root_relative(joints: ArrayView3<'_, f64>, root: usize) -> Result<Array3<f64>> {
     check_joints("joints", &joints)?;
     check_joint_index("root", root, joints.dim().1)?;
+    Ok(subtract_root(joints, root))
+}
+
+/// Every joint minus joint `root` of the same frame, unchecked (`root` must be in
+/// range): the arithmetic behind [`root_relative`] and `motion::fk::root_relative`.
+pub(crate) fn subtract_root(joints: ArrayView3<'_, f64>, root: usize) -> Array3<f64> {
     let mut out = joints.to_owned();
     for mut frame in out.axis_iter_mut(Axis(0)) {
         let r = frame.row(root).to_owned();
@@ -138,7 +144,7 @@ pub fn root_relative(joints: ArrayView3<'_, f64>, root: usize) -> Result<Array3<
             j -= &r;
         }
     }
-    Ok(out)
+    out
 }
 
 /// Per-frame joint-position error (HumanEva style): for each frame, the mean over
@@ -577,11 +583,15 @@ pub struct FootContact {
     /// given foot joint over the sequence, so all foot joints should be of the same
     /// kind (e.g. both ankles, or both toes).
     pub floor: Option<f64>,
+    /// With `floor: None`, estimate one floor per foot joint (its own lowest height
+    /// over the sequence) instead of one for all: robust to feet of different
+    /// heights (a skeleton's left and right toes). Default `false`.
+    pub floor_per_foot: bool,
 }
 
 impl Default for FootContact {
     fn default() -> Self {
-        Self { vertical_axis: 1, height_threshold: 30.0, floor: None }
+        Self { vertical_axis: 1, height_threshold: 30.0, floor: None, floor_per_foot: false }
     }
 }
 
@@ -625,16 +635,16 @@ fn contacts(
         return Err(Error::TooFewFrames { what: "foot contact", needed: 1, got: 0 });
     }
     let v = cfg.vertical_axis;
-    let floor = match cfg.floor {
-        Some(f) => f,
-        None => feet
-            .iter()
-            .flat_map(|&f| (0..n).map(move |t| (t, f)))
-            .map(|(t, f)| joints[[t, f, v]])
-            .fold(f64::INFINITY, f64::min),
+    let lowest = |f: usize| (0..n).map(|t| joints[[t, f, v]]).fold(f64::INFINITY, f64::min);
+    let floors: Vec<f64> = match cfg.floor {
+        Some(f) => vec![f; feet.len()],
+        None if cfg.floor_per_foot => feet.iter().map(|&f| lowest(f)).collect(),
+        None => vec![feet.iter().map(|&f| lowest(f)).fold(f64::INFINITY, f64::min); feet.len()],
     };
-    let limit = floor + cfg.height_threshold;
-    let flags = Array2::from_shape_fn((n, feet.len()), |(t, i)| joints[[t, feet[i], v]] <= limit);
+    let floor = floors.iter().copied().fold(f64::INFINITY, f64::min);
+    let flags = Array2::from_shape_fn((n, feet.len()), |(t, i)| {
+        joints[[t, feet[i], v]] <= floors[i] + cfg.height_threshold
+    });
     Ok((flags, floor))
 }
 
@@ -703,18 +713,32 @@ pub fn foot_skating(
     })
 }
 
-/// Flight-phase share: the share of frames in which every given foot is above
-/// `floor + height_threshold` (no foot in contact). With the default
+/// Flight frames: `true` where every given foot is above its floor plus
+/// `height_threshold` (no foot in contact; see [`FootContact`]). The one definition of
+/// flight in the crate: with the default [`FootContact`] it is the transfer protocol's
+/// "both feet above 30 mm" rule; [`crate::motion::generate::flight_frames`] calls it with
+/// the floor at the ground (y = 0).
+///
+/// # Errors
+/// As [`foot_contacts`].
+pub fn flight_frames(
+    joints: ArrayView3<'_, f64>,
+    feet: &[usize],
+    cfg: &FootContact,
+) -> Result<Vec<bool>> {
+    let (c, _) = contacts(&joints, feet, cfg)?;
+    Ok(c.outer_iter().map(|row| row.iter().all(|&x| !x)).collect())
+}
+
+/// Flight-phase share: the share of [`flight_frames`]. With the default
 /// [`FootContact`] this is the "both feet above 30 mm" rule: about 0.29 of a real
 /// jog cycle, 0 for walks.
 ///
 /// # Errors
 /// As [`foot_contacts`].
 pub fn flight_share(joints: ArrayView3<'_, f64>, feet: &[usize], cfg: &FootContact) -> Result<f64> {
-    let (c, _) = contacts(&joints, feet, cfg)?;
-    let n = c.nrows();
-    let flying = c.outer_iter().filter(|row| row.iter().all(|&x| !x)).count();
-    Ok(flying as f64 / n as f64)
+    let f = flight_frames(joints, feet, cfg)?;
+    Ok(f.iter().filter(|&&x| x).count() as f64 / f.len() as f64)
 }
 
 /// Cadence estimated from foot contacts.

@@ -8,6 +8,9 @@
 //!   and pose-transfer baselines behind the [`PoseMap`] trait (nearest frame,
 //!   PCA ridge, kernel ridge).
 //!
+//! - [`protocol`]: the gap-filling and transfer protocols (seeded gaps, scoring,
+//!   cross-validation) and the CMU subjects; [`table`]: markdown tables.
+//!
 //! Joint positions are `frames x joints x 3` arrays in millimetres; channel
 //! matrices are `frames x channels` (angles in degrees, already unwrapped).
 
@@ -15,6 +18,8 @@ pub mod baselines;
 mod dense;
 pub mod experiment;
 pub mod metrics;
+pub mod protocol;
+pub mod table;
 
 pub use baselines::{
     CatmullRom, GapFiller, KernelRidge, LinearInterpolation, MeanPose, NaturalCubicSpline,

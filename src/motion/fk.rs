@@ -128,22 +128,13 @@ pub fn joint_positions_mm(motion: &Motion) -> Result<Array3<f64>> {
     Ok(p)
 }
 
-/// Positions relative to joint 0 (the root) of each frame.
+/// Positions relative to joint 0 (the root) of each frame (the unchecked form of
+/// [`crate::eval::root_relative`], which is the one definition).
 pub fn root_relative(positions: &Array3<f64>) -> Array3<f64> {
-    let mut out = positions.clone();
-    let nj = positions.shape()[1];
-    if nj == 0 {
-        return out;
+    if positions.shape()[1] == 0 {
+        return positions.clone();
     }
-    for mut frame in out.outer_iter_mut() {
-        let root = [frame[[0, 0]], frame[[0, 1]], frame[[0, 2]]];
-        for j in 0..nj {
-            for (d, r) in root.iter().enumerate() {
-                frame[[j, d]] -= r;
-            }
-        }
-    }
-    out
+    crate::eval::metrics::subtract_root(positions.view(), 0)
 }
 
 /// Precomputed per-joint data for forward kinematics of one skeleton.

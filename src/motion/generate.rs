@@ -436,10 +436,23 @@ pub fn foot_heights_mm(motion: &Motion) -> Result<Array2<f64>> {
     }))
 }
 
-/// Frames where both feet are more than `threshold_mm` above the ground.
+/// Frames where both feet (every point of each: ankle, ball and toe tip) are more than
+/// `threshold_mm` above the ground y = 0: [`crate::eval::flight_frames`] with the floor at 0.
 pub fn flight_frames(motion: &Motion, threshold_mm: f64) -> Result<Vec<bool>> {
-    let h = foot_heights_mm(motion)?;
-    Ok(h.rows().into_iter().map(|r| r[0] > threshold_mm && r[1] > threshold_mm).collect())
+    let skel = motion
+        .skeleton()
+        .ok_or(Error::NotAvailable("flight frames need a motion with a skeleton"))?;
+    let feet = ["ltibia", "lfoot", "ltoes", "rtibia", "rfoot", "rtoes"]
+        .iter()
+        .map(|n| skel.joint_index(n).ok_or(Error::NotAvailable("skeleton lacks CMU foot bones")))
+        .collect::<Result<Vec<usize>>>()?;
+    let p = super::fk::joint_positions_mm(motion)?;
+    let cfg = crate::eval::FootContact {
+        height_threshold: threshold_mm,
+        floor: Some(0.0),
+        ..crate::eval::FootContact::default()
+    };
+    crate::eval::flight_frames(p.view(), &feet, &cfg)
 }
 
 /// A truncated Fourier series through equally spaced samples of one period, as a function

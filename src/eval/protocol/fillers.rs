@@ -1,0 +1,189 @@
+//! The methods compared by the gap-filling protocol, each filling a whole [`Motion`]
+//! (every channel, the root's horizontal path included) from its observed frames.
+
+use std::ops::Range;
+
+use ndarray::s;
+
+use crate::error::{Error, Result};
+use crate::eval::baselines::{GapFiller, LinearInterpolation, NaturalCubicSpline};
+use crate::eval::experiment::ModelChannels;
+use crate::idrppo::Idrppo;
+use crate::motion::Motion;
+
+/// Fills whole-frame gaps of a motion from its observed frames. The protocol hands a
+/// filler a motion whose gap frames hold no truth (see [`hide_gaps`]); the filler
+/// returns the completed motion of the same shape.
+pub trait MotionFiller {
+    /// The completed motion.
+    ///
+    /// # Errors
+    /// Whatever the method returns for an unusable motion or gap.
+    fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion>;
+}
+
+impl<F: Fn(&Motion, &[Range<usize>]) -> Result<Motion>> MotionFiller for F {
+    fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
+        self(motion, gaps)
+    }
+}
+
+/// A gap-filling method of the protocol (typed, no labels matched by prefix).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum GapMethod {
+    /// Linear interpolation of every channel (root included) between the gap's ends.
+    Linear,
+    /// Natural cubic spline of every channel (root included) through the observed frames.
+    Spline,
+    /// The paper's ablation IDRNPPO: IDRPPO without the projection step.
+    Idrnppo,
+    /// The paper's IDRPPO as published (`Idrppo::builder()`).
+    Idrppo,
+    /// The improved preset (`Idrppo::improved()`).
+    Improved,
+}
+
+impl GapMethod {
+    /// Every method, in table order.
+    pub const ALL: [GapMethod; 5] =
+        [Self::Linear, Self::Spline, Self::Idrnppo, Self::Idrppo, Self::Improved];
+
+    /// Short name for command lines and file names.
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Linear => "linear",
+            Self::Spline => "spline",
+            Self::Idrnppo => "idrnppo",
+            Self::Idrppo => "idrppo",
+            Self::Improved => "improved",
+        }
+    }
+
+    /// The method whose [`key`](Self::key) is `key` (exact match).
+    pub fn from_key(key: &str) -> Option<GapMethod> {
+        Self::ALL.into_iter().find(|m| m.key() == key)
+    }
+
+    /// Label for tables and legends.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Linear => "linear",
+            Self::Spline => "natural spline",
+            Self::Idrnppo => "IDRNPPO (ablation, no projection)",
+            Self::Idrppo => "IDRPPO (paper)",
+            Self::Improved => "Idrppo::improved()",
+        }
+    }
+
+    /// The filler of this method.
+    ///
+    /// # Errors
+    /// As the IDRPPO builders.
+    pub fn filler(self) -> Result<Box<dyn MotionFiller>> {
+        Ok(match self {
+            Self::Linear => Box::new(Interpolation(&LinearInterpolation)),
+            Self::Spline => Box::new(Interpolation(&NaturalCubicSpline)),
+            Self::Idrnppo | Self::Idrppo | Self::Improved => {
+                Box::new(ModelFiller { config: idrppo_config(self)? })
+            }
+        })
+    }
+}
+
+/// The one place the protocol configures IDRPPO.
+fn idrppo_config(method: GapMethod) -> Result<Idrppo> {
+    match method {
+        GapMethod::Idrppo => Idrppo::builder().build(),
+        GapMethod::Idrnppo => Idrppo::builder().projection(false).build(),
+        _ => Idrppo::improved().build(),
+    }
+}
+
+/// The frame mask of `gaps` (`true` = missing).
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for an empty gap or one outside `0..n_frames`.
+pub fn gap_mask(n_frames: usize, gaps: &[Range<usize>]) -> Result<Vec<bool>> {
+    let mut mask = vec![false; n_frames];
+    for g in gaps {
+        if g.is_empty() || g.end > n_frames {
+            return Err(Error::InvalidParameter {
+                name: "gaps",
+                value: format!("{g:?}"),
+                reason: "each gap must be non-empty and inside the motion's frames",
+            });
+        }
+        mask[g.clone()].iter_mut().for_each(|m| *m = true);
+    }
+    Ok(mask)
+}
+
+/// The motion with every gap frame replaced by the last observed frame before its gap
+/// (or the first after it for a gap at the start): nothing of the truth inside a gap
+/// reaches a filler.
+///
+/// # Errors
+/// As [`gap_mask`]; [`Error::InvalidMask`] when no frame is observed.
+pub fn hide_gaps(motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
+    let mask = gap_mask(motion.n_frames(), gaps)?;
+    let first_observed = mask
+        .iter()
+        .position(|&m| !m)
+        .ok_or_else(|| Error::InvalidMask("every frame is missing".into()))?;
+    let mut data = motion.data().to_owned();
+    let mut last = first_observed;
+    for (t, &missing) in mask.iter().enumerate() {
+        if missing {
+            let row = data.row(last).to_owned();
+            data.row_mut(t).assign(&row);
+        } else {
+            last = t;
+        }
+    }
+    motion.with_data(data)
+}
+
+/// An interpolation baseline applied to every channel of the motion.
+struct Interpolation(&'static dyn GapFiller);
+
+impl MotionFiller for Interpolation {
+    fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
+        let mask = gap_mask(motion.n_frames(), gaps)?;
+        let mut y = motion.data().to_owned();
+        for (t, _) in mask.iter().enumerate().filter(|(_, &m)| m) {
+            y.row_mut(t).fill(f64::NAN);
+        }
+        motion.with_data(self.0.fill(y.view(), &mask)?)
+    }
+}
+
+/// IDRPPO on the moving channels without the root's horizontal translation; that
+/// translation and the channels constant over the observed frames are filled by the
+/// natural spline through the observed frames (the root path of the interpolation,
+/// `RootPath::Interpolate` in the Motion-level API). Observed frames stay as they are.
+struct ModelFiller {
+    config: Idrppo,
+}
+
+impl MotionFiller for ModelFiller {
+    fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
+        let mask = gap_mask(motion.n_frames(), gaps)?;
+        let observed: Vec<usize> = (0..mask.len()).filter(|&t| !mask[t]).collect();
+        let channels = ModelChannels::of(motion, Some(&observed), 1e-9, true);
+        let base = Interpolation(&NaturalCubicSpline).fill(motion, gaps)?;
+        let mut y = channels.select(motion);
+        for g in gaps {
+            y.slice_mut(s![g.clone(), ..]).fill(f64::NAN);
+        }
+        let data = crate::gidrm::TrainingSet::new(y).with_missing(mask.clone());
+        let model = self.config.fit(&data, None)?;
+        let predicted = model.predict();
+        let mut out = base.data().to_owned();
+        for (k, &c) in channels.kept().iter().enumerate() {
+            for g in gaps {
+                out.slice_mut(s![g.clone(), c]).assign(&predicted.slice(s![g.clone(), k]));
+            }
+        }
+        base.with_data(out)
+    }
+}

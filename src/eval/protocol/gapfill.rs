@@ -1,0 +1,371 @@
+//! The gap-filling protocol: every method on the same seeded gaps, one gap at a time,
+//! scored by forward kinematics against the truth with each method's own root path.
+
+use std::time::Instant;
+
+use ndarray::Array3;
+
+use crate::error::{Error, Result};
+use crate::eval::metrics::ErrorSummary;
+use crate::eval::metrics::{per_frame_joint_error, per_frame_joint_error_root_relative, summarize};
+use crate::eval::protocol::fillers::{hide_gaps, GapMethod, MotionFiller};
+use crate::eval::protocol::gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
+use crate::eval::table::Table;
+use crate::motion::fk::joint_positions_mm;
+use crate::motion::Motion;
+
+/// One recorded motion of a subject.
+#[derive(Debug, Clone)]
+pub struct Take {
+    /// Name (e.g. `35_02`).
+    pub name: String,
+    /// The motion (with its skeleton, for forward kinematics).
+    pub motion: Motion,
+}
+
+/// Options of the gap-filling protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GapfillOptions {
+    /// Gap lengths in frames.
+    pub lengths: Vec<usize>,
+    /// Gaps per length.
+    pub gaps_per_length: usize,
+    /// Seed of the gap positions.
+    pub seed: u64,
+    /// Observed frames kept on each side of a gap.
+    pub margin: usize,
+    /// The methods, in table order.
+    pub methods: Vec<GapMethod>,
+}
+
+impl Default for GapfillOptions {
+    /// Lengths 5/10/15/30/45/60, 20 gaps each, seed 2021, margin 4, every method.
+    fn default() -> Self {
+        Self {
+            lengths: vec![5, 10, 15, 30, 45, 60],
+            gaps_per_length: 20,
+            seed: 2021,
+            margin: 4,
+            methods: GapMethod::ALL.to_vec(),
+        }
+    }
+}
+
+/// The score of one method on one gap.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GapScore {
+    /// The gap.
+    pub gap: PlacedGap,
+    /// Index of the method (into [`GapfillReport::methods`]).
+    pub method: usize,
+    /// Mean absolute joint-position error over the gap's frames (mm, world
+    /// coordinates, the method's own root path).
+    pub absolute_mm: f64,
+    /// Mean root-relative joint-position error over the gap's frames (mm, MPJPE).
+    pub root_relative_mm: f64,
+    /// Per-frame absolute error over the gap's frames (mm).
+    pub per_frame_mm: Vec<f64>,
+    /// Wall time of the fill (s).
+    pub seconds: f64,
+}
+
+/// A method that returned an error on a gap: reported, left out of the tables.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GapFailure {
+    /// The gap.
+    pub gap: PlacedGap,
+    /// Index of the method.
+    pub method: usize,
+    /// The error message.
+    pub message: String,
+}
+
+/// Everything the protocol measured.
+#[derive(Debug, Clone, Default)]
+pub struct GapfillReport {
+    /// Method labels, by method index.
+    pub methods: Vec<String>,
+    /// Gap lengths, in the order asked for.
+    pub lengths: Vec<usize>,
+    /// One score per (gap, method) that succeeded.
+    pub scores: Vec<GapScore>,
+    /// Gaps that did not fit their take.
+    pub skipped: Vec<SkippedGap>,
+    /// Fills that failed.
+    pub failures: Vec<GapFailure>,
+}
+
+/// Summary of one method at one gap length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LengthSummary {
+    /// Gap length.
+    pub length: usize,
+    /// Method index.
+    pub method: usize,
+    /// Absolute error per gap (mean over each gap's frames), summarised over gaps.
+    pub absolute: ErrorSummary,
+    /// Root-relative error per gap, summarised over gaps.
+    pub root_relative: ErrorSummary,
+    /// Largest per-frame absolute error of any gap.
+    pub max_frame_mm: f64,
+    /// Mean fill time per gap (s).
+    pub mean_seconds: f64,
+}
+
+/// Score a filled motion on one gap: (per-frame absolute error, mean root-relative
+/// error) over the gap's frames, against the truth's joint positions (mm).
+///
+/// # Errors
+/// [`Error::Shape`] when the filled motion's shape differs from the truth's; as
+/// forward kinematics and the metrics.
+pub fn score_gap(
+    filled: &Motion,
+    truth_joints: &Array3<f64>,
+    gap: &PlacedGap,
+) -> Result<(Vec<f64>, f64)> {
+    let pred = joint_positions_mm(filled)?;
+    if pred.dim() != truth_joints.dim() {
+        return Err(Error::Shape {
+            what: "filled motion (joint positions)",
+            expected: format!("{:?}", truth_joints.dim()),
+            got: format!("{:?}", pred.dim()),
+        });
+    }
+    let r = gap.frames.clone();
+    let p = pred.slice(ndarray::s![r.clone(), .., ..]);
+    let q = truth_joints.slice(ndarray::s![r, .., ..]);
+    let abs = per_frame_joint_error(p, q)?.to_vec();
+    let rr = per_frame_joint_error_root_relative(p, q, 0)?;
+    Ok((abs, rr.mean().unwrap_or(f64::NAN)))
+}
+
+/// Run the protocol with the methods of `options` (see [`run_gapfill_with`]).
+///
+/// # Errors
+/// As [`place_gaps`], [`GapMethod::filler`] and [`run_gapfill_with`].
+pub fn run_gapfill(
+    takes: &[Take],
+    options: &GapfillOptions,
+    progress: &mut dyn FnMut(&GapScore),
+) -> Result<GapfillReport> {
+    let plan = plan_for(takes, options)?;
+    let fillers: Vec<Box<dyn MotionFiller>> =
+        options.methods.iter().map(|m| m.filler()).collect::<Result<_>>()?;
+    let named: Vec<(&str, &dyn MotionFiller)> =
+        options.methods.iter().zip(&fillers).map(|(m, f)| (m.label(), f.as_ref())).collect();
+    run_gapfill_with(takes, &options.lengths, &plan, &named, progress)
+}
+
+/// The gaps of the protocol on `takes`.
+///
+/// # Errors
+/// As [`place_gaps`].
+pub fn plan_for(takes: &[Take], options: &GapfillOptions) -> Result<GapPlan> {
+    let frames: Vec<usize> = takes.iter().map(|t| t.motion.n_frames()).collect();
+    place_gaps(&frames, &options.lengths, options.gaps_per_length, options.seed, options.margin)
+}
+
+/// Run any labelled fillers on the gaps of `plan`: each filler gets the take with
+/// the gap's frames hidden ([`hide_gaps`]) and the gap; the filled motion is scored
+/// against the truth. A fill that fails is recorded in
+/// [`GapfillReport::failures`]; `progress` sees every score.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] when a gap names a take that does not exist; as forward
+/// kinematics of the truth.
+pub fn run_gapfill_with(
+    takes: &[Take],
+    lengths: &[usize],
+    plan: &GapPlan,
+    fillers: &[(&str, &dyn MotionFiller)],
+    progress: &mut dyn FnMut(&GapScore),
+) -> Result<GapfillReport> {
+    let truths: Vec<Array3<f64>> =
+        takes.iter().map(|t| joint_positions_mm(&t.motion)).collect::<Result<_>>()?;
+    let mut report = GapfillReport {
+        methods: fillers.iter().map(|(l, _)| l.to_string()).collect(),
+        lengths: lengths.to_vec(),
+        skipped: plan.skipped.clone(),
+        ..GapfillReport::default()
+    };
+    for gap in &plan.gaps {
+        let take = takes.get(gap.take).ok_or(Error::InvalidParameter {
+            name: "plan",
+            value: gap.take.to_string(),
+            reason: "gap on a take that does not exist",
+        })?;
+        let ranges = [gap.frames.clone()];
+        let hidden = hide_gaps(&take.motion, &ranges)?;
+        for (method, (_, filler)) in fillers.iter().enumerate() {
+            let clock = Instant::now();
+            let outcome = filler.fill(&hidden, &ranges).and_then(|filled| {
+                let seconds = clock.elapsed().as_secs_f64();
+                score_gap(&filled, &truths[gap.take], gap).map(|s| (s, seconds))
+            });
+            match outcome {
+                Ok(((per_frame_mm, root_relative_mm), seconds)) => {
+                    let absolute_mm = mean(&per_frame_mm);
+                    let score = GapScore {
+                        gap: gap.clone(),
+                        method,
+                        absolute_mm,
+                        root_relative_mm,
+                        per_frame_mm,
+                        seconds,
+                    };
+                    progress(&score);
+                    report.scores.push(score);
+                }
+                Err(e) => report.failures.push(GapFailure {
+                    gap: gap.clone(),
+                    method,
+                    message: e.to_string(),
+                }),
+            }
+        }
+    }
+    Ok(report)
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+impl GapfillReport {
+    /// The scores of one method at one length, in gap order.
+    pub fn scores_of(&self, length: usize, method: usize) -> Vec<&GapScore> {
+        self.scores.iter().filter(|s| s.gap.length() == length && s.method == method).collect()
+    }
+
+    /// Summary of one method at one length; `None` when it has no score there.
+    pub fn summary(&self, length: usize, method: usize) -> Option<LengthSummary> {
+        let s = self.scores_of(length, method);
+        let abs: Vec<f64> = s.iter().map(|x| x.absolute_mm).collect();
+        let rr: Vec<f64> = s.iter().map(|x| x.root_relative_mm).collect();
+        Some(LengthSummary {
+            length,
+            method,
+            absolute: summarize(&abs).ok()?,
+            root_relative: summarize(&rr).ok()?,
+            max_frame_mm: s.iter().flat_map(|x| x.per_frame_mm.iter().copied()).fold(0.0, f64::max),
+            mean_seconds: mean(&s.iter().map(|x| x.seconds).collect::<Vec<_>>()),
+        })
+    }
+
+    /// Per-gap wins of method `a` over method `b` at a length: (gaps where `a`'s
+    /// absolute error is lower, gaps both scored).
+    pub fn wins(&self, length: usize, a: usize, b: usize) -> (usize, usize) {
+        let sa = self.scores_of(length, a);
+        let sb = self.scores_of(length, b);
+        let pairs: Vec<(f64, f64)> = sa
+            .iter()
+            .filter_map(|x| {
+                sb.iter().find(|y| y.gap == x.gap).map(|y| (x.absolute_mm, y.absolute_mm))
+            })
+            .collect();
+        (pairs.iter().filter(|(x, y)| x < y).count(), pairs.len())
+    }
+
+    /// Summary table: one row per method, one column per length, cells
+    /// "mean / median" of the absolute (`root_relative = false`) or root-relative error.
+    pub fn summary_table(&self, root_relative: bool) -> Table {
+        let mut header = vec!["method".to_string()];
+        header.extend(self.lengths.iter().map(|l| format!("L={l}")));
+        let mut t = Table::new(header);
+        for (m, label) in self.methods.iter().enumerate() {
+            let mut row = vec![label.clone()];
+            for &l in &self.lengths {
+                row.push(match self.summary(l, m) {
+                    Some(s) => {
+                        let e = if root_relative { s.root_relative } else { s.absolute };
+                        format!("{:.1} / {:.1}", e.mean, e.median)
+                    }
+                    None => "-".into(),
+                });
+            }
+            t.push(row);
+        }
+        t
+    }
+
+    /// Full table: per length and method, absolute and root-relative mean and
+    /// median, largest frame error, time per gap, number of gaps scored.
+    pub fn full_table(&self) -> Table {
+        let mut t = Table::new(
+            [
+                "L",
+                "method",
+                "abs mean",
+                "abs median",
+                "rel mean",
+                "rel median",
+                "max frame",
+                "s / gap",
+                "n",
+            ]
+            .map(String::from)
+            .to_vec(),
+        );
+        for &l in &self.lengths {
+            for (m, label) in self.methods.iter().enumerate() {
+                if let Some(s) = self.summary(l, m) {
+                    t.push(vec![
+                        l.to_string(),
+                        label.clone(),
+                        format!("{:.1}", s.absolute.mean),
+                        format!("{:.1}", s.absolute.median),
+                        format!("{:.1}", s.root_relative.mean),
+                        format!("{:.1}", s.root_relative.median),
+                        format!("{:.0}", s.max_frame_mm),
+                        format!("{:.3}", s.mean_seconds),
+                        s.absolute.n.to_string(),
+                    ]);
+                }
+            }
+        }
+        t
+    }
+
+    /// Mean (`median = false`) or median absolute error per length of each method,
+    /// NaN where a method has no score: the series of the error-vs-length figure.
+    pub fn series(&self, median: bool) -> Vec<(String, Vec<f64>)> {
+        let pick = |s: LengthSummary| if median { s.absolute.median } else { s.absolute.mean };
+        self.methods
+            .iter()
+            .enumerate()
+            .map(|(m, label)| {
+                let v = self.lengths.iter().map(|&l| self.summary(l, m).map_or(f64::NAN, pick));
+                (label.clone(), v.collect())
+            })
+            .collect()
+    }
+
+    /// Lines describing the skipped gaps and failed fills (empty when none).
+    pub fn notes(&self, takes: &[Take]) -> Vec<String> {
+        let name = |i: usize| takes.get(i).map_or("?", |t| t.name.as_str()).to_string();
+        let mut out: Vec<String> = self
+            .skipped
+            .iter()
+            .map(|s| {
+                format!(
+                    "skipped: gap {} of length {} on {} ({} frames; needs {})",
+                    s.index,
+                    s.length,
+                    name(s.take),
+                    s.take_frames,
+                    s.needed_frames
+                )
+            })
+            .collect();
+        out.extend(self.failures.iter().map(|f| {
+            format!(
+                "failed: {} on {} frames {:?}: {}",
+                self.methods.get(f.method).map_or("?", |s| s.as_str()),
+                name(f.gap.take),
+                f.gap.frames,
+                f.message
+            )
+        }));
+        out
+    }
+}

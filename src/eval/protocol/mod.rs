@@ -1,0 +1,30 @@
+//! The evaluation protocols of `docs/results.md` as library code.
+//!
+//! - [`gaps`]: seeded whole-frame gaps per length; a gap that does not fit its take
+//!   is skipped and reported.
+//! - [`fillers`]: the methods compared ([`GapMethod`]) as Motion-level fillers
+//!   ([`MotionFiller`]): every channel, the root's horizontal path included, filled
+//!   from the observed frames; [`hide_gaps`] keeps the truth away from them.
+//! - [`gapfill`]: the gap-filling protocol and its report (absolute error with each
+//!   method's own root path beside the root-relative error; mean, median, max, time).
+//! - [`transfer`]: walk -> run cross-validation over folds; a fold that cannot be
+//!   scored is reported and left out.
+//! - [`subjects`]: the CMU subjects of the shared data (35, 07, 16) at 30 fps.
+
+pub mod fillers;
+pub mod gapfill;
+pub mod gaps;
+pub mod subjects;
+pub mod transfer;
+
+pub use fillers::{gap_mask, hide_gaps, GapMethod, MotionFiller};
+pub use gapfill::{
+    plan_for, run_gapfill, run_gapfill_with, score_gap, GapFailure, GapScore, GapfillOptions,
+    GapfillReport, LengthSummary, Take,
+};
+pub use gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
+pub use subjects::Subject;
+pub use transfer::{
+    cross_validate, cut_take, CycleTake, PairScore, SkippedFold, TransferFold, TransferMethod,
+    TransferOptions, TransferReport,
+};

@@ -1,0 +1,461 @@
+//! The walk -> run transfer protocol: cross-validation over folds of (jog, walks)
+//! takes, training on (walk cycle, jog cycle) pairs of the other folds, testing on
+//! the fold's walk cycles against its jog cycles at the same phase (root-relative
+//! joint-position error, mm). A fold that cannot be scored is reported and left out.
+
+use std::time::Instant;
+
+use ndarray::{Array2, Array3, ArrayView2, Axis};
+
+use crate::error::{Error, Result};
+use crate::eval::baselines::{KernelRidge, NearestFrame, PcaRidge, PoseMap};
+use crate::eval::experiment::ModelChannels;
+use crate::eval::metrics::{flight_share, mean_joint_error_root_relative, summarize, FootContact};
+use crate::eval::table::Table;
+use crate::gidrm::TrainingSet;
+use crate::idrppo::Idrppo;
+use crate::motion::cycles::{
+    cut_cycles, find_contacts, trim_frozen_end, ContactParams, Cycle, Side,
+};
+use crate::motion::fk::joint_positions_mm;
+use crate::motion::prepare::Interp;
+use crate::motion::Motion;
+
+/// A take cut into gait cycles (at left-foot contacts, ankle-speed rule).
+#[derive(Debug, Clone)]
+pub struct CycleTake {
+    /// Name (e.g. `35_17`).
+    pub name: String,
+    /// The take without its frozen end.
+    pub motion: Motion,
+    /// Its cycles, each resampled to the same number of frames (may be empty).
+    pub cycles: Vec<Cycle>,
+}
+
+/// Cut `motion` into cycles of `frames_per_cycle` frames: frozen end trimmed,
+/// left-foot contacts found, cycles cut and resampled (cubic). A take too short for
+/// two contacts gets no cycle (not an error).
+///
+/// # Errors
+/// As [`find_contacts`] and [`cut_cycles`].
+pub fn cut_take(name: &str, motion: &Motion, frames_per_cycle: usize) -> Result<CycleTake> {
+    let keep = trim_frozen_end(motion.data(), 1e-9);
+    let motion = motion.frames(0, keep)?;
+    let contacts = find_contacts(&motion, Side::Left, &ContactParams::default())?;
+    let cycles = cut_cycles(&motion, &contacts, frames_per_cycle, Interp::Cubic)?;
+    Ok(CycleTake { name: name.to_string(), motion, cycles })
+}
+
+/// One fold: a jog take and the walk takes tested against it.
+#[derive(Debug, Clone)]
+pub struct TransferFold {
+    /// The jog (type II).
+    pub jog: CycleTake,
+    /// The walks (type I).
+    pub walks: Vec<CycleTake>,
+}
+
+/// A transfer method of the protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum TransferMethod {
+    /// The training jog cycle itself at the same phase (the floor: perfect phase).
+    Oracle,
+    /// The nearest training walk frame's paired jog frame.
+    NearestFrame,
+    /// Ridge regression in PCA space (8 components, lambda 1e-3).
+    PcaRidge,
+    /// Kernel ridge regression (median-heuristic width, lambda 1e-3).
+    KernelRidge,
+    /// The paper's IDRPPO transfer, f_2(g(y_I)) (`Idrppo::builder()`).
+    Idrppo,
+}
+
+impl TransferMethod {
+    /// Every method, in table order.
+    pub const ALL: [TransferMethod; 5] =
+        [Self::Oracle, Self::NearestFrame, Self::PcaRidge, Self::KernelRidge, Self::Idrppo];
+
+    /// Short name for command lines.
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Oracle => "oracle",
+            Self::NearestFrame => "nearest",
+            Self::PcaRidge => "pca",
+            Self::KernelRidge => "kernel",
+            Self::Idrppo => "idrppo",
+        }
+    }
+
+    /// The method whose [`key`](Self::key) is `key`.
+    pub fn from_key(key: &str) -> Option<TransferMethod> {
+        Self::ALL.into_iter().find(|m| m.key() == key)
+    }
+
+    /// Label for tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Oracle => "oracle phase",
+            Self::NearestFrame => "nearest frame",
+            Self::PcaRidge => "PCA ridge",
+            Self::KernelRidge => "kernel ridge",
+            Self::Idrppo => "IDRPPO (paper's g, f_2)",
+        }
+    }
+
+    /// Fit on one (walk cycle, jog cycle) pair; the map from walk poses to jog poses.
+    fn fit<'a>(self, walk: ArrayView2<'a, f64>, jog: ArrayView2<'a, f64>) -> Result<Map<'a>> {
+        Ok(match self {
+            Self::Oracle => {
+                let j = jog.to_owned();
+                Box::new(move |_| Ok(j.clone()))
+            }
+            Self::NearestFrame => {
+                let m = NearestFrame::fit(walk, jog)?;
+                Box::new(move |w| m.predict(w))
+            }
+            Self::PcaRidge => {
+                let m = PcaRidge::fit(walk, jog, 8, 1e-3)?;
+                Box::new(move |w| m.predict(w))
+            }
+            Self::KernelRidge => {
+                let m = KernelRidge::fit(walk, jog, 1e-3)?;
+                Box::new(move |w| m.predict(w))
+            }
+            Self::Idrppo => {
+                let model = Idrppo::builder()
+                    .build()?
+                    .fit(&TrainingSet::new(walk.to_owned()), Some(jog))?;
+                Box::new(move |w| model.transfer(w))
+            }
+        })
+    }
+}
+
+type Map<'a> = Box<dyn Fn(ArrayView2<'_, f64>) -> Result<Array2<f64>> + 'a>;
+
+/// Options of the transfer protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransferOptions {
+    /// The methods, in table order (the win counts need `NearestFrame` and `KernelRidge`).
+    pub methods: Vec<TransferMethod>,
+    /// Training pairs per fold: `None` every pair, `Some(k)` every `len / k`-th pair.
+    pub pairs_per_fold: Option<usize>,
+    /// Foot joints for the flight share of predicted cycles (each foot its own floor).
+    pub feet: Vec<String>,
+}
+
+impl Default for TransferOptions {
+    /// Every method, every pair, flight on `ltoes` and `rtoes`.
+    fn default() -> Self {
+        Self {
+            methods: TransferMethod::ALL.to_vec(),
+            pairs_per_fold: None,
+            feet: vec!["ltoes".into(), "rtoes".into()],
+        }
+    }
+}
+
+/// The score of one method trained on one pair and tested on one fold.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairScore {
+    /// Fold index.
+    pub fold: usize,
+    /// Pair index among the fold's training pairs.
+    pub pair: usize,
+    /// The method.
+    pub method: TransferMethod,
+    /// Mean root-relative error over (test walk cycle, true jog cycle) combinations (mm).
+    pub error_mm: f64,
+    /// Flight share of each predicted cycle.
+    pub flight: Vec<f64>,
+    /// Fit time (s).
+    pub seconds: f64,
+}
+
+/// A fold that could not be scored, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SkippedFold {
+    /// Fold index.
+    pub fold: usize,
+    /// The reason.
+    pub reason: String,
+}
+
+/// Everything the transfer protocol measured.
+#[derive(Debug, Clone, Default)]
+pub struct TransferReport {
+    /// Fold names (their jogs).
+    pub folds: Vec<String>,
+    /// The methods, in table order.
+    pub methods: Vec<TransferMethod>,
+    /// Scores of the scored folds.
+    pub scores: Vec<PairScore>,
+    /// Folds left out.
+    pub skipped: Vec<SkippedFold>,
+    /// Fits or predictions that failed (fold, pair, method, message), left out.
+    pub failures: Vec<(usize, usize, TransferMethod, String)>,
+    /// Flight share of every true test jog cycle.
+    pub truth_flight: Vec<f64>,
+}
+
+/// Why fold `fi` cannot be scored, if it cannot.
+fn unscorable(folds: &[TransferFold], fi: usize) -> Option<String> {
+    let f = &folds[fi];
+    if f.jog.cycles.is_empty() {
+        return Some(format!(
+            "jog {} yields no gait cycle ({} frames)",
+            f.jog.name,
+            f.jog.motion.n_frames()
+        ));
+    }
+    if f.walks.iter().all(|w| w.cycles.is_empty()) {
+        return Some("its walks yield no gait cycle".into());
+    }
+    None
+}
+
+/// The training pairs for fold `fi`: (walk cycle, jog cycle, jog take) of every other fold.
+fn training_pairs(folds: &[TransferFold], fi: usize) -> Vec<(&Cycle, &Cycle, &CycleTake)> {
+    let mut out = Vec::new();
+    for (_, f) in folds.iter().enumerate().filter(|(fj, _)| *fj != fi) {
+        for jc in &f.jog.cycles {
+            for w in &f.walks {
+                out.extend(w.cycles.iter().map(|wc| (wc, jc, &f.jog)));
+            }
+        }
+    }
+    out
+}
+
+fn subsample(n: usize, k: Option<usize>) -> Vec<usize> {
+    match k {
+        None => (0..n).collect(),
+        Some(k) => (0..n).step_by((n / k.max(1)).max(1)).take(k).collect(),
+    }
+}
+
+/// Run the cross-validation. Folds whose jog or walks yield no cycle, or with no
+/// training pair, are listed in [`TransferReport::skipped`] and never scored;
+/// `progress` sees every score.
+///
+/// # Errors
+/// As cycle conversion and forward kinematics; [`Error::InvalidParameter`] when a
+/// foot joint of the options is not in the skeleton.
+pub fn cross_validate(
+    folds: &[TransferFold],
+    options: &TransferOptions,
+    progress: &mut dyn FnMut(&PairScore),
+) -> Result<TransferReport> {
+    let mut report = TransferReport {
+        folds: folds.iter().map(|f| f.jog.name.clone()).collect(),
+        methods: options.methods.clone(),
+        ..TransferReport::default()
+    };
+    for fi in 0..folds.len() {
+        if let Some(reason) = unscorable(folds, fi) {
+            report.skipped.push(SkippedFold { fold: fi, reason });
+            continue;
+        }
+        let pairs = training_pairs(folds, fi);
+        if pairs.is_empty() {
+            let reason = "no other fold yields a (walk cycle, jog cycle) pair".to_string();
+            report.skipped.push(SkippedFold { fold: fi, reason });
+            continue;
+        }
+        score_fold(folds, fi, &pairs, options, &mut report, progress)?;
+    }
+    Ok(report)
+}
+
+fn score_fold(
+    folds: &[TransferFold],
+    fi: usize,
+    pairs: &[(&Cycle, &Cycle, &CycleTake)],
+    options: &TransferOptions,
+    report: &mut TransferReport,
+    progress: &mut dyn FnMut(&PairScore),
+) -> Result<()> {
+    let fold = &folds[fi];
+    let jog_take = pairs[0].2;
+    let train_walk = folds.iter().enumerate().find_map(|(fj, f)| {
+        (fj != fi).then(|| f.walks.iter().find(|w| !w.cycles.is_empty())).flatten()
+    });
+    let Some(train_walk) = train_walk else { return Ok(()) };
+    let walk_ch = ModelChannels::of(&train_walk.motion, None, 1e-6, true);
+    let jog_ch = ModelChannels::of(&jog_take.motion, None, 1e-6, true);
+    let feet = foot_indices(&fold.jog.motion, &options.feet)?;
+    let fc = FootContact { floor_per_foot: true, ..FootContact::default() };
+    let truths: Vec<Array3<f64>> = fold
+        .jog
+        .cycles
+        .iter()
+        .map(|c| joint_positions_mm(&c.to_motion(&fold.jog.motion)?))
+        .collect::<Result<_>>()?;
+    for t in &truths {
+        report.truth_flight.push(flight_share(t.view(), &feet, &fc)?);
+    }
+    let tests: Vec<Array2<f64>> = fold
+        .walks
+        .iter()
+        .flat_map(|w| w.cycles.iter().map(|c| c.data.select(Axis(1), walk_ch.kept())))
+        .collect();
+    for pi in subsample(pairs.len(), options.pairs_per_fold) {
+        let (wc, jc, jt) = pairs[pi];
+        let template = jc.to_motion(&jt.motion)?;
+        let w = wc.data.select(Axis(1), walk_ch.kept());
+        let j = jog_ch.select(&template);
+        for &method in &options.methods {
+            let clock = Instant::now();
+            let outcome = method.fit(w.view(), j.view()).and_then(|map| {
+                let seconds = clock.elapsed().as_secs_f64();
+                let mut errs = Vec::new();
+                let mut flight = Vec::new();
+                for x in &tests {
+                    let pred = jog_ch.restore(map(x.view())?.view(), &template)?;
+                    let pj = joint_positions_mm(&pred)?;
+                    flight.push(flight_share(pj.view(), &feet, &fc)?);
+                    for t in &truths {
+                        errs.push(mean_joint_error_root_relative(pj.view(), t.view(), 0, None)?);
+                    }
+                }
+                let error_mm = errs.iter().sum::<f64>() / errs.len().max(1) as f64;
+                Ok(PairScore { fold: fi, pair: pi, method, error_mm, flight, seconds })
+            });
+            match outcome {
+                Ok(score) => {
+                    progress(&score);
+                    report.scores.push(score);
+                }
+                Err(e) => report.failures.push((fi, pi, method, e.to_string())),
+            }
+        }
+    }
+    Ok(())
+}
+
+fn foot_indices(motion: &Motion, feet: &[String]) -> Result<Vec<usize>> {
+    let skel =
+        motion.skeleton().ok_or(Error::NotAvailable("transfer needs motions with a skeleton"))?;
+    feet.iter()
+        .map(|f| {
+            skel.joint_index(f).ok_or(Error::InvalidParameter {
+                name: "feet",
+                value: f.clone(),
+                reason: "no such joint in the skeleton",
+            })
+        })
+        .collect()
+}
+
+impl TransferReport {
+    fn errors(&self, method: TransferMethod, fold: Option<usize>) -> Vec<(usize, usize, f64)> {
+        self.scores
+            .iter()
+            .filter(|s| s.method == method && fold.is_none_or(|f| s.fold == f))
+            .map(|s| (s.fold, s.pair, s.error_mm))
+            .collect()
+    }
+
+    /// Mean error of a method over the pairs of one fold (`None`: not scored there).
+    pub fn fold_mean(&self, method: TransferMethod, fold: usize) -> Option<f64> {
+        let e = self.errors(method, Some(fold));
+        (!e.is_empty()).then(|| e.iter().map(|x| x.2).sum::<f64>() / e.len() as f64)
+    }
+
+    /// Pairs where `a` beats `b` (same fold and pair), and pairs both scored.
+    pub fn pair_wins(&self, a: TransferMethod, b: TransferMethod) -> (usize, usize) {
+        let eb = self.errors(b, None);
+        let both: Vec<(f64, f64)> = self
+            .errors(a, None)
+            .iter()
+            .filter_map(|x| eb.iter().find(|y| (y.0, y.1) == (x.0, x.1)).map(|y| (x.2, y.2)))
+            .collect();
+        (both.iter().filter(|(x, y)| x < y).count(), both.len())
+    }
+
+    /// Folds where `a`'s mean beats `b`'s, and folds both scored.
+    pub fn fold_wins(&self, a: TransferMethod, b: TransferMethod) -> (usize, usize) {
+        let both: Vec<(f64, f64)> = (0..self.folds.len())
+            .filter_map(|f| Some((self.fold_mean(a, f)?, self.fold_mean(b, f)?)))
+            .collect();
+        (both.iter().filter(|(x, y)| x < y).count(), both.len())
+    }
+
+    /// The table: per method mean, median and sd over pairs, wins against nearest
+    /// frame and kernel ridge, flight of the predicted cycles, fit time.
+    pub fn table(&self) -> Table {
+        let mut t = Table::new(
+            [
+                "method",
+                "mean mm",
+                "median mm",
+                "sd",
+                "pairs",
+                "folds won vs NF",
+                "pairs won vs NF",
+                "pairs won vs KR",
+                "flight mean",
+                "cycles with flight 0.25-0.36",
+                "fit s",
+            ]
+            .map(String::from)
+            .to_vec(),
+        );
+        let frac = |(w, n): (usize, usize)| format!("{w}/{n}");
+        for &m in &self.methods {
+            let e: Vec<f64> = self.errors(m, None).iter().map(|x| x.2).collect();
+            let Ok(s) = summarize(&e) else { continue };
+            let mine = self.scores.iter().filter(|s| s.method == m);
+            let flight: Vec<f64> = mine.clone().flat_map(|s| s.flight.iter().copied()).collect();
+            let in_range = flight.iter().filter(|f| (0.25..=0.36).contains(*f)).count();
+            let secs: Vec<f64> = mine.map(|s| s.seconds).collect();
+            t.push(vec![
+                m.label().into(),
+                format!("{:.1}", s.mean),
+                format!("{:.1}", s.median),
+                format!("{:.1}", s.std),
+                s.n.to_string(),
+                frac(self.fold_wins(m, TransferMethod::NearestFrame)),
+                frac(self.pair_wins(m, TransferMethod::NearestFrame)),
+                frac(self.pair_wins(m, TransferMethod::KernelRidge)),
+                format!("{:.2}", flight.iter().sum::<f64>() / flight.len().max(1) as f64),
+                format!("{in_range}/{}", flight.len()),
+                format!("{:.2}", secs.iter().sum::<f64>() / secs.len().max(1) as f64),
+            ]);
+        }
+        t
+    }
+
+    /// Per-fold table: one row per fold, the mean error of each method (or the reason
+    /// the fold was left out).
+    pub fn fold_table(&self) -> Table {
+        let mut header = vec!["fold (jog)".to_string()];
+        header.extend(self.methods.iter().map(|m| m.label().to_string()));
+        let mut t = Table::new(header);
+        for (f, name) in self.folds.iter().enumerate() {
+            let mut row = vec![name.clone()];
+            if let Some(s) = self.skipped.iter().find(|s| s.fold == f) {
+                row.push(format!("left out: {}", s.reason));
+            } else {
+                row.extend(
+                    self.methods
+                        .iter()
+                        .map(|&m| self.fold_mean(m, f).map_or("-".into(), |v| format!("{v:.1}"))),
+                );
+            }
+            t.push(row);
+        }
+        t
+    }
+
+    /// Per-fold mean error of each method (NaN where not scored): figure series.
+    pub fn fold_series(&self) -> Vec<(String, Vec<f64>)> {
+        self.methods
+            .iter()
+            .map(|&m| {
+                let v = (0..self.folds.len()).map(|f| self.fold_mean(m, f).unwrap_or(f64::NAN));
+                (m.label().to_string(), v.collect())
+            })
+            .collect()
+    }
+}
