@@ -912,3 +912,299 @@ mod plots {
         assert!(error_curves(&p, &empty, "", "x", "y").is_err());
     }
 }
+
+// ---------------------------------------------------------------------------
+// Protocols
+// ---------------------------------------------------------------------------
+
+mod protocols {
+    use super::*;
+    use idrppo::eval::protocol::*;
+    use idrppo::motion::generate::{self, GaitParams};
+    use idrppo::motion::Motion;
+    use std::ops::Range;
+
+    fn walk(seed: u64, cycles: usize) -> Motion {
+        let mut p = GaitParams::walk();
+        p.n_cycles = cycles;
+        p.noise_deg = 0.3;
+        p.seed = seed;
+        generate::walk(&p).unwrap()
+    }
+
+    fn takes() -> Vec<Take> {
+        (0..2).map(|k| Take { name: format!("walk{k}"), motion: walk(11 + k, 2) }).collect()
+    }
+
+    #[test]
+    fn seeded_gaps_are_reproducible_and_inside_the_take() {
+        let frames = [90, 120, 75];
+        let a = place_gaps(&frames, &[5, 30, 60], 20, 2021, 4).unwrap();
+        assert_eq!(a, place_gaps(&frames, &[5, 30, 60], 20, 2021, 4).unwrap());
+        assert_ne!(a.gaps, place_gaps(&frames, &[5, 30, 60], 20, 7, 4).unwrap().gaps);
+        assert_eq!(a.gaps.len(), 60);
+        assert!(a.skipped.is_empty());
+        for g in &a.gaps {
+            assert_eq!(g.take, g.index % frames.len());
+            assert!(g.frames.start >= 4, "{g:?}");
+            assert!(g.frames.end + 4 <= frames[g.take], "{g:?}");
+        }
+        // The starts spread over the take, not one position.
+        let starts: std::collections::BTreeSet<usize> =
+            a.gaps.iter().filter(|g| g.length() == 5).map(|g| g.frames.start).collect();
+        assert!(starts.len() >= 10, "{starts:?}");
+    }
+
+    #[test]
+    fn a_gap_that_does_not_fit_its_take_is_skipped_and_reported() {
+        let plan = place_gaps(&[30, 100], &[10, 40], 6, 1, 4).unwrap();
+        // Length 40 needs 48 frames: the three gaps on the 30-frame take are skipped.
+        assert_eq!(plan.skipped.len(), 3);
+        for s in &plan.skipped {
+            assert_eq!((s.length, s.take, s.take_frames, s.needed_frames), (40, 0, 30, 48));
+        }
+        assert_eq!(plan.gaps.len(), 9);
+        // A skipped gap moves no other: the placed gaps of length 40 are the same with a
+        // take long enough for all of them.
+        let all = place_gaps(&[300, 100], &[10, 40], 6, 1, 4).unwrap();
+        let on1 = |p: &GapPlan| -> Vec<PlacedGap> {
+            p.gaps.iter().filter(|g| g.take == 1).cloned().collect()
+        };
+        assert_eq!(on1(&plan), on1(&all));
+        assert!(place_gaps(&[30], &[0], 1, 1, 4).is_err());
+        assert!(place_gaps(&[30], &[5], 1, 1, 0).is_err());
+        assert!(place_gaps(&[], &[5], 1, 1, 4).is_err());
+    }
+
+    #[test]
+    fn the_protocol_reports_skipped_gaps_and_scores_the_rest() {
+        let takes = takes();
+        let n = takes[0].motion.n_frames();
+        let options = GapfillOptions {
+            lengths: vec![5, 15, n],
+            gaps_per_length: 4,
+            methods: vec![GapMethod::Linear, GapMethod::Spline],
+            ..GapfillOptions::default()
+        };
+        let mut seen = 0;
+        let report = run_gapfill(&takes, &options, &mut |_| seen += 1).unwrap();
+        assert_eq!(report.skipped.len(), 4, "a gap as long as the take fits nowhere");
+        assert_eq!(report.scores.len(), 2 * 8);
+        assert_eq!(seen, report.scores.len());
+        assert!(report.failures.is_empty());
+        for s in &report.scores {
+            assert_eq!(s.per_frame_mm.len(), s.gap.length());
+            assert!(s.absolute_mm.is_finite() && s.absolute_mm > 0.0);
+            assert!(s.root_relative_mm.is_finite());
+        }
+        assert!(report.summary(n, 0).is_none());
+        let notes = report.notes(&takes);
+        assert_eq!(notes.len(), 4);
+        assert!(notes[0].contains("skipped") && notes[0].contains(&format!("length {n}")));
+        // The spline beats linear on a smooth generated walk at 5 frames.
+        let (lin, spl) = (report.summary(5, 0).unwrap(), report.summary(5, 1).unwrap());
+        assert!(spl.absolute.mean < lin.absolute.mean, "{spl:?} vs {lin:?}");
+        // The tables: a row per method, a column per length ("-" where nothing scored).
+        let t = report.summary_table(false);
+        assert_eq!(t.rows().len(), 2);
+        assert_eq!(t.rows()[0].last().unwrap(), "-");
+        let md = t.to_string();
+        assert!(md.starts_with("| method | L=5 | L=15 |"), "{md}");
+        assert_eq!(md.lines().count(), 4);
+        assert_eq!(report.full_table().rows().len(), 4);
+        let series = report.series(false);
+        assert!(series.iter().all(|(_, v)| v.len() == 3 && v[2].is_nan()));
+    }
+
+    #[test]
+    fn no_truth_reaches_a_filler_and_the_root_path_is_the_methods_own() {
+        let truth = walk(3, 2);
+        let gap: Range<usize> = 30..50;
+        let tz = truth.channel_index("root.TZ").unwrap();
+        let tx = truth.channel_index("root.TX").unwrap();
+        let knee = truth.channel_index("ltibia.rx").unwrap();
+        // The truth altered only inside the gap: a 0.5 m detour of the root and a bent knee.
+        let mut altered = truth.data().to_owned();
+        for t in gap.clone() {
+            altered[[t, tz]] += 500.0 / truth.skeleton().unwrap().unit_mm();
+            altered[[t, tx]] -= 300.0 / truth.skeleton().unwrap().unit_mm();
+            altered[[t, knee]] += 20.0;
+        }
+        let altered = truth.with_data(altered).unwrap();
+        let takes = vec![
+            Take { name: "truth".into(), motion: truth.clone() },
+            Take { name: "altered".into(), motion: altered.clone() },
+        ];
+        let plan = GapPlan {
+            gaps: vec![
+                PlacedGap { index: 0, take: 0, frames: gap.clone() },
+                PlacedGap { index: 0, take: 1, frames: gap.clone() },
+            ],
+            skipped: vec![],
+        };
+        // A spy: what it is given inside the gap must be the same for both takes.
+        let given = std::cell::RefCell::new(Vec::new());
+        let spy = |m: &Motion, g: &[Range<usize>]| -> idrppo::Result<Motion> {
+            given.borrow_mut().push(m.data().slice(s![g[0].clone(), ..]).to_owned());
+            Ok(m.clone())
+        };
+        let spline = GapMethod::Spline.filler().unwrap();
+        let model = GapMethod::Idrppo.filler().unwrap();
+        let fillers: Vec<(&str, &dyn MotionFiller)> =
+            vec![("spy", &spy), ("spline", spline.as_ref()), ("idrppo", model.as_ref())];
+        let report = run_gapfill_with(&takes, &[20], &plan, &fillers, &mut |_| {}).unwrap();
+        assert!(report.failures.is_empty(), "{:?}", report.failures);
+        let given = given.into_inner();
+        assert_eq!(given[0], given[1], "the filler saw the truth inside the gap");
+        // Filled motions are the same for the true and the altered take, so the root
+        // path of the filled gap is the method's own: far from the detour.
+        for method in [spline.as_ref(), model.as_ref()] {
+            let g = std::slice::from_ref(&gap);
+            let a = method.fill(&hide_gaps(&truth, g).unwrap(), g);
+            let b = method.fill(&hide_gaps(&altered, g).unwrap(), g);
+            let (a, b) = (a.unwrap(), b.unwrap());
+            assert_eq!(a.data(), b.data());
+            let detour = (gap.clone())
+                .map(|t| (b.data()[[t, tz]] - altered.data()[[t, tz]]).abs())
+                .fold(f64::INFINITY, f64::min);
+
+            // 500 mm of detour less the interpolated path's own error (under 200 mm here).
+            assert!(detour * truth.skeleton().unwrap().unit_mm() > 300.0, "{detour}");
+            // Observed frames come out as they went in.
+            assert_eq!(
+                a.data().slice(s![..gap.start, ..]),
+                truth.data().slice(s![..gap.start, ..])
+            );
+        }
+        // On the altered take the absolute error (own root path) exceeds the
+        // root-relative one by about the detour.
+        for m in 1..3 {
+            let on = |take: usize| {
+                report.scores.iter().find(|s| s.method == m && s.gap.take == take).unwrap()
+            };
+            assert!(on(1).absolute_mm > on(1).root_relative_mm + 400.0, "{:?}", on(1));
+            assert!(on(1).absolute_mm > on(0).absolute_mm + 300.0);
+        }
+    }
+
+    #[test]
+    fn hide_gaps_keeps_observed_frames_and_refuses_bad_gaps() {
+        let m = walk(5, 1);
+        let h = hide_gaps(&m, &[10..20]).unwrap();
+        for t in 10..20 {
+            assert_eq!(h.data().row(t), m.data().row(9));
+        }
+        assert_eq!(h.data().slice(s![20.., ..]), m.data().slice(s![20.., ..]));
+        assert!(hide_gaps(&m, &[10..10]).is_err());
+        assert!(hide_gaps(&m, &[0..m.n_frames() + 1]).is_err());
+        assert!(hide_gaps(&m, &[0..m.n_frames()]).is_err());
+    }
+
+    #[test]
+    fn methods_are_typed_keys() {
+        for m in GapMethod::ALL {
+            assert_eq!(GapMethod::from_key(m.key()), Some(m));
+        }
+        assert_eq!(GapMethod::from_key("idrppo-ish"), None);
+        for m in TransferMethod::ALL {
+            assert_eq!(TransferMethod::from_key(m.key()), Some(m));
+        }
+    }
+
+    fn cycle_take(name: &str, m: &Motion) -> CycleTake {
+        cut_take(name, m, 32).unwrap()
+    }
+
+    #[test]
+    fn a_fold_whose_jog_has_no_cycle_is_reported_not_scored_as_zero() {
+        let mut folds = Vec::new();
+        for k in 0..3u64 {
+            let mut wp = GaitParams::walk();
+            wp.n_cycles = 3;
+            wp.seed = 20 + k;
+            wp.noise_deg = 0.2;
+            let mut rp = GaitParams::run();
+            rp.n_cycles = 3;
+            rp.seed = 30 + k;
+            rp.noise_deg = 0.5;
+            let (w, r) = generate::walk_run_pair(&wp, &rp).unwrap();
+            folds.push(TransferFold {
+                jog: cycle_take(&format!("run{k}"), &r),
+                walks: vec![cycle_take(&format!("walk{k}"), &w)],
+            });
+        }
+        for f in &folds {
+            assert!(!f.jog.cycles.is_empty() && !f.walks[0].cycles.is_empty(), "generated cycles");
+        }
+        // Fold 1's jog is a few frames only: no gait cycle.
+        let short = folds[1].jog.motion.frames(0, 6).unwrap();
+        folds[1].jog = cycle_take("short run", &short);
+        assert!(folds[1].jog.cycles.is_empty());
+        let options = TransferOptions {
+            methods: vec![
+                TransferMethod::Oracle,
+                TransferMethod::NearestFrame,
+                TransferMethod::KernelRidge,
+            ],
+            pairs_per_fold: Some(2),
+            ..TransferOptions::default()
+        };
+        let report = cross_validate(&folds, &options, &mut |_| {}).unwrap();
+        assert_eq!(report.skipped.len(), 1);
+        assert_eq!(report.skipped[0].fold, 1);
+        assert!(report.skipped[0].reason.contains("no gait cycle"), "{}", report.skipped[0].reason);
+        assert!(report.scores.iter().all(|s| s.fold != 1));
+        assert!(report.scores.iter().all(|s| s.error_mm > 0.0 && s.error_mm.is_finite()));
+        assert!(report.fold_mean(TransferMethod::NearestFrame, 1).is_none());
+        assert!(report.fold_mean(TransferMethod::NearestFrame, 0).is_some());
+        let ft = report.fold_table();
+        assert!(ft.rows()[1][1].starts_with("left out"), "{:?}", ft.rows()[1]);
+        let t = report.table();
+        assert_eq!(t.rows().len(), 3);
+        // Pairs: folds 0 and 2, two pairs each.
+        assert_eq!(t.rows()[1][4], "4");
+        // Flight of every true test jog cycle of the scored folds, none of the skipped one.
+        let cycles = folds[0].jog.cycles.len() + folds[2].jog.cycles.len();
+        assert_eq!(report.truth_flight.len(), cycles);
+        assert!(!t.to_string().contains("| 0.0 |"));
+    }
+
+    #[test]
+    fn one_flight_definition() {
+        let mut rp = GaitParams::run();
+        rp.n_cycles = 2;
+        let r = generate::run(&rp).unwrap();
+        let j = idrppo::motion::fk::joint_positions_mm(&r).unwrap();
+        let skel = r.skeleton().unwrap();
+        let feet: Vec<usize> = ["ltibia", "lfoot", "ltoes", "rtibia", "rfoot", "rtoes"]
+            .iter()
+            .map(|n| skel.joint_index(n).unwrap())
+            .collect();
+        let cfg =
+            FootContact { height_threshold: 20.0, floor: Some(0.0), ..FootContact::default() };
+        let f = flight_frames(j.view(), &feet, &cfg).unwrap();
+        assert_eq!(f, generate::flight_frames(&r, 20.0).unwrap());
+        assert!(f.iter().any(|&x| x) && f.iter().any(|&x| !x));
+        let share = flight_share(j.view(), &feet, &cfg).unwrap();
+        assert_abs_diff_eq!(share, f.iter().filter(|&&x| x).count() as f64 / f.len() as f64);
+    }
+
+    #[test]
+    fn floor_per_foot_uses_each_foot_s_lowest_height() {
+        // Foot 0 planted on a 50 mm step, foot 1 on the ground lifts 40 mm at frame 1:
+        // with one floor for both, foot 0 never touches and frame 1 is "flight".
+        let j = super::feet(&[[50.0, 0.0], [50.0, 40.0], [50.0, 0.0]], &[[0.0, 0.0]; 3]);
+        let common = FootContact::default();
+        let own = FootContact { floor_per_foot: true, ..FootContact::default() };
+        assert_eq!(flight_frames(j.view(), &[0, 1], &common).unwrap(), vec![false, true, false]);
+        assert_eq!(flight_frames(j.view(), &[0, 1], &own).unwrap(), vec![false, false, false]);
+    }
+
+    #[test]
+    fn root_relative_has_one_definition() {
+        let j = skeleton(6);
+        let a = idrppo::motion::fk::root_relative(&j);
+        let b = root_relative(j.view(), 0).unwrap();
+        assert_eq!(a, b);
+    }
+}
