@@ -14,6 +14,9 @@ use crate::eval::table::Table;
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::Motion;
 
+/// A labelled series of values (a line of a figure).
+pub type Series = (String, Vec<f64>);
+
 /// One recorded motion of a subject.
 #[derive(Debug, Clone)]
 pub struct Take {
@@ -328,7 +331,7 @@ impl GapfillReport {
 
     /// Mean (`median = false`) or median absolute error per length of each method,
     /// NaN where a method has no score: the series of the error-vs-length figure.
-    pub fn series(&self, median: bool) -> Vec<(String, Vec<f64>)> {
+    pub fn series(&self, median: bool) -> Vec<Series> {
         let pick = |s: LengthSummary| if median { s.absolute.median } else { s.absolute.mean };
         self.methods
             .iter()
@@ -338,6 +341,57 @@ impl GapfillReport {
                 (label.clone(), v.collect())
             })
             .collect()
+    }
+
+    /// The per-frame error curves of every method on the first gap of `length`
+    /// (the paper's Fig. 6), with that gap.
+    pub fn per_frame_curves(&self, length: usize) -> Option<(PlacedGap, Vec<Series>)> {
+        let first = self.scores.iter().find(|s| s.gap.length() == length)?;
+        let curves = self
+            .scores
+            .iter()
+            .filter(|s| s.gap == first.gap)
+            .map(|s| (self.methods[s.method].clone(), s.per_frame_mm.clone()))
+            .collect();
+        Some((first.gap.clone(), curves))
+    }
+
+    /// The report as markdown: the takes and the protocol's settings, the absolute and
+    /// root-relative summary tables, the full table (folded) and the notes.
+    pub fn to_markdown(&self, takes: &[Take], options: &GapfillOptions) -> String {
+        let names: Vec<String> =
+            takes.iter().map(|t| format!("{} ({} frames)", t.name, t.motion.n_frames())).collect();
+        let mut md = format!(
+            "Takes at 30 fps: {}.
+",
+            names.join(", ")
+        );
+        md += &format!(
+            "{} gaps per length (seed {}; gap k on take k mod {}; >= {} observed frames each side); {} scores, {} gaps skipped, {} fills failed.\n\n",
+            options.gaps_per_length,
+            options.seed,
+            takes.len(),
+            options.margin,
+            self.scores.len(),
+            self.skipped.len(),
+            self.failures.len()
+        );
+        md += &format!(
+            "Absolute joint-position error (mm, each method's own root path), mean / median over gaps:\n\n{}\n",
+            self.summary_table(false)
+        );
+        md += &format!(
+            "Root-relative joint-position error (mm, MPJPE), mean / median over gaps:\n\n{}\n",
+            self.summary_table(true)
+        );
+        md += &format!(
+            "<details><summary>Full table</summary>\n\n{}\n</details>\n\n",
+            self.full_table()
+        );
+        for note in self.notes(takes) {
+            md += &format!("- {note}\n");
+        }
+        md
     }
 
     /// Lines describing the skipped gaps and failed fills (empty when none).

@@ -20,7 +20,7 @@ pub mod transfer;
 pub use fillers::{gap_mask, hide_gaps, GapMethod, MotionFiller};
 pub use gapfill::{
     plan_for, run_gapfill, run_gapfill_with, score_gap, GapFailure, GapScore, GapfillOptions,
-    GapfillReport, LengthSummary, Take,
+    GapfillReport, LengthSummary, Series, Take,
 };
 pub use gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
 pub use subjects::Subject;

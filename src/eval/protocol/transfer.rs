@@ -448,8 +448,60 @@ impl TransferReport {
         t
     }
 
+    /// Mean error of a method over every scored pair.
+    pub fn mean(&self, method: TransferMethod) -> Option<f64> {
+        let e = self.errors(method, None);
+        (!e.is_empty()).then(|| e.iter().map(|x| x.2).sum::<f64>() / e.len() as f64)
+    }
+
+    /// Share of the nearest-frame-to-oracle gap that `method` closes (1 = as good as
+    /// the oracle, 0 = as nearest frame, negative = worse than nearest frame).
+    pub fn gap_closed(&self, method: TransferMethod) -> Option<f64> {
+        let nf = self.mean(TransferMethod::NearestFrame)?;
+        let or = self.mean(TransferMethod::Oracle)?;
+        Some((nf - self.mean(method)?) / (nf - or))
+    }
+
+    /// The report as markdown: cycles per take, the table, the per-fold table, the
+    /// share of the nearest-frame-to-oracle gap closed, the left-out folds and failures.
+    pub fn to_markdown(&self, folds: &[TransferFold]) -> String {
+        let cycles: Vec<String> = folds
+            .iter()
+            .map(|f| {
+                let w: Vec<String> = f.walks.iter().map(|w| w.cycles.len().to_string()).collect();
+                format!("{}: {} / walks {}", f.jog.name, f.jog.cycles.len(), w.join(","))
+            })
+            .collect();
+        let tf = &self.truth_flight;
+        let mut md = format!("Cycles per take (jog / walks): {}.\n\n", cycles.join("; "));
+        md += &format!(
+            "{}\nPer fold (mean mm over its pairs):\n\n{}\n",
+            self.table(),
+            self.fold_table()
+        );
+        let closed: Vec<String> = self
+            .methods
+            .iter()
+            .filter_map(|&m| Some(format!("{} {:.2}", m.label(), self.gap_closed(m)?)))
+            .collect();
+        md +=
+            &format!("Share of the nearest-frame-to-oracle gap closed: {}.\n\n", closed.join("; "));
+        md += &format!(
+            "Flight of the true test jog cycles (both toes > 30 mm above their own lowest height): mean {:.2} over {} cycles.\n\n",
+            tf.iter().sum::<f64>() / tf.len().max(1) as f64,
+            tf.len()
+        );
+        for s in &self.skipped {
+            md += &format!("- fold {} left out: {}\n", self.folds[s.fold], s.reason);
+        }
+        for (f, p, m, e) in &self.failures {
+            md += &format!("- failed: {} on fold {} pair {p}: {e}\n", m.label(), self.folds[*f]);
+        }
+        md
+    }
+
     /// Per-fold mean error of each method (NaN where not scored): figure series.
-    pub fn fold_series(&self) -> Vec<(String, Vec<f64>)> {
+    pub fn fold_series(&self) -> Vec<crate::eval::protocol::Series> {
         self.methods
             .iter()
             .map(|&m| {
