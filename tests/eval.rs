@@ -1050,15 +1050,16 @@ mod protocols {
         };
         let spline = GapMethod::Spline.filler().unwrap();
         let model = GapMethod::Idrppo.filler().unwrap();
+        let (spline, model): (&dyn MotionFiller, &dyn MotionFiller) = (&spline, &model);
         let fillers: Vec<(&str, &dyn MotionFiller)> =
-            vec![("spy", &spy), ("spline", spline.as_ref()), ("idrppo", model.as_ref())];
+            vec![("spy", &spy), ("spline", spline), ("idrppo", model)];
         let report = run_gapfill_with(&takes, &[20], &plan, &fillers, &mut |_| {}).unwrap();
         assert!(report.failures.is_empty(), "{:?}", report.failures);
         let given = given.into_inner();
         assert_eq!(given[0], given[1], "the filler saw the truth inside the gap");
         // Filled motions are the same for the true and the altered take, so the root
         // path of the filled gap is the method's own: far from the detour.
-        for method in [spline.as_ref(), model.as_ref()] {
+        for method in [spline, model] {
             let g = std::slice::from_ref(&gap);
             let a = method.fill(&hide_gaps(&truth, g).unwrap(), g);
             let b = method.fill(&hide_gaps(&altered, g).unwrap(), g);

@@ -1,13 +1,11 @@
 //! The methods compared by the gap-filling protocol, each filling a whole [`Motion`]
-//! (every channel, the root's horizontal path included) from its observed frames.
+//! (every channel, the root's horizontal path included) from its observed frames,
+//! through the crate's Motion-level [`Filler`] (the path a user's fill takes).
 
 use std::ops::Range;
 
-use ndarray::s;
-
 use crate::error::{Error, Result};
-use crate::eval::baselines::{GapFiller, LinearInterpolation, NaturalCubicSpline};
-use crate::eval::experiment::ModelChannels;
+use crate::fill::{FillMethod, Filler, Gaps};
 use crate::idrppo::Idrppo;
 use crate::motion::Motion;
 
@@ -75,18 +73,27 @@ impl GapMethod {
         }
     }
 
-    /// The filler of this method.
+    /// The Motion-level [`Filler`] of this method, with the crate's defaults for
+    /// everything else (root path, window, working rate).
     ///
     /// # Errors
-    /// As the IDRPPO builders.
-    pub fn filler(self) -> Result<Box<dyn MotionFiller>> {
-        Ok(match self {
-            Self::Linear => Box::new(Interpolation(&LinearInterpolation)),
-            Self::Spline => Box::new(Interpolation(&NaturalCubicSpline)),
+    /// As the IDRPPO and filler builders.
+    pub fn filler(self) -> Result<Filler> {
+        let method = match self {
+            Self::Linear => FillMethod::Linear,
+            Self::Spline => FillMethod::Spline,
             Self::Idrnppo | Self::Idrppo | Self::Improved => {
-                Box::new(ModelFiller { config: idrppo_config(self)? })
+                FillMethod::Model(idrppo_config(self)?)
             }
-        })
+        };
+        Filler::builder().method(method).build()
+    }
+}
+
+impl MotionFiller for Filler {
+    fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
+        let gaps = Gaps::new(motion.n_frames(), gaps)?;
+        Ok(Filler::fill(self, motion, &gaps)?.motion)
     }
 }
 
@@ -141,49 +148,4 @@ pub fn hide_gaps(motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
         }
     }
     motion.with_data(data)
-}
-
-/// An interpolation baseline applied to every channel of the motion.
-struct Interpolation(&'static dyn GapFiller);
-
-impl MotionFiller for Interpolation {
-    fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
-        let mask = gap_mask(motion.n_frames(), gaps)?;
-        let mut y = motion.data().to_owned();
-        for (t, _) in mask.iter().enumerate().filter(|(_, &m)| m) {
-            y.row_mut(t).fill(f64::NAN);
-        }
-        motion.with_data(self.0.fill(y.view(), &mask)?)
-    }
-}
-
-/// IDRPPO on the moving channels without the root's horizontal translation; that
-/// translation and the channels constant over the observed frames are filled by the
-/// natural spline through the observed frames (the root path of the interpolation,
-/// `RootPath::Interpolate` in the Motion-level API). Observed frames stay as they are.
-struct ModelFiller {
-    config: Idrppo,
-}
-
-impl MotionFiller for ModelFiller {
-    fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
-        let mask = gap_mask(motion.n_frames(), gaps)?;
-        let observed: Vec<usize> = (0..mask.len()).filter(|&t| !mask[t]).collect();
-        let channels = ModelChannels::of(motion, Some(&observed), 1e-9, true);
-        let base = Interpolation(&NaturalCubicSpline).fill(motion, gaps)?;
-        let mut y = channels.select(motion);
-        for g in gaps {
-            y.slice_mut(s![g.clone(), ..]).fill(f64::NAN);
-        }
-        let data = crate::gidrm::TrainingSet::new(y).with_missing(mask.clone());
-        let model = self.config.fit(&data, None)?;
-        let predicted = model.predict();
-        let mut out = base.data().to_owned();
-        for (k, &c) in channels.kept().iter().enumerate() {
-            for g in gaps {
-                out.slice_mut(s![g.clone(), c]).assign(&predicted.slice(s![g.clone(), k]));
-            }
-        }
-        base.with_data(out)
-    }
 }

@@ -11,6 +11,7 @@ use crate::eval::metrics::{per_frame_joint_error, per_frame_joint_error_root_rel
 use crate::eval::protocol::fillers::{hide_gaps, GapMethod, MotionFiller};
 use crate::eval::protocol::gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
 use crate::eval::table::Table;
+use crate::fill::Filler;
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::Motion;
 
@@ -152,10 +153,13 @@ pub fn run_gapfill(
     progress: &mut dyn FnMut(&GapScore),
 ) -> Result<GapfillReport> {
     let plan = plan_for(takes, options)?;
-    let fillers: Vec<Box<dyn MotionFiller>> =
-        options.methods.iter().map(|m| m.filler()).collect::<Result<_>>()?;
-    let named: Vec<(&str, &dyn MotionFiller)> =
-        options.methods.iter().zip(&fillers).map(|(m, f)| (m.label(), f.as_ref())).collect();
+    let fillers: Vec<Filler> = options.methods.iter().map(|m| m.filler()).collect::<Result<_>>()?;
+    let named: Vec<(&str, &dyn MotionFiller)> = options
+        .methods
+        .iter()
+        .zip(&fillers)
+        .map(|(m, f)| (m.label(), f as &dyn MotionFiller))
+        .collect();
     run_gapfill_with(takes, &options.lengths, &plan, &named, progress)
 }
 
