@@ -4,7 +4,7 @@
 //! root-relative error).
 //!
 //! ```text
-//! cargo run --release --example gapfill_experiment -- [--out DIR] [--subjects 35,07,16]
+//! cargo run --release --example gapfill_experiment -- [DIR | --out DIR] [--subjects 35,07,16]
 //!     [--lengths 5,10,15,30,45,60] [--gaps 20] [--seed 2021]
 //!     [--methods linear,spline,idrnppo,idrppo,improved] [--takes35 02,05,09,13,03,07]
 //! ```
@@ -38,7 +38,9 @@ where
 
 fn main() -> Res<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let out = PathBuf::from(value(&args, "--out").unwrap_or("out/gapfill"));
+    // The folder: `--out DIR`, or a first argument that is not an option.
+    let first = args.first().map(String::as_str).filter(|a| !a.starts_with("--"));
+    let out = PathBuf::from(value(&args, "--out").or(first).unwrap_or("out/gapfill"));
     let subjects: Vec<String> = list(&args, "--subjects", "35,07,16")?;
     let takes35: Vec<String> = list(&args, "--takes35", "02,05,09,13,03,07")?;
     let keys: Vec<String> = list(&args, "--methods", "linear,spline,idrnppo,idrppo,improved")?;

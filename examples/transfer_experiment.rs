@@ -6,7 +6,7 @@
 //! yields no cycle is reported and left out.
 //!
 //! ```text
-//! cargo run --release --example transfer_experiment -- [--out DIR] [--pairs all|K]
+//! cargo run --release --example transfer_experiment -- [DIR | --out DIR] [--pairs all|K]
 //!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo]
 //! ```
 //! Writes `transfer.md` and `transfer_per_fold.svg` under DIR (default `out/transfer`).
@@ -27,7 +27,9 @@ fn value<'a>(args: &'a [String], key: &str) -> Option<&'a str> {
 
 fn main() -> Res<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let out = PathBuf::from(value(&args, "--out").unwrap_or("out/transfer"));
+    // The folder: `--out DIR`, or a first argument that is not an option.
+    let first = args.first().map(String::as_str).filter(|a| !a.starts_with("--"));
+    let out = PathBuf::from(value(&args, "--out").or(first).unwrap_or("out/transfer"));
     let frames: usize = value(&args, "--frames").unwrap_or("64").parse()?;
     let pairs_per_fold = match value(&args, "--pairs").unwrap_or("all") {
         "all" => None,
