@@ -996,6 +996,8 @@ mod protocols {
             assert_eq!(s.per_frame_mm.len(), s.gap.length());
             assert!(s.absolute_mm.is_finite() && s.absolute_mm > 0.0);
             assert!(s.root_relative_mm.is_finite());
+            assert!((0.0..=1.0).contains(&s.duplicate_rate));
+            assert!(s.jerk_ratio.is_finite() && s.jerk_ratio > 0.0);
         }
         assert!(report.summary(n, 0).is_none());
         let notes = report.notes(&takes);
@@ -1012,6 +1014,12 @@ mod protocols {
         assert!(md.starts_with("| method | L=5 | L=15 |"), "{md}");
         assert_eq!(md.lines().count(), 4);
         assert_eq!(report.full_table().rows().len(), 4);
+        let wins = report.wins_table(&[0]);
+        assert_eq!(wins.rows().len(), 3 * 2);
+        assert_eq!(wins.rows()[0][2], "-", "a method against itself");
+        let (w, n) = report.wins(5, 1, 0);
+        assert_eq!(wins.rows()[1][2], format!("{w}/{n}"));
+        assert_eq!(n, 4);
         let series = report.series(false);
         assert!(series.iter().all(|(_, v)| v.len() == 3 && v[2].is_nan()));
     }

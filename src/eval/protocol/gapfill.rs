@@ -3,11 +3,14 @@
 
 use std::time::Instant;
 
-use ndarray::Array3;
+use ndarray::{s, Array3};
 
 use crate::error::{Error, Result};
 use crate::eval::metrics::ErrorSummary;
-use crate::eval::metrics::{per_frame_joint_error, per_frame_joint_error_root_relative, summarize};
+use crate::eval::metrics::{
+    duplicate_frames, jerk_ratio, per_frame_joint_error, per_frame_joint_error_root_relative,
+    summarize, Displacement,
+};
 use crate::eval::protocol::fillers::{hide_gaps, GapMethod, MotionFiller};
 use crate::eval::protocol::gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
 use crate::eval::table::Table;
@@ -69,6 +72,12 @@ pub struct GapScore {
     pub root_relative_mm: f64,
     /// Per-frame absolute error over the gap's frames (mm).
     pub per_frame_mm: Vec<f64>,
+    /// Share of frame-to-frame transitions over the gap (and one frame each side)
+    /// in which no joint moves 1 mm: frozen, duplicated frames.
+    pub duplicate_rate: f64,
+    /// Mean jerk of the filled span (gap and two frames each side) over the true
+    /// span's (1 = as smooth as the capture; NaN when the truth has no jerk there).
+    pub jerk_ratio: f64,
     /// Wall time of the fill (s).
     pub seconds: f64,
 }
@@ -114,19 +123,22 @@ pub struct LengthSummary {
     pub max_frame_mm: f64,
     /// Mean fill time per gap (s).
     pub mean_seconds: f64,
+    /// Mean duplicate-frame rate over gaps.
+    pub duplicate_rate: f64,
+    /// Median jerk ratio over gaps (NaN when none is defined).
+    pub jerk_ratio: f64,
 }
 
-/// Score a filled motion on one gap: (per-frame absolute error, mean root-relative
-/// error) over the gap's frames, against the truth's joint positions (mm).
+/// Score a filled motion on one gap against the truth's joint positions (mm): the
+/// errors over the gap's frames, the duplicate-frame rate over the gap and one frame
+/// each side (transitions moving less than 1 mm), and the jerk ratio over the gap and
+/// two frames each side (NaN where the true span has no jerk). The returned score has
+/// method 0 and time 0; the caller sets them.
 ///
 /// # Errors
 /// [`Error::Shape`] when the filled motion's shape differs from the truth's; as
 /// forward kinematics and the metrics.
-pub fn score_gap(
-    filled: &Motion,
-    truth_joints: &Array3<f64>,
-    gap: &PlacedGap,
-) -> Result<(Vec<f64>, f64)> {
+pub fn score_gap(filled: &Motion, truth_joints: &Array3<f64>, gap: &PlacedGap) -> Result<GapScore> {
     let pred = joint_positions_mm(filled)?;
     if pred.dim() != truth_joints.dim() {
         return Err(Error::Shape {
@@ -135,12 +147,28 @@ pub fn score_gap(
             got: format!("{:?}", pred.dim()),
         });
     }
-    let r = gap.frames.clone();
-    let p = pred.slice(ndarray::s![r.clone(), .., ..]);
-    let q = truth_joints.slice(ndarray::s![r, .., ..]);
-    let abs = per_frame_joint_error(p, q)?.to_vec();
+    let n = pred.dim().0;
+    let span = |k: usize| gap.frames.start.saturating_sub(k)..(gap.frames.end + k).min(n);
+    let (p, q) = (
+        pred.slice(s![gap.frames.clone(), .., ..]),
+        truth_joints.slice(s![gap.frames.clone(), .., ..]),
+    );
+    let per_frame_mm = per_frame_joint_error(p, q)?.to_vec();
     let rr = per_frame_joint_error_root_relative(p, q, 0)?;
-    Ok((abs, rr.mean().unwrap_or(f64::NAN)))
+    let duplicate_rate =
+        duplicate_frames(pred.slice(s![span(1), .., ..]), 1.0, Displacement::MaxJoint)?.rate;
+    let (pj, tj) = (pred.slice(s![span(2), .., ..]), truth_joints.slice(s![span(2), .., ..]));
+    let jerk_ratio = jerk_ratio(pj, filled.fps(), tj, filled.fps()).unwrap_or(f64::NAN);
+    Ok(GapScore {
+        gap: gap.clone(),
+        method: 0,
+        absolute_mm: mean(&per_frame_mm),
+        root_relative_mm: rr.mean().unwrap_or(f64::NAN),
+        per_frame_mm,
+        duplicate_rate,
+        jerk_ratio,
+        seconds: 0.0,
+    })
 }
 
 /// Run the protocol with the methods of `options` (see [`run_gapfill_with`]).
@@ -210,16 +238,9 @@ pub fn run_gapfill_with(
                 score_gap(&filled, &truths[gap.take], gap).map(|s| (s, seconds))
             });
             match outcome {
-                Ok(((per_frame_mm, root_relative_mm), seconds)) => {
-                    let absolute_mm = mean(&per_frame_mm);
-                    let score = GapScore {
-                        gap: gap.clone(),
-                        method,
-                        absolute_mm,
-                        root_relative_mm,
-                        per_frame_mm,
-                        seconds,
-                    };
+                Ok((mut score, seconds)) => {
+                    score.method = method;
+                    score.seconds = seconds;
                     progress(&score);
                     report.scores.push(score);
                 }
@@ -256,6 +277,12 @@ impl GapfillReport {
             root_relative: summarize(&rr).ok()?,
             max_frame_mm: s.iter().flat_map(|x| x.per_frame_mm.iter().copied()).fold(0.0, f64::max),
             mean_seconds: mean(&s.iter().map(|x| x.seconds).collect::<Vec<_>>()),
+            duplicate_rate: mean(&s.iter().map(|x| x.duplicate_rate).collect::<Vec<_>>()),
+            jerk_ratio: {
+                let j: Vec<f64> =
+                    s.iter().map(|x| x.jerk_ratio).filter(|j| j.is_finite()).collect();
+                summarize(&j).map_or(f64::NAN, |j| j.median)
+            },
         })
     }
 
@@ -325,6 +352,8 @@ impl GapfillReport {
                         format!("{:.1}", s.root_relative.median),
                         format!("{:.0}", s.max_frame_mm),
                         format!("{:.3}", s.mean_seconds),
+                        format!("{:.3}", s.duplicate_rate),
+                        format!("{:.2}", s.jerk_ratio),
                         s.absolute.n.to_string(),
                     ]);
                 }
@@ -345,6 +374,25 @@ impl GapfillReport {
                 (label.clone(), v.collect())
             })
             .collect()
+    }
+
+    /// Per-gap wins (lower absolute error on the same gap) of every method against each
+    /// method of `references` (indices), per length.
+    pub fn wins_table(&self, references: &[usize]) -> Table {
+        let mut header = vec!["L".to_string(), "method".to_string()];
+        header.extend(references.iter().map(|&r| format!("beats {}", self.methods[r])));
+        let mut t = Table::new(header);
+        for &l in &self.lengths {
+            for (m, label) in self.methods.iter().enumerate() {
+                let mut row = vec![l.to_string(), label.clone()];
+                row.extend(references.iter().map(|&r| match (r == m, self.wins(l, m, r)) {
+                    (true, _) | (_, (_, 0)) => "-".to_string(),
+                    (false, (w, n)) => format!("{w}/{n}"),
+                }));
+                t.push(row);
+            }
+        }
+        t
     }
 
     /// The per-frame error curves of every method on the first gap of `length`
@@ -388,9 +436,14 @@ impl GapfillReport {
             "Root-relative joint-position error (mm, MPJPE), mean / median over gaps:\n\n{}\n",
             self.summary_table(true)
         );
+        let refs: Vec<usize> = [GapMethod::Linear, GapMethod::Spline]
+            .iter()
+            .filter_map(|r| options.methods.iter().position(|m| m == r))
+            .collect();
         md += &format!(
-            "<details><summary>Full table</summary>\n\n{}\n</details>\n\n",
-            self.full_table()
+            "<details><summary>Full table and per-gap wins</summary>\n\n{}\nmax frame: the largest per-frame error of any gap; dup rate: share of transitions (gap and one frame each side) in which no joint moves 1 mm; jerk ratio: median over gaps of the filled span's mean jerk (gap and two frames each side) over the true span's.\n\n{}\n</details>\n\n",
+            self.full_table(),
+            self.wins_table(&refs)
         );
         for note in self.notes(takes) {
             md += &format!("- {note}\n");
