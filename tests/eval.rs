@@ -1154,11 +1154,19 @@ mod protocols {
                 TransferMethod::Oracle,
                 TransferMethod::NearestFrame,
                 TransferMethod::KernelRidge,
+                TransferMethod::Motion,
             ],
             pairs_per_fold: Some(2),
+            config: idrppo::Idrppo::builder()
+                .step1_iterations(5, 10)
+                .step3_iterations(2, 10)
+                .step4_iterations(5, 10)
+                .build()
+                .unwrap(),
             ..TransferOptions::default()
         };
         let report = cross_validate(&folds, &options, &mut |_| {}).unwrap();
+        assert!(report.failures.is_empty(), "{:?}", report.failures);
         assert_eq!(report.skipped.len(), 1);
         assert_eq!(report.skipped[0].fold, 1);
         assert!(report.skipped[0].reason.contains("no gait cycle"), "{}", report.skipped[0].reason);
@@ -1169,9 +1177,11 @@ mod protocols {
         let ft = report.fold_table();
         assert!(ft.rows()[1][1].starts_with("left out"), "{:?}", ft.rows()[1]);
         let t = report.table();
-        assert_eq!(t.rows().len(), 3);
-        // Pairs: folds 0 and 2, two pairs each.
+        assert_eq!(t.rows().len(), 4);
+        // Pairs: folds 0 and 2, two pairs each; the Motion-level transfer once per fold.
         assert_eq!(t.rows()[1][4], "4");
+        assert_eq!(t.rows()[3][4], "2");
+        assert_eq!(t.rows()[3][6], "-", "no per-pair wins for a per-fold method");
         // Flight of every true test jog cycle of the scored folds, none of the skipped one.
         let cycles = folds[0].jog.cycles.len() + folds[2].jog.cycles.len();
         assert_eq!(report.truth_flight.len(), cycles);

@@ -20,6 +20,7 @@ use crate::motion::cycles::{
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::prepare::Interp;
 use crate::motion::Motion;
+use crate::transfer::Transfer;
 
 /// A take cut into gait cycles (at left-foot contacts, ankle-speed rule).
 #[derive(Debug, Clone)]
@@ -66,14 +67,26 @@ pub enum TransferMethod {
     PcaRidge,
     /// Kernel ridge regression (median-heuristic width, lambda 1e-3).
     KernelRidge,
-    /// The paper's IDRPPO transfer, f_2(g(y_I)) (`Idrppo::builder()`).
+    /// The paper's IDRPPO transfer, f_2(g(y_I)) (`Idrppo::builder()`), fitted on one pair.
     Idrppo,
+    /// The Motion-level transfer a user runs ([`crate::transfer::Transfer`] with its
+    /// defaults): learned once per fold from the other folds' whole walk and jog takes
+    /// (cycles found and paired inside), applied to each test walk take, its output cut
+    /// into cycles at left-foot contacts and scored against the true jog cycles. One
+    /// score per fold (no per-pair wins).
+    Motion,
 }
 
 impl TransferMethod {
     /// Every method, in table order.
-    pub const ALL: [TransferMethod; 5] =
-        [Self::Oracle, Self::NearestFrame, Self::PcaRidge, Self::KernelRidge, Self::Idrppo];
+    pub const ALL: [TransferMethod; 6] = [
+        Self::Oracle,
+        Self::NearestFrame,
+        Self::PcaRidge,
+        Self::KernelRidge,
+        Self::Idrppo,
+        Self::Motion,
+    ];
 
     /// Short name for command lines.
     pub fn key(self) -> &'static str {
@@ -83,6 +96,7 @@ impl TransferMethod {
             Self::PcaRidge => "pca",
             Self::KernelRidge => "kernel",
             Self::Idrppo => "idrppo",
+            Self::Motion => "motion",
         }
     }
 
@@ -99,11 +113,17 @@ impl TransferMethod {
             Self::PcaRidge => "PCA ridge",
             Self::KernelRidge => "kernel ridge",
             Self::Idrppo => "IDRPPO (paper's g, f_2)",
+            Self::Motion => "Transfer::learn / apply (Motion level)",
         }
     }
 
     /// Fit on one (walk cycle, jog cycle) pair; the map from walk poses to jog poses.
-    fn fit<'a>(self, walk: ArrayView2<'a, f64>, jog: ArrayView2<'a, f64>) -> Result<Map<'a>> {
+    fn fit<'a>(
+        self,
+        walk: ArrayView2<'a, f64>,
+        jog: ArrayView2<'a, f64>,
+        config: &Idrppo,
+    ) -> Result<Map<'a>> {
         Ok(match self {
             Self::Oracle => {
                 let j = jog.to_owned();
@@ -122,10 +142,11 @@ impl TransferMethod {
                 Box::new(move |w| m.predict(w))
             }
             Self::Idrppo => {
-                let model = Idrppo::builder()
-                    .build()?
-                    .fit(&TrainingSet::new(walk.to_owned()), Some(jog))?;
+                let model = config.fit(&TrainingSet::new(walk.to_owned()), Some(jog))?;
                 Box::new(move |w| model.transfer(w))
+            }
+            Self::Motion => {
+                return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))
             }
         })
     }
@@ -142,15 +163,19 @@ pub struct TransferOptions {
     pub pairs_per_fold: Option<usize>,
     /// Foot joints for the flight share of predicted cycles (each foot its own floor).
     pub feet: Vec<String>,
+    /// The IDRPPO configuration of [`TransferMethod::Idrppo`] and [`TransferMethod::Motion`]
+    /// (default: the paper's, `Idrppo::default()`, as `Idrppo::builder().build()`).
+    pub config: Idrppo,
 }
 
 impl Default for TransferOptions {
-    /// Every method, every pair, flight on `ltoes` and `rtoes`.
+    /// Every method, every pair, flight on `ltoes` and `rtoes`, the paper's IDRPPO.
     fn default() -> Self {
         Self {
             methods: TransferMethod::ALL.to_vec(),
             pairs_per_fold: None,
             feet: vec!["ltoes".into(), "rtoes".into()],
+            config: Idrppo::default(),
         }
     }
 }
@@ -263,8 +288,69 @@ pub fn cross_validate(
             continue;
         }
         score_fold(folds, fi, &pairs, options, &mut report, progress)?;
+        if options.methods.contains(&TransferMethod::Motion) {
+            match score_motion_level(folds, fi, options) {
+                Ok(score) => {
+                    progress(&score);
+                    report.scores.push(score);
+                }
+                Err(e) => report.failures.push((fi, 0, TransferMethod::Motion, e.to_string())),
+            }
+        }
     }
     Ok(report)
+}
+
+/// The Motion-level transfer on fold `fi`: learned from the other folds' takes,
+/// applied to the fold's walks, the output's cycles scored against the true jog cycles.
+fn score_motion_level(
+    folds: &[TransferFold],
+    fi: usize,
+    options: &TransferOptions,
+) -> Result<PairScore> {
+    let fold = &folds[fi];
+    let others = folds.iter().enumerate().filter(|(fj, _)| *fj != fi).map(|(_, f)| f);
+    // Takes without a cycle are left out of the training set (Transfer refuses them).
+    let with_cycles = |t: &&CycleTake| !t.cycles.is_empty();
+    let walks: Vec<Motion> = others
+        .clone()
+        .flat_map(|f| f.walks.iter())
+        .filter(with_cycles)
+        .map(|w| w.motion.clone())
+        .collect();
+    let jogs: Vec<Motion> =
+        others.map(|f| &f.jog).filter(with_cycles).map(|j| j.motion.clone()).collect();
+    let frames = fold.jog.cycles[0].data.nrows();
+    let clock = Instant::now();
+    let model = Transfer::builder()
+        .config(options.config.clone())
+        .frames_per_cycle(frames)
+        .build()?
+        .learn(&walks, &jogs)?;
+    let seconds = clock.elapsed().as_secs_f64();
+    let feet = foot_indices(&fold.jog.motion, &options.feet)?;
+    let fc = FootContact { floor_per_foot: true, ..FootContact::default() };
+    let truths = cycle_joints(&fold.jog)?;
+    let (mut errs, mut flight) = (Vec::new(), Vec::new());
+    for w in &fold.walks {
+        let out = cut_take("transferred", &model.apply(&w.motion)?, frames)?;
+        for pj in cycle_joints(&out)? {
+            flight.push(flight_share(pj.view(), &feet, &fc)?);
+            for t in &truths {
+                errs.push(mean_joint_error_root_relative(pj.view(), t.view(), 0, None)?);
+            }
+        }
+    }
+    if errs.is_empty() {
+        return Err(Error::NotAvailable("the transferred motions yield no gait cycle"));
+    }
+    let error_mm = errs.iter().sum::<f64>() / errs.len() as f64;
+    Ok(PairScore { fold: fi, pair: 0, method: TransferMethod::Motion, error_mm, flight, seconds })
+}
+
+/// Joint positions (mm) of every cycle of a take.
+fn cycle_joints(take: &CycleTake) -> Result<Vec<Array3<f64>>> {
+    take.cycles.iter().map(|c| joint_positions_mm(&c.to_motion(&take.motion)?)).collect()
 }
 
 fn score_fold(
@@ -285,12 +371,7 @@ fn score_fold(
     let jog_ch = ModelChannels::of(&jog_take.motion, None, 1e-6, true);
     let feet = foot_indices(&fold.jog.motion, &options.feet)?;
     let fc = FootContact { floor_per_foot: true, ..FootContact::default() };
-    let truths: Vec<Array3<f64>> = fold
-        .jog
-        .cycles
-        .iter()
-        .map(|c| joint_positions_mm(&c.to_motion(&fold.jog.motion)?))
-        .collect::<Result<_>>()?;
+    let truths = cycle_joints(&fold.jog)?;
     for t in &truths {
         report.truth_flight.push(flight_share(t.view(), &feet, &fc)?);
     }
@@ -304,9 +385,9 @@ fn score_fold(
         let template = jc.to_motion(&jt.motion)?;
         let w = wc.data.select(Axis(1), walk_ch.kept());
         let j = jog_ch.select(&template);
-        for &method in &options.methods {
+        for &method in options.methods.iter().filter(|&&m| m != TransferMethod::Motion) {
             let clock = Instant::now();
-            let outcome = method.fit(w.view(), j.view()).and_then(|map| {
+            let outcome = method.fit(w.view(), j.view(), &options.config).and_then(|map| {
                 let seconds = clock.elapsed().as_secs_f64();
                 let mut errs = Vec::new();
                 let mut flight = Vec::new();
@@ -403,6 +484,7 @@ impl TransferReport {
         );
         let frac = |(w, n): (usize, usize)| format!("{w}/{n}");
         for &m in &self.methods {
+            let pairs = |wn| if m == TransferMethod::Motion { "-".to_string() } else { frac(wn) };
             let e: Vec<f64> = self.errors(m, None).iter().map(|x| x.2).collect();
             let Ok(s) = summarize(&e) else { continue };
             let mine = self.scores.iter().filter(|s| s.method == m);
@@ -416,8 +498,8 @@ impl TransferReport {
                 format!("{:.1}", s.std),
                 s.n.to_string(),
                 frac(self.fold_wins(m, TransferMethod::NearestFrame)),
-                frac(self.pair_wins(m, TransferMethod::NearestFrame)),
-                frac(self.pair_wins(m, TransferMethod::KernelRidge)),
+                pairs(self.pair_wins(m, TransferMethod::NearestFrame)),
+                pairs(self.pair_wins(m, TransferMethod::KernelRidge)),
                 format!("{:.2}", flight.iter().sum::<f64>() / flight.len().max(1) as f64),
                 format!("{in_range}/{}", flight.len()),
                 format!("{:.2}", secs.iter().sum::<f64>() / secs.len().max(1) as f64),
