@@ -8,7 +8,7 @@
 //!     [--lengths 5,10,15,30,45,60] [--gaps 20] [--seed 2021]
 //!     [--methods linear,spline,idrnppo,idrppo,improved] [--takes35 02,05,09,13,03,07]
 //! ```
-//! Writes `gapfill_SUBJECT.md` (tables) and `gapfill_SUBJECT_*.svg` under DIR (default
+//! Writes `gapfill_SUBJECT.md` (tables), `gapfill_SUBJECT.tsv` (every score) and `gapfill_SUBJECT_*.svg` under DIR (default
 //! `out/gapfill`).
 
 use std::path::PathBuf;
@@ -83,6 +83,7 @@ fn main() -> Res<()> {
             clock.elapsed().as_secs_f64()
         );
         std::fs::write(out.join(format!("gapfill_{number}.md")), &md)?;
+        std::fs::write(out.join(format!("gapfill_{number}.tsv")), report.to_tsv(&takes))?;
         println!("{md}");
         figures(&out, number, &takes, &options, &report)?;
     }

@@ -1013,7 +1013,13 @@ mod protocols {
         let md = t.to_string();
         assert!(md.starts_with("| method | L=5 | L=15 |"), "{md}");
         assert_eq!(md.lines().count(), 4);
-        assert_eq!(report.full_table().rows().len(), 4);
+        let full = report.full_table();
+        assert_eq!(full.rows().len(), 4);
+        assert!(full.rows().iter().all(|r| r.len() == full.header().len()));
+        assert!(report.summary_table(true).rows().iter().all(|r| r.len() == 4));
+        let tsv = report.to_tsv(&takes);
+        assert_eq!(tsv.lines().count(), 1 + report.scores.len());
+        assert!(tsv.lines().all(|l| l.split('\t').count() == 11));
         let wins = report.wins_table(&[0]);
         assert_eq!(wins.rows().len(), 3 * 2);
         assert_eq!(wins.rows()[0][2], "-", "a method against itself");

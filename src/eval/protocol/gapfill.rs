@@ -335,6 +335,8 @@ impl GapfillReport {
                 "rel median",
                 "max frame",
                 "s / gap",
+                "dup rate",
+                "jerk ratio",
                 "n",
             ]
             .map(String::from)
@@ -449,6 +451,31 @@ impl GapfillReport {
             md += &format!("- {note}\n");
         }
         md
+    }
+
+    /// Every score as tab-separated values (one line per gap and method, with a
+    /// header): the raw data behind the tables.
+    pub fn to_tsv(&self, takes: &[Take]) -> String {
+        let mut out = String::from(
+            "length\tindex\ttake\tstart\tmethod\tabsolute_mm\troot_relative_mm\tmax_frame_mm\tduplicate_rate\tjerk_ratio\tseconds\n",
+        );
+        for s in &self.scores {
+            let max = s.per_frame_mm.iter().copied().fold(0.0, f64::max);
+            out += &format!(
+                "{}\t{}\t{}\t{}\t{}\t{:.3}\t{:.3}\t{max:.3}\t{:.4}\t{:.4}\t{:.4}\n",
+                s.gap.length(),
+                s.gap.index,
+                takes.get(s.gap.take).map_or("?", |t| t.name.as_str()),
+                s.gap.frames.start,
+                self.methods[s.method],
+                s.absolute_mm,
+                s.root_relative_mm,
+                s.duplicate_rate,
+                s.jerk_ratio,
+                s.seconds
+            );
+        }
+        out
     }
 
     /// Lines describing the skipped gaps and failed fills (empty when none).
