@@ -12,8 +12,9 @@ use crate::motion::Motion;
 
 /// The channels a model is fitted on: every channel that moves (range above a tolerance),
 /// optionally without the root's horizontal translation (TX, TZ), which drifts with the
-/// walk and is not periodic. Errors are then measured with the true root translation, as
-/// in `docs/findings.md`.
+/// walk and is not periodic. [`ModelChannels::restore`] takes the other channels from a
+/// template motion: pass the original motion and the gap gets its true root path (the
+/// protocols of [`crate::eval::protocol`] fill through [`crate::fill::Filler`] instead).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelChannels {
     kept: Vec<usize>,
