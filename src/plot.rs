@@ -63,7 +63,7 @@ fn color(i: usize, n: usize) -> RGBColor {
 }
 
 /// Width in pixels of the legend column drawn right of a line chart.
-pub const LEGEND_WIDTH: u32 = 300;
+pub const LEGEND_WIDTH: u32 = 340;
 
 /// A legend in its own area (beside the plot, never over data): one entry a line,
 /// a coloured swatch (a line, or a dot when `dot`) and the label.
@@ -72,7 +72,7 @@ fn draw_legend<DB: DrawingBackend>(
     path: &Path,
     entries: &[(String, RGBColor, bool)],
 ) -> Result<()> {
-    let style = ("sans-serif", 15).into_font().color(&BLACK);
+    let style = ("sans-serif", 14).into_font().color(&BLACK);
     for (k, (label, col, dot)) in entries.iter().enumerate() {
         let y = 40 + 24 * k as i32;
         if *dot {
