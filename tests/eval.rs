@@ -671,11 +671,118 @@ mod plots {
         Scratch(d)
     }
 
-    fn assert_svg(p: &std::path::Path) {
+    /// The drawn elements of an SVG written by plotters.
+    struct Svg {
+        /// (stroke colour, points) of every polyline.
+        polylines: Vec<(String, Vec<(f64, f64)>)>,
+        /// (x, y, content) of every text.
+        texts: Vec<(f64, f64, String)>,
+        /// (fill colour, x, y) of every circle.
+        circles: Vec<(String, f64, f64)>,
+        /// Width of the document.
+        width: f64,
+    }
+
+    fn attr(tag: &str, name: &str) -> Option<String> {
+        let key = format!(" {name}=\"");
+        let i = tag.find(&key)? + key.len();
+        Some(tag[i..].split('"').next()?.to_string())
+    }
+
+    fn num(tag: &str, name: &str) -> f64 {
+        attr(tag, name).unwrap().parse().unwrap()
+    }
+
+    fn elements<'a>(s: &'a str, open: &str) -> Vec<&'a str> {
+        s.match_indices(open).map(|(i, _)| &s[i..i + s[i..].find('>').unwrap()]).collect()
+    }
+
+    /// Read an SVG, check it is one, parse what was drawn, remove the file.
+    fn read_svg(p: &std::path::Path) -> Svg {
         let s = std::fs::read_to_string(p).unwrap();
-        assert!(s.len() > 200, "{} is too small", p.display());
-        assert!(s.contains("<svg"), "{} is not SVG", p.display());
         std::fs::remove_file(p).unwrap();
+        assert!(s.starts_with("<svg"), "{} is not SVG", p.display());
+        let polylines = elements(&s, "<polyline")
+            .into_iter()
+            .map(|t| {
+                let pts = attr(t, "points").unwrap();
+                let pts = pts
+                    .split_whitespace()
+                    .map(|xy| {
+                        let (x, y) = xy.split_once(',').unwrap();
+                        (x.parse().unwrap(), y.parse().unwrap())
+                    })
+                    .collect();
+                (attr(t, "stroke").unwrap(), pts)
+            })
+            .collect();
+        let texts = s
+            .match_indices("<text")
+            .map(|(i, _)| {
+                let tag = &s[i..i + s[i..].find('>').unwrap()];
+                let body = &s[i + tag.len() + 1..];
+                let content = body[..body.find("</text>").unwrap()].trim().to_string();
+                (num(tag, "x"), num(tag, "y"), content)
+            })
+            .collect();
+        let circles = elements(&s, "<circle")
+            .into_iter()
+            .map(|t| (attr(t, "fill").unwrap(), num(t, "cx"), num(t, "cy")))
+            .collect();
+        let width = num(elements(&s, "<svg")[0], "width");
+        Svg { polylines, texts, circles, width }
+    }
+
+    impl Svg {
+        /// The data lines: polylines in a colour (axes and ticks are black).
+        fn series(&self) -> Vec<&(String, Vec<(f64, f64)>)> {
+            self.polylines.iter().filter(|(c, _)| c != "#000000").collect()
+        }
+        /// The plot area: the box spanned by the black axis lines.
+        fn plot_box(&self) -> (f64, f64, f64, f64) {
+            let axes: Vec<(f64, f64)> = self
+                .polylines
+                .iter()
+                .filter(|(c, p)| c == "#000000" && p.len() == 2)
+                .flat_map(|(_, p)| p.iter().copied())
+                .collect();
+            let f = |g: fn(&(f64, f64)) -> f64, min: bool| {
+                axes.iter().map(g).fold(if min { f64::INFINITY } else { 0.0 }, |a, b| {
+                    if min {
+                        a.min(b)
+                    } else {
+                        a.max(b)
+                    }
+                })
+            };
+            (f(|p| p.0, true), f(|p| p.0, false), f(|p| p.1, true), f(|p| p.1, false))
+        }
+        fn text_x(&self, content: &str) -> f64 {
+            self.texts
+                .iter()
+                .find(|t| t.2 == content)
+                .unwrap_or_else(|| panic!("no text {content}"))
+                .0
+        }
+    }
+
+    /// A line chart: one coloured polyline per series (colours all different), every
+    /// data point inside the axes' box, every legend label right of that box.
+    fn assert_line_chart(svg: &Svg, labels: &[&str]) {
+        let series = svg.series();
+        assert_eq!(series.len(), labels.len(), "one polyline per series");
+        let colours: std::collections::BTreeSet<&String> = series.iter().map(|s| &s.0).collect();
+        assert_eq!(colours.len(), labels.len(), "every series has its own colour");
+        let (x0, x1, y0, y1) = svg.plot_box();
+        for (_, pts) in &series {
+            for &(x, y) in pts {
+                assert!(x >= x0 && x <= x1 && y >= y0 && y <= y1, "({x}, {y}) outside the plot");
+            }
+        }
+        for l in labels {
+            let x = svg.text_x(l);
+            assert!(x > x1 && x < svg.width, "legend label {l} at x = {x} is over the plot");
+        }
     }
 
     #[test]
@@ -689,7 +796,20 @@ mod plots {
         let missing = mask_from(n, &[20..30]);
         let p1 = d.join("latent.svg");
         latent_trajectory(&p1, lat.view(), &missing, "IDRPPO", LatentProjection::First2).unwrap();
-        assert_svg(&p1);
+        let svg = read_svg(&p1);
+        // One grey trajectory line through all points, a dot per frame plus two legend dots.
+        let grey: Vec<_> = svg.polylines.iter().filter(|(c, _)| c == "#969696").collect();
+        assert_eq!(grey.len(), 1);
+        assert_eq!(grey[0].1.len(), n);
+        assert_eq!(svg.circles.len(), n + 2);
+        let red = svg.circles.iter().filter(|c| c.0 == "#D62728").count();
+        assert_eq!(red, 10 + 1, "ten missing frames and the legend's dot");
+        let (_, x1, _, _) = svg.plot_box();
+        assert!(
+            svg.text_x("observed") > x1 && svg.text_x("missing") > x1,
+            "legend beside the plot"
+        );
+        assert!(svg.texts.iter().any(|t| t.2 == "IDRPPO"));
         let p2 = d.join("latent_side.svg");
         let lat2 = &lat * 0.5;
         latent_trajectories_side_by_side(
@@ -698,7 +818,9 @@ mod plots {
             LatentProjection::Oblique,
         )
         .unwrap();
-        assert_svg(&p2);
+        let svg = read_svg(&p2);
+        assert_eq!(svg.polylines.iter().filter(|(c, _)| c == "#969696").count(), 2);
+        assert!(svg.texts.iter().any(|t| t.2 == "IDRNPPO"));
         assert!(matches!(
             latent_trajectory(&p1, lat.view(), &missing[..5], "x", LatentProjection::First2),
             Err(Error::Shape { .. })
@@ -725,7 +847,16 @@ mod plots {
             StickView::default(),
         )
         .unwrap();
-        assert_svg(&p);
+        let svg = read_svg(&p);
+        // 4 frames per row, 4 bones per frame, each row in its own colour.
+        let bones_drawn = svg.series();
+        assert_eq!(bones_drawn.len(), 2 * 4 * bones.len());
+        let colours: std::collections::BTreeSet<&String> =
+            bones_drawn.iter().map(|b| &b.0).collect();
+        assert_eq!(colours.len(), 2);
+        assert!(
+            svg.texts.iter().any(|t| t.2 == "generated") && svg.texts.iter().any(|t| t.2 == "true")
+        );
         let bad_view = StickView { horizontal: 1, vertical: 1, center_joint: None };
         assert!(stick_figure_strip(&p, &[("t", truth.view())], &bones, bad_view).is_err());
         assert!(stick_figure_strip(&p, &[("t", truth.view())], &[(0, 9)], StickView::default())
@@ -741,7 +872,14 @@ mod plots {
         let p = d.join("curves.svg");
         error_curves(&p, &[("IDRPPO", a), ("spline", b)], "per-frame error", "frame", "error (mm)")
             .unwrap();
-        assert_svg(&p);
+        let svg = read_svg(&p);
+        // The NaN splits IDRPPO's line in two: three polylines, two colours.
+        assert_eq!(svg.series().len(), 3);
+        let colours: std::collections::BTreeSet<&String> =
+            svg.series().iter().map(|s| &s.0).collect();
+        assert_eq!(colours.len(), 2);
+        let (_, x1, _, _) = svg.plot_box();
+        assert!(svg.text_x("IDRPPO") > x1 && svg.text_x("spline") > x1);
         let p2 = d.join("vs_length.svg");
         let lengths = [5, 15, 30, 60];
         error_vs_length(
@@ -750,17 +888,362 @@ mod plots {
             &[
                 ("linear", vec![15.0, 68.0, 134.0, 200.0]),
                 ("spline", vec![11.0, 39.0, 106.0, 190.0]),
+                ("IDRPPO", vec![20.0, 63.0, 116.0, 104.0]),
             ],
             "gap filling",
             "mean error (mm)",
         )
         .unwrap();
-        assert_svg(&p2);
+        let svg = read_svg(&p2);
+        assert_line_chart(&svg, &["linear", "spline", "IDRPPO"]);
+        assert!(svg.series().iter().all(|s| s.1.len() == lengths.len()));
+        // Eleven methods (the old figure's count) still get eleven colours.
+        let many: Vec<(String, Vec<f64>)> =
+            (0..11).map(|k| (format!("m{k}"), vec![k as f64, 1.0 + k as f64, 2.0, 3.0])).collect();
+        error_vs_length(&p2, &lengths, &many, "", "mm").unwrap();
+        let labels: Vec<String> = (0..11).map(|k| format!("m{k}")).collect();
+        let labels: Vec<&str> = labels.iter().map(|s| s.as_str()).collect();
+        assert_line_chart(&read_svg(&p2), &labels);
         assert!(matches!(
             error_vs_length(&p2, &lengths, &[("x", vec![1.0])], "", "mm"),
             Err(Error::Shape { .. })
         ));
         let empty: [(&str, Vec<f64>); 0] = [];
         assert!(error_curves(&p, &empty, "", "x", "y").is_err());
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Protocols
+// ---------------------------------------------------------------------------
+
+mod protocols {
+    use super::*;
+    use idrppo::eval::protocol::*;
+    use idrppo::motion::generate::{self, GaitParams};
+    use idrppo::motion::Motion;
+    use std::ops::Range;
+
+    fn walk(seed: u64, cycles: usize) -> Motion {
+        let mut p = GaitParams::walk();
+        p.n_cycles = cycles;
+        p.noise_deg = 0.3;
+        p.seed = seed;
+        generate::walk(&p).unwrap()
+    }
+
+    fn takes() -> Vec<Take> {
+        (0..2).map(|k| Take { name: format!("walk{k}"), motion: walk(11 + k, 2) }).collect()
+    }
+
+    #[test]
+    fn seeded_gaps_are_reproducible_and_inside_the_take() {
+        let frames = [90, 120, 75];
+        let a = place_gaps(&frames, &[5, 30, 60], 20, 2021, 4).unwrap();
+        assert_eq!(a, place_gaps(&frames, &[5, 30, 60], 20, 2021, 4).unwrap());
+        assert_ne!(a.gaps, place_gaps(&frames, &[5, 30, 60], 20, 7, 4).unwrap().gaps);
+        assert_eq!(a.gaps.len(), 60);
+        assert!(a.skipped.is_empty());
+        for g in &a.gaps {
+            assert_eq!(g.take, g.index % frames.len());
+            assert!(g.frames.start >= 4, "{g:?}");
+            assert!(g.frames.end + 4 <= frames[g.take], "{g:?}");
+        }
+        // The starts spread over the take, not one position.
+        let starts: std::collections::BTreeSet<usize> =
+            a.gaps.iter().filter(|g| g.length() == 5).map(|g| g.frames.start).collect();
+        assert!(starts.len() >= 10, "{starts:?}");
+    }
+
+    #[test]
+    fn a_gap_that_does_not_fit_its_take_is_skipped_and_reported() {
+        let plan = place_gaps(&[30, 100], &[10, 40], 6, 1, 4).unwrap();
+        // Length 40 needs 48 frames: the three gaps on the 30-frame take are skipped.
+        assert_eq!(plan.skipped.len(), 3);
+        for s in &plan.skipped {
+            assert_eq!((s.length, s.take, s.take_frames, s.needed_frames), (40, 0, 30, 48));
+        }
+        assert_eq!(plan.gaps.len(), 9);
+        // A skipped gap moves no other: the placed gaps of length 40 are the same with a
+        // take long enough for all of them.
+        let all = place_gaps(&[300, 100], &[10, 40], 6, 1, 4).unwrap();
+        let on1 = |p: &GapPlan| -> Vec<PlacedGap> {
+            p.gaps.iter().filter(|g| g.take == 1).cloned().collect()
+        };
+        assert_eq!(on1(&plan), on1(&all));
+        assert!(place_gaps(&[30], &[0], 1, 1, 4).is_err());
+        assert!(place_gaps(&[30], &[5], 1, 1, 0).is_err());
+        assert!(place_gaps(&[], &[5], 1, 1, 4).is_err());
+    }
+
+    #[test]
+    fn the_protocol_reports_skipped_gaps_and_scores_the_rest() {
+        let takes = takes();
+        let n = takes[0].motion.n_frames();
+        let options = GapfillOptions {
+            lengths: vec![5, 15, n],
+            gaps_per_length: 4,
+            methods: vec![GapMethod::Linear, GapMethod::Spline],
+            ..GapfillOptions::default()
+        };
+        let mut seen = 0;
+        let report = run_gapfill(&takes, &options, &mut |_| seen += 1).unwrap();
+        assert_eq!(report.skipped.len(), 4, "a gap as long as the take fits nowhere");
+        assert_eq!(report.scores.len(), 2 * 8);
+        assert_eq!(seen, report.scores.len());
+        assert!(report.failures.is_empty());
+        for s in &report.scores {
+            assert_eq!(s.per_frame_mm.len(), s.gap.length());
+            assert!(s.absolute_mm.is_finite() && s.absolute_mm > 0.0);
+            assert!(s.root_relative_mm.is_finite());
+            assert!((0.0..=1.0).contains(&s.duplicate_rate));
+            assert!(s.jerk_ratio.is_finite() && s.jerk_ratio > 0.0);
+        }
+        assert!(report.summary(n, 0).is_none());
+        let notes = report.notes(&takes);
+        assert_eq!(notes.len(), 4);
+        assert!(notes[0].contains("skipped") && notes[0].contains(&format!("length {n}")));
+        // The spline beats linear on a smooth generated walk at 5 frames.
+        let (lin, spl) = (report.summary(5, 0).unwrap(), report.summary(5, 1).unwrap());
+        assert!(spl.absolute.mean < lin.absolute.mean, "{spl:?} vs {lin:?}");
+        // The tables: a row per method, a column per length ("-" where nothing scored).
+        let t = report.summary_table(false);
+        assert_eq!(t.rows().len(), 2);
+        assert_eq!(t.rows()[0].last().unwrap(), "-");
+        let md = t.to_string();
+        assert!(md.starts_with("| method | L=5 | L=15 |"), "{md}");
+        assert_eq!(md.lines().count(), 4);
+        let full = report.full_table();
+        assert_eq!(full.rows().len(), 4);
+        assert!(full.rows().iter().all(|r| r.len() == full.header().len()));
+        assert!(report.summary_table(true).rows().iter().all(|r| r.len() == 4));
+        let tsv = report.to_tsv(&takes);
+        assert_eq!(tsv.lines().count(), 1 + report.scores.len());
+        assert!(tsv.lines().all(|l| l.split('\t').count() == 11));
+        let wins = report.wins_table(&[0]);
+        assert_eq!(wins.rows().len(), 3 * 2);
+        assert_eq!(wins.rows()[0][2], "-", "a method against itself");
+        let (w, n) = report.wins(5, 1, 0);
+        assert_eq!(wins.rows()[1][2], format!("{w}/{n}"));
+        assert_eq!(n, 4);
+        let series = report.series(false);
+        assert!(series.iter().all(|(_, v)| v.len() == 3 && v[2].is_nan()));
+    }
+
+    #[test]
+    fn no_truth_reaches_a_filler_and_the_root_path_is_the_methods_own() {
+        let truth = walk(3, 2);
+        let gap: Range<usize> = 30..50;
+        let tz = truth.channel_index("root.TZ").unwrap();
+        let tx = truth.channel_index("root.TX").unwrap();
+        let knee = truth.channel_index("ltibia.rx").unwrap();
+        // The truth altered only inside the gap: a 0.5 m detour of the root and a bent knee.
+        let mut altered = truth.data().to_owned();
+        for t in gap.clone() {
+            altered[[t, tz]] += 500.0 / truth.skeleton().unwrap().unit_mm();
+            altered[[t, tx]] -= 300.0 / truth.skeleton().unwrap().unit_mm();
+            altered[[t, knee]] += 20.0;
+        }
+        let altered = truth.with_data(altered).unwrap();
+        let takes = vec![
+            Take { name: "truth".into(), motion: truth.clone() },
+            Take { name: "altered".into(), motion: altered.clone() },
+        ];
+        let plan = GapPlan {
+            gaps: vec![
+                PlacedGap { index: 0, take: 0, frames: gap.clone() },
+                PlacedGap { index: 0, take: 1, frames: gap.clone() },
+            ],
+            skipped: vec![],
+        };
+        // A spy: what it is given inside the gap must be the same for both takes.
+        let given = std::cell::RefCell::new(Vec::new());
+        let spy = |m: &Motion, g: &[Range<usize>]| -> idrppo::Result<Motion> {
+            given.borrow_mut().push(m.data().slice(s![g[0].clone(), ..]).to_owned());
+            Ok(m.clone())
+        };
+        let spline = GapMethod::Spline.filler().unwrap();
+        let model = GapMethod::Idrppo.filler().unwrap();
+        let (spline, model): (&dyn MotionFiller, &dyn MotionFiller) = (&spline, &model);
+        let fillers: Vec<(&str, &dyn MotionFiller)> =
+            vec![("spy", &spy), ("spline", spline), ("idrppo", model)];
+        let report = run_gapfill_with(&takes, &[20], &plan, &fillers, &mut |_| {}).unwrap();
+        assert!(report.failures.is_empty(), "{:?}", report.failures);
+        let given = given.into_inner();
+        assert_eq!(given[0], given[1], "the filler saw the truth inside the gap");
+        // Filled motions are the same for the true and the altered take, so the root
+        // path of the filled gap is the method's own: far from the detour.
+        for method in [spline, model] {
+            let g = std::slice::from_ref(&gap);
+            let a = method.fill(&hide_gaps(&truth, g).unwrap(), g);
+            let b = method.fill(&hide_gaps(&altered, g).unwrap(), g);
+            let (a, b) = (a.unwrap(), b.unwrap());
+            assert_eq!(a.data(), b.data());
+            // On every gap frame the filled root is nearer the true path than the detour.
+            let dist = |m: &Motion, t: usize| {
+                let (dx, dz) =
+                    (b.data()[[t, tx]] - m.data()[[t, tx]], b.data()[[t, tz]] - m.data()[[t, tz]]);
+                (dx * dx + dz * dz).sqrt()
+            };
+            for t in gap.clone() {
+                assert!(dist(&altered, t) > dist(&truth, t), "frame {t}");
+            }
+            // Observed frames come out as they went in.
+            assert_eq!(
+                a.data().slice(s![..gap.start, ..]),
+                truth.data().slice(s![..gap.start, ..])
+            );
+        }
+        // On the altered take the absolute error (own root path) exceeds the
+        // root-relative one by about the detour.
+        for m in 1..3 {
+            let on = |take: usize| {
+                report.scores.iter().find(|s| s.method == m && s.gap.take == take).unwrap()
+            };
+            assert!(on(1).absolute_mm > on(1).root_relative_mm + 400.0, "{:?}", on(1));
+            assert!(on(1).absolute_mm > on(0).absolute_mm + 300.0);
+        }
+    }
+
+    #[test]
+    fn hide_gaps_keeps_observed_frames_and_refuses_bad_gaps() {
+        let m = walk(5, 1);
+        let h = hide_gaps(&m, &[10..20]).unwrap();
+        for t in 10..20 {
+            assert_eq!(h.data().row(t), m.data().row(9));
+        }
+        assert_eq!(h.data().slice(s![20.., ..]), m.data().slice(s![20.., ..]));
+        assert!(hide_gaps(&m, &[10..10]).is_err());
+        assert!(hide_gaps(&m, &[0..m.n_frames() + 1]).is_err());
+        assert!(hide_gaps(&m, &[0..m.n_frames()]).is_err());
+    }
+
+    #[test]
+    fn methods_are_typed_keys() {
+        for m in GapMethod::ALL {
+            assert_eq!(GapMethod::from_key(m.key()), Some(m));
+        }
+        assert_eq!(GapMethod::from_key("idrppo-ish"), None);
+        for m in TransferMethod::ALL {
+            assert_eq!(TransferMethod::from_key(m.key()), Some(m));
+        }
+    }
+
+    fn cycle_take(name: &str, m: &Motion) -> CycleTake {
+        cut_take(name, m, 32).unwrap()
+    }
+
+    #[test]
+    fn a_fold_whose_jog_has_no_cycle_is_reported_not_scored_as_zero() {
+        let mut folds = Vec::new();
+        for k in 0..3u64 {
+            let mut wp = GaitParams::walk();
+            wp.n_cycles = 3;
+            wp.seed = 20 + k;
+            wp.noise_deg = 0.2;
+            let mut rp = GaitParams::run();
+            rp.n_cycles = 3;
+            rp.seed = 30 + k;
+            rp.noise_deg = 0.5;
+            let (w, r) = generate::walk_run_pair(&wp, &rp).unwrap();
+            folds.push(TransferFold {
+                jog: cycle_take(&format!("run{k}"), &r),
+                walks: vec![cycle_take(&format!("walk{k}"), &w)],
+            });
+        }
+        for f in &folds {
+            assert!(!f.jog.cycles.is_empty() && !f.walks[0].cycles.is_empty(), "generated cycles");
+        }
+        // Fold 1's jog is a few frames only: no gait cycle.
+        let short = folds[1].jog.motion.frames(0, 6).unwrap();
+        folds[1].jog = cycle_take("short run", &short);
+        assert!(folds[1].jog.cycles.is_empty());
+        let options = TransferOptions {
+            methods: vec![
+                TransferMethod::Oracle,
+                TransferMethod::NearestFrame,
+                TransferMethod::KernelRidge,
+                TransferMethod::Motion,
+            ],
+            pairs_per_fold: Some(2),
+            config: idrppo::Idrppo::builder()
+                .latent_learning(idrppo::Iterations::new(5, 10))
+                .refit(idrppo::Iterations::new(2, 10))
+                .type2_mapping(idrppo::Iterations::new(5, 10))
+                .build()
+                .unwrap(),
+            ..TransferOptions::default()
+        };
+        let report = cross_validate(&folds, &options, &mut |_| {}).unwrap();
+        // The Motion-level transfer is scored or, when its output yields no cycle,
+        // reported as failed, once per scored fold; never a zero.
+        assert!(
+            report.failures.iter().all(|f| f.2 == TransferMethod::Motion),
+            "{:?}",
+            report.failures
+        );
+        let motion_scores =
+            report.scores.iter().filter(|s| s.method == TransferMethod::Motion).count();
+        assert_eq!(motion_scores + report.failures.len(), 2);
+        assert_eq!(report.skipped.len(), 1);
+        assert_eq!(report.skipped[0].fold, 1);
+        assert!(report.skipped[0].reason.contains("no gait cycle"), "{}", report.skipped[0].reason);
+        assert!(report.scores.iter().all(|s| s.fold != 1));
+        assert!(report.scores.iter().all(|s| s.error_mm > 0.0 && s.error_mm.is_finite()));
+        assert!(report.fold_mean(TransferMethod::NearestFrame, 1).is_none());
+        assert!(report.fold_mean(TransferMethod::NearestFrame, 0).is_some());
+        let ft = report.fold_table();
+        assert!(ft.rows()[1][1].starts_with("left out"), "{:?}", ft.rows()[1]);
+        let t = report.table();
+        assert_eq!(t.rows().len(), 3 + usize::from(motion_scores > 0));
+        // Pairs: folds 0 and 2, two pairs each; the Motion-level transfer once per fold.
+        assert_eq!(t.rows()[1][4], "4");
+        if motion_scores > 0 {
+            assert_eq!(t.rows()[3][4], motion_scores.to_string());
+            assert_eq!(t.rows()[3][6], "-", "no per-pair wins for a per-fold method");
+        }
+        // Flight of every true test jog cycle of the scored folds, none of the skipped one.
+        let cycles = folds[0].jog.cycles.len() + folds[2].jog.cycles.len();
+        assert_eq!(report.truth_flight.len(), cycles);
+        assert!(!t.to_string().contains("| 0.0 |"));
+    }
+
+    #[test]
+    fn one_flight_definition() {
+        let mut rp = GaitParams::run();
+        rp.n_cycles = 2;
+        let r = generate::run(&rp).unwrap();
+        let j = idrppo::motion::fk::joint_positions_mm(&r).unwrap();
+        let skel = r.skeleton().unwrap();
+        let feet: Vec<usize> = ["ltibia", "lfoot", "ltoes", "rtibia", "rfoot", "rtoes"]
+            .iter()
+            .map(|n| skel.joint_index(n).unwrap())
+            .collect();
+        let cfg =
+            FootContact { height_threshold: 20.0, floor: Some(0.0), ..FootContact::default() };
+        let f = flight_frames(j.view(), &feet, &cfg).unwrap();
+        assert_eq!(f, generate::flight_frames(&r, 20.0).unwrap());
+        assert!(f.iter().any(|&x| x) && f.iter().any(|&x| !x));
+        let share = flight_share(j.view(), &feet, &cfg).unwrap();
+        assert_abs_diff_eq!(share, f.iter().filter(|&&x| x).count() as f64 / f.len() as f64);
+    }
+
+    #[test]
+    fn floor_per_foot_uses_each_foot_s_lowest_height() {
+        // Foot 0 planted on a 50 mm step, foot 1 on the ground lifts 40 mm at frame 1:
+        // with one floor for both, foot 0 never touches and frame 1 is "flight".
+        let j = super::feet(&[[50.0, 0.0], [50.0, 40.0], [50.0, 0.0]], &[[0.0, 0.0]; 3]);
+        let common = FootContact::default();
+        let own = FootContact { floor_per_foot: true, ..FootContact::default() };
+        assert_eq!(flight_frames(j.view(), &[0, 1], &common).unwrap(), vec![false, true, false]);
+        assert_eq!(flight_frames(j.view(), &[0, 1], &own).unwrap(), vec![false, false, false]);
+    }
+
+    #[test]
+    fn root_relative_has_one_definition() {
+        let j = skeleton(6);
+        let a = idrppo::motion::fk::root_relative(&j);
+        let b = root_relative(j.view(), 0).unwrap();
+        assert_eq!(a, b);
     }
 }

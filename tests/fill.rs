@@ -157,7 +157,17 @@ fn a_fast_capture_is_filled_at_the_working_rate_in_local_windows() {
                 seen.push((index, of));
             } else {
                 // The window's own fits report between the window events.
-                assert!(matches!(p.stage, Stage::LatentLearning | Stage::Placement | Stage::Refit | Stage::BackMapping | Stage::Bridge), "{p:?}");
+                assert!(
+                    matches!(
+                        p.stage,
+                        Stage::LatentLearning
+                            | Stage::Placement
+                            | Stage::Refit
+                            | Stage::BackMapping
+                            | Stage::Bridge
+                    ),
+                    "{p:?}"
+                );
             }
         })
         .unwrap();

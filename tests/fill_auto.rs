@@ -22,7 +22,11 @@ fn noisy_walk(cycles: usize, noise_deg: f64) -> Motion {
 }
 
 fn quick() -> Idrppo {
-    Idrppo::improved().latent_learning(Iterations::new(10, 10)).refit(Iterations::new(5, 10)).build().unwrap()
+    Idrppo::improved()
+        .latent_learning(Iterations::new(10, 10))
+        .refit(Iterations::new(5, 10))
+        .build()
+        .unwrap()
 }
 
 fn auto(seed: u64) -> FillMethod {

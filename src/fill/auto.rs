@@ -12,13 +12,13 @@ use super::model::{check_budget, fill_model};
 use super::root::RootColumns;
 use super::window::{groups, working_step, Group};
 use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
-use crate::observer::{Observer, Progress, Silent, Stage};
 use super::{RootPath, Window};
 use crate::eval::baselines::NaturalCubicSpline;
 use crate::eval::metrics::per_frame_joint_error;
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::generate::SplitMix64;
 use crate::motion::Motion;
+use crate::observer::{Observer, Progress, Silent, Stage};
 use crate::{Error, Idrppo, Result};
 
 /// Builder of [`AutoFill`]; [`AutoFillBuilder::build`] checks every value.

@@ -8,9 +8,9 @@ use ndarray::{concatenate, s, Array2, Axis};
 use super::root::{heading_velocity, integrate_gaps, RootColumns, RootPath};
 use super::window::{groups, working_step, Group};
 use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
-use crate::observer::{Observer, Progress, Stage};
 use crate::eval::baselines::NaturalCubicSpline;
 use crate::motion::Motion;
+use crate::observer::{Observer, Progress, Stage};
 use crate::{Error, Idrppo, Result, TrainingSet};
 
 /// The one call into the IDRPPO pipeline for filling: the completed matrix, the

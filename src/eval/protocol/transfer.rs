@@ -1,0 +1,430 @@
+//! The walk -> run transfer protocol: cross-validation over folds of (jog, walks)
+//! takes, training on (walk cycle, jog cycle) pairs of the other folds, testing on
+//! the fold's walk cycles against its jog cycles at the same phase (root-relative
+//! joint-position error, mm). A fold that cannot be scored is reported and left out.
+
+use std::time::Instant;
+
+use ndarray::{Array2, Array3, ArrayView2, Axis};
+
+use crate::error::{Error, Result};
+use crate::eval::baselines::{KernelRidge, NearestFrame, PcaRidge, PoseMap};
+use crate::eval::experiment::ModelChannels;
+use crate::eval::metrics::{flight_share, mean_joint_error_root_relative, FootContact};
+use crate::gidrm::TrainingSet;
+use crate::idrppo::Idrppo;
+use crate::motion::cycles::{
+    cut_cycles, find_contacts, trim_frozen_end, ContactParams, Cycle, Side,
+};
+use crate::motion::fk::joint_positions_mm;
+use crate::motion::prepare::Interp;
+use crate::motion::Motion;
+use crate::transfer::Transfer;
+
+mod report;
+
+/// A take cut into gait cycles (at left-foot contacts, ankle-speed rule).
+#[derive(Debug, Clone)]
+pub struct CycleTake {
+    /// Name (e.g. `35_17`).
+    pub name: String,
+    /// The take without its frozen end.
+    pub motion: Motion,
+    /// Its cycles, each resampled to the same number of frames (may be empty).
+    pub cycles: Vec<Cycle>,
+}
+
+/// Cut `motion` into cycles of `frames_per_cycle` frames: frozen end trimmed,
+/// left-foot contacts found, cycles cut and resampled (cubic). A take too short for
+/// two contacts gets no cycle (not an error).
+///
+/// # Errors
+/// As [`find_contacts`] and [`cut_cycles`].
+pub fn cut_take(name: &str, motion: &Motion, frames_per_cycle: usize) -> Result<CycleTake> {
+    let keep = trim_frozen_end(motion.data(), 1e-9)?;
+    let motion = motion.frames(0, keep)?;
+    let contacts = find_contacts(&motion, Side::Left, &ContactParams::default())?;
+    let cycles = cut_cycles(&motion, &contacts, frames_per_cycle, Interp::Cubic)?;
+    Ok(CycleTake { name: name.to_string(), motion, cycles })
+}
+
+/// One fold: a jog take and the walk takes tested against it.
+#[derive(Debug, Clone)]
+pub struct TransferFold {
+    /// The jog (type II).
+    pub jog: CycleTake,
+    /// The walks (type I).
+    pub walks: Vec<CycleTake>,
+}
+
+/// A transfer method of the protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum TransferMethod {
+    /// The training jog cycle itself at the same phase (the floor: perfect phase).
+    Oracle,
+    /// The nearest training walk frame's paired jog frame.
+    NearestFrame,
+    /// Ridge regression in PCA space (8 components, lambda 1e-3).
+    PcaRidge,
+    /// Kernel ridge regression (median-heuristic width, lambda 1e-3).
+    KernelRidge,
+    /// The paper's IDRPPO transfer, f_2(g(y_I)) (`Idrppo::builder()`), fitted on one pair.
+    Idrppo,
+    /// The Motion-level transfer a user runs ([`crate::transfer::Transfer`] with its
+    /// defaults): learned once per fold from the other folds' whole walk and jog takes
+    /// (cycles found and paired inside), applied to each test walk take, its output cut
+    /// into cycles at left-foot contacts and scored against the true jog cycles. One
+    /// score per fold (no per-pair wins).
+    Motion,
+}
+
+impl TransferMethod {
+    /// Every method, in table order.
+    pub const ALL: [TransferMethod; 6] = [
+        Self::Oracle,
+        Self::NearestFrame,
+        Self::PcaRidge,
+        Self::KernelRidge,
+        Self::Idrppo,
+        Self::Motion,
+    ];
+
+    /// Short name for command lines.
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Oracle => "oracle",
+            Self::NearestFrame => "nearest",
+            Self::PcaRidge => "pca",
+            Self::KernelRidge => "kernel",
+            Self::Idrppo => "idrppo",
+            Self::Motion => "motion",
+        }
+    }
+
+    /// The method whose [`key`](Self::key) is `key`.
+    pub fn from_key(key: &str) -> Option<TransferMethod> {
+        Self::ALL.into_iter().find(|m| m.key() == key)
+    }
+
+    /// Label for tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Oracle => "oracle phase",
+            Self::NearestFrame => "nearest frame",
+            Self::PcaRidge => "PCA ridge",
+            Self::KernelRidge => "kernel ridge",
+            Self::Idrppo => "IDRPPO (paper's g, f_2)",
+            Self::Motion => "Transfer::learn / apply (Motion level)",
+        }
+    }
+
+    /// Fit on one (walk cycle, jog cycle) pair; the map from walk poses to jog poses.
+    fn fit<'a>(
+        self,
+        walk: ArrayView2<'a, f64>,
+        jog: ArrayView2<'a, f64>,
+        config: &Idrppo,
+    ) -> Result<Map<'a>> {
+        Ok(match self {
+            Self::Oracle => {
+                let j = jog.to_owned();
+                Box::new(move |_| Ok(j.clone()))
+            }
+            Self::NearestFrame => {
+                let m = NearestFrame::fit(walk, jog)?;
+                Box::new(move |w| m.predict(w))
+            }
+            Self::PcaRidge => {
+                let m = PcaRidge::fit(walk, jog, 8, 1e-3)?;
+                Box::new(move |w| m.predict(w))
+            }
+            Self::KernelRidge => {
+                let m = KernelRidge::fit(walk, jog, 1e-3)?;
+                Box::new(move |w| m.predict(w))
+            }
+            Self::Idrppo => {
+                let model = config.fit(&TrainingSet::new(walk.to_owned()), Some(jog))?;
+                Box::new(move |w| model.transfer(w))
+            }
+            Self::Motion => {
+                return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))
+            }
+        })
+    }
+}
+
+type Map<'a> = Box<dyn Fn(ArrayView2<'_, f64>) -> Result<Array2<f64>> + 'a>;
+
+/// Options of the transfer protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransferOptions {
+    /// The methods, in table order (the win counts need `NearestFrame` and `KernelRidge`).
+    pub methods: Vec<TransferMethod>,
+    /// Training pairs per fold: `None` every pair, `Some(k)` every `len / k`-th pair.
+    pub pairs_per_fold: Option<usize>,
+    /// Foot joints for the flight share of predicted cycles (each foot its own floor).
+    pub feet: Vec<String>,
+    /// The IDRPPO configuration of [`TransferMethod::Idrppo`] and [`TransferMethod::Motion`]
+    /// (default: the paper's, `Idrppo::default()`, as `Idrppo::builder().build()`).
+    pub config: Idrppo,
+}
+
+impl Default for TransferOptions {
+    /// Every method, every pair, flight on `ltoes` and `rtoes`, the paper's IDRPPO.
+    fn default() -> Self {
+        Self {
+            methods: TransferMethod::ALL.to_vec(),
+            pairs_per_fold: None,
+            feet: vec!["ltoes".into(), "rtoes".into()],
+            config: Idrppo::default(),
+        }
+    }
+}
+
+/// The score of one method trained on one pair and tested on one fold.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairScore {
+    /// Fold index.
+    pub fold: usize,
+    /// Pair index among the fold's training pairs.
+    pub pair: usize,
+    /// The method.
+    pub method: TransferMethod,
+    /// Mean root-relative error over (test walk cycle, true jog cycle) combinations (mm).
+    pub error_mm: f64,
+    /// Flight share of each predicted cycle.
+    pub flight: Vec<f64>,
+    /// Fit time (s).
+    pub seconds: f64,
+}
+
+/// A fold that could not be scored, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SkippedFold {
+    /// Fold index.
+    pub fold: usize,
+    /// The reason.
+    pub reason: String,
+}
+
+/// Everything the transfer protocol measured.
+#[derive(Debug, Clone, Default)]
+pub struct TransferReport {
+    /// Fold names (their jogs).
+    pub folds: Vec<String>,
+    /// The methods, in table order.
+    pub methods: Vec<TransferMethod>,
+    /// Scores of the scored folds.
+    pub scores: Vec<PairScore>,
+    /// Folds left out.
+    pub skipped: Vec<SkippedFold>,
+    /// Fits or predictions that failed (fold, pair, method, message), left out.
+    pub failures: Vec<(usize, usize, TransferMethod, String)>,
+    /// Flight share of every true test jog cycle.
+    pub truth_flight: Vec<f64>,
+}
+
+/// Why fold `fi` cannot be scored, if it cannot.
+fn unscorable(folds: &[TransferFold], fi: usize) -> Option<String> {
+    let f = &folds[fi];
+    if f.jog.cycles.is_empty() {
+        return Some(format!(
+            "jog {} yields no gait cycle ({} frames)",
+            f.jog.name,
+            f.jog.motion.n_frames()
+        ));
+    }
+    if f.walks.iter().all(|w| w.cycles.is_empty()) {
+        return Some("its walks yield no gait cycle".into());
+    }
+    None
+}
+
+/// The training pairs for fold `fi`: (walk cycle, jog cycle, jog take) of every other fold.
+fn training_pairs(folds: &[TransferFold], fi: usize) -> Vec<(&Cycle, &Cycle, &CycleTake)> {
+    let mut out = Vec::new();
+    for (_, f) in folds.iter().enumerate().filter(|(fj, _)| *fj != fi) {
+        for jc in &f.jog.cycles {
+            for w in &f.walks {
+                out.extend(w.cycles.iter().map(|wc| (wc, jc, &f.jog)));
+            }
+        }
+    }
+    out
+}
+
+fn subsample(n: usize, k: Option<usize>) -> Vec<usize> {
+    match k {
+        None => (0..n).collect(),
+        Some(k) => (0..n).step_by((n / k.max(1)).max(1)).take(k).collect(),
+    }
+}
+
+/// Run the cross-validation. Folds whose jog or walks yield no cycle, or with no
+/// training pair, are listed in [`TransferReport::skipped`] and never scored;
+/// `progress` sees every score.
+///
+/// # Errors
+/// As cycle conversion and forward kinematics; [`Error::InvalidParameter`] when a
+/// foot joint of the options is not in the skeleton.
+pub fn cross_validate(
+    folds: &[TransferFold],
+    options: &TransferOptions,
+    progress: &mut dyn FnMut(&PairScore),
+) -> Result<TransferReport> {
+    let mut report = TransferReport {
+        folds: folds.iter().map(|f| f.jog.name.clone()).collect(),
+        methods: options.methods.clone(),
+        ..TransferReport::default()
+    };
+    for fi in 0..folds.len() {
+        if let Some(reason) = unscorable(folds, fi) {
+            report.skipped.push(SkippedFold { fold: fi, reason });
+            continue;
+        }
+        let pairs = training_pairs(folds, fi);
+        if pairs.is_empty() {
+            let reason = "no other fold yields a (walk cycle, jog cycle) pair".to_string();
+            report.skipped.push(SkippedFold { fold: fi, reason });
+            continue;
+        }
+        score_fold(folds, fi, &pairs, options, &mut report, progress)?;
+        if options.methods.contains(&TransferMethod::Motion) {
+            match score_motion_level(folds, fi, options) {
+                Ok(score) => {
+                    progress(&score);
+                    report.scores.push(score);
+                }
+                Err(e) => report.failures.push((fi, 0, TransferMethod::Motion, e.to_string())),
+            }
+        }
+    }
+    Ok(report)
+}
+
+/// The Motion-level transfer on fold `fi`: learned from the other folds' takes,
+/// applied to the fold's walks, the output's cycles scored against the true jog cycles.
+fn score_motion_level(
+    folds: &[TransferFold],
+    fi: usize,
+    options: &TransferOptions,
+) -> Result<PairScore> {
+    let fold = &folds[fi];
+    let others = folds.iter().enumerate().filter(|(fj, _)| *fj != fi).map(|(_, f)| f);
+    // Takes without a cycle are left out of the training set (Transfer refuses them).
+    let with_cycles = |t: &&CycleTake| !t.cycles.is_empty();
+    let walks: Vec<Motion> = others
+        .clone()
+        .flat_map(|f| f.walks.iter())
+        .filter(with_cycles)
+        .map(|w| w.motion.clone())
+        .collect();
+    let jogs: Vec<Motion> =
+        others.map(|f| &f.jog).filter(with_cycles).map(|j| j.motion.clone()).collect();
+    let frames = fold.jog.cycles[0].data.nrows();
+    let clock = Instant::now();
+    let model = Transfer::builder()
+        .config(options.config.clone())
+        .frames_per_cycle(frames)
+        .build()?
+        .learn(&walks, &jogs)?;
+    let seconds = clock.elapsed().as_secs_f64();
+    let feet = foot_indices(&fold.jog.motion, &options.feet)?;
+    let fc = FootContact { floor_per_foot: true, ..FootContact::default() };
+    let truths = cycle_joints(&fold.jog)?;
+    let (mut errs, mut flight) = (Vec::new(), Vec::new());
+    for w in &fold.walks {
+        let out = cut_take("transferred", &model.apply(&w.motion)?, frames)?;
+        for pj in cycle_joints(&out)? {
+            flight.push(flight_share(pj.view(), &feet, &fc)?);
+            for t in &truths {
+                errs.push(mean_joint_error_root_relative(pj.view(), t.view(), 0, None)?);
+            }
+        }
+    }
+    if errs.is_empty() {
+        return Err(Error::NotAvailable("the transferred motions yield no gait cycle"));
+    }
+    let error_mm = errs.iter().sum::<f64>() / errs.len() as f64;
+    Ok(PairScore { fold: fi, pair: 0, method: TransferMethod::Motion, error_mm, flight, seconds })
+}
+
+/// Joint positions (mm) of every cycle of a take.
+fn cycle_joints(take: &CycleTake) -> Result<Vec<Array3<f64>>> {
+    take.cycles.iter().map(|c| joint_positions_mm(&c.to_motion(&take.motion)?)).collect()
+}
+
+fn score_fold(
+    folds: &[TransferFold],
+    fi: usize,
+    pairs: &[(&Cycle, &Cycle, &CycleTake)],
+    options: &TransferOptions,
+    report: &mut TransferReport,
+    progress: &mut dyn FnMut(&PairScore),
+) -> Result<()> {
+    let fold = &folds[fi];
+    let jog_take = pairs[0].2;
+    let train_walk = folds.iter().enumerate().find_map(|(fj, f)| {
+        (fj != fi).then(|| f.walks.iter().find(|w| !w.cycles.is_empty())).flatten()
+    });
+    let Some(train_walk) = train_walk else { return Ok(()) };
+    let walk_ch = ModelChannels::of(&train_walk.motion, None, 1e-6, true);
+    let jog_ch = ModelChannels::of(&jog_take.motion, None, 1e-6, true);
+    let feet = foot_indices(&fold.jog.motion, &options.feet)?;
+    let fc = FootContact { floor_per_foot: true, ..FootContact::default() };
+    let truths = cycle_joints(&fold.jog)?;
+    for t in &truths {
+        report.truth_flight.push(flight_share(t.view(), &feet, &fc)?);
+    }
+    let tests: Vec<Array2<f64>> = fold
+        .walks
+        .iter()
+        .flat_map(|w| w.cycles.iter().map(|c| c.data.select(Axis(1), walk_ch.kept())))
+        .collect();
+    for pi in subsample(pairs.len(), options.pairs_per_fold) {
+        let (wc, jc, jt) = pairs[pi];
+        let template = jc.to_motion(&jt.motion)?;
+        let w = wc.data.select(Axis(1), walk_ch.kept());
+        let j = jog_ch.select(&template);
+        for &method in options.methods.iter().filter(|&&m| m != TransferMethod::Motion) {
+            let clock = Instant::now();
+            let outcome = method.fit(w.view(), j.view(), &options.config).and_then(|map| {
+                let seconds = clock.elapsed().as_secs_f64();
+                let mut errs = Vec::new();
+                let mut flight = Vec::new();
+                for x in &tests {
+                    let pred = jog_ch.restore(map(x.view())?.view(), &template)?;
+                    let pj = joint_positions_mm(&pred)?;
+                    flight.push(flight_share(pj.view(), &feet, &fc)?);
+                    for t in &truths {
+                        errs.push(mean_joint_error_root_relative(pj.view(), t.view(), 0, None)?);
+                    }
+                }
+                let error_mm = errs.iter().sum::<f64>() / errs.len().max(1) as f64;
+                Ok(PairScore { fold: fi, pair: pi, method, error_mm, flight, seconds })
+            });
+            match outcome {
+                Ok(score) => {
+                    progress(&score);
+                    report.scores.push(score);
+                }
+                Err(e) => report.failures.push((fi, pi, method, e.to_string())),
+            }
+        }
+    }
+    Ok(())
+}
+
+fn foot_indices(motion: &Motion, feet: &[String]) -> Result<Vec<usize>> {
+    let skel =
+        motion.skeleton().ok_or(Error::NotAvailable("transfer needs motions with a skeleton"))?;
+    feet.iter()
+        .map(|f| {
+            skel.joint_index(f).ok_or(Error::InvalidParameter {
+                name: "feet",
+                value: f.clone(),
+                reason: "no such joint in the skeleton",
+            })
+        })
+        .collect()
+}
