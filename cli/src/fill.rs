@@ -1,6 +1,6 @@
 //! `idrppo fill`: read a take, fill its gaps with the library's [`Filler`], write it.
 
-use idrppo::fill::{FillMethod, Filler, Gaps, Window};
+use idrppo::fill::{AutoFill, FillMethod, Filler, Gaps, Window};
 use idrppo::idrppo::GapPlacement;
 use idrppo::observer::Progress;
 use idrppo::Idrppo;
@@ -16,6 +16,7 @@ pub fn method(m: MethodArg) -> Result<FillMethod, String> {
         MethodArg::Improved => model(Idrppo::improved()),
         MethodArg::Paper => model(Idrppo::builder()),
         MethodArg::Ablation => model(Idrppo::builder().gap_placement(GapPlacement::None)),
+        MethodArg::Auto => Ok(FillMethod::Auto(AutoFill::default())),
         MethodArg::Spline => Ok(FillMethod::Spline),
         MethodArg::Linear => Ok(FillMethod::Linear),
     }
