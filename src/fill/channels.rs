@@ -2,6 +2,7 @@
 
 use ndarray::{Array2, Axis};
 
+use crate::fill::root::RootColumns;
 use crate::motion::Motion;
 use crate::{Error, Result};
 
@@ -117,6 +118,32 @@ impl ChannelSelection {
         self
     }
 
+    /// The same selection without the root's horizontal translation (its X and Z
+    /// translation channels, which drift with the walk and are not periodic), when
+    /// `motion` has them: found from its skeleton's root joint, else by the names
+    /// `root.TX` and `root.TZ` (any case), and dropped by name. A motion without them
+    /// leaves the selection as it is.
+    ///
+    /// ```
+    /// use idrppo::fill::ChannelSelection;
+    /// use idrppo::motion::generate::{walk, GaitParams};
+    /// # fn main() -> idrppo::Result<()> {
+    /// let motion = walk(&GaitParams::walk())?;
+    /// let moving = ChannelSelection::moving(&motion, 1e-9)?;
+    /// let pose = moving.clone().without_root_translation(&motion);
+    /// assert_eq!(pose.len(), moving.len() - 2);
+    /// assert!(!pose.names().contains(&"root.TX"));
+    /// # Ok(())
+    /// # }
+    /// ```
+    pub fn without_root_translation(mut self, motion: &Motion) -> ChannelSelection {
+        if let Some(r) = RootColumns::of(motion) {
+            let root = [&motion.channel_names()[r.tx], &motion.channel_names()[r.tz]];
+            self.kept.retain(|&c| !root.contains(&&self.channel_names[c]));
+        }
+        self
+    }
+
     /// Column indices of the kept channels in the layout the selection was chosen on.
     pub fn kept(&self) -> &[usize] {
         &self.kept
@@ -181,5 +208,51 @@ impl ChannelSelection {
     pub fn select(&self, motion: &Motion) -> Result<Array2<f64>> {
         let cols = self.columns_in(motion)?;
         Ok(motion.data().select(Axis(1), &cols))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use ndarray::Array2;
+
+    use super::*;
+    use crate::motion::generate::{walk, GaitParams};
+
+    #[test]
+    fn without_root_translation_drops_the_skeleton_roots_tx_and_tz_only() {
+        let motion = walk(&GaitParams::walk()).unwrap();
+        let moving = ChannelSelection::moving(&motion, 1e-9).unwrap();
+        let names = moving.names();
+        assert!(names.contains(&"root.TX") && names.contains(&"root.TZ"));
+        let pose = moving.clone().without_root_translation(&motion);
+        let expected: Vec<&str> =
+            names.iter().copied().filter(|n| *n != "root.TX" && *n != "root.TZ").collect();
+        assert_eq!(pose.names(), expected);
+        assert!(pose.names().contains(&"root.TY"));
+        assert_eq!(pose.channel_names(), moving.channel_names());
+        // Idempotent.
+        assert_eq!(pose.clone().without_root_translation(&motion), pose);
+    }
+
+    #[test]
+    fn without_root_translation_finds_the_root_by_name_without_a_skeleton() {
+        let names: Vec<String> =
+            ["a.RX", "Root.tz", "ROOT.TX", "root.TY"].iter().map(|s| s.to_string()).collect();
+        let data = Array2::from_shape_fn((5, 4), |(t, c)| (t * (c + 1)) as f64);
+        let motion = Motion::new(data, names, 30.0).unwrap();
+        let sel = ChannelSelection::moving(&motion, 0.0).unwrap();
+        assert_eq!(sel.len(), 4);
+        let pose = sel.without_root_translation(&motion);
+        assert_eq!(pose.names(), vec!["a.RX", "root.TY"]);
+        assert_eq!(pose.kept(), &[0, 3]);
+    }
+
+    #[test]
+    fn without_root_translation_keeps_everything_without_a_root_translation() {
+        let names: Vec<String> = ["a.RX", "root.TY"].iter().map(|s| s.to_string()).collect();
+        let data = Array2::from_shape_fn((5, 2), |(t, c)| (t + c) as f64);
+        let motion = Motion::new(data, names, 30.0).unwrap();
+        let sel = ChannelSelection::moving(&motion, 0.0).unwrap();
+        assert_eq!(sel.clone().without_root_translation(&motion), sel);
     }
 }
