@@ -1,24 +1,24 @@
 //! Gap filling on real walks: every method on the same seeded gaps, per subject and gap
-//! length, through the protocol of `idrppo::eval::protocol` (each method fills every
+//! length, through `idrppo::eval::protocol::gapfill_experiment` (each method fills every
 //! channel, the root's path included; absolute error with that root path beside the
-//! root-relative error).
+//! root-relative error). The same as `idrppo evaluate gapfill`.
 //!
 //! ```text
 //! cargo run --release --example gapfill_experiment -- [DIR | --out DIR] [--subjects 35,07,16]
 //!     [--lengths 5,10,15,30,45,60] [--gaps 20] [--seed 2021]
-//!     [--methods linear,spline,idrnppo,idrppo,improved] [--takes35 02,05,09,13,03,07]
+//!     [--methods linear,spline,idrnppo,idrppo,improved,auto] [--takes35 02,05,09,13,03,07]
+//!     [--data CMU_DIR]
 //! ```
-//! Writes `gapfill_SUBJECT.md` (tables), `gapfill_SUBJECT.tsv` (every score) and `gapfill_SUBJECT_*.svg` under DIR (default
-//! `out/gapfill`).
+//! Writes `gapfill_SUBJECT.md`, `.tsv` (every score) and `gapfill_SUBJECT_*.svg` under DIR
+//! (default `out/gapfill`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::time::Instant;
 
 use idrppo::eval::protocol::{
-    run_gapfill, GapMethod, GapfillOptions, GapfillReport, Subject, Take,
+    gapfill_experiment, GapMethod, GapfillExperiment, GapfillOptions, Subject,
 };
-use idrppo::plot;
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
@@ -41,72 +41,42 @@ fn main() -> Res<()> {
     // The folder: `--out DIR`, or a first argument that is not an option.
     let first = args.first().map(String::as_str).filter(|a| !a.starts_with("--"));
     let out = PathBuf::from(value(&args, "--out").or(first).unwrap_or("out/gapfill"));
-    let subjects: Vec<String> = list(&args, "--subjects", "35,07,16")?;
-    let takes35: Vec<String> = list(&args, "--takes35", "02,05,09,13,03,07")?;
-    let keys: Vec<String> = list(&args, "--methods", "linear,spline,idrnppo,idrppo,improved")?;
-    let methods = keys
+    let subjects = list::<String>(&args, "--subjects", "35,07,16")?
+        .iter()
+        .map(|n| Subject::from_number(n).ok_or(format!("unknown subject {n}")))
+        .collect::<Result<Vec<_>, _>>()?;
+    let methods = list::<String>(&args, "--methods", "linear,spline,idrnppo,idrppo,improved")?
         .iter()
         .map(|k| GapMethod::from_key(k).ok_or(format!("unknown method {k}")))
         .collect::<Result<Vec<_>, _>>()?;
-    let options = GapfillOptions {
-        lengths: list(&args, "--lengths", "5,10,15,30,45,60")?,
-        gaps_per_length: list(&args, "--gaps", "20")?[0],
-        seed: list(&args, "--seed", "2021")?[0],
-        methods,
-        ..GapfillOptions::default()
+    let experiment = GapfillExperiment {
+        subjects,
+        takes35: Some(list(&args, "--takes35", "02,05,09,13,03,07")?),
+        options: GapfillOptions {
+            lengths: list(&args, "--lengths", "5,10,15,30,45,60")?,
+            gaps_per_length: list(&args, "--gaps", "20")?[0],
+            seed: list(&args, "--seed", "2021")?[0],
+            methods,
+            ..GapfillOptions::default()
+        },
     };
-    std::fs::create_dir_all(&out)?;
-    for number in &subjects {
-        let subject = Subject::from_number(number).ok_or(format!("unknown subject {number}"))?;
-        let trials: Vec<&str> = takes35.iter().map(String::as_str).collect();
-        let takes = match subject.walks((subject == Subject::S35).then_some(&trials[..])) {
-            Ok(t) => t,
-            Err(e) => {
-                println!("subject {number}: {e}; skipped");
-                continue;
-            }
-        };
-        let clock = Instant::now();
-        let report = run_gapfill(&takes, &options, &mut |s| {
-            eprintln!(
-                "[{:>6.1}s] {number} take {} frames {:?} method {}: {:.1} mm",
-                clock.elapsed().as_secs_f64(),
-                s.gap.take,
-                s.gap.frames,
-                s.method,
-                s.absolute_mm
-            )
-        })?;
-        let md = format!(
-            "### Subject {number}\n\n{}\nRun time {:.0} s.\n",
-            report.to_markdown(&takes, &options),
-            clock.elapsed().as_secs_f64()
-        );
-        std::fs::write(out.join(format!("gapfill_{number}.md")), &md)?;
-        std::fs::write(out.join(format!("gapfill_{number}.tsv")), report.to_tsv(&takes))?;
-        println!("{md}");
-        figures(&out, number, &takes, &options, &report)?;
-    }
-    Ok(())
-}
-
-fn figures(
-    out: &std::path::Path,
-    subject: &str,
-    takes: &[Take],
-    o: &GapfillOptions,
-    r: &GapfillReport,
-) -> Res<()> {
-    let file = |name: &str| out.join(format!("gapfill_{subject}_{name}.svg"));
-    let title = format!("subject {subject}: mean absolute error over the gap");
-    plot::error_vs_length(file("error_vs_length"), &o.lengths, &r.series(false), &title, "mm")?;
-    let title = format!("subject {subject}: median absolute error over the gap");
-    plot::error_vs_length(file("median_vs_length"), &o.lengths, &r.series(true), &title, "mm")?;
-    let len = if o.lengths.contains(&30) { 30 } else { o.lengths[o.lengths.len() / 2] };
-    if let Some((g, curves)) = r.per_frame_curves(len) {
-        let title =
-            format!("{}, gap frames {}..{}", takes[g.take].name, g.frames.start, g.frames.end);
-        plot::error_curves(file("per_frame_error"), &curves, &title, "frame in gap", "mm")?;
+    let clock = Instant::now();
+    let data = value(&args, "--data").map(Path::new);
+    let written = gapfill_experiment(data, &out, &experiment, &mut |subject, s| {
+        eprintln!(
+            "[{:>6.1}s] {} take {} frames {:?} method {}: {:.1} mm",
+            clock.elapsed().as_secs_f64(),
+            subject.number(),
+            s.gap.take,
+            s.gap.frames,
+            s.method,
+            s.absolute_mm
+        )
+    });
+    match written {
+        Ok(tables) => tables.iter().for_each(|(_, md)| println!("{md}")),
+        Err(idrppo::Error::NotAvailable(why)) => println!("{why}; nothing to do"),
+        Err(e) => return Err(e.into()),
     }
     Ok(())
 }

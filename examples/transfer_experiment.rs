@@ -1,22 +1,20 @@
-//! Walking -> running transfer on CMU subject 35 (30 fps), the protocol of
-//! `idrppo::eval::protocol::transfer`: cycles cut at left-foot contact, resampled to the
-//! same number of frames; 8-fold cross-validation over the jog trials; training on
-//! (walk cycle, jog cycle) pairs of the other folds, testing on the fold's walk cycles
-//! against its jog cycles at the same phase (root-relative error, mm). A fold whose jog
-//! yields no cycle is reported and left out.
+//! Walking -> running transfer on CMU subject 35 (30 fps), through
+//! `idrppo::eval::protocol::transfer_experiment`: cycles cut at left-foot contact,
+//! resampled to the same number of frames; 8-fold cross-validation over the jog trials;
+//! training on (walk cycle, jog cycle) pairs of the other folds, testing on the fold's walk
+//! cycles against its jog cycles at the same phase (root-relative error, mm). A fold whose
+//! jog yields no cycle is reported and left out. The same as `idrppo evaluate transfer`.
 //!
 //! ```text
 //! cargo run --release --example transfer_experiment -- [DIR | --out DIR] [--pairs all|K]
-//!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo,motion]
+//!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo,motion] [--data CMU_DIR]
 //! ```
 //! Writes `transfer.md` and `transfer_per_fold.svg` under DIR (default `out/transfer`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use idrppo::eval::protocol::subjects::cmu35_folds;
-use idrppo::eval::protocol::{cross_validate, TransferMethod, TransferOptions};
-use idrppo::plot;
+use idrppo::eval::protocol::{transfer_experiment, TransferMethod, TransferOptions};
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
@@ -27,7 +25,6 @@ fn value<'a>(args: &'a [String], key: &str) -> Option<&'a str> {
 
 fn main() -> Res<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    // The folder: `--out DIR`, or a first argument that is not an option.
     let first = args.first().map(String::as_str).filter(|a| !a.starts_with("--"));
     let out = PathBuf::from(value(&args, "--out").or(first).unwrap_or("out/transfer"));
     let frames: usize = value(&args, "--frames").unwrap_or("64").parse()?;
@@ -40,16 +37,10 @@ fn main() -> Res<()> {
         .split(',')
         .map(|k| TransferMethod::from_key(k).ok_or(format!("unknown method {k}")))
         .collect::<Result<Vec<_>, _>>()?;
-    let folds = match cmu35_folds(frames) {
-        Ok(f) => f,
-        Err(e) => {
-            println!("subject 35 data: {e}; nothing to do");
-            return Ok(());
-        }
-    };
     let options = TransferOptions { methods, pairs_per_fold, ..TransferOptions::default() };
     let clock = Instant::now();
-    let report = cross_validate(&folds, &options, &mut |s| {
+    let data = value(&args, "--data").map(Path::new);
+    let md = transfer_experiment(data, &out, frames, &options, &mut |s| {
         eprintln!(
             "[{:>6.1}s] fold {} pair {} {}: {:.1} mm",
             clock.elapsed().as_secs_f64(),
@@ -58,28 +49,11 @@ fn main() -> Res<()> {
             s.method.label(),
             s.error_mm
         )
-    })?;
-    let pairs = pairs_per_fold.map_or("every training pair".into(), |k| format!("{k} per fold"));
-    let md = format!(
-        "Cycles of {frames} frames; {pairs}; run time {:.0} s.\n\n{}",
-        clock.elapsed().as_secs_f64(),
-        report.to_markdown(&folds)
-    );
-    std::fs::create_dir_all(&out)?;
-    std::fs::write(out.join("transfer.md"), &md)?;
-    println!("{md}");
-    let x_label = format!(
-        "fold (0 = {}, ..., {} = {})",
-        report.folds[0],
-        folds.len() - 1,
-        report.folds[folds.len() - 1]
-    );
-    plot::error_curves(
-        out.join("transfer_per_fold.svg"),
-        &report.fold_series(),
-        "walk -> run transfer: mean root-relative error per fold",
-        &x_label,
-        "mm",
-    )?;
+    });
+    match md {
+        Ok(md) => println!("{md}"),
+        Err(idrppo::Error::NotAvailable(why)) => println!("{why}; nothing to do"),
+        Err(e) => return Err(e.into()),
+    }
     Ok(())
 }

@@ -27,6 +27,74 @@ pub enum Command {
     Convert(ConvertArgs),
     /// Joint-position error of a filled take against the truth over some frames, in mm.
     Score(ScoreArgs),
+    /// Run the experiments of docs/results.md on the CMU data; write tables and figures.
+    Evaluate(EvaluateArgs),
+}
+
+/// `idrppo evaluate`.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// Which experiment.
+    #[command(subcommand)]
+    pub experiment: Experiment,
+}
+
+/// The experiments.
+#[derive(Debug, Subcommand)]
+pub enum Experiment {
+    /// Gap filling: every method on the same seeded gaps, per subject and gap length.
+    Gapfill(GapfillEvalArgs),
+    /// Walking -> running: 8-fold cross-validation on subject 35.
+    Transfer(TransferEvalArgs),
+}
+
+/// `idrppo evaluate gapfill`.
+#[derive(Debug, Args)]
+pub struct GapfillEvalArgs {
+    /// The CMU folder (laid out as the shared data's data/mocap/cmu); default: the shared data.
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
+    /// Where to write the tables and figures.
+    #[arg(long, value_name = "DIR", default_value = "out/gapfill")]
+    pub out: PathBuf,
+    /// Subjects (35, 07, 16).
+    #[arg(long, value_delimiter = ',', default_value = "35,16,07")]
+    pub subjects: Vec<String>,
+    /// Gap lengths in frames at 30 fps.
+    #[arg(long, value_delimiter = ',', default_value = "5,10,15,30,45,60")]
+    pub lengths: Vec<usize>,
+    /// Gaps per length.
+    #[arg(long, default_value_t = 20)]
+    pub gaps: usize,
+    /// Seed of the gap positions.
+    #[arg(long, default_value_t = 2021)]
+    pub seed: u64,
+    /// Methods (linear, spline, idrnppo, idrppo, improved, auto).
+    #[arg(long, value_delimiter = ',', default_value = "linear,spline,idrnppo,idrppo,improved")]
+    pub methods: Vec<String>,
+    /// Subject 35's trials.
+    #[arg(long, value_delimiter = ',', default_value = "02,05,09,13,03,07")]
+    pub takes35: Vec<String>,
+}
+
+/// `idrppo evaluate transfer`.
+#[derive(Debug, Args)]
+pub struct TransferEvalArgs {
+    /// The CMU folder (laid out as the shared data's data/mocap/cmu); default: the shared data.
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
+    /// Where to write the table and figure.
+    #[arg(long, value_name = "DIR", default_value = "out/transfer")]
+    pub out: PathBuf,
+    /// Frames per resampled gait cycle.
+    #[arg(long, default_value_t = 64)]
+    pub frames: usize,
+    /// Training pairs per fold (default: every pair).
+    #[arg(long)]
+    pub pairs: Option<usize>,
+    /// Methods (oracle, nearest, pca, kernel, idrppo, motion).
+    #[arg(long, value_delimiter = ',', default_value = "oracle,nearest,pca,kernel,idrppo,motion")]
+    pub methods: Vec<String>,
 }
 
 /// How to read an AMC file (ignored for BVH, which carries its own skeleton and rate).

@@ -17,6 +17,7 @@ pub fn run(cli: Cli) -> Result<(), String> {
         Command::Inspect(a) => inspect(a),
         Command::Convert(a) => convert(a),
         Command::Score(a) => score(a),
+        Command::Evaluate(a) => crate::evaluate::run(a),
     }
 }
 

@@ -7,6 +7,7 @@
 
 mod args;
 mod commands;
+mod evaluate;
 mod files;
 mod fill;
 mod progress;

@@ -11,12 +11,14 @@
 //!   scored is reported and left out.
 //! - [`subjects`]: the CMU subjects of the shared data (35, 07, 16) at 30 fps.
 
+pub mod experiment;
 pub mod fillers;
 pub mod gapfill;
 pub mod gaps;
 pub mod subjects;
 pub mod transfer;
 
+pub use experiment::{gapfill_experiment, transfer_experiment, GapfillExperiment};
 pub use fillers::{gap_mask, hide_gaps, GapMethod, MotionFiller};
 pub use gapfill::{
     plan_for, run_gapfill, run_gapfill_with, score_gap, GapFailure, GapScore, GapfillOptions,

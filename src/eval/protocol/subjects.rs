@@ -2,6 +2,8 @@
 //! take at 30 fps: subject 35's derived 30-fps walks and jogs, subjects 07 and 16's
 //! 120-fps walks resampled to 30 fps.
 
+use std::path::Path;
+
 use crate::error::{Error, Result};
 use crate::eval::protocol::gapfill::Take;
 use crate::eval::protocol::transfer::{cut_take, TransferFold};
@@ -59,25 +61,33 @@ impl Subject {
         }
     }
 
-    /// One take at 30 fps (`trial` two digits, e.g. `"02"`).
+    /// One take at 30 fps (`trial` two digits, e.g. `"02"`) from the shared data.
     ///
     /// # Errors
     /// [`Error::NotAvailable`] when the shared data is not found; as the readers.
     pub fn take(self, trial: &str) -> Result<Take> {
-        let dir = format!("data/mocap/cmu/{}", self.number());
-        let missing = Error::NotAvailable("shared CMU data not found (set IDRPPO_SHARED)");
-        let skel_path = shared_path(&format!("{dir}/{}.asf", self.number())).ok_or(missing)?;
-        let skeleton = asf::read_asf(&skel_path)?;
+        let cmu = shared_path("data/mocap/cmu")
+            .ok_or(Error::NotAvailable("shared CMU data not found (set IDRPPO_SHARED)"))?;
+        self.take_in(&cmu, trial)
+    }
+
+    /// One take at 30 fps from a folder laid out as the shared data's `data/mocap/cmu`
+    /// (`NN/NN.asf`, subject 35's `35/derived-30fps/35_TT.30fps.amc`, the others'
+    /// `NN/NN_TT.amc` at 120 fps).
+    ///
+    /// # Errors
+    /// [`Error::Io`] naming the missing file; as the readers.
+    pub fn take_in(self, cmu: &Path, trial: &str) -> Result<Take> {
+        let dir = cmu.join(self.number());
+        let skeleton = asf::read_asf(dir.join(format!("{}.asf", self.number())))?;
         let name = format!("{}_{trial}", self.number());
         let motion: Motion = match self {
             Self::S35 => {
-                let p = shared_path(&format!("{dir}/derived-30fps/{name}.30fps.amc"))
-                    .ok_or(Error::NotAvailable("subject 35 take not in the shared data"))?;
+                let p = dir.join("derived-30fps").join(format!("{name}.30fps.amc"));
                 amc::read_amc(&p, &skeleton, 30.0)?
             }
             Self::S07 | Self::S16 => {
-                let p = shared_path(&format!("{dir}/{name}.amc"))
-                    .ok_or(Error::NotAvailable("subject 07/16 take not in the shared data"))?;
+                let p = dir.join(format!("{name}.amc"));
                 resample_fps(&amc::read_amc(&p, &skeleton, 120.0)?, 30.0, Interp::Linear)?
             }
         };
@@ -91,6 +101,14 @@ impl Subject {
     pub fn walks(self, trials: Option<&[&str]>) -> Result<Vec<Take>> {
         trials.unwrap_or(self.walk_trials()).iter().map(|t| self.take(t)).collect()
     }
+
+    /// [`walks`](Self::walks) from a folder (see [`take_in`](Self::take_in)).
+    ///
+    /// # Errors
+    /// As [`take_in`](Self::take_in).
+    pub fn walks_in(self, cmu: &Path, trials: Option<&[&str]>) -> Result<Vec<Take>> {
+        trials.unwrap_or(self.walk_trials()).iter().map(|t| self.take_in(cmu, t)).collect()
+    }
 }
 
 /// Subject 35's transfer folds ([`CMU35_FOLDS`]), every take cut into cycles of
@@ -99,8 +117,18 @@ impl Subject {
 /// # Errors
 /// As [`Subject::take`] and [`cut_take`].
 pub fn cmu35_folds(frames_per_cycle: usize) -> Result<Vec<TransferFold>> {
+    let cmu = shared_path("data/mocap/cmu")
+        .ok_or(Error::NotAvailable("shared CMU data not found (set IDRPPO_SHARED)"))?;
+    cmu35_folds_in(&cmu, frames_per_cycle)
+}
+
+/// [`cmu35_folds`] from a folder laid out as the shared data's `data/mocap/cmu`.
+///
+/// # Errors
+/// As [`Subject::take_in`] and [`cut_take`].
+pub fn cmu35_folds_in(cmu: &Path, frames_per_cycle: usize) -> Result<Vec<TransferFold>> {
     let cut = |t: &str| {
-        let take = Subject::S35.take(t)?;
+        let take = Subject::S35.take_in(cmu, t)?;
         cut_take(&take.name, &take.motion, frames_per_cycle)
     };
     CMU35_FOLDS
