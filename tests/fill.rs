@@ -102,6 +102,32 @@ fn filler_parameters_are_checked() {
     assert!(Filler::builder().window(Window::Frames(0)).build().is_err());
     assert!(Filler::builder().window(Window::Seconds(-1.0)).build().is_err());
     assert!(Filler::builder().max_frames(0).build().is_err());
+    // A window so wide its frame count would overflow is refused, not wrapped.
+    assert!(matches!(
+        Filler::builder().window(Window::Seconds(1e30)).build(),
+        Err(Error::InvalidParameter { name: "window seconds", .. })
+    ));
+    // A window of usize::MAX frames each side saturates to the whole take.
+    let m = generated_walk(3, 30.0);
+    let gaps = Gaps::single(m.n_frames(), 40..41).unwrap();
+    let wide = Filler::builder()
+        .method(FillMethod::Spline)
+        .window(Window::Frames(usize::MAX))
+        .build()
+        .unwrap()
+        .fill(&m, &gaps)
+        .unwrap();
+    assert!(wide.motion.data().row(40) != m.data().row(39), "the gap frame was filled");
+}
+
+#[test]
+fn deserialised_gaps_are_checked_as_built_ones() {
+    let edge = r#"{"n_frames": 100, "ranges": [{"start": 0, "end": 10}]}"#;
+    assert!(serde_json::from_str::<Gaps>(edge).is_err(), "a gap at frame 0 has no frame before it");
+    let outside = r#"{"n_frames": 100, "ranges": [{"start": 90, "end": 200}]}"#;
+    assert!(serde_json::from_str::<Gaps>(outside).is_err());
+    let fine = r#"{"n_frames": 100, "ranges": [{"start": 20, "end": 30}]}"#;
+    assert_eq!(serde_json::from_str::<Gaps>(fine).unwrap(), Gaps::single(100, 20..30).unwrap());
 }
 
 #[test]

@@ -125,7 +125,7 @@ fn corrupted(motion: &Motion, gap: &Range<usize>) -> Motion {
 }
 
 #[test]
-fn auto_is_never_much_worse_than_the_worse_candidate_keeps_observed_frames_and_is_seeded() {
+fn auto_is_near_the_better_candidate_keeps_observed_frames_and_is_seeded() {
     let m = noisy_walk(6, 0.5);
     let gap = 95..110;
     let out = fill(&m, auto(3), gap.clone());
@@ -134,8 +134,10 @@ fn auto_is_never_much_worse_than_the_worse_candidate_keeps_observed_frames_and_i
     let model = fill(&m, FillMethod::Model(quick()), gap.clone());
     let (e_s, e_m) =
         (gap_error(&spline.motion, &m, gap.clone()), gap_error(&model.motion, &m, gap.clone()));
+    // Near the better of the two on the real gap (the choice is made on simulated gaps,
+    // so it can miss by a little), and clearly below the worse.
     assert!(
-        e_auto <= 1.05 * e_s.max(e_m) + 1.0,
+        e_auto <= 1.1 * e_s.min(e_m) + 0.5 && e_auto < e_s.max(e_m),
         "auto {e_auto:.1}, spline {e_s:.1}, model {e_m:.1}"
     );
     // What was chosen is what fills the gap: the spline's or the model's own fill.

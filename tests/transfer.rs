@@ -129,6 +129,17 @@ fn a_transfer_model_saves_its_channels() {
     assert_eq!(back.type1_channels(), model.type1_channels());
     assert!(back.type1_channels().names().contains(&"lfemur.rx"));
     assert!(back.apply(&w2).unwrap().data() == model.apply(&w2).unwrap().data());
+    // A channel record that disagrees with the mappings is refused on load.
+    let json = model.to_json().unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let mut bad = v.clone();
+    bad["type1_channels"]["kept"].as_array_mut().unwrap().pop();
+    let err = TransferModel::from_json(&bad.to_string()).unwrap_err();
+    assert!(matches!(err, Error::InvalidModel { .. }), "{err}");
+    let mut bad = v;
+    bad["type2_channels"]["kept"][0] = serde_json::json!(100_000);
+    assert!(matches!(TransferModel::from_json(&bad.to_string()), Err(Error::InvalidModel { .. })));
+    assert!(matches!(TransferModel::from_json("{ not json"), Err(Error::MalformedJson { .. })));
 }
 
 #[test]

@@ -8,10 +8,37 @@ use crate::{Error, Result};
 /// merged (overlapping or touching ranges become one), each non-empty, inside the motion
 /// and with an observed frame on each side.
 #[derive(Debug, Clone, PartialEq, Eq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(try_from = "GapsRepr", into = "GapsRepr")
+)]
 pub struct Gaps {
     n_frames: usize,
     ranges: Vec<Range<usize>>,
+}
+
+/// The serialised form of [`Gaps`], checked by [`Gaps::new`] on the way in.
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+struct GapsRepr {
+    n_frames: usize,
+    ranges: Vec<Range<usize>>,
+}
+
+#[cfg(feature = "serde")]
+impl TryFrom<GapsRepr> for Gaps {
+    type Error = Error;
+    fn try_from(r: GapsRepr) -> Result<Gaps> {
+        Gaps::new(r.n_frames, &r.ranges)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl From<Gaps> for GapsRepr {
+    fn from(g: Gaps) -> GapsRepr {
+        GapsRepr { n_frames: g.n_frames, ranges: g.ranges }
+    }
 }
 
 impl Gaps {

@@ -75,7 +75,13 @@ pub(super) fn fill_model(
         });
         reports.extend(g.gaps.iter().map(|gap| GapReport {
             gap: gap.clone(),
-            method: if run.is_some() { MethodUsed::Model } else { MethodUsed::Spline },
+            // A gap shorter than the working step may hold no working frame: the
+            // spline alone filled it even when the window's model ran.
+            method: if run.is_some() && g.working.iter().any(|t| gap.contains(t)) {
+                MethodUsed::Model
+            } else {
+                MethodUsed::Spline
+            },
             window: g.frames.clone(),
             working_fps: fps / g.step as f64,
             iterations: run.map_or(0, |r| r.0),

@@ -26,14 +26,18 @@ pub enum Window {
 impl Window {
     /// Seconds each side of a gap for [`Window::Auto`].
     pub const AUTO_SECONDS: f64 = 3.0;
+    /// The largest [`Window::Seconds`] accepted (one day).
+    pub const MAX_SECONDS: f64 = 86_400.0;
 
     pub(crate) fn check(self) -> Result<Window> {
         match self {
-            Window::Seconds(s) if !(s.is_finite() && s > 0.0) => Err(Error::InvalidParameter {
-                name: "window seconds",
-                value: s.to_string(),
-                reason: "must be finite and positive",
-            }),
+            Window::Seconds(s) if !(s.is_finite() && s > 0.0 && s <= Self::MAX_SECONDS) => {
+                Err(Error::InvalidParameter {
+                    name: "window seconds",
+                    value: s.to_string(),
+                    reason: "must be positive and at most Window::MAX_SECONDS (one day); use Window::Whole for the whole take",
+                })
+            }
             Window::Frames(0) => Err(Error::InvalidParameter {
                 name: "window frames",
                 value: "0".into(),
@@ -80,7 +84,7 @@ pub(crate) fn groups(gaps: &Gaps, fps: f64, window: Window, step: usize) -> Vec<
     let mut out: Vec<Group> = Vec::new();
     for g in gaps.ranges() {
         let frames = match window.margin(fps) {
-            Some(m) => g.start.saturating_sub(m)..(g.end + m).min(n),
+            Some(m) => g.start.saturating_sub(m)..g.end.saturating_add(m).min(n),
             None => 0..n,
         };
         match out.last_mut() {

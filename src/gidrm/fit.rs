@@ -100,6 +100,8 @@ impl Gidrm {
         observer: &mut dyn Observer,
     ) -> Result<GidrmModel> {
         let clock = Instant::now();
+        // Parameters from a builder are checked already; deserialised ones are not.
+        self.check()?;
         let mut p = self.prepare(data, start)?;
         let mut report = FitReport::default();
         let mut lbfgs = Lbfgs::new(

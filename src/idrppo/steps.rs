@@ -89,6 +89,8 @@ impl Idrppo {
         observer: &mut dyn Observer,
     ) -> Result<Model> {
         let clock = Instant::now();
+        // Parameters from a builder are checked already; deserialised ones are not.
+        self.check()?;
         let gaps = self.check_inputs(type1, type2)?;
         let t = Instant::now();
         let (m1, x1) = self.latent_learning_step(type1, &gaps, observer)?;

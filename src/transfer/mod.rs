@@ -129,11 +129,11 @@ impl TransferBuilder {
     pub fn build(self) -> Result<Transfer> {
         let bad =
             |name, value: String, reason| Err(Error::InvalidParameter { name, value, reason });
-        if self.frames_per_cycle < 4 {
+        if !(4..=10_000).contains(&self.frames_per_cycle) {
             return bad(
                 "frames_per_cycle",
                 self.frames_per_cycle.to_string(),
-                "must be at least 4",
+                "must be between 4 and 10,000 (64 works for gait at 30-120 fps)",
             );
         }
         if self.pairing == Pairing::Count(0) {
@@ -223,6 +223,14 @@ fn type_channels(clips: &[Motion], kind: &'static str, tol: f64) -> Result<Chann
             }
             e => e,
         })?;
+        // The cycles are cut and stacked by column: every clip in the first one's order.
+        if clip.channel_names() != first.channel_names() {
+            return Err(Error::Shape {
+                what: kind,
+                expected: "every clip with the first clip's channels in the same order".into(),
+                got: "a clip with the same channels in another order: write the clips with one skeleton".into(),
+            });
+        }
         let sel = ChannelSelection::moving(clip, tol)?;
         kept.extend(sel.names().iter().filter_map(|n| first.channel_index(n)));
     }
@@ -278,7 +286,7 @@ impl Transfer {
         let c1 = pairing::cycles_of(type1, "type I", n, side, &contacts)?;
         let c2 = pairing::cycles_of(type2, "type II", n, side, &contacts)?;
         let pairs = pairing::choose_pairs(c1.data.len(), c2.data.len(), self.pairing);
-        let frames = pairs.len() * n;
+        let frames = pairs.len().saturating_mul(n);
         if frames > self.max_frames && !self.force {
             return Err(Error::TooLarge {
                 what: format!("transfer fit on {} pairs of {n} frames", pairs.len()),
@@ -337,10 +345,59 @@ impl TransferModel {
         serde_json::to_string(self).map_err(|e| Error::Serde(e.to_string()))
     }
 
-    /// A transfer model from JSON written by [`TransferModel::to_json`].
+    /// A transfer model from JSON written by [`TransferModel::to_json`], checked: the
+    /// nested [`Model`] completely (as [`Model::from_json`]), and the channel records
+    /// against its mappings and the type II layout.
+    ///
+    /// # Errors
+    /// [`Error::MalformedJson`], [`Error::UnsupportedFormat`], [`Error::InvalidModel`].
     #[cfg(feature = "serde")]
     pub fn from_json(json: &str) -> Result<TransferModel> {
-        serde_json::from_str(json).map_err(|e| Error::Serde(e.to_string()))
+        let model: TransferModel = serde_json::from_str(json).map_err(|e| {
+            match e.to_string() {
+                // The nested model's own check failed: its message says which part.
+                m if e.classify() == serde_json::error::Category::Data => {
+                    Error::InvalidModel { what: "transfer model".into(), reason: m }
+                }
+                m => Error::MalformedJson { line: e.line(), column: e.column(), message: m },
+            }
+        })?;
+        model.check()?;
+        Ok(model)
+    }
+
+    /// The channel records agree with the mappings and the type II layout.
+    fn check(&self) -> Result<()> {
+        let invalid = |what: &str, reason: String| {
+            Err(Error::InvalidModel { what: format!("transfer model: {what}"), reason })
+        };
+        for (what, ch) in
+            [("type I channels", &self.type1_channels), ("type II channels", &self.type2_channels)]
+        {
+            if let Some(&c) = ch.kept().iter().find(|&&c| c >= ch.channel_names().len()) {
+                return invalid(
+                    what,
+                    format!("column {c} of {} channels", ch.channel_names().len()),
+                );
+            }
+        }
+        let d1 = self.model.f1().n_channels();
+        if self.type1_channels.len() != d1 {
+            return invalid(
+                "type I channels",
+                format!("{} kept, f_1 maps {d1}", self.type1_channels.len()),
+            );
+        }
+        let d2 = self.model.f2().map_or(0, |f2| f2.n_channels());
+        if self.type2_channels.len() + 2 != d2 {
+            return invalid(
+                "type II channels",
+                format!("{} kept plus the root velocity, f_2 maps {d2}", self.type2_channels.len()),
+            );
+        }
+        self.type2_channels
+            .check(&self.type2_frame)
+            .or_else(|e| invalid("type II frame", e.to_string()))
     }
 
     /// The same model with another output timing.
