@@ -7,7 +7,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use idrppo::eval::ModelChannels;
+use idrppo::fill::ChannelSelection;
 use idrppo::idrppo::GapPlacement;
 use idrppo::motion::generate::{walk_run_pair, GaitParams};
 use idrppo::{Idrppo, TrainingSet};
@@ -17,8 +17,11 @@ fn bench_pipeline(c: &mut Criterion) {
     wp.noise_deg = 0.3;
     wp.seed = 7;
     let (walk, run) = walk_run_pair(&wp, &GaitParams::run()).unwrap();
-    let y1 = ModelChannels::of(&walk, None, 1e-9, true).select(&walk);
-    let y2 = ModelChannels::of(&run, None, 1e-9, true).select(&run);
+    // The moving channels without the root's horizontal translation.
+    let pose = |m: &idrppo::motion::Motion| {
+        ChannelSelection::moving(m, 1e-9).unwrap().without_root_translation(m).select(m).unwrap()
+    };
+    let (y1, y2) = (pose(&walk), pose(&run));
     let missing: Vec<bool> = (0..y1.nrows()).map(|t| (50..80).contains(&t)).collect();
     let data = TrainingSet::new(y1).with_missing(missing);
     let mut group = c.benchmark_group("pipeline");

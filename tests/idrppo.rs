@@ -1,7 +1,7 @@
 //! The IDRPPO pipeline end to end on generated motion: gap filling, transfer, the
 //! ablation switch, the report, save/load, and every bad input's error.
 
-use idrppo::eval::ModelChannels;
+use idrppo::fill::ChannelSelection;
 use idrppo::idrppo::GapPlacement;
 use idrppo::motion::generate::{walk_run_pair, GaitParams};
 use idrppo::observer::{Progress, Stage};
@@ -21,9 +21,12 @@ fn pair(cycles: usize, seed: u64) -> Pair {
     wp.noise_deg = 0.2;
     wp.seed = seed;
     let (walk, run) = walk_run_pair(&wp, &GaitParams::run()).unwrap();
-    let wc = ModelChannels::of(&walk, None, 1e-9, true);
-    let rc = ModelChannels::of(&run, None, 1e-9, true);
-    Pair { walk: wc.select(&walk), run: rc.select(&run) }
+    Pair { walk: pose_channels(&walk), run: pose_channels(&run) }
+}
+
+/// The moving channels of `m` without the root's horizontal translation.
+fn pose_channels(m: &idrppo::motion::Motion) -> Array2<f64> {
+    ChannelSelection::moving(m, 1e-9).unwrap().without_root_translation(m).select(m).unwrap()
 }
 
 fn quick() -> idrppo::idrppo::IdrppoBuilder {

@@ -6,13 +6,18 @@
 
 use std::sync::OnceLock;
 
-use idrppo::eval::ModelChannels;
+use idrppo::fill::ChannelSelection;
 use idrppo::idrppo::FORMAT_VERSION;
 use idrppo::motion::generate::{walk_run_pair, GaitParams};
 use idrppo::{Error, Idrppo, Iterations, Model, TrainingSet};
 use ndarray::Array2;
 use proptest::prelude::*;
 use serde_json::Value;
+
+/// The moving channels of `m` without the root's horizontal translation.
+fn pose_channels(m: &idrppo::motion::Motion) -> Array2<f64> {
+    ChannelSelection::moving(m, 1e-9).unwrap().without_root_translation(m).select(m).unwrap()
+}
 
 struct Fixture {
     json: String,
@@ -26,8 +31,7 @@ fn fixture() -> &'static Fixture {
         let mut wp = GaitParams::walk();
         wp.n_cycles = 1;
         let (walk, run) = walk_run_pair(&wp, &GaitParams::run()).unwrap();
-        let y1 = ModelChannels::of(&walk, None, 1e-9, true).select(&walk);
-        let y2 = ModelChannels::of(&run, None, 1e-9, true).select(&run);
+        let (y1, y2) = (pose_channels(&walk), pose_channels(&run));
         let n = y1.nrows();
         let missing: Vec<bool> = (0..n).map(|t| (10..16).contains(&t)).collect();
         let model = Idrppo::builder()
@@ -100,8 +104,7 @@ fn a_loaded_model_predicts_what_the_fitted_one_did() {
     let mut wp = GaitParams::walk();
     wp.n_cycles = 1;
     let (walk, run) = walk_run_pair(&wp, &GaitParams::run()).unwrap();
-    let y1 = ModelChannels::of(&walk, None, 1e-9, true).select(&walk);
-    let y2 = ModelChannels::of(&run, None, 1e-9, true).select(&run);
+    let (y1, y2) = (pose_channels(&walk), pose_channels(&run));
     let missing: Vec<bool> = (0..y1.nrows()).map(|t| (12..18).contains(&t)).collect();
     let model = Idrppo::improved()
         .latent_learning(Iterations::new(4, 5))
