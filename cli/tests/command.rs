@@ -407,3 +407,49 @@ fn real_files_fill_and_transfer() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn evaluate_gapfill_writes_tables_and_figures_and_names_a_missing_folder() {
+    let dir = scratch("evaluate");
+    let o = idrppo(&[
+        "evaluate",
+        "gapfill",
+        "--data",
+        dir.join("absent").to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--subjects",
+        "16",
+        "--lengths",
+        "5",
+        "--gaps",
+        "2",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("absent"), "{}", stderr(&o));
+    let Some(cmu) = shared_mocap() else { return };
+    let o = idrppo(&[
+        "evaluate",
+        "gapfill",
+        "--data",
+        cmu.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--subjects",
+        "16",
+        "--lengths",
+        "5,10",
+        "--gaps",
+        "2",
+        "--methods",
+        "linear,spline",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = std::fs::read_to_string(dir.join("gapfill_16.md")).unwrap();
+    assert!(md.contains("| natural spline |"), "{md}");
+    assert!(dir.join("gapfill_16.tsv").exists());
+    assert!(dir.join("gapfill_16_error_vs_length.svg").exists());
+    let o = idrppo(&["evaluate", "gapfill", "--methods", "magic", "--out", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("unknown method 'magic'"), "{}", stderr(&o));
+}
