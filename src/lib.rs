@@ -31,35 +31,40 @@
 //!
 //! ## Quick start
 //!
-//! Fill a gap in a generated walk and map walking poses to running poses:
+//! Fill a gap in a generated walk with [`fill::Filler`] (every channel filled from the
+//! observed frames only, the root's path included), then learn walking -> running from
+//! unpaired clips with [`transfer::Transfer`] and apply it to the walk:
 //!
 //! ```
-//! use idrppo::eval::ModelChannels;
-//! use idrppo::motion::generate::{walk_run_pair, GaitParams};
-//! use idrppo::{Idrppo, Iterations, TrainingSet};
+//! use idrppo::fill::{FillMethod, Filler, Gaps};
+//! use idrppo::motion::generate::{run, walk, GaitParams};
+//! use idrppo::transfer::{Pairing, Transfer};
+//! use idrppo::{Idrppo, Iterations};
 //!
 //! # fn main() -> idrppo::Result<()> {
-//! let mut walk_params = GaitParams::walk();
-//! walk_params.n_cycles = 2;
-//! let (walk, run) = walk_run_pair(&walk_params, &GaitParams::run())?;
-//! // The moving channels, without the root's drifting horizontal translation.
-//! let y_walk = ModelChannels::of(&walk, None, 1e-9, true).select(&walk);
-//! let y_run = ModelChannels::of(&run, None, 1e-9, true).select(&run);
-//!
-//! // Frames 20..30 are missing.
-//! let missing: Vec<bool> = (0..walk.n_frames()).map(|t| (20..30).contains(&t)).collect();
-//! let data = TrainingSet::new(y_walk.clone()).with_missing(missing);
-//!
-//! let model = Idrppo::builder()
+//! let walking = walk(&GaitParams::walk())?;
+//! // Frames 40..60 are missing.
+//! let gaps = Gaps::single(walking.n_frames(), 40..60)?;
+//! let quick = Idrppo::improved()
 //!     .latent_learning(Iterations::new(10, 10))
 //!     .refit(Iterations::new(5, 10))
+//!     .build()?;
+//! let filler = Filler::builder().method(FillMethod::Model(quick)).build()?;
+//! let filled = filler.fill(&walking, &gaps)?;
+//! assert_eq!(filled.motion.n_frames(), walking.n_frames());
+//! assert_eq!(filled.motion.data().row(39), walking.data().row(39)); // observed: unchanged
+//!
+//! // Walking -> running.
+//! let jog = run(&GaitParams::run())?;
+//! let config = Idrppo::builder()
+//!     .latent_learning(Iterations::new(5, 10))
+//!     .refit(Iterations::new(2, 10))
 //!     .type2_mapping(Iterations::new(5, 10))
-//!     .build()?
-//!     .fit(&data, Some(y_run.view()))?;
-//! let completed = model.predict();           // observed frames unchanged, gap filled
-//! let running = model.transfer(y_walk.view())?; // y_II = f_2(g(y_I))
-//! assert_eq!(completed.dim(), y_walk.dim());
-//! assert_eq!(running.dim(), y_run.dim());
+//!     .build()?;
+//! let transfer =
+//!     Transfer::builder().config(config).frames_per_cycle(32).pairing(Pairing::Count(2)).build()?;
+//! let running = transfer.learn(&[walking.clone()], &[jog])?.apply(&walking)?;
+//! assert!(running.n_frames() < walking.n_frames()); // a run's cycles are shorter
 //! # Ok(())
 //! # }
 //! ```
