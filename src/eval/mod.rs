@@ -15,7 +15,6 @@
 //! matrices are `frames x channels` (angles in degrees, already unwrapped).
 
 pub mod baselines;
-pub mod experiment;
 pub mod metrics;
 pub mod protocol;
 pub mod table;
@@ -24,5 +23,4 @@ pub use baselines::{
     CatmullRom, GapFiller, KernelRidge, LinearInterpolation, MeanPose, NaturalCubicSpline,
     NearestFrame, PcaRidge, PoseMap, ZeroVelocity,
 };
-pub use experiment::{IdrppoFiller, ModelChannels};
 pub use metrics::*;

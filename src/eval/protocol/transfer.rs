@@ -9,8 +9,8 @@ use ndarray::{Array2, Array3, ArrayView2, Axis};
 
 use crate::error::{Error, Result};
 use crate::eval::baselines::{KernelRidge, NearestFrame, PcaRidge, PoseMap};
-use crate::eval::experiment::ModelChannels;
 use crate::eval::metrics::{flight_share, mean_joint_error_root_relative, FootContact};
+use crate::fill::ChannelSelection;
 use crate::gidrm::TrainingSet;
 use crate::idrppo::Idrppo;
 use crate::motion::cycles::{
@@ -368,8 +368,10 @@ fn score_fold(
         (fj != fi).then(|| f.walks.iter().find(|w| !w.cycles.is_empty())).flatten()
     });
     let Some(train_walk) = train_walk else { return Ok(()) };
-    let walk_ch = ModelChannels::of(&train_walk.motion, None, 1e-6, true);
-    let jog_ch = ModelChannels::of(&jog_take.motion, None, 1e-6, true);
+    let walk_ch = ChannelSelection::moving(&train_walk.motion, 1e-6)?
+        .without_root_translation(&train_walk.motion);
+    let jog_ch = ChannelSelection::moving(&jog_take.motion, 1e-6)?
+        .without_root_translation(&jog_take.motion);
     let feet = foot_indices(&fold.jog.motion, &options.feet)?;
     let fc = FootContact { floor_per_foot: true, ..FootContact::default() };
     let truths = cycle_joints(&fold.jog)?;
@@ -385,7 +387,7 @@ fn score_fold(
         let (wc, jc, jt) = pairs[pi];
         let template = jc.to_motion(&jt.motion)?;
         let w = wc.data.select(Axis(1), walk_ch.kept());
-        let j = jog_ch.select(&template);
+        let j = jog_ch.select(&template)?;
         for &method in options.methods.iter().filter(|&&m| m != TransferMethod::Motion) {
             let clock = Instant::now();
             let outcome = method.fit(w.view(), j.view(), &options.config).and_then(|map| {
@@ -393,7 +395,7 @@ fn score_fold(
                 let mut errs = Vec::new();
                 let mut flight = Vec::new();
                 for x in &tests {
-                    let pred = jog_ch.restore(map(x.view())?.view(), &template)?;
+                    let pred = in_layout(&jog_ch, map(x.view())?.view(), &template)?;
                     let pj = joint_positions_mm(&pred)?;
                     flight.push(flight_share(pj.view(), &feet, &fc)?);
                     for t in &truths {
@@ -413,6 +415,31 @@ fn score_fold(
         }
     }
     Ok(())
+}
+
+/// A motion in `template`'s layout and frame rate whose `channels` hold `poses` (frames x
+/// the kept channels) and whose other channels hold the template's first frame: its
+/// constant channels and a fixed root position (the root's horizontal translation is not
+/// modelled; root-relative errors and flight, which read heights, do not depend on it).
+fn in_layout(
+    channels: &ChannelSelection,
+    poses: ArrayView2<'_, f64>,
+    template: &Motion,
+) -> Result<Motion> {
+    let cols = channels.columns_in(template)?;
+    if poses.ncols() != cols.len() {
+        return Err(Error::Shape {
+            what: "mapped poses",
+            expected: format!("{} channels", cols.len()),
+            got: format!("{}x{}", poses.nrows(), poses.ncols()),
+        });
+    }
+    let first = template.data().row(0).to_owned();
+    let mut data = Array2::from_shape_fn((poses.nrows(), first.len()), |(_, c)| first[c]);
+    for (k, &c) in cols.iter().enumerate() {
+        data.column_mut(c).assign(&poses.column(k));
+    }
+    template.with_data(data)
 }
 
 fn foot_indices(motion: &Motion, feet: &[String]) -> Result<Vec<usize>> {
