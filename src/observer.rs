@@ -98,3 +98,66 @@ pub struct Silent;
 impl Observer for Silent {
     fn observe(&mut self, _progress: &Progress) {}
 }
+
+impl std::fmt::Display for Progress {
+    /// `Refit 3/20 objective -1234.5`; a finished window reads `window 2/5 done`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.stage {
+            Stage::Window { index, of } => write!(f, "window {}/{of} done", index + 1),
+            Stage::Pairing => {
+                write!(f, "pairing: {} cycle pairs, {} frames", self.iteration, self.max_iterations)
+            }
+            stage => write!(
+                f,
+                "{stage:?} {}/{} objective {:.4}",
+                self.iteration + 1,
+                self.max_iterations,
+                self.objective
+            ),
+        }
+    }
+}
+
+/// A ready observer that writes one progress line to a writer of the caller's choice
+/// (standard error, a log file): every `every`-th iteration of a stage, its last one,
+/// and every window and pairing report. Write errors are ignored: progress is not worth
+/// failing a fit for.
+///
+/// ```
+/// use idrppo::observer::{Observer, Progress, ProgressLines, Stage};
+/// let mut out = Vec::new();
+/// let mut lines = ProgressLines::new(&mut out).every(10);
+/// for i in 0..20 {
+///     lines.observe(&Progress { stage: Stage::Refit, iteration: i, max_iterations: 20, objective: -1.0 });
+/// }
+/// drop(lines);
+/// let text = String::from_utf8(out).unwrap();
+/// assert_eq!(text.lines().collect::<Vec<_>>(), ["Refit 1/20 objective -1.0000", "Refit 11/20 objective -1.0000", "Refit 20/20 objective -1.0000"]);
+/// ```
+#[derive(Debug)]
+pub struct ProgressLines<W: std::io::Write> {
+    out: W,
+    every: usize,
+}
+
+impl<W: std::io::Write> ProgressLines<W> {
+    /// Lines to `out`, every iteration.
+    pub fn new(out: W) -> Self {
+        ProgressLines { out, every: 1 }
+    }
+
+    /// Only every `n`-th iteration of a stage (and its last); 0 counts as 1.
+    pub fn every(mut self, n: usize) -> Self {
+        self.every = n.max(1);
+        self
+    }
+}
+
+impl<W: std::io::Write> Observer for ProgressLines<W> {
+    fn observe(&mut self, p: &Progress) {
+        let always = matches!(p.stage, Stage::Window { .. } | Stage::Pairing);
+        if always || p.iteration % self.every == 0 || p.iteration + 1 >= p.max_iterations {
+            let _ = writeln!(self.out, "{p}");
+        }
+    }
+}

@@ -268,22 +268,12 @@ impl Default for StickView {
     }
 }
 
-/// Stick figures in rows (Figs. 3-4: generated frames beside true ones): each row
-/// is `(label, frames x joints x 3)`, its frames drawn left to right in the side
-/// view `view`, bones `(a, b)` as lines between joints, all rows at one common
-/// scale. Pass a strided view (e.g. every 5th frame) to choose the frames shown.
-///
-/// # Errors
-/// [`Error::Shape`] unless each row is `frames x joints x 3` with the same joint
-/// count and at least one frame; [`Error::InvalidParameter`] for no rows, a bad
-/// axis or joint index; [`Error::NonFinite`]; [`Error::Plot`].
-pub fn stick_figure_strip(
-    path: impl AsRef<Path>,
+/// The checks of [`stick_figure_strip`]'s inputs.
+fn check_stick_rows(
     rows: &[(&str, ArrayView3<'_, f64>)],
     bones: &[(usize, usize)],
     view: StickView,
 ) -> Result<()> {
-    let path = path.as_ref();
     if rows.is_empty() {
         return Err(Error::InvalidParameter {
             name: "rows",
@@ -333,6 +323,28 @@ pub fn stick_figure_strip(
             });
         }
     }
+    Ok(())
+}
+
+/// Stick figures in rows (Figs. 3-4: generated frames beside true ones): each row
+/// is `(label, frames x joints x 3)`, its frames drawn left to right in the side
+/// view `view`, bones `(a, b)` as lines between joints, all rows at one common
+/// scale. Pass a strided view (e.g. every 5th frame) to choose the frames shown.
+///
+/// # Errors
+/// [`Error::Shape`] unless each row is `frames x joints x 3` with the same joint
+/// count and at least one frame; [`Error::InvalidParameter`] for no rows, a bad
+/// axis or joint index; [`Error::NonFinite`]; [`Error::Plot`].
+pub fn stick_figure_strip(
+    path: impl AsRef<Path>,
+    rows: &[(&str, ArrayView3<'_, f64>)],
+    bones: &[(usize, usize)],
+    view: StickView,
+) -> Result<()> {
+    let path = path.as_ref();
+    check_stick_rows(rows, bones, view)?;
+    let (h, v) = (view.horizontal, view.vertical);
+    let joints = rows[0].1.dim().1;
     // Horizontal reference of each frame and the common extents.
     let offset = |fr: &ArrayView3<'_, f64>, t: usize| match view.center_joint {
         Some(cj) => fr[[t, cj, h]],

@@ -44,7 +44,7 @@ pub fn run(a: FillArgs) -> Result<(), String> {
         builder = builder.window(Window::Seconds(s));
     }
     let filler = builder.build().map_err(|e| e.to_string())?;
-    let bar = Bar::new(gaps.ranges().len() as u64, "fill");
+    let mut bar = Bar::new(gaps.ranges().len() as u64, "fill");
     let filled = filler
         .fill_with(&motion, &gaps, &mut |p: &Progress| bar.observe(p))
         .map_err(|e| format!("{}: {e}", a.input.display()))?;

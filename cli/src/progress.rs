@@ -1,12 +1,15 @@
 //! Progress bars on stderr (indicatif), fed by the library's observers. Hidden when
 //! stderr is not a terminal, so logs and tests see only the final lines.
 
-use idrppo::observer::{Progress, Stage};
+use std::io::IsTerminal;
+
+use idrppo::observer::{Observer, Progress, ProgressLines, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// One bar over the windows (fits) of a fill or the stages of a transfer.
 pub struct Bar {
     bar: ProgressBar,
+    lines: Option<ProgressLines<std::io::Stderr>>,
 }
 
 impl Bar {
@@ -19,12 +22,18 @@ impl Bar {
                 .progress_chars("=> ");
         bar.set_style(style);
         bar.set_prefix(what.to_string());
-        Bar { bar }
+        let lines = (!std::io::stderr().is_terminal())
+            .then(|| ProgressLines::new(std::io::stderr()).every(10));
+        Bar { bar, lines }
     }
 
     /// What a fit reports: a finished window moves the bar, the fits inside it show
     /// their stage and iteration.
-    pub fn observe(&self, p: &Progress) {
+    pub fn observe(&mut self, p: &Progress) {
+        if let Some(lines) = &mut self.lines {
+            lines.observe(p);
+            return;
+        }
         match p.stage {
             Stage::Window { index, of } => {
                 self.bar.set_length(of as u64);

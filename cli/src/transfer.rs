@@ -18,7 +18,7 @@ pub fn run(a: TransferArgs) -> Result<(), String> {
     let input = read_motion(&a.input, &a.read)?;
     let timing = if a.keep_timing { Timing::Input } else { Timing::TypeII };
     let transfer = Transfer::builder().timing(timing).build().map_err(|e| e.to_string())?;
-    let bar = Bar::new(1, "transfer");
+    let mut bar = Bar::new(1, "transfer");
     let model = transfer
         .learn_with(&type1, &type2, &mut |p: &Progress| bar.observe(p))
         .map_err(|e| e.to_string())?;

@@ -7,17 +7,28 @@
 //! pairs stacked as segments. [`TransferModel::apply`] maps each frame's pose and retimes
 //! the result to the type II cadence with a running root path ([`Timing`]).
 //!
+//! Learn walking -> running from an unpaired walk and jog read from AMC (here generated
+//! clips written to temporary files), apply it to the walk, write BVH:
+//!
 //! ```
-//! use idrppo::motion::generate::{run, walk, GaitParams};
+//! use idrppo::motion::generate::{cmu_skeleton, run, walk, GaitParams};
+//! use idrppo::motion::{amc, bvh};
 //! use idrppo::transfer::{Pairing, Transfer};
 //! use idrppo::{Idrppo, Iterations};
 //! # fn main() -> idrppo::Result<()> {
-//! let (walk, jog) = (walk(&GaitParams::walk())?, run(&GaitParams::run())?);
+//! # let dir = std::env::temp_dir().join(format!("idrppo-transfer-doc-{}", std::process::id()));
+//! # std::fs::create_dir_all(&dir).map_err(|source| idrppo::Error::Io { path: dir.clone(), source })?;
+//! # let (walk_amc, jog_amc) = (dir.join("walk.amc"), dir.join("jog.amc"));
+//! # amc::write_amc(&walk_amc, &walk(&GaitParams::walk())?)?;
+//! # amc::write_amc(&jog_amc, &run(&GaitParams::run())?)?;
+//! let (skeleton, fps) = (cmu_skeleton(), 30.0);
+//! let (walk, jog) = (amc::read_amc(&walk_amc, &skeleton, fps)?, amc::read_amc(&jog_amc, &skeleton, fps)?);
 //! let quick = Idrppo::builder().latent_learning(Iterations::new(5, 10)).refit(Iterations::new(2, 10)).type2_mapping(Iterations::new(5, 10));
-//! let transfer = Transfer::builder().config(quick.build()?).frames_per_cycle(32).pairing(Pairing::Count(2));
-//! let model = transfer.build()?.learn(&[walk.clone()], &[jog])?;
-//! let running = model.apply(&walk)?;
+//! let transfer = Transfer::builder().config(quick.build()?).frames_per_cycle(32).pairing(Pairing::Count(2)).build()?;
+//! let running = transfer.learn(&[walk.clone()], &[jog])?.apply(&walk)?;
+//! bvh::write_bvh(dir.join("running.bvh"), &running)?;
 //! assert!(running.n_frames() < walk.n_frames()); // a jog's cycles are shorter
+//! # std::fs::remove_dir_all(&dir).ok();
 //! # Ok(())
 //! # }
 //! ```
