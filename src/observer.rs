@@ -156,7 +156,7 @@ impl<W: std::io::Write> ProgressLines<W> {
 impl<W: std::io::Write> Observer for ProgressLines<W> {
     fn observe(&mut self, p: &Progress) {
         let always = matches!(p.stage, Stage::Window { .. } | Stage::Pairing);
-        if always || p.iteration % self.every == 0 || p.iteration + 1 >= p.max_iterations {
+        if always || p.iteration.is_multiple_of(self.every) || p.iteration + 1 >= p.max_iterations {
             let _ = writeln!(self.out, "{p}");
         }
     }

@@ -71,7 +71,8 @@ impl TransferReport {
                 m.label().into(),
                 format!("{:.1}", s.mean),
                 format!("{:.1}", s.median),
-                format!("{:.1}", s.std),
+                // One score has no spread: say so rather than print 0.0.
+                if s.n < 2 { "-".into() } else { format!("{:.1}", s.std) },
                 s.n.to_string(),
                 frac(self.fold_wins(m, TransferMethod::NearestFrame)),
                 pairs(self.pair_wins(m, TransferMethod::NearestFrame)),
