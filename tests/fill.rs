@@ -33,19 +33,11 @@ fn filler(method: FillMethod, root: RootPath) -> Filler {
     Filler::builder().method(method).root_path(root).build().unwrap()
 }
 
-/// Mean joint-position error (mm) over the frames of `range`.
+/// Mean joint-position error (mm) over the frames of `range` (the library's metric).
 fn gap_error(a: &Motion, b: &Motion, range: std::ops::Range<usize>) -> f64 {
-    let pa = joint_positions_mm(a).unwrap();
-    let pb = joint_positions_mm(b).unwrap();
-    let nj = pa.dim().1;
-    let mut sum = 0.0;
-    for t in range.clone() {
-        for j in 0..nj {
-            let d: f64 = (0..3).map(|k| (pa[[t, j, k]] - pb[[t, j, k]]).powi(2)).sum();
-            sum += d.sqrt();
-        }
-    }
-    sum / (range.len() * nj) as f64
+    let (pa, pb) = (joint_positions_mm(a).unwrap(), joint_positions_mm(b).unwrap());
+    let frames: Vec<bool> = (0..pa.dim().0).map(|t| range.contains(&t)).collect();
+    idrppo::eval::metrics::mean_joint_error(pa.view(), pb.view(), Some(&frames)).unwrap()
 }
 
 fn assert_observed_identical(input: &Motion, output: &Motion, gaps: &Gaps) {

@@ -38,19 +38,11 @@ fn fill(m: &Motion, method: FillMethod, gap: Range<usize>) -> Filled {
     Filler::builder().method(method).build().unwrap().fill(m, &gaps).unwrap()
 }
 
-/// Mean joint-position error (mm) over the frames of `range`.
+/// Mean joint-position error (mm) over the frames of `range` (the library's metric).
 fn gap_error(a: &Motion, b: &Motion, range: Range<usize>) -> f64 {
-    let pa = joint_positions_mm(a).unwrap();
-    let pb = joint_positions_mm(b).unwrap();
-    let nj = pa.dim().1;
-    let mut sum = 0.0;
-    for t in range.clone() {
-        for j in 0..nj {
-            let d: f64 = (0..3).map(|k| (pa[[t, j, k]] - pb[[t, j, k]]).powi(2)).sum();
-            sum += d.sqrt();
-        }
-    }
-    sum / (range.len() * nj) as f64
+    let (pa, pb) = (joint_positions_mm(a).unwrap(), joint_positions_mm(b).unwrap());
+    let frames: Vec<bool> = (0..pa.dim().0).map(|t| range.contains(&t)).collect();
+    idrppo::eval::metrics::mean_joint_error(pa.view(), pb.view(), Some(&frames)).unwrap()
 }
 
 /// The simulated gaps have the real gap's length, lie in the window in observed frames
