@@ -1,11 +1,16 @@
 //! Where the objective's time goes: each dense piece of one GIDRM objective + gradient
 //! evaluation at N = 130 frames, D = 50 channels, q = 3, timed over 2000 repetitions.
 //!
+//! The last lines time whole evaluations (objective + gradient, objective only, and with
+//! every latent row fixed) as the criterion bench `objective` sets them up.
+//!
 //! `cargo run --release --example objective_parts`
+use idrppo::gidrm::whitened_pca;
 use idrppo::kernel::{DynamicsKernel, ObservationKernel};
+use idrppo::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings};
 use idrppo::linalg::Cholesky;
 use idrppo::numeric::fill_sq_dists;
-use ndarray::{linalg::general_mat_mul, Array2};
+use ndarray::{linalg::general_mat_mul, Array1, Array2, Axis};
 use std::time::Instant;
 /// Time `f`: 50 warm-up calls, then the mean of 2000.
 fn t<F: FnMut()>(name: &str, mut f: F) {
@@ -66,4 +71,45 @@ fn main() {
         }
         std::hint::black_box(s);
     });
+    for n in [130, 500, 1000] {
+        whole(n, d, q);
+    }
+}
+
+/// Whole evaluations at N = `n` frames on a smooth D-channel motion.
+fn whole(n: usize, d: usize, q: usize) {
+    let y = Array2::from_shape_fn((n, d), |(t, c)| {
+        let ph = 2.0 * std::f64::consts::PI * t as f64 / 33.0;
+        let a = 1.0 + (c % 7) as f64;
+        a * (ph + 0.3 * c as f64).sin() + 0.3 * a * (2.0 * ph + 0.7 * c as f64).cos()
+    });
+    let yc = &y - &y.mean_axis(Axis(0)).unwrap();
+    let x = whitened_pca(yc.view(), q).unwrap();
+    let make = |free: Vec<usize>| {
+        Objective::new(
+            Layout::new(n, q, &vec![false; n], &[0]).unwrap(),
+            ObjectiveSettings { lambda: 1.0, kappa: 1e3 },
+            yc.clone(),
+            x.clone(),
+            free,
+            Array1::ones(d),
+        )
+        .unwrap()
+    };
+    let reps = if n > 200 { 20 } else { 500 };
+    let time = |name: &str, obj: &Objective, with_grad: bool| {
+        let theta = obj.pack(x.view(), &Hyperparameters::default()).unwrap();
+        let mut g = vec![0.0; theta.len()];
+        let s = Instant::now();
+        for _ in 0..reps {
+            let grad = with_grad.then_some(&mut g[..]);
+            std::hint::black_box(obj.evaluate(&theta, grad).unwrap());
+        }
+        let us = s.elapsed().as_secs_f64() * 1e6 / reps as f64;
+        println!("{name:20} N={n:5} {us:10.1} us");
+    };
+    let free = make((0..n).collect());
+    time("obj+grad", &free, true);
+    time("obj only", &free, false);
+    time("obj+grad, X fixed", &make(Vec::new()), true);
 }

@@ -49,6 +49,20 @@ impl Default for DynamicsKernel {
     }
 }
 
+/// Squared distances `r2_ij = g_ii + g_jj - 2 g_ij` (clamped at 0, exact 0 on the
+/// diagonal) from a Gram matrix `g = X X^T`: what `fill_sq_dists` computes, reusing a
+/// product the caller already has.
+pub(crate) fn sq_dists_from_gram(gram: &Array2<f64>, r2: &mut Array2<f64>) {
+    let n = gram.nrows();
+    for i in 0..n {
+        let gi = gram[[i, i]];
+        for j in 0..n {
+            r2[[i, j]] = (gi + gram[[j, j]] - 2.0 * gram[[i, j]]).max(0.0);
+        }
+        r2[[i, i]] = 0.0;
+    }
+}
+
 /// `rbf = exp(-inv_width/2 r2)`, entrywise, on the whole (contiguous) buffer.
 fn fill_unit_rbf(inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
     let half = -0.5 * inv_width;
@@ -181,9 +195,21 @@ impl DynamicsKernel {
         gram: &mut Array2<f64>,
     ) {
         ndarray::linalg::general_mat_mul(1.0, &x, &x.t(), 0.0, gram);
+        self.fill_matrix_from_gram(r2, gram, k, rbf);
+    }
+
+    /// [`DynamicsKernel::fill_matrix`] with the Gram matrix already in `gram` (the
+    /// likelihood derives the squared distances from the same product).
+    pub(crate) fn fill_matrix_from_gram(
+        &self,
+        r2: &Array2<f64>,
+        gram: &Array2<f64>,
+        k: &mut Array2<f64>,
+        rbf: &mut Array2<f64>,
+    ) {
         fill_unit_rbf(self.rbf_inv_width, r2, rbf);
         let (amp, lin) = (self.rbf_amplitude, self.linear);
-        Zip::from(&mut *k).and(&*rbf).and(&*gram).for_each(|k, &e, &g| *k = amp * e + lin * g);
+        Zip::from(&mut *k).and(&*rbf).and(gram).for_each(|k, &e, &g| *k = amp * e + lin * g);
         let noise = 1.0 / self.precision;
         k.diag_mut().mapv_inplace(|v| v + noise);
     }

@@ -31,6 +31,21 @@ impl Cholesky {
     /// factorisation fails, retry with jitter `1e-8 x mean diagonal`, growing x10 up to
     /// `1e-2 x mean diagonal`, then report [`Error::NotPositiveDefinite`].
     pub fn factor(a: ArrayView2<'_, f64>, what: &'static str) -> Result<Self> {
+        let mut c = Self::empty();
+        c.refactor(a, what)?;
+        Ok(c)
+    }
+
+    /// A 0 x 0 factor whose buffer [`Cholesky::refactor`] grows once: workspaces hold
+    /// one so that repeated factorisations of same-sized matrices never allocate.
+    pub fn empty() -> Self {
+        Self { l: Array2::zeros((0, 0).f()), jitter: 0.0 }
+    }
+
+    /// Factor `a` into this factor's own buffer (reused when the size matches), with
+    /// the jitter retry of [`Cholesky::factor`]. On error the factor is unusable until
+    /// the next successful call.
+    pub fn refactor(&mut self, a: ArrayView2<'_, f64>, what: &'static str) -> Result<()> {
         let n = a.nrows();
         if a.ncols() != n {
             return Err(Error::Shape {
@@ -40,19 +55,23 @@ impl Cholesky {
             });
         }
         crate::error::check_finite(what, a)?;
-        let mut l = Array2::zeros((n, n).f());
-        l.assign(&a);
-        if backend::cholesky_lower_in_place(&mut l) {
-            return Ok(Self { l, jitter: 0.0 });
+        if self.l.dim() != (n, n) {
+            self.l = Array2::zeros((n, n).f());
+        }
+        self.jitter = 0.0;
+        self.l.assign(&a);
+        if backend::cholesky_lower_in_place(&mut self.l) {
+            return Ok(());
         }
         let mean_diag = (a.diag().sum() / n.max(1) as f64).abs().max(f64::MIN_POSITIVE);
         let mut rel = JITTER_START;
         while rel <= JITTER_MAX * (1.0 + 1e-12) {
             let jitter = rel * mean_diag;
-            l.assign(&a);
-            l.diag_mut().mapv_inplace(|v| v + jitter);
-            if backend::cholesky_lower_in_place(&mut l) {
-                return Ok(Self { l, jitter });
+            self.l.assign(&a);
+            self.l.diag_mut().mapv_inplace(|v| v + jitter);
+            if backend::cholesky_lower_in_place(&mut self.l) {
+                self.jitter = jitter;
+                return Ok(());
             }
             rel *= 10.0;
         }
@@ -102,6 +121,28 @@ impl Cholesky {
             *b = b.as_standard_layout().into_owned();
         }
         backend::cholesky_solve_in_place(&self.l, b);
+        Ok(())
+    }
+
+    /// Solve L Z = B in place (the first half of a solve): `|Z|^2 = tr(B^T A^-1 B)`,
+    /// so a quadratic form needs only this half.
+    pub fn solve_lower_in_place(&self, b: &mut Array2<f64>) -> Result<()> {
+        self.check_rows("right-hand side", b.nrows(), b.ncols())?;
+        if !b.is_standard_layout() {
+            *b = b.as_standard_layout().into_owned();
+        }
+        backend::solve_lower_in_place(&self.l, b);
+        Ok(())
+    }
+
+    /// Solve L^T X = Z in place (the second half of a solve, after
+    /// [`Cholesky::solve_lower_in_place`]).
+    pub fn solve_upper_in_place(&self, b: &mut Array2<f64>) -> Result<()> {
+        self.check_rows("right-hand side", b.nrows(), b.ncols())?;
+        if !b.is_standard_layout() {
+            *b = b.as_standard_layout().into_owned();
+        }
+        backend::solve_upper_in_place(&self.l, b);
         Ok(())
     }
 
@@ -219,27 +260,45 @@ mod backend {
             Default::default(),
         )
         .is_ok();
-        if ok {
-            for j in 0..n {
-                for i in 0..j {
-                    a[[i, j]] = 0.0;
-                }
+        if !ok {
+            return false;
+        }
+        zero_strict_upper(a);
+        a.diag().iter().all(|v| v.is_finite() && *v > 0.0)
+    }
+
+    /// Zero the strict upper triangle, in memory order.
+    fn zero_strict_upper(a: &mut Array2<f64>) {
+        if a.is_standard_layout() {
+            for (i, mut row) in a.rows_mut().into_iter().enumerate() {
+                row.slice_mut(ndarray::s![i + 1..]).fill(0.0);
             }
-            ok && a.diag().iter().all(|v| v.is_finite() && *v > 0.0)
         } else {
-            false
+            for j in 0..a.ncols() {
+                a.column_mut(j).slice_mut(ndarray::s![..j]).fill(0.0);
+            }
         }
     }
 
-    pub fn cholesky_solve_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
-        let lv = view(l);
-        let mut bv = view_mut(b);
-        faer::linalg::triangular_solve::solve_lower_triangular_in_place(lv, bv.as_mut(), Par::Seq);
-        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
-            lv.transpose(),
-            bv,
+    pub fn solve_lower_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+            view(l),
+            view_mut(b),
             Par::Seq,
         );
+    }
+
+    pub fn solve_upper_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
+            view(l).transpose(),
+            view_mut(b),
+            Par::Seq,
+        );
+    }
+
+    pub fn cholesky_solve_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+        solve_lower_in_place(l, b);
+        solve_upper_in_place(l, b);
     }
 
     pub fn cholesky_inverse(l: &Array2<f64>, out: &mut Array2<f64>) {
@@ -299,12 +358,20 @@ mod backend {
         }
     }
 
-    pub fn cholesky_solve_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+    pub fn solve_lower_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
         l.solve_triangular_inplace(UPLO::Lower, Diag::NonUnit, b)
             .expect("triangular solve with a valid factor");
+    }
+
+    pub fn solve_upper_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
         l.t()
             .solve_triangular_inplace(UPLO::Upper, Diag::NonUnit, b)
             .expect("triangular solve with a valid factor");
+    }
+
+    pub fn cholesky_solve_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+        solve_lower_in_place(l, b);
+        solve_upper_in_place(l, b);
     }
 
     pub fn cholesky_inverse(l: &Array2<f64>, out: &mut Array2<f64>) {

@@ -24,7 +24,7 @@ use ndarray::linalg::general_mat_mul;
 use ndarray::{Array1, Array2, ArrayView2, Axis};
 
 use crate::error::{Error, Result};
-use crate::kernel::{DynamicsKernel, ObservationKernel};
+use crate::kernel::{sq_dists_from_gram, DynamicsKernel, ObservationKernel};
 use crate::linalg::Cholesky;
 use crate::numeric::fill_sq_dists;
 
@@ -161,8 +161,8 @@ struct Workspace {
     r2: Array2<f64>,
     k: Array2<f64>,
     rbf: Array2<f64>,
-    kinv: Array2<f64>,
-    g: Array2<f64>,
+    chol: Cholesky,    // factor of K_Y, buffer reused across evaluations
+    g: Array2<f64>,    // K_Y^-1, then G = dL/dK_Y in place
     h: Array2<f64>,    // G o E
     hx_o: Array2<f64>, // H Xo (No x q)
     a: Array2<f64>,    // No x D
@@ -173,14 +173,17 @@ struct Workspace {
     kx: Array2<f64>,
     rbfx: Array2<f64>,
     gram: Array2<f64>,
-    kxinv: Array2<f64>,
-    gx: Array2<f64>,
+    cholx: Cholesky,    // factor of K_X
+    gx: Array2<f64>,    // K_X^-1, then Gx = dL/dK_X in place
     hxx: Array2<f64>,   // Gx o Ex
     hx_in: Array2<f64>, // Hx Xin (Np x q)
     gx_in: Array2<f64>, // Gx Xin (Np x q)
     b: Array2<f64>,     // Np x q
     gradx: Array2<f64>, // N x q
     max_jitter: f64,
+    /// The latent geometry (gathered rows, squared distances, Gram matrix) is filled
+    /// and, with every latent row fixed, never changes again.
+    geometry_ready: bool,
 }
 
 impl Workspace {
@@ -194,7 +197,7 @@ impl Workspace {
             r2: z(no, no),
             k: z(no, no),
             rbf: z(no, no),
-            kinv: z(no, no),
+            chol: Cholesky::empty(),
             g: z(no, no),
             h: z(no, no),
             hx_o: z(no, q),
@@ -205,7 +208,7 @@ impl Workspace {
             kx: z(np, np),
             rbfx: z(np, np),
             gram: z(np, np),
-            kxinv: z(np, np),
+            cholx: Cholesky::empty(),
             gx: z(np, np),
             hxx: z(np, np),
             hx_in: z(np, q),
@@ -213,6 +216,7 @@ impl Workspace {
             b: z(np, q),
             gradx: z(n, q),
             max_jitter: 0.0,
+            geometry_ready: false,
         }
     }
 }
@@ -431,16 +435,20 @@ impl Objective {
         let mut guard = self.ws.borrow_mut();
         let ws = &mut *guard;
         let hyper = self.unpack_into(theta, &mut ws.x);
-        let (obs_value, chol) = self.observation_term(ws, hyper.observation)?;
-        let (dyn_value, cholx) = self.dynamics_term(ws, hyper.dynamics)?;
+        if !(ws.geometry_ready && self.free_rows.is_empty()) {
+            self.fill_geometry(ws);
+        }
+        let need_grad = grad.is_some();
+        let obs_value = self.observation_term(ws, hyper.observation, need_grad)?;
+        let dyn_value = self.dynamics_term(ws, hyper.dynamics, need_grad)?;
         let value = obs_value + dyn_value;
         if !value.is_finite() {
             return Err(Error::NonFiniteResult { what: format!("GIDRM objective is {value}") });
         }
         let Some(grad) = grad else { return Ok(value) };
         ws.gradx.fill(0.0);
-        let [g_ln_beta1, g_ln_beta2] = self.observation_gradient(ws, hyper.observation, &chol)?;
-        let g_ln_alpha = self.dynamics_gradient(ws, hyper.dynamics, &cholx)?;
+        let [g_ln_beta1, g_ln_beta2] = self.observation_gradient(ws, hyper.observation)?;
+        let g_ln_alpha = self.dynamics_gradient(ws, hyper.dynamics)?;
         let q = self.layout.latent_dim;
         // ---- pack ----
         for (k, &r) in self.free_rows.iter().enumerate() {
@@ -458,66 +466,88 @@ impl Objective {
         Ok(value)
     }
 
-    /// The observation term of L (eq. 4 with W): K_Y on the observed frames, its factor
-    /// and `A = K_Y^-1 Y W` left in the workspace.
-    fn observation_term(
-        &self,
-        ws: &mut Workspace,
-        beta: ObservationKernel,
-    ) -> Result<(f64, Cholesky)> {
+    /// Gather the observed rows and the dynamics pairs' rows of X, and fill their
+    /// squared distances (and the Gram matrix of the dynamics inputs, from which its
+    /// distances come).
+    fn fill_geometry(&self, ws: &mut Workspace) {
         let lay = &self.layout;
-        let d = self.y_obs.ncols() as f64;
-        let no = lay.observed.len();
         for (i, &r) in lay.observed.iter().enumerate() {
             ws.xo.row_mut(i).assign(&ws.x.row(r));
         }
         fill_sq_dists(ws.xo.view(), &mut ws.r2);
+        for k in 0..lay.pairs_in.len() {
+            ws.xin.row_mut(k).assign(&ws.x.row(lay.pairs_in[k]));
+            ws.xout.row_mut(k).assign(&ws.x.row(lay.pairs_out[k]));
+        }
+        general_mat_mul(1.0, &ws.xin, &ws.xin.t(), 0.0, &mut ws.gram);
+        sq_dists_from_gram(&ws.gram, &mut ws.r2x);
+        ws.geometry_ready = true;
+    }
+
+    /// The observation term of L (eq. 4 with W): K_Y on the observed frames and its
+    /// factor left in the workspace, and with `need_grad` also `A = K_Y^-1 Y W` (the
+    /// value needs only the half solve `L^-1 Y W`).
+    fn observation_term(
+        &self,
+        ws: &mut Workspace,
+        beta: ObservationKernel,
+        need_grad: bool,
+    ) -> Result<f64> {
+        let lay = &self.layout;
+        let d = self.y_obs.ncols() as f64;
+        let no = lay.observed.len();
         beta.fill_matrix(&ws.r2, &mut ws.k, &mut ws.rbf);
-        let chol = Cholesky::factor(ws.k.view(), "K_Y")?;
-        ws.max_jitter = ws.max_jitter.max(chol.jitter());
+        ws.chol.refactor(ws.k.view(), "K_Y")?;
+        ws.max_jitter = ws.max_jitter.max(ws.chol.jitter());
         ws.a.assign(&self.yw);
-        chol.solve_in_place(&mut ws.a)?;
-        let quad: f64 = self.yw.iter().zip(ws.a.iter()).map(|(u, v)| u * v).sum();
+        ws.chol.solve_lower_in_place(&mut ws.a)?;
+        let quad: f64 = ws.a.iter().map(|v| v * v).sum();
+        if need_grad {
+            ws.chol.solve_upper_in_place(&mut ws.a)?;
+        }
         let kappa2 = self.settings.kappa * self.settings.kappa;
         let sum_ln_w: f64 = self.w.iter().map(|v| v.ln()).sum();
         let sum_w2: f64 = self.w.iter().map(|v| v * v).sum();
-        let obs_value = 0.5 * d * no as f64 * ln_2pi() + 0.5 * d * chol.log_det() + 0.5 * quad
+        let obs_value = 0.5 * d * no as f64 * ln_2pi() + 0.5 * d * ws.chol.log_det() + 0.5 * quad
             - no as f64 * sum_ln_w
             + beta.inv_width.ln()
             + beta.precision.ln()
             + sum_w2 / (2.0 * kappa2)
             - (d * 2f64.ln() - 0.5 * d * (2.0 * PI * kappa2).ln());
-        Ok((obs_value, chol))
+        Ok(obs_value)
     }
 
-    /// The dynamics term of L (eq. 3): K_X on the dynamics pairs, its factor and
-    /// `B = K_X^-1 Xout` left in the workspace.
-    fn dynamics_term(&self, ws: &mut Workspace, alpha: DynamicsKernel) -> Result<(f64, Cholesky)> {
+    /// The dynamics term of L (eq. 3): K_X on the dynamics pairs and its factor left in
+    /// the workspace, and with `need_grad` also `B = K_X^-1 Xout`.
+    fn dynamics_term(
+        &self,
+        ws: &mut Workspace,
+        alpha: DynamicsKernel,
+        need_grad: bool,
+    ) -> Result<f64> {
         let lay = &self.layout;
         let q = lay.latent_dim;
         let np = lay.pairs_in.len();
-        for k in 0..np {
-            ws.xin.row_mut(k).assign(&ws.x.row(lay.pairs_in[k]));
-            ws.xout.row_mut(k).assign(&ws.x.row(lay.pairs_out[k]));
-        }
-        fill_sq_dists(ws.xin.view(), &mut ws.r2x);
-        alpha.fill_matrix(ws.xin.view(), &ws.r2x, &mut ws.kx, &mut ws.rbfx, &mut ws.gram);
-        let cholx = Cholesky::factor(ws.kx.view(), "K_X")?;
-        ws.max_jitter = ws.max_jitter.max(cholx.jitter());
+        alpha.fill_matrix_from_gram(&ws.r2x, &ws.gram, &mut ws.kx, &mut ws.rbfx);
+        ws.cholx.refactor(ws.kx.view(), "K_X")?;
+        ws.max_jitter = ws.max_jitter.max(ws.cholx.jitter());
         ws.b.assign(&ws.xout);
-        cholx.solve_in_place(&mut ws.b)?;
-        let tr: f64 = ws.xout.iter().zip(ws.b.iter()).map(|(u, v)| u * v).sum();
+        ws.cholx.solve_lower_in_place(&mut ws.b)?;
+        let tr: f64 = ws.b.iter().map(|v| v * v).sum();
+        if need_grad {
+            ws.cholx.solve_upper_in_place(&mut ws.b)?;
+        }
         let first_sq: f64 = lay.firsts.iter().map(|&r| ws.x.row(r).dot(&ws.x.row(r))).sum();
         let lambda = self.settings.lambda;
         let qf = q as f64;
         let dyn_value = lambda
             * (0.5 * qf * np as f64 * ln_2pi()
-                + 0.5 * qf * cholx.log_det()
+                + 0.5 * qf * ws.cholx.log_det()
                 + 0.5 * tr
                 + 0.5 * lay.firsts.len() as f64 * qf * ln_2pi()
                 + 0.5 * first_sq)
             + alpha.to_array().iter().map(|v| v.ln()).sum::<f64>();
-        Ok((dyn_value, cholx))
+        Ok(dyn_value)
     }
 
     /// The observation term's gradient: G = dL/dK_Y = 1/2 (D K^-1 - A A^T), through the
@@ -527,15 +557,13 @@ impl Objective {
         &self,
         ws: &mut Workspace,
         beta: ObservationKernel,
-        chol: &Cholesky,
     ) -> Result<[f64; 2]> {
         let lay = &self.layout;
         let q = lay.latent_dim;
         let d = self.y_obs.ncols() as f64;
         let x_free = !self.free_rows.is_empty();
-        chol.inverse_into(&mut ws.kinv)?;
-        general_mat_mul(-0.5, &ws.a, &ws.a.t(), 0.0, &mut ws.g);
-        ws.g.scaled_add(0.5 * d, &ws.kinv);
+        ws.chol.inverse_into(&mut ws.g)?;
+        general_mat_mul(-0.5, &ws.a, &ws.a.t(), 0.5 * d, &mut ws.g);
         let [d_beta1, d_beta2] = beta.backprop(
             &ws.g,
             &ws.rbf,
@@ -559,20 +587,14 @@ impl Objective {
     /// The dynamics term's gradient: Gx = lambda/2 (q Kx^-1 - B B^T), through the kernel
     /// ([`DynamicsKernel::backprop`]); adds dL/dX into the workspace and returns
     /// dL/d ln alpha (priors included).
-    fn dynamics_gradient(
-        &self,
-        ws: &mut Workspace,
-        alpha: DynamicsKernel,
-        cholx: &Cholesky,
-    ) -> Result<[f64; 4]> {
+    fn dynamics_gradient(&self, ws: &mut Workspace, alpha: DynamicsKernel) -> Result<[f64; 4]> {
         let lay = &self.layout;
         let q = lay.latent_dim;
         let qf = q as f64;
         let lambda = self.settings.lambda;
         let x_free = !self.free_rows.is_empty();
-        cholx.inverse_into(&mut ws.kxinv)?;
-        general_mat_mul(-0.5 * lambda, &ws.b, &ws.b.t(), 0.0, &mut ws.gx);
-        ws.gx.scaled_add(0.5 * lambda * qf, &ws.kxinv);
+        ws.cholx.inverse_into(&mut ws.gx)?;
+        general_mat_mul(-0.5 * lambda, &ws.b, &ws.b.t(), 0.5 * lambda * qf, &mut ws.gx);
         let d_alpha = alpha.backprop(
             &ws.gx,
             &ws.rbfx,
