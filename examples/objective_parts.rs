@@ -1,5 +1,5 @@
 //! Where the objective's time goes: each dense piece of one GIDRM objective + gradient
-//! evaluation at N = 130 frames, D = 50 channels, q = 3, timed over 2000 repetitions.
+//! evaluation at N = 130 frames, D = 50 channels, q = 3, timed as the fastest of 40 batches of 50 calls.
 //!
 //! The last lines time whole evaluations (objective + gradient, objective only, and with
 //! every latent row fixed) as the criterion bench `objective` sets them up.
@@ -12,17 +12,26 @@ use idrppo::linalg::Cholesky;
 use idrppo::numeric::fill_sq_dists;
 use ndarray::{linalg::general_mat_mul, Array1, Array2, Axis};
 use std::time::Instant;
-/// Time `f`: 50 warm-up calls, then the mean of 2000.
+/// Time `f`: 50 warm-up calls, then the fastest of 40 batches of 50 calls (the minimum
+/// is what survives a machine shared with other work).
 fn t<F: FnMut()>(name: &str, mut f: F) {
     for _ in 0..50 {
         f();
     }
-    let n = 2000;
-    let s = Instant::now();
-    for _ in 0..n {
-        f();
+    println!("{name:20} {:8.1} us", best_of(40, 50, &mut f));
+}
+
+/// Fastest mean time per call (us) over `batches` batches of `per` calls.
+fn best_of<F: FnMut()>(batches: usize, per: usize, f: &mut F) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..batches {
+        let s = Instant::now();
+        for _ in 0..per {
+            f();
+        }
+        best = best.min(s.elapsed().as_secs_f64() * 1e6 / per as f64);
     }
-    println!("{name:20} {:8.1} us", s.elapsed().as_secs_f64() * 1e6 / n as f64);
+    best
 }
 fn main() {
     let n = 130;
@@ -96,16 +105,16 @@ fn whole(n: usize, d: usize, q: usize) {
         )
         .unwrap()
     };
-    let reps = if n > 200 { 20 } else { 500 };
+    let (batches, per) = if n > 200 { (5, 2) } else { (40, 20) };
     let time = |name: &str, obj: &Objective, with_grad: bool| {
         let theta = obj.pack(x.view(), &Hyperparameters::default()).unwrap();
         let mut g = vec![0.0; theta.len()];
-        let s = Instant::now();
-        for _ in 0..reps {
+        let mut f = || {
             let grad = with_grad.then_some(&mut g[..]);
             std::hint::black_box(obj.evaluate(&theta, grad).unwrap());
-        }
-        let us = s.elapsed().as_secs_f64() * 1e6 / reps as f64;
+        };
+        f();
+        let us = best_of(batches, per, &mut f);
         println!("{name:20} N={n:5} {us:10.1} us");
     };
     let free = make((0..n).collect());

@@ -49,17 +49,45 @@ impl Default for DynamicsKernel {
     }
 }
 
-/// Squared distances `r2_ij = g_ii + g_jj - 2 g_ij` (clamped at 0, exact 0 on the
-/// diagonal) from a Gram matrix `g = X X^T`: what `fill_sq_dists` computes, reusing a
-/// product the caller already has.
-pub(crate) fn sq_dists_from_gram(gram: &Array2<f64>, r2: &mut Array2<f64>) {
-    let n = gram.nrows();
+/// Pairwise squared distances of the rows of `x` (n x q) into `r2` (n x n), and with
+/// `gram` their inner products, each entry computed directly (one pass over the pairs,
+/// the lower triangle mirrored). For the few latent dimensions of the likelihood this is
+/// several times faster than deriving both from a matrix product with inner size q.
+pub(crate) fn fill_sq_dists_direct(
+    x: ArrayView2<'_, f64>,
+    r2: &mut Array2<f64>,
+    mut gram: Option<&mut Array2<f64>>,
+) {
+    let n = x.nrows();
+    let x = x.as_standard_layout();
     for i in 0..n {
-        let gi = gram[[i, i]];
-        for j in 0..n {
-            r2[[i, j]] = (gi + gram[[j, j]] - 2.0 * gram[[i, j]]).max(0.0);
+        let xi = x.row(i);
+        for j in 0..i {
+            let xj = x.row(j);
+            let (mut d2, mut dot) = (0.0, 0.0);
+            for (a, b) in xi.iter().zip(xj.iter()) {
+                d2 += (a - b) * (a - b);
+                dot += a * b;
+            }
+            r2[[i, j]] = d2;
+            r2[[j, i]] = d2;
+            if let Some(g) = gram.as_deref_mut() {
+                g[[i, j]] = dot;
+                g[[j, i]] = dot;
+            }
         }
         r2[[i, i]] = 0.0;
+        if let Some(g) = gram.as_deref_mut() {
+            g[[i, i]] = xi.dot(&xi);
+        }
+    }
+}
+
+/// `out = a b` through the linear-algebra seam's product (faer), shapes being the
+/// caller's (checked by it); ndarray's product if that reports a shape error.
+fn mat_mul_or_fallback(a: ArrayView2<'_, f64>, b: ArrayView2<'_, f64>, out: &mut Array2<f64>) {
+    if crate::linalg::mat_mul(1.0, a, b, 0.0, out).is_err() {
+        ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, out);
     }
 }
 
@@ -160,7 +188,7 @@ impl ObservationKernel {
         });
         let tr_g: f64 = g.diag().sum();
         if let Some(dx) = dx {
-            ndarray::linalg::general_mat_mul(1.0, &*h, &x, 0.0, dx);
+            mat_mul_or_fallback(h.view(), x, dx);
             let c = -2.0 * self.inv_width;
             for (i, mut row) in dx.rows_mut().into_iter().enumerate() {
                 let rowsum: f64 = h.row(i).sum();
@@ -261,8 +289,8 @@ impl DynamicsKernel {
         Zip::from(g).and(gram).for_each(|&g, &k| s_lin += g * k);
         let tr_g: f64 = g.diag().sum();
         if let Some((dx, gx)) = dx {
-            ndarray::linalg::general_mat_mul(1.0, &*h, &x, 0.0, dx);
-            ndarray::linalg::general_mat_mul(1.0, g, &x, 0.0, gx);
+            mat_mul_or_fallback(h.view(), x, dx);
+            mat_mul_or_fallback(g.view(), x, gx);
             let c_rbf = -2.0 * self.rbf_amplitude * self.rbf_inv_width;
             let c_lin = 2.0 * self.linear;
             for (k, mut row) in dx.rows_mut().into_iter().enumerate() {

@@ -184,6 +184,89 @@ impl Cholesky {
     }
 }
 
+/// `C = alpha A B + beta C` by faer's matrix product, single-threaded: at the likelihood's
+/// sizes (130 x 50 x 130) it runs about twice as fast as ndarray's `general_mat_mul`.
+/// Operands may be row- or column-major (a transposed view is column-major); other
+/// layouts are copied first.
+pub fn mat_mul(
+    alpha: f64,
+    a: ArrayView2<'_, f64>,
+    b: ArrayView2<'_, f64>,
+    beta: f64,
+    c: &mut Array2<f64>,
+) -> Result<()> {
+    if a.ncols() != b.nrows() || c.dim() != (a.nrows(), b.ncols()) {
+        return Err(Error::Shape {
+            what: "matrix product",
+            expected: format!(
+                "{}x{} times {}x{} into {}x{}",
+                a.nrows(),
+                a.ncols(),
+                a.ncols(),
+                b.ncols(),
+                a.nrows(),
+                b.ncols()
+            ),
+            got: format!(
+                "{}x{} times {}x{} into {}x{}",
+                a.nrows(),
+                a.ncols(),
+                b.nrows(),
+                b.ncols(),
+                c.nrows(),
+                c.ncols()
+            ),
+        });
+    }
+    let (ac, bc);
+    let a = match faer_view(&a) {
+        Some(v) => v,
+        None => {
+            ac = a.as_standard_layout().into_owned();
+            faer_view(&ac.view()).expect("standard layout")
+        }
+    };
+    let b = match faer_view(&b) {
+        Some(v) => v,
+        None => {
+            bc = b.as_standard_layout().into_owned();
+            faer_view(&bc.view()).expect("standard layout")
+        }
+    };
+    if !(c.is_standard_layout() || c.t().is_standard_layout()) {
+        *c = c.as_standard_layout().into_owned();
+    }
+    let accum = if beta == 0.0 {
+        faer::Accum::Replace
+    } else {
+        if beta != 1.0 {
+            c.mapv_inplace(|v| v * beta);
+        }
+        faer::Accum::Add
+    };
+    let (r, k) = c.dim();
+    let dst = if c.is_standard_layout() {
+        faer::MatMut::from_row_major_slice_mut(c.as_slice_mut().expect("standard layout"), r, k)
+    } else {
+        let s = c.as_slice_memory_order_mut().expect("contiguous");
+        faer::MatMut::from_column_major_slice_mut(s, r, k)
+    };
+    faer::linalg::matmul::matmul(dst, accum, a, b, alpha, faer::Par::Seq);
+    Ok(())
+}
+
+/// A faer view of a row- or column-major contiguous ndarray view.
+fn faer_view<'a>(a: &ArrayView2<'a, f64>) -> Option<faer::MatRef<'a, f64>> {
+    let (r, c) = a.dim();
+    if a.is_standard_layout() {
+        a.to_slice().map(|s| faer::MatRef::from_row_major_slice(s, r, c))
+    } else if a.t().is_standard_layout() {
+        a.to_slice_memory_order().map(|s| faer::MatRef::from_column_major_slice(s, r, c))
+    } else {
+        None
+    }
+}
+
 /// Eigendecomposition of a symmetric matrix: eigenvalues in descending order and the
 /// matching eigenvectors as columns.
 pub fn symmetric_eigen_descending(a: ArrayView2<'_, f64>) -> Result<(Array1<f64>, Array2<f64>)> {
@@ -437,6 +520,50 @@ mod tests {
         assert!(matches!(err, Error::NotPositiveDefinite { n: 2, .. }));
         let nan = array![[1.0, f64::NAN], [f64::NAN, 1.0]];
         assert!(matches!(Cholesky::factor(nan.view(), "nan"), Err(Error::NonFinite { .. })));
+    }
+
+    #[test]
+    fn mat_mul_matches_ndarray_for_every_layout_and_beta() {
+        let a = Array2::from_shape_fn((5, 3), |(i, j)| (i as f64 * 0.7 - j as f64).sin());
+        let b = Array2::from_shape_fn((3, 4), |(i, j)| (i as f64 + 0.3 * j as f64).cos());
+        let c0 = Array2::from_shape_fn((5, 4), |(i, j)| i as f64 - 0.5 * j as f64);
+        let want = |beta: f64| 1.5 * a.dot(&b) + beta * &c0;
+        for beta in [0.0, 1.0, -0.25] {
+            let mut c = c0.clone();
+            mat_mul(1.5, a.view(), b.view(), beta, &mut c).unwrap();
+            assert!((&c - &want(beta)).iter().all(|v| v.abs() < 1e-12));
+            // transposed (column-major) and strided operands
+            let at = a.t().to_owned();
+            let bs = Array2::from_shape_fn(
+                (3, 8),
+                |(i, j)| if j % 2 == 0 { b[[i, j / 2]] } else { 9.0 },
+            );
+            let bv = bs.slice(ndarray::s![.., ..;2]);
+            let mut c = c0.clone();
+            mat_mul(1.5, at.t(), bv, beta, &mut c).unwrap();
+            assert!((&c - &want(beta)).iter().all(|v| v.abs() < 1e-12));
+        }
+        let mut wrong = Array2::zeros((4, 4));
+        assert!(matches!(
+            mat_mul(1.0, a.view(), b.view(), 0.0, &mut wrong),
+            Err(Error::Shape { .. })
+        ));
+    }
+
+    #[test]
+    fn refactor_reuses_the_buffer_and_half_solves_compose() {
+        let a = array![[4.0, 2.0, 0.6], [2.0, 5.0, 1.0], [0.6, 1.0, 3.0]];
+        let mut c = Cholesky::empty();
+        c.refactor(a.view(), "a").unwrap();
+        let direct = Cholesky::factor(a.view(), "a").unwrap();
+        assert_eq!(c.lower(), direct.lower());
+        c.refactor((&a * 2.0).view(), "2a").unwrap();
+        let b = array![[1.0], [2.0], [3.0]];
+        let mut z = b.clone();
+        c.solve_lower_in_place(&mut z).unwrap();
+        c.solve_upper_in_place(&mut z).unwrap();
+        assert!(((&a * 2.0).dot(&z) - &b).iter().all(|v| v.abs() < 1e-12));
+        assert!(c.refactor(array![[1.0, 0.0]].view(), "wide").is_err());
     }
 
     #[test]

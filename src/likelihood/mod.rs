@@ -20,13 +20,11 @@
 use std::cell::RefCell;
 use std::f64::consts::PI;
 
-use ndarray::linalg::general_mat_mul;
 use ndarray::{Array1, Array2, ArrayView2, Axis};
 
 use crate::error::{Error, Result};
-use crate::kernel::{sq_dists_from_gram, DynamicsKernel, ObservationKernel};
-use crate::linalg::Cholesky;
-use crate::numeric::fill_sq_dists;
+use crate::kernel::{fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
+use crate::linalg::{mat_mul, Cholesky};
 
 /// Number of hyperparameters in the parameter vector (2 observation + 4 dynamics).
 pub const N_HYPER: usize = 6;
@@ -474,13 +472,12 @@ impl Objective {
         for (i, &r) in lay.observed.iter().enumerate() {
             ws.xo.row_mut(i).assign(&ws.x.row(r));
         }
-        fill_sq_dists(ws.xo.view(), &mut ws.r2);
+        fill_sq_dists_direct(ws.xo.view(), &mut ws.r2, None);
         for k in 0..lay.pairs_in.len() {
             ws.xin.row_mut(k).assign(&ws.x.row(lay.pairs_in[k]));
             ws.xout.row_mut(k).assign(&ws.x.row(lay.pairs_out[k]));
         }
-        general_mat_mul(1.0, &ws.xin, &ws.xin.t(), 0.0, &mut ws.gram);
-        sq_dists_from_gram(&ws.gram, &mut ws.r2x);
+        fill_sq_dists_direct(ws.xin.view(), &mut ws.r2x, Some(&mut ws.gram));
         ws.geometry_ready = true;
     }
 
@@ -563,7 +560,7 @@ impl Objective {
         let d = self.y_obs.ncols() as f64;
         let x_free = !self.free_rows.is_empty();
         ws.chol.inverse_into(&mut ws.g)?;
-        general_mat_mul(-0.5, &ws.a, &ws.a.t(), 0.5 * d, &mut ws.g);
+        mat_mul(-0.5, ws.a.view(), ws.a.t(), 0.5 * d, &mut ws.g)?;
         let [d_beta1, d_beta2] = beta.backprop(
             &ws.g,
             &ws.rbf,
@@ -594,7 +591,7 @@ impl Objective {
         let lambda = self.settings.lambda;
         let x_free = !self.free_rows.is_empty();
         ws.cholx.inverse_into(&mut ws.gx)?;
-        general_mat_mul(-0.5 * lambda, &ws.b, &ws.b.t(), 0.5 * lambda * qf, &mut ws.gx);
+        mat_mul(-0.5 * lambda, ws.b.view(), ws.b.t(), 0.5 * lambda * qf, &mut ws.gx)?;
         let d_alpha = alpha.backprop(
             &ws.gx,
             &ws.rbfx,
@@ -625,3 +622,6 @@ impl Objective {
         Ok(g_ln_alpha)
     }
 }
+
+#[cfg(test)]
+mod tests;
