@@ -1,5 +1,6 @@
 //! Criterion benches of the hot path: GIDRM objective + gradient at N = 130, 500, 1000
-//! frames (D = 50, q = 3), and the whole 100 x 10 reference fit (on the shared reference
+//! frames (D = 50, q = 3), objective only and with every latent row fixed (IDRPPO step 4)
+//! at N = 130, and the whole 100 x 10 reference fit (on the shared reference
 //! data when present, else on a generated motion of the same size).
 //!
 //! `cargo bench --bench objective`
@@ -41,6 +42,16 @@ fn objective(y: &Array2<f64>, q: usize) -> (Objective, Vec<f64>) {
     (obj, theta)
 }
 
+/// The objective of `y` with every latent row fixed at its PCA start.
+fn fixed_objective(y: &Array2<f64>, q: usize) -> Objective {
+    let n = y.nrows();
+    let yc = y - &y.mean_axis(Axis(0)).unwrap();
+    let x = whitened_pca(yc.view(), q).unwrap();
+    let settings = ObjectiveSettings { lambda: 1.0, kappa: 1e3 };
+    let layout = Layout::new(n, q, &vec![false; n], &[0]).unwrap();
+    Objective::new(layout, settings, yc, x, Vec::new(), Array1::ones(y.ncols())).unwrap()
+}
+
 fn bench_objective(c: &mut Criterion) {
     let mut group = c.benchmark_group("objective_and_gradient");
     for n in [130usize, 500, 1000] {
@@ -55,6 +66,16 @@ fn bench_objective(c: &mut Criterion) {
     let (obj, theta) = objective(&y, 3);
     group.bench_function("objective_only/N/130", |b| {
         b.iter(|| black_box(obj.evaluate(black_box(&theta), None).unwrap()))
+    });
+    // IDRPPO step 4: every latent row fixed, only the hyperparameters move.
+    let fixed = fixed_objective(&y, 3);
+    let theta_fixed = fixed.pack(obj.unpack(&theta).unwrap().0.view(), &Hyperparameters::default());
+    let theta_fixed = theta_fixed.unwrap();
+    let mut grad_fixed = vec![0.0; theta_fixed.len()];
+    group.bench_function("latent_fixed/N/130", |b| {
+        b.iter(|| {
+            black_box(fixed.evaluate(black_box(&theta_fixed), Some(&mut grad_fixed)).unwrap())
+        })
     });
     group.finish();
 }

@@ -1,6 +1,7 @@
 //! Criterion bench of the whole IDRPPO pipeline: a generated 132-frame walk (54 modelled
 //! channels) with a 30-frame gap and a paired run, steps 1-4 with the default schedule,
-//! IDRPPO and the IDRNPPO ablation.
+//! IDRPPO and the IDRNPPO ablation; and the default Motion-level fill of three gaps on one
+//! and two threads.
 //!
 //! `cargo bench --bench pipeline`
 
@@ -38,5 +39,31 @@ fn bench_pipeline(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_pipeline);
+/// A Motion-level fill of three 1-second gaps in a generated 40-s, 120-fps walk (three
+/// windows of the default fill), on one thread and on two.
+fn bench_fill(c: &mut Criterion) {
+    use idrppo::fill::{Filler, Gaps};
+    let params = GaitParams {
+        fps: 120.0,
+        cycle_frames: 132,
+        n_cycles: 37,
+        noise_deg: 0.3,
+        ..GaitParams::walk()
+    };
+    let motion = idrppo::motion::generate::walk(&params).unwrap();
+    let n = motion.n_frames();
+    let ranges: Vec<_> = [1, 2, 3].iter().map(|k| k * n / 4..k * n / 4 + 120).collect();
+    let gaps = Gaps::new(n, &ranges).unwrap();
+    let mut group = c.benchmark_group("fill");
+    group.sample_size(10);
+    for threads in [1usize, 2] {
+        let filler = Filler::builder().threads(threads).build().unwrap();
+        group.bench_function(format!("three_1s_gaps/threads/{threads}"), |b| {
+            b.iter(|| black_box(filler.fill(&motion, &gaps).unwrap().report.gaps.len()))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_pipeline, bench_fill);
 criterion_main!(benches);

@@ -4,10 +4,12 @@
 //! ```text
 //! cargo run --release --example fill                      # 10,000 frames, three 1-s gaps
 //! cargo run --release --example fill -- --frames 2000     # a shorter take
+//! cargo run --release --example fill -- --threads 2       # the three windows on 2 threads
 //! ```
 //! Prints, per method, the mean joint-position error over the filled frames (absolute,
 //! with the method's own root path, and root-relative), the seconds of the fill and the
-//! process's peak memory. Single thread.
+//! process's peak memory. One thread unless `--threads N` (0: one per core); the filled
+//! data are the same for any number.
 
 use std::time::Instant;
 
@@ -21,6 +23,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let frames: usize = match args.iter().position(|a| a == "--frames") {
         Some(i) => args.get(i + 1).ok_or("--frames needs a number")?.parse()?,
         None => 10_000,
+    };
+    let threads: usize = match args.iter().position(|a| a == "--threads") {
+        Some(i) => args.get(i + 1).ok_or("--threads needs a number")?.parse()?,
+        None => 1,
     };
     let fps = 120.0;
     let cycle_frames = 132; // 1.1 s per walking cycle
@@ -36,11 +42,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let ranges: Vec<_> =
         [1, 2, 3].iter().map(|k| k * frames / 4..k * frames / 4 + second).collect();
     let gaps = Gaps::new(frames, &ranges)?;
-    println!("generated walk: {frames} frames at {fps} fps; gaps {ranges:?}");
+    println!("generated walk: {frames} frames at {fps} fps; gaps {ranges:?}; {threads} thread(s)");
     let pt = joint_positions_mm(&truth)?;
     let mask = gaps.mask();
     for (name, method) in [("model (default)", None), ("spline", Some(FillMethod::Spline))] {
-        let mut builder = Filler::builder();
+        let mut builder = Filler::builder().threads(threads);
         if let Some(m) = method {
             builder = builder.method(m);
         }

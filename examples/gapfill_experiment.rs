@@ -7,7 +7,7 @@
 //! cargo run --release --example gapfill_experiment -- [DIR | --out DIR] [--subjects 35,07,16]
 //!     [--lengths 5,10,15,30,45,60] [--gaps 20] [--seed 2021]
 //!     [--methods linear,spline,idrnppo,idrppo,improved,auto] [--takes35 02,05,09,13,03,07]
-//!     [--data CMU_DIR]
+//!     [--data CMU_DIR] [--threads N]
 //! ```
 //! Writes `gapfill_SUBJECT.md`, `.tsv` (every score) and `gapfill_SUBJECT_*.svg` under DIR
 //! (default `out/gapfill`).
@@ -59,6 +59,7 @@ fn main() -> Res<()> {
             methods,
             ..GapfillOptions::default()
         },
+        threads: list(&args, "--threads", "1")?[0],
     };
     let clock = Instant::now();
     let data = value(&args, "--data").map(Path::new);

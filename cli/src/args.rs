@@ -75,6 +75,9 @@ pub struct GapfillEvalArgs {
     /// Subject 35's trials.
     #[arg(long, value_delimiter = ',', default_value = "02,05,09,13,03,07")]
     pub takes35: Vec<String>,
+    /// Gaps filled at once (0 = one per core); the scores are the same for any number.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub threads: usize,
 }
 
 /// `idrppo evaluate transfer`.
@@ -152,6 +155,9 @@ pub struct FillArgs {
     /// Fit even when a dense fit is larger than the size guard allows.
     #[arg(long)]
     pub force: bool,
+    /// Windows fitted at once (0 = one per core); the result is the same for any number.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub threads: usize,
     /// Write a JSON report (per gap: method, window, iterations, objective, seconds).
     #[arg(long, value_name = "R.json")]
     pub report: Option<PathBuf>,

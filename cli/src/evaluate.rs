@@ -42,6 +42,7 @@ fn gapfill(a: GapfillEvalArgs) -> Result<(), String> {
             methods,
             ..GapfillOptions::default()
         },
+        threads: a.threads,
     };
     let written = gapfill_experiment(a.data.as_deref(), &a.out, &experiment, &mut |subject, s| {
         eprintln!(

@@ -38,8 +38,11 @@ pub fn run(a: FillArgs) -> Result<(), String> {
         ));
     }
     let gaps = Gaps::from_mask(&mask).map_err(|e| format!("{}: {e}", a.input.display()))?;
-    let mut builder =
-        Filler::builder().method(method(a.method)?).working_fps(a.working_fps).force(a.force);
+    let mut builder = Filler::builder()
+        .method(method(a.method)?)
+        .working_fps(a.working_fps)
+        .force(a.force)
+        .threads(a.threads);
     if let Some(s) = a.window {
         builder = builder.window(Window::Seconds(s));
     }

@@ -306,18 +306,28 @@ pub(super) fn fill_auto(
     let mut out = ctx.spline.clone();
     let mut reports = Vec::new();
     let mut model_ran = false;
-    for (i, g) in groups.iter().enumerate() {
-        let (r, ran) = fill_window(&ctx, g, &mut out)?;
-        model_ran |= ran;
-        let objective = r.iter().find_map(|g| g.objective).unwrap_or(0.0);
-        reports.extend(r);
-        observer.observe(&Progress {
-            stage: Stage::Window { index: i, of: groups.len() },
-            iteration: i,
-            max_iterations: groups.len(),
-            objective,
-        });
-    }
+    // Windows are disjoint and a window writes only its gaps' rows: each may start from
+    // its own copy of the spline fill (see `parallel`).
+    let fit = |i: usize, _: &mut dyn Observer| {
+        let mut local = ctx.spline.clone();
+        let (r, ran) = fill_window(&ctx, &groups[i], &mut local)?;
+        Ok((local.slice_move(s![groups[i].frames.clone(), ..]), r, ran))
+    };
+    let then =
+        |i: usize, (rows, r, ran): (Array2<f64>, Vec<GapReport>, bool), obs: &mut dyn Observer| {
+            out.slice_mut(s![groups[i].frames.clone(), ..]).assign(&rows);
+            model_ran |= ran;
+            let objective = r.iter().find_map(|g| g.objective).unwrap_or(0.0);
+            reports.extend(r);
+            obs.observe(&Progress {
+                stage: Stage::Window { index: i, of: groups.len() },
+                iteration: i,
+                max_iterations: groups.len(),
+                objective,
+            });
+            Ok(())
+        };
+    super::parallel::for_each_window(filler.threads, groups.len(), observer, fit, then)?;
     *filled = out;
     if model_ran {
         Ok((model_channels, Some(filler.root_path), reports))

@@ -39,8 +39,11 @@ mod auto;
 mod channels;
 mod gaps;
 mod model;
+mod parallel;
 pub(crate) mod root;
 mod window;
+
+pub(crate) use parallel::resolve_threads;
 
 use std::ops::Range;
 use std::time::Instant;
@@ -107,6 +110,7 @@ pub struct FillerBuilder {
     window: Window,
     max_frames: usize,
     force: bool,
+    threads: usize,
 }
 
 impl Default for FillerBuilder {
@@ -119,6 +123,7 @@ impl Default for FillerBuilder {
             window: Window::Auto,
             max_frames: 1000,
             force: false,
+            threads: 1,
         }
     }
 }
@@ -165,6 +170,15 @@ impl FillerBuilder {
         self.force = force;
         self
     }
+    /// How many windows are fitted at once (default 1: one after another; 0: one per
+    /// core). Each window's fit runs on one thread; the filled data, the reports and the
+    /// progress an observer sees are the same for every thread count (progress comes
+    /// window by window once the windows are done).
+    pub fn threads(mut self, threads: usize) -> Self {
+        self.threads = threads;
+        self
+    }
+
     /// Check the values.
     ///
     /// # Errors
@@ -200,6 +214,7 @@ impl FillerBuilder {
             window: self.window.check()?,
             max_frames: self.max_frames,
             force: self.force,
+            threads: self.threads,
         })
     }
 }
@@ -215,6 +230,7 @@ pub struct Filler {
     pub(crate) window: Window,
     pub(crate) max_frames: usize,
     pub(crate) force: bool,
+    pub(crate) threads: usize,
 }
 
 /// What one gap's fill did.
@@ -293,6 +309,10 @@ impl Filler {
     /// The frame budget of one fit.
     pub fn max_frames(&self) -> usize {
         self.max_frames
+    }
+    /// How many windows are fitted at once (0: one per core).
+    pub fn threads(&self) -> usize {
+        self.threads
     }
     /// Whether fits over the budget run anyway.
     pub fn force(&self) -> bool {

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use ndarray::{concatenate, s, Array2, Axis};
 
+use super::parallel::for_each_window;
 use super::root::{heading_velocity, integrate_gaps, RootColumns, RootPath};
 use super::window::{groups, working_step, Group};
 use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
@@ -60,14 +61,29 @@ pub(super) fn fill_model(
     let velocity_root = root.filter(|_| filler.root_path == RootPath::ModelVelocity);
     let mask = gaps.mask();
     let mut reports = Vec::new();
-    for (i, g) in groups.iter().enumerate() {
+    let cols = channels.kept();
+    let base = filled.clone();
+    // Windows are disjoint: each fit works on its own rows only (see `parallel`).
+    let fit = |i: usize, obs: &mut dyn Observer| {
+        let g = &groups[i];
         let clock = Instant::now();
-        let run = fill_group(config, g, &mask, channels.kept(), velocity_root, filled, observer)?;
+        let (mut local, lg, lmask) = local_window(&base, g, &mask);
+        let run = fill_group(config, &lg, &lmask, cols, velocity_root, &mut local, obs)?;
         if let (Some(r), None) = (root, velocity_root) {
-            fill_columns(filled, g.frames.clone(), &[r.tx, r.tz], &mask, &NaturalCubicSpline)?;
+            fill_columns(
+                &mut local,
+                lg.frames.clone(),
+                &[r.tx, r.tz],
+                &lmask,
+                &NaturalCubicSpline,
+            )?;
         }
-        let seconds = clock.elapsed().as_secs_f64();
-        observer.observe(&Progress {
+        Ok((local, run, clock.elapsed().as_secs_f64()))
+    };
+    let then = |i: usize, (rows, run, seconds): WindowRun, obs: &mut dyn Observer| {
+        let g = &groups[i];
+        filled.slice_mut(s![g.frames.clone(), ..]).assign(&rows);
+        obs.observe(&Progress {
             stage: Stage::Window { index: i, of: groups.len() },
             iteration: i,
             max_iterations: groups.len(),
@@ -89,8 +105,27 @@ pub(super) fn fill_model(
             seconds,
             auto: None,
         }));
-    }
+        Ok(())
+    };
+    for_each_window(filler.threads, groups.len(), observer, fit, then)?;
     Ok((channels, root.map(|_| filler.root_path), reports))
+}
+
+/// A window's filled rows, its fit's iterations and objective, and its seconds.
+type WindowRun = (Array2<f64>, Option<(usize, f64)>, f64);
+
+/// Window `g` on its own: its rows of `data`, the group with frames counted from the
+/// window's start, and its part of the mask. Every step of a window's fill reads and
+/// writes only its own rows, so working on this copy gives the same numbers.
+fn local_window(data: &Array2<f64>, g: &Group, mask: &[bool]) -> (Array2<f64>, Group, Vec<bool>) {
+    let off = g.frames.start;
+    let local = Group {
+        frames: 0..g.frames.len(),
+        gaps: g.gaps.iter().map(|r| r.start - off..r.end - off).collect(),
+        step: g.step,
+        working: g.working.iter().map(|t| t - off).collect(),
+    };
+    (data.slice(s![g.frames.clone(), ..]).to_owned(), local, mask[g.frames.clone()].to_vec())
 }
 
 /// [`Error::TooLarge`] when a window's fit exceeds the filler's frame budget (unless

@@ -9,7 +9,8 @@ use std::time::Instant;
 use crate::error::{Error, Result};
 use crate::eval::protocol::subjects::cmu35_folds_in;
 use crate::eval::protocol::{
-    cross_validate, run_gapfill, GapScore, GapfillOptions, PairScore, Subject, TransferOptions,
+    cross_validate, run_gapfill_threads, GapScore, GapfillOptions, PairScore, Subject,
+    TransferOptions,
 };
 use crate::shared::shared_path;
 
@@ -22,6 +23,9 @@ pub struct GapfillExperiment {
     pub takes35: Option<Vec<String>>,
     /// The protocol's options.
     pub options: GapfillOptions,
+    /// Gaps filled at once (1: one after another, the default; 0: one per core); the
+    /// scores are the same for any number ([`super::run_gapfill_threads`]).
+    pub threads: usize,
 }
 
 impl Default for GapfillExperiment {
@@ -31,6 +35,7 @@ impl Default for GapfillExperiment {
             subjects: vec![Subject::S35, Subject::S16, Subject::S07],
             takes35: None,
             options: GapfillOptions::default(),
+            threads: 1,
         }
     }
 }
@@ -54,7 +59,7 @@ fn write(path: PathBuf, text: &str) -> Result<()> {
 /// `gapfill_NN_*.svg` into `out`. Returns each subject's markdown.
 ///
 /// # Errors
-/// As the readers and [`run_gapfill`]; [`Error::Io`] when `out` cannot be written.
+/// As the readers and [`super::run_gapfill`]; [`Error::Io`] when `out` cannot be written.
 pub fn gapfill_experiment(
     data: Option<&Path>,
     out: &Path,
@@ -71,7 +76,10 @@ pub fn gapfill_experiment(
         };
         let takes = subject.walks_in(&cmu, trials.as_deref())?;
         let clock = Instant::now();
-        let report = run_gapfill(&takes, &experiment.options, &mut |s| progress(subject, s))?;
+        let report =
+            run_gapfill_threads(&takes, &experiment.options, experiment.threads, &mut |s| {
+                progress(subject, s)
+            })?;
         let n = subject.number();
         let md = format!(
             "### Subject {n}\n\n{}\nRun time {:.0} s.\n",

@@ -1,0 +1,88 @@
+//! The dense kernels under the likelihood at one size, in us and GFLOP/s: the crate's
+//! Cholesky seam (`linalg::Cholesky`: copy, finiteness check, faer, zeroed upper part)
+//! against faer's factorisation alone, the inverse from the factor both ways, and an
+//! n x n x n product by ndarray (matrixmultiply) and by faer. The flop-count limits in
+//! docs/performance.md come from here.
+//!
+//! `cargo run --release --example chol_kernels -- 130` (the size; default 130)
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt;
+use faer::{MatMut, MatRef, Par};
+use idrppo::kernel::ObservationKernel;
+use idrppo::linalg::Cholesky;
+use ndarray::{Array2, ShapeBuilder};
+use std::time::Instant;
+/// Time `f` (`flops` per call): the fastest of 30 batches of 20 calls, after a warm-up.
+fn t<F: FnMut()>(name: &str, flops: f64, mut f: F) {
+    for _ in 0..20 {
+        f();
+    }
+    let mut us = f64::INFINITY;
+    for _ in 0..30 {
+        let s = Instant::now();
+        for _ in 0..20 {
+            f();
+        }
+        us = us.min(s.elapsed().as_secs_f64() * 1e6 / 20.0);
+    }
+    println!("{name:24} {us:8.1} us  {:6.1} GFLOP/s", flops / us * 1e-3);
+}
+fn main() {
+    let n: usize = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(130);
+    let q = 3;
+    let x = Array2::from_shape_fn((n, q), |(i, j)| ((i as f64) * 0.19 + j as f64).sin());
+    let k = ObservationKernel::default().matrix(x.view());
+    let nf = n as f64;
+    let c3 = nf * nf * nf / 3.0;
+    t("wrapper factor", c3, || drop(Cholesky::factor(k.view(), "k").unwrap()));
+    let mut l = Array2::zeros((n, n).f());
+    let req = llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default());
+    let mut buf = MemBuffer::new(req);
+    t("faer raw factor", c3, || {
+        l.assign(&k);
+        let s = l.as_slice_memory_order_mut().unwrap();
+        llt::factor::cholesky_in_place(
+            MatMut::from_column_major_slice_mut(s, n, n),
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut buf),
+            Default::default(),
+        )
+        .unwrap();
+    });
+    t("assign only", c3, || l.assign(&k));
+    let c = Cholesky::factor(k.view(), "k").unwrap();
+    let mut inv = Array2::zeros((n, n));
+    t("wrapper inverse", 2.0 * c3, || c.inverse_into(&mut inv).unwrap());
+    let mut ibuf = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq));
+    let lf = c.lower().to_owned();
+    let lf = {
+        let mut z = Array2::zeros((n, n).f());
+        z.assign(&lf);
+        z
+    };
+    t("faer raw inverse", 2.0 * c3, || {
+        let s = inv.as_slice_memory_order_mut().unwrap();
+        llt::inverse::inverse(
+            MatMut::from_column_major_slice_mut(s, n, n),
+            MatRef::from_column_major_slice(lf.as_slice_memory_order().unwrap(), n, n),
+            Par::Seq,
+            MemStack::new(&mut ibuf),
+        );
+    });
+    let mut g = Array2::zeros((n, n));
+    t("gemm n n n", 2.0 * nf * nf * nf, || {
+        ndarray::linalg::general_mat_mul(1.0, &k, &k, 0.0, &mut g)
+    });
+    let mut m = Array2::<f64>::zeros((n, n).f());
+    t("faer matmul n n n", 2.0 * nf * nf * nf, || {
+        faer::linalg::matmul::matmul(
+            MatMut::from_column_major_slice_mut(m.as_slice_memory_order_mut().unwrap(), n, n),
+            faer::Accum::Replace,
+            MatRef::from_column_major_slice(lf.as_slice_memory_order().unwrap(), n, n),
+            MatRef::from_column_major_slice(lf.as_slice_memory_order().unwrap(), n, n),
+            1.0,
+            Par::Seq,
+        )
+    });
+}
