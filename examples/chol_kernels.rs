@@ -1,7 +1,8 @@
 //! The dense kernels under the likelihood at one size, in us and GFLOP/s: the crate's
 //! Cholesky seam (`linalg::Cholesky`: copy, finiteness check, faer, zeroed upper part)
 //! against faer's factorisation alone, the inverse from the factor both ways, and an
-//! n x n x n product by ndarray (matrixmultiply) and by faer. The flop-count limits in
+//! n x n x n product by ndarray (matrixmultiply) and by faer; and faer on a row-major
+//! buffer (slower: why the factor is column-major). The flop-count limits in
 //! docs/performance.md come from here.
 //!
 //! `cargo run --release --example chol_kernels -- 130` (the size; default 130)
@@ -51,6 +52,20 @@ fn main() {
         .unwrap();
     });
     t("assign only", c3, || l.assign(&k));
+    let mut lr = Array2::zeros((n, n));
+    t("faer raw, row-major", c3, || {
+        lr.assign(&k);
+        let s = lr.as_slice_mut().unwrap();
+        llt::factor::cholesky_in_place(
+            MatMut::from_row_major_slice_mut(s, n, n),
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut buf),
+            Default::default(),
+        )
+        .unwrap();
+    });
+    t("memcpy only", c3, || lr.assign(&k));
     let c = Cholesky::factor(k.view(), "k").unwrap();
     let mut inv = Array2::zeros((n, n));
     t("wrapper inverse", 2.0 * c3, || c.inverse_into(&mut inv).unwrap());
