@@ -100,4 +100,27 @@ fn main() {
             Par::Seq,
         )
     });
+    // The likelihood's products: A A^T (n x 50 x n) and H X (n x n x 3).
+    for (inner, name) in [(50usize, "n x 50 x n"), (3, "n x n x 3")] {
+        let (a, b) = if inner == 3 {
+            (k.clone(), Array2::from_shape_fn((n, 3), |(i, j)| (i + j) as f64 * 0.01))
+        } else {
+            let a = Array2::from_shape_fn((n, inner), |(i, j)| ((i * j) as f64 * 0.01).sin());
+            let b = a.t().to_owned();
+            (a, b)
+        };
+        let mut c = Array2::zeros((a.nrows(), b.ncols()));
+        let fl = 2.0 * (a.nrows() * a.ncols() * b.ncols()) as f64;
+        t(&format!("ndarray {name}"), fl, || {
+            ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, &mut c)
+        });
+        t(&format!("linalg::mat_mul {name}"), fl, || {
+            idrppo::linalg::mat_mul(1.0, a.view(), b.view(), 0.0, &mut c).unwrap()
+        });
+        if inner == 50 {
+            t(&format!("mat_mul A A^T view {name}"), fl, || {
+                idrppo::linalg::mat_mul(1.0, a.view(), a.t(), 0.0, &mut c).unwrap()
+            });
+        }
+    }
 }
