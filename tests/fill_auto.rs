@@ -5,7 +5,9 @@
 
 use std::ops::Range;
 
-use idrppo::fill::{AutoFill, FillMethod, Filled, Filler, Gaps, MethodUsed, Window};
+use idrppo::fill::{
+    AutoFill, CandidateErrors, FillMethod, Filled, Filler, Gaps, MethodUsed, Window,
+};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::Motion;
@@ -57,8 +59,31 @@ fn check_simulated(out: &Filled, gap: &Range<usize>, expected: usize) {
         assert!(s.end < gap.start || s.start > gap.end, "{s:?} touches the real gap {gap:?}");
     }
     let e = a.errors.expect("measured errors");
-    assert!([e.spline, e.model, e.blend].iter().all(|v| v.is_finite() && *v >= 0.0), "{e:?}");
+    let all = [e.linear, e.spline, e.model, e.model_ends, e.blend];
+    assert!(all.iter().all(|v| v.is_finite() && *v >= 0.0), "{e:?}");
     assert!(!a.fallback);
+}
+
+/// The candidates simplest first (the tie rule's order) with their measured errors.
+fn ordered(e: &CandidateErrors) -> [(MethodUsed, f64); 5] {
+    [
+        (MethodUsed::Linear, e.linear),
+        (MethodUsed::Spline, e.spline),
+        (MethodUsed::Blend, e.blend),
+        (MethodUsed::Model, e.model),
+        (MethodUsed::ModelMatchedEnds, e.model_ends),
+    ]
+}
+
+/// The decision's invariant: the chosen candidate is the best measured or a simpler one,
+/// and every candidate simpler than the chosen one measured worse than the best.
+fn check_choice(method: MethodUsed, e: &CandidateErrors) {
+    let o = ordered(e);
+    let k = o.iter().position(|c| c.0 == method).expect("a candidate");
+    let best = o.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
+    let b = o.iter().position(|c| c.1 == best).unwrap();
+    assert!(k <= b, "a more complex candidate than the best: {method:?} {e:?}");
+    assert!(o[..k].iter().all(|c| c.1 > best), "{method:?} {e:?}");
 }
 
 #[test]
@@ -69,23 +94,40 @@ fn a_short_gap_goes_to_the_spline_or_the_blend() {
     let m = noisy_walk(6, 0.05);
     let gap = 60..63;
     let out = fill(&m, auto(1), gap.clone());
-    check_simulated(&out, &gap, 3);
+    // A short gap: three simulated gaps per round, three rounds.
+    check_simulated(&out, &gap, 9);
     let r = &out.report.gaps[0];
     assert!(matches!(r.method, MethodUsed::Spline | MethodUsed::Blend), "{r:?}");
     let e = r.auto.as_ref().unwrap().errors.unwrap();
     assert!(e.spline.min(e.blend) < e.model, "the spline should measure better: {e:?}");
+    check_choice(r.method, &e);
     // With stronger noise the interpolating spline overshoots between noisy frames and
     // the (smoothing) model measures better, which is then what auto picks.
     let out = fill(&noisy_walk(6, 0.5), auto(1), 100..104);
     let r = &out.report.gaps[0];
     let e = r.auto.as_ref().unwrap().errors.unwrap();
-    let best = e.spline.min(e.model).min(e.blend);
-    let chosen = match r.method {
-        MethodUsed::Spline => e.spline,
-        MethodUsed::Model => e.model,
-        _ => e.blend,
-    };
-    assert_eq!(chosen, best, "{r:?}");
+    check_choice(r.method, &e);
+    // Without a tolerance the lowest measured error wins unless the simulations
+    // disagree; with a huge one the simplest candidate (linear) always does.
+    let lax = AutoFill::builder().model(quick()).seed(1).tie_tolerance(1e9).build().unwrap();
+    let out = fill(&noisy_walk(6, 0.5), FillMethod::Auto(lax), 100..104);
+    assert_eq!(out.report.gaps[0].method, MethodUsed::Linear);
+}
+
+#[test]
+fn on_motion_linear_in_time_the_tie_goes_to_linear_interpolation() {
+    // Every channel a ramp in time: linear interpolation and the spline are both exact,
+    // and the simpler one is taken.
+    let w = noisy_walk(4, 0.0);
+    let (n, c) = w.data().dim();
+    let data = ndarray::Array2::from_shape_fn((n, c), |(t, j)| 0.01 * (j as f64 + 1.0) * t as f64);
+    let m = w.with_data(data).unwrap();
+    let out = fill(&m, auto(4), 50..58);
+    let r = &out.report.gaps[0];
+    let e = r.auto.as_ref().unwrap().errors.unwrap();
+    assert!(e.linear < 1e-6 && e.spline < 1e-6, "{e:?}");
+    assert_eq!(r.method, MethodUsed::Linear, "{e:?}");
+    assert!(gap_error(&out.motion, &m, 50..58) < 1e-6);
 }
 
 #[test]
@@ -95,9 +137,13 @@ fn a_long_gap_in_a_periodic_walk_goes_to_the_model() {
     let out = fill(&m, auto(1), gap.clone());
     check_simulated(&out, &gap, 3);
     let r = &out.report.gaps[0];
-    assert!(matches!(r.method, MethodUsed::Model | MethodUsed::Blend), "{r:?}");
+    assert!(
+        matches!(r.method, MethodUsed::Model | MethodUsed::Blend | MethodUsed::ModelMatchedEnds),
+        "{r:?}"
+    );
     let e = r.auto.as_ref().unwrap().errors.unwrap();
-    assert!(e.model < 0.5 * e.spline, "the model should measure far better: {e:?}");
+    assert!(e.model < 0.5 * e.spline.min(e.linear), "the model should measure far better: {e:?}");
+    check_choice(r.method, &e);
     assert!(r.iterations > 0 && r.objective.is_some());
     assert!(out.report.root_path.is_some());
     // The real gap: auto at least as good as the spline there.
@@ -133,7 +179,9 @@ fn auto_is_near_the_better_candidate_keeps_observed_frames_and_is_seeded() {
         "auto {e_auto:.1}, spline {e_s:.1}, model {e_m:.1}"
     );
     // What was chosen is what fills the gap: the spline's or the model's own fill.
+    let linear = fill(&m, FillMethod::Linear, gap.clone());
     let chosen = match out.report.gaps[0].method {
+        MethodUsed::Linear => Some(&linear),
         MethodUsed::Spline => Some(&spline),
         MethodUsed::Model => Some(&model),
         _ => None,
@@ -184,8 +232,12 @@ fn auto_settings_are_checked() {
     ));
     assert!(AutoFill::builder().blend_seconds(0.0).build().is_err());
     assert!(AutoFill::builder().long_gap_seconds(f64::NAN).build().is_err());
-    let a = AutoFill::builder().simulations(5).seed(9).build().unwrap();
-    assert_eq!((a.simulations(), a.seed()), (5, 9));
+    assert!(AutoFill::builder().tie_tolerance(-0.1).build().is_err());
+    assert!(AutoFill::builder().short_gap_seconds(f64::INFINITY).build().is_err());
+    assert!(AutoFill::builder().short_gap_simulations(0).build().is_err());
+    let a = AutoFill::builder().simulations(5).seed(9).tie_tolerance(0.1).build().unwrap();
+    assert_eq!((a.simulations(), a.seed(), a.tie_tolerance()), (5, 9, 0.1));
+    assert_eq!(AutoFill::default().short_gap_simulations(), 3);
     assert_eq!(a.model(), &Idrppo::improved().build().unwrap());
 }
 

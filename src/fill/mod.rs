@@ -95,6 +95,9 @@ pub enum MethodUsed {
     Linear,
     /// The spline near the gap's ends and the model in its middle ([`AutoFill`]).
     Blend,
+    /// The model with a correction that joins it to the observed frames with their
+    /// position and velocity ([`AutoFill`]).
+    ModelMatchedEnds,
 }
 
 /// Builder of [`Filler`]; [`FillerBuilder::build`] checks every value.

@@ -1,25 +1,28 @@
 //! The auto method: per gap, the take validates its own candidates. Gaps of the real
-//! gap's length are simulated in observed frames of the same window, filled by the
-//! spline, the model and a blend of the two, scored against the frames they hid, and
-//! the real gap is filled by the candidate that scored best.
+//! gap's length are simulated in observed frames of the same window, filled by linear
+//! interpolation, the spline, the model, the model with matched ends and a blend of
+//! spline and model, scored against the frames they hid, and the real gap is filled by
+//! the candidate that scored best (or a simpler one within the noise).
+
+mod decide;
+mod simulate;
 
 use std::ops::Range;
 use std::time::Instant;
 
-use ndarray::{s, Array2, Axis};
+use ndarray::{Array2, Axis};
 
-use super::model::{check_budget, fill_model};
+use super::model::check_budget;
 use super::root::RootColumns;
 use super::window::{groups, working_step, Group};
 use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
 use super::{RootPath, Window};
-use crate::eval::baselines::NaturalCubicSpline;
-use crate::eval::metrics::per_frame_joint_error;
-use crate::motion::fk::joint_positions_mm;
-use crate::motion::generate::SplitMix64;
+use crate::eval::baselines::{LinearInterpolation, NaturalCubicSpline};
 use crate::motion::Motion;
-use crate::observer::{Observer, Progress, Silent, Stage};
+use crate::observer::{Observer, Progress, Stage};
 use crate::{Error, Idrppo, Result};
+use decide::{decide, match_ends, means, write_from, Candidate, Sources};
+use simulate::{fit_window, measure_round, simulate};
 
 /// Builder of [`AutoFill`]; [`AutoFillBuilder::build`] checks every value.
 #[derive(Debug, Clone)]
@@ -29,6 +32,9 @@ pub struct AutoFillBuilder {
     seed: u64,
     blend_seconds: f64,
     long_gap_seconds: f64,
+    tie_tolerance: f64,
+    short_gap_seconds: f64,
+    short_gap_simulations: usize,
 }
 
 impl Default for AutoFillBuilder {
@@ -39,6 +45,9 @@ impl Default for AutoFillBuilder {
             seed: 2026,
             blend_seconds: 0.2,
             long_gap_seconds: 0.5,
+            tie_tolerance: 0.03,
+            short_gap_seconds: 0.34,
+            short_gap_simulations: 3,
         }
     }
 }
@@ -72,13 +81,52 @@ impl AutoFillBuilder {
         self.long_gap_seconds = seconds;
         self
     }
+    /// A simpler candidate (linear, spline, blend, model, matched model, in that order)
+    /// whose measured error is above the best by at most this share of it (or by at
+    /// most the standard error of the paired differences) is taken instead: within the
+    /// noise of a few simulated gaps the simpler method is the safer bet (default 0.03).
+    pub fn tie_tolerance(mut self, share: f64) -> Self {
+        self.tie_tolerance = share;
+        self
+    }
+    /// Gaps at most this long are validated on several simulated gaps per model fit
+    /// (default 0.34 s): short gaps leave room for them, and their candidates differ by
+    /// little, so the decision needs more evidence.
+    pub fn short_gap_seconds(mut self, seconds: f64) -> Self {
+        self.short_gap_seconds = seconds;
+        self
+    }
+    /// Simulated gaps per real short gap and model fit (default 3).
+    pub fn short_gap_simulations(mut self, n: usize) -> Self {
+        self.short_gap_simulations = n;
+        self
+    }
     /// Check the values.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for zero simulations or a ramp or long-gap length
-    /// that is not finite and positive (non-negative for the long-gap length), and the
-    /// errors of building [`Idrppo::improved`] when no model was given.
+    /// [`Error::InvalidParameter`] for zero simulations (or short-gap simulations), a
+    /// ramp that is not finite and positive, a long- or short-gap length or a tie
+    /// tolerance that is not finite and non-negative, and the errors of building
+    /// [`Idrppo::improved`] when no model was given.
     pub fn build(self) -> Result<AutoFill> {
+        for (name, v) in
+            [("tie_tolerance", self.tie_tolerance), ("short_gap_seconds", self.short_gap_seconds)]
+        {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: v.to_string(),
+                    reason: "must be finite and non-negative",
+                });
+            }
+        }
+        if self.short_gap_simulations == 0 {
+            return Err(Error::InvalidParameter {
+                name: "short_gap_simulations",
+                value: "0".into(),
+                reason: "must be at least 1",
+            });
+        }
         if self.simulations == 0 {
             return Err(Error::InvalidParameter {
                 name: "simulations",
@@ -110,33 +158,41 @@ impl AutoFillBuilder {
             seed: self.seed,
             blend_seconds: self.blend_seconds,
             long_gap_seconds: self.long_gap_seconds,
+            tie_tolerance: self.tie_tolerance,
+            short_gap_seconds: self.short_gap_seconds,
+            short_gap_simulations: self.short_gap_simulations,
         })
     }
 }
 
-/// Settings of [`super::FillMethod::Auto`]: per gap, choose among the spline, the model
-/// and their blend by self-validation on the take.
+/// Settings of [`super::FillMethod::Auto`]: per gap, choose among linear
+/// interpolation, the spline, the model, the model with matched ends and a blend of
+/// spline and model by self-validation on the take.
 ///
-/// For each real gap of `L` frames, [`AutoFill::simulations`] gaps of `L` frames are
-/// placed at seeded, spread-out positions in observed frames of the window the model
-/// fits on, with observed context on each side (half the gap's length, at least 0.1 s,
-/// from the window's edges and the real gaps). Each round
-/// of simulated gaps (one per real gap of the window) is hidden together with the real
-/// gaps and filled by:
-/// - the natural cubic spline (every moving channel, through the take's observed frames);
+/// For each real gap of `L` frames, [`AutoFill::simulations`] rounds of gaps of `L`
+/// frames are placed at seeded, spread-out positions in observed frames of the window
+/// the model fits on, with observed context on each side (a quarter of the gap's
+/// length, at least 0.1 s, from the window's edges and the real gaps); a gap of at most
+/// [`AutoFill::short_gap_seconds`] gets [`AutoFill::short_gap_simulations`] of them per
+/// round. Each round is hidden together with the real gaps and filled by:
+/// - linear interpolation and the natural cubic spline (every moving channel, through
+///   the take's observed frames);
 /// - the model, fitted on the window exactly as [`super::FillMethod::Model`] does
 ///   (one fit per round, its root path as the [`Filler`] says);
+/// - the model with matched ends: a cubic Hermite correction, fading out within the
+///   ramp ([`AutoFill::blend_seconds`]), that joins the model's fill to the observed
+///   neighbours with their position and velocity, as a spline joins them;
 /// - the blend: spline + w (model - spline), with `w = smoothstep(min(d / r, 1))`, `d`
-///   the frames to the nearest observed frame and `r` the ramp
-///   ([`AutoFill::blend_seconds`]): the spline where it is reliable, next to the
-///   observed frames, the model in the middle.
+///   the frames to the nearest observed frame and `r` the ramp: the spline where it is
+///   reliable, next to the observed frames, the model in the middle.
 ///
 /// Each candidate is scored by its mean absolute joint-position error (mm, forward
 /// kinematics of the skeleton, root included) over the hidden frames (without a
 /// skeleton: the mean absolute channel error, each channel divided by its standard
 /// deviation over the observed frames). The real gap takes the candidate with the lowest
-/// score (ties: spline, then blend, then model); the model is fitted on the real window
-/// only when a gap there needs it. The true values of the real gap are never read.
+/// mean score, unless a simpler one (in the order above) is within the noise
+/// ([`AutoFillBuilder::tie_tolerance`]); the model is fitted on the real window only
+/// when a gap there needs it. The true values of the real gap are never read.
 /// When no simulated gap fits in the window, a gap of at least
 /// [`AutoFill::long_gap_seconds`] goes to the model and a shorter one to the spline, and
 /// the report says so ([`AutoReport::fallback`]).
@@ -147,16 +203,23 @@ pub struct AutoFill {
     pub(crate) seed: u64,
     pub(crate) blend_seconds: f64,
     pub(crate) long_gap_seconds: f64,
+    pub(crate) tie_tolerance: f64,
+    pub(crate) short_gap_seconds: f64,
+    pub(crate) short_gap_simulations: usize,
 }
 
 impl Default for AutoFill {
     fn default() -> Self {
+        let b = AutoFillBuilder::default();
         AutoFill {
             model: Idrppo::improved().build().unwrap_or_default(),
-            simulations: 3,
-            seed: 2026,
-            blend_seconds: 0.2,
-            long_gap_seconds: 0.5,
+            simulations: b.simulations,
+            seed: b.seed,
+            blend_seconds: b.blend_seconds,
+            long_gap_seconds: b.long_gap_seconds,
+            tie_tolerance: b.tie_tolerance,
+            short_gap_seconds: b.short_gap_seconds,
+            short_gap_simulations: b.short_gap_simulations,
         }
     }
 }
@@ -186,6 +249,18 @@ impl AutoFill {
     pub fn long_gap_seconds(&self) -> f64 {
         self.long_gap_seconds
     }
+    /// Share of the best error within which a simpler candidate is preferred.
+    pub fn tie_tolerance(&self) -> f64 {
+        self.tie_tolerance
+    }
+    /// Gap length up to which several simulated gaps share a model fit (seconds).
+    pub fn short_gap_seconds(&self) -> f64 {
+        self.short_gap_seconds
+    }
+    /// Simulated gaps per real short gap and model fit.
+    pub fn short_gap_simulations(&self) -> usize {
+        self.short_gap_simulations
+    }
 }
 
 /// The unit of [`CandidateErrors`].
@@ -202,10 +277,14 @@ pub enum AutoMetric {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct CandidateErrors {
+    /// Linear interpolation.
+    pub linear: f64,
     /// Natural cubic spline.
     pub spline: f64,
     /// The model.
     pub model: f64,
+    /// The model joined to the observed frames with their position and velocity.
+    pub model_ends: f64,
     /// The blend (spline at the ends, model in the middle).
     pub blend: f64,
     /// The unit.
@@ -227,25 +306,6 @@ pub struct AutoReport {
     pub validation_fits: usize,
 }
 
-/// The three candidates, in the order ties are broken.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Candidate {
-    Spline,
-    Blend,
-    Model,
-}
-
-impl Candidate {
-    const ALL: [Candidate; 3] = [Candidate::Spline, Candidate::Blend, Candidate::Model];
-    fn used(self) -> MethodUsed {
-        match self {
-            Candidate::Spline => MethodUsed::Spline,
-            Candidate::Blend => MethodUsed::Blend,
-            Candidate::Model => MethodUsed::Model,
-        }
-    }
-}
-
 /// What every window shares.
 struct Ctx<'a> {
     filler: Filler,
@@ -257,9 +317,13 @@ struct Ctx<'a> {
     free: &'a Array2<f64>,
     /// The real gaps filled by the spline over the whole take.
     spline: Array2<f64>,
+    /// The real gaps filled by linear interpolation over the whole take.
+    linear: Array2<f64>,
     mask: Vec<bool>,
     /// Per-channel scale of the channel metric (observed standard deviation).
     scale: Vec<f64>,
+    /// The ramp of the blend and of the matched ends, input frames.
+    ramp: usize,
 }
 
 /// Outcome of the auto fill: the channels, the root path, the per-gap reports.
@@ -289,6 +353,8 @@ pub(super) fn fill_auto(
         return Ok((moving.clone(), None, reports));
     }
     check_budget(filler, &groups, motion.fps())?;
+    let mut linear = filled.clone();
+    fill_columns(&mut linear, 0..n, moving.kept(), &mask, &LinearInterpolation)?;
     let observed: Vec<usize> = (0..n).filter(|&t| !mask[t]).collect();
     let obs = filled.select(Axis(0), &observed);
     let scale = moving.kept().iter().map(|&c| obs.column(c).std(0.0).max(1e-12)).collect();
@@ -300,8 +366,10 @@ pub(super) fn fill_auto(
         moving,
         free: filled,
         spline,
+        linear,
         mask,
         scale,
+        ramp: (auto.blend_seconds * motion.fps()).round() as usize,
     };
     let mut out = ctx.spline.clone();
     let mut reports = Vec::new();
@@ -348,56 +416,70 @@ fn spline_only(motion: &Motion, g: &Group) -> Vec<GapReport> {
         .collect()
 }
 
-/// One window: validate, decide, fill the real gaps into `out` (whole-take rows).
-/// Returns the reports and whether the model filled any gap.
-fn fill_window(ctx: &Ctx, g: &Group, out: &mut Array2<f64>) -> Result<(Vec<GapReport>, bool)> {
-    let clock = Instant::now();
-    let rounds = simulate(ctx, g);
-    let mut sums = vec![([0.0; 3], 0usize); g.gaps.len()];
-    for round in &rounds {
-        for (k, e, frames) in measure_round(ctx, g, round)? {
-            (0..3).for_each(|c| sums[k].0[c] += e[c]);
-            sums[k].1 += frames;
+/// The decision for each real gap of window `g` from the validation rounds: the
+/// candidate and its measured errors (`None` on the fallback).
+fn decisions(
+    ctx: &Ctx,
+    g: &Group,
+    rounds: &[Vec<(usize, Range<usize>)>],
+) -> Result<Vec<(Candidate, Option<CandidateErrors>)>> {
+    let mut per_gap = vec![Vec::new(); g.gaps.len()];
+    for round in rounds {
+        for (k, e) in measure_round(ctx, g, round)? {
+            per_gap[k].push(e);
         }
     }
-    let fps = ctx.motion.fps();
     let metric = if ctx.motion.skeleton().is_some() {
         AutoMetric::JointMm
     } else {
         AutoMetric::ScaledChannels
     };
-    let decisions: Vec<(Candidate, Option<CandidateErrors>)> = g
-        .gaps
+    let fps = ctx.motion.fps();
+    Ok(g.gaps
         .iter()
-        .zip(&sums)
-        .map(|(gap, (e, frames))| match *frames {
-            0 if gap.len() as f64 / fps >= ctx.auto.long_gap_seconds => (Candidate::Model, None),
-            0 => (Candidate::Spline, None),
-            f => {
-                let [spline, blend, model] = e.map(|v| v / f as f64);
-                let errors = CandidateErrors { spline, model, blend, metric };
-                (best([spline, blend, model]), Some(errors))
+        .zip(&per_gap)
+        .map(|(gap, errors)| {
+            if errors.is_empty() {
+                let long = gap.len() as f64 / fps >= ctx.auto.long_gap_seconds;
+                return (if long { Candidate::Model } else { Candidate::Spline }, None);
             }
+            let [linear, spline, blend, model, model_ends] = means(errors);
+            let errs = CandidateErrors { linear, spline, model, model_ends, blend, metric };
+            (decide(errors, ctx.auto.tie_tolerance), Some(errs))
         })
-        .collect();
-    let needs_model = decisions.iter().any(|(c, _)| *c != Candidate::Spline);
+        .collect())
+}
+
+/// One window: validate, decide, fill the real gaps into `out` (whole-take rows).
+/// Returns the reports and whether the model filled any gap.
+fn fill_window(ctx: &Ctx, g: &Group, out: &mut Array2<f64>) -> Result<(Vec<GapReport>, bool)> {
+    let clock = Instant::now();
+    let rounds = simulate(ctx, g);
+    let decisions = decisions(ctx, g, &rounds)?;
+    let needs_model = decisions.iter().any(|(c, _)| c.needs_model());
     let mut fit: Option<(Array2<f64>, Vec<GapReport>)> = None;
     if needs_model {
         let mut work = ctx.free.clone();
         let reports = fit_window(ctx, g, &[], &mut work)?;
         fit = Some((work, reports));
     }
+    let model = fit.as_ref().map_or(&ctx.spline, |f| &f.0);
+    let mut ends = model.clone();
+    for gap in &g.gaps {
+        match_ends(&mut ends, gap, ctx.moving.kept(), ctx.ramp);
+    }
+    let src = Sources { linear: &ctx.linear, spline: &ctx.spline, model, ends: &ends };
     for (gap, (choice, _)) in g.gaps.iter().zip(&decisions) {
-        let model = fit.as_ref().map_or(&ctx.spline, |f| &f.0);
-        write_from(ctx, *choice, gap, &ctx.spline, model, out);
+        write_from(*choice, gap, ctx.moving.kept(), ctx.ramp, &src, out);
     }
     let seconds = clock.elapsed().as_secs_f64();
+    let fps = ctx.motion.fps();
     let reports = g
         .gaps
         .iter()
         .enumerate()
         .map(|(k, gap)| {
-            let fitted = fit.as_ref().filter(|_| decisions[k].0 != Candidate::Spline);
+            let fitted = fit.as_ref().filter(|_| decisions[k].0.needs_model());
             let fitted = fitted.and_then(|f| f.1.get(k));
             GapReport {
                 gap: gap.clone(),
@@ -422,180 +504,4 @@ fn fill_window(ctx: &Ctx, g: &Group, out: &mut Array2<f64>) -> Result<(Vec<GapRe
         })
         .collect();
     Ok((reports, needs_model))
-}
-
-/// The candidate with the lowest error (ties: the earlier of spline, blend, model).
-fn best(errors: [f64; 3]) -> Candidate {
-    let mut k = 0;
-    for i in 1..3 {
-        if errors[i] < errors[k] {
-            k = i;
-        }
-    }
-    Candidate::ALL[k]
-}
-
-/// The blend's weight of the model at frame `t` of `gap` with a ramp of `ramp` frames.
-fn blend_weight(gap: &Range<usize>, t: usize, ramp: usize) -> f64 {
-    let d = (t + 1 - gap.start).min(gap.end - t) as f64;
-    let x = (d / ramp.max(1) as f64).min(1.0);
-    x * x * (3.0 - 2.0 * x)
-}
-
-/// Write the `choice` fill of `gap` into `out` from the spline's and the model's data,
-/// every moving channel.
-fn write_from(
-    ctx: &Ctx,
-    choice: Candidate,
-    gap: &Range<usize>,
-    spline: &Array2<f64>,
-    model: &Array2<f64>,
-    out: &mut Array2<f64>,
-) {
-    let ramp = (ctx.auto.blend_seconds * ctx.motion.fps()).round() as usize;
-    for t in gap.clone() {
-        let w = match choice {
-            Candidate::Spline => 0.0,
-            Candidate::Model => 1.0,
-            Candidate::Blend => blend_weight(gap, t, ramp),
-        };
-        for &c in ctx.moving.kept() {
-            out[[t, c]] = spline[[t, c]] + w * (model[[t, c]] - spline[[t, c]]);
-        }
-    }
-}
-
-/// The model fitted on window `g` with the real gaps and `extra` (simulated) gaps
-/// hidden; `work` holds the observed-only data of the take with `extra` held too and
-/// gets the model's fill in the window's rows. Returns the per-gap reports of the real
-/// gaps (in `g.gaps` order).
-fn fit_window(
-    ctx: &Ctx,
-    g: &Group,
-    extra: &[Range<usize>],
-    work: &mut Array2<f64>,
-) -> Result<Vec<GapReport>> {
-    let a = g.frames.start;
-    let rel: Vec<Range<usize>> =
-        g.gaps.iter().chain(extra).map(|r| r.start - a..r.end - a).collect();
-    let sub_gaps = Gaps::new(g.frames.len(), &rel)?;
-    let slice = ctx.motion.frames(a, g.frames.end)?;
-    let mut sub = work.slice(s![a..g.frames.end, ..]).to_owned();
-    let (_, _, reports) =
-        fill_model(&ctx.filler, ctx.config, &slice, &sub_gaps, ctx.moving, &mut sub, &mut Silent)?;
-    work.slice_mut(s![a..g.frames.end, ..]).assign(&sub);
-    let real: Vec<GapReport> = reports
-        .into_iter()
-        .filter(|r| g.gaps.iter().any(|gap| gap.start == r.gap.start + a))
-        .collect();
-    Ok(real)
-}
-
-/// Seeded positions of the simulated gaps of window `g`: rounds of (real gap index,
-/// frames), one simulated gap per real gap and round where one fits, spread over the
-/// window's free positions (round `j` draws from the `j`-th share of them). A simulated
-/// gap of `L` frames keeps max(L / 2, 0.1 s, 2 working frames) observed frames from the
-/// window's edges, the real gaps and the round's other simulated gaps, so both the
-/// spline and the model have context on each side, as at the real gap.
-fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> {
-    let fps = ctx.motion.fps();
-    let base = (2 * g.step).max((0.1 * fps).ceil() as usize).max(2);
-    let k = ctx.auto.simulations;
-    let mut rng =
-        SplitMix64::new(ctx.auto.seed ^ (g.frames.start as u64).wrapping_mul(0x9E37_79B9));
-    let mut rounds = Vec::new();
-    for j in 0..k {
-        let mut round: Vec<(usize, Range<usize>)> = Vec::new();
-        for (i, gap) in g.gaps.iter().enumerate() {
-            let len = gap.len();
-            let margin = base.max(len / 2);
-            let blocked: Vec<Range<usize>> =
-                g.gaps.iter().cloned().chain(round.iter().map(|r| r.1.clone())).collect();
-            let lo = g.frames.start + margin;
-            let hi = g.frames.end.saturating_sub(margin + len);
-            let free: Vec<usize> = (lo..=hi.max(lo))
-                .filter(|&s| s + len + margin <= g.frames.end)
-                .filter(|&s| {
-                    blocked.iter().all(|b| s + len + margin <= b.start || s >= b.end + margin)
-                })
-                .collect();
-            if free.is_empty() {
-                continue;
-            }
-            let share = free.len() as f64 / k as f64;
-            let from = (j as f64 * share).floor() as usize;
-            let to = (((j + 1) as f64 * share).floor() as usize).clamp(from + 1, free.len());
-            let s = free[from + (rng.next_u64() as usize) % (to - from)];
-            round.push((i, s..s + len));
-        }
-        if !round.is_empty() {
-            rounds.push(round);
-        }
-    }
-    rounds
-}
-
-/// One validation round: hide its simulated gaps, fill them by the three candidates and
-/// score them. Returns (real gap index, summed per-frame errors of spline, blend, model,
-/// frames scored).
-fn measure_round(
-    ctx: &Ctx,
-    g: &Group,
-    round: &[(usize, Range<usize>)],
-) -> Result<Vec<(usize, [f64; 3], usize)>> {
-    let n = ctx.motion.n_frames();
-    let sims: Vec<Range<usize>> = round.iter().map(|r| r.1.clone()).collect();
-    let mut work = ctx.free.clone();
-    let mut mask = ctx.mask.clone();
-    for r in &sims {
-        let before = work.row(r.start - 1).to_owned();
-        for t in r.clone() {
-            work.row_mut(t).assign(&before);
-            mask[t] = true;
-        }
-    }
-    let mut spline = work.clone();
-    fill_columns(&mut spline, 0..n, ctx.moving.kept(), &mask, &NaturalCubicSpline)?;
-    let mut model = work;
-    fit_window(ctx, g, &sims, &mut model)?;
-    let mut per_frame = Vec::with_capacity(3);
-    for choice in Candidate::ALL {
-        let mut cand = ctx.free.clone();
-        for r in &sims {
-            write_from(ctx, choice, r, &spline, &model, &mut cand);
-        }
-        per_frame.push(frame_errors(ctx, g, &cand)?);
-    }
-    let a = g.frames.start;
-    Ok(round
-        .iter()
-        .map(|(k, r)| {
-            let e = [0, 1, 2].map(|c| r.clone().map(|t| per_frame[c][t - a]).sum::<f64>());
-            (*k, e, r.len())
-        })
-        .collect())
-}
-
-/// Per-frame error of `cand` against the observed data over the window's rows (only
-/// the hidden frames differ).
-fn frame_errors(ctx: &Ctx, g: &Group, cand: &Array2<f64>) -> Result<Vec<f64>> {
-    let rows = s![g.frames.start..g.frames.end, ..];
-    if ctx.motion.skeleton().is_some() {
-        let pred = joint_positions_mm(&ctx.motion.with_data(cand.slice(rows).to_owned())?)?;
-        let truth = joint_positions_mm(&ctx.motion.with_data(ctx.free.slice(rows).to_owned())?)?;
-        Ok(per_frame_joint_error(pred.view(), truth.view())?.to_vec())
-    } else {
-        let kept = ctx.moving.kept();
-        Ok(g.frames
-            .clone()
-            .map(|t| {
-                let s: f64 = kept
-                    .iter()
-                    .zip(&ctx.scale)
-                    .map(|(&c, sc)| (cand[[t, c]] - ctx.free[[t, c]]).abs() / sc)
-                    .sum();
-                s / kept.len() as f64
-            })
-            .collect())
-    }
 }

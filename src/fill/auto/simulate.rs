@@ -1,0 +1,175 @@
+//! The auto method's self-validation: simulated gaps placed in observed frames of a
+//! window, filled by every candidate and scored against the frames they hid.
+
+use std::ops::Range;
+
+use ndarray::{s, Array2};
+
+use super::decide::{match_ends, write_from, Candidate, Sources, N};
+use super::Ctx;
+use crate::eval::baselines::{LinearInterpolation, NaturalCubicSpline};
+use crate::eval::metrics::per_frame_joint_error;
+use crate::fill::model::fill_model;
+use crate::fill::window::Group;
+use crate::fill::{fill_columns, GapReport, Gaps};
+use crate::motion::fk::joint_positions_mm;
+use crate::motion::generate::SplitMix64;
+use crate::observer::Silent;
+use crate::Result;
+
+/// The model fitted on window `g` with the real gaps and `extra` (simulated) gaps
+/// hidden; `work` holds the observed-only data of the take with `extra` held too and
+/// gets the model's fill in the window's rows. Returns the per-gap reports of the real
+/// gaps (in `g.gaps` order).
+pub(super) fn fit_window(
+    ctx: &Ctx,
+    g: &Group,
+    extra: &[Range<usize>],
+    work: &mut Array2<f64>,
+) -> Result<Vec<GapReport>> {
+    let a = g.frames.start;
+    let rel: Vec<Range<usize>> =
+        g.gaps.iter().chain(extra).map(|r| r.start - a..r.end - a).collect();
+    let sub_gaps = Gaps::new(g.frames.len(), &rel)?;
+    let slice = ctx.motion.frames(a, g.frames.end)?;
+    let mut sub = work.slice(s![a..g.frames.end, ..]).to_owned();
+    let (_, _, reports) =
+        fill_model(&ctx.filler, ctx.config, &slice, &sub_gaps, ctx.moving, &mut sub, &mut Silent)?;
+    work.slice_mut(s![a..g.frames.end, ..]).assign(&sub);
+    let real: Vec<GapReport> = reports
+        .into_iter()
+        .filter(|r| g.gaps.iter().any(|gap| gap.start == r.gap.start + a))
+        .collect();
+    Ok(real)
+}
+
+/// Seeded positions of the simulated gaps of window `g`: rounds of (real gap index,
+/// frames). Each round holds, per real gap where they fit, one simulated gap, or
+/// [`super::AutoFill::short_gap_simulations`] of them for a gap no longer than
+/// [`super::AutoFill::short_gap_seconds`] (more evidence for the same model fit), spread
+/// over the window's free positions (the `p`-th of them in round `j` draws from a share
+/// of its own). A simulated gap of `L` frames keeps max(L / 4, 0.1 s, 2 working frames)
+/// observed frames from the window's edges, the real gaps and the round's other
+/// simulated gaps, so both the spline and the model have context on each side, as at
+/// the real gap.
+pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> {
+    let fps = ctx.motion.fps();
+    let base = (2 * g.step).max((0.1 * fps).ceil() as usize).max(2);
+    let k = ctx.auto.simulations;
+    let mut rng =
+        SplitMix64::new(ctx.auto.seed ^ (g.frames.start as u64).wrapping_mul(0x9E37_79B9));
+    let mut rounds = Vec::new();
+    for j in 0..k {
+        let mut round: Vec<(usize, Range<usize>)> = Vec::new();
+        for (i, gap) in g.gaps.iter().enumerate() {
+            let len = gap.len();
+            let per = if len as f64 <= ctx.auto.short_gap_seconds * fps {
+                ctx.auto.short_gap_simulations
+            } else {
+                1
+            };
+            let margin = base.max(len / 4);
+            for p in 0..per {
+                let blocked: Vec<Range<usize>> =
+                    g.gaps.iter().cloned().chain(round.iter().map(|r| r.1.clone())).collect();
+                let lo = g.frames.start + margin;
+                let hi = g.frames.end.saturating_sub(margin + len);
+                let free: Vec<usize> = (lo..=hi.max(lo))
+                    .filter(|&s| s + len + margin <= g.frames.end)
+                    .filter(|&s| {
+                        blocked.iter().all(|b| s + len + margin <= b.start || s >= b.end + margin)
+                    })
+                    .collect();
+                if free.is_empty() {
+                    break;
+                }
+                let shares = k * per;
+                let share = free.len() as f64 / shares as f64;
+                let q = j * per + p;
+                let from = ((q as f64 * share).floor() as usize).min(free.len() - 1);
+                let to = (((q + 1) as f64 * share).floor() as usize).clamp(from + 1, free.len());
+                let s = free[from + (rng.next_u64() as usize) % (to - from)];
+                round.push((i, s..s + len));
+            }
+        }
+        if !round.is_empty() {
+            rounds.push(round);
+        }
+    }
+    rounds
+}
+
+/// One validation round: hide its simulated gaps, fill them by every candidate and
+/// score them. Returns, per simulated gap, its real gap's index and the mean error per
+/// frame of each candidate (in [`Candidate::ALL`] order).
+pub(super) fn measure_round(
+    ctx: &Ctx,
+    g: &Group,
+    round: &[(usize, Range<usize>)],
+) -> Result<Vec<(usize, [f64; N])>> {
+    let n = ctx.motion.n_frames();
+    let sims: Vec<Range<usize>> = round.iter().map(|r| r.1.clone()).collect();
+    let mut work = ctx.free.clone();
+    let mut mask = ctx.mask.clone();
+    for r in &sims {
+        let before = work.row(r.start - 1).to_owned();
+        for t in r.clone() {
+            work.row_mut(t).assign(&before);
+            mask[t] = true;
+        }
+    }
+    let kept = ctx.moving.kept();
+    let mut spline = work.clone();
+    fill_columns(&mut spline, 0..n, kept, &mask, &NaturalCubicSpline)?;
+    let mut linear = work.clone();
+    fill_columns(&mut linear, 0..n, kept, &mask, &LinearInterpolation)?;
+    let mut model = work;
+    fit_window(ctx, g, &sims, &mut model)?;
+    let mut ends = model.clone();
+    for r in &sims {
+        match_ends(&mut ends, r, kept, ctx.ramp);
+    }
+    let src = Sources { linear: &linear, spline: &spline, model: &model, ends: &ends };
+    let mut per_frame = Vec::with_capacity(N);
+    for choice in Candidate::ALL {
+        let mut cand = ctx.free.clone();
+        for r in &sims {
+            write_from(choice, r, kept, ctx.ramp, &src, &mut cand);
+        }
+        per_frame.push(frame_errors(ctx, g, &cand)?);
+    }
+    let a = g.frames.start;
+    Ok(round
+        .iter()
+        .map(|(k, r)| {
+            let e = std::array::from_fn(|c| {
+                r.clone().map(|t| per_frame[c][t - a]).sum::<f64>() / r.len().max(1) as f64
+            });
+            (*k, e)
+        })
+        .collect())
+}
+
+/// Per-frame error of `cand` against the observed data over the window's rows (only
+/// the hidden frames differ).
+fn frame_errors(ctx: &Ctx, g: &Group, cand: &Array2<f64>) -> Result<Vec<f64>> {
+    let rows = s![g.frames.start..g.frames.end, ..];
+    if ctx.motion.skeleton().is_some() {
+        let pred = joint_positions_mm(&ctx.motion.with_data(cand.slice(rows).to_owned())?)?;
+        let truth = joint_positions_mm(&ctx.motion.with_data(ctx.free.slice(rows).to_owned())?)?;
+        Ok(per_frame_joint_error(pred.view(), truth.view())?.to_vec())
+    } else {
+        let kept = ctx.moving.kept();
+        Ok(g.frames
+            .clone()
+            .map(|t| {
+                let s: f64 = kept
+                    .iter()
+                    .zip(&ctx.scale)
+                    .map(|(&c, sc)| (cand[[t, c]] - ctx.free[[t, c]]).abs() / sc)
+                    .sum();
+                s / kept.len() as f64
+            })
+            .collect())
+    }
+}
