@@ -410,3 +410,35 @@ fn a_model_from_a_gidrm_fitted_alone_transfers_like_the_pipeline() {
     let none = Array2::<f64>::zeros((p.run.nrows(), 0));
     assert!(matches!(Model::from_gidrm(f1, none.view(), &config), Err(Error::Shape { .. })));
 }
+
+#[test]
+fn landing_bridges_choose_among_rollout_durations_and_one_is_the_single_rollout() {
+    let p = pair(6, 3);
+    let n = p.walk.nrows();
+    let (start, len) = (60, 40);
+    let data = TrainingSet::new(p.walk.clone()).with_missing(gap_mask(n, start, len));
+    let fit = |k: usize| {
+        Idrppo::improved()
+            .latent_learning(Iterations::new(15, 10))
+            .refit(Iterations::new(5, 10))
+            .bridge_candidates(k)
+            .build()
+            .unwrap()
+            .fit(&data, None)
+            .unwrap()
+    };
+    let (one, nine) = (fit(1), fit(9));
+    assert_eq!((one.config().bridge_candidates(), nine.config().bridge_candidates()), (1, 9));
+    assert_eq!(Idrppo::improved().build().unwrap().bridge_candidates(), 1);
+    let gap = s![start..start + len, ..];
+    let err = |m: &Model| rms(m.predict().slice(gap), p.walk.slice(gap));
+    let lin = linear_fill(&p.walk, start, len);
+    let e_lin = rms(lin.slice(gap), p.walk.slice(gap));
+    assert!(err(&nine).is_finite() && err(&nine) < e_lin, "{} vs linear {e_lin}", err(&nine));
+    assert!(err(&one) < e_lin);
+    assert!(matches!(
+        Idrppo::improved().bridge_candidates(0).build(),
+        Err(Error::InvalidParameter { name: "bridge_candidates", .. })
+    ));
+    assert!(Idrppo::improved().bridge_candidates(65).build().is_err());
+}

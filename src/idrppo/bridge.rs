@@ -47,6 +47,67 @@ pub fn dynamics_bridge(
     Ok(out)
 }
 
+/// Latent points for an M-frame gap between A and B chosen among `candidates` rollouts
+/// of the learned dynamics from A that differ in duration: each takes `d` steps (from
+/// 3/4 to 5/4 of the gap's M + 1, evenly spaced, M + 1 among them when `candidates` is
+/// odd) and is resampled in time to M + 1 points, so it walks the gait faster or slower;
+/// the one whose end lands nearest B (ties: the duration nearest M + 1) gets the linear
+/// end correction of [`dynamics_bridge`]. A rollout that starts in the wrong phase
+/// misses B by a whole stride; one of another speed can land on it. One candidate is
+/// [`dynamics_bridge`] itself. All durations share one rollout (prefixes of the
+/// longest), so the cost is one rollout of 5/4 of the gap.
+pub fn landing_bridge(
+    model: &GidrmModel,
+    a: ArrayView1<'_, f64>,
+    b: ArrayView1<'_, f64>,
+    m: usize,
+    candidates: usize,
+) -> Result<Array2<f64>> {
+    check_ends(model, a, b, m, model.latent_dim())?;
+    let span = m + 1;
+    if candidates <= 1 || span < 4 {
+        return dynamics_bridge(model, a, b, m);
+    }
+    let (lo, hi) = ((3 * span).div_ceil(4), (5 * span) / 4);
+    let roll = model.rollout(a, hi)?; // x_1 .. x_hi
+    let point = |tau: f64| -> ndarray::Array1<f64> {
+        // tau in rollout steps from A (0 = A).
+        let i = tau.floor() as usize;
+        let f = tau - i as f64;
+        let at = |k: usize| if k == 0 { a.to_owned() } else { roll.row(k - 1).to_owned() };
+        if f <= 0.0 || i >= hi {
+            at(i.min(hi))
+        } else {
+            at(i) * (1.0 - f) + at(i + 1) * f
+        }
+    };
+    let n = candidates.min(hi - lo + 1).max(1);
+    let durations: Vec<usize> = (0..n)
+        .map(|k| if n == 1 { span } else { lo + (k * (hi - lo) + (n - 1) / 2) / (n - 1) })
+        .collect();
+    let miss = |d: usize| {
+        let e = &b - &point(d as f64);
+        e.dot(&e)
+    };
+    let best = durations.iter().copied().fold(span, |best, d| {
+        let (md, mb) = (miss(d), miss(best));
+        if md < mb || (md == mb && d.abs_diff(span) < best.abs_diff(span)) {
+            d
+        } else {
+            best
+        }
+    });
+    let path: Vec<ndarray::Array1<f64>> =
+        (1..=span).map(|i| point(i as f64 * best as f64 / span as f64)).collect();
+    let miss = &b - &path[m];
+    let mut out = Array2::zeros((m, model.latent_dim()));
+    for i in 0..m {
+        let f = (i + 1) as f64 / span as f64;
+        out.row_mut(i).assign(&(&path[i] + &(&miss * f)));
+    }
+    Ok(out)
+}
+
 /// Refine a gap's latent points (M x q, e.g. from [`dynamics_bridge`]) so the whole path
 /// A, x_1 .. x_M, B follows the learned dynamics with both ends held: minimise
 /// `E = 1/2 sum_t |x_{t+1} - mean(x_t)|^2` over the M free points by L-BFGS with the

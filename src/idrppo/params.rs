@@ -59,6 +59,16 @@ pub struct Idrppo {
     pub(crate) back_mapping: Rbf,
     pub(crate) placement: GapPlacement,
     pub(crate) refit_moves_missing: bool,
+    /// Rollout durations [`GapPlacement::ObservedBridge`] chooses among
+    /// ([`super::bridge::landing_bridge`]); 1 = the single rollout.
+    #[cfg_attr(feature = "serde", serde(default = "one"))]
+    pub(crate) bridge_candidates: usize,
+}
+
+/// The serde default of [`Idrppo::bridge_candidates`] (models saved before it existed).
+#[cfg(feature = "serde")]
+fn one() -> usize {
+    1
 }
 
 impl Default for Idrppo {
@@ -75,6 +85,7 @@ impl Default for Idrppo {
             back_mapping: Rbf { epsilon: 1e-4, ..Rbf::default() },
             placement: GapPlacement::default(),
             refit_moves_missing: true,
+            bridge_candidates: 1,
         }
     }
 }
@@ -126,6 +137,13 @@ impl IdrppoBuilder {
         self.c.refit_moves_missing = yes;
         self
     }
+    /// Rollout durations the observed bridge chooses among by how near B each lands
+    /// (default 1: the single rollout; more targets the long gaps whose rollout starts
+    /// in the wrong phase, see [`super::bridge::landing_bridge`]). At most 64.
+    pub fn bridge_candidates(mut self, n: usize) -> Self {
+        self.c.bridge_candidates = n;
+        self
+    }
     /// Check the parameters. Errors: [`Error::InvalidParameter`] naming the bad value.
     pub fn build(self) -> Result<Idrppo> {
         self.c.check()?;
@@ -152,6 +170,13 @@ impl Idrppo {
     /// Every value in range (what [`IdrppoBuilder::build`] and a model load check).
     pub(crate) fn check(&self) -> Result<()> {
         self.gidrm.check()?;
+        if !(1..=64).contains(&self.bridge_candidates) {
+            return Err(Error::InvalidParameter {
+                name: "bridge_candidates",
+                value: self.bridge_candidates.to_string(),
+                reason: "must be from 1 to 64",
+            });
+        }
         self.latent_learning.check("latent_learning iterations (S11 x S12)")?;
         self.refit.check("refit iterations (S31 x S32)")?;
         self.type2_mapping.check("type2_mapping iterations (S41 x S42)")?;
@@ -210,5 +235,9 @@ impl Idrppo {
     /// Whether step 3 may move the missing frames' latent points.
     pub fn refit_moves_missing(&self) -> bool {
         self.refit_moves_missing
+    }
+    /// Rollout durations the observed bridge chooses among.
+    pub fn bridge_candidates(&self) -> usize {
+        self.bridge_candidates
     }
 }

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use ndarray::{s, Array2, ArrayView2, Axis};
 
-use super::bridge::{dynamics_bridge, optimise_bridge};
+use super::bridge::{landing_bridge, optimise_bridge};
 use super::model::{completion, Model};
 use super::params::{GapPlacement, Idrppo};
 use crate::error::{Error, Result};
@@ -218,7 +218,8 @@ impl Idrppo {
                     for (k, gap) in gaps.iter().enumerate() {
                         let a = x1.row(gap.start - 1).to_owned();
                         let b = x1.row(gap.end).to_owned();
-                        let start = dynamics_bridge(m1, a.view(), b.view(), gap.len())?;
+                        let n = self.bridge_candidates;
+                        let start = landing_bridge(m1, a.view(), b.view(), gap.len(), n)?;
                         let (bridge, before, after) =
                             optimise_bridge(m1, a.view(), b.view(), start.view(), iterations)?;
                         observer.observe(&Progress {

@@ -41,12 +41,22 @@ pub enum GapMethod {
     Improved,
     /// The self-validated choice per gap of spline, blend or model (`FillMethod::Auto`).
     Auto,
+    /// The improved preset whose bridge chooses among rollout durations by landing
+    /// (`Idrppo::improved().bridge_candidates(9)`).
+    Landing,
 }
 
 impl GapMethod {
     /// Every method, in table order.
-    pub const ALL: [GapMethod; 6] =
-        [Self::Linear, Self::Spline, Self::Idrnppo, Self::Idrppo, Self::Improved, Self::Auto];
+    pub const ALL: [GapMethod; 7] = [
+        Self::Linear,
+        Self::Spline,
+        Self::Idrnppo,
+        Self::Idrppo,
+        Self::Improved,
+        Self::Auto,
+        Self::Landing,
+    ];
 
     /// Short name for command lines and file names.
     pub fn key(self) -> &'static str {
@@ -57,6 +67,7 @@ impl GapMethod {
             Self::Idrppo => "idrppo",
             Self::Improved => "improved",
             Self::Auto => "auto",
+            Self::Landing => "landing",
         }
     }
 
@@ -74,6 +85,7 @@ impl GapMethod {
             Self::Idrppo => "IDRPPO (paper)",
             Self::Improved => "Idrppo::improved()",
             Self::Auto => "auto (self-validated)",
+            Self::Landing => "improved, landing bridge",
         }
     }
 
@@ -87,7 +99,7 @@ impl GapMethod {
             Self::Linear => FillMethod::Linear,
             Self::Spline => FillMethod::Spline,
             Self::Auto => FillMethod::Auto(AutoFill::default()),
-            Self::Idrnppo | Self::Idrppo | Self::Improved => {
+            Self::Idrnppo | Self::Idrppo | Self::Improved | Self::Landing => {
                 FillMethod::Model(idrppo_config(self)?)
             }
         };
@@ -107,6 +119,7 @@ fn idrppo_config(method: GapMethod) -> Result<Idrppo> {
     match method {
         GapMethod::Idrppo => Idrppo::builder().build(),
         GapMethod::Idrnppo => Idrppo::builder().gap_placement(GapPlacement::None).build(),
+        GapMethod::Landing => Idrppo::improved().bridge_candidates(9).build(),
         _ => Idrppo::improved().build(),
     }
 }
