@@ -7,7 +7,7 @@
 //!
 //! ```text
 //! cargo run --release --example transfer_experiment -- [DIR | --out DIR] [--pairs all|K]
-//!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo,motion] [--data CMU_DIR]
+//!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo,searched,motion] [--data CMU_DIR]
 //! ```
 //! Writes `transfer.md` and `transfer_per_fold.svg` under DIR (default `out/transfer`).
 
@@ -33,7 +33,7 @@ fn main() -> Res<()> {
         k => Some(k.parse::<usize>()?),
     };
     let methods = value(&args, "--methods")
-        .unwrap_or("oracle,nearest,pca,kernel,idrppo,motion")
+        .unwrap_or("oracle,nearest,pca,kernel,idrppo,searched,motion")
         .split(',')
         .map(|k| TransferMethod::from_key(k).ok_or(format!("unknown method {k}")))
         .collect::<Result<Vec<_>, _>>()?;

@@ -238,7 +238,10 @@ fn auto_settings_are_checked() {
     let a = AutoFill::builder().simulations(5).seed(9).tie_tolerance(0.1).build().unwrap();
     assert_eq!((a.simulations(), a.seed(), a.tie_tolerance()), (5, 9, 0.1));
     assert_eq!(AutoFill::default().short_gap_simulations(), 3);
-    assert_eq!(a.model(), &Idrppo::improved().build().unwrap());
+    assert_eq!(
+        a.model(),
+        &Idrppo::improved().bridge_candidates(Idrppo::LANDING_BRIDGES).build().unwrap()
+    );
 }
 
 #[test]

@@ -152,6 +152,11 @@ impl IdrppoBuilder {
 }
 
 impl Idrppo {
+    /// The [`IdrppoBuilder::bridge_candidates`] of the landing bridge that
+    /// [`crate::fill::AutoFill`] and the protocol's `landing` method use with
+    /// [`Idrppo::improved`].
+    pub const LANDING_BRIDGES: usize = 9;
+
     /// A builder with the defaults of [`Idrppo::default`]: the paper's method.
     pub fn builder() -> IdrppoBuilder {
         IdrppoBuilder::default()

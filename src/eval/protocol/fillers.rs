@@ -42,7 +42,7 @@ pub enum GapMethod {
     /// The self-validated choice per gap of spline, blend or model (`FillMethod::Auto`).
     Auto,
     /// The improved preset whose bridge chooses among rollout durations by landing
-    /// (`Idrppo::improved().bridge_candidates(9)`).
+    /// (`Idrppo::improved().bridge_candidates(Idrppo::LANDING_BRIDGES)`).
     Landing,
 }
 
@@ -119,7 +119,7 @@ fn idrppo_config(method: GapMethod) -> Result<Idrppo> {
     match method {
         GapMethod::Idrppo => Idrppo::builder().build(),
         GapMethod::Idrnppo => Idrppo::builder().gap_placement(GapPlacement::None).build(),
-        GapMethod::Landing => Idrppo::improved().bridge_candidates(9).build(),
+        GapMethod::Landing => Idrppo::improved().bridge_candidates(Idrppo::LANDING_BRIDGES).build(),
         _ => Idrppo::improved().build(),
     }
 }

@@ -11,8 +11,9 @@ use crate::error::{Error, Result};
 use crate::eval::baselines::{KernelRidge, NearestFrame, PcaRidge, PoseMap};
 use crate::eval::metrics::{flight_share, mean_joint_error_root_relative, FootContact};
 use crate::fill::ChannelSelection;
+use crate::gidrm::LatentSearchCost;
 use crate::gidrm::TrainingSet;
-use crate::idrppo::Idrppo;
+use crate::idrppo::{Idrppo, SearchStart};
 use crate::motion::cycles::{
     cut_cycles, find_contacts, trim_frozen_end, ContactParams, Cycle, Side,
 };
@@ -70,6 +71,11 @@ pub enum TransferMethod {
     KernelRidge,
     /// The paper's IDRPPO transfer, f_2(g(y_I)) (`Idrppo::builder()`), fitted on one pair.
     Idrppo,
+    /// The same fit, mapped through latent points searched on f_1 from the better of
+    /// g(y_I) and the nearest training frame's point (`Model::transfer_searched`, 50
+    /// iterations, [`SearchStart::Best`]): the pose-to-latent step does not inherit g's
+    /// phase errors, and starts no worse than the nearest-frame baseline.
+    IdrppoSearched,
     /// The Motion-level transfer a user runs ([`crate::transfer::Transfer`] with its
     /// defaults): learned once per fold from the other folds' whole walk and jog takes
     /// (cycles found and paired inside), applied to each test walk take, its output cut
@@ -80,12 +86,13 @@ pub enum TransferMethod {
 
 impl TransferMethod {
     /// Every method, in table order.
-    pub const ALL: [TransferMethod; 6] = [
+    pub const ALL: [TransferMethod; 7] = [
         Self::Oracle,
         Self::NearestFrame,
         Self::PcaRidge,
         Self::KernelRidge,
         Self::Idrppo,
+        Self::IdrppoSearched,
         Self::Motion,
     ];
 
@@ -97,6 +104,7 @@ impl TransferMethod {
             Self::PcaRidge => "pca",
             Self::KernelRidge => "kernel",
             Self::Idrppo => "idrppo",
+            Self::IdrppoSearched => "searched",
             Self::Motion => "motion",
         }
     }
@@ -114,6 +122,7 @@ impl TransferMethod {
             Self::PcaRidge => "PCA ridge",
             Self::KernelRidge => "kernel ridge",
             Self::Idrppo => "IDRPPO (paper's g, f_2)",
+            Self::IdrppoSearched => "IDRPPO, latent search (best of g, nearest)",
             Self::Motion => "Transfer::learn / apply (Motion level)",
         }
     }
@@ -145,6 +154,11 @@ impl TransferMethod {
             Self::Idrppo => {
                 let model = config.fit(&TrainingSet::new(walk.to_owned()), Some(jog))?;
                 Box::new(move |w| model.transfer(w))
+            }
+            Self::IdrppoSearched => {
+                let model = config.fit(&TrainingSet::new(walk.to_owned()), Some(jog))?;
+                let cost = LatentSearchCost::Weighted;
+                Box::new(move |w| model.transfer_searched(w, 50, cost, SearchStart::Best))
             }
             Self::Motion => {
                 return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))

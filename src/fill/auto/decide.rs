@@ -55,28 +55,16 @@ pub(super) fn means(errors: &[[f64; N]]) -> [f64; N] {
 
 /// The candidate to use from the per-simulation errors (`errors[i][c]`, mean error per
 /// frame of simulated gap `i` under candidate `c`, at least one simulation): the lowest
-/// mean, unless a simpler candidate's mean is above it by no more than the noise, then
-/// the simplest such. The noise is the larger of `tolerance` times the lowest mean and
-/// the standard error of the paired differences over the simulations (and at least
-/// [`NUMERICAL_NOISE`]).
+/// mean, unless a simpler candidate's mean is above it by no more than `tolerance` times
+/// the lowest (or [`NUMERICAL_NOISE`]), then the simplest such. (A rule on the standard
+/// error of the paired differences was tried: with three simulations it sent too many
+/// 10-30 frame gaps to the spline, docs/results.md section 1.4.)
 pub(super) fn decide(errors: &[[f64; N]], tolerance: f64) -> Candidate {
     let m = means(errors);
     let best = (0..N).fold(0, |k, c| if m[c] < m[k] { c } else { k });
-    let n = errors.len() as f64;
-    for c in 0..best {
-        let d: Vec<f64> = errors.iter().map(|e| e[c] - e[best]).collect();
-        let mean = d.iter().sum::<f64>() / n;
-        let se = if d.len() > 1 {
-            let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-            (var / n).sqrt()
-        } else {
-            0.0
-        };
-        if mean <= (tolerance * m[best]).max(se).max(NUMERICAL_NOISE) {
-            return Candidate::ALL[c];
-        }
-    }
-    Candidate::ALL[best]
+    let noise = (tolerance * m[best]).max(NUMERICAL_NOISE);
+    let simpler = (0..best).find(|&c| m[c] - m[best] <= noise);
+    Candidate::ALL[simpler.unwrap_or(best)]
 }
 
 /// The filled data each candidate draws from (whole-take rows).
@@ -189,9 +177,12 @@ mod tests {
         // Model clearly best on every simulation -> model.
         let e = [[50.0, 60.0, 40.0, 20.0, 21.0], [55.0, 65.0, 45.0, 22.0, 23.0]];
         assert_eq!(decide(&e, 0.03), Candidate::Model);
-        // The model better on average but the simulations disagree widely -> the spline.
-        let e = [[30.0, 10.0, 9.0, 1.0, 1.0], [30.0, 10.0, 11.0, 17.0, 17.0]];
-        assert_eq!(decide(&e, 0.03), Candidate::Spline);
+        // The model better on average, if only by 4 %: the model; with a tolerance of
+        // 5 % the blend (within it, and simpler), with 20 % the spline.
+        let e = [[30.0, 10.0, 9.4, 8.0, 9.5], [30.0, 10.0, 9.4, 10.0, 9.5]];
+        assert_eq!(decide(&e, 0.03), Candidate::Model);
+        assert_eq!(decide(&e, 0.05), Candidate::Blend);
+        assert_eq!(decide(&e, 0.2), Candidate::Spline);
         // Linear is a candidate of its own.
         let e = [[5.0, 10.0, 9.0, 8.0, 8.0], [5.5, 11.0, 9.5, 9.0, 9.0]];
         assert_eq!(decide(&e, 0.03), Candidate::Linear);

@@ -53,7 +53,8 @@ impl Default for AutoFillBuilder {
 }
 
 impl AutoFillBuilder {
-    /// The model candidate (default [`Idrppo::improved`]).
+    /// The model candidate (default [`AutoFill::default_model`]: the improved preset with the
+    /// landing bridge).
     pub fn model(mut self, model: Idrppo) -> Self {
         self.model = Some(model);
         self
@@ -107,7 +108,7 @@ impl AutoFillBuilder {
     /// [`Error::InvalidParameter`] for zero simulations (or short-gap simulations), a
     /// ramp that is not finite and positive, a long- or short-gap length or a tie
     /// tolerance that is not finite and non-negative, and the errors of building
-    /// [`Idrppo::improved`] when no model was given.
+    /// [`AutoFill::default_model`] when no model was given.
     pub fn build(self) -> Result<AutoFill> {
         for (name, v) in
             [("tie_tolerance", self.tie_tolerance), ("short_gap_seconds", self.short_gap_seconds)]
@@ -150,7 +151,7 @@ impl AutoFillBuilder {
         }
         let model = match self.model {
             Some(m) => m,
-            None => Idrppo::improved().build()?,
+            None => AutoFill::default_model()?,
         };
         Ok(AutoFill {
             model,
@@ -171,7 +172,7 @@ impl AutoFillBuilder {
 ///
 /// For each real gap of `L` frames, [`AutoFill::simulations`] rounds of gaps of `L`
 /// frames are placed at seeded, spread-out positions in observed frames of the window
-/// the model fits on, with observed context on each side (a quarter of the gap's
+/// the model fits on, with observed context on each side (half the gap's
 /// length, at least 0.1 s, from the window's edges and the real gaps); a gap of at most
 /// [`AutoFill::short_gap_seconds`] gets [`AutoFill::short_gap_simulations`] of them per
 /// round. Each round is hidden together with the real gaps and filled by:
@@ -212,7 +213,7 @@ impl Default for AutoFill {
     fn default() -> Self {
         let b = AutoFillBuilder::default();
         AutoFill {
-            model: Idrppo::improved().build().unwrap_or_default(),
+            model: AutoFill::default_model().unwrap_or_default(),
             simulations: b.simulations,
             seed: b.seed,
             blend_seconds: b.blend_seconds,
@@ -225,6 +226,15 @@ impl Default for AutoFill {
 }
 
 impl AutoFill {
+    /// The default model candidate: [`Idrppo::improved`] with the landing bridge
+    /// ([`Idrppo::LANDING_BRIDGES`] rollout durations), which lands long gaps in the
+    /// right phase more often (docs/results.md section 1.4).
+    ///
+    /// # Errors
+    /// As [`crate::idrppo::IdrppoBuilder::build`].
+    pub fn default_model() -> Result<Idrppo> {
+        Idrppo::improved().bridge_candidates(Idrppo::LANDING_BRIDGES).build()
+    }
     /// A builder with the defaults.
     pub fn builder() -> AutoFillBuilder {
         AutoFillBuilder::default()

@@ -48,7 +48,7 @@ pub(super) fn fit_window(
 /// [`super::AutoFill::short_gap_simulations`] of them for a gap no longer than
 /// [`super::AutoFill::short_gap_seconds`] (more evidence for the same model fit), spread
 /// over the window's free positions (the `p`-th of them in round `j` draws from a share
-/// of its own). A simulated gap of `L` frames keeps max(L / 4, 0.1 s, 2 working frames)
+/// of its own). A simulated gap of `L` frames keeps max(L / 2, 0.1 s, 2 working frames)
 /// observed frames from the window's edges, the real gaps and the round's other
 /// simulated gaps, so both the spline and the model have context on each side, as at
 /// the real gap.
@@ -68,7 +68,10 @@ pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> 
             } else {
                 1
             };
-            let margin = base.max(len / 4);
+            // Less context (L / 4 was tried) lets 30-frame gaps validate in 3-4 s takes, but
+            // the model fitted with two such gaps hidden is weaker than on the real take
+            // and lost the decisions it should win (docs/results.md section 1.4).
+            let margin = base.max(len / 2);
             for p in 0..per {
                 let blocked: Vec<Range<usize>> =
                     g.gaps.iter().cloned().chain(round.iter().map(|r| r.1.clone())).collect();

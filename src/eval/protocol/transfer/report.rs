@@ -4,6 +4,10 @@ use super::{TransferFold, TransferMethod, TransferReport};
 use crate::eval::metrics::summarize;
 use crate::eval::table::Table;
 
+/// The flight share of the real jogs by the crate's own flight metric (about 0.31-0.44
+/// over their cycles, issue 11): a predicted cycle inside it flies like a runner.
+pub const FLIGHT_RANGE: std::ops::RangeInclusive<f64> = 0.31..=0.44;
+
 impl TransferReport {
     fn errors(&self, method: TransferMethod, fold: Option<usize>) -> Vec<(usize, usize, f64)> {
         self.scores
@@ -52,7 +56,7 @@ impl TransferReport {
                 "pairs won vs NF",
                 "pairs won vs KR",
                 "flight mean",
-                "cycles with flight 0.25-0.36",
+                "cycles with flight 0.31-0.44",
                 "fit s",
             ]
             .map(String::from)
@@ -65,7 +69,7 @@ impl TransferReport {
             let Ok(s) = summarize(&e) else { continue };
             let mine = self.scores.iter().filter(|s| s.method == m);
             let flight: Vec<f64> = mine.clone().flat_map(|s| s.flight.iter().copied()).collect();
-            let in_range = flight.iter().filter(|f| (0.25..=0.36).contains(*f)).count();
+            let in_range = flight.iter().filter(|f| FLIGHT_RANGE.contains(*f)).count();
             let secs: Vec<f64> = mine.map(|s| s.seconds).collect();
             t.push(vec![
                 m.label().into(),
