@@ -94,8 +94,8 @@ fn a_short_gap_goes_to_the_spline_or_the_blend() {
     let m = noisy_walk(6, 0.05);
     let gap = 60..63;
     let out = fill(&m, auto(1), gap.clone());
-    // A short gap: three simulated gaps per round, three rounds.
-    check_simulated(&out, &gap, 9);
+    // A short gap: six simulated gaps (one per round and model fit).
+    check_simulated(&out, &gap, 6);
     let r = &out.report.gaps[0];
     assert!(matches!(r.method, MethodUsed::Spline | MethodUsed::Blend), "{r:?}");
     let e = r.auto.as_ref().unwrap().errors.unwrap();
@@ -237,7 +237,7 @@ fn auto_settings_are_checked() {
     assert!(AutoFill::builder().short_gap_simulations(0).build().is_err());
     let a = AutoFill::builder().simulations(5).seed(9).tie_tolerance(0.1).build().unwrap();
     assert_eq!((a.simulations(), a.seed(), a.tie_tolerance()), (5, 9, 0.1));
-    assert_eq!(AutoFill::default().short_gap_simulations(), 3);
+    assert_eq!(AutoFill::default().short_gap_simulations(), 6);
     assert_eq!(
         a.model(),
         &Idrppo::improved().bridge_candidates(Idrppo::LANDING_BRIDGES).build().unwrap()

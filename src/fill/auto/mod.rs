@@ -47,7 +47,7 @@ impl Default for AutoFillBuilder {
             long_gap_seconds: 0.5,
             tie_tolerance: 0.03,
             short_gap_seconds: 0.34,
-            short_gap_simulations: 3,
+            short_gap_simulations: 6,
         }
     }
 }
@@ -90,14 +90,15 @@ impl AutoFillBuilder {
         self.tie_tolerance = share;
         self
     }
-    /// Gaps at most this long are validated on several simulated gaps per model fit
-    /// (default 0.34 s): short gaps leave room for them, and their candidates differ by
-    /// little, so the decision needs more evidence.
+    /// Gaps at most this long are validated on [`AutoFillBuilder::short_gap_simulations`]
+    /// simulated gaps (default 0.34 s): short gaps leave room for them, and their
+    /// candidates differ by little, so the decision needs more evidence.
     pub fn short_gap_seconds(mut self, seconds: f64) -> Self {
         self.short_gap_seconds = seconds;
         self
     }
-    /// Simulated gaps per real short gap and model fit (default 3).
+    /// Simulated gaps per real short gap (default 6), each one model fit as for the
+    /// others.
     pub fn short_gap_simulations(mut self, n: usize) -> Self {
         self.short_gap_simulations = n;
         self
@@ -170,12 +171,13 @@ impl AutoFillBuilder {
 /// interpolation, the spline, the model, the model with matched ends and a blend of
 /// spline and model by self-validation on the take.
 ///
-/// For each real gap of `L` frames, [`AutoFill::simulations`] rounds of gaps of `L`
-/// frames are placed at seeded, spread-out positions in observed frames of the window
-/// the model fits on, with observed context on each side (half the gap's
-/// length, at least 0.1 s, from the window's edges and the real gaps); a gap of at most
-/// [`AutoFill::short_gap_seconds`] gets [`AutoFill::short_gap_simulations`] of them per
-/// round. Each round is hidden together with the real gaps and filled by:
+/// For each real gap of `L` frames, [`AutoFill::simulations`] gaps of `L` frames
+/// ([`AutoFill::short_gap_simulations`] for a gap of at most
+/// [`AutoFill::short_gap_seconds`]) are placed at seeded, spread-out positions in
+/// observed frames of the window the model fits on, with observed context on each side
+/// (half the gap's length, at least 0.1 s, from the window's edges and the real gaps).
+/// Each round of simulated gaps (at most one per real gap of the window) is hidden
+/// together with the real gaps and filled by:
 /// - linear interpolation and the natural cubic spline (every moving channel, through
 ///   the take's observed frames);
 /// - the model, fitted on the window exactly as [`super::FillMethod::Model`] does
@@ -263,11 +265,11 @@ impl AutoFill {
     pub fn tie_tolerance(&self) -> f64 {
         self.tie_tolerance
     }
-    /// Gap length up to which several simulated gaps share a model fit (seconds).
+    /// Gap length up to which a gap gets [`AutoFill::short_gap_simulations`] (seconds).
     pub fn short_gap_seconds(&self) -> f64 {
         self.short_gap_seconds
     }
-    /// Simulated gaps per real short gap and model fit.
+    /// Simulated gaps per real short gap.
     pub fn short_gap_simulations(&self) -> usize {
         self.short_gap_simulations
     }

@@ -44,56 +44,57 @@ pub(super) fn fit_window(
 }
 
 /// Seeded positions of the simulated gaps of window `g`: rounds of (real gap index,
-/// frames). Each round holds, per real gap where they fit, one simulated gap, or
-/// [`super::AutoFill::short_gap_simulations`] of them for a gap no longer than
-/// [`super::AutoFill::short_gap_seconds`] (more evidence for the same model fit), spread
-/// over the window's free positions (the `p`-th of them in round `j` draws from a share
-/// of its own). A simulated gap of `L` frames keeps max(L / 2, 0.1 s, 2 working frames)
+/// frames), each round one model fit. A real gap takes part in
+/// [`super::AutoFill::simulations`] rounds, or [`super::AutoFill::short_gap_simulations`]
+/// for a gap no longer than [`super::AutoFill::short_gap_seconds`], with one simulated
+/// gap each where one fits; round `j` draws it from the `j`-th share of the window's
+/// free positions. (Several simulated gaps per round were tried: hiding that much more
+/// of a 3-4 s take weakened the model in validation and sent gaps it wins to the
+/// spline.) A simulated gap of `L` frames keeps max(L / 2, 0.1 s, 2 working frames)
 /// observed frames from the window's edges, the real gaps and the round's other
 /// simulated gaps, so both the spline and the model have context on each side, as at
-/// the real gap.
+/// the real gap (L / 4 let 30-frame gaps validate in short takes, on a model weakened
+/// by two such gaps, and lost decisions the model should win).
 pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> {
     let fps = ctx.motion.fps();
     let base = (2 * g.step).max((0.1 * fps).ceil() as usize).max(2);
-    let k = ctx.auto.simulations;
+    let count = |len: usize| {
+        if len as f64 <= ctx.auto.short_gap_seconds * fps {
+            ctx.auto.short_gap_simulations
+        } else {
+            ctx.auto.simulations
+        }
+    };
+    let total = g.gaps.iter().map(|gap| count(gap.len())).max().unwrap_or(0);
     let mut rng =
         SplitMix64::new(ctx.auto.seed ^ (g.frames.start as u64).wrapping_mul(0x9E37_79B9));
     let mut rounds = Vec::new();
-    for j in 0..k {
+    for j in 0..total {
         let mut round: Vec<(usize, Range<usize>)> = Vec::new();
         for (i, gap) in g.gaps.iter().enumerate() {
-            let len = gap.len();
-            let per = if len as f64 <= ctx.auto.short_gap_seconds * fps {
-                ctx.auto.short_gap_simulations
-            } else {
-                1
-            };
-            // Less context (L / 4 was tried) lets 30-frame gaps validate in 3-4 s takes, but
-            // the model fitted with two such gaps hidden is weaker than on the real take
-            // and lost the decisions it should win (docs/results.md section 1.4).
-            let margin = base.max(len / 2);
-            for p in 0..per {
-                let blocked: Vec<Range<usize>> =
-                    g.gaps.iter().cloned().chain(round.iter().map(|r| r.1.clone())).collect();
-                let lo = g.frames.start + margin;
-                let hi = g.frames.end.saturating_sub(margin + len);
-                let free: Vec<usize> = (lo..=hi.max(lo))
-                    .filter(|&s| s + len + margin <= g.frames.end)
-                    .filter(|&s| {
-                        blocked.iter().all(|b| s + len + margin <= b.start || s >= b.end + margin)
-                    })
-                    .collect();
-                if free.is_empty() {
-                    break;
-                }
-                let shares = k * per;
-                let share = free.len() as f64 / shares as f64;
-                let q = j * per + p;
-                let from = ((q as f64 * share).floor() as usize).min(free.len() - 1);
-                let to = (((q + 1) as f64 * share).floor() as usize).clamp(from + 1, free.len());
-                let s = free[from + (rng.next_u64() as usize) % (to - from)];
-                round.push((i, s..s + len));
+            let (len, k) = (gap.len(), count(gap.len()));
+            if j >= k {
+                continue;
             }
+            let margin = base.max(len / 2);
+            let blocked: Vec<Range<usize>> =
+                g.gaps.iter().cloned().chain(round.iter().map(|r| r.1.clone())).collect();
+            let lo = g.frames.start + margin;
+            let hi = g.frames.end.saturating_sub(margin + len);
+            let free: Vec<usize> = (lo..=hi.max(lo))
+                .filter(|&s| s + len + margin <= g.frames.end)
+                .filter(|&s| {
+                    blocked.iter().all(|b| s + len + margin <= b.start || s >= b.end + margin)
+                })
+                .collect();
+            if free.is_empty() {
+                continue;
+            }
+            let share = free.len() as f64 / k as f64;
+            let from = ((j as f64 * share).floor() as usize).min(free.len() - 1);
+            let to = (((j + 1) as f64 * share).floor() as usize).clamp(from + 1, free.len());
+            let s = free[from + (rng.next_u64() as usize) % (to - from)];
+            round.push((i, s..s + len));
         }
         if !round.is_empty() {
             rounds.push(round);
