@@ -61,8 +61,8 @@ fn main() -> Res<()> {
         ("auto", Filler::builder().method(FillMethod::Auto(AutoFill::default())).build()?),
         ("auto(5 sims)", Filler::builder().method(FillMethod::Auto(auto5)).build()?),
     ];
-    println!("mean absolute joint error, mm (auto: 3 simulated gaps per gap, the default)");
-    println!("subject  len@30fps  gaps   spline   linear    model     auto  auto(5)   auto chose spline/blend/model (fallbacks)");
+    println!("mean absolute joint error, mm (auto: the defaults, 3 simulated gaps per gap, 6 up to 0.34 s)");
+    println!("subject  len@30fps  gaps   spline   linear    model     auto  auto(5)   auto chose linear/spline/blend/model/ends (fallbacks)");
     for (subject, skel, files, fps) in takes {
         let Some(skel) = idrppo::shared::shared_path(&format!("data/mocap/cmu/{skel}")) else {
             println!("{subject}: shared CMU data not found");
@@ -77,7 +77,7 @@ fn main() -> Res<()> {
             .map(|p| amc::read_amc(p, &skel, fps))
             .collect::<Result<_, _>>()?;
         for len in [5usize, 15, 30] {
-            let (mut sums, mut count, mut chose) = ([0.0; 5], 0, [0; 4]);
+            let (mut sums, mut count, mut chose) = ([0.0; 5], 0, [0; 6]);
             for m in &motions {
                 for _ in 0..per {
                     let l = len * scale;
@@ -90,18 +90,21 @@ fn main() -> Res<()> {
                         if k == 3 {
                             let r = &out.report.gaps[0];
                             chose[match r.method {
-                                MethodUsed::Spline => 0,
-                                MethodUsed::Blend => 1,
-                                _ => 2,
+                                MethodUsed::Linear => 0,
+                                MethodUsed::Spline => 1,
+                                MethodUsed::Blend => 2,
+                                MethodUsed::Model => 3,
+                                MethodUsed::ModelMatchedEnds => 4,
                             }] += 1;
-                            chose[3] += usize::from(r.auto.as_ref().is_some_and(|a| a.fallback));
+                            chose[5] += usize::from(r.auto.as_ref().is_some_and(|a| a.fallback));
                         }
                     }
                     count += 1;
                 }
             }
             let [s, l, md, a, a5] = sums.map(|v| v / count as f64);
-            let c = format!("{}/{}/{} ({})", chose[0], chose[1], chose[2], chose[3]);
+            let [li, sp, bl, mo, en, fb] = chose;
+            let c = format!("{li}/{sp}/{bl}/{mo}/{en} ({fb})");
             println!("{subject:>7}  {len:>9}  {count:>4}  {s:7.1}  {l:7.1}  {md:7.1}  {a:7.1}  {a5:7.1}   {c}");
         }
     }

@@ -101,9 +101,9 @@ pub fn landing_bridge(
         (1..=span).map(|i| point(i as f64 * best as f64 / span as f64)).collect();
     let miss = &b - &path[m];
     let mut out = Array2::zeros((m, model.latent_dim()));
-    for i in 0..m {
+    for (i, p) in path.iter().take(m).enumerate() {
         let f = (i + 1) as f64 / span as f64;
-        out.row_mut(i).assign(&(&path[i] + &(&miss * f)));
+        out.row_mut(i).assign(&(p + &(&miss * f)));
     }
     Ok(out)
 }
