@@ -433,7 +433,7 @@ fn landing_bridges_choose_among_rollout_durations_and_one_is_the_single_rollout(
     let gap = s![start..start + len, ..];
     let err = |m: &Model| rms(m.predict().slice(gap), p.walk.slice(gap));
     let lin = linear_fill(&p.walk, start, len);
-    let e_lin = rms(lin.slice(gap), p.walk.slice(gap));
+    let e_lin = rms(lin.view(), p.walk.slice(gap));
     assert!(err(&nine).is_finite() && err(&nine) < e_lin, "{} vs linear {e_lin}", err(&nine));
     assert!(err(&one) < e_lin);
     assert!(matches!(
