@@ -117,8 +117,9 @@ pub enum MethodArg {
     Paper,
     /// The paper's ablation without projection (IDRNPPO).
     Ablation,
-    /// Per gap, the best of spline, model and a blend of the two, measured on simulated
-    /// gaps of the same length in the take's observed frames.
+    /// Per gap, the best of linear, spline, model (plain or with velocity-matched ends)
+    /// and a blend of spline and model, measured on simulated gaps of the same length in
+    /// the take's observed frames.
     Auto,
     /// Natural cubic spline through the observed frames, per channel.
     Spline,

@@ -4,8 +4,9 @@
 //! - The channels that move (on the observed frames) are filled by the [`FillMethod`]:
 //!   a model ([`crate::Idrppo`]) fitted on a local [`Window`] around each gap at a
 //!   working rate, or a natural cubic spline, or linear interpolation, or, per gap,
-//!   whichever of the spline, the model and their blend measured best on gaps of the
-//!   same length simulated in the take's observed frames ([`FillMethod::Auto`]).
+//!   whichever of linear interpolation, the spline, the model (plain or with
+//!   velocity-matched ends) and a blend of spline and model measured best on gaps of
+//!   the same length simulated in the take's observed frames ([`FillMethod::Auto`]).
 //! - The root's horizontal translation, which the model of the pose does not see, is
 //!   filled as [`RootPath`] says (spline and linear methods fill it like every other
 //!   channel).
@@ -71,8 +72,9 @@ pub enum FillMethod {
     Spline,
     /// Linear interpolation between the frames on each side, every channel.
     Linear,
-    /// Per gap, the spline, the model or their blend, whichever measured best on gaps of
-    /// the same length simulated in the take's observed frames ([`AutoFill`]).
+    /// Per gap, linear interpolation, the spline, the model (plain or with matched ends)
+    /// or a blend of spline and model, whichever measured best on gaps of the same
+    /// length simulated in the take's observed frames ([`AutoFill`]).
     Auto(AutoFill),
 }
 

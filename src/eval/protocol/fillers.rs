@@ -39,7 +39,8 @@ pub enum GapMethod {
     Idrppo,
     /// The improved preset (`Idrppo::improved()`).
     Improved,
-    /// The self-validated choice per gap of spline, blend or model (`FillMethod::Auto`).
+    /// The self-validated choice per gap of linear, spline, blend or model
+    /// (`FillMethod::Auto`).
     Auto,
     /// The improved preset whose bridge chooses among rollout durations by landing
     /// (`Idrppo::improved().bridge_candidates(Idrppo::LANDING_BRIDGES)`).
