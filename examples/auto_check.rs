@@ -10,17 +10,21 @@
 //! ```
 //!
 //! With the default 3 gaps per take and length (takes 35_02, 35_05, 35_09 and 07_01;
-//! about 7 minutes on two shared cores):
+//! 5 minutes on two shared cores at load 1-2, 2026-12-15, branch `quality`):
 //!
 //! ```text
-//! subject  len@30fps  gaps   spline   linear    model     auto  auto(5)   auto chose spline/blend/model (fallbacks)
-//!      35          5     9      6.2     14.1     10.4      6.1      6.1   8/1/0 (0)
-//!      35         15     9     28.1     54.4     19.4     20.4     19.8   1/6/2 (0)
-//!      35         30     9     82.4    105.1     27.9     27.8     27.8   0/1/8 (8)
-//!      07          5     3      6.3     16.3     14.2      6.8      6.4   1/2/0 (0)
-//!      07         15     3     41.7     86.4     28.3     37.2     37.2   2/1/0 (0)
-//!      07         30     3    152.2    185.6     93.6     93.6     93.6   0/0/3 (3)
+//! subject  len@30fps  gaps   spline   linear    model     auto  auto(5)   auto chose linear/spline/blend/model/ends (fallbacks)
+//!      35          5     9      6.2     14.1     10.4      6.2      6.2   0/8/1/0/0 (0)
+//!      35         15     9     28.1     54.4     19.4     16.4     18.0   0/1/7/0/1 (0)
+//!      35         30     9     82.4    105.1     27.9     29.3     29.3   0/0/1/8/0 (8)
+//!      07          5     3      6.3     16.3     14.2      6.3      6.3   0/3/0/0/0 (0)
+//!      07         15     3     41.7     86.4     28.3     60.9     60.9   0/2/1/0/0 (0)
+//!      07         30     3    152.2    185.6     93.6     94.0     94.0   0/0/0/3/0 (3)
 //! ```
+//!
+//! (Subject 07 here is filled at its 120 fps input rate: at 15 frames one of the three
+//! gaps went to the blend and lost badly to the spline, a miss of the validation on
+//! 3 gaps that the 30 fps protocol of docs/results.md section 1.4 does not show.)
 //!
 //! These takes are short (3-3.5 s), so a 30-frame gap leaves no room for a simulated
 //! gap with context on both sides: those gaps go to the model by the fallback.
