@@ -11,7 +11,9 @@ use super::model::GidrmModel;
 use super::params::{Gidrm, LatentFreedom, Optimizer};
 use super::training::TrainingSet;
 use crate::error::{Error, Result};
-use crate::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings};
+use crate::likelihood::{
+    Hyperparameters, Layout, MaskedData, MaskedObjective, Objective, ObjectiveSettings,
+};
 use crate::observer::{Observer, Progress, Silent, Stage};
 use crate::optim::{argmin_lbfgs, Lbfgs, LbfgsSettings, Stop};
 
@@ -60,7 +62,7 @@ pub struct FitReport {
 
 /// Everything the loop needs, prepared and checked from the data and the start.
 struct Prepared {
-    objective: Objective,
+    objective: MaskedObjective,
     theta: Vec<f64>,
     mean: Array1<f64>,
     y_observed: Array2<f64>,
@@ -114,7 +116,7 @@ impl Gidrm {
         let max = self.iterations.outer;
         for outer in 0..max {
             let w = p.objective.closed_form_w(&p.theta).map_err(|e| at_outer(e, outer))?;
-            p.objective.set_w(w);
+            p.objective.set_w(w)?;
             if outer == 0 {
                 report.initial_objective =
                     p.objective.evaluate(&p.theta, None).map_err(|e| at_outer(e, outer))?;
@@ -147,12 +149,14 @@ impl Gidrm {
             previous = value;
         }
         let w = p.objective.closed_form_w(&p.theta)?;
-        p.objective.set_w(w.clone());
+        p.objective.set_w(w.clone())?;
         report.final_objective = p.objective.evaluate(&p.theta, None)?;
         report.max_jitter = p.objective.max_jitter();
         let (latent, hyper) = p.objective.unpack(&p.theta)?;
         report.seconds = clock.elapsed().as_secs_f64();
-        let missing: Vec<bool> = data.missing().to_vec();
+        // f is built on the completely observed frames; a partly observed frame enters
+        // the model through its fitted latent point.
+        let missing: Vec<bool> = data.incomplete();
         GidrmModel::assemble(
             super::model::Parts {
                 latent,
@@ -176,11 +180,14 @@ impl Gidrm {
         let (n, d) = data.y().dim();
         let observed = data.observed();
         let y_observed = data.y().select(Axis(0), &observed);
-        let mean = y_observed.mean_axis(Axis(0)).ok_or(Error::TooFewFrames {
-            what: "GIDRM fit (observed frames)",
-            needed: 2,
-            got: 0,
-        })?;
+        let mean = match data.entry_mask() {
+            Some(mask) => observed_entry_mean(data.y(), mask),
+            None => y_observed.mean_axis(Axis(0)).ok_or(Error::TooFewFrames {
+                what: "GIDRM fit (observed frames)",
+                needed: 2,
+                got: 0,
+            })?,
+        };
         let y_centred = &y_observed - &mean;
         let latent = match start.latent {
             Some(x) => {
@@ -196,23 +203,39 @@ impl Gidrm {
             }
             None => {
                 let xo = whitened_pca(y_centred.view(), q)?;
-                interpolate_missing_latent(xo.view(), data.missing(), data.segment_starts())?
+                let incomplete = data.incomplete();
+                interpolate_missing_latent(xo.view(), &incomplete, data.segment_starts())?
             }
         };
         let hyper = start.hyper.unwrap_or(self.hyper);
         hyper.validate()?;
         let free_rows = self.free_rows(n)?;
         let lambda = self.dynamics_weight.value(d, q);
-        let layout = Layout::new(n, q, data.missing(), data.segment_starts())?;
         let settings = ObjectiveSettings { lambda, kappa: self.kappa };
-        let objective = Objective::new(
-            layout,
-            settings,
-            y_centred,
-            latent.clone(),
-            free_rows,
-            Array1::ones(d),
-        )?;
+        let objective = match data.entry_mask() {
+            Some(mask) => {
+                let all_centred = &data.y() - &mean;
+                let masked = MaskedData {
+                    latent_dim: q,
+                    segment_starts: data.segment_starts(),
+                    y: all_centred.view(),
+                    mask,
+                };
+                MaskedObjective::new(masked, settings, latent.clone(), free_rows, Array1::ones(d))?
+            }
+            None => {
+                let layout = Layout::new(n, q, data.missing(), data.segment_starts())?;
+                let objective = Objective::new(
+                    layout,
+                    settings,
+                    y_centred,
+                    latent.clone(),
+                    free_rows,
+                    Array1::ones(d),
+                )?;
+                MaskedObjective::from_objective(objective, d, self.kappa)
+            }
+        };
         let theta = objective.pack(latent.view(), &hyper)?;
         Ok(Prepared { objective, theta, mean, y_observed, lambda })
     }
@@ -238,7 +261,7 @@ impl Gidrm {
     /// One inner run of the configured optimiser, updating `theta` in place.
     fn inner_run(
         &self,
-        objective: &Objective,
+        objective: &MaskedObjective,
         theta: &mut Vec<f64>,
         grad: &mut [f64],
         lbfgs: &mut Lbfgs,
@@ -253,6 +276,12 @@ impl Gidrm {
                 Ok(Inner { value, iterations, line_search_stop: stop == Stop::LineSearch })
             }
             Optimizer::ArgminLbfgs => {
+                let objective = objective.as_whole_frame().ok_or(Error::InvalidParameter {
+                    name: "optimizer",
+                    value: "ArgminLbfgs".to_string(),
+                    reason: "the argmin optimiser takes whole-frame masks only; \
+                             use Optimizer::Lbfgs for partly observed frames",
+                })?;
                 let run = argmin_lbfgs(objective, theta.clone(), self.lbfgs_memory, inner)?;
                 *theta = run.theta;
                 report.evaluations += run.evaluations;
@@ -264,6 +293,22 @@ impl Gidrm {
             }
         }
     }
+}
+
+/// Each channel's mean over the frames where it is observed (`mask`: `true` = missing).
+fn observed_entry_mean(
+    y: ndarray::ArrayView2<'_, f64>,
+    mask: ndarray::ArrayView2<'_, bool>,
+) -> Array1<f64> {
+    Array1::from_shape_fn(y.ncols(), |d| {
+        let (sum, count) = y
+            .column(d)
+            .iter()
+            .zip(mask.column(d))
+            .filter(|(_, m)| !**m)
+            .fold((0.0, 0usize), |(s, c), (v, _)| (s + v, c + 1));
+        sum / count.max(1) as f64
+    })
 }
 
 /// Errors from inside the loop, tagged with the outer iteration they happened at.

@@ -4,12 +4,15 @@ use ndarray::{Array2, ArrayView2};
 
 use crate::error::{Error, Result, MAX_INPUT_MAGNITUDE};
 
-/// Motion data for a fit: frames x channels, with an optional missing-frame mask and
-/// segment starts (several sequences stacked in time order).
+/// Motion data for a fit: frames x channels, with an optional missing mask (whole
+/// frames, or entry by entry) and segment starts (several sequences stacked in time order).
 #[derive(Debug, Clone)]
 pub struct TrainingSet {
     y: Array2<f64>,
+    /// Frames with nothing observed.
     missing: Vec<bool>,
+    /// The entry-wise mask (`true` = missing), when some frame is partly observed.
+    entries: Option<Array2<bool>>,
     segment_starts: Vec<usize>,
 }
 
@@ -17,12 +20,27 @@ impl TrainingSet {
     /// One sequence, all frames observed. Rows are frames in time order.
     pub fn new(y: Array2<f64>) -> Self {
         let n = y.nrows();
-        Self { y, missing: vec![false; n], segment_starts: vec![0] }
+        Self { y, missing: vec![false; n], entries: None, segment_starts: vec![0] }
     }
 
     /// Mark missing frames (`true` = missing). Missing rows' values are ignored (they may be NaN).
+    /// Replaces an entry mask set before.
     pub fn with_missing(mut self, missing: Vec<bool>) -> Self {
         self.missing = missing;
+        self.entries = None;
+        self
+    }
+
+    /// Mark missing entries, frames x channels (`true` = missing): some channels of a
+    /// frame may be missing (an occluded limb). Missing values are ignored (they may be
+    /// NaN). A frame with every entry missing is a missing frame ([`TrainingSet::missing`]);
+    /// a mask of whole frames only is the same as [`TrainingSet::with_missing`].
+    pub fn with_entry_mask(mut self, mask: Array2<bool>) -> Self {
+        let rows: Vec<bool> = mask.rows().into_iter().map(|r| r.iter().all(|m| *m)).collect();
+        let partial =
+            mask.rows().into_iter().any(|r| r.iter().any(|m| *m) && !r.iter().all(|m| *m));
+        self.missing = rows;
+        self.entries = partial.then_some(mask);
         self
     }
 
@@ -37,9 +55,23 @@ impl TrainingSet {
         self.y.view()
     }
 
-    /// The missing-frame mask.
+    /// The missing-frame mask: frames with nothing observed.
     pub fn missing(&self) -> &[bool] {
         &self.missing
+    }
+
+    /// The entry-wise mask (`true` = missing) when some frame is partly observed, else
+    /// `None` (whole frames only: [`TrainingSet::missing`] says it all).
+    pub fn entry_mask(&self) -> Option<ArrayView2<'_, bool>> {
+        self.entries.as_ref().map(|m| m.view())
+    }
+
+    /// Frames with at least one missing entry (partly observed or missing).
+    pub fn incomplete(&self) -> Vec<bool> {
+        match &self.entries {
+            Some(m) => m.rows().into_iter().map(|r| r.iter().any(|v| *v)).collect(),
+            None => self.missing.clone(),
+        }
     }
 
     /// The segment starts.
@@ -47,9 +79,18 @@ impl TrainingSet {
         &self.segment_starts
     }
 
-    /// Indices of observed frames.
+    /// Indices of completely observed frames (every channel observed).
     pub fn observed(&self) -> Vec<usize> {
-        (0..self.y.nrows()).filter(|&i| !self.missing.get(i).copied().unwrap_or(false)).collect()
+        let incomplete = self.incomplete();
+        (0..self.y.nrows()).filter(|&i| !incomplete.get(i).copied().unwrap_or(false)).collect()
+    }
+
+    /// Whether entry (frame, channel) is observed.
+    fn is_observed(&self, frame: usize, channel: usize) -> bool {
+        match &self.entries {
+            Some(m) => !m[[frame, channel]],
+            None => !self.missing[frame],
+        }
     }
 
     /// Check the data against latent dimension q: sizes, mask, segments (each of at
@@ -82,11 +123,20 @@ impl TrainingSet {
                 got: format!("{}", self.missing.len()),
             });
         }
-        let n_obs = self.missing.iter().filter(|m| !**m).count();
+        let n_obs = self.observed().len();
         if n_obs < 2 {
             return Err(Error::InvalidMask(format!(
-                "{n_obs} of {n} frames observed; at least 2 are needed"
+                "{n_obs} of {n} frames completely observed; at least 2 are needed"
             )));
+        }
+        if let Some(m) = &self.entries {
+            if m.dim() != (n, d) {
+                return Err(Error::Shape {
+                    what: "entry mask",
+                    expected: format!("{n}x{d} (frames x channels)"),
+                    got: format!("{}x{}", m.nrows(), m.ncols()),
+                });
+            }
         }
         for (s, e) in segment_ranges(n, &self.segment_starts)? {
             if e - s < 2 {
@@ -96,10 +146,10 @@ impl TrainingSet {
             }
         }
         for (i, row) in self.y.rows().into_iter().enumerate() {
-            if self.missing[i] {
-                continue;
-            }
             for (j, v) in row.iter().enumerate() {
+                if !self.is_observed(i, j) {
+                    continue;
+                }
                 if !v.is_finite() {
                     return Err(Error::NonFinite {
                         what: "motion (observed frames)",

@@ -327,7 +327,7 @@ fn start_latent(data: &TrainingSet, q: usize) -> Result<Array2<f64>> {
         got: 0,
     })?;
     let xo = whitened_pca((&yo - &mean).view(), q)?;
-    interpolate_missing_latent(xo.view(), data.missing(), data.segment_starts())
+    interpolate_missing_latent(xo.view(), &data.incomplete(), data.segment_starts())
 }
 
 /// The observed frames in runs of at least 2 consecutive frames (a gap or a segment

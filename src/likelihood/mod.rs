@@ -28,6 +28,9 @@ use crate::kernel::{DynamicsKernel, ObservationKernel};
 use crate::linalg::Cholesky;
 use crate::numeric::fill_sq_dists;
 
+mod masked;
+pub use masked::{MaskedData, MaskedObjective};
+
 /// Number of hyperparameters in the parameter vector (2 observation + 4 dynamics).
 pub const N_HYPER: usize = 6;
 
