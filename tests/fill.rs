@@ -214,14 +214,19 @@ fn a_fast_capture_is_filled_at_the_working_rate_in_local_windows() {
 }
 
 #[test]
-fn gaps_from_an_entry_mask_take_whole_frames_only() {
+fn gaps_from_an_entry_mask_split_whole_frames_and_channel_gaps() {
     let mut m = ndarray::Array2::from_elem((10, 3), false);
     m.row_mut(4).fill(true);
     m.row_mut(5).fill(true);
     assert_eq!(Gaps::from_entry_mask(m.view()).unwrap(), Gaps::single(10, 4..6).unwrap());
     m[[7, 1]] = true;
-    let e = Gaps::from_entry_mask(m.view()).unwrap_err().to_string();
-    assert!(e.contains("frame 7") && e.contains("1 of 3"), "{e}");
+    m[[8, 1]] = true;
+    let g = Gaps::from_entry_mask(m.view()).unwrap();
+    assert_eq!(g.ranges(), Gaps::single(10, 4..6).unwrap().ranges());
+    assert_eq!(g.channel_gaps(), &[idrppo::fill::ChannelGap { frames: 7..9, channels: vec![1] }]);
+    assert_eq!(g.entry_mask(3).unwrap(), m);
+    m[[9, 2]] = true; // touches the last frame
+    assert!(matches!(Gaps::from_entry_mask(m.view()), Err(Error::GapAtEdge { .. })));
 }
 
 #[test]

@@ -39,6 +39,7 @@ mod auto;
 mod channels;
 mod gaps;
 mod model;
+mod partial;
 pub(crate) mod root;
 mod window;
 
@@ -49,7 +50,7 @@ use ndarray::{Array2, Axis};
 
 pub use auto::{AutoFill, AutoFillBuilder, AutoMetric, AutoReport, CandidateErrors};
 pub use channels::ChannelSelection;
-pub use gaps::Gaps;
+pub use gaps::{ChannelGap, Gaps};
 pub use root::RootPath;
 pub use window::Window;
 
@@ -263,6 +264,12 @@ pub struct Filled {
     pub motion: Motion,
     /// Per-gap report.
     pub report: FillReport,
+    /// For channel gaps filled by a model: the predictive standard deviation of every
+    /// entry (frames x channels, in the channel's units), f's posterior at the frame's
+    /// latent point; 0 where the value is observed, held constant or filled without the
+    /// model (the root path by spline). `None` for whole-frame gaps and for spline and
+    /// linear fills.
+    pub sd: Option<Array2<f64>>,
 }
 
 impl Filler {
@@ -326,6 +333,9 @@ impl Filler {
                 got: format!("gaps of {} frames", gaps.n_frames()),
             });
         }
+        if gaps.has_channel_gaps() {
+            return partial::fill_partial(self, motion, gaps, observer);
+        }
         let mask = gaps.mask();
         let observed: Vec<usize> = (0..n).filter(|&t| !mask[t]).collect();
         let moving = ChannelSelection::moving_on(motion, &observed, self.constant_tolerance)?;
@@ -372,6 +382,7 @@ impl Filler {
                 root_path,
                 seconds: clock.elapsed().as_secs_f64(),
             },
+            sd: None,
         })
     }
 }
@@ -442,12 +453,7 @@ fn write_gaps(
                 out[[t, c]] = if !is_filled {
                     out[[t - 1, c]]
                 } else if is_rotation {
-                    let v = filled[[t, c]];
-                    let mut w = v - 360.0 * ((v - out[[t - 1, c]]) / 360.0).round();
-                    if wrapped && w.abs() > 180.0 {
-                        w -= 360.0 * (w / 360.0).round();
-                    }
-                    w
+                    rewrap(filled[[t, c]], out[[t - 1, c]], wrapped)
                 } else {
                     filled[[t, c]]
                 };
@@ -455,4 +461,14 @@ fn write_gaps(
         }
     }
     motion.with_data(out)
+}
+
+/// A filled rotation `v` (degrees) brought within 180 of the previous frame's value, and
+/// into [-180, 180] when the channel was `wrapped` there.
+fn rewrap(v: f64, previous: f64, wrapped: bool) -> f64 {
+    let mut w = v - 360.0 * ((v - previous) / 360.0).round();
+    if wrapped && w.abs() > 180.0 {
+        w -= 360.0 * (w / 360.0).round();
+    }
+    w
 }

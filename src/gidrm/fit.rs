@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use ndarray::{Array1, Array2, Axis};
 
-use super::init::{interpolate_missing_latent, whitened_pca};
+use super::init::{interpolate_missing_latent, start_with_entry_mask, whitened_pca};
 use super::model::GidrmModel;
 use super::params::{Gidrm, LatentFreedom, Optimizer};
 use super::training::TrainingSet;
@@ -203,8 +203,16 @@ impl Gidrm {
             }
             None => {
                 let xo = whitened_pca(y_centred.view(), q)?;
-                let incomplete = data.incomplete();
-                interpolate_missing_latent(xo.view(), &incomplete, data.segment_starts())?
+                match data.entry_mask() {
+                    Some(mask) => {
+                        start_with_entry_mask(xo.view(), data.y(), mask, data.segment_starts())?
+                    }
+                    None => interpolate_missing_latent(
+                        xo.view(),
+                        data.missing(),
+                        data.segment_starts(),
+                    )?,
+                }
             }
         };
         let hyper = start.hyper.unwrap_or(self.hyper);

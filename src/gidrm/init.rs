@@ -95,3 +95,40 @@ pub fn interpolate_missing_latent(
     }
     Ok(x)
 }
+/// Starting latent points for data with an entry mask (`true` = missing): complete
+/// frames at `complete_latent` (one row per complete frame, in order), each partly
+/// observed frame at the point of the complete frame nearest to it in its observed
+/// channels (a straight line through latent space would cut across the motion's cycle),
+/// whole missing frames interpolated between their neighbours.
+///
+/// Errors: as [`interpolate_missing_latent`]; [`Error::Shape`] for a mask of another size.
+pub fn start_with_entry_mask(
+    complete_latent: ArrayView2<'_, f64>,
+    y: ArrayView2<'_, f64>,
+    mask: ndarray::ArrayView2<'_, bool>,
+    segment_starts: &[usize],
+) -> Result<Array2<f64>> {
+    if mask.dim() != y.dim() {
+        return Err(Error::Shape {
+            what: "entry mask",
+            expected: format!("{}x{} (frames x channels)", y.nrows(), y.ncols()),
+            got: format!("{}x{}", mask.nrows(), mask.ncols()),
+        });
+    }
+    let incomplete: Vec<bool> = mask.rows().into_iter().map(|r| r.iter().any(|m| *m)).collect();
+    let whole: Vec<bool> = mask.rows().into_iter().map(|r| r.iter().all(|m| *m)).collect();
+    let mut x = interpolate_missing_latent(complete_latent, &incomplete, segment_starts)?;
+    let complete: Vec<usize> = (0..y.nrows()).filter(|&t| !incomplete[t]).collect();
+    for t in (0..y.nrows()).filter(|&t| incomplete[t] && !whole[t]) {
+        let distance = |r: usize| -> f64 {
+            (0..y.ncols()).filter(|&c| !mask[[t, c]]).map(|c| (y[[t, c]] - y[[r, c]]).powi(2)).sum()
+        };
+        let nearest = complete.iter().copied().min_by(|&a, &b| distance(a).total_cmp(&distance(b)));
+        if let Some(r) = nearest {
+            let row = x.row(r).to_owned();
+            x.row_mut(t).assign(&row);
+        }
+    }
+    let kept: Vec<usize> = (0..y.nrows()).filter(|&t| !whole[t]).collect();
+    interpolate_missing_latent(x.select(ndarray::Axis(0), &kept).view(), &whole, segment_starts)
+}

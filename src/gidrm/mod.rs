@@ -22,7 +22,7 @@ pub mod search;
 pub mod training;
 
 pub use fit::{FitReport, Start};
-pub use init::{interpolate_missing_latent, whitened_pca};
+pub use init::{interpolate_missing_latent, start_with_entry_mask, whitened_pca};
 pub use model::{GidrmModel, Prediction, MAX_ROLLOUT_ENTRIES};
 pub use params::{DynamicsWeight, Gidrm, GidrmBuilder, Iterations, LatentFreedom, Optimizer};
 pub use search::{LatentSearchCost, LATENT_SEARCH_PRIOR};

@@ -14,8 +14,8 @@ use super::model::{completion, Model};
 use super::params::{GapPlacement, Idrppo};
 use crate::error::{Error, Result};
 use crate::gidrm::{
-    interpolate_missing_latent, whitened_pca, FitReport, GidrmModel, LatentFreedom, Start,
-    TrainingSet,
+    interpolate_missing_latent, start_with_entry_mask, whitened_pca, FitReport, GidrmModel,
+    LatentFreedom, Start, TrainingSet,
 };
 use crate::observer::{Observer, Progress, Silent, Stage};
 use crate::projection::{find_gaps, Gap, ProjectionReport};
@@ -327,7 +327,10 @@ fn start_latent(data: &TrainingSet, q: usize) -> Result<Array2<f64>> {
         got: 0,
     })?;
     let xo = whitened_pca((&yo - &mean).view(), q)?;
-    interpolate_missing_latent(xo.view(), &data.incomplete(), data.segment_starts())
+    match data.entry_mask() {
+        Some(mask) => start_with_entry_mask(xo.view(), data.y(), mask, data.segment_starts()),
+        None => interpolate_missing_latent(xo.view(), data.missing(), data.segment_starts()),
+    }
 }
 
 /// The observed frames in runs of at least 2 consecutive frames (a gap or a segment

@@ -1,0 +1,344 @@
+//! Filling channel gaps (some channels of a frame missing, an occluded limb), with or
+//! without whole missing frames among them.
+//!
+//! The model method fits one IDRPPO per window on the window's frames with the
+//! entry-wise mask ([`TrainingSet::with_entry_mask`]): a partly observed frame's latent
+//! point is fitted from its observed channels, a whole missing frame's is placed by the
+//! dynamics as usual, and every missing entry is f's mean at its frame's latent point,
+//! with its predictive standard deviation ([`Filled::sd`]): f's posterior variance at
+//! the latent point plus, for a whole missing frame, the latent point's own spread
+//! mapped through f (linearised, see `latent_spread`). The root's horizontal
+//! translation, where missing, is filled by a natural cubic spline ([`RootPath::Interpolate`]) (the root-velocity
+//! channels of [`RootPath::ModelVelocity`] are a whole-frame device). Spline and linear
+//! fill each channel over its own missing frames. Observed entries come out
+//! bit-identical.
+
+use std::time::Instant;
+
+use ndarray::{Array2, Axis};
+
+use super::model::check_budget;
+use super::root::RootColumns;
+use super::window::{groups, working_step, Group};
+use super::{
+    fill_columns, rewrap, ChannelSelection, FillMethod, FillReport, Filled, Filler, GapReport,
+    Gaps, MethodUsed, RootPath,
+};
+use crate::eval::baselines::{GapFiller, LinearInterpolation, NaturalCubicSpline};
+use crate::gidrm::GidrmModel;
+use crate::motion::prepare::unwrap_angles;
+use crate::motion::Motion;
+use crate::observer::{Observer, Progress, Stage};
+use crate::{Error, Idrppo, Result, TrainingSet};
+
+/// Fill `gaps` (with channel gaps) of `motion`: see the module docs.
+pub(super) fn fill_partial(
+    filler: &Filler,
+    motion: &Motion,
+    gaps: &Gaps,
+    observer: &mut dyn Observer,
+) -> Result<Filled> {
+    let clock = Instant::now();
+    let (n, d) = motion.data().dim();
+    let mask = gaps.entry_mask(d)?;
+    let incomplete = gaps.incomplete();
+    let complete: Vec<usize> = (0..n).filter(|&t| !incomplete[t]).collect();
+    let moving = ChannelSelection::moving_on(motion, &complete, filler.constant_tolerance)?;
+    let mut data = motion.data().to_owned();
+    for t in 1..n {
+        for c in 0..d {
+            if mask[[t, c]] {
+                data[[t, c]] = data[[t - 1, c]];
+            }
+        }
+    }
+    unwrap_angles(&mut data, &motion.rotation_channels())?;
+    let union = Gaps::from_mask(&incomplete)?;
+    let mut sd = None;
+    let (channels, root_path, reports) = match &filler.method {
+        FillMethod::Spline | FillMethod::Linear => {
+            let (used, per_channel): (MethodUsed, &dyn GapFiller) = match filler.method {
+                FillMethod::Linear => (MethodUsed::Linear, &LinearInterpolation),
+                _ => (MethodUsed::Spline, &NaturalCubicSpline),
+            };
+            let t = Instant::now();
+            fill_each_channel(&mut data, 0..n, moving.kept(), &mask, per_channel)?;
+            let secs = t.elapsed().as_secs_f64();
+            let reports = union
+                .ranges()
+                .iter()
+                .map(|g| simple_report(g.clone(), used, 0..n, motion.fps(), secs))
+                .collect();
+            (moving, None, reports)
+        }
+        FillMethod::Model(config) => {
+            let run = fill_model_partial(filler, config, motion, &union, &mask, &moving, &mut data, observer)?;
+            sd = Some(run.sd);
+            (run.channels, run.root_path, run.reports)
+        }
+        FillMethod::Auto(_) => {
+            return Err(Error::NotAvailable(
+                "FillMethod::Auto fills whole-frame gaps only: use FillMethod::Model, Spline or Linear for channel gaps",
+            ))
+        }
+    };
+    let root: Vec<usize> = RootColumns::of(motion).map(|r| vec![r.tx, r.tz]).unwrap_or_default();
+    let out = write_entries(motion, &mask, &data, channels.kept(), &root)?;
+    Ok(Filled {
+        motion: out,
+        report: FillReport {
+            gaps: reports,
+            channels,
+            root_path,
+            seconds: clock.elapsed().as_secs_f64(),
+        },
+        sd,
+    })
+}
+
+fn simple_report(
+    gap: std::ops::Range<usize>,
+    method: MethodUsed,
+    window: std::ops::Range<usize>,
+    working_fps: f64,
+    seconds: f64,
+) -> GapReport {
+    GapReport {
+        gap,
+        method,
+        window,
+        working_fps,
+        iterations: 0,
+        objective: None,
+        seconds,
+        auto: None,
+    }
+}
+
+/// Fill each of `columns` over its own missing frames of `rows` by `filler`.
+fn fill_each_channel(
+    data: &mut Array2<f64>,
+    rows: std::ops::Range<usize>,
+    columns: &[usize],
+    mask: &Array2<bool>,
+    filler: &dyn GapFiller,
+) -> Result<()> {
+    for &c in columns {
+        let missing: Vec<bool> = mask.column(c).to_vec();
+        fill_columns(data, rows.clone(), &[c], &missing, filler)?;
+    }
+    Ok(())
+}
+
+/// What the model method did on channel gaps.
+struct PartialRun {
+    channels: ChannelSelection,
+    root_path: Option<RootPath>,
+    reports: Vec<GapReport>,
+    sd: Array2<f64>,
+}
+
+/// The model method, window by window (`union`: the incomplete frames as gaps).
+#[allow(clippy::too_many_arguments)]
+fn fill_model_partial(
+    filler: &Filler,
+    config: &Idrppo,
+    motion: &Motion,
+    union: &Gaps,
+    mask: &Array2<bool>,
+    moving: &ChannelSelection,
+    data: &mut Array2<f64>,
+    observer: &mut dyn Observer,
+) -> Result<PartialRun> {
+    let root = RootColumns::of(motion)
+        .filter(|r| moving.kept().contains(&r.tx) || moving.kept().contains(&r.tz));
+    let channels = match root {
+        Some(r) => moving.clone().without(&[r.tx, r.tz]),
+        None => moving.clone(),
+    };
+    if channels.is_empty() {
+        return Err(Error::NotAvailable(
+            "no moving channel for the model to fit: use FillMethod::Spline or FillMethod::Linear",
+        ));
+    }
+    let fps = motion.fps();
+    let step = working_step(fps, filler.working_fps);
+    let windows = groups(union, fps, filler.window, step);
+    check_budget(filler, &windows, fps)?;
+    let mut sd = Array2::zeros(data.dim());
+    let mut reports = Vec::new();
+    for (i, g) in windows.iter().enumerate() {
+        let clock = Instant::now();
+        let (iterations, objective) =
+            fill_window(config, g, mask, channels.kept(), data, &mut sd, observer)?;
+        let mut rest = mask.clone();
+        for &t in &g.working {
+            rest.row_mut(t).fill(false);
+        }
+        fill_each_channel(data, g.frames.clone(), channels.kept(), &rest, &NaturalCubicSpline)?;
+        spread_sd(&mut sd, g, mask, channels.kept());
+        if let Some(r) = root {
+            fill_each_channel(data, g.frames.clone(), &[r.tx, r.tz], mask, &NaturalCubicSpline)?;
+        }
+        let seconds = clock.elapsed().as_secs_f64();
+        observer.observe(&Progress {
+            stage: Stage::Window { index: i, of: windows.len() },
+            iteration: i,
+            max_iterations: windows.len(),
+            objective,
+        });
+        reports.extend(g.gaps.iter().map(|gap| GapReport {
+            iterations,
+            objective: Some(objective),
+            ..simple_report(
+                gap.clone(),
+                MethodUsed::Model,
+                g.frames.clone(),
+                fps / g.step as f64,
+                seconds,
+            )
+        }));
+    }
+    Ok(PartialRun { channels, root_path: root.map(|_| RootPath::Interpolate), reports, sd })
+}
+
+/// One window's fit at the working frames: every missing entry of `cols` there is f's
+/// mean, its sd f's predictive standard deviation. Returns iterations and objective.
+fn fill_window(
+    config: &Idrppo,
+    g: &Group,
+    mask: &Array2<bool>,
+    cols: &[usize],
+    data: &mut Array2<f64>,
+    sd: &mut Array2<f64>,
+    observer: &mut dyn Observer,
+) -> Result<(usize, f64)> {
+    let y = data.select(Axis(0), &g.working).select(Axis(1), cols);
+    let wmask = mask.select(Axis(0), &g.working).select(Axis(1), cols);
+    let set = TrainingSet::new(y).with_entry_mask(wmask.clone());
+    let model = config.fit_with(&set, None, observer)?;
+    let f1 = model.f1();
+    let pred = f1.predict(f1.latent())?;
+    let spread = latent_spread(f1, &wmask)?;
+    let w = f1.w();
+    for (j, &t) in g.working.iter().enumerate() {
+        for (k, &c) in cols.iter().enumerate() {
+            if wmask[[j, k]] {
+                data[[t, c]] = pred.mean[[j, k]];
+                sd[[t, c]] = (pred.variance[j] / (w[k] * w[k]) + spread[[j, k]]).sqrt();
+            }
+        }
+    }
+    Ok(model.report().map_or((0, 0.0), |r| {
+        (r.step1.fit.inner_iterations + r.step3.fit.inner_iterations, r.step3.fit.final_objective)
+    }))
+}
+
+/// The variance a whole missing frame's latent uncertainty adds to each channel, by
+/// linearisation: the frame k steps into a run of m - 1 whole missing frames is a
+/// random-walk bridge between the frames around the run, its latent variance
+/// `s2 k (m - k) / m` per dimension, mapped through f's Jacobian (central differences).
+/// `s2` is the mean squared step of the latent path between consecutive complete frames
+/// per dimension (the learned dynamics noise 1/alpha4 is far smaller: it measured
+/// overconfident). 0 for partly observed frames: their observed channels pin the point.
+fn latent_spread(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Array2<f64>> {
+    let (n, d) = wmask.dim();
+    let whole: Vec<bool> = wmask.rows().into_iter().map(|r| r.iter().all(|m| *m)).collect();
+    let x = f1.latent();
+    let q = x.ncols();
+    let complete: Vec<bool> = wmask.rows().into_iter().map(|r| !r.iter().any(|m| *m)).collect();
+    let steps: Vec<f64> = (1..n)
+        .filter(|&t| complete[t] && complete[t - 1])
+        .map(|t| (&x.row(t) - &x.row(t - 1)).mapv(|v| v * v).sum() / q as f64)
+        .collect();
+    let noise = if steps.is_empty() {
+        1.0 / f1.dynamics_kernel().precision
+    } else {
+        steps.iter().sum::<f64>() / steps.len() as f64
+    };
+    let mut out = Array2::zeros((n, d));
+    let mut t = 0;
+    while t < n {
+        if !whole[t] {
+            t += 1;
+            continue;
+        }
+        let start = t;
+        while t < n && whole[t] {
+            t += 1;
+        }
+        let m = (t - start + 1) as f64;
+        for j in start..t {
+            let k = (j - start + 1) as f64;
+            let var_x = noise * k * (m - k) / m;
+            let mut probes = Array2::zeros((2 * q, q));
+            for dim in 0..q {
+                let h = 1e-4 * (1.0 + x[[j, dim]].abs());
+                for (p, sign) in [(2 * dim, 1.0), (2 * dim + 1, -1.0)] {
+                    probes.row_mut(p).assign(&x.row(j));
+                    probes[[p, dim]] += sign * h;
+                }
+            }
+            let f = f1.predict_mean(probes.view())?;
+            for dim in 0..q {
+                let h = 1e-4 * (1.0 + x[[j, dim]].abs());
+                for c in 0..d {
+                    let slope = (f[[2 * dim, c]] - f[[2 * dim + 1, c]]) / (2.0 * h);
+                    out[[j, c]] += var_x * slope * slope;
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Missing entries between working frames (a decimated window) take the sd of the
+/// nearest working frame.
+fn spread_sd(sd: &mut Array2<f64>, g: &Group, mask: &Array2<bool>, cols: &[usize]) {
+    if g.step == 1 {
+        return;
+    }
+    for t in g.frames.clone() {
+        let Some(&near) = g.working.iter().min_by_key(|&&w| w.abs_diff(t)) else { return };
+        for &c in cols {
+            if mask[[t, c]] && near != t {
+                sd[[t, c]] = sd[[near, c]];
+            }
+        }
+    }
+}
+
+/// The output: the input with every missing entry of the filled channels (`kept` and
+/// the root translation) from `filled` (rotations brought next to the previous frame),
+/// other missing entries holding the previous frame's value.
+fn write_entries(
+    motion: &Motion,
+    mask: &Array2<bool>,
+    filled: &Array2<f64>,
+    kept: &[usize],
+    root: &[usize],
+) -> Result<Motion> {
+    let mut out = motion.data().to_owned();
+    let rotations = motion.rotation_channels();
+    for c in 0..out.ncols() {
+        let is_filled = kept.contains(&c) || root.contains(&c);
+        let is_rotation = rotations.contains(&c);
+        let wrapped = is_rotation
+            && motion
+                .data()
+                .column(c)
+                .iter()
+                .zip(mask.column(c))
+                .all(|(v, &m)| m || v.abs() <= 180.0);
+        for t in (1..out.nrows()).filter(|&t| mask[[t, c]]) {
+            out[[t, c]] = if !is_filled {
+                out[[t - 1, c]]
+            } else if is_rotation {
+                rewrap(filled[[t, c]], out[[t - 1, c]], wrapped)
+            } else {
+                filled[[t, c]]
+            };
+        }
+    }
+    motion.with_data(out)
+}

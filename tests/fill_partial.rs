@@ -1,0 +1,136 @@
+//! Channel gaps (an occluded limb, some whole frames inside): observed entries
+//! bit-identical, nothing of the gap's values read, the partly observed frames' fill
+//! closer to the truth than a whole-frame fill of the same frames, and the predictive
+//! standard deviation growing away from the observed frames.
+
+use idrppo::fill::{FillMethod, Filler, Gaps};
+use idrppo::motion::fk::joint_positions_mm;
+use idrppo::motion::generate::{walk, GaitParams};
+use idrppo::motion::Motion;
+use idrppo::{Error, Idrppo, Iterations};
+use ndarray::{Array2, Axis};
+
+const LEFT_ARM: [&str; 4] = ["lhumerus", "lradius", "lwrist", "lhand"];
+
+fn generated_walk() -> Motion {
+    let mut p = GaitParams::walk();
+    p.n_cycles = 5;
+    p.noise_deg = 0.2;
+    walk(&p).unwrap()
+}
+
+fn model() -> FillMethod {
+    FillMethod::Model(
+        Idrppo::improved()
+            .latent_learning(Iterations::new(10, 10))
+            .refit(Iterations::new(5, 10))
+            .build()
+            .unwrap(),
+    )
+}
+
+fn fill(method: FillMethod, m: &Motion, gaps: &Gaps) -> idrppo::fill::Filled {
+    Filler::builder().method(method).build().unwrap().fill(m, gaps).unwrap()
+}
+
+/// Mean position error (mm) of `joints` over `frames`.
+fn joint_error(a: &Motion, b: &Motion, joints: &[&str], frames: std::ops::Range<usize>) -> f64 {
+    let sk = a.skeleton().unwrap();
+    let idx: Vec<usize> = joints.iter().map(|j| sk.joint_index(j).unwrap()).collect();
+    let pa = joint_positions_mm(a).unwrap().select(Axis(1), &idx);
+    let pb = joint_positions_mm(b).unwrap().select(Axis(1), &idx);
+    let sel: Vec<bool> = (0..a.n_frames()).map(|t| frames.contains(&t)).collect();
+    idrppo::eval::metrics::mean_joint_error(pa.view(), pb.view(), Some(&sel)).unwrap()
+}
+
+/// The motion with every missing entry replaced by nonsense.
+fn corrupted(m: &Motion, mask: &Array2<bool>) -> Motion {
+    let mut data = m.data().to_owned();
+    for ((t, c), v) in data.indexed_iter_mut() {
+        if mask[[t, c]] {
+            *v = 500.0 + 3.0 * c as f64 - t as f64;
+        }
+    }
+    m.with_data(data).unwrap()
+}
+
+#[test]
+fn an_occluded_arm_is_filled_from_the_observed_channels() {
+    let truth = generated_walk();
+    let n = truth.n_frames();
+    let gaps = Gaps::single(n, 80..88).unwrap().with_joints(60..110, &LEFT_ARM, &truth).unwrap();
+    let mask = gaps.entry_mask(truth.n_channels()).unwrap();
+    let input = corrupted(&truth, &mask);
+    let filled = fill(model(), &input, &gaps);
+    // observed entries to the bit, missing ones changed
+    for ((t, c), v) in filled.motion.data().indexed_iter() {
+        if !mask[[t, c]] {
+            assert_eq!(v.to_bits(), truth.data()[[t, c]].to_bits(), "observed ({t}, {c}) changed");
+        }
+    }
+    // the partly observed frames' arm against a whole-frame fill of the same frames
+    let whole = fill(model(), &truth, &Gaps::single(n, 60..110).unwrap());
+    let partial_err = joint_error(&filled.motion, &truth, &LEFT_ARM, 60..80)
+        + joint_error(&filled.motion, &truth, &LEFT_ARM, 88..110);
+    let whole_err = joint_error(&whole.motion, &truth, &LEFT_ARM, 60..80)
+        + joint_error(&whole.motion, &truth, &LEFT_ARM, 88..110);
+    assert!(partial_err < whole_err, "partial {partial_err} mm vs whole-frame {whole_err} mm");
+    let spline = fill(FillMethod::Spline, &input, &gaps);
+    let spline_err = joint_error(&spline.motion, &truth, &LEFT_ARM, 60..110);
+    let model_err = joint_error(&filled.motion, &truth, &LEFT_ARM, 60..110);
+    assert!(model_err < spline_err, "model {model_err} mm vs spline {spline_err} mm");
+    // the uncertainty: 0 where observed, positive where filled
+    let sd = filled.sd.expect("a model fill of channel gaps carries its sd");
+    assert_eq!(sd.dim(), mask.dim());
+    for ((t, c), s) in sd.indexed_iter() {
+        assert!(s.is_finite() && *s >= 0.0);
+        if !mask[[t, c]] {
+            assert_eq!(*s, 0.0);
+        }
+    }
+    assert!(spline.sd.is_none());
+}
+
+#[test]
+fn the_sd_is_larger_in_the_middle_of_a_long_gap_than_at_its_ends() {
+    let truth = generated_walk();
+    let n = truth.n_frames();
+    let gaps = Gaps::single(n, 60..100).unwrap();
+    // a whole-frame stretch inside a channel gap: the latent points there are placed by
+    // the dynamics, away from the observed frames
+    let gaps = gaps.with_joints(55..105, &LEFT_ARM, &truth).unwrap();
+    let filled = fill(model(), &truth, &gaps);
+    let sd = filled.sd.unwrap();
+    let c = truth.channel_index("lhumerus.rx").unwrap();
+    let mean_sd =
+        |r: std::ops::Range<usize>| r.clone().map(|t| sd[[t, c]]).sum::<f64>() / r.len() as f64;
+    let (ends, middle) = ((mean_sd(60..63) + mean_sd(97..100)) / 2.0, mean_sd(75..85));
+    assert!(middle > ends, "sd in the middle {middle} vs next to observed frames {ends}");
+}
+
+#[test]
+fn spline_fills_each_channel_over_its_own_frames_and_reads_no_gap_value() {
+    let truth = generated_walk();
+    let gaps = Gaps::new(truth.n_frames(), &[]).unwrap().with_channels(40..60, &[10, 11]).unwrap();
+    let mask = gaps.entry_mask(truth.n_channels()).unwrap();
+    let a = fill(FillMethod::Spline, &truth, &gaps);
+    let b = fill(FillMethod::Spline, &corrupted(&truth, &mask), &gaps);
+    assert_eq!(a.motion.data(), b.motion.data());
+    assert_eq!(a.motion.data().column(12), truth.data().column(12));
+    assert!(a.motion.data()[[50, 10]] != 500.0 + 30.0 - 50.0);
+}
+
+#[test]
+fn bad_channel_gaps_are_typed_errors() {
+    let truth = generated_walk();
+    let n = truth.n_frames();
+    let e = Gaps::new(n, &[]).unwrap().with_joints(10..20, &["nose"], &truth).unwrap_err();
+    assert!(e.to_string().contains("nose"), "{e}");
+    let e = Gaps::new(n, &[]).unwrap().with_channels(0..5, &[1]).unwrap_err();
+    assert!(matches!(e, Error::GapAtEdge { .. }), "{e}");
+    let e = Gaps::new(n, &[]).unwrap().with_channels(5..9, &[]).unwrap_err();
+    assert!(matches!(e, Error::InvalidMask(_)), "{e}");
+    let gaps = Gaps::new(n, &[]).unwrap().with_channels(5..9, &[9999]).unwrap();
+    let e = Filler::builder().method(FillMethod::Spline).build().unwrap().fill(&truth, &gaps);
+    assert!(matches!(e, Err(Error::InvalidMask(_))), "{e:?}");
+}
