@@ -8,6 +8,8 @@
 //!   and pose-transfer baselines behind the [`PoseMap`] trait (nearest frame,
 //!   PCA ridge, kernel ridge).
 //!
+//! - [`pca_intercorrelation`]: the PCA intercorrelation reconstruction of missing
+//!   channels (Gløersen & Federolf 2016), the baseline of channel gaps.
 //! - [`protocol`]: the gap-filling and transfer protocols (seeded gaps, scoring,
 //!   cross-validation) and the CMU subjects; [`table`]: markdown tables.
 //!
@@ -16,6 +18,7 @@
 
 pub mod baselines;
 pub mod metrics;
+pub mod pca_intercorrelation;
 pub mod protocol;
 pub mod table;
 
