@@ -133,10 +133,12 @@ pub struct FillArgs {
     #[arg(value_name = "IN")]
     pub input: PathBuf,
     /// Missing frames a..b: 0-based, end exclusive, in the input's frames; repeat for
-    /// several gaps (e.g. --missing 400..520 --missing 900..960). Rows of NaN in a BVH
-    /// file are gaps too.
-    #[arg(long = "missing", value_name = "A..B", value_parser = parse_range)]
-    pub missing: Vec<Range<usize>>,
+    /// several gaps (e.g. --missing 400..520 --missing 900..960). A..B:JOINT,JOINT names
+    /// joints of the skeleton missing over those frames, all their channels (an occluded
+    /// limb: --missing 400..520:lhumerus,lradius,lwrist,lhand). NaN entries in the file
+    /// are missing too.
+    #[arg(long = "missing", value_name = "A..B[:JOINTS]", value_parser = parse_missing)]
+    pub missing: Vec<MissingArg>,
     /// Where to write the filled take (.bvh or .amc).
     #[arg(long, value_name = "OUT")]
     pub out: PathBuf,
@@ -155,6 +157,10 @@ pub struct FillArgs {
     /// Write a JSON report (per gap: method, window, iterations, objective, seconds).
     #[arg(long, value_name = "R.json")]
     pub report: Option<PathBuf>,
+    /// Write the predictive standard deviation of every value as CSV (frames x
+    /// channels; 0 where observed), for channel gaps filled by a model.
+    #[arg(long, value_name = "SD.csv")]
+    pub sd: Option<PathBuf>,
     /// How to read AMC.
     #[command(flatten)]
     pub read: ReadArgs,
@@ -229,6 +235,29 @@ pub struct ScoreArgs {
 }
 
 /// Parse `a..b` (0-based, end exclusive).
+/// One `--missing` value: frames, and the joints missing there (none = whole frames).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissingArg {
+    /// The frames, 0-based, end exclusive.
+    pub frames: Range<usize>,
+    /// Joint names; empty for whole missing frames.
+    pub joints: Vec<String>,
+}
+
+/// `A..B` or `A..B:JOINT,JOINT`.
+pub fn parse_missing(s: &str) -> Result<MissingArg, String> {
+    let (range, joints) = match s.split_once(':') {
+        Some((r, j)) => (r, j.split(',').map(|x| x.trim().to_string()).collect::<Vec<_>>()),
+        None => (s, Vec::new()),
+    };
+    if joints.iter().any(String::is_empty) {
+        return Err(format!(
+            "'{s}': empty joint name: write A..B:JOINT,JOINT, e.g. 400..520:lhumerus,lradius"
+        ));
+    }
+    Ok(MissingArg { frames: parse_range(range)?, joints })
+}
+
 pub fn parse_range(s: &str) -> Result<Range<usize>, String> {
     let (a, b) = s
         .split_once("..")

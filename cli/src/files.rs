@@ -38,31 +38,20 @@ pub fn read_motion(path: &Path, read: &ReadArgs) -> Result<Motion, String> {
     }
 }
 
-/// Read a take whose missing frames may be rows of NaN; returns the motion (NaN replaced
-/// by placeholders the fill never reads) and a per-frame mask of the rows that were NaN.
-/// A row with only some channels NaN is refused: whole frames only.
-pub fn read_motion_with_gaps(path: &Path, read: &ReadArgs) -> Result<(Motion, Vec<bool>), String> {
-    let (motion, missing) = match format_of(path)? {
+/// Read a take whose missing values may be NaN; returns the motion (NaN replaced by
+/// placeholders the fill never reads) and the frames x channels mask of the NaN entries.
+pub fn read_motion_with_gaps(
+    path: &Path,
+    read: &ReadArgs,
+) -> Result<(Motion, ndarray::Array2<bool>), String> {
+    Ok(match format_of(path)? {
         Format::Bvh => bvh::read_bvh_with_missing(path, &bvh::BvhOptions::default())
             .map_err(|e| e.to_string())?,
         Format::Amc => {
             let skeleton = read_skeleton(path, read)?;
             amc::read_amc_with_missing(path, &skeleton, read.fps).map_err(|e| e.to_string())?
         }
-    };
-    let mut rows = Vec::with_capacity(missing.nrows());
-    for (t, row) in missing.rows().into_iter().enumerate() {
-        let n_missing = row.iter().filter(|&&m| m).count();
-        if n_missing > 0 && n_missing < row.len() {
-            return Err(format!(
-                "{}: frame {t} has {n_missing} of {} channels missing (NaN); fill takes whole missing frames: mark the whole frame, or give it with --missing",
-                path.display(),
-                row.len()
-            ));
-        }
-        rows.push(n_missing > 0);
-    }
-    Ok((motion, rows))
+    })
 }
 
 fn read_skeleton(path: &Path, read: &ReadArgs) -> Result<idrppo::motion::Skeleton, String> {

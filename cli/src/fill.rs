@@ -1,9 +1,14 @@
 //! `idrppo fill`: read a take, fill its gaps with the library's [`Filler`], write it.
 
+use std::ops::Range;
+use std::path::Path;
+
 use idrppo::fill::{AutoFill, FillMethod, Filler, Gaps, Window};
 use idrppo::idrppo::GapPlacement;
+use idrppo::motion::Motion;
 use idrppo::observer::Progress;
 use idrppo::Idrppo;
+use ndarray::Array2;
 
 use crate::args::{FillArgs, MethodArg};
 use crate::files::{read_motion_with_gaps, write_motion};
@@ -25,19 +30,9 @@ pub fn method(m: MethodArg) -> Result<FillMethod, String> {
 
 /// Run `idrppo fill`.
 pub fn run(a: FillArgs) -> Result<(), String> {
-    let (motion, nan_gaps) = read_motion_with_gaps(&a.input, &a.read)?;
-    let n = motion.n_frames();
-    let mut mask = crate::commands::frame_mask(&a.missing, n, "--missing")?;
-    for (m, g) in mask.iter_mut().zip(&nan_gaps) {
-        *m |= *g;
-    }
-    if !mask.iter().any(|&m| m) {
-        return Err(format!(
-            "{}: nothing to fill: give the missing frames with --missing A..B (0-based, end exclusive), or mark them as rows of NaN",
-            a.input.display()
-        ));
-    }
-    let gaps = Gaps::from_mask(&mask).map_err(|e| format!("{}: {e}", a.input.display()))?;
+    let (motion, nan_entries) = read_motion_with_gaps(&a.input, &a.read)?;
+    let gaps =
+        gaps_of(&a, &motion, nan_entries).map_err(|e| format!("{}: {e}", a.input.display()))?;
     let mut builder =
         Filler::builder().method(method(a.method)?).working_fps(a.working_fps).force(a.force);
     if let Some(s) = a.window {
@@ -50,17 +45,59 @@ pub fn run(a: FillArgs) -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", a.input.display()))?;
     bar.finish();
     write_motion(&a.out, &filled.motion)?;
+    if let Some(path) = &a.sd {
+        let sd = filled.sd.as_ref().ok_or_else(|| {
+            "--sd: only channel gaps filled by a model carry a standard deviation".to_string()
+        })?;
+        write_sd(path, &motion, sd)?;
+    }
     if let Some(path) = &a.report {
         let json = serde_json::to_string_pretty(&filled.report).map_err(|e| e.to_string())?;
         std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     eprintln!(
-        "filled {} frames in {} gaps of {} in {:.2} s; wrote {}",
+        "filled {} whole frames in {} gaps and {} channel gaps of {} in {:.2} s; wrote {}",
         gaps.n_missing(),
         gaps.ranges().len(),
+        gaps.channel_gaps().len(),
         a.input.display(),
         filled.report.seconds,
         a.out.display()
     );
     Ok(())
+}
+
+/// The gaps: the whole-frame and joint `--missing` values and the NaN entries of the file.
+fn gaps_of(a: &FillArgs, motion: &Motion, mut entries: Array2<bool>) -> Result<Gaps, String> {
+    let n = motion.n_frames();
+    let whole: Vec<Range<usize>> =
+        a.missing.iter().filter(|m| m.joints.is_empty()).map(|m| m.frames.clone()).collect();
+    let rows = crate::commands::frame_mask(&whole, n, "--missing")?;
+    for (t, &m) in rows.iter().enumerate() {
+        if m {
+            entries.row_mut(t).fill(true);
+        }
+    }
+    let mut gaps = Gaps::from_entry_mask(entries.view()).map_err(|e| e.to_string())?;
+    for m in a.missing.iter().filter(|m| !m.joints.is_empty()) {
+        crate::commands::frame_mask(std::slice::from_ref(&m.frames), n, "--missing")?;
+        let joints: Vec<&str> = m.joints.iter().map(String::as_str).collect();
+        gaps = gaps.with_joints(m.frames.clone(), &joints, motion).map_err(|e| e.to_string())?;
+    }
+    if gaps.is_empty() && !gaps.has_channel_gaps() {
+        return Err("nothing to fill: give the missing frames with --missing A..B (0-based, end exclusive) or A..B:JOINT,JOINT, or mark them as NaN".into());
+    }
+    Ok(gaps)
+}
+
+/// Write the standard deviations as CSV: a header of channel names, one row per frame.
+fn write_sd(path: &Path, motion: &Motion, sd: &Array2<f64>) -> Result<(), String> {
+    let mut text = motion.channel_names().join(",");
+    text.push('\n');
+    for row in sd.rows() {
+        let cells: Vec<String> = row.iter().map(|v| format!("{v:.6}")).collect();
+        text.push_str(&cells.join(","));
+        text.push('\n');
+    }
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -269,6 +269,57 @@ fn fill_takes_rows_of_nan_as_gaps() {
 }
 
 #[test]
+fn fill_an_occluded_arm_writes_observed_values_unchanged_and_the_sd() {
+    let dir = scratch("fill_arm");
+    let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
+    let out = dir.join("arm.bvh");
+    let sd = dir.join("sd.csv");
+    let o = idrppo(&[
+        "fill",
+        truth.to_str().unwrap(),
+        "--missing",
+        "40..80:lhumerus,lradius,lwrist,lhand",
+        "--missing",
+        "55..60",
+        "--out",
+        out.to_str().unwrap(),
+        "--sd",
+        sd.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let a = bvh::read_bvh(&truth).unwrap();
+    let b = bvh::read_bvh(&out).unwrap();
+    let arm: Vec<usize> = (0..a.n_channels())
+        .filter(|&c| {
+            ["lhumerus", "lradius", "lwrist", "lhand"]
+                .iter()
+                .any(|j| a.channel_names()[c].starts_with(&format!("{j}.")))
+        })
+        .collect();
+    assert!(!arm.is_empty(), "{:?}", a.channel_names());
+    for f in (0..40).chain(80..a.n_frames()) {
+        assert_eq!(a.data().row(f), b.data().row(f), "observed frame {f} changed");
+    }
+    let other = (0..a.n_channels()).find(|c| !arm.contains(c)).unwrap();
+    assert_eq!(a.data()[[45, other]], b.data()[[45, other]], "an observed channel changed");
+    let text = std::fs::read_to_string(&sd).unwrap();
+    assert_eq!(text.lines().count(), a.n_frames() + 1);
+    let row: Vec<f64> =
+        text.lines().nth(1 + 70).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert!(arm.iter().all(|&c| row[c] > 0.0), "sd of the filled arm at frame 70");
+    let r = idrppo(&[
+        "fill",
+        truth.to_str().unwrap(),
+        "--missing",
+        "40..80:nose",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(stderr(&r).contains("nose"), "{}", stderr(&r));
+}
+
+#[test]
 fn fill_user_errors_name_the_problem_and_exit_1() {
     let dir = scratch("fill_errors");
     let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");

@@ -9,12 +9,15 @@
 //!   method's own root path beside the root-relative error; mean, median, max, time).
 //! - [`transfer`]: walk -> run cross-validation over folds; a fold that cannot be
 //!   scored is reported and left out.
+//! - [`limbs`]: the limb-occlusion protocol (channel gaps): model against PCA
+//!   intercorrelation, spline and linear, with the calibration of the model's sd.
 //! - [`subjects`]: the CMU subjects of the shared data (35, 07, 16) at 30 fps.
 
 pub mod experiment;
 pub mod fillers;
 pub mod gapfill;
 pub mod gaps;
+pub mod limbs;
 pub mod subjects;
 pub mod transfer;
 
@@ -25,6 +28,7 @@ pub use gapfill::{
     GapfillReport, LengthSummary, Series, Take,
 };
 pub use gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
+pub use limbs::{run_limb_occlusion, Limb, LimbOptions, LimbReport, LimbScore, LIMB_METHODS};
 pub use subjects::Subject;
 pub use transfer::{
     cross_validate, cut_take, CycleTake, PairScore, SkippedFold, TransferFold, TransferMethod,

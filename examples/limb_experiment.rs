@@ -1,0 +1,54 @@
+//! Limb occlusion on real walks (issue 10): one limb at a time missing for 15-120
+//! frames, filled by the model from the observed channels and by PCA intercorrelation,
+//! spline and linear; error over the occluded joints and the calibration of the
+//! model's sd, through `idrppo::eval::protocol::run_limb_occlusion`.
+//!
+//! ```text
+//! cargo run --release --example limb_experiment -- [--subjects 35,07,16]
+//!     [--lengths 15,30,60,120] [--gaps 20] [--seed 2021]
+//! ```
+//! Prints one markdown table per subject.
+
+use std::str::FromStr;
+use std::time::Instant;
+
+use idrppo::eval::protocol::{run_limb_occlusion, LimbOptions, Subject};
+
+type Res<T> = Result<T, Box<dyn std::error::Error>>;
+
+fn list<T: FromStr>(args: &[String], key: &str, default: &str) -> Res<Vec<T>>
+where
+    T::Err: std::fmt::Display,
+{
+    let text = args
+        .iter()
+        .position(|a| a == key)
+        .and_then(|i| args.get(i + 1))
+        .map_or(default, String::as_str);
+    let parse = |s: &str| s.parse::<T>().map_err(|e| format!("{key} {s}: {e}"));
+    Ok(text.split(',').map(parse).collect::<Result<_, _>>()?)
+}
+
+fn main() -> Res<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let options = LimbOptions {
+        lengths: list(&args, "--lengths", "15,30,60,120")?,
+        gaps_per_length: list(&args, "--gaps", "20")?[0],
+        seed: list(&args, "--seed", "2021")?[0],
+        ..LimbOptions::default()
+    };
+    for n in list::<String>(&args, "--subjects", "35,07,16")? {
+        let subject = Subject::from_number(&n).ok_or(format!("unknown subject {n}"))?;
+        let takes =
+            subject.walk_trials().iter().map(|t| subject.take(t)).collect::<Result<Vec<_>, _>>()?;
+        let clock = Instant::now();
+        let report = run_limb_occlusion(&takes, &options)?;
+        println!(
+            "## Subject {n} ({} takes, {:.0} s)\n",
+            takes.len(),
+            clock.elapsed().as_secs_f64()
+        );
+        println!("{}", report.table()?);
+    }
+    Ok(())
+}

@@ -1,0 +1,321 @@
+//! The limb-occlusion protocol (issue 10): one limb at a time (every channel of the
+//! joints below a shoulder or a hip) missing over a seeded frame range, filled by the
+//! model from the observed channels and by the baselines (PCA intercorrelation, spline,
+//! linear); error in mm over the occluded joints' positions (absolute and
+//! root-relative) on the occluded frames, and the calibration of the model's
+//! predictive standard deviation.
+
+use std::ops::Range;
+use std::time::Instant;
+
+use ndarray::{s, Array3, Axis};
+
+use crate::error::{Error, Result};
+use crate::eval::metrics::{per_frame_joint_error, root_relative, summarize, ErrorSummary};
+use crate::eval::pca_intercorrelation::PcaIntercorrelation;
+use crate::eval::protocol::gapfill::Take;
+use crate::eval::table::Table;
+use crate::fill::{FillMethod, Filler, Gaps};
+use crate::motion::fk::joint_positions_mm;
+use crate::motion::generate::SplitMix64;
+use crate::motion::Motion;
+use crate::Idrppo;
+
+/// A limb: the joints below a shoulder or a hip.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Limb {
+    /// Below the left shoulder (`lhumerus` and its descendants).
+    LeftArm,
+    /// Below the right shoulder.
+    RightArm,
+    /// Below the left hip (`lfemur` and its descendants).
+    LeftLeg,
+    /// Below the right hip.
+    RightLeg,
+}
+
+impl Limb {
+    /// The four limbs, in the order the protocol cycles through them.
+    pub const ALL: [Limb; 4] = [Limb::LeftArm, Limb::RightArm, Limb::LeftLeg, Limb::RightLeg];
+
+    /// The joint the limb hangs from.
+    pub fn top_joint(self) -> &'static str {
+        match self {
+            Limb::LeftArm => "lhumerus",
+            Limb::RightArm => "rhumerus",
+            Limb::LeftLeg => "lfemur",
+            Limb::RightLeg => "rfemur",
+        }
+    }
+
+    /// Names of the limb's joints in `motion`'s skeleton (the top joint and every
+    /// descendant). Errors: [`Error::NotAvailable`] without a skeleton,
+    /// [`Error::InvalidMask`] when the skeleton has no such joint.
+    pub fn joints(self, motion: &Motion) -> Result<Vec<String>> {
+        let sk = motion
+            .skeleton()
+            .ok_or(Error::NotAvailable("limb occlusion needs a motion with a skeleton"))?;
+        let top = sk.joint_index(self.top_joint()).ok_or_else(|| {
+            Error::InvalidMask(format!(
+                "skeleton '{}' has no joint '{}'",
+                sk.name(),
+                self.top_joint()
+            ))
+        })?;
+        let mut out = vec![top];
+        let mut k = 0;
+        while k < out.len() {
+            out.extend(sk.children(out[k]));
+            k += 1;
+        }
+        Ok(out.into_iter().map(|j| sk.joints()[j].name.clone()).collect())
+    }
+}
+
+/// Options of the limb-occlusion protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimbOptions {
+    /// Occlusion lengths in frames.
+    pub lengths: Vec<usize>,
+    /// Occlusions per length (cycling through the limbs and the takes).
+    pub gaps_per_length: usize,
+    /// Seed of the positions.
+    pub seed: u64,
+    /// Observed frames kept at each end of the take.
+    pub margin: usize,
+    /// The model that fills (the crate's improved IDRPPO by default).
+    pub model: Idrppo,
+}
+
+impl Default for LimbOptions {
+    /// Lengths 15/30/60/120, 20 occlusions each, seed 2021, margin 4, improved IDRPPO.
+    fn default() -> Self {
+        Self {
+            lengths: vec![15, 30, 60, 120],
+            gaps_per_length: 20,
+            seed: 2021,
+            margin: 4,
+            model: Idrppo::improved().build().unwrap_or_default(),
+        }
+    }
+}
+
+/// The methods compared, in table order.
+pub const LIMB_METHODS: [&str; 4] = ["model", "PCA intercorrelation", "spline", "linear"];
+
+/// One occlusion's scores.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimbScore {
+    /// Take name.
+    pub take: String,
+    /// The limb.
+    pub limb: Limb,
+    /// The occluded frames.
+    pub frames: Range<usize>,
+    /// Per method ([`LIMB_METHODS`]): mean error (mm) over the occluded joints and
+    /// frames, absolute.
+    pub absolute: Vec<f64>,
+    /// The same, root-relative.
+    pub root_relative: Vec<f64>,
+    /// Seconds per method.
+    pub seconds: Vec<f64>,
+    /// Model entries filled, and those within 1 and 1.96 sd of the truth.
+    pub calibration: [usize; 3],
+}
+
+/// Every occlusion of the protocol.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LimbReport {
+    /// Per length, its scores.
+    pub scores: Vec<(usize, Vec<LimbScore>)>,
+}
+
+/// Run the protocol on `takes`: occlusion k of each length is limb `k % 4` of take
+/// `k % takes.len()` at a seeded start. An occlusion that does not fit its take (with
+/// the margin) is left out. Nothing of the occluded entries reaches a method.
+///
+/// # Errors
+/// [`Error::Empty`] without takes; the errors of the fills and forward kinematics.
+pub fn run_limb_occlusion(takes: &[Take], options: &LimbOptions) -> Result<LimbReport> {
+    if takes.is_empty() {
+        return Err(Error::Empty { what: "limb-occlusion takes" });
+    }
+    let mut rng = SplitMix64::new(options.seed);
+    let mut report = LimbReport::default();
+    for &len in &options.lengths {
+        let mut scores = Vec::new();
+        for k in 0..options.gaps_per_length {
+            let take = &takes[k % takes.len()];
+            let limb = Limb::ALL[k % 4];
+            let n = take.motion.n_frames();
+            let room = n.saturating_sub(len + 2 * options.margin);
+            let u = rng.next_f64();
+            if room == 0 {
+                continue;
+            }
+            let start = options.margin + ((u * room as f64) as usize).min(room - 1);
+            scores.push(score_occlusion(take, limb, start..start + len, options)?);
+        }
+        report.scores.push((len, scores));
+    }
+    Ok(report)
+}
+
+/// Fill one occlusion by every method and score it.
+fn score_occlusion(
+    take: &Take,
+    limb: Limb,
+    frames: Range<usize>,
+    options: &LimbOptions,
+) -> Result<LimbScore> {
+    let truth = &take.motion;
+    let names = limb.joints(truth)?;
+    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+    let gaps = Gaps::new(truth.n_frames(), &[])?.with_joints(frames.clone(), &refs, truth)?;
+    let mask = gaps.entry_mask(truth.n_channels())?;
+    // the occluded entries hold nonsense: nothing of the truth reaches a method
+    let mut hidden = truth.data().to_owned();
+    hidden.zip_mut_with(&mask, |v, &m| {
+        if m {
+            *v = 1.0e3;
+        }
+    });
+    let input = truth.with_data(hidden)?;
+    let sk = truth.skeleton().ok_or(Error::NotAvailable("limb occlusion needs a skeleton"))?;
+    let joints: Vec<usize> = refs.iter().filter_map(|j| sk.joint_index(j)).collect();
+    let truth_pos = joint_positions_mm(truth)?;
+    let mut score = LimbScore {
+        take: take.name.clone(),
+        limb,
+        frames: frames.clone(),
+        absolute: Vec::new(),
+        root_relative: Vec::new(),
+        seconds: Vec::new(),
+        calibration: [0; 3],
+    };
+    for method in LIMB_METHODS {
+        let clock = Instant::now();
+        let filled = match method {
+            "model" => {
+                let filler =
+                    Filler::builder().method(FillMethod::Model(options.model.clone())).build()?;
+                let out = filler.fill(&input, &gaps)?;
+                if let Some(sd) = &out.sd {
+                    score.calibration = calibration(&out.motion, truth, &mask, sd);
+                }
+                out.motion
+            }
+            "PCA intercorrelation" => {
+                let data = PcaIntercorrelation::default().fill(input.data(), mask.view())?;
+                input.with_data(data)?
+            }
+            "spline" => {
+                Filler::builder().method(FillMethod::Spline).build()?.fill(&input, &gaps)?.motion
+            }
+            _ => Filler::builder().method(FillMethod::Linear).build()?.fill(&input, &gaps)?.motion,
+        };
+        score.seconds.push(clock.elapsed().as_secs_f64());
+        let pos = joint_positions_mm(&filled)?;
+        let (a, r) = limb_errors(&pos, &truth_pos, &joints, &frames)?;
+        score.absolute.push(a);
+        score.root_relative.push(r);
+    }
+    Ok(score)
+}
+
+/// Mean error (mm) of `joints` over `frames`, absolute and root-relative (joint 0).
+fn limb_errors(
+    pred: &Array3<f64>,
+    truth: &Array3<f64>,
+    joints: &[usize],
+    frames: &Range<usize>,
+) -> Result<(f64, f64)> {
+    let pick = |a: &Array3<f64>| a.slice(s![frames.clone(), .., ..]).select(Axis(1), joints);
+    let abs = per_frame_joint_error(pick(pred).view(), pick(truth).view())?;
+    let (rp, rt) = (root_relative(pred.view(), 0)?, root_relative(truth.view(), 0)?);
+    let rel = per_frame_joint_error(pick(&rp).view(), pick(&rt).view())?;
+    Ok((abs.mean().unwrap_or(0.0), rel.mean().unwrap_or(0.0)))
+}
+
+/// Missing entries with a positive sd, and those within 1 and 1.96 sd of the truth
+/// (angle differences taken modulo 360).
+fn calibration(
+    filled: &Motion,
+    truth: &Motion,
+    mask: &ndarray::Array2<bool>,
+    sd: &ndarray::Array2<f64>,
+) -> [usize; 3] {
+    let rotations = truth.rotation_channels();
+    let mut out = [0; 3];
+    for ((t, c), &m) in mask.indexed_iter() {
+        if !m || sd[[t, c]] <= 0.0 {
+            continue;
+        }
+        let mut e = filled.data()[[t, c]] - truth.data()[[t, c]];
+        if rotations.contains(&c) {
+            e -= 360.0 * (e / 360.0).round();
+        }
+        let z = e.abs() / sd[[t, c]];
+        out[0] += 1;
+        out[1] += usize::from(z <= 1.0);
+        out[2] += usize::from(z <= 1.96);
+    }
+    out
+}
+
+impl LimbReport {
+    /// Per length and method: mean and median error (absolute and root-relative) and
+    /// seconds per occlusion; the model's band coverage.
+    pub fn table(&self) -> Result<Table> {
+        let mut t = Table::new(
+            [
+                "frames",
+                "method",
+                "n",
+                "mean mm",
+                "median mm",
+                "mean rr mm",
+                "median rr mm",
+                "s/gap",
+                "in 68 % band",
+                "in 95 % band",
+            ]
+            .map(String::from)
+            .to_vec(),
+        );
+        for (len, scores) in &self.scores {
+            if scores.is_empty() {
+                continue;
+            }
+            for (m, name) in LIMB_METHODS.iter().enumerate() {
+                let abs: ErrorSummary =
+                    summarize(&scores.iter().map(|s| s.absolute[m]).collect::<Vec<_>>())?;
+                let rel =
+                    summarize(&scores.iter().map(|s| s.root_relative[m]).collect::<Vec<_>>())?;
+                let secs = scores.iter().map(|s| s.seconds[m]).sum::<f64>() / scores.len() as f64;
+                let band = |i: usize| {
+                    let total: usize = scores.iter().map(|s| s.calibration[0]).sum();
+                    let inside: usize = scores.iter().map(|s| s.calibration[i]).sum();
+                    if m == 0 && total > 0 {
+                        format!("{:.1} %", 100.0 * inside as f64 / total as f64)
+                    } else {
+                        "-".to_string()
+                    }
+                };
+                t.push(vec![
+                    len.to_string(),
+                    name.to_string(),
+                    abs.n.to_string(),
+                    format!("{:.1}", abs.mean),
+                    format!("{:.1}", abs.median),
+                    format!("{:.1}", rel.mean),
+                    format!("{:.1}", rel.median),
+                    format!("{secs:.2}"),
+                    band(1),
+                    band(2),
+                ]);
+            }
+        }
+        Ok(t)
+    }
+}
