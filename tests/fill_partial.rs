@@ -134,3 +134,33 @@ fn bad_channel_gaps_are_typed_errors() {
     let e = Filler::builder().method(FillMethod::Spline).build().unwrap().fill(&truth, &gaps);
     assert!(matches!(e, Err(Error::InvalidMask(_))), "{e:?}");
 }
+
+#[test]
+fn the_limb_protocol_scores_every_method_on_generated_walks() {
+    use idrppo::eval::protocol::{run_limb_occlusion, LimbOptions, Take, LIMB_METHODS};
+    let take = Take { name: "generated".into(), motion: generated_walk() };
+    let options = LimbOptions {
+        lengths: vec![20, 100_000],
+        gaps_per_length: 4,
+        model: Idrppo::improved()
+            .latent_learning(Iterations::new(10, 10))
+            .refit(Iterations::new(5, 10))
+            .build()
+            .unwrap(),
+        ..LimbOptions::default()
+    };
+    let report = run_limb_occlusion(&[take], &options).unwrap();
+    let (len, scores) = &report.scores[0];
+    assert_eq!((*len, scores.len()), (20, 4));
+    assert!(report.scores[1].1.is_empty(), "an occlusion longer than the take is left out");
+    for s in scores {
+        assert_eq!(s.absolute.len(), LIMB_METHODS.len());
+        assert!(s.absolute.iter().chain(&s.root_relative).all(|e| e.is_finite() && *e >= 0.0));
+        assert!(s.calibration[0] > 0 && s.calibration[2] <= s.calibration[0]);
+        assert!(s.calibration[1] <= s.calibration[2]);
+    }
+    let mean = |m: usize| scores.iter().map(|s| s.absolute[m]).sum::<f64>() / 4.0;
+    assert!(mean(0) < mean(2), "model {} mm vs spline {} mm", mean(0), mean(2));
+    let table = report.table().unwrap().to_string();
+    assert!(table.contains("PCA intercorrelation"), "{table}");
+}
