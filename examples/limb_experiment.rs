@@ -5,13 +5,14 @@
 //!
 //! ```text
 //! cargo run --release --example limb_experiment -- [--subjects 35,07,16]
-//!     [--lengths 15,30,60,120] [--gaps 20] [--seed 2021]
+//!     [--lengths 15,30,60,120] [--gaps 20] [--seed 2021] [--pca-variance 0.99]
 //! ```
 //! Prints one markdown table per subject.
 
 use std::str::FromStr;
 use std::time::Instant;
 
+use idrppo::eval::pca_intercorrelation::PcaIntercorrelation;
 use idrppo::eval::protocol::{run_limb_occlusion, LimbOptions, Subject};
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
@@ -35,6 +36,10 @@ fn main() -> Res<()> {
         lengths: list(&args, "--lengths", "15,30,60,120")?,
         gaps_per_length: list(&args, "--gaps", "20")?[0],
         seed: list(&args, "--seed", "2021")?[0],
+        pca: PcaIntercorrelation {
+            variance_kept: list(&args, "--pca-variance", "0.99")?[0],
+            ..PcaIntercorrelation::default()
+        },
         ..LimbOptions::default()
     };
     for n in list::<String>(&args, "--subjects", "35,07,16")? {

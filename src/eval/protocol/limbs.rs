@@ -18,6 +18,7 @@ use crate::eval::table::Table;
 use crate::fill::{FillMethod, Filler, Gaps};
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::generate::SplitMix64;
+use crate::motion::prepare::unwrap_angles;
 use crate::motion::Motion;
 use crate::Idrppo;
 
@@ -85,10 +86,13 @@ pub struct LimbOptions {
     pub margin: usize,
     /// The model that fills (the crate's improved IDRPPO by default).
     pub model: Idrppo,
+    /// The PCA intercorrelation baseline's settings.
+    pub pca: PcaIntercorrelation,
 }
 
 impl Default for LimbOptions {
-    /// Lengths 15/30/60/120, 20 occlusions each, seed 2021, margin 4, improved IDRPPO.
+    /// Lengths 15/30/60/120, 20 occlusions each, seed 2021, margin 4, improved IDRPPO,
+    /// PCA with its defaults.
     fn default() -> Self {
         Self {
             lengths: vec![15, 30, 60, 120],
@@ -96,6 +100,7 @@ impl Default for LimbOptions {
             seed: 2021,
             margin: 4,
             model: Idrppo::improved().build().unwrap_or_default(),
+            pca: PcaIntercorrelation::default(),
         }
     }
 }
@@ -206,7 +211,15 @@ fn score_occlusion(
                 out.motion
             }
             "PCA intercorrelation" => {
-                let data = PcaIntercorrelation::default().fill(input.data(), mask.view())?;
+                // as the fills see it: missing entries hold the frame before, angles unwrapped
+                let mut data = input.data().to_owned();
+                for t in 1..data.nrows() {
+                    for c in (0..data.ncols()).filter(|&c| mask[[t, c]]) {
+                        data[[t, c]] = data[[t - 1, c]];
+                    }
+                }
+                unwrap_angles(&mut data, &input.rotation_channels())?;
+                let data = options.pca.fill(data.view(), mask.view())?;
                 input.with_data(data)?
             }
             "spline" => {
