@@ -306,7 +306,19 @@ fn fill_an_occluded_arm_writes_observed_values_unchanged_and_the_sd() {
     assert_eq!(text.lines().count(), a.n_frames() + 1);
     let row: Vec<f64> =
         text.lines().nth(1 + 70).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
-    assert!(arm.iter().all(|&c| row[c] > 0.0), "sd of the filled arm at frame 70");
+    // constant channels hold their value (sd 0); every moving arm channel has an sd
+    let moving: Vec<usize> = arm
+        .iter()
+        .copied()
+        .filter(|&c| {
+            let col = a.data().column(c).to_vec();
+            col.iter().fold(f64::MIN, |m, v| m.max(*v))
+                - col.iter().fold(f64::MAX, |m, v| m.min(*v))
+                > 1e-9
+        })
+        .collect();
+    assert!(!moving.is_empty());
+    assert!(moving.iter().all(|&c| row[c] > 0.0), "sd of the filled arm at frame 70: {row:?}");
     let r = idrppo(&[
         "fill",
         truth.to_str().unwrap(),
