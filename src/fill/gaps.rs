@@ -257,12 +257,13 @@ impl Gaps {
         Ok(gaps)
     }
 
-    /// The gaps, sorted and merged.
+    /// The whole-frame gaps, sorted and merged.
     pub fn ranges(&self) -> &[Range<usize>] {
         &self.ranges
     }
 
-    /// One entry per frame, `true` where the frame is missing.
+    /// One entry per frame, `true` where the whole frame is missing (see
+    /// [`Gaps::incomplete`] for frames with any entry missing).
     pub fn mask(&self) -> Vec<bool> {
         let mut m = vec![false; self.n_frames];
         for r in &self.ranges {
@@ -276,12 +277,13 @@ impl Gaps {
         self.n_frames
     }
 
-    /// Number of missing frames.
+    /// Number of whole missing frames (channel gaps aside).
     pub fn n_missing(&self) -> usize {
         self.ranges.iter().map(|r| r.len()).sum()
     }
 
-    /// True when no frame is missing.
+    /// True when no whole frame is missing (there may still be channel gaps:
+    /// [`Gaps::has_channel_gaps`]).
     pub fn is_empty(&self) -> bool {
         self.ranges.is_empty()
     }

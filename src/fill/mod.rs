@@ -306,7 +306,10 @@ impl Filler {
         self.force
     }
 
-    /// Fill `gaps` of `motion`.
+    /// Fill `gaps` of `motion`: whole missing frames, and channel gaps (some channels
+    /// missing, e.g. [`Gaps::with_joints`]), whose frames keep their observed channels
+    /// and, for a model, carry a predictive sd ([`Filled::sd`]); [`FillMethod::Auto`]
+    /// takes whole-frame gaps only ([`Error::NotAvailable`] for channel gaps).
     ///
     /// # Errors
     /// [`Error::Shape`] when the gaps belong to a motion of another length,
