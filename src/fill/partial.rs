@@ -6,7 +6,7 @@
 //! point is fitted from its observed channels, a whole missing frame's is placed by the
 //! dynamics as usual, and every missing entry is f's mean at its frame's latent point,
 //! with its predictive standard deviation ([`Filled::sd`]): f's posterior variance at
-//! the latent point plus, for a whole missing frame, the latent point's own spread
+//! the latent point (scaled by f's leave-one-out calibration on the complete frames) plus, for a whole missing frame, the latent point's own spread
 //! mapped through f (linearised, see `latent_spread`). The root's horizontal
 //! translation, where missing, is filled by a natural cubic spline ([`RootPath::Interpolate`]) (the root-velocity
 //! channels of [`RootPath::ModelVelocity`] are a whole-frame device). Spline and linear
@@ -220,17 +220,36 @@ fn fill_window(
     let f1 = model.f1();
     let pred = f1.predict(f1.latent())?;
     let spread = latent_spread(f1, &wmask)?;
+    let loo = loo_scale(f1)?;
     let w = f1.w();
     for (j, &t) in g.working.iter().enumerate() {
         for (k, &c) in cols.iter().enumerate() {
             if wmask[[j, k]] {
                 data[[t, c]] = pred.mean[[j, k]];
-                sd[[t, c]] = (pred.variance[j] / (w[k] * w[k]) + spread[[j, k]]).sqrt();
+                let var_f = loo[k] * pred.variance[j] / (w[k] * w[k]);
+                sd[[t, c]] = (var_f + spread[[j, k]]).sqrt();
             }
         }
     }
     Ok(model.report().map_or((0, 0.0), |r| {
         (r.step1.fit.inner_iterations + r.step3.fit.inner_iterations, r.step3.fit.final_objective)
+    }))
+}
+
+/// Per channel, the mean squared leave-one-out residual of f on its complete frames in
+/// units of its leave-one-out variance (Rasmussen & Williams 2006, 5.4.2): with
+/// `a = K^-1 y_d`, residual `a_i / [K^-1]_ii`, variance `1 / ([K^-1]_ii w_d^2)`. It
+/// scales f's variance so that it matches f's own errors on the frames it knows; at
+/// least 1 (it never narrows the band).
+fn loo_scale(f1: &GidrmModel) -> Result<ndarray::Array1<f64>> {
+    let kinv = f1.chol_y.inverse();
+    let w = f1.w();
+    let n = kinv.nrows().max(1) as f64;
+    Ok(ndarray::Array1::from_shape_fn(w.len(), |d| {
+        let z2: f64 = (0..kinv.nrows())
+            .map(|i| f1.weights_y[[i, d]].powi(2) * w[d] * w[d] / kinv[[i, i]])
+            .sum();
+        (z2 / n).max(1.0)
     }))
 }
 
