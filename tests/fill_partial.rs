@@ -164,3 +164,32 @@ fn the_limb_protocol_scores_every_method_on_generated_walks() {
     let table = report.table().unwrap().to_string();
     assert!(table.contains("PCA intercorrelation"), "{table}");
 }
+
+#[test]
+fn a_faster_capture_is_filled_at_the_working_rate_and_brought_back() {
+    let mut p = GaitParams::walk();
+    p.n_cycles = 4;
+    p.noise_deg = 0.2;
+    p.fps = 120.0;
+    p.cycle_frames = 132;
+    let truth = walk(&p).unwrap();
+    let gaps =
+        Gaps::new(truth.n_frames(), &[]).unwrap().with_joints(200..320, &LEFT_ARM, &truth).unwrap();
+    let mask = gaps.entry_mask(truth.n_channels()).unwrap();
+    let filled = fill(model(), &corrupted(&truth, &mask), &gaps);
+    assert_eq!(filled.report.gaps[0].working_fps, 30.0);
+    for ((t, c), v) in filled.motion.data().indexed_iter() {
+        if !mask[[t, c]] {
+            assert_eq!(v.to_bits(), truth.data()[[t, c]].to_bits(), "observed ({t}, {c}) changed");
+        }
+    }
+    let sd = filled.sd.unwrap();
+    let c = truth.channel_index("lhumerus.rx").unwrap();
+    assert!((200..320).all(|t| sd[[t, c]] > 0.0 && sd[[t, c]].is_finite()));
+    let spline = fill(FillMethod::Spline, &corrupted(&truth, &mask), &gaps);
+    let (m, s) = (
+        joint_error(&filled.motion, &truth, &LEFT_ARM, 200..320),
+        joint_error(&spline.motion, &truth, &LEFT_ARM, 200..320),
+    );
+    assert!(m < s, "model {m} mm vs spline {s} mm");
+}

@@ -312,16 +312,17 @@ fn latent_spread(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Array2<f64>> {
 }
 
 /// Missing entries between working frames (a decimated window) take the sd of the
-/// nearest working frame.
+/// nearest working frame where the same channel is missing.
 fn spread_sd(sd: &mut Array2<f64>, g: &Group, mask: &Array2<bool>, cols: &[usize]) {
     if g.step == 1 {
         return;
     }
-    for t in g.frames.clone() {
-        let Some(&near) = g.working.iter().min_by_key(|&&w| w.abs_diff(t)) else { return };
-        for &c in cols {
-            if mask[[t, c]] && near != t {
-                sd[[t, c]] = sd[[near, c]];
+    let working: std::collections::HashSet<usize> = g.working.iter().copied().collect();
+    for &c in cols {
+        for t in g.frames.clone().filter(|t| mask[[*t, c]] && !working.contains(t)) {
+            let near = g.working.iter().filter(|&&w| mask[[w, c]]).min_by_key(|&&w| w.abs_diff(t));
+            if let Some(&w) = near {
+                sd[[t, c]] = sd[[w, c]];
             }
         }
     }
