@@ -49,6 +49,48 @@ impl Default for DynamicsKernel {
     }
 }
 
+/// Pairwise squared distances of the rows of `x` (n x q) into `r2` (n x n), and with
+/// `gram` their inner products, each entry computed directly (one pass over the pairs,
+/// the lower triangle mirrored). For the few latent dimensions of the likelihood this is
+/// several times faster than deriving both from a matrix product with inner size q.
+pub(crate) fn fill_sq_dists_direct(
+    x: ArrayView2<'_, f64>,
+    r2: &mut Array2<f64>,
+    mut gram: Option<&mut Array2<f64>>,
+) {
+    let n = x.nrows();
+    let x = x.as_standard_layout();
+    for i in 0..n {
+        let xi = x.row(i);
+        for j in 0..i {
+            let xj = x.row(j);
+            let (mut d2, mut dot) = (0.0, 0.0);
+            for (a, b) in xi.iter().zip(xj.iter()) {
+                d2 += (a - b) * (a - b);
+                dot += a * b;
+            }
+            r2[[i, j]] = d2;
+            r2[[j, i]] = d2;
+            if let Some(g) = gram.as_deref_mut() {
+                g[[i, j]] = dot;
+                g[[j, i]] = dot;
+            }
+        }
+        r2[[i, i]] = 0.0;
+        if let Some(g) = gram.as_deref_mut() {
+            g[[i, i]] = xi.dot(&xi);
+        }
+    }
+}
+
+/// `out = a b` through the linear-algebra seam's product (faer), shapes being the
+/// caller's (checked by it); ndarray's product if that reports a shape error.
+fn mat_mul_or_fallback(a: ArrayView2<'_, f64>, b: ArrayView2<'_, f64>, out: &mut Array2<f64>) {
+    if crate::linalg::mat_mul(1.0, a, b, 0.0, out).is_err() {
+        ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, out);
+    }
+}
+
 /// `rbf = exp(-inv_width/2 r2)`, entrywise, on the whole (contiguous) buffer.
 fn fill_unit_rbf(inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
     let half = -0.5 * inv_width;
@@ -146,7 +188,7 @@ impl ObservationKernel {
         });
         let tr_g: f64 = g.diag().sum();
         if let Some(dx) = dx {
-            ndarray::linalg::general_mat_mul(1.0, &*h, &x, 0.0, dx);
+            mat_mul_or_fallback(h.view(), x, dx);
             let c = -2.0 * self.inv_width;
             for (i, mut row) in dx.rows_mut().into_iter().enumerate() {
                 let rowsum: f64 = h.row(i).sum();
@@ -181,9 +223,21 @@ impl DynamicsKernel {
         gram: &mut Array2<f64>,
     ) {
         ndarray::linalg::general_mat_mul(1.0, &x, &x.t(), 0.0, gram);
+        self.fill_matrix_from_gram(r2, gram, k, rbf);
+    }
+
+    /// [`DynamicsKernel::fill_matrix`] with the Gram matrix already in `gram` (the
+    /// likelihood derives the squared distances from the same product).
+    pub(crate) fn fill_matrix_from_gram(
+        &self,
+        r2: &Array2<f64>,
+        gram: &Array2<f64>,
+        k: &mut Array2<f64>,
+        rbf: &mut Array2<f64>,
+    ) {
         fill_unit_rbf(self.rbf_inv_width, r2, rbf);
         let (amp, lin) = (self.rbf_amplitude, self.linear);
-        Zip::from(&mut *k).and(&*rbf).and(&*gram).for_each(|k, &e, &g| *k = amp * e + lin * g);
+        Zip::from(&mut *k).and(&*rbf).and(gram).for_each(|k, &e, &g| *k = amp * e + lin * g);
         let noise = 1.0 / self.precision;
         k.diag_mut().mapv_inplace(|v| v + noise);
     }
@@ -235,8 +289,8 @@ impl DynamicsKernel {
         Zip::from(g).and(gram).for_each(|&g, &k| s_lin += g * k);
         let tr_g: f64 = g.diag().sum();
         if let Some((dx, gx)) = dx {
-            ndarray::linalg::general_mat_mul(1.0, &*h, &x, 0.0, dx);
-            ndarray::linalg::general_mat_mul(1.0, g, &x, 0.0, gx);
+            mat_mul_or_fallback(h.view(), x, dx);
+            mat_mul_or_fallback(g.view(), x, gx);
             let c_rbf = -2.0 * self.rbf_amplitude * self.rbf_inv_width;
             let c_lin = 2.0 * self.linear;
             for (k, mut row) in dx.rows_mut().into_iter().enumerate() {

@@ -31,6 +31,21 @@ impl Cholesky {
     /// factorisation fails, retry with jitter `1e-8 x mean diagonal`, growing x10 up to
     /// `1e-2 x mean diagonal`, then report [`Error::NotPositiveDefinite`].
     pub fn factor(a: ArrayView2<'_, f64>, what: &'static str) -> Result<Self> {
+        let mut c = Self::empty();
+        c.refactor(a, what)?;
+        Ok(c)
+    }
+
+    /// A 0 x 0 factor whose buffer [`Cholesky::refactor`] grows once: workspaces hold
+    /// one so that repeated factorisations of same-sized matrices never allocate.
+    pub fn empty() -> Self {
+        Self { l: Array2::zeros((0, 0).f()), jitter: 0.0 }
+    }
+
+    /// Factor `a` into this factor's own buffer (reused when the size matches), with
+    /// the jitter retry of [`Cholesky::factor`]. On error the factor is unusable until
+    /// the next successful call.
+    pub fn refactor(&mut self, a: ArrayView2<'_, f64>, what: &'static str) -> Result<()> {
         let n = a.nrows();
         if a.ncols() != n {
             return Err(Error::Shape {
@@ -40,19 +55,23 @@ impl Cholesky {
             });
         }
         crate::error::check_finite(what, a)?;
-        let mut l = Array2::zeros((n, n).f());
-        l.assign(&a);
-        if backend::cholesky_lower_in_place(&mut l) {
-            return Ok(Self { l, jitter: 0.0 });
+        if self.l.dim() != (n, n) {
+            self.l = Array2::zeros((n, n).f());
+        }
+        self.jitter = 0.0;
+        self.l.assign(&a);
+        if backend::cholesky_lower_in_place(&mut self.l) {
+            return Ok(());
         }
         let mean_diag = (a.diag().sum() / n.max(1) as f64).abs().max(f64::MIN_POSITIVE);
         let mut rel = JITTER_START;
         while rel <= JITTER_MAX * (1.0 + 1e-12) {
             let jitter = rel * mean_diag;
-            l.assign(&a);
-            l.diag_mut().mapv_inplace(|v| v + jitter);
-            if backend::cholesky_lower_in_place(&mut l) {
-                return Ok(Self { l, jitter });
+            self.l.assign(&a);
+            self.l.diag_mut().mapv_inplace(|v| v + jitter);
+            if backend::cholesky_lower_in_place(&mut self.l) {
+                self.jitter = jitter;
+                return Ok(());
             }
             rel *= 10.0;
         }
@@ -105,6 +124,28 @@ impl Cholesky {
         Ok(())
     }
 
+    /// Solve L Z = B in place (the first half of a solve): `|Z|^2 = tr(B^T A^-1 B)`,
+    /// so a quadratic form needs only this half.
+    pub fn solve_lower_in_place(&self, b: &mut Array2<f64>) -> Result<()> {
+        self.check_rows("right-hand side", b.nrows(), b.ncols())?;
+        if !b.is_standard_layout() {
+            *b = b.as_standard_layout().into_owned();
+        }
+        backend::solve_lower_in_place(&self.l, b);
+        Ok(())
+    }
+
+    /// Solve L^T X = Z in place (the second half of a solve, after
+    /// [`Cholesky::solve_lower_in_place`]).
+    pub fn solve_upper_in_place(&self, b: &mut Array2<f64>) -> Result<()> {
+        self.check_rows("right-hand side", b.nrows(), b.ncols())?;
+        if !b.is_standard_layout() {
+            *b = b.as_standard_layout().into_owned();
+        }
+        backend::solve_upper_in_place(&self.l, b);
+        Ok(())
+    }
+
     /// Solve A X = B, returning X.
     pub fn solve(&self, b: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
         let mut x = b.as_standard_layout().into_owned();
@@ -140,6 +181,89 @@ impl Cholesky {
         let mut out = Array2::zeros((n, n));
         backend::cholesky_inverse(&self.l, &mut out);
         out
+    }
+}
+
+/// `C = alpha A B + beta C` by faer's matrix product, single-threaded: at the likelihood's
+/// sizes (130 x 50 x 130) it runs about twice as fast as ndarray's `general_mat_mul`.
+/// Operands may be row- or column-major (a transposed view is column-major); other
+/// layouts are copied first.
+pub fn mat_mul(
+    alpha: f64,
+    a: ArrayView2<'_, f64>,
+    b: ArrayView2<'_, f64>,
+    beta: f64,
+    c: &mut Array2<f64>,
+) -> Result<()> {
+    if a.ncols() != b.nrows() || c.dim() != (a.nrows(), b.ncols()) {
+        return Err(Error::Shape {
+            what: "matrix product",
+            expected: format!(
+                "{}x{} times {}x{} into {}x{}",
+                a.nrows(),
+                a.ncols(),
+                a.ncols(),
+                b.ncols(),
+                a.nrows(),
+                b.ncols()
+            ),
+            got: format!(
+                "{}x{} times {}x{} into {}x{}",
+                a.nrows(),
+                a.ncols(),
+                b.nrows(),
+                b.ncols(),
+                c.nrows(),
+                c.ncols()
+            ),
+        });
+    }
+    let (ac, bc);
+    let a = match faer_view(&a) {
+        Some(v) => v,
+        None => {
+            ac = a.as_standard_layout().into_owned();
+            faer_view(&ac.view()).expect("standard layout")
+        }
+    };
+    let b = match faer_view(&b) {
+        Some(v) => v,
+        None => {
+            bc = b.as_standard_layout().into_owned();
+            faer_view(&bc.view()).expect("standard layout")
+        }
+    };
+    if !(c.is_standard_layout() || c.t().is_standard_layout()) {
+        *c = c.as_standard_layout().into_owned();
+    }
+    let accum = if beta == 0.0 {
+        faer::Accum::Replace
+    } else {
+        if beta != 1.0 {
+            c.mapv_inplace(|v| v * beta);
+        }
+        faer::Accum::Add
+    };
+    let (r, k) = c.dim();
+    let dst = if c.is_standard_layout() {
+        faer::MatMut::from_row_major_slice_mut(c.as_slice_mut().expect("standard layout"), r, k)
+    } else {
+        let s = c.as_slice_memory_order_mut().expect("contiguous");
+        faer::MatMut::from_column_major_slice_mut(s, r, k)
+    };
+    faer::linalg::matmul::matmul(dst, accum, a, b, alpha, faer::Par::Seq);
+    Ok(())
+}
+
+/// A faer view of a row- or column-major contiguous ndarray view.
+fn faer_view<'a>(a: &ArrayView2<'a, f64>) -> Option<faer::MatRef<'a, f64>> {
+    let (r, c) = a.dim();
+    if a.is_standard_layout() {
+        a.to_slice().map(|s| faer::MatRef::from_row_major_slice(s, r, c))
+    } else if a.t().is_standard_layout() {
+        a.to_slice_memory_order().map(|s| faer::MatRef::from_column_major_slice(s, r, c))
+    } else {
+        None
     }
 }
 
@@ -219,27 +343,45 @@ mod backend {
             Default::default(),
         )
         .is_ok();
-        if ok {
-            for j in 0..n {
-                for i in 0..j {
-                    a[[i, j]] = 0.0;
-                }
+        if !ok {
+            return false;
+        }
+        zero_strict_upper(a);
+        a.diag().iter().all(|v| v.is_finite() && *v > 0.0)
+    }
+
+    /// Zero the strict upper triangle, in memory order.
+    fn zero_strict_upper(a: &mut Array2<f64>) {
+        if a.is_standard_layout() {
+            for (i, mut row) in a.rows_mut().into_iter().enumerate() {
+                row.slice_mut(ndarray::s![i + 1..]).fill(0.0);
             }
-            ok && a.diag().iter().all(|v| v.is_finite() && *v > 0.0)
         } else {
-            false
+            for j in 0..a.ncols() {
+                a.column_mut(j).slice_mut(ndarray::s![..j]).fill(0.0);
+            }
         }
     }
 
-    pub fn cholesky_solve_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
-        let lv = view(l);
-        let mut bv = view_mut(b);
-        faer::linalg::triangular_solve::solve_lower_triangular_in_place(lv, bv.as_mut(), Par::Seq);
-        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
-            lv.transpose(),
-            bv,
+    pub fn solve_lower_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+            view(l),
+            view_mut(b),
             Par::Seq,
         );
+    }
+
+    pub fn solve_upper_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
+            view(l).transpose(),
+            view_mut(b),
+            Par::Seq,
+        );
+    }
+
+    pub fn cholesky_solve_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+        solve_lower_in_place(l, b);
+        solve_upper_in_place(l, b);
     }
 
     pub fn cholesky_inverse(l: &Array2<f64>, out: &mut Array2<f64>) {
@@ -299,12 +441,20 @@ mod backend {
         }
     }
 
-    pub fn cholesky_solve_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+    pub fn solve_lower_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
         l.solve_triangular_inplace(UPLO::Lower, Diag::NonUnit, b)
             .expect("triangular solve with a valid factor");
+    }
+
+    pub fn solve_upper_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
         l.t()
             .solve_triangular_inplace(UPLO::Upper, Diag::NonUnit, b)
             .expect("triangular solve with a valid factor");
+    }
+
+    pub fn cholesky_solve_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
+        solve_lower_in_place(l, b);
+        solve_upper_in_place(l, b);
     }
 
     pub fn cholesky_inverse(l: &Array2<f64>, out: &mut Array2<f64>) {
@@ -370,6 +520,50 @@ mod tests {
         assert!(matches!(err, Error::NotPositiveDefinite { n: 2, .. }));
         let nan = array![[1.0, f64::NAN], [f64::NAN, 1.0]];
         assert!(matches!(Cholesky::factor(nan.view(), "nan"), Err(Error::NonFinite { .. })));
+    }
+
+    #[test]
+    fn mat_mul_matches_ndarray_for_every_layout_and_beta() {
+        let a = Array2::from_shape_fn((5, 3), |(i, j)| (i as f64 * 0.7 - j as f64).sin());
+        let b = Array2::from_shape_fn((3, 4), |(i, j)| (i as f64 + 0.3 * j as f64).cos());
+        let c0 = Array2::from_shape_fn((5, 4), |(i, j)| i as f64 - 0.5 * j as f64);
+        let want = |beta: f64| 1.5 * a.dot(&b) + beta * &c0;
+        for beta in [0.0, 1.0, -0.25] {
+            let mut c = c0.clone();
+            mat_mul(1.5, a.view(), b.view(), beta, &mut c).unwrap();
+            assert!((&c - &want(beta)).iter().all(|v| v.abs() < 1e-12));
+            // transposed (column-major) and strided operands
+            let at = a.t().to_owned();
+            let bs = Array2::from_shape_fn(
+                (3, 8),
+                |(i, j)| if j % 2 == 0 { b[[i, j / 2]] } else { 9.0 },
+            );
+            let bv = bs.slice(ndarray::s![.., ..;2]);
+            let mut c = c0.clone();
+            mat_mul(1.5, at.t(), bv, beta, &mut c).unwrap();
+            assert!((&c - &want(beta)).iter().all(|v| v.abs() < 1e-12));
+        }
+        let mut wrong = Array2::zeros((4, 4));
+        assert!(matches!(
+            mat_mul(1.0, a.view(), b.view(), 0.0, &mut wrong),
+            Err(Error::Shape { .. })
+        ));
+    }
+
+    #[test]
+    fn refactor_reuses_the_buffer_and_half_solves_compose() {
+        let a = array![[4.0, 2.0, 0.6], [2.0, 5.0, 1.0], [0.6, 1.0, 3.0]];
+        let mut c = Cholesky::empty();
+        c.refactor(a.view(), "a").unwrap();
+        let direct = Cholesky::factor(a.view(), "a").unwrap();
+        assert_eq!(c.lower(), direct.lower());
+        c.refactor((&a * 2.0).view(), "2a").unwrap();
+        let b = array![[1.0], [2.0], [3.0]];
+        let mut z = b.clone();
+        c.solve_lower_in_place(&mut z).unwrap();
+        c.solve_upper_in_place(&mut z).unwrap();
+        assert!(((&a * 2.0).dot(&z) - &b).iter().all(|v| v.abs() < 1e-12));
+        assert!(c.refactor(array![[1.0, 0.0]].view(), "wide").is_err());
     }
 
     #[test]

@@ -33,8 +33,11 @@ pub fn run(a: FillArgs) -> Result<(), String> {
     let (motion, nan_entries) = read_motion_with_gaps(&a.input, &a.read)?;
     let gaps =
         gaps_of(&a, &motion, nan_entries).map_err(|e| format!("{}: {e}", a.input.display()))?;
-    let mut builder =
-        Filler::builder().method(method(a.method)?).working_fps(a.working_fps).force(a.force);
+    let mut builder = Filler::builder()
+        .method(method(a.method)?)
+        .working_fps(a.working_fps)
+        .force(a.force)
+        .threads(a.threads);
     if let Some(s) = a.window {
         builder = builder.window(Window::Seconds(s));
     }

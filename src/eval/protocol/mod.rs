@@ -11,6 +11,7 @@
 //!   scored is reported and left out.
 //! - [`limbs`]: the limb-occlusion protocol (channel gaps): model against PCA
 //!   intercorrelation, spline and linear, with the calibration of the model's sd.
+//! - [`parallel`]: the gap-filling protocol with its gaps on several threads.
 //! - [`subjects`]: the CMU subjects of the shared data (35, 07, 16) at 30 fps.
 
 pub mod experiment;
@@ -18,6 +19,7 @@ pub mod fillers;
 pub mod gapfill;
 pub mod gaps;
 pub mod limbs;
+pub mod parallel;
 pub mod subjects;
 pub mod transfer;
 
@@ -29,6 +31,7 @@ pub use gapfill::{
 };
 pub use gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
 pub use limbs::{run_limb_occlusion, Limb, LimbOptions, LimbReport, LimbScore, LIMB_METHODS};
+pub use parallel::run_gapfill_threads;
 pub use subjects::Subject;
 pub use transfer::{
     cross_validate, cut_take, CycleTake, PairScore, SkippedFold, TransferFold, TransferMethod,
