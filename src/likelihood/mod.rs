@@ -26,6 +26,9 @@ use crate::error::{Error, Result};
 use crate::kernel::{fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
 use crate::linalg::{mat_mul, Cholesky};
 
+mod masked;
+pub use masked::{MaskedData, MaskedObjective};
+
 /// Number of hyperparameters in the parameter vector (2 observation + 4 dynamics).
 pub const N_HYPER: usize = 6;
 
