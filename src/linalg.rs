@@ -43,8 +43,8 @@ impl Cholesky {
     }
 
     /// Factor `a` into this factor's own buffer (reused when the size matches), with
-    /// the jitter retry of [`Cholesky::factor`]. On error the factor is unusable until
-    /// the next successful call.
+    /// the jitter retry of [`Cholesky::factor`]. On error the factor is empty (0 x 0)
+    /// until the next successful call.
     pub fn refactor(&mut self, a: ArrayView2<'_, f64>, what: &'static str) -> Result<()> {
         let n = a.nrows();
         if a.ncols() != n {
@@ -75,6 +75,8 @@ impl Cholesky {
             }
             rel *= 10.0;
         }
+        // No half-finished factor survives a failure: later solves see a size error.
+        self.l = Array2::zeros((0, 0).f());
         Err(Error::NotPositiveDefinite { what, n, max_jitter: JITTER_MAX * mean_diag })
     }
 

@@ -442,3 +442,28 @@ fn landing_bridges_choose_among_rollout_durations_and_one_is_the_single_rollout(
     ));
     assert!(Idrppo::improved().bridge_candidates(65).build().is_err());
 }
+
+#[test]
+fn partly_observed_frames_keep_their_observed_entries_and_are_not_saved() {
+    let p = pair(3, 11);
+    let (n, d) = p.walk.dim();
+    let mut mask = Array2::from_elem((n, d), false);
+    // The first three channels hidden on frames 30..45: partly observed frames.
+    mask.slice_mut(s![30..45, 0..3]).fill(true);
+    let mut y = p.walk.clone();
+    y.slice_mut(s![30..45, 0..3]).fill(f64::NAN);
+    let model = quick()
+        .build()
+        .unwrap()
+        .fit(&TrainingSet::new(y).with_entry_mask(mask.clone()), None)
+        .unwrap();
+    let completed = model.predict();
+    for ((t, c), &missing) in mask.indexed_iter() {
+        if missing {
+            assert!(completed[[t, c]].is_finite());
+        } else {
+            assert_eq!(completed[[t, c]], p.walk[[t, c]], "observed entry ({t}, {c}) changed");
+        }
+    }
+    assert!(matches!(model.to_json(), Err(Error::NotAvailable(_))));
+}

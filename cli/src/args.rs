@@ -241,7 +241,6 @@ pub struct ScoreArgs {
     pub read: ReadArgs,
 }
 
-/// Parse `a..b` (0-based, end exclusive).
 /// One `--missing` value: frames, and the joints missing there (none = whole frames).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MissingArg {
@@ -265,6 +264,7 @@ pub fn parse_missing(s: &str) -> Result<MissingArg, String> {
     Ok(MissingArg { frames: parse_range(range)?, joints })
 }
 
+/// Parse `a..b` (0-based, end exclusive).
 pub fn parse_range(s: &str) -> Result<Range<usize>, String> {
     let (a, b) = s
         .split_once("..")

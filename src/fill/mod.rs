@@ -179,7 +179,8 @@ impl FillerBuilder {
     /// How many windows are fitted at once (default 1: one after another; 0: one per
     /// core). Each window's fit runs on one thread; the filled data, the reports and the
     /// progress an observer sees are the same for every thread count (progress comes
-    /// window by window once the windows are done).
+    /// window by window once the windows are done). Gaps that name channels
+    /// ([`Gaps::with_channels`]) are fitted one window after another.
     pub fn threads(mut self, threads: usize) -> Self {
         self.threads = threads;
         self
@@ -345,7 +346,12 @@ impl Filler {
     }
 
     /// [`Filler::fill`], reporting to `observer`: the stages of each window's model fits,
-    /// then [`Stage::Window`](crate::observer::Stage::Window) when the window is done.
+    /// then [`Stage::Window`](crate::observer::Stage::Window) when the window is done
+    /// (`Auto` fits its candidates silently and reports only the windows).
+    ///
+    /// When any gap names channels, every gap of the motion takes the channel-gap path:
+    /// the root's horizontal path is interpolated (whatever [`FillerBuilder::root_path`]
+    /// says) and f's mean is used without the boundary correction.
     pub fn fill_with(
         &self,
         motion: &Motion,

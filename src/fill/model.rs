@@ -24,7 +24,7 @@ fn fit_model(
 ) -> Result<(Array2<f64>, usize, f64)> {
     let model = config.fit_with(&TrainingSet::new(y).with_missing(missing), None, observer)?;
     // A model fitted here always carries its fit record (only loaded models lack one).
-    let (iterations, objective) = model.report().map_or((0, f64::NAN), |r| {
+    let (iterations, objective) = model.report().map_or((0, 0.0), |r| {
         (r.step1.fit.inner_iterations + r.step3.fit.inner_iterations, r.step3.fit.final_objective)
     });
     Ok((model.predict().to_owned(), iterations, objective))

@@ -6,7 +6,7 @@ use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 use super::params::Idrppo;
 use super::steps::{check_type2, PipelineReport};
 use crate::error::{Error, Result};
-use crate::gidrm::{GidrmModel, LatentSearchCost};
+use crate::gidrm::{GidrmModel, LatentSearchCost, TrainingSet};
 use crate::observer::Silent;
 use crate::projection::find_gaps;
 use crate::rbf::RbfNetwork;
@@ -41,6 +41,9 @@ pub struct Model {
     pub(crate) f2: Option<GidrmModel>,
     completed: Array2<f64>,
     report: Option<PipelineReport>,
+    /// Fitted on partly observed frames: their observed entries are in `completed`
+    /// but not in the saved format, so such a model is not saved (see `to_json`).
+    pub(crate) partly_observed: bool,
 }
 
 /// The completed type I motion of f_1: its observed training frames unchanged, the
@@ -88,7 +91,24 @@ impl Model {
         completed: Array2<f64>,
         report: Option<PipelineReport>,
     ) -> Self {
-        Self { config, f1, g, f2, completed, report }
+        Self { config, f1, g, f2, completed, report, partly_observed: false }
+    }
+
+    /// The observed entries of `type1`'s partly observed frames written back into the
+    /// completed motion (f_1 is built on the complete frames, so its completion covers
+    /// those frames whole).
+    pub(crate) fn with_observed_entries(mut self, type1: &TrainingSet) -> Self {
+        if let Some(mask) = type1.entry_mask() {
+            let y = type1.y();
+            for ((t, c), &missing) in mask.indexed_iter() {
+                if !missing {
+                    self.completed[[t, c]] = y[[t, c]];
+                }
+            }
+            self.partly_observed =
+                mask.rows().into_iter().any(|r| r.iter().any(|&m| m) && r.iter().any(|&m| !m));
+        }
+        self
     }
 
     /// The card's flow: a model from a GIDRM `f1` of the type I motion fitted on its own

@@ -152,8 +152,15 @@ impl TryFrom<SavedModel> for Model {
 }
 
 impl Model {
-    /// The model as JSON (exact: floats round-trip), format [`FORMAT_VERSION`].
+    /// The model as JSON (exact: floats round-trip), format [`FORMAT_VERSION`];
+    /// [`Error::NotAvailable`] for a model fitted on partly observed frames.
     pub fn to_json(&self) -> Result<String> {
+        if self.partly_observed {
+            return Err(Error::NotAvailable(
+                "a model fitted on partly observed frames cannot be saved in format 1 (their \
+                 observed entries are not part of it): save a model fitted on whole frames",
+            ));
+        }
         serde_json::to_string(&SavedModel::from(self.clone()))
             .map_err(|e| Error::Serde(e.to_string()))
     }

@@ -126,7 +126,8 @@ impl Idrppo {
             step4,
             total_seconds: clock.elapsed().as_secs_f64(),
         };
-        Ok(Model::new(self.clone(), f1, g, f2, completed, Some(report)))
+        Ok(Model::new(self.clone(), f1, g, f2, completed, Some(report))
+            .with_observed_entries(type1))
     }
 
     /// Every check that can fail before the fits: the type I data, the type II motion's

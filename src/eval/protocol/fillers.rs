@@ -39,7 +39,7 @@ pub enum GapMethod {
     Idrppo,
     /// The improved preset (`Idrppo::improved()`).
     Improved,
-    /// The self-validated choice per gap of linear, spline, blend or model
+    /// The self-validated choice per gap of linear, spline, blend, model or model with matched ends
     /// (`FillMethod::Auto`).
     Auto,
     /// The improved preset whose bridge chooses among rollout durations by landing
