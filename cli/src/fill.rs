@@ -42,6 +42,11 @@ pub fn run(a: FillArgs) -> Result<(), String> {
         builder = builder.window(Window::Seconds(s));
     }
     let filler = builder.build().map_err(|e| e.to_string())?;
+    if a.sd.is_some() && !gaps.has_channel_gaps() {
+        return Err("--sd: only channel gaps (--missing A..B:JOINTS) filled by a model carry a \
+                    standard deviation"
+            .to_string());
+    }
     let mut bar = Bar::new(gaps.ranges().len() as u64, "fill");
     let filled = filler
         .fill_with(&motion, &gaps, &mut |p: &Progress| bar.observe(p))

@@ -33,16 +33,12 @@ fn fit_model(
 /// Outcome of filling the model's channels.
 pub(super) type ModelFill = (ChannelSelection, Option<RootPath>, Vec<GapReport>);
 
-/// Fill the gaps of `filled` (the observed-only data) by `config`, window by window.
-pub(super) fn fill_model(
-    filler: &Filler,
-    config: &Idrppo,
+/// The moving root's horizontal columns (filled apart from the model) and the channels
+/// the model fits: the moving ones without them.
+pub(super) fn model_channels(
     motion: &Motion,
-    gaps: &Gaps,
     moving: &ChannelSelection,
-    filled: &mut Array2<f64>,
-    observer: &mut dyn Observer,
-) -> Result<ModelFill> {
+) -> Result<(Option<RootColumns>, ChannelSelection)> {
     let root = RootColumns::of(motion)
         .filter(|r| moving.kept().contains(&r.tx) || moving.kept().contains(&r.tz));
     let channels = match root {
@@ -54,6 +50,20 @@ pub(super) fn fill_model(
             "no moving channel for the model to fit: use FillMethod::Spline or FillMethod::Linear",
         ));
     }
+    Ok((root, channels))
+}
+
+/// Fill the gaps of `filled` (the observed-only data) by `config`, window by window.
+pub(super) fn fill_model(
+    filler: &Filler,
+    config: &Idrppo,
+    motion: &Motion,
+    gaps: &Gaps,
+    moving: &ChannelSelection,
+    filled: &mut Array2<f64>,
+    observer: &mut dyn Observer,
+) -> Result<ModelFill> {
+    let (root, channels) = model_channels(motion, moving)?;
     let fps = motion.fps();
     let step = working_step(fps, filler.working_fps);
     let groups = groups(gaps, fps, filler.window, step);

@@ -17,7 +17,7 @@ use std::time::Instant;
 
 use ndarray::{Array2, Axis};
 
-use super::model::check_budget;
+use super::model::{check_budget, model_channels};
 use super::root::RootColumns;
 use super::window::{groups, working_step, Group};
 use super::{
@@ -150,17 +150,7 @@ fn fill_model_partial(
     data: &mut Array2<f64>,
     observer: &mut dyn Observer,
 ) -> Result<PartialRun> {
-    let root = RootColumns::of(motion)
-        .filter(|r| moving.kept().contains(&r.tx) || moving.kept().contains(&r.tz));
-    let channels = match root {
-        Some(r) => moving.clone().without(&[r.tx, r.tz]),
-        None => moving.clone(),
-    };
-    if channels.is_empty() {
-        return Err(Error::NotAvailable(
-            "no moving channel for the model to fit: use FillMethod::Spline or FillMethod::Linear",
-        ));
-    }
+    let (root, channels) = model_channels(motion, moving)?;
     let fps = motion.fps();
     let step = working_step(fps, filler.working_fps);
     let windows = groups(union, fps, filler.window, step);
@@ -169,10 +159,15 @@ fn fill_model_partial(
     let mut reports = Vec::new();
     for (i, g) in windows.iter().enumerate() {
         let clock = Instant::now();
-        let (iterations, objective) =
-            fill_window(config, g, mask, channels.kept(), data, &mut sd, observer)?;
+        // A window whose working frames miss no model channel needs no fit.
+        let modelled = g.working.iter().any(|&t| channels.kept().iter().any(|&c| mask[[t, c]]));
+        let (iterations, objective) = if modelled {
+            fill_window(config, g, mask, channels.kept(), data, &mut sd, observer)?
+        } else {
+            (0, 0.0)
+        };
         let mut rest = mask.clone();
-        for &t in &g.working {
+        for &t in g.working.iter().filter(|_| modelled) {
             rest.row_mut(t).fill(false);
         }
         fill_each_channel(data, g.frames.clone(), channels.kept(), &rest, &NaturalCubicSpline)?;
@@ -189,10 +184,10 @@ fn fill_model_partial(
         });
         reports.extend(g.gaps.iter().map(|gap| GapReport {
             iterations,
-            objective: Some(objective),
+            objective: modelled.then_some(objective),
             ..simple_report(
                 gap.clone(),
-                MethodUsed::Model,
+                if modelled { MethodUsed::Model } else { MethodUsed::Spline },
                 g.frames.clone(),
                 fps / g.step as f64,
                 seconds,
