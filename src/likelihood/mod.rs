@@ -27,7 +27,9 @@ use crate::kernel::{fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
 use crate::linalg::{mat_mul, Cholesky};
 
 mod masked;
+mod workspace;
 pub use masked::{MaskedData, MaskedObjective};
+use workspace::Workspace;
 
 /// Number of hyperparameters in the parameter vector (2 observation + 4 dynamics).
 pub const N_HYPER: usize = 6;
@@ -151,75 +153,6 @@ pub struct ObjectiveSettings {
     pub lambda: f64,
     /// Scale of the half-normal prior on w (the original code: 1e3).
     pub kappa: f64,
-}
-
-/// Preallocated buffers for one evaluation (sizes fixed by the layout).
-#[derive(Debug)]
-struct Workspace {
-    x: Array2<f64>,
-    // observation part (No x No unless noted)
-    xo: Array2<f64>,
-    r2: Array2<f64>,
-    k: Array2<f64>,
-    rbf: Array2<f64>,
-    chol: Cholesky,    // factor of K_Y, buffer reused across evaluations
-    g: Array2<f64>,    // K_Y^-1, then G = dL/dK_Y in place
-    h: Array2<f64>,    // G o E
-    hx_o: Array2<f64>, // H Xo (No x q)
-    a: Array2<f64>,    // No x D
-    // dynamics part (Np x Np unless noted)
-    xin: Array2<f64>,
-    xout: Array2<f64>,
-    r2x: Array2<f64>,
-    kx: Array2<f64>,
-    rbfx: Array2<f64>,
-    gram: Array2<f64>,
-    cholx: Cholesky,    // factor of K_X
-    gx: Array2<f64>,    // K_X^-1, then Gx = dL/dK_X in place
-    hxx: Array2<f64>,   // Gx o Ex
-    hx_in: Array2<f64>, // Hx Xin (Np x q)
-    gx_in: Array2<f64>, // Gx Xin (Np x q)
-    b: Array2<f64>,     // Np x q
-    gradx: Array2<f64>, // N x q
-    max_jitter: f64,
-    /// The latent geometry (gathered rows, squared distances, Gram matrix) is filled
-    /// and, with every latent row fixed, never changes again.
-    geometry_ready: bool,
-}
-
-impl Workspace {
-    /// Buffers for N = `base_x.nrows()` frames, `no` observed, `np` dynamics pairs, D = `d`.
-    fn new(base_x: &Array2<f64>, no: usize, np: usize, d: usize) -> Self {
-        let (n, q) = base_x.dim();
-        let z = |r, c| Array2::<f64>::zeros((r, c));
-        Workspace {
-            x: base_x.clone(),
-            xo: z(no, q),
-            r2: z(no, no),
-            k: z(no, no),
-            rbf: z(no, no),
-            chol: Cholesky::empty(),
-            g: z(no, no),
-            h: z(no, no),
-            hx_o: z(no, q),
-            a: z(no, d),
-            xin: z(np, q),
-            xout: z(np, q),
-            r2x: z(np, np),
-            kx: z(np, np),
-            rbfx: z(np, np),
-            gram: z(np, np),
-            cholx: Cholesky::empty(),
-            gx: z(np, np),
-            hxx: z(np, np),
-            hx_in: z(np, q),
-            gx_in: z(np, q),
-            b: z(np, q),
-            gradx: z(n, q),
-            max_jitter: 0.0,
-            geometry_ready: false,
-        }
-    }
 }
 
 /// The negative log posterior of a GIDRM for fixed data, W and settings, as a function
