@@ -263,6 +263,39 @@ pub struct GapReport {
     pub auto: Option<AutoReport>,
 }
 
+impl GapReport {
+    /// The report of a gap filled without a model fit (no iterations, no objective).
+    pub(crate) fn simple(
+        gap: std::ops::Range<usize>,
+        method: MethodUsed,
+        window: std::ops::Range<usize>,
+        working_fps: f64,
+        seconds: f64,
+    ) -> GapReport {
+        GapReport {
+            gap,
+            method,
+            window,
+            working_fps,
+            iterations: 0,
+            objective: None,
+            seconds,
+            auto: None,
+        }
+    }
+}
+
+impl FillMethod {
+    /// The per-channel filler of `Linear`, else the spline (what `Spline` uses, and the
+    /// per-channel stand-in of the model methods).
+    fn per_channel(&self) -> (MethodUsed, &'static dyn GapFiller) {
+        match self {
+            FillMethod::Linear => (MethodUsed::Linear, &LinearInterpolation),
+            _ => (MethodUsed::Spline, &NaturalCubicSpline),
+        }
+    }
+}
+
 /// What a fill did, gap by gap.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -377,26 +410,14 @@ impl Filler {
         let mut filled = free.clone();
         let (channels, root_path, reports) = match &self.method {
             FillMethod::Spline | FillMethod::Linear => {
-                let (used, filler): (MethodUsed, &dyn GapFiller) = match self.method {
-                    FillMethod::Linear => (MethodUsed::Linear, &LinearInterpolation),
-                    _ => (MethodUsed::Spline, &NaturalCubicSpline),
-                };
+                let (used, filler) = self.method.per_channel();
                 let t = Instant::now();
                 fill_columns(&mut filled, 0..n, moving.kept(), &mask, filler)?;
                 let secs = t.elapsed().as_secs_f64();
                 let reports = gaps
                     .ranges()
                     .iter()
-                    .map(|g| GapReport {
-                        gap: g.clone(),
-                        method: used,
-                        window: 0..n,
-                        working_fps: motion.fps(),
-                        iterations: 0,
-                        objective: None,
-                        seconds: secs,
-                        auto: None,
-                    })
+                    .map(|g| GapReport::simple(g.clone(), used, 0..n, motion.fps(), secs))
                     .collect();
                 (moving, None, reports)
             }

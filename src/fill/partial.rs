@@ -24,7 +24,7 @@ use super::{
     fill_columns, rewrap, ChannelSelection, FillMethod, FillReport, Filled, Filler, GapReport,
     Gaps, MethodUsed, RootPath,
 };
-use crate::eval::baselines::{GapFiller, LinearInterpolation, NaturalCubicSpline};
+use crate::eval::baselines::{GapFiller, NaturalCubicSpline};
 use crate::gidrm::GidrmModel;
 use crate::motion::prepare::unwrap_angles;
 use crate::motion::Motion;
@@ -57,17 +57,14 @@ pub(super) fn fill_partial(
     let mut sd = None;
     let (channels, root_path, reports) = match &filler.method {
         FillMethod::Spline | FillMethod::Linear => {
-            let (used, per_channel): (MethodUsed, &dyn GapFiller) = match filler.method {
-                FillMethod::Linear => (MethodUsed::Linear, &LinearInterpolation),
-                _ => (MethodUsed::Spline, &NaturalCubicSpline),
-            };
+            let (used, per_channel) = filler.method.per_channel();
             let t = Instant::now();
             fill_each_channel(&mut data, 0..n, moving.kept(), &mask, per_channel)?;
             let secs = t.elapsed().as_secs_f64();
             let reports = union
                 .ranges()
                 .iter()
-                .map(|g| simple_report(g.clone(), used, 0..n, motion.fps(), secs))
+                .map(|g| GapReport::simple(g.clone(), used, 0..n, motion.fps(), secs))
                 .collect();
             (moving, None, reports)
         }
@@ -94,25 +91,6 @@ pub(super) fn fill_partial(
         },
         sd,
     })
-}
-
-fn simple_report(
-    gap: std::ops::Range<usize>,
-    method: MethodUsed,
-    window: std::ops::Range<usize>,
-    working_fps: f64,
-    seconds: f64,
-) -> GapReport {
-    GapReport {
-        gap,
-        method,
-        window,
-        working_fps,
-        iterations: 0,
-        objective: None,
-        seconds,
-        auto: None,
-    }
 }
 
 /// Fill each of `columns` over its own missing frames of `rows` by `filler`.
@@ -185,7 +163,7 @@ fn fill_model_partial(
         reports.extend(g.gaps.iter().map(|gap| GapReport {
             iterations,
             objective: modelled.then_some(objective),
-            ..simple_report(
+            ..GapReport::simple(
                 gap.clone(),
                 if modelled { MethodUsed::Model } else { MethodUsed::Spline },
                 g.frames.clone(),
