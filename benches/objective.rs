@@ -3,13 +3,17 @@
 //! at N = 130, and the whole 100 x 10 reference fit (on the shared reference
 //! data when present, else on a generated motion of the same size).
 //!
+//! The sparse objective (variational DTC bound, M = 100 inducing points started by
+//! k-means) + gradient at N = 1000 and 10,000 frames: `cargo bench --bench objective --
+//! sparse`.
+//!
 //! `cargo bench --bench objective`
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use idrppo::gidrm::{whitened_pca, Gidrm, Start, TrainingSet};
-use idrppo::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings};
+use idrppo::gidrm::{kmeans_inducing, whitened_pca, Gidrm, Start, TrainingSet};
+use idrppo::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings, SparseObjective};
 use idrppo::Iterations;
 use ndarray::{Array1, Array2, Axis};
 
@@ -80,6 +84,40 @@ fn bench_objective(c: &mut Criterion) {
     group.finish();
 }
 
+/// The sparse objective of `y` with `m` inducing points by k-means on the PCA start.
+fn sparse_objective(y: &Array2<f64>, q: usize, m: usize) -> (SparseObjective, Vec<f64>) {
+    let n = y.nrows();
+    let yc = y - &y.mean_axis(Axis(0)).unwrap();
+    let x = whitened_pca(yc.view(), q).unwrap();
+    let z = kmeans_inducing(x.view(), m).unwrap();
+    let obj = SparseObjective::new(
+        Layout::new(n, q, &vec![false; n], &[0]).unwrap(),
+        ObjectiveSettings { lambda: 1.0, kappa: 1e3 },
+        yc,
+        x.clone(),
+        (0..n).collect(),
+        Array1::ones(y.ncols()),
+        m,
+    )
+    .unwrap();
+    let theta = obj.pack(x.view(), &Hyperparameters::default(), z.view()).unwrap();
+    (obj, theta)
+}
+
+fn bench_sparse(c: &mut Criterion) {
+    let mut group = c.benchmark_group("sparse_objective_and_gradient");
+    group.sample_size(10);
+    for (n, m) in [(1000usize, 100usize), (10_000, 100), (10_000, 50), (10_000, 200)] {
+        let y = synthetic(n, 50);
+        let (obj, theta) = sparse_objective(&y, 3, m);
+        let mut grad = vec![0.0; theta.len()];
+        group.bench_function(BenchmarkId::new(format!("M{m}/N"), n), |b| {
+            b.iter(|| black_box(obj.evaluate(black_box(&theta), Some(&mut grad)).unwrap()))
+        });
+    }
+    group.finish();
+}
+
 fn reference_data() -> (Array2<f64>, Option<Array2<f64>>) {
     if let Some(dir) = idrppo::shared::shared_path("reference/gpdm-07_01") {
         let y = idrppo::shared::read_csv_matrix(&dir.join("Y_centered.csv")).unwrap();
@@ -115,5 +153,5 @@ fn bench_fit(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_objective, bench_fit);
+criterion_group!(benches, bench_objective, bench_sparse, bench_fit);
 criterion_main!(benches);

@@ -5,6 +5,7 @@
 //! - [`training`]: [`TrainingSet`], frames x channels with a missing-frame mask and
 //!   segment starts.
 //! - [`init`]: the start, whitened PCA with missing frames interpolated.
+//! - [`inducing`]: the inducing points' start for a sparse fit (k-means).
 //! - [`fit`]: [`Gidrm::fit`], the original code's schedule: `outer` times { W in closed
 //!   form; `inner` L-BFGS steps on `[X, ln beta, ln alpha]` }.
 //! - [`model`]: [`GidrmModel`], the mapping f (mean and variance), the dynamics, rollouts.
@@ -15,6 +16,7 @@
 //! latent points are free and held by the dynamics alone.
 
 pub mod fit;
+pub mod inducing;
 pub mod init;
 pub mod model;
 pub mod params;
@@ -22,6 +24,7 @@ pub mod search;
 pub mod training;
 
 pub use fit::{FitReport, Start};
+pub use inducing::kmeans_inducing;
 pub use init::{interpolate_missing_latent, start_with_entry_mask, whitened_pca};
 pub use model::{GidrmModel, Prediction, MAX_ROLLOUT_ENTRIES};
 pub use params::{DynamicsWeight, Gidrm, GidrmBuilder, Iterations, LatentFreedom, Optimizer};

@@ -1,0 +1,78 @@
+//! Time one sparse GIDRM objective + gradient (the variational DTC bound, M inducing
+//! points by k-means on the PCA start) at N = 1000 and 10,000 frames, D = 50, q = 3, for
+//! M = 50, 100, 200: the fastest of several batches, beside the dominant flop count
+//! (8 N M^2 + 6 N M D: the products K_mn K_nm, K_nm dF/dP of both terms and K_mn Y,
+//! Y E^T, K_nm E of f; the dynamics' N M q products are left out).
+//!
+//! `cargo run --release --example sparse_timing`
+use std::time::Instant;
+
+use idrppo::gidrm::{kmeans_inducing, whitened_pca};
+use idrppo::likelihood::{Hyperparameters, Layout, ObjectiveSettings, SparseObjective};
+use ndarray::{Array1, Array2, Axis};
+
+/// The smooth periodic motion of the `objective` bench (about 33 frames a cycle).
+fn synthetic(n: usize, d: usize) -> Array2<f64> {
+    Array2::from_shape_fn((n, d), |(t, c)| {
+        let ph = 2.0 * std::f64::consts::PI * t as f64 / 33.0;
+        let a = 1.0 + (c % 7) as f64;
+        a * (ph + 0.3 * c as f64).sin()
+            + 0.3 * a * (2.0 * ph + 0.7 * c as f64).cos()
+            + 0.01 * ((t * 31 + c * 17) % 13) as f64
+    })
+}
+
+fn main() {
+    let (d, q) = (50, 3);
+    println!(
+        "{:>6} {:>4} {:>12} {:>12} {:>9} {:>10}",
+        "N", "M", "obj+grad ms", "obj only ms", "GFLOP", "GFLOP/s"
+    );
+    for n in [1000usize, 10_000] {
+        let y = synthetic(n, d);
+        let yc = &y - &y.mean_axis(Axis(0)).unwrap();
+        let x = whitened_pca(yc.view(), q).unwrap();
+        for m in [50usize, 100, 200] {
+            let z = kmeans_inducing(x.view(), m).unwrap();
+            let obj = SparseObjective::new(
+                Layout::new(n, q, &vec![false; n], &[0]).unwrap(),
+                ObjectiveSettings { lambda: 1.0, kappa: 1e3 },
+                yc.clone(),
+                x.clone(),
+                (0..n).collect(),
+                Array1::ones(d),
+                m,
+            )
+            .unwrap();
+            let theta = obj.pack(x.view(), &Hyperparameters::default(), z.view()).unwrap();
+            let mut grad = vec![0.0; theta.len()];
+            let with_grad = best_ms(|| {
+                obj.evaluate(&theta, Some(&mut grad)).unwrap();
+            });
+            let value_only = best_ms(|| {
+                obj.evaluate(&theta, None).unwrap();
+            });
+            let (nf, mf, df) = (n as f64, m as f64, d as f64);
+            let gflop = (8.0 * nf * mf * mf + 6.0 * nf * mf * df) * 1e-9;
+            println!(
+                "{n:>6} {m:>4} {with_grad:>12.2} {value_only:>12.2} {gflop:>9.3} {:>10.1}",
+                gflop / (with_grad * 1e-3)
+            );
+        }
+    }
+}
+
+/// Fastest of 7 batches of 5 calls after 2 warm-up calls, in ms per call.
+fn best_ms(mut f: impl FnMut()) -> f64 {
+    f();
+    f();
+    let mut best = f64::INFINITY;
+    for _ in 0..7 {
+        let s = Instant::now();
+        for _ in 0..5 {
+            f();
+        }
+        best = best.min(s.elapsed().as_secs_f64() * 1e3 / 5.0);
+    }
+    best
+}

@@ -1,0 +1,231 @@
+//! The collapsed variational DTC bound of one GP regression term, and its adjoints.
+//!
+//! For inputs X (n rows), outputs Y (n x p), a noise-free kernel k, noise variance
+//! sigma^2 = 1/beta and m inducing points Z, with `K_mm = k(Z, Z) + eps I`,
+//! `K_nm = k(X, Z)` and `Q = K_nm K_mm^-1 K_mn`, the negative log bound is
+//!
+//! ```text
+//! F = p n/2 ln 2pi + p/2 ln|Q + sigma^2 I| + 1/2 tr(Y^T (Q + sigma^2 I)^-1 Y)
+//!   + p/(2 sigma^2) (tr K_nn - tr Q)
+//! ```
+//!
+//! It is computed in the whitened basis of `K_mm = L L^T`: with `P = K_mn K_nm`,
+//! `Phi = L^-1 P L^-T`, `B = I + beta Phi = L_B L_B^T` and `d = L_B^-1 L^-1 K_mn Y`,
+//!
+//! ```text
+//! F = p n/2 ln 2pi - p n/2 ln beta + p/2 ln|B| + beta/2 |Y|^2 - beta^2/2 |d|^2
+//!   + p beta/2 (tr K_nn - tr Phi)
+//! ```
+//!
+//! One n x m x m product, one n x m x p product and m x m work, so O(n m^2 + n m p) time
+//! and O(n m + n p) memory. The gradient is left as adjoints (dF/dK_mm, dF/dK_nm,
+//! dF/d tr K_nn, dF/d ln beta, dF/dY) for the kernel's chain rule to take over.
+
+use std::f64::consts::PI;
+
+use ndarray::{Array1, Array2, ArrayView2, Axis, Zip};
+
+use crate::error::Result;
+use crate::linalg::{mat_mul, Cholesky};
+
+/// Jitter added to the inducing points' kernel matrix, a constant of the bound (so its
+/// gradient is exact): with M = N inducing points at the data it bounds the distance to
+/// the dense objective (`docs/model.md` section 2.2).
+pub const INDUCING_JITTER: f64 = 1e-6;
+
+/// Which adjoints an evaluation computes: none (the value only), those of the kernel
+/// matrices, or those and dF/dY (when the outputs are parameters, as the dynamics'
+/// latent points are).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Adjoints {
+    /// The value only.
+    None,
+    /// dF/dK_mm, dF/dK_nm and the scalar adjoints.
+    Kernel,
+    /// Those and dF/dY.
+    WithOutputs,
+}
+
+/// The scalar adjoints of one evaluation (the matrix ones stay in [`DtcBound`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ScalarAdjoints {
+    /// dF / d(sum_i k(x_i, x_i)), the noise-free diagonal.
+    pub(crate) diagonal_sum: f64,
+    /// dF / d ln beta (beta the noise precision).
+    pub(crate) ln_precision: f64,
+}
+
+/// The buffers of one DTC bound for fixed sizes (n data rows, m inducing points,
+/// p outputs), reused across evaluations. The caller fills [`DtcBound::kmm`] and
+/// [`DtcBound::knm`] with the noise-free kernel, then calls [`DtcBound::evaluate`].
+#[derive(Debug)]
+pub(crate) struct DtcBound {
+    /// k(Z, Z) without noise or jitter (m x m); the bound adds the jitter in place.
+    pub(crate) kmm: Array2<f64>,
+    /// k(X, Z) (n x m).
+    pub(crate) knm: Array2<f64>,
+    /// dF/dK_mm after a gradient evaluation (m x m, symmetric).
+    pub(crate) g_mm: Array2<f64>,
+    /// dF/dK_nm after a gradient evaluation (n x m).
+    pub(crate) g_nm: Array2<f64>,
+    /// dF/dY after a gradient evaluation (n x p).
+    pub(crate) g_y: Array2<f64>,
+    chol: Cholesky,
+    chol_b: Cholesky,
+    p_mm: Array2<f64>,
+    phi: Array2<f64>,
+    t_mm: Array2<f64>,
+    b_inv: Array2<f64>,
+    c: Array2<f64>,
+    d: Array2<f64>,
+    e: Array2<f64>,
+    pe: Array2<f64>,
+    beta: f64,
+    jitter: f64,
+}
+
+impl DtcBound {
+    /// Buffers for `n` data rows, `m` inducing points and `p` outputs.
+    pub(crate) fn new(n: usize, m: usize, p: usize) -> Self {
+        let z = |r, c| Array2::<f64>::zeros((r, c));
+        Self {
+            kmm: z(m, m),
+            knm: z(n, m),
+            g_mm: z(m, m),
+            g_nm: z(n, m),
+            g_y: z(n, p),
+            chol: Cholesky::empty(),
+            chol_b: Cholesky::empty(),
+            p_mm: z(m, m),
+            phi: z(m, m),
+            t_mm: z(m, m),
+            b_inv: z(m, m),
+            c: z(m, p),
+            d: z(m, p),
+            e: z(m, p),
+            pe: z(m, p),
+            beta: 1.0,
+            jitter: 0.0,
+        }
+    }
+
+    /// Largest jitter the factorisations needed beyond [`INDUCING_JITTER`] (0 when none).
+    pub(crate) fn extra_jitter(&self) -> f64 {
+        self.jitter
+    }
+
+    /// The negative log bound F for outputs `y` (n x p), the noise-free diagonal sum
+    /// `diagonal_sum` and noise precision `beta`; with `grad` also the adjoints (the
+    /// matrix ones in `g_mm`, `g_nm`, and `g_y` for [`Adjoints::WithOutputs`]). `kmm` gets
+    /// the jitter added.
+    pub(crate) fn evaluate(
+        &mut self,
+        y: ArrayView2<'_, f64>,
+        diagonal_sum: f64,
+        beta: f64,
+        grad: Adjoints,
+    ) -> Result<(f64, Option<ScalarAdjoints>)> {
+        let (n, p) = (y.nrows() as f64, y.ncols() as f64);
+        self.beta = beta;
+        self.kmm.diag_mut().mapv_inplace(|v| v + INDUCING_JITTER);
+        self.chol.refactor(self.kmm.view(), "K_mm (inducing points)")?;
+        mat_mul(1.0, self.knm.t(), self.knm.view(), 0.0, &mut self.p_mm)?;
+        self.whiten_both_sides_of_p()?;
+        self.t_mm.assign(&self.phi);
+        self.t_mm.mapv_inplace(|v| beta * v);
+        self.t_mm.diag_mut().mapv_inplace(|v| v + 1.0);
+        self.chol_b.refactor(self.t_mm.view(), "I + beta L^-1 K_mn K_nm L^-T")?;
+        self.jitter = self.chol.jitter().max(self.chol_b.jitter());
+        mat_mul(1.0, self.knm.t(), y, 0.0, &mut self.c)?;
+        self.chol.solve_lower_in_place(&mut self.c)?;
+        self.d.assign(&self.c);
+        self.chol_b.solve_lower_in_place(&mut self.d)?;
+        let y2: f64 = y.iter().map(|v| v * v).sum();
+        let d2: f64 = self.d.iter().map(|v| v * v).sum();
+        let tr_phi = self.phi.diag().sum();
+        let value = 0.5 * p * n * (2.0 * PI).ln() - 0.5 * p * n * beta.ln()
+            + 0.5 * p * self.chol_b.log_det()
+            + 0.5 * beta * y2
+            - 0.5 * beta * beta * d2
+            + 0.5 * p * beta * (diagonal_sum - tr_phi);
+        if grad == Adjoints::None {
+            return Ok((value, None));
+        }
+        let g_beta = self.adjoints(y, diagonal_sum, y2, d2, tr_phi)?;
+        if grad == Adjoints::WithOutputs {
+            // dF/dY = beta Y - beta^2 K_nm E.
+            Zip::from(&mut self.g_y).and(y).for_each(|g, &v| *g = beta * v);
+            mat_mul(-beta * beta, self.knm.view(), self.e.view(), 1.0, &mut self.g_y)?;
+        }
+        Ok((value, Some(ScalarAdjoints { diagonal_sum: 0.5 * p * beta, ln_precision: g_beta })))
+    }
+
+    /// `phi = L^-1 P L^-T` from `p_mm` (two triangular solves of m x m).
+    fn whiten_both_sides_of_p(&mut self) -> Result<()> {
+        self.t_mm.assign(&self.p_mm);
+        self.chol.solve_lower_in_place(&mut self.t_mm)?;
+        self.phi.assign(&self.t_mm.t());
+        self.chol.solve_lower_in_place(&mut self.phi)
+    }
+
+    /// `out = L^-T a L^-1` for a symmetric `a` held in `t_mm` (two triangular solves).
+    fn unwhiten_both_sides(&mut self, out_is_g_mm: bool) -> Result<()> {
+        self.chol.solve_upper_in_place(&mut self.t_mm)?;
+        let out = if out_is_g_mm { &mut self.g_mm } else { &mut self.phi };
+        out.assign(&self.t_mm.t());
+        self.chol.solve_upper_in_place(out)
+    }
+
+    /// The adjoints, after the value's pass; returns dF/d ln beta. Overwrites `phi`
+    /// with dF/dP (P = K_mn K_nm) once it is no longer needed.
+    fn adjoints(
+        &mut self,
+        y: ArrayView2<'_, f64>,
+        diagonal_sum: f64,
+        y2: f64,
+        d2: f64,
+        tr_phi: f64,
+    ) -> Result<f64> {
+        let (n, p) = (y.nrows() as f64, y.ncols() as f64);
+        let beta = self.beta;
+        // E = Sigma^-1 K_mn Y = L^-T L_B^-T d.
+        self.e.assign(&self.d);
+        self.chol_b.solve_upper_in_place(&mut self.e)?;
+        self.chol.solve_upper_in_place(&mut self.e)?;
+        self.chol_b.inverse_into(&mut self.b_inv)?;
+        let tr_binv_phi: f64 = Zip::from(&self.b_inv).and(&self.phi).fold(0.0, |s, a, b| s + a * b);
+        // dF/d ln beta = beta dF/dbeta.
+        mat_mul(1.0, self.p_mm.view(), self.e.view(), 0.0, &mut self.pe)?;
+        let e_p_e: f64 = Zip::from(&self.e).and(&self.pe).fold(0.0, |s, a, b| s + a * b);
+        let g_beta = beta
+            * (0.5 * p * tr_binv_phi - 0.5 * p * n / beta + 0.5 * y2 - beta * d2
+                + 0.5 * beta * beta * e_p_e
+                + 0.5 * p * (diagonal_sum - tr_phi));
+        // dF/dK_mm = L^-T [p/2 (B^-1 + beta Phi - I)] L^-1 + beta^2/2 E E^T.
+        Zip::from(&mut self.t_mm)
+            .and(&self.b_inv)
+            .and(&self.phi)
+            .for_each(|t, &bi, &ph| *t = 0.5 * p * (bi + beta * ph));
+        self.t_mm.diag_mut().mapv_inplace(|v| v - 0.5 * p);
+        self.unwhiten_both_sides(true)?;
+        mat_mul(0.5 * beta * beta, self.e.view(), self.e.t(), 1.0, &mut self.g_mm)?;
+        // dF/dP = L^-T [p beta/2 (B^-1 - I)] L^-1 + beta^3/2 E E^T, into `phi`.
+        Zip::from(&mut self.t_mm).and(&self.b_inv).for_each(|t, &bi| *t = 0.5 * p * beta * bi);
+        self.t_mm.diag_mut().mapv_inplace(|v| v - 0.5 * p * beta);
+        self.unwhiten_both_sides(false)?;
+        mat_mul(0.5 * beta.powi(3), self.e.view(), self.e.t(), 1.0, &mut self.phi)?;
+        // dF/dK_nm = 2 K_nm dF/dP - beta^2 Y E^T.
+        mat_mul(2.0, self.knm.view(), self.phi.view(), 0.0, &mut self.g_nm)?;
+        mat_mul(-beta * beta, y, self.e.t(), 1.0, &mut self.g_nm)?;
+        Ok(g_beta)
+    }
+
+    /// `y_k^T (Q + sigma^2 I)^-1 y_k` for each output column k of the `y` of the last
+    /// evaluation (the closed-form channel scales need them).
+    pub(crate) fn column_quadratics(&self, y: ArrayView2<'_, f64>) -> Array1<f64> {
+        let beta = self.beta;
+        let y2 = y.map(|v| v * v).sum_axis(Axis(0));
+        let d2 = self.d.map(|v| v * v).sum_axis(Axis(0));
+        Zip::from(&y2).and(&d2).map_collect(|&a, &b| beta * a - beta * beta * b)
+    }
+}

@@ -1,0 +1,200 @@
+//! The sparse GIDRM objective (the variational DTC bound for f and for the dynamics) on
+//! random small problems: its analytic gradient (latent points, hyperparameters and
+//! inducing points) against central differences; with M = N inducing points at the
+//! latent points it equals the dense objective within the jitter's bound; with M < N it
+//! is never below the dense objective (it bounds the marginal likelihood from below).
+
+use idrppo::likelihood::sparse::INDUCING_JITTER;
+use idrppo::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings, SparseObjective};
+use ndarray::{Array1, Array2, Axis};
+use proptest::prelude::*;
+
+#[derive(Debug, Clone)]
+struct Case {
+    n: usize,
+    d: usize,
+    q: usize,
+    m: usize,
+    y: Vec<f64>,
+    x: Vec<f64>,
+    z: Vec<f64>,
+    log_hyper: [f64; 6],
+    w: Vec<f64>,
+    missing: Vec<bool>,
+    segments: Vec<usize>,
+    free: bool,
+    lambda: f64,
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    (6usize..14, 2usize..7, 1usize..4, 1usize..8).prop_flat_map(|(n, d, q, m)| {
+        let q = q.min(d - 1).max(1);
+        let m = m.min(n);
+        (
+            proptest::collection::vec(-2.0..2.0f64, n * d),
+            proptest::collection::vec(-1.5..1.5f64, n * q),
+            proptest::collection::vec(-1.5..1.5f64, m * q),
+            proptest::array::uniform6(-1.0..1.0f64),
+            proptest::collection::vec(0.3..3.0f64, d),
+            proptest::collection::vec(proptest::bool::weighted(0.25), n),
+            0usize..3,
+            proptest::bool::ANY,
+            prop_oneof![Just(1.0), 0.2..5.0f64],
+        )
+            .prop_map(move |(y, x, z, log_hyper, w, mut missing, nseg, free, lambda)| {
+                for m in missing.iter_mut().take(3) {
+                    *m = false;
+                }
+                let segments: Vec<usize> = (0..=nseg).map(|k| k * (n / (nseg + 1))).collect();
+                let segments =
+                    if segments.windows(2).all(|w| w[1] - w[0] >= 3) { segments } else { vec![0] };
+                Case { n, d, q, m, y, x, z, log_hyper, w, missing, segments, free, lambda }
+            })
+    })
+}
+
+struct Built {
+    dense: Objective,
+    dense_theta: Vec<f64>,
+    sparse: SparseObjective,
+    sparse_theta: Vec<f64>,
+}
+
+/// The dense and the sparse objective of a case, the sparse one with inducing points `z`.
+fn build(c: &Case, z: &Array2<f64>) -> Built {
+    let y = Array2::from_shape_vec((c.n, c.d), c.y.clone()).unwrap();
+    let x = Array2::from_shape_vec((c.n, c.q), c.x.clone()).unwrap();
+    let layout = Layout::new(c.n, c.q, &c.missing, &c.segments).unwrap();
+    let y_obs = y.select(Axis(0), &layout.observed);
+    let free: Vec<usize> = if c.free { (0..c.n).collect() } else { Vec::new() };
+    let h = Hyperparameters::from_array(c.log_hyper.map(f64::exp));
+    let settings = ObjectiveSettings { lambda: c.lambda, kappa: 2.0 };
+    let w = Array1::from(c.w.clone());
+    let dense =
+        Objective::new(layout.clone(), settings, y_obs.clone(), x.clone(), free.clone(), w.clone())
+            .unwrap();
+    let sparse =
+        SparseObjective::new(layout, settings, y_obs, x.clone(), free, w, z.nrows()).unwrap();
+    let dense_theta = dense.pack(x.view(), &h).unwrap();
+    let sparse_theta = sparse.pack(x.view(), &h, z.view()).unwrap();
+    Built { dense, dense_theta, sparse, sparse_theta }
+}
+
+/// Inducing points at least 0.35 apart (spread along the first latent dimension, the
+/// others random), as k-means centres are: nearly coincident inducing points make K_mm
+/// as ill-conditioned as its jitter allows, and central differences resolve nothing then.
+fn random_inducing(c: &Case) -> Array2<f64> {
+    let mut z = Array2::from_shape_vec((c.m, c.q), c.z.clone()).unwrap();
+    for (j, mut row) in z.rows_mut().into_iter().enumerate() {
+        row[0] = -1.5 + 0.45 * j as f64 + 0.05 * row[0];
+    }
+    z
+}
+
+/// The bound on |L_sparse - L_dense| at M = N, Z = X: per GP term with n rows, p
+/// outputs Y and noise variance s2, the jitter eps moves every eigenvalue of Q by at most
+/// eps, so the log-determinant, the trace term and the quadratic term move by at most
+/// p n eps / (2 s2), p n eps / (2 s2) and |Y|^2 eps / (2 s2^2); the dynamics term is
+/// weighted by lambda.
+fn jitter_tolerance(c: &Case) -> f64 {
+    let layout = Layout::new(c.n, c.q, &c.missing, &c.segments).unwrap();
+    let y = Array2::from_shape_vec((c.n, c.d), c.y.clone()).unwrap();
+    let x = Array2::from_shape_vec((c.n, c.q), c.x.clone()).unwrap();
+    let yw = &y.select(Axis(0), &layout.observed) * &Array1::from(c.w.clone());
+    let xout = x.select(Axis(0), &layout.pairs_out);
+    let h = c.log_hyper.map(f64::exp);
+    let term = |n: usize, p: usize, y2: f64, s2: f64| {
+        INDUCING_JITTER * ((n * p) as f64 / s2 + y2 / (2.0 * s2 * s2))
+    };
+    let sq = |a: &Array2<f64>| a.iter().map(|v| v * v).sum::<f64>();
+    term(layout.observed.len(), c.d, sq(&yw), 1.0 / h[1])
+        + c.lambda * term(layout.pairs_in.len(), c.q, sq(&xout), 1.0 / h[5])
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn sparse_gradient_matches_central_differences(c in case()) {
+        let b = build(&c, &random_inducing(&c));
+        let (obj, theta) = (&b.sparse, &b.sparse_theta);
+        let mut grad = vec![0.0; theta.len()];
+        let f0 = obj.evaluate(theta, Some(&mut grad)).unwrap();
+        prop_assert!(f0.is_finite());
+        prop_assert!(obj.z_index(0, 0).is_some() && obj.z_index(c.m, 0).is_none());
+        let scale = grad.iter().fold(1.0f64, |m, g| m.max(g.abs()));
+        for i in 0..theta.len() {
+            let h = 1e-5 * (1.0 + theta[i].abs());
+            let mut tp = theta.clone();
+            tp[i] += h;
+            let mut tm = theta.clone();
+            tm[i] -= h;
+            let fd = (obj.evaluate(&tp, None).unwrap() - obj.evaluate(&tm, None).unwrap()) / (2.0 * h);
+            prop_assert!(
+                (fd - grad[i]).abs() <= 1e-6 * scale + 1e-5 * grad[i].abs(),
+                "entry {i} of {}: analytic {} vs central difference {fd} (scale {scale})",
+                theta.len(), grad[i]
+            );
+        }
+    }
+
+    #[test]
+    fn sparse_equals_dense_with_every_latent_point_inducing(c in case()) {
+        let x = Array2::from_shape_vec((c.n, c.q), c.x.clone()).unwrap();
+        let b = build(&c, &x);
+        let dense = b.dense.evaluate(&b.dense_theta, None).unwrap();
+        let sparse = b.sparse.evaluate(&b.sparse_theta, None).unwrap();
+        let tol = jitter_tolerance(&c) + 1e-9 * (1.0 + dense.abs());
+        prop_assert!(
+            sparse >= dense - 1e-9 * (1.0 + dense.abs()) && sparse - dense <= tol,
+            "sparse {sparse} vs dense {dense}: difference {} beyond [0, {tol}]", sparse - dense
+        );
+    }
+
+    #[test]
+    fn sparse_bound_never_below_dense(c in case()) {
+        let b = build(&c, &random_inducing(&c));
+        let dense = b.dense.evaluate(&b.dense_theta, None).unwrap();
+        let sparse = b.sparse.evaluate(&b.sparse_theta, None).unwrap();
+        prop_assert!(
+            sparse >= dense - 1e-9 * (1.0 + dense.abs()),
+            "sparse {sparse} below dense {dense}"
+        );
+    }
+
+    #[test]
+    fn sparse_closed_form_w_minimises_in_w(c in case()) {
+        let mut b = build(&c, &random_inducing(&c));
+        let w = b.sparse.closed_form_w(&b.sparse_theta).unwrap();
+        b.sparse.set_w(w.clone());
+        let best = b.sparse.evaluate(&b.sparse_theta, None).unwrap();
+        for k in 0..w.len() {
+            for factor in [0.9, 1.1] {
+                let mut w2 = w.clone();
+                w2[k] *= factor;
+                b.sparse.set_w(w2);
+                let v = b.sparse.evaluate(&b.sparse_theta, None).unwrap();
+                prop_assert!(v >= best - 1e-9 * best.abs().max(1.0));
+            }
+        }
+    }
+}
+
+#[test]
+fn inducing_count_outside_one_to_n_is_a_typed_error() {
+    let layout = Layout::new(5, 1, &[false; 5], &[0]).unwrap();
+    let settings = ObjectiveSettings { lambda: 1.0, kappa: 2.0 };
+    for m in [0, 6] {
+        let err = SparseObjective::new(
+            layout.clone(),
+            settings,
+            Array2::zeros((5, 2)),
+            Array2::zeros((5, 1)),
+            (0..5).collect(),
+            Array1::ones(2),
+            m,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("inducing"), "{err}");
+    }
+}
