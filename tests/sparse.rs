@@ -198,3 +198,56 @@ fn inducing_count_outside_one_to_n_is_a_typed_error() {
         assert!(err.to_string().contains("inducing"), "{err}");
     }
 }
+
+/// A smooth two-harmonic motion of `n` frames and 6 channels.
+fn walk(n: usize) -> Array2<f64> {
+    Array2::from_shape_fn((n, 6), |(t, c)| {
+        let ph = 2.0 * std::f64::consts::PI * t as f64 / 20.0;
+        (1.0 + c as f64 * 0.3) * (ph + 0.5 * c as f64).sin() + 0.2 * (2.0 * ph).cos()
+    })
+}
+
+#[test]
+fn sparse_fit_lowers_its_objective_and_reconstructs_the_frames() {
+    use idrppo::gidrm::{Approximation, Gidrm, Start, TrainingSet};
+    use idrppo::Iterations;
+    let y = walk(60);
+    let gidrm = Gidrm::builder()
+        .approximation(Approximation::Sparse { inducing: 12 })
+        .iterations(Iterations::new(10, 10))
+        .build()
+        .unwrap();
+    let data = TrainingSet::new(y.clone());
+    let model = gidrm.fit_sparse(&data, Start::default(), &mut idrppo::observer::Silent).unwrap();
+    let report = model.report();
+    assert!(report.final_objective < report.initial_objective, "{report:?}");
+    assert_eq!(model.inducing().dim(), (12, 3));
+    let pred = model.predict(model.latent()).unwrap();
+    let err = (&pred.mean - &y).mapv(|v| v * v).mean().unwrap();
+    let var = (&y - &y.mean_axis(Axis(0)).unwrap()).mapv(|v| v * v).mean().unwrap();
+    assert!(err < 0.05 * var, "mean squared error {err} against the data's variance {var}");
+    assert!(pred.variance.iter().all(|v| v.is_finite() && *v > 0.0));
+    let next = model.dynamics_mean(model.latent().row(10)).unwrap();
+    let step = (&next - &model.latent().row(11)).mapv(|v| v * v).sum().sqrt();
+    let spread = model.latent().row(10).mapv(|v| v * v).sum().sqrt();
+    assert!(step < spread, "dynamics step error {step} against the point's norm {spread}");
+}
+
+#[test]
+fn sparse_choice_is_checked_and_the_default_stays_dense() {
+    use idrppo::gidrm::{Approximation, Gidrm, Start, TrainingSet};
+    assert_eq!(Gidrm::default().approximation(), Approximation::Dense);
+    assert_eq!(Gidrm::builder().build().unwrap().approximation(), Approximation::Dense);
+    let err = Gidrm::builder().approximation(Approximation::Sparse { inducing: 0 }).build();
+    assert!(err.unwrap_err().to_string().contains("inducing"));
+    let data = TrainingSet::new(walk(20));
+    let silent = &mut idrppo::observer::Silent;
+    let too_many =
+        Gidrm::builder().approximation(Approximation::Sparse { inducing: 21 }).build().unwrap();
+    let err = too_many.fit_sparse(&data, Start::default(), silent).unwrap_err();
+    assert!(err.to_string().contains("inducing"), "{err}");
+    let err = too_many.fit(&data).unwrap_err();
+    assert!(err.to_string().contains("fit_sparse"), "{err}");
+    let err = Gidrm::default().fit_sparse(&data, Start::default(), silent).unwrap_err();
+    assert!(err.to_string().contains("Approximation::Sparse"), "{err}");
+}

@@ -8,11 +8,12 @@ use ndarray::{Array1, Array2, Axis};
 
 use super::init::{interpolate_missing_latent, start_with_entry_mask, whitened_pca};
 use super::model::GidrmModel;
-use super::params::{Gidrm, LatentFreedom, Optimizer};
+use super::params::{Approximation, Gidrm, LatentFreedom, Optimizer};
 use super::training::TrainingSet;
 use crate::error::{Error, Result};
 use crate::likelihood::{
     Hyperparameters, Layout, MaskedData, MaskedObjective, Objective, ObjectiveSettings,
+    SparseObjective,
 };
 use crate::observer::{Observer, Progress, Silent, Stage};
 use crate::optim::{argmin_lbfgs, Lbfgs, LbfgsSettings, Stop};
@@ -60,6 +61,57 @@ pub struct FitReport {
     pub seconds: f64,
 }
 
+/// What the fit loop needs of an objective, dense (masked) or sparse.
+pub(crate) trait FitObjective {
+    /// The closed-form channel scales at `theta`.
+    fn closed_form_w(&self, theta: &[f64]) -> Result<Array1<f64>>;
+    /// Set the channel scales.
+    fn set_w(&mut self, w: Array1<f64>) -> Result<()>;
+    /// The value at `theta` and, with `grad`, its gradient.
+    fn evaluate(&self, theta: &[f64], grad: Option<&mut [f64]>) -> Result<f64>;
+    /// Largest jitter any factorisation needed.
+    fn max_jitter(&self) -> f64;
+    /// The dense whole-frame objective, for the argmin optimiser (`None` otherwise).
+    fn as_whole_frame(&self) -> Option<&Objective>;
+}
+
+impl FitObjective for MaskedObjective {
+    fn closed_form_w(&self, theta: &[f64]) -> Result<Array1<f64>> {
+        MaskedObjective::closed_form_w(self, theta)
+    }
+    fn set_w(&mut self, w: Array1<f64>) -> Result<()> {
+        MaskedObjective::set_w(self, w)
+    }
+    fn evaluate(&self, theta: &[f64], grad: Option<&mut [f64]>) -> Result<f64> {
+        MaskedObjective::evaluate(self, theta, grad)
+    }
+    fn max_jitter(&self) -> f64 {
+        MaskedObjective::max_jitter(self)
+    }
+    fn as_whole_frame(&self) -> Option<&Objective> {
+        MaskedObjective::as_whole_frame(self)
+    }
+}
+
+impl FitObjective for SparseObjective {
+    fn closed_form_w(&self, theta: &[f64]) -> Result<Array1<f64>> {
+        SparseObjective::closed_form_w(self, theta)
+    }
+    fn set_w(&mut self, w: Array1<f64>) -> Result<()> {
+        SparseObjective::set_w(self, w);
+        Ok(())
+    }
+    fn evaluate(&self, theta: &[f64], grad: Option<&mut [f64]>) -> Result<f64> {
+        SparseObjective::evaluate(self, theta, grad)
+    }
+    fn max_jitter(&self) -> f64 {
+        SparseObjective::max_jitter(self)
+    }
+    fn as_whole_frame(&self) -> Option<&Objective> {
+        None
+    }
+}
+
 /// Everything the loop needs, prepared and checked from the data and the start.
 struct Prepared {
     objective: MaskedObjective,
@@ -67,6 +119,17 @@ struct Prepared {
     mean: Array1<f64>,
     y_observed: Array2<f64>,
     lambda: f64,
+}
+
+/// The checked start of a fit, before any objective is built.
+pub(crate) struct StartPoint {
+    pub(crate) latent: Array2<f64>,
+    pub(crate) mean: Array1<f64>,
+    pub(crate) y_observed: Array2<f64>,
+    pub(crate) y_centred: Array2<f64>,
+    pub(crate) hyper: Hyperparameters,
+    pub(crate) free_rows: Vec<usize>,
+    pub(crate) lambda: f64,
 }
 
 /// One inner run's outcome.
@@ -104,25 +167,65 @@ impl Gidrm {
         let clock = Instant::now();
         // Parameters from a builder are checked already; deserialised ones are not.
         self.check()?;
+        if let Approximation::Sparse { .. } = self.approximation {
+            return Err(Error::InvalidParameter {
+                name: "approximation",
+                value: format!("{:?}", self.approximation),
+                reason: "a GidrmModel is the dense model: fit a sparse choice with \
+                         Gidrm::fit_sparse",
+            });
+        }
         let mut p = self.prepare(data, start)?;
+        let (mut report, w) = self.run_schedule(&mut p.objective, &mut p.theta, stage, observer)?;
+        let (latent, hyper) = p.objective.unpack(&p.theta)?;
+        report.seconds = clock.elapsed().as_secs_f64();
+        // f is built on the completely observed frames; a partly observed frame enters
+        // the model through its fitted latent point.
+        let missing: Vec<bool> = data.incomplete();
+        GidrmModel::assemble(
+            super::model::Parts {
+                latent,
+                hyper,
+                w,
+                mean: p.mean,
+                y_observed: p.y_observed,
+                missing,
+                segment_starts: data.segment_starts().to_vec(),
+                lambda: p.lambda,
+                kappa: self.kappa,
+            },
+            Some(report),
+        )
+    }
+
+    /// The schedule on any objective: `outer` times { closed-form W; an inner run },
+    /// stopping early, then a last W update. Returns the report (but for its seconds)
+    /// and the final W; `theta` ends at the fitted parameters.
+    pub(crate) fn run_schedule<O: FitObjective>(
+        &self,
+        objective: &mut O,
+        theta: &mut Vec<f64>,
+        stage: Stage,
+        observer: &mut dyn Observer,
+    ) -> Result<(FitReport, Array1<f64>)> {
         let mut report = FitReport::default();
         let mut lbfgs = Lbfgs::new(
-            p.theta.len(),
+            theta.len(),
             LbfgsSettings { memory: self.lbfgs_memory, ..LbfgsSettings::default() },
         );
-        let mut grad = vec![0.0; p.theta.len()];
+        let mut grad = vec![0.0; theta.len()];
         let mut small_steps = 0;
         let mut previous = f64::INFINITY;
         let max = self.iterations.outer;
         for outer in 0..max {
-            let w = p.objective.closed_form_w(&p.theta).map_err(|e| at_outer(e, outer))?;
-            p.objective.set_w(w)?;
+            let w = objective.closed_form_w(theta).map_err(|e| at_outer(e, outer))?;
+            objective.set_w(w)?;
             if outer == 0 {
                 report.initial_objective =
-                    p.objective.evaluate(&p.theta, None).map_err(|e| at_outer(e, outer))?;
+                    objective.evaluate(theta, None).map_err(|e| at_outer(e, outer))?;
             }
             let inner = self
-                .inner_run(&p.objective, &mut p.theta, &mut grad, &mut lbfgs, &mut report)
+                .inner_run(&*objective, theta, &mut grad, &mut lbfgs, &mut report)
                 .map_err(|e| at_outer(e, outer))?;
             let value = inner.value;
             report.inner_iterations += inner.iterations;
@@ -148,33 +251,51 @@ impl Gidrm {
             }
             previous = value;
         }
-        let w = p.objective.closed_form_w(&p.theta)?;
-        p.objective.set_w(w.clone())?;
-        report.final_objective = p.objective.evaluate(&p.theta, None)?;
-        report.max_jitter = p.objective.max_jitter();
-        let (latent, hyper) = p.objective.unpack(&p.theta)?;
-        report.seconds = clock.elapsed().as_secs_f64();
-        // f is built on the completely observed frames; a partly observed frame enters
-        // the model through its fitted latent point.
-        let missing: Vec<bool> = data.incomplete();
-        GidrmModel::assemble(
-            super::model::Parts {
-                latent,
-                hyper,
-                w,
-                mean: p.mean,
-                y_observed: p.y_observed,
-                missing,
-                segment_starts: data.segment_starts().to_vec(),
-                lambda: p.lambda,
-                kappa: self.kappa,
-            },
-            Some(report),
-        )
+        let w = objective.closed_form_w(theta)?;
+        objective.set_w(w.clone())?;
+        report.final_objective = objective.evaluate(theta, None)?;
+        report.max_jitter = objective.max_jitter();
+        Ok((report, w))
     }
 
     /// Check the data and the start, and build the objective and the first parameters.
     fn prepare(&self, data: &TrainingSet, start: Start) -> Result<Prepared> {
+        let StartPoint { latent, mean, y_observed, y_centred, hyper, free_rows, lambda } =
+            self.start_point(data, start)?;
+        let q = self.latent_dim;
+        let (n, d) = data.y().dim();
+        let settings = ObjectiveSettings { lambda, kappa: self.kappa };
+        let objective = match data.entry_mask() {
+            Some(mask) => {
+                let all_centred = &data.y() - &mean;
+                let masked = MaskedData {
+                    latent_dim: q,
+                    segment_starts: data.segment_starts(),
+                    y: all_centred.view(),
+                    mask,
+                };
+                MaskedObjective::new(masked, settings, latent.clone(), free_rows, Array1::ones(d))?
+            }
+            None => {
+                let layout = Layout::new(n, q, data.missing(), data.segment_starts())?;
+                let objective = Objective::new(
+                    layout,
+                    settings,
+                    y_centred,
+                    latent.clone(),
+                    free_rows,
+                    Array1::ones(d),
+                )?;
+                MaskedObjective::from_objective(objective, d, self.kappa)
+            }
+        };
+        let theta = objective.pack(latent.view(), &hyper)?;
+        Ok(Prepared { objective, theta, mean, y_observed, lambda })
+    }
+
+    /// Check the data and the start: the latent start, the channel means, the observed
+    /// rows (raw and centred), the hyperparameters, the free rows and lambda.
+    pub(crate) fn start_point(&self, data: &TrainingSet, start: Start) -> Result<StartPoint> {
         let q = self.latent_dim;
         data.validate(q)?;
         let (n, d) = data.y().dim();
@@ -219,33 +340,7 @@ impl Gidrm {
         hyper.validate()?;
         let free_rows = self.free_rows(n)?;
         let lambda = self.dynamics_weight.value(d, q);
-        let settings = ObjectiveSettings { lambda, kappa: self.kappa };
-        let objective = match data.entry_mask() {
-            Some(mask) => {
-                let all_centred = &data.y() - &mean;
-                let masked = MaskedData {
-                    latent_dim: q,
-                    segment_starts: data.segment_starts(),
-                    y: all_centred.view(),
-                    mask,
-                };
-                MaskedObjective::new(masked, settings, latent.clone(), free_rows, Array1::ones(d))?
-            }
-            None => {
-                let layout = Layout::new(n, q, data.missing(), data.segment_starts())?;
-                let objective = Objective::new(
-                    layout,
-                    settings,
-                    y_centred,
-                    latent.clone(),
-                    free_rows,
-                    Array1::ones(d),
-                )?;
-                MaskedObjective::from_objective(objective, d, self.kappa)
-            }
-        };
-        let theta = objective.pack(latent.view(), &hyper)?;
-        Ok(Prepared { objective, theta, mean, y_observed, lambda })
+        Ok(StartPoint { latent, mean, y_observed, y_centred, hyper, free_rows, lambda })
     }
 
     /// The latent rows the optimiser moves, from the latent freedom.
@@ -267,9 +362,9 @@ impl Gidrm {
     }
 
     /// One inner run of the configured optimiser, updating `theta` in place.
-    fn inner_run(
+    fn inner_run<O: FitObjective>(
         &self,
-        objective: &MaskedObjective,
+        objective: &O,
         theta: &mut Vec<f64>,
         grad: &mut [f64],
         lbfgs: &mut Lbfgs,
@@ -287,8 +382,9 @@ impl Gidrm {
                 let objective = objective.as_whole_frame().ok_or(Error::InvalidParameter {
                     name: "optimizer",
                     value: "ArgminLbfgs".to_string(),
-                    reason: "the argmin optimiser takes whole-frame masks only; \
-                             use Optimizer::Lbfgs for partly observed frames",
+                    reason: "the argmin optimiser takes the dense objective of whole-frame \
+                             masks only; use Optimizer::Lbfgs for partly observed frames \
+                             and sparse fits",
                 })?;
                 let run = argmin_lbfgs(objective, theta.clone(), self.lbfgs_memory, inner)?;
                 *theta = run.theta;

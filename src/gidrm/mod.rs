@@ -9,6 +9,7 @@
 //! - [`fit`]: [`Gidrm::fit`], the original code's schedule: `outer` times { W in closed
 //!   form; `inner` L-BFGS steps on `[X, ln beta, ln alpha]` }.
 //! - [`model`]: [`GidrmModel`], the mapping f (mean and variance), the dynamics, rollouts.
+//! - [`sparse`]: [`Gidrm::fit_sparse`] and [`SparseGidrmModel`], the sparse choice.
 //! - [`search`]: the pose -> latent search ([`GidrmModel::latent_search`]).
 //!
 //! Missing frames: the observation term uses only the observed rows (the exact marginal
@@ -21,12 +22,16 @@ pub mod init;
 pub mod model;
 pub mod params;
 pub mod search;
+pub mod sparse;
 pub mod training;
 
 pub use fit::{FitReport, Start};
 pub use inducing::kmeans_inducing;
 pub use init::{interpolate_missing_latent, start_with_entry_mask, whitened_pca};
 pub use model::{GidrmModel, Prediction, MAX_ROLLOUT_ENTRIES};
-pub use params::{DynamicsWeight, Gidrm, GidrmBuilder, Iterations, LatentFreedom, Optimizer};
+pub use params::{
+    Approximation, DynamicsWeight, Gidrm, GidrmBuilder, Iterations, LatentFreedom, Optimizer,
+};
 pub use search::{LatentSearchCost, LATENT_SEARCH_PRIOR};
+pub use sparse::SparseGidrmModel;
 pub use training::TrainingSet;

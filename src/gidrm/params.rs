@@ -38,6 +38,24 @@ pub enum Optimizer {
     ArgminLbfgs,
 }
 
+/// Which objective a fit minimises: the exact GP marginals (dense, O(N^3)) or their
+/// variational DTC bound on M inducing points (sparse, O(N M^2 + N M D), for long takes;
+/// `docs/model.md` section 2.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Approximation {
+    /// The exact objective (the default, and the paper's).
+    #[default]
+    Dense,
+    /// The variational DTC bound for f and for the dynamics with `inducing` points, started
+    /// by k-means on the starting latent points and optimised with them
+    /// ([`Gidrm::fit_sparse`]). 1 <= inducing <= N.
+    Sparse {
+        /// Number of inducing points M.
+        inducing: usize,
+    },
+}
+
 /// Which latent points the optimiser may move.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -94,6 +112,8 @@ pub struct Gidrm {
     pub(crate) hyper: Hyperparameters,
     pub(crate) freedom: LatentFreedom,
     pub(crate) optimizer: Optimizer,
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub(crate) approximation: Approximation,
 }
 
 impl Default for Gidrm {
@@ -110,6 +130,7 @@ impl Default for Gidrm {
             hyper: Hyperparameters::default(),
             freedom: LatentFreedom::Free,
             optimizer: Optimizer::Lbfgs,
+            approximation: Approximation::Dense,
         }
     }
 }
@@ -167,6 +188,11 @@ impl GidrmBuilder {
         self.g.optimizer = o;
         self
     }
+    /// Dense or sparse objective (default [`Approximation::Dense`]).
+    pub fn approximation(mut self, a: Approximation) -> Self {
+        self.g.approximation = a;
+        self
+    }
     /// Check the parameters: q >= 1, lambda and kappa finite and positive, iterations
     /// at least 1 x 1, tolerance finite and >= 0, memory >= 1, hyperparameters finite and
     /// positive. Errors: [`Error::InvalidParameter`] naming the first bad value.
@@ -218,6 +244,13 @@ impl Gidrm {
                 reason: "must be at least 1",
             });
         }
+        if g.approximation == (Approximation::Sparse { inducing: 0 }) {
+            return Err(Error::InvalidParameter {
+                name: "approximation (Sparse { inducing })",
+                value: "0".into(),
+                reason: "a sparse fit needs at least 1 inducing point (and at most N)",
+            });
+        }
         g.hyper.validate()
     }
 
@@ -260,6 +293,10 @@ impl Gidrm {
     /// The inner minimiser.
     pub fn optimizer(&self) -> Optimizer {
         self.optimizer
+    }
+    /// Dense or sparse objective.
+    pub fn approximation(&self) -> Approximation {
+        self.approximation
     }
     /// These parameters with other (checked) iterations and latent freedom: one IDRPPO step.
     pub(crate) fn for_step(&self, iterations: Iterations, freedom: LatentFreedom) -> Gidrm {
