@@ -4,7 +4,12 @@
 //! (8 N M^2 + 6 N M D: the products K_mn K_nm, K_nm dF/dP of both terms and K_mn Y,
 //! Y E^T, K_nm E of f; the dynamics' N M q products are left out).
 //!
-//! `cargo run --release --example sparse_timing`
+//! Times are the fastest batch's wall time and the same batches' mean CPU time of this
+//! thread (from `/proc/thread-self/stat`), which a machine shared with other work
+//! inflates less. With `--fit N`, also a whole sparse fit (M = 100, 20 x 10 schedule)
+//! on N frames of the same motion.
+//!
+//! `cargo run --release --example sparse_timing [-- --fit 10000]`
 use std::time::Instant;
 
 use idrppo::gidrm::{kmeans_inducing, whitened_pca};
@@ -23,10 +28,16 @@ fn synthetic(n: usize, d: usize) -> Array2<f64> {
 }
 
 fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--fit") {
+        let n = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(10_000);
+        fit(n);
+        return;
+    }
     let (d, q) = (50, 3);
     println!(
-        "{:>6} {:>4} {:>12} {:>12} {:>9} {:>10}",
-        "N", "M", "obj+grad ms", "obj only ms", "GFLOP", "GFLOP/s"
+        "{:>6} {:>4} {:>12} {:>12} {:>12} {:>9} {:>10}",
+        "N", "M", "obj+grad ms", "CPU ms", "obj only ms", "GFLOP", "GFLOP/s (CPU)"
     );
     for n in [1000usize, 10_000] {
         let y = synthetic(n, d);
@@ -46,27 +57,29 @@ fn main() {
             .unwrap();
             let theta = obj.pack(x.view(), &Hyperparameters::default(), z.view()).unwrap();
             let mut grad = vec![0.0; theta.len()];
-            let with_grad = best_ms(|| {
+            let (with_grad, cpu) = best_ms(|| {
                 obj.evaluate(&theta, Some(&mut grad)).unwrap();
             });
-            let value_only = best_ms(|| {
+            let (value_only, _) = best_ms(|| {
                 obj.evaluate(&theta, None).unwrap();
             });
             let (nf, mf, df) = (n as f64, m as f64, d as f64);
             let gflop = (8.0 * nf * mf * mf + 6.0 * nf * mf * df) * 1e-9;
             println!(
-                "{n:>6} {m:>4} {with_grad:>12.2} {value_only:>12.2} {gflop:>9.3} {:>10.1}",
-                gflop / (with_grad * 1e-3)
+                "{n:>6} {m:>4} {with_grad:>12.2} {cpu:>12.2} {value_only:>12.2} {gflop:>9.3} {:>10.1}",
+                gflop / (cpu * 1e-3)
             );
         }
     }
 }
 
-/// Fastest of 7 batches of 5 calls after 2 warm-up calls, in ms per call.
-fn best_ms(mut f: impl FnMut()) -> f64 {
+/// Fastest of 7 batches of 5 calls after 2 warm-up calls (wall ms per call), and the
+/// mean CPU ms per call of this thread over the same batches.
+fn best_ms(mut f: impl FnMut()) -> (f64, f64) {
     f();
     f();
     let mut best = f64::INFINITY;
+    let cpu0 = thread_cpu_seconds();
     for _ in 0..7 {
         let s = Instant::now();
         for _ in 0..5 {
@@ -74,5 +87,42 @@ fn best_ms(mut f: impl FnMut()) -> f64 {
         }
         best = best.min(s.elapsed().as_secs_f64() * 1e3 / 5.0);
     }
-    best
+    (best, (thread_cpu_seconds() - cpu0) * 1e3 / 35.0)
+}
+
+/// User + system CPU seconds of this thread (clock ticks of 10 ms; NaN off Linux).
+fn thread_cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/thread-self/stat") else { return f64::NAN };
+    let after = stat.rsplit(')').next().unwrap_or("");
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// A whole sparse fit on `n` frames: M = 100, 20 x 10 iterations.
+fn fit(n: usize) {
+    use idrppo::gidrm::{Approximation, Gidrm, Start, TrainingSet};
+    let y = synthetic(n, 50);
+    let gidrm = Gidrm::builder()
+        .approximation(Approximation::Sparse { inducing: 100 })
+        .iterations(idrppo::Iterations::new(20, 10))
+        .build()
+        .unwrap();
+    let cpu0 = thread_cpu_seconds();
+    let model = gidrm
+        .fit_sparse(&TrainingSet::new(y.clone()), Start::default(), &mut idrppo::observer::Silent)
+        .unwrap();
+    let cpu = thread_cpu_seconds() - cpu0;
+    let r = model.report();
+    let pred = model.predict(model.latent()).unwrap();
+    let rms = ((&pred.mean - &y).mapv(|v| v * v).mean().unwrap()).sqrt();
+    println!(
+        "sparse fit N = {n}, M = 100, 20 x 10: {:.1} s wall, {cpu:.1} s CPU, {} evaluations \
+         ({:.1} ms CPU each), objective {:.1} -> {:.1}, reconstruction RMS {rms:.4}",
+        r.seconds,
+        r.evaluations,
+        cpu * 1e3 / r.evaluations.max(1) as f64,
+        r.initial_objective,
+        r.final_objective
+    );
 }

@@ -19,17 +19,20 @@ pub(crate) fn fill_cross_sq_dists(
     r2: &mut Array2<f64>,
     mut gram: Option<&mut Array2<f64>>,
 ) {
-    let z = z.as_standard_layout();
+    // One latent dimension at a time over a whole row of z's column: the inner loop runs
+    // over the m inducing points and vectorises.
+    let zt = z.t().as_standard_layout().into_owned();
+    r2.fill(0.0);
+    if let Some(g) = gram.as_deref_mut() {
+        g.fill(0.0);
+    }
     for (i, xi) in x.rows().into_iter().enumerate() {
-        for (j, zj) in z.rows().into_iter().enumerate() {
-            let (mut d2, mut dot) = (0.0, 0.0);
-            for (a, b) in xi.iter().zip(zj.iter()) {
-                d2 += (a - b) * (a - b);
-                dot += a * b;
-            }
-            r2[[i, j]] = d2;
-            if let Some(g) = gram.as_deref_mut() {
-                g[[i, j]] = dot;
+        let mut row = r2.row_mut(i);
+        let mut grow = gram.as_deref_mut().map(|g| g.row_mut(i));
+        for (xik, zk) in xi.iter().zip(zt.rows()) {
+            Zip::from(&mut row).and(&zk).for_each(|o, &zv| *o += (xik - zv) * (xik - zv));
+            if let Some(g) = grow.as_mut() {
+                Zip::from(g).and(&zk).for_each(|o, &zv| *o += xik * zv);
             }
         }
     }
