@@ -6,10 +6,10 @@
 //!
 //! Times are the fastest batch's wall time and the same batches' mean CPU time of this
 //! thread (from `/proc/thread-self/stat`), which a machine shared with other work
-//! inflates less. With `--fit N`, also a whole sparse fit (M = 100, 20 x 10 schedule)
-//! on N frames of the same motion.
+//! inflates less. With `--fit N [OUTER]`, a whole sparse fit instead (M = 100, OUTER x 10,
+//! default 20) on N frames of the same motion.
 //!
-//! `cargo run --release --example sparse_timing [-- --fit 10000]`
+//! `cargo run --release --example sparse_timing [-- --fit 10000 100]`
 use std::time::Instant;
 
 use idrppo::gidrm::{kmeans_inducing, whitened_pca};
@@ -31,7 +31,8 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     if let Some(i) = args.iter().position(|a| a == "--fit") {
         let n = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(10_000);
-        fit(n);
+        let outer = args.get(i + 2).and_then(|v| v.parse().ok()).unwrap_or(20);
+        fit(n, outer);
         return;
     }
     let (d, q) = (50, 3);
@@ -99,13 +100,13 @@ fn thread_cpu_seconds() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
-/// A whole sparse fit on `n` frames: M = 100, 20 x 10 iterations.
-fn fit(n: usize) {
+/// A whole sparse fit on `n` frames: M = 100, `outer` x 10 iterations.
+fn fit(n: usize, outer: usize) {
     use idrppo::gidrm::{Approximation, Gidrm, Start, TrainingSet};
     let y = synthetic(n, 50);
     let gidrm = Gidrm::builder()
         .approximation(Approximation::Sparse { inducing: 100 })
-        .iterations(idrppo::Iterations::new(20, 10))
+        .iterations(idrppo::Iterations::new(outer, 10))
         .build()
         .unwrap();
     let cpu0 = thread_cpu_seconds();
@@ -117,7 +118,7 @@ fn fit(n: usize) {
     let pred = model.predict(model.latent()).unwrap();
     let rms = ((&pred.mean - &y).mapv(|v| v * v).mean().unwrap()).sqrt();
     println!(
-        "sparse fit N = {n}, M = 100, 20 x 10: {:.1} s wall, {cpu:.1} s CPU, {} evaluations \
+        "sparse fit N = {n}, M = 100, {outer} x 10: {:.1} s wall, {cpu:.1} s CPU, {} evaluations \
          ({:.1} ms CPU each), objective {:.1} -> {:.1}, reconstruction RMS {rms:.4}",
         r.seconds,
         r.evaluations,

@@ -168,14 +168,6 @@ impl DtcBound {
         self.chol.solve_lower_in_place(&mut self.phi)
     }
 
-    /// `out = L^-T a L^-1` for a symmetric `a` held in `t_mm` (two triangular solves).
-    fn unwhiten_both_sides(&mut self, out_is_g_mm: bool) -> Result<()> {
-        self.chol.solve_upper_in_place(&mut self.t_mm)?;
-        let out = if out_is_g_mm { &mut self.g_mm } else { &mut self.phi };
-        out.assign(&self.t_mm.t());
-        self.chol.solve_upper_in_place(out)
-    }
-
     /// The adjoints, after the value's pass; returns dF/d ln beta. Overwrites `phi`
     /// with dF/dP (P = K_mn K_nm) once it is no longer needed.
     fn adjoints(
@@ -207,12 +199,12 @@ impl DtcBound {
             .and(&self.phi)
             .for_each(|t, &bi, &ph| *t = 0.5 * p * (bi + beta * ph));
         self.t_mm.diag_mut().mapv_inplace(|v| v - 0.5 * p);
-        self.unwhiten_both_sides(true)?;
+        unwhiten_both_sides(&self.chol, &mut self.t_mm, &mut self.g_mm)?;
         mat_mul(0.5 * beta * beta, self.e.view(), self.e.t(), 1.0, &mut self.g_mm)?;
         // dF/dP = L^-T [p beta/2 (B^-1 - I)] L^-1 + beta^3/2 E E^T, into `phi`.
         Zip::from(&mut self.t_mm).and(&self.b_inv).for_each(|t, &bi| *t = 0.5 * p * beta * bi);
         self.t_mm.diag_mut().mapv_inplace(|v| v - 0.5 * p * beta);
-        self.unwhiten_both_sides(false)?;
+        unwhiten_both_sides(&self.chol, &mut self.t_mm, &mut self.phi)?;
         mat_mul(0.5 * beta.powi(3), self.e.view(), self.e.t(), 1.0, &mut self.phi)?;
         // dF/dK_nm = 2 K_nm dF/dP - beta^2 Y E^T.
         mat_mul(2.0, self.knm.view(), self.phi.view(), 0.0, &mut self.g_nm)?;
@@ -228,4 +220,12 @@ impl DtcBound {
         let d2 = self.d.map(|v| v * v).sum_axis(Axis(0));
         Zip::from(&y2).and(&d2).map_collect(|&a, &b| beta * a - beta * beta * b)
     }
+}
+
+/// `out = L^-T a L^-1` for a symmetric `a` given in `t` (overwritten), L the factor
+/// `chol`: two triangular solves of m x m.
+fn unwhiten_both_sides(chol: &Cholesky, t: &mut Array2<f64>, out: &mut Array2<f64>) -> Result<()> {
+    chol.solve_upper_in_place(t)?;
+    out.assign(&t.t());
+    chol.solve_upper_in_place(out)
 }

@@ -244,7 +244,9 @@ impl SparseObjective {
         let Some(grad) = grad else { return Ok(value) };
         let q = self.layout.latent_dim;
         for (k, &r) in self.free_rows.iter().enumerate() {
-            grad[k * q..(k + 1) * q].copy_from_slice(&ws.gradx.row(r).to_vec());
+            for (g, v) in grad[k * q..(k + 1) * q].iter_mut().zip(ws.gradx.row(r)) {
+                *g = *v;
+            }
         }
         let off = self.free_rows.len() * q;
         grad[off..off + 2].copy_from_slice(&g_beta);
