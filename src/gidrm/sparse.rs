@@ -224,3 +224,61 @@ impl SparseGidrmModel {
         Ok(next)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gidrm::model::{GidrmModel, Parts};
+
+    /// With every latent point inducing (M = N, Z = X), the DTC predictions are the
+    /// dense model's up to the inducing jitter.
+    #[test]
+    fn predictions_with_every_point_inducing_match_the_dense_model() {
+        let n = 24;
+        let latent = Array2::from_shape_fn((n, 2), |(t, j)| {
+            let ph = t as f64 * 0.4 + j as f64;
+            (1.0 + 0.3 * j as f64) * ph.sin()
+        });
+        let y = Array2::from_shape_fn((n, 4), |(t, c)| (t as f64 * 0.3 + c as f64).cos() * 2.0);
+        let mean = y.mean_axis(Axis(0)).unwrap();
+        let yc = &y - &mean;
+        let hyper = Hyperparameters::default();
+        let w = Array1::ones(4);
+        let dense = GidrmModel::assemble(
+            Parts {
+                latent: latent.clone(),
+                hyper,
+                w: w.clone(),
+                mean: mean.clone(),
+                y_observed: y.clone(),
+                missing: vec![false; n],
+                segment_starts: vec![0],
+                lambda: 1.0,
+                kappa: 1e3,
+            },
+            None,
+        )
+        .unwrap();
+        let z = latent.clone();
+        let mut sparse =
+            SparseGidrmModel::assemble(latent.clone(), hyper, w, mean, z.clone(), &latent, &yc)
+                .unwrap();
+        let (xin, xout) =
+            (latent.slice(ndarray::s![..n - 1, ..]), latent.slice(ndarray::s![1.., ..]));
+        sparse.weights_x = dynamics_weights(&hyper, &z, &xin.to_owned(), &xout.to_owned()).unwrap();
+        let probe = Array2::from_shape_fn((5, 2), |(i, j)| 0.37 * i as f64 - 0.8 + 0.2 * j as f64);
+        let (d, s) = (dense.predict(probe.view()).unwrap(), sparse.predict(probe.view()).unwrap());
+        for (a, b) in d.mean.iter().zip(s.mean.iter()) {
+            assert!((a - b).abs() < 1e-4 * (1.0 + a.abs()), "mean {a} vs {b}");
+        }
+        for (a, b) in d.variance.iter().zip(s.variance.iter()) {
+            assert!((a - b).abs() < 1e-4, "variance {a} vs {b}");
+        }
+        for row in probe.rows() {
+            let (a, b) = (dense.dynamics_mean(row).unwrap(), sparse.dynamics_mean(row).unwrap());
+            for (u, v) in a.iter().zip(b.iter()) {
+                assert!((u - v).abs() < 1e-4 * (1.0 + u.abs()), "dynamics {u} vs {v}");
+            }
+        }
+    }
+}
