@@ -7,7 +7,9 @@
 //! Times are the fastest batch's wall time and the same batches' mean CPU time of this
 //! thread (from `/proc/thread-self/stat`), which a machine shared with other work
 //! inflates less. With `--fit N [OUTER]`, a whole sparse fit instead (M = 100, OUTER x 10,
-//! default 20) on N frames of the same motion.
+//! default 20) on N frames of the same motion. With `--compare N`, a dense and a sparse
+//! (M = 100) fit, 20 x 10 each, on N frames with frames N/2 .. N/2 + 30 missing: time and
+//! the RMS error of f's mean at the missing frames' fitted latent points.
 //!
 //! `cargo run --release --example sparse_timing [-- --fit 10000 100]`
 use std::time::Instant;
@@ -29,6 +31,11 @@ fn synthetic(n: usize, d: usize) -> Array2<f64> {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--compare") {
+        let n = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(1000);
+        compare(n);
+        return;
+    }
     if let Some(i) = args.iter().position(|a| a == "--fit") {
         let n = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(10_000);
         let outer = args.get(i + 2).and_then(|v| v.parse().ok()).unwrap_or(20);
@@ -125,5 +132,44 @@ fn fit(n: usize, outer: usize) {
         cpu * 1e3 / r.evaluations.max(1) as f64,
         r.initial_objective,
         r.final_objective
+    );
+}
+
+/// Dense against sparse (M = 100) on `n` frames with a 30-frame gap, 20 x 10 each.
+fn compare(n: usize) {
+    use idrppo::gidrm::{Approximation, Gidrm, Start, TrainingSet};
+    let y = synthetic(n, 50);
+    let gap: Vec<usize> = (n / 2..n / 2 + 30).collect();
+    let mut missing = vec![false; n];
+    gap.iter().for_each(|&t| missing[t] = true);
+    let data = TrainingSet::new(y.clone()).with_missing(missing);
+    let truth = y.select(Axis(0), &gap);
+    let rms = |mean: &Array2<f64>| (mean - &truth).mapv(|v| v * v).mean().unwrap().sqrt();
+    let schedule = idrppo::Iterations::new(20, 10);
+    let dense = Gidrm::builder().iterations(schedule).build().unwrap();
+    let cpu0 = thread_cpu_seconds();
+    let model = dense.fit(&data).unwrap();
+    let cpu = thread_cpu_seconds() - cpu0;
+    let pred = model.predict(model.latent().select(Axis(0), &gap).view()).unwrap();
+    println!(
+        "dense  N = {n}: {:.1} s wall, {cpu:.1} s CPU, {} evaluations, gap RMS {:.4}",
+        model.report().seconds,
+        model.report().evaluations,
+        rms(&pred.mean)
+    );
+    let sparse = Gidrm::builder()
+        .iterations(schedule)
+        .approximation(Approximation::Sparse { inducing: 100 })
+        .build()
+        .unwrap();
+    let cpu0 = thread_cpu_seconds();
+    let model = sparse.fit_sparse(&data, Start::default(), &mut idrppo::observer::Silent).unwrap();
+    let cpu = thread_cpu_seconds() - cpu0;
+    let pred = model.predict(model.latent().select(Axis(0), &gap).view()).unwrap();
+    println!(
+        "sparse N = {n}, M = 100: {:.1} s wall, {cpu:.1} s CPU, {} evaluations, gap RMS {:.4}",
+        model.report().seconds,
+        model.report().evaluations,
+        rms(&pred.mean)
     );
 }
