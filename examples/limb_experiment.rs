@@ -6,14 +6,18 @@
 //! ```text
 //! cargo run --release --example limb_experiment -- [--subjects 35,07,16]
 //!     [--lengths 15,30,60,120] [--gaps 20] [--seed 2021] [--pca-variance 0.99]
+//!     [--figure docs/figures/limb_band_35.svg]
 //! ```
-//! Prints one markdown table per subject.
+//! Prints one markdown table per subject; with `--figure`, also draws the left arm of
+//! the first take of the first subject hidden over frames 40..70 (the most moving
+//! channel of the shoulder and elbow, filled, with its 68 % and 95 % bands and the
+//! truth).
 
 use std::str::FromStr;
 use std::time::Instant;
 
 use idrppo::eval::pca_intercorrelation::PcaIntercorrelation;
-use idrppo::eval::protocol::{run_limb_occlusion, LimbOptions, Subject};
+use idrppo::eval::protocol::{limb_band_figure, run_limb_occlusion, Limb, LimbOptions, Subject};
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
@@ -42,6 +46,8 @@ fn main() -> Res<()> {
         },
         ..LimbOptions::default()
     };
+    let mut figure =
+        args.iter().position(|a| a == "--figure").and_then(|i| args.get(i + 1)).cloned();
     for n in list::<String>(&args, "--subjects", "35,07,16")? {
         let subject = Subject::from_number(&n).ok_or(format!("unknown subject {n}"))?;
         let takes =
@@ -54,6 +60,16 @@ fn main() -> Res<()> {
             clock.elapsed().as_secs_f64()
         );
         println!("{}", report.table()?);
+        if let (Some(path), Some(take)) = (figure.take(), takes.first()) {
+            let band = limb_band_figure(&path, take, Limb::LeftArm, 40..70, &options.model)?;
+            println!(
+                "Figure {path}: {} of {}, {:.0} % of the hidden values in the 68 % band, {:.0} % in the 95 % band\n",
+                band.channel,
+                take.name,
+                100.0 * band.inside[0],
+                100.0 * band.inside[1]
+            );
+        }
     }
     Ok(())
 }

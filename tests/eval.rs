@@ -911,6 +911,98 @@ mod plots {
         let empty: [(&str, Vec<f64>); 0] = [];
         assert!(error_curves(&p, &empty, "", "x", "y").is_err());
     }
+
+    /// A drawn polygon: fill colour, opacity, corners.
+    type Polygon = (String, f64, Vec<(f64, f64)>);
+
+    /// Every polygon of an SVG.
+    fn polygons(s: &str) -> Vec<Polygon> {
+        elements(s, "<polygon")
+            .into_iter()
+            .map(|t| {
+                let pts = attr(t, "points").unwrap();
+                let pts = pts
+                    .split_whitespace()
+                    .map(|xy| {
+                        let (x, y) = xy.split_once(',').unwrap();
+                        (x.parse().unwrap(), y.parse().unwrap())
+                    })
+                    .collect();
+                (attr(t, "fill").unwrap(), num(t, "opacity"), pts)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn band_plot_draws_the_bands_the_fill_and_the_truth_over_the_gap() {
+        let d = out_dir();
+        let n = 60;
+        let missing = mask_from(n, &[20..40]);
+        let truth: Vec<f64> = (0..n).map(|t| (t as f64 * 0.2).sin() * 30.0).collect();
+        let filled: Vec<f64> =
+            truth.iter().enumerate().map(|(t, v)| v + if missing[t] { 4.0 } else { 0.0 }).collect();
+        let sd: Vec<f64> =
+            (0..n).map(|t| if missing[t] { 1.0 + (t % 7) as f64 } else { 0.0 }).collect();
+        let channel = BandChannel {
+            first_frame: 100,
+            truth: &truth,
+            filled: &filled,
+            sd: &sd,
+            missing: &missing,
+        };
+        let p = d.join("band.svg");
+        fill_band(&p, channel, "lhumerus.rx", "degrees").unwrap();
+        let raw = std::fs::read_to_string(&p).unwrap();
+        let svg = read_svg(&p);
+        // the x axis counts from the first frame (100..159; the values stay within +-60)
+        let label = |t: &(f64, f64, String)| t.2.parse::<f64>().ok();
+        assert!(
+            svg.texts.iter().filter_map(label).any(|v| v >= 100.0),
+            "no x label from 100: {:?}",
+            svg.texts
+        );
+        // two bands over the one gap, the 95 % one lighter
+        let bands = polygons(&raw);
+        assert_eq!(bands.len(), 2, "{bands:?}");
+        assert!(bands[0].1 < bands[1].1, "the 95 % band is the lighter one");
+        // summed over the gap's frames, the 95 % band is 1.96 times as tall as the 68 %
+        // one (upper edge left to right, then the lower edge back)
+        let height = |b: &Polygon| {
+            let k = b.2.len();
+            (0..k / 2).map(|i| b.2[k - 1 - i].1 - b.2[i].1).sum::<f64>()
+        };
+        let ratio = height(&bands[0]) / height(&bands[1]);
+        assert!((1.85..2.07).contains(&ratio), "95 % / 68 % band height {ratio}");
+        let (x0, x1, y0, y1) = svg.plot_box();
+        for (_, _, pts) in &bands {
+            // the band spans exactly the gap's 20 frames: 2 x 20 corners
+            assert_eq!(pts.len(), 40);
+            assert!(pts.iter().all(|&(x, y)| x >= x0 && x <= x1 && y >= y0 && y <= y1));
+        }
+        // the truth and the filled line over the gap and one frame each side, a dot per
+        // observed frame and one in the legend
+        let lines = svg.series();
+        assert_eq!(lines.len(), 2);
+        assert!(lines.iter().all(|l| l.1.len() == 22));
+        assert_eq!(svg.circles.len(), 40 + 1);
+        for l in ["observed", "filled", "68 % band (1 sd)", "95 % band (1.96 sd)"] {
+            assert!(svg.text_x(l) > x1, "legend {l} beside the plot");
+        }
+        // bad input is a typed error, nothing drawn
+        let short = BandChannel { sd: &sd[..10], ..channel };
+        assert!(matches!(fill_band(&p, short, "", "deg"), Err(Error::Shape { .. })));
+        let none = vec![false; n];
+        let observed = BandChannel { missing: &none, ..channel };
+        assert!(matches!(fill_band(&p, observed, "", "deg"), Err(Error::InvalidParameter { .. })));
+        let mut bad = sd.clone();
+        bad[25] = -1.0;
+        let negative = BandChannel { sd: &bad, ..channel };
+        assert!(matches!(
+            fill_band(&p, negative, "", "deg"),
+            Err(Error::NonFinite { row: 25, .. })
+        ));
+        assert!(!p.exists());
+    }
 }
 
 // ---------------------------------------------------------------------------

@@ -109,6 +109,33 @@ fn the_sd_is_larger_in_the_middle_of_a_long_gap_than_at_its_ends() {
 }
 
 #[test]
+fn the_95_percent_band_holds_about_95_percent_of_the_hidden_values() {
+    let truth = generated_walk();
+    let n = truth.n_frames();
+    let (mut inside, mut inside_68, mut total) = (0usize, 0usize, 0usize);
+    for (k, start) in [30, 70, 110].into_iter().enumerate() {
+        let limb = [&LEFT_ARM[..], &["rfemur", "rtibia", "rfoot", "rtoes"][..]][k % 2];
+        let frames = start..start + 30;
+        let gaps = Gaps::new(n, &[]).unwrap().with_joints(frames.clone(), limb, &truth).unwrap();
+        let mask = gaps.entry_mask(truth.n_channels()).unwrap();
+        let filled = fill(model(), &corrupted(&truth, &mask), &gaps);
+        let sd = filled.sd.unwrap();
+        for ((t, c), &m) in mask.indexed_iter() {
+            if m && sd[[t, c]] > 0.0 {
+                let z = (filled.motion.data()[[t, c]] - truth.data()[[t, c]]).abs() / sd[[t, c]];
+                total += 1;
+                inside += usize::from(z <= 1.96);
+                inside_68 += usize::from(z <= 1.0);
+            }
+        }
+    }
+    let (share, share_68) = (inside as f64 / total as f64, inside_68 as f64 / total as f64);
+    assert!(total > 500, "{total} filled entries");
+    assert!((0.85..=0.995).contains(&share), "95 % band holds {share} of {total}");
+    assert!((0.5..=0.9).contains(&share_68), "68 % band holds {share_68} of {total}");
+}
+
+#[test]
 fn spline_fills_each_channel_over_its_own_frames_and_reads_no_gap_value() {
     let truth = generated_walk();
     let gaps = Gaps::new(truth.n_frames(), &[]).unwrap().with_channels(40..60, &[10, 11]).unwrap();

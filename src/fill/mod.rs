@@ -43,6 +43,7 @@ mod model;
 mod parallel;
 mod partial;
 pub(crate) mod root;
+mod uncertainty;
 mod window;
 
 pub(crate) use parallel::resolve_threads;
@@ -56,6 +57,7 @@ pub use auto::{AutoFill, AutoFillBuilder, AutoMetric, AutoReport, CandidateError
 pub use channels::ChannelSelection;
 pub use gaps::{ChannelGap, Gaps};
 pub use root::RootPath;
+pub use uncertainty::ChannelSd;
 pub use window::Window;
 
 use crate::eval::baselines::{GapFiller, LinearInterpolation, NaturalCubicSpline};
@@ -320,8 +322,9 @@ pub struct Filled {
     /// Per-gap report.
     pub report: FillReport,
     /// For channel gaps filled by a model: the predictive standard deviation of every
-    /// entry (frames x channels, in the channel's units), f's posterior at the frame's
-    /// latent point; 0 where the value is observed, held constant or filled without the
+    /// entry (frames x channels, in the channel's units): f's posterior at the frame's
+    /// latent point, its level checked on occlusions simulated in the window's complete
+    /// frames (`docs/model.md` 2.1; summarised per gap by [`Filled::sd_summary`]); 0 where the value is observed, held constant or filled without the
     /// model (the root path by spline). `None` for whole-frame gaps and for spline and
     /// linear fills.
     pub sd: Option<Array2<f64>>,

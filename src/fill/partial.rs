@@ -6,8 +6,9 @@
 //! point is fitted from its observed channels, a whole missing frame's is placed by the
 //! dynamics as usual, and every missing entry is f's mean at its frame's latent point,
 //! with its predictive standard deviation ([`Filled::sd`]): f's posterior variance at
-//! the latent point (scaled by f's leave-one-out calibration on the complete frames) plus, for a whole missing frame, the latent point's own spread
-//! mapped through f (linearised, see `latent_spread`). The root's horizontal
+//! the latent point, its level set by the error of the same prediction on occlusions
+//! simulated in the window's complete frames, plus, for a whole missing frame, the
+//! latent point's own spread mapped through f (see `uncertainty`). The root's horizontal
 //! translation, where missing, is filled by a natural cubic spline ([`RootPath::Interpolate`]) (the root-velocity
 //! channels of [`RootPath::ModelVelocity`] are a whole-frame device). Spline and linear
 //! fill each channel over its own missing frames. Observed entries come out
@@ -19,13 +20,13 @@ use ndarray::{Array2, Axis};
 
 use super::model::{check_budget, model_channels};
 use super::root::RootColumns;
+use super::uncertainty::{latent_spread, variance_scale};
 use super::window::{groups, working_step, Group};
 use super::{
     fill_columns, rewrap, ChannelSelection, FillMethod, FillReport, Filled, Filler, GapReport,
     Gaps, MethodUsed, RootPath,
 };
 use crate::eval::baselines::{GapFiller, NaturalCubicSpline};
-use crate::gidrm::GidrmModel;
 use crate::motion::prepare::unwrap_angles;
 use crate::motion::Motion;
 use crate::observer::{Observer, Progress, Stage};
@@ -193,13 +194,13 @@ fn fill_window(
     let f1 = model.f1();
     let pred = f1.predict(f1.latent())?;
     let spread = latent_spread(f1, &wmask)?;
-    let loo = loo_scale(f1)?;
+    let scale = variance_scale(f1, &wmask, &pred.variance)?;
     let w = f1.w();
     for (j, &t) in g.working.iter().enumerate() {
         for (k, &c) in cols.iter().enumerate() {
             if wmask[[j, k]] {
                 data[[t, c]] = pred.mean[[j, k]];
-                let var_f = loo[k] * pred.variance[j] / (w[k] * w[k]);
+                let var_f = scale[k] * pred.variance[j] / (w[k] * w[k]);
                 sd[[t, c]] = (var_f + spread[[j, k]]).sqrt();
             }
         }
@@ -207,81 +208,6 @@ fn fill_window(
     Ok(model.report().map_or((0, 0.0), |r| {
         (r.step1.fit.inner_iterations + r.step3.fit.inner_iterations, r.step3.fit.final_objective)
     }))
-}
-
-/// Per channel, the mean squared leave-one-out residual of f on its complete frames in
-/// units of its leave-one-out variance (Rasmussen & Williams 2006, 5.4.2): with
-/// `a = K^-1 y_d`, residual `a_i / [K^-1]_ii`, variance `1 / ([K^-1]_ii w_d^2)`. It
-/// scales f's variance so that it matches f's own errors on the frames it knows; at
-/// least 1 (it never narrows the band).
-fn loo_scale(f1: &GidrmModel) -> Result<ndarray::Array1<f64>> {
-    let kinv = f1.chol_y.inverse();
-    let w = f1.w();
-    let n = kinv.nrows().max(1) as f64;
-    Ok(ndarray::Array1::from_shape_fn(w.len(), |d| {
-        let z2: f64 = (0..kinv.nrows())
-            .map(|i| f1.weights_y[[i, d]].powi(2) * w[d] * w[d] / kinv[[i, i]])
-            .sum();
-        (z2 / n).max(1.0)
-    }))
-}
-
-/// The variance a whole missing frame's latent uncertainty adds to each channel, by
-/// linearisation: the frame k steps into a run of m - 1 whole missing frames is a
-/// random-walk bridge between the frames around the run, its latent variance
-/// `s2 k (m - k) / m` per dimension, mapped through f's Jacobian (central differences).
-/// `s2` is the mean squared step of the latent path between consecutive complete frames
-/// per dimension (the learned dynamics noise 1/alpha4 is far smaller: it measured
-/// overconfident). 0 for partly observed frames: their observed channels pin the point.
-fn latent_spread(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Array2<f64>> {
-    let (n, d) = wmask.dim();
-    let whole: Vec<bool> = wmask.rows().into_iter().map(|r| r.iter().all(|m| *m)).collect();
-    let x = f1.latent();
-    let q = x.ncols();
-    let complete: Vec<bool> = wmask.rows().into_iter().map(|r| !r.iter().any(|m| *m)).collect();
-    let steps: Vec<f64> = (1..n)
-        .filter(|&t| complete[t] && complete[t - 1])
-        .map(|t| (&x.row(t) - &x.row(t - 1)).mapv(|v| v * v).sum() / q as f64)
-        .collect();
-    let noise = if steps.is_empty() {
-        1.0 / f1.dynamics_kernel().precision
-    } else {
-        steps.iter().sum::<f64>() / steps.len() as f64
-    };
-    let mut out = Array2::zeros((n, d));
-    let mut t = 0;
-    while t < n {
-        if !whole[t] {
-            t += 1;
-            continue;
-        }
-        let start = t;
-        while t < n && whole[t] {
-            t += 1;
-        }
-        let m = (t - start + 1) as f64;
-        for j in start..t {
-            let k = (j - start + 1) as f64;
-            let var_x = noise * k * (m - k) / m;
-            let mut probes = Array2::zeros((2 * q, q));
-            for dim in 0..q {
-                let h = 1e-4 * (1.0 + x[[j, dim]].abs());
-                for (p, sign) in [(2 * dim, 1.0), (2 * dim + 1, -1.0)] {
-                    probes.row_mut(p).assign(&x.row(j));
-                    probes[[p, dim]] += sign * h;
-                }
-            }
-            let f = f1.predict_mean(probes.view())?;
-            for dim in 0..q {
-                let h = 1e-4 * (1.0 + x[[j, dim]].abs());
-                for c in 0..d {
-                    let slope = (f[[2 * dim, c]] - f[[2 * dim + 1, c]]) / (2.0 * h);
-                    out[[j, c]] += var_x * slope * slope;
-                }
-            }
-        }
-    }
-    Ok(out)
 }
 
 /// Missing entries between working frames (a decimated window) take the sd of the

@@ -332,3 +332,85 @@ impl LimbReport {
         Ok(t)
     }
 }
+
+/// What [`limb_band_figure`] drew.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimbBand {
+    /// The channel drawn (of the limb's top two joints, the channel that moves most on
+    /// the observed frames).
+    pub channel: String,
+    /// The frames drawn (the occlusion and up to 30 observed frames each side).
+    pub frames: Range<usize>,
+    /// Of the channel's hidden values, the share inside the 68 % and the 95 % band.
+    pub inside: [f64; 2],
+}
+
+/// Occlude `limb` of `take` over `frames` (as the protocol does), fill it with `model`
+/// and draw the channel of its top two joints (shoulder and elbow, hip and knee) that
+/// moves most on the observed frames: its filled
+/// values with their 68 % and 95 % bands, the hidden truth and the observed frames
+/// ([`crate::plot::fill_band`]), to `path` (SVG).
+///
+/// # Errors
+/// As [`run_limb_occlusion`] and the plot ([`Error::Plot`]); [`Error::NotAvailable`]
+/// when the fill carries no sd.
+#[cfg(feature = "plot")]
+pub fn limb_band_figure(
+    path: impl AsRef<std::path::Path>,
+    take: &Take,
+    limb: Limb,
+    frames: Range<usize>,
+    model: &Idrppo,
+) -> Result<LimbBand> {
+    let truth = &take.motion;
+    let names = limb.joints(truth)?;
+    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+    let gaps = Gaps::new(truth.n_frames(), &[])?.with_joints(frames.clone(), &refs, truth)?;
+    let mask = gaps.entry_mask(truth.n_channels())?;
+    let mut hidden = truth.data().to_owned();
+    hidden.zip_mut_with(&mask, |v, &m| {
+        if m {
+            *v = 1.0e3;
+        }
+    });
+    let filler = Filler::builder().method(FillMethod::Model(model.clone())).build()?;
+    let out = filler.fill(&truth.with_data(hidden)?, &gaps)?;
+    let sd = out.sd.ok_or(Error::NotAvailable("the limb fill carried no sd"))?;
+    let observed_range = |c: usize| {
+        let v: Vec<f64> = (0..truth.n_frames())
+            .filter(|&t| !mask[[t, c]])
+            .map(|t| truth.data()[[t, c]])
+            .collect();
+        v.iter().fold(f64::MIN, |m, x| m.max(*x)) - v.iter().fold(f64::MAX, |m, x| m.min(*x))
+    };
+    // the shoulder's or hip's channels and the elbow's or knee's: the limb's big motion
+    let big = |c: usize| {
+        names.iter().take(2).any(|j| truth.channel_names()[c].starts_with(&format!("{j}.")))
+    };
+    let c = (0..truth.n_channels())
+        .filter(|&c| big(c) && mask[[frames.start, c]] && sd[[frames.start, c]] > 0.0)
+        .max_by(|&a, &b| observed_range(a).total_cmp(&observed_range(b)))
+        .ok_or(Error::NotAvailable("the occluded limb has no filled channel"))?;
+    let shown = frames.start.saturating_sub(30)..(frames.end + 30).min(truth.n_frames());
+    let column = |m: &Motion| m.data().column(c).slice(s![shown.clone()]).to_vec();
+    let (truth_c, filled_c) = (column(truth), column(&out.motion));
+    let sd_c = sd.column(c).slice(s![shown.clone()]).to_vec();
+    let missing: Vec<bool> = shown.clone().map(|t| mask[[t, c]]).collect();
+    let name = truth.channel_names()[c].clone();
+    let channel = crate::plot::BandChannel {
+        first_frame: shown.start,
+        truth: &truth_c,
+        filled: &filled_c,
+        sd: &sd_c,
+        missing: &missing,
+    };
+    let title =
+        format!("{}: {name} hidden over frames {}..{}", take.name, frames.start, frames.end);
+    crate::plot::fill_band(path, channel, &title, "degrees")?;
+    let z: Vec<f64> = (0..missing.len())
+        .filter(|&i| missing[i])
+        .map(|i| (filled_c[i] - truth_c[i]).abs() / sd_c[i])
+        .collect();
+    let share = |k: f64| z.iter().filter(|&&v| v <= k).count() as f64 / z.len().max(1) as f64;
+    Ok(LimbBand { channel: name, frames: shown, inside: [share(1.0), share(1.96)] })
+}

@@ -30,7 +30,11 @@ pub use gapfill::{
     GapfillReport, LengthSummary, Series, Take,
 };
 pub use gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
-pub use limbs::{run_limb_occlusion, Limb, LimbOptions, LimbReport, LimbScore, LIMB_METHODS};
+#[cfg(feature = "plot")]
+pub use limbs::limb_band_figure;
+pub use limbs::{
+    run_limb_occlusion, Limb, LimbBand, LimbOptions, LimbReport, LimbScore, LIMB_METHODS,
+};
 pub use parallel::run_gapfill_threads;
 pub use subjects::Subject;
 pub use transfer::{

@@ -1,13 +1,18 @@
 //! SVG figures (feature `plot`, pure Rust through `plotters`): latent trajectories
 //! with the missing frames marked (the paper's Fig. 5), stick-figure strips of
 //! generated beside true frames (Figs. 3-4), per-frame error curves (Fig. 6) and
-//! error against gap length.
+//! error against gap length, and one filled channel with its uncertainty band
+//! ([`fill_band`]).
 //!
 //! Every function writes one SVG file and returns [`Error::Plot`] (with the path)
 //! when drawing or writing fails, [`Error::Shape`] / [`Error::InvalidParameter`] /
 //! [`Error::NonFinite`] for unusable input. Text is laid out with plotters' built-in
 //! size estimate (no font files are read); SVG viewers render it with their own
 //! sans-serif font.
+
+mod band;
+
+pub use band::{fill_band, BandChannel};
 
 use std::path::Path;
 

@@ -1,0 +1,251 @@
+//! The predictive standard deviation of a model-filled entry ([`super::Filled::sd`]):
+//! f's posterior variance at the frame's latent point, scaled so that its level matches
+//! the error the same prediction makes on occlusions simulated in the window's own
+//! complete frames (`variance_scale`), plus the spread a whole missing frame's latent
+//! uncertainty adds (`latent_spread`); and its per-gap summary ([`ChannelSd`]). See
+//! `docs/model.md` 2.1.
+
+use ndarray::{Array1, Array2, Axis};
+
+use crate::gidrm::{GidrmModel, LatentSearchCost};
+use crate::Result;
+
+/// Most simulated occlusions per window in [`held_out_error`].
+const HELD_OUT_BLOCKS: usize = 4;
+/// Fewest complete frames the held-out fit keeps besides a simulated occlusion.
+const HELD_OUT_MIN_TRAINING: usize = 10;
+/// Latent-search steps for a frame of a simulated occlusion.
+const HELD_OUT_SEARCH_STEPS: usize = 50;
+
+/// Per channel of the window model `f1`, the factor on f's variance (`variance`: f's
+/// variance at each working frame's latent point, before the channel scales): the
+/// held-out squared error ([`held_out_error`]) over the mean of `variance` on the
+/// partly observed frames, one factor for every channel, when the window has partly
+/// observed frames and enough complete ones; else f's leave-one-out calibration
+/// ([`loo_scale`]). The held-out error sets the level of the band, f's variance its
+/// shape (wider where the latent point is far from the complete frames).
+pub(super) fn variance_scale(
+    f1: &GidrmModel,
+    wmask: &Array2<bool>,
+    variance: &Array1<f64>,
+) -> Result<Array1<f64>> {
+    let partly: Vec<f64> = (0..wmask.nrows())
+        .filter(|&t| wmask.row(t).iter().any(|m| *m) && !wmask.row(t).iter().all(|m| *m))
+        .map(|t| variance[t])
+        .collect();
+    let mean_var = partly.iter().sum::<f64>() / partly.len().max(1) as f64;
+    match held_out_error(f1, wmask)? {
+        Some(e2) if mean_var > 0.0 => Ok(Array1::from_elem(f1.n_channels(), e2 / mean_var)),
+        _ => loo_scale(f1),
+    }
+}
+
+/// The window's own check of the fill's error on the channels its partly observed
+/// frames miss: blocks of complete frames (as long as the longest incomplete run, at
+/// most half the complete frames; [`HELD_OUT_BLOCKS`] of them spread evenly,
+/// overlapping when the complete frames are few) are taken out of f, each of their frames gets its
+/// latent point from its other channels alone (nearest remaining frame, then the
+/// weighted latent search), and the hidden channels are predicted there. Returns the
+/// mean squared residual in f's scaled units, `(y - mu)^2 w_d^2`, over those entries:
+/// the error of the very prediction the fill makes, latent-point error and f's misfit
+/// included. Nothing inside the gap is read (the blocks are complete frames). `None`
+/// when the window has no partly observed frame or too few complete frames.
+pub(super) fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Option<f64>> {
+    let (n, d) = wmask.dim();
+    let count = |t: usize| wmask.row(t).iter().filter(|m| **m).count();
+    let complete: Vec<usize> = (0..n).filter(|&t| count(t) == 0).collect();
+    let partly: Vec<usize> = (0..n).filter(|&t| (1..d).contains(&count(t))).collect();
+    let hidden: Vec<usize> = (0..d).filter(|&c| partly.iter().any(|&t| wmask[[t, c]])).collect();
+    let shown: Vec<usize> = (0..d).filter(|c| !hidden.contains(c)).collect();
+    let block = longest_incomplete_run(wmask).min(complete.len() / 2).max(1);
+    let blocks = HELD_OUT_BLOCKS.min(complete.len().saturating_sub(block) + 1);
+    if hidden.is_empty() || shown.is_empty() || complete.len() < block + HELD_OUT_MIN_TRAINING {
+        return Ok(None);
+    }
+    let (mut squared, mut entries) = (0.0, 0usize);
+    for b in 0..blocks {
+        let first = b * (complete.len() - block) / (blocks - 1).max(1);
+        let held = &complete[first..first + block];
+        let (full, shown_only, y_held) = without_frames(f1, held, &shown)?;
+        if y_held.nrows() != held.len() {
+            return Ok(None); // f1 does not count these frames as observed: no check
+        }
+        let y_shown = y_held.select(Axis(1), &shown);
+        let start =
+            shown_only.nearest_training_latent(y_shown.view(), LatentSearchCost::Weighted)?;
+        let x = shown_only.latent_search(
+            y_shown.view(),
+            start.view(),
+            HELD_OUT_SEARCH_STEPS,
+            LatentSearchCost::Weighted,
+        )?;
+        let pred = full.predict(x.view())?;
+        for i in 0..held.len() {
+            for &c in &hidden {
+                let e = y_held[[i, c]] - pred.mean[[i, c]];
+                squared += e * e * f1.w()[c].powi(2);
+                entries += 1;
+            }
+        }
+    }
+    Ok((entries > 0 && squared.is_finite()).then(|| squared / entries as f64))
+}
+
+/// `f1` refitted (same latent points, hyperparameters and W) without the complete
+/// frames `held`: over every channel, over the `shown` channels, and the held frames'
+/// data (caller units).
+fn without_frames(
+    f1: &GidrmModel,
+    held: &[usize],
+    shown: &[usize],
+) -> Result<(GidrmModel, GidrmModel, Array2<f64>)> {
+    let mut parts = f1.parts.clone();
+    let observed: Vec<usize> = (0..parts.missing.len()).filter(|&t| !parts.missing[t]).collect();
+    let (kept, taken): (Vec<usize>, Vec<usize>) =
+        (0..observed.len()).partition(|&k| !held.contains(&observed[k]));
+    let y_held = parts.y_observed.select(Axis(0), &taken);
+    parts.y_observed = parts.y_observed.select(Axis(0), &kept);
+    for &t in held {
+        parts.missing[t] = true;
+    }
+    let mut sub = parts.clone();
+    sub.w = sub.w.select(Axis(0), shown);
+    sub.mean = sub.mean.select(Axis(0), shown);
+    sub.y_observed = sub.y_observed.select(Axis(1), shown);
+    Ok((GidrmModel::assemble(parts, None)?, GidrmModel::assemble(sub, None)?, y_held))
+}
+
+/// The longest run of consecutive frames with a missing entry.
+fn longest_incomplete_run(wmask: &Array2<bool>) -> usize {
+    let (mut best, mut run) = (0, 0);
+    for row in wmask.rows() {
+        run = if row.iter().any(|m| *m) { run + 1 } else { 0 };
+        best = best.max(run);
+    }
+    best
+}
+
+/// Per channel, the mean squared leave-one-out residual of f on its complete frames in
+/// units of its leave-one-out variance (Rasmussen & Williams 2006, 5.4.2): with
+/// `a = K^-1 y_d`, residual `a_i / [K^-1]_ii`, variance `1 / ([K^-1]_ii w_d^2)`. It
+/// scales f's variance so that it matches f's own errors on the frames it knows; at
+/// least 1 (it never narrows the band).
+pub(super) fn loo_scale(f1: &GidrmModel) -> Result<Array1<f64>> {
+    let kinv = f1.chol_y.inverse();
+    let w = f1.w();
+    let n = kinv.nrows().max(1) as f64;
+    Ok(Array1::from_shape_fn(w.len(), |d| {
+        let z2: f64 = (0..kinv.nrows())
+            .map(|i| f1.weights_y[[i, d]].powi(2) * w[d] * w[d] / kinv[[i, i]])
+            .sum();
+        (z2 / n).max(1.0)
+    }))
+}
+
+/// The variance a whole missing frame's latent uncertainty adds to each channel, by
+/// linearisation: the frame k steps into a run of m - 1 whole missing frames is a
+/// random-walk bridge between the frames around the run, its latent variance
+/// `s2 k (m - k) / m` per dimension, mapped through f's Jacobian (central differences).
+/// `s2` is the mean squared step of the latent path between consecutive complete frames
+/// per dimension (the learned dynamics noise 1/alpha4 is far smaller: it measured
+/// overconfident). 0 for partly observed frames: their observed channels pin the point.
+pub(super) fn latent_spread(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Array2<f64>> {
+    let (n, d) = wmask.dim();
+    let whole: Vec<bool> = wmask.rows().into_iter().map(|r| r.iter().all(|m| *m)).collect();
+    let x = f1.latent();
+    let q = x.ncols();
+    let complete: Vec<bool> = wmask.rows().into_iter().map(|r| !r.iter().any(|m| *m)).collect();
+    let steps: Vec<f64> = (1..n)
+        .filter(|&t| complete[t] && complete[t - 1])
+        .map(|t| (&x.row(t) - &x.row(t - 1)).mapv(|v| v * v).sum() / q as f64)
+        .collect();
+    let noise = if steps.is_empty() {
+        1.0 / f1.dynamics_kernel().precision
+    } else {
+        steps.iter().sum::<f64>() / steps.len() as f64
+    };
+    let mut out = Array2::zeros((n, d));
+    let mut t = 0;
+    while t < n {
+        if !whole[t] {
+            t += 1;
+            continue;
+        }
+        let start = t;
+        while t < n && whole[t] {
+            t += 1;
+        }
+        let m = (t - start + 1) as f64;
+        for j in start..t {
+            let k = (j - start + 1) as f64;
+            let var_x = noise * k * (m - k) / m;
+            let mut probes = Array2::zeros((2 * q, q));
+            for dim in 0..q {
+                let h = 1e-4 * (1.0 + x[[j, dim]].abs());
+                for (p, sign) in [(2 * dim, 1.0), (2 * dim + 1, -1.0)] {
+                    probes.row_mut(p).assign(&x.row(j));
+                    probes[[p, dim]] += sign * h;
+                }
+            }
+            let f = f1.predict_mean(probes.view())?;
+            for dim in 0..q {
+                let h = 1e-4 * (1.0 + x[[j, dim]].abs());
+                for c in 0..d {
+                    let slope = (f[[2 * dim, c]] - f[[2 * dim + 1, c]]) / (2.0 * h);
+                    out[[j, c]] += var_x * slope * slope;
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The uncertainty of one channel over one gap of a fill: what someone cleaning
+/// capture reads to see which filled stretch deserves a look (in the channel's units:
+/// degrees for rotations, the file's length unit for translations).
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct ChannelSd {
+    /// The gap, as in [`super::GapReport::gap`] (input frames).
+    pub gap: std::ops::Range<usize>,
+    /// The channel's name.
+    pub channel: String,
+    /// Frames of the gap where this channel was filled with an sd.
+    pub frames: usize,
+    /// Mean sd over those frames.
+    pub mean: f64,
+    /// Largest sd, and the frame where it is.
+    pub max: f64,
+    /// The frame of the largest sd.
+    pub max_frame: usize,
+}
+
+impl super::Filled {
+    /// Per gap of the report and per channel with a positive sd there, the mean and the
+    /// largest sd ([`ChannelSd`]), gaps in order, channels in the motion's order; `None`
+    /// when the fill has no sd ([`super::Filled::sd`]).
+    pub fn sd_summary(&self) -> Option<Vec<ChannelSd>> {
+        let sd = self.sd.as_ref()?;
+        let names = self.motion.channel_names();
+        let mut out = Vec::new();
+        for g in &self.report.gaps {
+            for (c, name) in names.iter().enumerate() {
+                let col = sd.column(c);
+                let filled: Vec<usize> = g.gap.clone().filter(|&t| col[t] > 0.0).collect();
+                let Some(&max_frame) = filled.iter().max_by(|a, b| col[**a].total_cmp(&col[**b]))
+                else {
+                    continue;
+                };
+                out.push(ChannelSd {
+                    gap: g.gap.clone(),
+                    channel: name.to_string(),
+                    frames: filled.len(),
+                    mean: filled.iter().map(|&t| col[t]).sum::<f64>() / filled.len() as f64,
+                    max: col[max_frame],
+                    max_frame,
+                });
+            }
+        }
+        Some(out)
+    }
+}
