@@ -161,7 +161,9 @@ pub struct FillArgs {
     /// Windows fitted at once (0 = one per core); the result is the same for any number.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
-    /// Write a JSON report (per gap: method, window, iterations, objective, seconds).
+    /// Write a JSON report (per gap: method, window, iterations, objective, seconds; for
+    /// channel gaps filled by a model, `uncertainty`: per gap and channel the mean and
+    /// largest predictive sd and its frame).
     #[arg(long, value_name = "R.json")]
     pub report: Option<PathBuf>,
     /// Write the predictive standard deviation of every value as CSV (frames x

@@ -3,7 +3,7 @@
 use std::ops::Range;
 use std::path::Path;
 
-use idrppo::fill::{AutoFill, FillMethod, Filler, Gaps, Window};
+use idrppo::fill::{AutoFill, FillMethod, Filled, Filler, Gaps, Window};
 use idrppo::idrppo::GapPlacement;
 use idrppo::motion::Motion;
 use idrppo::observer::Progress;
@@ -60,8 +60,7 @@ pub fn run(a: FillArgs) -> Result<(), String> {
         write_sd(path, &motion, sd)?;
     }
     if let Some(path) = &a.report {
-        let json = serde_json::to_string_pretty(&filled.report).map_err(|e| e.to_string())?;
-        std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_report(path, &filled)?;
     }
     eprintln!(
         "filled {} whole frames in {} gaps and {} channel gaps of {} in {:.2} s; wrote {}",
@@ -96,6 +95,20 @@ fn gaps_of(a: &FillArgs, motion: &Motion, mut entries: Array2<bool>) -> Result<G
         return Err("nothing to fill: give the missing frames with --missing A..B (0-based, end exclusive) or A..B:JOINT,JOINT, or mark them as NaN".into());
     }
     Ok(gaps)
+}
+
+/// Write the JSON report: the library's [`FillReport`](idrppo::fill::FillReport) and,
+/// for a fill with an sd, `uncertainty`: per gap and per filled channel the mean and the
+/// largest sd and where it is ([`idrppo::fill::ChannelSd`]), the summary someone
+/// cleaning capture scans for the stretch to check first (every entry is in `--sd`).
+fn write_report(path: &Path, filled: &Filled) -> Result<(), String> {
+    let mut json = serde_json::to_value(&filled.report).map_err(|e| e.to_string())?;
+    if let (Some(summary), Some(object)) = (filled.sd_summary(), json.as_object_mut()) {
+        let value = serde_json::to_value(summary).map_err(|e| e.to_string())?;
+        object.insert("uncertainty".to_string(), value);
+    }
+    let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Write the standard deviations as CSV: a header of channel names, one row per frame.

@@ -274,6 +274,7 @@ fn fill_an_occluded_arm_writes_observed_values_unchanged_and_the_sd() {
     let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
     let out = dir.join("arm.bvh");
     let sd = dir.join("sd.csv");
+    let report = dir.join("report.json");
     let o = idrppo(&[
         "fill",
         truth.to_str().unwrap(),
@@ -285,6 +286,8 @@ fn fill_an_occluded_arm_writes_observed_values_unchanged_and_the_sd() {
         out.to_str().unwrap(),
         "--sd",
         sd.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let a = bvh::read_bvh(&truth).unwrap();
@@ -319,6 +322,27 @@ fn fill_an_occluded_arm_writes_observed_values_unchanged_and_the_sd() {
         .collect();
     assert!(!moving.is_empty());
     assert!(moving.iter().all(|&c| row[c] > 0.0), "sd of the filled arm at frame 70: {row:?}");
+    // the report's summary per gap and channel agrees with the CSV
+    let sds: Vec<Vec<f64>> =
+        text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let summary = json["uncertainty"].as_array().expect("an uncertainty summary");
+    let names = a.channel_names();
+    for &c in &moving {
+        let entry = summary
+            .iter()
+            .find(|e| e["channel"] == names[c].as_str() && e["gap"]["start"] == 40)
+            .unwrap_or_else(|| panic!("no summary of {}: {summary:?}", names[c]));
+        let col: Vec<f64> = (40..80).map(|t| sds[t][c]).collect();
+        let max = col.iter().fold(0.0_f64, |m, v| m.max(*v));
+        let mean = col.iter().sum::<f64>() / col.len() as f64;
+        assert_eq!(entry["frames"], 40);
+        assert!((entry["max"].as_f64().unwrap() - max).abs() < 1e-5, "{entry}");
+        assert!((entry["mean"].as_f64().unwrap() - mean).abs() < 1e-5, "{entry}");
+        let at = entry["max_frame"].as_u64().unwrap() as usize;
+        assert!((sds[at][c] - max).abs() < 1e-5, "{entry}");
+    }
     let r = idrppo(&[
         "fill",
         truth.to_str().unwrap(),
