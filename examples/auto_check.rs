@@ -98,7 +98,7 @@ fn main() -> Res<()> {
                                 MethodUsed::Spline => 1,
                                 MethodUsed::Blend => 2,
                                 MethodUsed::Model => 3,
-                                MethodUsed::ModelMatchedEnds => 4,
+                                MethodUsed::ModelMatchedEnds | MethodUsed::ModelLinearMean => 4,
                             }] += 1;
                             chose[5] += usize::from(r.auto.as_ref().is_some_and(|a| a.fallback));
                         }

@@ -104,6 +104,10 @@ pub enum MethodUsed {
     /// The model with a correction that joins it to the observed frames with their
     /// position and velocity ([`AutoFill`]).
     ModelMatchedEnds,
+    /// The mean of the model's fill and linear interpolation: [`AutoFill`]'s hedge for a
+    /// long gap no simulated gap could validate (never worse than the worse of the two,
+    /// better than both when they err apart).
+    ModelLinearMean,
 }
 
 /// Builder of [`Filler`]; [`FillerBuilder::build`] checks every value.

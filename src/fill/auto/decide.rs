@@ -16,9 +16,11 @@ pub(super) enum Candidate {
     Blend,
     Model,
     ModelEnds,
+    /// Not validated: the fallback's hedge of a long gap ([`MethodUsed::ModelLinearMean`]).
+    Hedge,
 }
 
-/// Number of candidates.
+/// Number of validated candidates.
 pub(super) const N: usize = 5;
 
 impl Candidate {
@@ -36,11 +38,23 @@ impl Candidate {
             Candidate::Blend => MethodUsed::Blend,
             Candidate::Model => MethodUsed::Model,
             Candidate::ModelEnds => MethodUsed::ModelMatchedEnds,
+            Candidate::Hedge => MethodUsed::ModelLinearMean,
+        }
+    }
+    /// The candidate that fills as `method` does.
+    pub(super) fn of(method: MethodUsed) -> Candidate {
+        match method {
+            MethodUsed::Linear => Candidate::Linear,
+            MethodUsed::Spline => Candidate::Spline,
+            MethodUsed::Blend => Candidate::Blend,
+            MethodUsed::Model => Candidate::Model,
+            MethodUsed::ModelMatchedEnds => Candidate::ModelEnds,
+            MethodUsed::ModelLinearMean => Candidate::Hedge,
         }
     }
     /// True when the candidate needs the window's model fit.
     pub(super) fn needs_model(self) -> bool {
-        matches!(self, Candidate::Blend | Candidate::Model | Candidate::ModelEnds)
+        !matches!(self, Candidate::Linear | Candidate::Spline)
     }
 }
 
@@ -100,6 +114,7 @@ pub(super) fn write_from(
                 Candidate::Spline => src.spline[[t, c]],
                 Candidate::Model => src.model[[t, c]],
                 Candidate::ModelEnds => src.ends[[t, c]],
+                Candidate::Hedge => 0.5 * (src.model[[t, c]] + src.linear[[t, c]]),
                 Candidate::Blend => {
                     let (s, m) = (src.spline[[t, c]], src.model[[t, c]]);
                     s + blend_weight(gap, t, ramp) * (m - s)
