@@ -62,6 +62,12 @@ fn check_simulated(out: &Filled, gap: &Range<usize>, expected: usize) {
     let all = [e.linear, e.spline, e.model, e.model_ends, e.blend];
     assert!(all.iter().all(|v| v.is_finite() && *v >= 0.0), "{e:?}");
     assert!(!a.fallback);
+    // The means are the means of the per-simulation errors that the report keeps.
+    assert_eq!(a.per_simulation.len(), a.simulated.len());
+    let n = a.per_simulation.len() as f64;
+    let spline: f64 = a.per_simulation.iter().map(|p| p.spline).sum::<f64>() / n;
+    let model: f64 = a.per_simulation.iter().map(|p| p.model).sum::<f64>() / n;
+    assert!((spline - e.spline).abs() < 1e-9 && (model - e.model).abs() < 1e-9, "{a:?}");
 }
 
 /// The candidates simplest first (the tie rule's order) with their measured errors.
@@ -107,9 +113,10 @@ fn a_short_gap_goes_to_the_spline_or_the_blend() {
     let r = &out.report.gaps[0];
     let e = r.auto.as_ref().unwrap().errors.unwrap();
     check_choice(r.method, &e);
-    // Without a tolerance the lowest measured error wins unless the simulations
-    // disagree; with a huge one the simplest candidate (linear) always does.
-    let lax = AutoFill::builder().model(quick()).seed(1).tie_tolerance(1e9).build().unwrap();
+    // With a huge tolerance the simplest candidate (linear) always wins; a four-frame gap
+    // is short, so its tolerance is the short-gap one.
+    let lax = AutoFill::builder().model(quick()).seed(1).short_gap_tie_tolerance(1e9);
+    let lax = lax.build().unwrap();
     let out = fill(&noisy_walk(6, 0.5), FillMethod::Auto(lax), 100..104);
     assert_eq!(out.report.gaps[0].method, MethodUsed::Linear);
 }
@@ -205,17 +212,45 @@ fn auto_is_near_the_better_candidate_keeps_observed_frames_and_is_seeded() {
 }
 
 #[test]
-fn with_no_room_to_simulate_long_gaps_go_to_the_model_and_short_ones_to_the_spline() {
+fn with_no_room_to_simulate_long_gaps_go_to_the_fallback_and_short_ones_to_the_spline() {
     let m = noisy_walk(3, 0.5);
     let gaps = Gaps::new(m.n_frames(), &[20..25, 60..80]).unwrap();
-    let f = Filler::builder().method(auto(1)).window(Window::Frames(10)).build().unwrap();
-    let out = f.fill(&m, &gaps).unwrap();
+    let with = |fallback: Option<MethodUsed>| {
+        let mut b = AutoFill::builder().model(quick()).seed(1);
+        if let Some(f) = fallback {
+            b = b.long_gap_fallback(f);
+        }
+        let method = FillMethod::Auto(b.build().unwrap());
+        let f = Filler::builder().method(method).window(Window::Frames(10)).build().unwrap();
+        f.fill(&m, &gaps).unwrap()
+    };
+    let out = with(None);
     let r = &out.report.gaps;
-    assert_eq!((r[0].method, r[1].method), (MethodUsed::Spline, MethodUsed::Model), "{r:?}");
+    assert_eq!((r[0].method, r[1].method), (MethodUsed::Spline, MethodUsed::Blend), "{r:?}");
     for g in r {
         let a = g.auto.as_ref().unwrap();
         assert!(a.fallback && a.errors.is_none() && a.simulated.is_empty(), "{a:?}");
+        assert!(a.per_simulation.is_empty());
     }
+    // The other fallbacks are what they say: the model alone, and the mean of the model
+    // and linear interpolation (halfway between the two fills at every entry of the pose;
+    // the root's path is the filler's own).
+    let model = with(Some(MethodUsed::Model));
+    assert_eq!(model.report.gaps[1].method, MethodUsed::Model);
+    let mean = with(Some(MethodUsed::ModelLinearMean));
+    assert_eq!(mean.report.gaps[1].method, MethodUsed::ModelLinearMean);
+    let linear = Filler::builder().method(FillMethod::Linear).build().unwrap();
+    let linear = linear.fill(&m, &gaps).unwrap();
+    let (dm, dl, dh) = (model.motion.data(), linear.motion.data(), mean.motion.data());
+    let pose: Vec<usize> = (0..dh.ncols())
+        .filter(|&c| !m.channel_names()[c].to_ascii_lowercase().starts_with("root"))
+        .collect();
+    let off = (60..80)
+        .flat_map(|t| pose.iter().map(move |&c| (t, c)))
+        .map(|(t, c)| (dh[[t, c]] - 0.5 * (dm[[t, c]] + dl[[t, c]])).abs())
+        .fold(0.0, f64::max);
+    assert!(off < 1e-9, "the mean is off by {off}");
+    assert!((&model.motion.data() - &out.motion.data()).iter().any(|v| v.abs() > 1e-6));
     let spline = Filler::builder().method(FillMethod::Spline).build().unwrap().fill(&m, &gaps);
     let spline = spline.unwrap();
     assert!(
@@ -235,6 +270,12 @@ fn auto_settings_are_checked() {
     assert!(AutoFill::builder().tie_tolerance(-0.1).build().is_err());
     assert!(AutoFill::builder().short_gap_seconds(f64::INFINITY).build().is_err());
     assert!(AutoFill::builder().short_gap_simulations(0).build().is_err());
+    assert!(matches!(
+        AutoFill::builder().short_gap_tie_tolerance(f64::NAN).build(),
+        Err(Error::InvalidParameter { name: "short_gap_tie_tolerance", .. })
+    ));
+    let d = AutoFill::default();
+    assert_eq!((d.long_gap_fallback(), d.short_gap_tie_tolerance()), (MethodUsed::Blend, 0.1));
     let a = AutoFill::builder().simulations(5).seed(9).tie_tolerance(0.1).build().unwrap();
     assert_eq!((a.simulations(), a.seed(), a.tie_tolerance()), (5, 9, 0.1));
     assert_eq!(AutoFill::default().short_gap_simulations(), 6);
@@ -267,4 +308,25 @@ fn without_a_skeleton_channels_are_scored_and_the_report_round_trips() {
         let back: idrppo::fill::FillReport = serde_json::from_str(&old).unwrap();
         assert_eq!(back, spline);
     }
+}
+
+#[test]
+fn the_short_gap_tolerance_applies_to_short_gaps_only() {
+    // One fit, two gaps: four frames (short) and forty (long) in a periodic walk. A huge
+    // tolerance for short gaps sends the short one to the simplest candidate (linear)
+    // and leaves the long one to the default rule, which takes a model candidate there.
+    let m = noisy_walk(8, 0.5);
+    let gaps = Gaps::new(m.n_frames(), &[40..44, 150..190]).unwrap();
+    let a = AutoFill::builder().model(quick()).seed(1).short_gap_tie_tolerance(1e9);
+    let f = Filler::builder().method(FillMethod::Auto(a.build().unwrap())).build().unwrap();
+    let out = f.fill(&m, &gaps).unwrap();
+    let r = &out.report.gaps;
+    assert_eq!(r[0].method, MethodUsed::Linear, "{:?}", r[0]);
+    let e = r[1].auto.as_ref().unwrap().errors.expect("the long gap is validated");
+    assert!(
+        matches!(r[1].method, MethodUsed::Model | MethodUsed::Blend | MethodUsed::ModelMatchedEnds),
+        "{:?}",
+        r[1]
+    );
+    check_choice(r[1].method, &e);
 }
