@@ -67,9 +67,10 @@ impl AutoFillBuilder {
         self
     }
     /// A simpler candidate (linear, spline, blend, model, matched model, in that order)
-    /// whose measured error is above the best by at most this share of it (or by at
-    /// most the standard error of the paired differences) is taken instead: within the
-    /// noise of a few simulated gaps the simpler method is the safer bet (default 0.03).
+    /// whose measured error is above the best by at most this share of it is taken
+    /// instead: within the noise of a few simulated gaps the simpler method is the safer
+    /// bet (default 0.03; gaps of at most [`AutoFillBuilder::short_gap_seconds`] use
+    /// [`AutoFillBuilder::short_gap_tie_tolerance`]).
     pub fn tie_tolerance(mut self, share: f64) -> Self {
         self.tie_tolerance = share;
         self
