@@ -11,6 +11,11 @@
 //! ```
 //! Writes `gapfill_SUBJECT.md`, `.tsv` (every score) and `gapfill_SUBJECT_*.svg` under DIR
 //! (default `out/gapfill`).
+//!
+//! `--lengths` places its own gaps: `--lengths 30` draws other 30-frame gaps than the
+//! default list's (the draws follow the list, `place_gaps`), so its numbers compare with
+//! a run of the same `--lengths` only. A prefix of the default list (`5,10,15,30`) keeps
+//! the default plan's gaps; `auto_decisions` always uses the default plan.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;

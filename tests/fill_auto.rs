@@ -330,3 +330,29 @@ fn the_short_gap_tolerance_applies_to_short_gaps_only() {
     );
     check_choice(r[1].method, &e);
 }
+
+/// Auto's model candidate is the plain model fill of the same gap: with no room to
+/// simulate and the model as the long-gap fallback, auto's output equals
+/// `FillMethod::Model` of the same config bit for bit, at the input rate and decimated
+/// to the working rate, the root's path included.
+#[test]
+fn the_model_candidate_is_the_plain_model_fill_bit_for_bit() {
+    let mut p = GaitParams::walk();
+    p.n_cycles = 2;
+    p.noise_deg = 0.5;
+    p.seed = 11;
+    let at30 = walk(&p).unwrap();
+    p.fps = 120.0;
+    p.cycle_frames = 132;
+    let at120 = walk(&p).unwrap();
+    for (m, gap) in [(&at30, 18..48), (&at120, 72..192)] {
+        let a = AutoFill::builder().model(quick()).long_gap_fallback(MethodUsed::Model);
+        let auto = fill(m, FillMethod::Auto(a.build().unwrap()), gap.clone());
+        let r = &auto.report.gaps[0];
+        assert_eq!(r.method, MethodUsed::Model, "{r:?}");
+        assert!(r.auto.as_ref().is_some_and(|a| a.fallback), "{r:?}");
+        let plain = fill(m, FillMethod::Model(quick()), gap.clone());
+        assert_eq!(plain.report.gaps[0].working_fps, r.working_fps);
+        assert_eq!(auto.motion.data(), plain.motion.data(), "{} fps, gap {gap:?}", m.fps());
+    }
+}

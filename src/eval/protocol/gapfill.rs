@@ -33,7 +33,9 @@ pub struct Take {
 /// Options of the gap-filling protocol.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GapfillOptions {
-    /// Gap lengths in frames.
+    /// Gap lengths in frames. The gaps of a length depend on its position in this list
+    /// ([`place_gaps`]): a subset of the default lengths draws other gaps than the
+    /// default plan's.
     pub lengths: Vec<usize>,
     /// Gaps per length.
     pub gaps_per_length: usize,

@@ -54,6 +54,11 @@ pub struct GapPlan {
 /// `margin` observed frames remain on each side. A gap whose length does not fit its
 /// take (`frames < length + 2 margin`) is skipped and listed in [`GapPlan::skipped`].
 ///
+/// The draws run through `lengths` in order, so the gaps of a length depend on its
+/// position in the list: `[30]` gets the draws `[5, 10, 15, 30, 45, 60]` gives its
+/// 5-frame gaps, not that plan's 30-frame gaps. Compare methods on one plan (one run,
+/// or the same `lengths`), never a subset's numbers with the full plan's.
+///
 /// # Errors
 /// [`Error::InvalidParameter`] for no take, no length, a zero length or a zero margin
 /// (a gap needs an observed frame on each side).
