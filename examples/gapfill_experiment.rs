@@ -66,6 +66,14 @@ fn main() -> Res<()> {
         },
         threads: list(&args, "--threads", "1")?[0],
     };
+    let default_lengths = GapfillOptions::default().lengths;
+    let lengths = &experiment.options.lengths;
+    if !default_lengths.starts_with(lengths) {
+        eprintln!(
+            "note: --lengths {lengths:?} is not a prefix of {default_lengths:?}: its gaps are \
+             not the default plan's (compare with a run of the same --lengths only)"
+        );
+    }
     let clock = Instant::now();
     let data = value(&args, "--data").map(Path::new);
     let written = gapfill_experiment(data, &out, &experiment, &mut |subject, s| {
