@@ -11,6 +11,11 @@
 //! ```
 //! Writes `gapfill_SUBJECT.md`, `.tsv` (every score) and `gapfill_SUBJECT_*.svg` under DIR
 //! (default `out/gapfill`).
+//!
+//! `--lengths` places its own gaps: `--lengths 30` draws other 30-frame gaps than the
+//! default list's (the draws follow the list, `place_gaps`), so its numbers compare with
+//! a run of the same `--lengths` only. A prefix of the default list (`5,10,15,30`) keeps
+//! the default plan's gaps; `auto_decisions` always uses the default plan.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -61,6 +66,14 @@ fn main() -> Res<()> {
         },
         threads: list(&args, "--threads", "1")?[0],
     };
+    let default_lengths = GapfillOptions::default().lengths;
+    let lengths = &experiment.options.lengths;
+    if !default_lengths.starts_with(lengths) {
+        eprintln!(
+            "note: --lengths {lengths:?} is not a prefix of {default_lengths:?}: its gaps are \
+             not the default plan's (compare with a run of the same --lengths only)"
+        );
+    }
     let clock = Instant::now();
     let data = value(&args, "--data").map(Path::new);
     let written = gapfill_experiment(data, &out, &experiment, &mut |subject, s| {
