@@ -251,3 +251,85 @@ fn sparse_choice_is_checked_and_the_default_stays_dense() {
     let err = Gidrm::default().fit_sparse(&data, Start::default(), silent).unwrap_err();
     assert!(err.to_string().contains("Approximation::Sparse"), "{err}");
 }
+
+/// A deterministic case with noise precisions beta2 = alpha4 = `precision` and M = 12
+/// inducing points in four tight clusters of three (0.02 apart), as k-means gives on a
+/// slow take: K_mm is then as ill-conditioned as its jitter allows.
+fn stiff_case(seed: u64, precision: f64) -> (Case, Array2<f64>) {
+    let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut uniform = move || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (n, d, q, m) = (24, 4, 2, 12);
+    let x: Vec<f64> = (0..n * q).map(|_| 3.0 * uniform() - 1.5).collect();
+    let y: Vec<f64> = (0..n * d).map(|_| 4.0 * uniform() - 2.0).collect();
+    let z = Array2::from_shape_fn((m, q), |(j, k)| {
+        let centre = -1.2 + 0.8 * (j / 3) as f64 + 0.3 * k as f64;
+        centre + 0.02 * (j % 3) as f64
+    });
+    let ln_p = precision.ln();
+    let c = Case {
+        n,
+        d,
+        q,
+        m,
+        y,
+        x,
+        z: z.iter().copied().collect(),
+        log_hyper: [0.0, ln_p, 0.0, 0.0, -1.0, ln_p],
+        w: vec![1.0; d],
+        missing: vec![false; n],
+        segments: vec![0],
+        free: true,
+        lambda: 1.0,
+    };
+    (c, z)
+}
+
+#[test]
+fn stiff_bound_stays_above_dense_without_extra_jitter() {
+    for (seed, precision) in [(1, 1e3), (2, 1e4), (3, 1e5)] {
+        let (c, z) = stiff_case(seed, precision);
+        let b = build(&c, &z);
+        let dense = b.dense.evaluate(&b.dense_theta, None).unwrap();
+        let sparse = b.sparse.evaluate(&b.sparse_theta, None).unwrap();
+        assert!(
+            sparse >= dense - 1e-9 * (1.0 + dense.abs()),
+            "precision {precision}: sparse {sparse} below dense {dense}"
+        );
+        assert_eq!(b.sparse.max_jitter(), 0.0, "precision {precision}");
+    }
+}
+
+#[test]
+fn stiff_gradient_matches_central_differences() {
+    for (seed, precision) in [(4, 1e3), (5, 1e4), (6, 1e5)] {
+        let (c, z) = stiff_case(seed, precision);
+        let b = build(&c, &z);
+        let (obj, theta) = (&b.sparse, &b.sparse_theta);
+        let mut grad = vec![0.0; theta.len()];
+        obj.evaluate(theta, Some(&mut grad)).unwrap();
+        let scale = grad.iter().fold(1.0f64, |m, g| m.max(g.abs()));
+        for i in 0..theta.len() {
+            // Clustered inducing points and a high precision make the objective stiff in
+            // Z (its gradient reaches 1e7): a step small enough for the central
+            // difference's truncation error, which rounding does not yet swamp.
+            let h = 3e-6 / precision.sqrt() * (1.0 + theta[i].abs());
+            let mut tp = theta.clone();
+            tp[i] += h;
+            let mut tm = theta.clone();
+            tm[i] -= h;
+            let fd =
+                (obj.evaluate(&tp, None).unwrap() - obj.evaluate(&tm, None).unwrap()) / (2.0 * h);
+            assert!(
+                (fd - grad[i]).abs() <= 1e-5 * scale + 1e-4 * grad[i].abs(),
+                "precision {precision}, entry {i} of {}: analytic {} vs central difference {fd} \
+                 (scale {scale})",
+                theta.len(),
+                grad[i]
+            );
+        }
+        assert_eq!(obj.max_jitter(), 0.0, "precision {precision}");
+    }
+}

@@ -9,16 +9,19 @@
 //!   + p/(2 sigma^2) (tr K_nn - tr Q)
 //! ```
 //!
-//! It is computed in the whitened basis of `K_mm = L L^T`: with `P = K_mn K_nm`,
-//! `Phi = L^-1 P L^-T`, `B = I + beta Phi = L_B L_B^T` and `d = L_B^-1 L^-1 K_mn Y`,
+//! It is computed in the whitened basis of `K_mm = L L^T`: with `A = L^-1 K_mn` (one
+//! triangular solve with n right-hand sides), `Phi = A A^T`, `B = I + beta Phi =
+//! L_B L_B^T` and `d = L_B^-1 A Y`,
 //!
 //! ```text
 //! F = p n/2 ln 2pi - p n/2 ln beta + p/2 ln|B| + beta/2 |Y|^2 - beta^2/2 |d|^2
 //!   + p beta/2 (tr K_nn - tr Phi)
 //! ```
 //!
-//! One n x m x m product, one n x m x p product and m x m work, so O(n m^2 + n m p) time
-//! and O(n m + n p) memory. The gradient is left as adjoints (dF/dK_mm, dF/dK_nm,
+//! Phi is formed from A, never from `K_mn K_nm` whitened on both sides: that squares
+//! the conditioning of K_mm, and beta multiplies the error. The value costs a solve and
+//! a product of n x m x m and one n x m x p product, the adjoints two more n x m x m
+//! products, so O(n m^2 + n m p) time and O(n m + n p) memory. The gradient is left as adjoints (dF/dK_mm, dF/dK_nm,
 //! dF/d tr K_nn, dF/d ln beta, dF/dY) for the kernel's chain rule to take over.
 
 use std::f64::consts::PI;
@@ -72,12 +75,14 @@ pub(crate) struct DtcBound {
     pub(crate) g_y: Array2<f64>,
     chol: Cholesky,
     chol_b: Cholesky,
-    p_mm: Array2<f64>,
+    /// `A = L^-1 K_mn` (m x n).
+    a: Array2<f64>,
     phi: Array2<f64>,
     t_mm: Array2<f64>,
     b_inv: Array2<f64>,
     c: Array2<f64>,
     d: Array2<f64>,
+    u: Array2<f64>,
     e: Array2<f64>,
     pe: Array2<f64>,
     beta: f64,
@@ -96,12 +101,13 @@ impl DtcBound {
             g_y: z(n, p),
             chol: Cholesky::empty(),
             chol_b: Cholesky::empty(),
-            p_mm: z(m, m),
+            a: z(m, n),
             phi: z(m, m),
             t_mm: z(m, m),
             b_inv: z(m, m),
             c: z(m, p),
             d: z(m, p),
+            u: z(m, p),
             e: z(m, p),
             pe: z(m, p),
             beta: 1.0,
@@ -129,15 +135,15 @@ impl DtcBound {
         self.beta = beta;
         self.kmm.diag_mut().mapv_inplace(|v| v + INDUCING_JITTER);
         self.chol.refactor(self.kmm.view(), "K_mm (inducing points)")?;
-        mat_mul(1.0, self.knm.t(), self.knm.view(), 0.0, &mut self.p_mm)?;
-        self.whiten_both_sides_of_p()?;
+        self.a.assign(&self.knm.t());
+        self.chol.solve_lower_in_place(&mut self.a)?;
+        mat_mul(1.0, self.a.view(), self.a.t(), 0.0, &mut self.phi)?;
         self.t_mm.assign(&self.phi);
         self.t_mm.mapv_inplace(|v| beta * v);
         self.t_mm.diag_mut().mapv_inplace(|v| v + 1.0);
         self.chol_b.refactor(self.t_mm.view(), "I + beta L^-1 K_mn K_nm L^-T")?;
         self.jitter = self.chol.jitter().max(self.chol_b.jitter());
-        mat_mul(1.0, self.knm.t(), y, 0.0, &mut self.c)?;
-        self.chol.solve_lower_in_place(&mut self.c)?;
+        mat_mul(1.0, self.a.view(), y, 0.0, &mut self.c)?;
         self.d.assign(&self.c);
         self.chol_b.solve_lower_in_place(&mut self.d)?;
         let y2: f64 = y.iter().map(|v| v * v).sum();
@@ -153,23 +159,16 @@ impl DtcBound {
         }
         let g_beta = self.adjoints(y, diagonal_sum, y2, d2, tr_phi)?;
         if grad == Adjoints::WithOutputs {
-            // dF/dY = beta Y - beta^2 K_nm E.
+            // dF/dY = beta Y - beta^2 K_nm E = beta Y - beta^2 A^T u.
             Zip::from(&mut self.g_y).and(y).for_each(|g, &v| *g = beta * v);
-            mat_mul(-beta * beta, self.knm.view(), self.e.view(), 1.0, &mut self.g_y)?;
+            mat_mul(-beta * beta, self.a.t(), self.u.view(), 1.0, &mut self.g_y)?;
         }
         Ok((value, Some(ScalarAdjoints { diagonal_sum: 0.5 * p * beta, ln_precision: g_beta })))
     }
 
-    /// `phi = L^-1 P L^-T` from `p_mm` (two triangular solves of m x m).
-    fn whiten_both_sides_of_p(&mut self) -> Result<()> {
-        self.t_mm.assign(&self.p_mm);
-        self.chol.solve_lower_in_place(&mut self.t_mm)?;
-        self.phi.assign(&self.t_mm.t());
-        self.chol.solve_lower_in_place(&mut self.phi)
-    }
-
-    /// The adjoints, after the value's pass; returns dF/d ln beta. Overwrites `phi`
-    /// with dF/dP (P = K_mn K_nm) once it is no longer needed.
+    /// The adjoints, after the value's pass; returns dF/d ln beta. With
+    /// `u = L_B^-T d` and `E = L^-T u = Sigma^-1 K_mn Y`, every product with K_nm goes
+    /// through A (`K_nm L^-T = A^T`), so nothing is whitened twice.
     fn adjoints(
         &mut self,
         y: ArrayView2<'_, f64>,
@@ -180,15 +179,16 @@ impl DtcBound {
     ) -> Result<f64> {
         let (n, p) = (y.nrows() as f64, y.ncols() as f64);
         let beta = self.beta;
-        // E = Sigma^-1 K_mn Y = L^-T L_B^-T d.
-        self.e.assign(&self.d);
-        self.chol_b.solve_upper_in_place(&mut self.e)?;
+        // u = L_B^-T d, E = Sigma^-1 K_mn Y = L^-T u.
+        self.u.assign(&self.d);
+        self.chol_b.solve_upper_in_place(&mut self.u)?;
+        self.e.assign(&self.u);
         self.chol.solve_upper_in_place(&mut self.e)?;
         self.chol_b.inverse_into(&mut self.b_inv)?;
         let tr_binv_phi: f64 = Zip::from(&self.b_inv).and(&self.phi).fold(0.0, |s, a, b| s + a * b);
-        // dF/d ln beta = beta dF/dbeta.
-        mat_mul(1.0, self.p_mm.view(), self.e.view(), 0.0, &mut self.pe)?;
-        let e_p_e: f64 = Zip::from(&self.e).and(&self.pe).fold(0.0, |s, a, b| s + a * b);
+        // dF/d ln beta = beta dF/dbeta; E^T K_mn K_nm E = u^T Phi u.
+        mat_mul(1.0, self.phi.view(), self.u.view(), 0.0, &mut self.pe)?;
+        let e_p_e: f64 = Zip::from(&self.u).and(&self.pe).fold(0.0, |s, a, b| s + a * b);
         let g_beta = beta
             * (0.5 * p * tr_binv_phi - 0.5 * p * n / beta + 0.5 * y2 - beta * d2
                 + 0.5 * beta * beta * e_p_e
@@ -201,13 +201,15 @@ impl DtcBound {
         self.t_mm.diag_mut().mapv_inplace(|v| v - 0.5 * p);
         unwhiten_both_sides(&self.chol, &mut self.t_mm, &mut self.g_mm)?;
         mat_mul(0.5 * beta * beta, self.e.view(), self.e.t(), 1.0, &mut self.g_mm)?;
-        // dF/dP = L^-T [p beta/2 (B^-1 - I)] L^-1 + beta^3/2 E E^T, into `phi`.
-        Zip::from(&mut self.t_mm).and(&self.b_inv).for_each(|t, &bi| *t = 0.5 * p * beta * bi);
-        self.t_mm.diag_mut().mapv_inplace(|v| v - 0.5 * p * beta);
-        unwhiten_both_sides(&self.chol, &mut self.t_mm, &mut self.phi)?;
-        mat_mul(0.5 * beta.powi(3), self.e.view(), self.e.t(), 1.0, &mut self.phi)?;
-        // dF/dK_nm = 2 K_nm dF/dP - beta^2 Y E^T.
-        mat_mul(2.0, self.knm.view(), self.phi.view(), 0.0, &mut self.g_nm)?;
+        // dF/dK_nm = 2 K_nm dF/dP - beta^2 Y E^T with P = K_mn K_nm and
+        // dF/dP = L^-T [p beta/2 (B^-1 - I)] L^-1 + beta^3/2 E E^T, that is
+        // A^T S L^-1 - beta^2 Y E^T with S = p beta (B^-1 - I) + beta^3 u u^T.
+        Zip::from(&mut self.t_mm).and(&self.b_inv).for_each(|t, &bi| *t = p * beta * bi);
+        self.t_mm.diag_mut().mapv_inplace(|v| v - p * beta);
+        mat_mul(beta.powi(3), self.u.view(), self.u.t(), 1.0, &mut self.t_mm)?;
+        // L^-T S, whose transpose is S L^-1 (S symmetric).
+        self.chol.solve_upper_in_place(&mut self.t_mm)?;
+        mat_mul(1.0, self.a.t(), self.t_mm.t(), 0.0, &mut self.g_nm)?;
         mat_mul(-beta * beta, y, self.e.t(), 1.0, &mut self.g_nm)?;
         Ok(g_beta)
     }
@@ -228,4 +230,53 @@ fn unwhiten_both_sides(chol: &Cholesky, t: &mut Array2<f64>, out: &mut Array2<f6
     chol.solve_upper_in_place(t)?;
     out.assign(&t.t());
     chol.solve_upper_in_place(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    /// F from its definition (`docs/model.md` section 2.2), with Q built explicitly.
+    fn brute_force(kmm: &Array2<f64>, knm: &Array2<f64>, y: &Array2<f64>, beta: f64) -> f64 {
+        let (n, p) = (y.nrows() as f64, y.ncols() as f64);
+        let mut kmm = kmm.clone();
+        kmm.diag_mut().mapv_inplace(|v| v + INDUCING_JITTER);
+        let kmm_inv_kmn = Cholesky::factor(kmm.view(), "K_mm").unwrap().solve(knm.t()).unwrap();
+        let q = knm.dot(&kmm_inv_kmn);
+        let mut c = q.clone();
+        c.diag_mut().mapv_inplace(|v| v + 1.0 / beta);
+        let chol_c = Cholesky::factor(c.view(), "Q + sigma^2 I").unwrap();
+        let quad: f64 = (y * &chol_c.solve(y.view()).unwrap()).sum();
+        let tr_knn = n; // unit-amplitude RBF
+        0.5 * p * n * (2.0 * PI).ln()
+            + 0.5 * p * chol_c.log_det()
+            + 0.5 * quad
+            + 0.5 * p * beta * (tr_knn - q.diag().sum())
+    }
+
+    fn rbf(a: &Array2<f64>, b: &Array2<f64>) -> Array2<f64> {
+        Array2::from_shape_fn((a.nrows(), b.nrows()), |(i, j)| {
+            let d = &a.row(i) - &b.row(j);
+            (-0.5 * d.dot(&d)).exp()
+        })
+    }
+
+    #[test]
+    fn value_matches_the_definition_at_fewer_inducing_points() {
+        for (n, m, p, beta) in [(5, 2, 1, 3.0), (9, 4, 3, 20.0), (13, 6, 2, 0.7)] {
+            let x = Array2::from_shape_fn((n, 2), |(i, k)| ((i * 7 + k * 3) as f64 * 0.61).sin());
+            let z = Array2::from_shape_fn((m, 2), |(j, k)| ((j * 5 + k) as f64 * 1.3).cos());
+            let y = Array2::from_shape_fn((n, p), |(i, k)| ((i + 2 * k) as f64 * 0.9).sin());
+            let mut bound = DtcBound::new(n, m, p);
+            bound.kmm.assign(&rbf(&z, &z));
+            bound.knm.assign(&rbf(&x, &z));
+            let expected = brute_force(&rbf(&z, &z), &rbf(&x, &z), &y, beta);
+            let (value, _) = bound.evaluate(y.view(), n as f64, beta, Adjoints::None).unwrap();
+            assert!(
+                (value - expected).abs() <= 1e-9 * (1.0 + expected.abs()),
+                "n {n}, m {m}: bound {value} vs definition {expected}"
+            );
+        }
+    }
 }
