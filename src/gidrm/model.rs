@@ -225,14 +225,7 @@ impl GidrmModel {
     }
 
     pub(crate) fn check_latent(&self, x: ArrayView2<'_, f64>) -> Result<()> {
-        if x.ncols() != self.latent_dim() {
-            return Err(Error::Shape {
-                what: "latent points",
-                expected: format!("M x {}", self.latent_dim()),
-                got: format!("{}x{}", x.nrows(), x.ncols()),
-            });
-        }
-        crate::error::check_input("latent points", x)
+        check_latent_points(x, self.latent_dim())
     }
 
     pub(crate) fn check_pose(&self, y: ArrayView2<'_, f64>, what: &'static str) -> Result<()> {
@@ -343,4 +336,17 @@ impl GidrmModel {
         }
         Ok(out)
     }
+}
+
+/// [`Error::Shape`] unless the latent points `x` have `q` columns (any number of rows),
+/// [`Error::NonFinite`] for a non-finite entry: the check of every model's latent input.
+pub(crate) fn check_latent_points(x: ArrayView2<'_, f64>, q: usize) -> Result<()> {
+    if x.ncols() != q {
+        return Err(Error::Shape {
+            what: "latent points",
+            expected: format!("rows x {q} (the model's latent dimension)"),
+            got: format!("{}x{}", x.nrows(), x.ncols()),
+        });
+    }
+    crate::error::check_input("latent points", x)
 }

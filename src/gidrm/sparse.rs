@@ -8,10 +8,10 @@ use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 
 use super::fit::{FitReport, Start, StartPoint};
 use super::inducing::kmeans_inducing;
-use super::model::Prediction;
+use super::model::{check_latent_points, Prediction};
 use super::params::{Approximation, Gidrm};
 use super::training::TrainingSet;
-use crate::error::{check_finite, check_input, Error, Result};
+use crate::error::{check_finite, Error, Result};
 use crate::likelihood::sparse::INDUCING_JITTER;
 use crate::likelihood::{Hyperparameters, Layout, ObjectiveSettings, SparseObjective};
 use crate::linalg::{mat_mul, Cholesky};
@@ -190,14 +190,7 @@ impl SparseGidrmModel {
     /// `k(x, Z) beta2 Sigma^-1 K_mn Y` (the data mean added back) and variance
     /// `k(x, x) + 1/beta2 - k^T K_mm^-1 k + k^T Sigma^-1 k`, before the channel scales.
     pub fn predict(&self, x: ArrayView2<'_, f64>) -> Result<Prediction> {
-        if x.ncols() != self.latent.ncols() {
-            return Err(Error::Shape {
-                what: "latent points",
-                expected: format!("M x {}", self.latent.ncols()),
-                got: format!("{}x{}", x.nrows(), x.ncols()),
-            });
-        }
-        check_input("latent points", x)?;
+        check_latent_points(x, self.latent.ncols())?;
         let k = self.hyper.observation;
         let kx = k.cross(x, self.inducing.view());
         let mean = kx.dot(&self.weights_y) + &self.mean;
@@ -215,7 +208,7 @@ impl SparseGidrmModel {
 
     /// Dynamics mean: `x_{t+1} = W_x^T k_X(x_t, Z)` with the bound's optimal weights.
     pub fn dynamics_mean(&self, x: ArrayView1<'_, f64>) -> Result<Array1<f64>> {
-        check_input("latent point", x.insert_axis(Axis(0)))?;
+        check_latent_points(x.insert_axis(Axis(0)), self.latent.ncols())?;
         let k = self.hyper.dynamics.cross_one(x, self.inducing.view());
         let next = self.weights_x.t().dot(&k);
         if next.iter().any(|v| !v.is_finite()) {
@@ -280,5 +273,33 @@ mod tests {
                 assert!((u - v).abs() < 1e-4 * (1.0 + u.abs()), "dynamics {u} vs {v}");
             }
         }
+    }
+
+    /// A latent input of the wrong length is a typed error naming its shape, not a panic.
+    #[test]
+    fn wrong_latent_length_is_a_shape_error() {
+        let latent = Array2::from_shape_fn((8, 2), |(t, j)| (t as f64 * 0.5 + j as f64).sin());
+        let y = Array2::from_shape_fn((8, 3), |(t, c)| (t as f64 * 0.3 + c as f64).cos());
+        let mean = y.mean_axis(Axis(0)).unwrap();
+        let yc = &y - &mean;
+        let z = latent.slice(ndarray::s![..4, ..]).to_owned();
+        let hyper = Hyperparameters::default();
+        let model = SparseGidrmModel::assemble(
+            latent.clone(),
+            hyper,
+            Array1::ones(3),
+            mean,
+            z,
+            &latent,
+            &yc,
+        )
+        .unwrap();
+        for bad in [Array1::zeros(3), Array1::zeros(1), Array1::zeros(0)] {
+            let err = model.dynamics_mean(bad.view()).unwrap_err();
+            assert!(matches!(err, Error::Shape { .. }), "{err}");
+            assert!(err.to_string().contains("rows x 2"), "{err}");
+        }
+        let err = model.predict(Array2::zeros((2, 3)).view()).unwrap_err();
+        assert!(err.to_string().contains("rows x 2"), "{err}");
     }
 }
