@@ -333,3 +333,19 @@ fn stiff_gradient_matches_central_differences() {
         assert_eq!(obj.max_jitter(), 0.0, "precision {precision}");
     }
 }
+
+#[test]
+fn duplicated_inducing_points_give_a_finite_value_and_gradient() {
+    let (mut c, _) = stiff_case(7, 10.0);
+    c.m = 6;
+    let mut z = Array2::from_shape_fn((6, 2), |(j, k)| -1.0 + 0.4 * j as f64 + 0.1 * k as f64);
+    let first = z.row(1).to_owned();
+    z.row_mut(2).assign(&first);
+    z.row_mut(4).assign(&first);
+    let b = build(&c, &z);
+    let mut grad = vec![0.0; b.sparse_theta.len()];
+    let value = b.sparse.evaluate(&b.sparse_theta, Some(&mut grad)).unwrap();
+    assert!(value.is_finite() && grad.iter().all(|g| g.is_finite()), "{value} {grad:?}");
+    let dense = b.dense.evaluate(&b.dense_theta, None).unwrap();
+    assert!(value >= dense - 1e-9 * (1.0 + dense.abs()), "sparse {value} below dense {dense}");
+}
