@@ -3,9 +3,9 @@
 //! at N = 130, and the whole 100 x 10 reference fit (on the shared reference
 //! data when present, else on a generated motion of the same size).
 //!
-//! The sparse objective (variational DTC bound, M = 100 inducing points started by
-//! k-means) + gradient at N = 1000 and 10,000 frames: `cargo bench --bench objective --
-//! sparse`.
+//! The sparse objective (variational DTC bound, inducing points started by k-means) +
+//! gradient at N = 1000 with M = 100 and at N = 10,000 with M = 50, 100 and 200:
+//! `cargo bench --bench objective -- sparse`.
 //!
 //! `cargo bench --bench objective`
 

@@ -1,8 +1,8 @@
 //! Time one sparse GIDRM objective + gradient (the variational DTC bound, M inducing
 //! points by k-means on the PCA start) at N = 1000 and 10,000 frames, D = 50, q = 3, for
 //! M = 50, 100, 200: the fastest of several batches, beside the dominant flop count
-//! (8 N M^2 + 6 N M D: the products K_mn K_nm, K_nm dF/dP of both terms and K_mn Y,
-//! Y E^T, K_nm E of f; the dynamics' N M q products are left out).
+//! (10 N M^2 + 4 N M D: per term the solve A = L^-1 K_mn, A A^T and A^T S L^-1 of the
+//! adjoints, and f's A Y and Y E^T; the O(N M q) dynamics products are left out).
 //!
 //! Times are the fastest batch's wall time and the same batches' mean CPU time of this
 //! thread (from `/proc/thread-self/stat`), which a machine shared with other work
@@ -11,7 +11,7 @@
 //! (M = 100) fit, 20 x 10 each, on N frames with frames N/2 .. N/2 + 30 missing: time and
 //! the RMS error of f's mean at the missing frames' fitted latent points.
 //!
-//! `cargo run --release --example sparse_timing [-- --fit 10000 100]`
+//! `cargo run --release --example sparse_timing [-- --fit 10000 100 | -- --compare 1000]`
 use std::time::Instant;
 
 use idrppo::gidrm::{kmeans_inducing, whitened_pca};
@@ -44,8 +44,8 @@ fn main() {
     }
     let (d, q) = (50, 3);
     println!(
-        "{:>6} {:>4} {:>12} {:>12} {:>12} {:>9} {:>10}",
-        "N", "M", "obj+grad ms", "CPU ms", "obj only ms", "GFLOP", "GFLOP/s (CPU)"
+        "{:>6} {:>4} {:>12} {:>12} {:>12} {:>9} {:>10} {:>11}",
+        "N", "M", "obj+grad ms", "CPU ms", "obj only ms", "GFLOP", "GFLOP/s (CPU)", "max jitter"
     );
     for n in [1000usize, 10_000] {
         let y = synthetic(n, d);
@@ -72,10 +72,12 @@ fn main() {
                 obj.evaluate(&theta, None).unwrap();
             });
             let (nf, mf, df) = (n as f64, m as f64, d as f64);
-            let gflop = (8.0 * nf * mf * mf + 6.0 * nf * mf * df) * 1e-9;
+            let gflop = (10.0 * nf * mf * mf + 4.0 * nf * mf * df) * 1e-9;
             println!(
-                "{n:>6} {m:>4} {with_grad:>12.2} {cpu:>12.2} {value_only:>12.2} {gflop:>9.3} {:>10.1}",
-                gflop / (cpu * 1e-3)
+                "{n:>6} {m:>4} {with_grad:>12.2} {cpu:>12.2} {value_only:>12.2} {gflop:>9.3} {:>10.1} \
+                 {:>11.1e}",
+                gflop / (cpu * 1e-3),
+                obj.max_jitter()
             );
         }
     }
@@ -126,12 +128,14 @@ fn fit(n: usize, outer: usize) {
     let rms = ((&pred.mean - &y).mapv(|v| v * v).mean().unwrap()).sqrt();
     println!(
         "sparse fit N = {n}, M = 100, {outer} x 10: {:.1} s wall, {cpu:.1} s CPU, {} evaluations \
-         ({:.1} ms CPU each), objective {:.1} -> {:.1}, reconstruction RMS {rms:.4}",
+         ({:.1} ms CPU each), objective {:.1} -> {:.1}, reconstruction RMS {rms:.4}, \
+         max jitter {:e}",
         r.seconds,
         r.evaluations,
         cpu * 1e3 / r.evaluations.max(1) as f64,
         r.initial_objective,
-        r.final_objective
+        r.final_objective,
+        r.max_jitter
     );
 }
 
@@ -167,9 +171,11 @@ fn compare(n: usize) {
     let cpu = thread_cpu_seconds() - cpu0;
     let pred = model.predict(model.latent().select(Axis(0), &gap).view()).unwrap();
     println!(
-        "sparse N = {n}, M = 100: {:.1} s wall, {cpu:.1} s CPU, {} evaluations, gap RMS {:.4}",
+        "sparse N = {n}, M = 100: {:.1} s wall, {cpu:.1} s CPU, {} evaluations, gap RMS {:.4}, \
+         max jitter {:e}",
         model.report().seconds,
         model.report().evaluations,
-        rms(&pred.mean)
+        rms(&pred.mean),
+        model.report().max_jitter
     );
 }
