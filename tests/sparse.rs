@@ -349,3 +349,16 @@ fn duplicated_inducing_points_give_a_finite_value_and_gradient() {
     let dense = b.dense.evaluate(&b.dense_theta, None).unwrap();
     assert!(value >= dense - 1e-9 * (1.0 + dense.abs()), "sparse {value} below dense {dense}");
 }
+
+#[test]
+fn sparse_fit_refuses_the_argmin_optimiser_up_front() {
+    use idrppo::gidrm::{Approximation, Gidrm, Optimizer, Start, TrainingSet};
+    let gidrm = Gidrm::builder()
+        .approximation(Approximation::Sparse { inducing: 5 })
+        .optimizer(Optimizer::ArgminLbfgs)
+        .build()
+        .unwrap();
+    let data = TrainingSet::new(walk(20));
+    let err = gidrm.fit_sparse(&data, Start::default(), &mut idrppo::observer::Silent).unwrap_err();
+    assert!(err.to_string().contains("Optimizer::Lbfgs"), "{err}");
+}

@@ -9,7 +9,7 @@ use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 use super::fit::{FitReport, Start, StartPoint};
 use super::inducing::kmeans_inducing;
 use super::model::{check_latent_points, Prediction};
-use super::params::{Approximation, Gidrm};
+use super::params::{Approximation, Gidrm, Optimizer};
 use super::training::TrainingSet;
 use crate::error::{check_finite, Error, Result};
 use crate::likelihood::sparse::INDUCING_JITTER;
@@ -65,6 +65,14 @@ impl Gidrm {
                 value: format!("Sparse {{ inducing: {inducing} }}"),
                 reason: "the sparse objective takes whole-frame masks only; \
                          fit partly observed frames with the dense model",
+            });
+        }
+        if self.optimizer == Optimizer::ArgminLbfgs {
+            return Err(Error::InvalidParameter {
+                name: "optimizer",
+                value: "ArgminLbfgs".into(),
+                reason: "the argmin optimiser takes the dense objective only; \
+                         fit sparse models with Optimizer::Lbfgs",
             });
         }
         let StartPoint { latent, mean, y_centred, hyper, free_rows, lambda, .. } =

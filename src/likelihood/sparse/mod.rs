@@ -213,10 +213,13 @@ impl SparseObjective {
         self.fill_observation_kernels(ws, beta);
         let diag = beta.noise_free_diagonal_sum(ws.xo.view());
         ws.obs.evaluate(self.y_obs.view(), diag, beta.precision, Adjoints::None)?;
+        ws.max_jitter = ws.max_jitter.max(ws.obs.extra_jitter());
         let quad = ws.obs.column_quadratics(self.y_obs.view());
         let no = self.layout.observed.len() as f64;
         let inv_k2 = 1.0 / (self.settings.kappa * self.settings.kappa);
-        let w = quad.mapv(|s| (no / (s.max(0.0) + inv_k2)).sqrt());
+        // s = y_d^T (Q + I/beta2)^-1 y_d >= 0; a negative one (rounding) gives a NaN here
+        // and the error below rather than a silently clamped scale.
+        let w = quad.mapv(|s| (no / (s + inv_k2)).sqrt());
         match w.iter().position(|v| !v.is_finite()) {
             Some(i) => Err(Error::NonFiniteResult { what: format!("closed-form w entry {i}") }),
             None => Ok(w),
