@@ -86,11 +86,18 @@ pub(crate) fn fill_sq_dists_direct(
     }
 }
 
-/// `out = a b` through the linear-algebra seam's product (faer), shapes being the
-/// caller's (checked by it); ndarray's product if that reports a shape error.
-fn mat_mul_or_fallback(a: ArrayView2<'_, f64>, b: ArrayView2<'_, f64>, out: &mut Array2<f64>) {
-    if crate::linalg::mat_mul(1.0, a, b, 0.0, out).is_err() {
-        ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, out);
+/// `out = alpha a b + beta out` through the linear-algebra seam's product (faer),
+/// shapes being the caller's (checked by it); ndarray's product if that reports a shape
+/// error.
+fn mat_mul_or_fallback(
+    alpha: f64,
+    a: ArrayView2<'_, f64>,
+    b: ArrayView2<'_, f64>,
+    beta: f64,
+    out: &mut Array2<f64>,
+) {
+    if crate::linalg::mat_mul(alpha, a, b, beta, out).is_err() {
+        ndarray::linalg::general_mat_mul(alpha, &a, &b, beta, out);
     }
 }
 
@@ -191,7 +198,7 @@ impl ObservationKernel {
         });
         let tr_g: f64 = g.diag().sum();
         if let Some(dx) = dx {
-            mat_mul_or_fallback(h.view(), x, dx);
+            mat_mul_or_fallback(1.0, h.view(), x, 0.0, dx);
             let c = -2.0 * self.inv_width;
             for (i, mut row) in dx.rows_mut().into_iter().enumerate() {
                 let rowsum: f64 = h.row(i).sum();
@@ -292,8 +299,8 @@ impl DynamicsKernel {
         Zip::from(g).and(gram).for_each(|&g, &k| s_lin += g * k);
         let tr_g: f64 = g.diag().sum();
         if let Some((dx, gx)) = dx {
-            mat_mul_or_fallback(h.view(), x, dx);
-            mat_mul_or_fallback(g.view(), x, gx);
+            mat_mul_or_fallback(1.0, h.view(), x, 0.0, dx);
+            mat_mul_or_fallback(1.0, g.view(), x, 0.0, gx);
             let c_rbf = -2.0 * self.rbf_amplitude * self.rbf_inv_width;
             let c_lin = 2.0 * self.linear;
             for (k, mut row) in dx.rows_mut().into_iter().enumerate() {

@@ -50,14 +50,14 @@ fn rbf_cross_position_gradient(
     dx: &mut Array2<f64>,
     dz: &mut Array2<f64>,
 ) {
-    mat_mul_or_fallback(h.view(), z, dx);
+    mat_mul_or_fallback(1.0, h.view(), z, 0.0, dx);
     for (i, mut row) in dx.rows_mut().into_iter().enumerate() {
         let rowsum: f64 = h.row(i).sum();
         for (m, v) in row.iter_mut().enumerate() {
             *v = c * (rowsum * x[[i, m]] - *v);
         }
     }
-    mat_mul_or_fallback(h.t(), x, dz);
+    mat_mul_or_fallback(1.0, h.t(), x, 0.0, dz);
     let colsums = h.sum_axis(ndarray::Axis(0));
     for (j, mut row) in dz.rows_mut().into_iter().enumerate() {
         for (m, v) in row.iter_mut().enumerate() {
@@ -147,8 +147,8 @@ impl DynamicsKernel {
         let (a1, a2, a3) = (self.rbf_amplitude, self.rbf_inv_width, self.linear);
         rbf_cross_position_gradient(-a1 * a2, h, x, z, dx, dz);
         // The linear part: dK_ij/dx_i = alpha3 z_j, dK_ij/dz_j = alpha3 x_i.
-        mat_mul_or_fallback_add(a3, g.view(), z, dx);
-        mat_mul_or_fallback_add(a3, g.t(), x, dz);
+        mat_mul_or_fallback(a3, g.view(), z, 1.0, dx);
+        mat_mul_or_fallback(a3, g.t(), x, 1.0, dz);
         [a1 * s_amp, -0.5 * a1 * a2 * s_wid, a3 * s_lin, 0.0]
     }
 
@@ -169,17 +169,5 @@ impl DynamicsKernel {
         let sq: f64 = x.iter().map(|v| v * v).sum();
         dx.scaled_add(2.0 * g * self.linear, &x);
         [g * x.nrows() as f64 * self.rbf_amplitude, 0.0, g * self.linear * sq, 0.0]
-    }
-}
-
-/// `out += alpha a b` through the linear-algebra seam's product.
-fn mat_mul_or_fallback_add(
-    alpha: f64,
-    a: ArrayView2<'_, f64>,
-    b: ArrayView2<'_, f64>,
-    out: &mut Array2<f64>,
-) {
-    if crate::linalg::mat_mul(alpha, a, b, 1.0, out).is_err() {
-        ndarray::linalg::general_mat_mul(alpha, &a, &b, 1.0, out);
     }
 }
