@@ -24,7 +24,7 @@ use std::f64::consts::PI;
 use ndarray::linalg::general_mat_mul;
 use ndarray::{Array1, Array2, ArrayView2, Axis};
 
-use super::{Hyperparameters, Layout, Objective, ObjectiveSettings, N_HYPER};
+use super::{w_terms, Hyperparameters, Layout, Objective, ObjectiveSettings, N_HYPER};
 use crate::error::{Error, Result};
 use crate::kernel::ObservationKernel;
 use crate::linalg::Cholesky;
@@ -296,12 +296,11 @@ impl MaskedObjective {
         let mut a = g.yw.clone();
         chol.solve_in_place(&mut a)?;
         let quad: f64 = g.yw.iter().zip(a.iter()).map(|(u, v)| u * v).sum();
-        let kappa2 = self.kappa * self.kappa;
         let (ngf, dgf) = (ng as f64, dg as f64);
-        let value = 0.5 * dgf * ngf * (2.0 * PI).ln() + 0.5 * dgf * chol.log_det() + 0.5 * quad
-            - ngf * g.w.iter().map(|v| v.ln()).sum::<f64>()
-            + g.w.iter().map(|v| v * v).sum::<f64>() / (2.0 * kappa2)
-            - (dgf * 2f64.ln() - 0.5 * dgf * (2.0 * PI * kappa2).ln());
+        let value = 0.5 * dgf * ngf * (2.0 * PI).ln()
+            + 0.5 * dgf * chol.log_det()
+            + 0.5 * quad
+            + w_terms(&g.w, ngf, self.kappa);
         let Some(grad) = grad else { return Ok(value) };
         let mut gk = Array2::zeros((ng, ng));
         chol.inverse_into(&mut gk)?;

@@ -184,6 +184,25 @@ fn ln_2pi() -> f64 {
     (2.0 * PI).ln()
 }
 
+/// The channel scales' part of the observation term for `n_rows` rows: the Jacobian
+/// `-n_rows sum_d ln w_d` and the half-normal prior `sum_d w_d^2 / (2 kappa^2) -
+/// (D ln 2 - D/2 ln(2 pi kappa^2))` (shared by the dense, masked and sparse objectives).
+fn w_terms(w: &Array1<f64>, n_rows: f64, kappa: f64) -> f64 {
+    let d = w.len() as f64;
+    let kappa2 = kappa * kappa;
+    let sum_ln_w: f64 = w.iter().map(|v| v.ln()).sum();
+    let sum_w2: f64 = w.iter().map(|v| v * v).sum();
+    -n_rows * sum_ln_w + sum_w2 / (2.0 * kappa2)
+        - (d * 2f64.ln() - 0.5 * d * (2.0 * PI * kappa2).ln())
+}
+
+/// The first points' prior `sum_s (q/2 ln 2pi + 1/2 |x_first(s)|^2)` of the dynamics
+/// term (before lambda), for latent points `x`.
+fn first_points_prior(lay: &Layout, x: &Array2<f64>) -> f64 {
+    let first_sq: f64 = lay.firsts.iter().map(|&r| x.row(r).dot(&x.row(r))).sum();
+    0.5 * lay.firsts.len() as f64 * lay.latent_dim as f64 * ln_2pi() + 0.5 * first_sq
+}
+
 impl Objective {
     /// A new objective. `y_obs` are the centred observed rows (in `layout.observed`
     /// order), `base_x` the N x q latent points (fixed rows keep these values),
@@ -401,15 +420,12 @@ impl Objective {
         if need_grad {
             ws.chol.solve_upper_in_place(&mut ws.a)?;
         }
-        let kappa2 = self.settings.kappa * self.settings.kappa;
-        let sum_ln_w: f64 = self.w.iter().map(|v| v.ln()).sum();
-        let sum_w2: f64 = self.w.iter().map(|v| v * v).sum();
-        let obs_value = 0.5 * d * no as f64 * ln_2pi() + 0.5 * d * ws.chol.log_det() + 0.5 * quad
-            - no as f64 * sum_ln_w
+        let obs_value = 0.5 * d * no as f64 * ln_2pi()
+            + 0.5 * d * ws.chol.log_det()
+            + 0.5 * quad
             + beta.inv_width.ln()
             + beta.precision.ln()
-            + sum_w2 / (2.0 * kappa2)
-            - (d * 2f64.ln() - 0.5 * d * (2.0 * PI * kappa2).ln());
+            + w_terms(&self.w, no as f64, self.settings.kappa);
         Ok(obs_value)
     }
 
@@ -433,15 +449,13 @@ impl Objective {
         if need_grad {
             ws.cholx.solve_upper_in_place(&mut ws.b)?;
         }
-        let first_sq: f64 = lay.firsts.iter().map(|&r| ws.x.row(r).dot(&ws.x.row(r))).sum();
         let lambda = self.settings.lambda;
         let qf = q as f64;
         let dyn_value = lambda
             * (0.5 * qf * np as f64 * ln_2pi()
                 + 0.5 * qf * ws.cholx.log_det()
                 + 0.5 * tr
-                + 0.5 * lay.firsts.len() as f64 * qf * ln_2pi()
-                + 0.5 * first_sq)
+                + first_points_prior(lay, &ws.x))
             + alpha.to_array().iter().map(|v| v.ln()).sum::<f64>();
         Ok(dyn_value)
     }

@@ -17,13 +17,12 @@
 //! memory.
 
 use std::cell::RefCell;
-use std::f64::consts::PI;
 
 use ndarray::{Array1, Array2, ArrayView2};
 
 use super::{
-    check_len, check_theta_and_grad, ln_2pi, pack_rows_and_hyper, row_slots, unpack_rows_and_hyper,
-    Hyperparameters, Layout, ObjectiveSettings, N_HYPER,
+    check_len, check_theta_and_grad, first_points_prior, pack_rows_and_hyper, row_slots,
+    unpack_rows_and_hyper, w_terms, Hyperparameters, Layout, ObjectiveSettings, N_HYPER,
 };
 use crate::error::{Error, Result};
 use crate::kernel::{fill_cross_sq_dists, fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
@@ -295,21 +294,16 @@ impl SparseObjective {
         beta: ObservationKernel,
         need_grad: bool,
     ) -> Result<(f64, [f64; 2])> {
-        let d = self.y_obs.ncols() as f64;
         let no = self.layout.observed.len() as f64;
         self.fill_observation_kernels(ws, beta);
         let diag = beta.noise_free_diagonal_sum(ws.xo.view());
         let wanted = if need_grad { Adjoints::Kernel } else { Adjoints::None };
         let (bound, adjoints) = ws.obs.evaluate(self.yw.view(), diag, beta.precision, wanted)?;
         ws.max_jitter = ws.max_jitter.max(ws.obs.extra_jitter());
-        let kappa2 = self.settings.kappa * self.settings.kappa;
-        let sum_ln_w: f64 = self.w.iter().map(|v| v.ln()).sum();
-        let sum_w2: f64 = self.w.iter().map(|v| v * v).sum();
-        let value = bound - no * sum_ln_w
+        let value = bound
             + beta.inv_width.ln()
             + beta.precision.ln()
-            + sum_w2 / (2.0 * kappa2)
-            - (d * 2f64.ln() - 0.5 * d * (2.0 * PI * kappa2).ln());
+            + w_terms(&self.w, no, self.settings.kappa);
         let Some(adjoints) = adjoints else { return Ok((value, [0.0; 2])) };
         let [g_cross, _] = beta.backprop_cross(
             &ws.obs.g_nm,
@@ -347,7 +341,6 @@ impl SparseObjective {
         need_grad: bool,
     ) -> Result<(f64, [f64; 4])> {
         let lay = &self.layout;
-        let qf = lay.latent_dim as f64;
         let lambda = self.settings.lambda;
         fill_cross_sq_dists(ws.xin.view(), ws.z.view(), &mut ws.r2_x, Some(&mut ws.gram_x));
         alpha.fill_noise_free(&ws.r2_x, &ws.gram_x, &mut ws.dynb.knm, &mut ws.rbf_x);
@@ -356,9 +349,7 @@ impl SparseObjective {
         let wanted = if need_grad { Adjoints::WithOutputs } else { Adjoints::None };
         let (bound, adjoints) = ws.dynb.evaluate(ws.xout.view(), diag, alpha.precision, wanted)?;
         ws.max_jitter = ws.max_jitter.max(ws.dynb.extra_jitter());
-        let first_sq: f64 = lay.firsts.iter().map(|&r| ws.x.row(r).dot(&ws.x.row(r))).sum();
-        let value = lambda
-            * (bound + 0.5 * lay.firsts.len() as f64 * qf * ln_2pi() + 0.5 * first_sq)
+        let value = lambda * (bound + first_points_prior(lay, &ws.x))
             + alpha.to_array().iter().map(|v| v.ln()).sum::<f64>();
         let Some(adjoints) = adjoints else { return Ok((value, [0.0; 4])) };
         let g_cross = alpha.backprop_cross(
