@@ -256,16 +256,21 @@ fn sparse_choice_is_checked_and_the_default_stays_dense() {
 /// inducing points in four tight clusters of three (0.02 apart), as k-means gives on a
 /// slow take: K_mm is then as ill-conditioned as its jitter allows.
 fn stiff_case(seed: u64, precision: f64) -> (Case, Array2<f64>) {
+    stiff_case_sized(seed, precision, 24, 12)
+}
+
+/// [`stiff_case`] with `n` frames and `m` inducing points (m a multiple of 3).
+fn stiff_case_sized(seed: u64, precision: f64, n: usize, m: usize) -> (Case, Array2<f64>) {
     let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
     let mut uniform = move || {
         state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
-    let (n, d, q, m) = (24, 4, 2, 12);
+    let (d, q) = (4, 2);
     let x: Vec<f64> = (0..n * q).map(|_| 3.0 * uniform() - 1.5).collect();
     let y: Vec<f64> = (0..n * d).map(|_| 4.0 * uniform() - 2.0).collect();
     let z = Array2::from_shape_fn((m, q), |(j, k)| {
-        let centre = -1.2 + 0.8 * (j / 3) as f64 + 0.3 * k as f64;
+        let centre = -1.2 + 2.4 * (j / 3) as f64 / (m / 3) as f64 + 0.3 * k as f64;
         centre + 0.02 * (j % 3) as f64
     });
     let ln_p = precision.ln();
@@ -289,8 +294,14 @@ fn stiff_case(seed: u64, precision: f64) -> (Case, Array2<f64>) {
 
 #[test]
 fn stiff_bound_stays_above_dense_without_extra_jitter() {
-    for (seed, precision) in [(1, 1e3), (2, 1e4), (3, 1e5)] {
-        let (c, z) = stiff_case(seed, precision);
+    for (seed, precision, n, m) in [
+        (1, 1e3, 24, 12),
+        (2, 1e4, 24, 12),
+        (3, 1e5, 24, 12),
+        (8, 1e4, 150, 120),
+        (9, 1e5, 150, 120),
+    ] {
+        let (c, z) = stiff_case_sized(seed, precision, n, m);
         let b = build(&c, &z);
         let dense = b.dense.evaluate(&b.dense_theta, None).unwrap();
         let sparse = b.sparse.evaluate(&b.sparse_theta, None).unwrap();
@@ -361,4 +372,24 @@ fn sparse_fit_refuses_the_argmin_optimiser_up_front() {
     let data = TrainingSet::new(walk(20));
     let err = gidrm.fit_sparse(&data, Start::default(), &mut idrppo::observer::Silent).unwrap_err();
     assert!(err.to_string().contains("Optimizer::Lbfgs"), "{err}");
+}
+
+/// The bound depends on Z as a set: reversing the inducing points' order changes only
+/// rounding. Forming Phi by whitening K_mn K_nm on both sides moved the value by 0.02-7
+/// here (relative 2e-8 to 1e-7); forming it from A = L^-1 K_mn, by under 1e-12 relative.
+#[test]
+fn stiff_bound_is_invariant_to_the_order_of_inducing_points() {
+    for (seed, precision, n, m) in [(2, 1e4, 24, 12), (8, 1e4, 150, 120), (9, 1e5, 150, 120)] {
+        let (c, z) = stiff_case_sized(seed, precision, n, m);
+        let b = build(&c, &z);
+        let value = b.sparse.evaluate(&b.sparse_theta, None).unwrap();
+        let reversed: Vec<usize> = (0..m).rev().collect();
+        let b2 = build(&c, &z.select(Axis(0), &reversed));
+        let value2 = b2.sparse.evaluate(&b2.sparse_theta, None).unwrap();
+        assert!(
+            (value - value2).abs() <= 1e-11 * value.abs(),
+            "precision {precision}, M = {m}: {value} against {value2} with Z reversed"
+        );
+        assert_eq!(b.sparse.max_jitter().max(b2.sparse.max_jitter()), 0.0);
+    }
 }
