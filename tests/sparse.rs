@@ -251,3 +251,145 @@ fn sparse_choice_is_checked_and_the_default_stays_dense() {
     let err = Gidrm::default().fit_sparse(&data, Start::default(), silent).unwrap_err();
     assert!(err.to_string().contains("Approximation::Sparse"), "{err}");
 }
+
+/// A deterministic case with noise precisions beta2 = alpha4 = `precision` and M = 12
+/// inducing points in four tight clusters of three (0.02 apart), as k-means gives on a
+/// slow take: K_mm is then as ill-conditioned as its jitter allows.
+fn stiff_case(seed: u64, precision: f64) -> (Case, Array2<f64>) {
+    stiff_case_sized(seed, precision, 24, 12)
+}
+
+/// [`stiff_case`] with `n` frames and `m` inducing points (m a multiple of 3).
+fn stiff_case_sized(seed: u64, precision: f64, n: usize, m: usize) -> (Case, Array2<f64>) {
+    let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut uniform = move || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (d, q) = (4, 2);
+    let x: Vec<f64> = (0..n * q).map(|_| 3.0 * uniform() - 1.5).collect();
+    let y: Vec<f64> = (0..n * d).map(|_| 4.0 * uniform() - 2.0).collect();
+    let z = Array2::from_shape_fn((m, q), |(j, k)| {
+        let centre = -1.2 + 2.4 * (j / 3) as f64 / (m / 3) as f64 + 0.3 * k as f64;
+        centre + 0.02 * (j % 3) as f64
+    });
+    let ln_p = precision.ln();
+    let c = Case {
+        n,
+        d,
+        q,
+        m,
+        y,
+        x,
+        z: z.iter().copied().collect(),
+        log_hyper: [0.0, ln_p, 0.0, 0.0, -1.0, ln_p],
+        w: vec![1.0; d],
+        missing: vec![false; n],
+        segments: vec![0],
+        free: true,
+        lambda: 1.0,
+    };
+    (c, z)
+}
+
+#[test]
+fn stiff_bound_stays_above_dense_without_extra_jitter() {
+    for (seed, precision, n, m) in [
+        (1, 1e3, 24, 12),
+        (2, 1e4, 24, 12),
+        (3, 1e5, 24, 12),
+        (8, 1e4, 150, 120),
+        (9, 1e5, 150, 120),
+    ] {
+        let (c, z) = stiff_case_sized(seed, precision, n, m);
+        let b = build(&c, &z);
+        let dense = b.dense.evaluate(&b.dense_theta, None).unwrap();
+        let sparse = b.sparse.evaluate(&b.sparse_theta, None).unwrap();
+        assert!(
+            sparse >= dense - 1e-9 * (1.0 + dense.abs()),
+            "precision {precision}: sparse {sparse} below dense {dense}"
+        );
+        assert_eq!(b.sparse.max_jitter(), 0.0, "precision {precision}");
+    }
+}
+
+#[test]
+fn stiff_gradient_matches_central_differences() {
+    for (seed, precision) in [(4, 1e3), (5, 1e4), (6, 1e5)] {
+        let (c, z) = stiff_case(seed, precision);
+        let b = build(&c, &z);
+        let (obj, theta) = (&b.sparse, &b.sparse_theta);
+        let mut grad = vec![0.0; theta.len()];
+        obj.evaluate(theta, Some(&mut grad)).unwrap();
+        let scale = grad.iter().fold(1.0f64, |m, g| m.max(g.abs()));
+        for i in 0..theta.len() {
+            // Clustered inducing points and a high precision make the objective stiff in
+            // Z (its gradient reaches 1e7): a step small enough for the central
+            // difference's truncation error, which rounding does not yet swamp.
+            let h = 3e-6 / precision.sqrt() * (1.0 + theta[i].abs());
+            let mut tp = theta.clone();
+            tp[i] += h;
+            let mut tm = theta.clone();
+            tm[i] -= h;
+            let fd =
+                (obj.evaluate(&tp, None).unwrap() - obj.evaluate(&tm, None).unwrap()) / (2.0 * h);
+            assert!(
+                (fd - grad[i]).abs() <= 1e-5 * scale + 1e-4 * grad[i].abs(),
+                "precision {precision}, entry {i} of {}: analytic {} vs central difference {fd} \
+                 (scale {scale})",
+                theta.len(),
+                grad[i]
+            );
+        }
+        assert_eq!(obj.max_jitter(), 0.0, "precision {precision}");
+    }
+}
+
+#[test]
+fn duplicated_inducing_points_give_a_finite_value_and_gradient() {
+    let (mut c, _) = stiff_case(7, 10.0);
+    c.m = 6;
+    let mut z = Array2::from_shape_fn((6, 2), |(j, k)| -1.0 + 0.4 * j as f64 + 0.1 * k as f64);
+    let first = z.row(1).to_owned();
+    z.row_mut(2).assign(&first);
+    z.row_mut(4).assign(&first);
+    let b = build(&c, &z);
+    let mut grad = vec![0.0; b.sparse_theta.len()];
+    let value = b.sparse.evaluate(&b.sparse_theta, Some(&mut grad)).unwrap();
+    assert!(value.is_finite() && grad.iter().all(|g| g.is_finite()), "{value} {grad:?}");
+    let dense = b.dense.evaluate(&b.dense_theta, None).unwrap();
+    assert!(value >= dense - 1e-9 * (1.0 + dense.abs()), "sparse {value} below dense {dense}");
+}
+
+#[test]
+fn sparse_fit_refuses_the_argmin_optimiser_up_front() {
+    use idrppo::gidrm::{Approximation, Gidrm, Optimizer, Start, TrainingSet};
+    let gidrm = Gidrm::builder()
+        .approximation(Approximation::Sparse { inducing: 5 })
+        .optimizer(Optimizer::ArgminLbfgs)
+        .build()
+        .unwrap();
+    let data = TrainingSet::new(walk(20));
+    let err = gidrm.fit_sparse(&data, Start::default(), &mut idrppo::observer::Silent).unwrap_err();
+    assert!(err.to_string().contains("Optimizer::Lbfgs"), "{err}");
+}
+
+/// The bound depends on Z as a set: reversing the inducing points' order changes only
+/// rounding. Forming Phi by whitening K_mn K_nm on both sides moved the value by 0.02-7
+/// here (relative 2e-8 to 1e-7); forming it from A = L^-1 K_mn, by under 1e-12 relative.
+#[test]
+fn stiff_bound_is_invariant_to_the_order_of_inducing_points() {
+    for (seed, precision, n, m) in [(2, 1e4, 24, 12), (8, 1e4, 150, 120), (9, 1e5, 150, 120)] {
+        let (c, z) = stiff_case_sized(seed, precision, n, m);
+        let b = build(&c, &z);
+        let value = b.sparse.evaluate(&b.sparse_theta, None).unwrap();
+        let reversed: Vec<usize> = (0..m).rev().collect();
+        let b2 = build(&c, &z.select(Axis(0), &reversed));
+        let value2 = b2.sparse.evaluate(&b2.sparse_theta, None).unwrap();
+        assert!(
+            (value - value2).abs() <= 1e-11 * value.abs(),
+            "precision {precision}, M = {m}: {value} against {value2} with Z reversed"
+        );
+        assert_eq!(b.sparse.max_jitter().max(b2.sparse.max_jitter()), 0.0);
+    }
+}
