@@ -3,7 +3,7 @@
 //! closer to the truth than a whole-frame fill of the same frames, and the predictive
 //! standard deviation growing away from the observed frames.
 
-use idrppo::fill::{FillMethod, Filler, Gaps};
+use idrppo::fill::{ChannelSelection, FillMethod, Filler, Gaps};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::Motion;
@@ -120,8 +120,11 @@ fn the_95_percent_band_holds_about_95_percent_of_the_hidden_values() {
         let mask = gaps.entry_mask(truth.n_channels()).unwrap();
         let filled = fill(model(), &corrupted(&truth, &mask), &gaps);
         let sd = filled.sd.unwrap();
+        let rows: Vec<usize> = (0..n).filter(|t| !frames.contains(t)).collect();
+        let moving = ChannelSelection::moving_on(&truth, &rows, 1e-9).unwrap();
         for ((t, c), &m) in mask.indexed_iter() {
-            if m && sd[[t, c]] > 0.0 {
+            if m && moving.kept().contains(&c) {
+                assert!(sd[[t, c]] > 0.0, "hidden entry ({t}, {c}) of a moving channel has sd 0");
                 let z = (filled.motion.data()[[t, c]] - truth.data()[[t, c]]).abs() / sd[[t, c]];
                 total += 1;
                 inside += usize::from(z <= 1.96);

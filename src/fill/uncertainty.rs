@@ -17,13 +17,15 @@ const HELD_OUT_MIN_TRAINING: usize = 10;
 /// Latent-search steps for a frame of a simulated occlusion.
 const HELD_OUT_SEARCH_STEPS: usize = 50;
 
-/// Per channel of the window model `f1`, the factor on f's variance (`variance`: f's
-/// variance at each working frame's latent point, before the channel scales): the
-/// held-out squared error ([`held_out_error`]) over the mean of `variance` on the
-/// partly observed frames, one factor for every channel, when the window has partly
-/// observed frames and enough complete ones; else f's leave-one-out calibration
-/// ([`loo_scale`]). The held-out error sets the level of the band, f's variance its
-/// shape (wider where the latent point is far from the complete frames).
+/// The factor on f's variance (`variance`: f's variance at each working frame's latent
+/// point, before the channel scales), per channel of the window model `f1`. With
+/// partly observed frames and a held-out check ([`held_out_error`]) that succeeds,
+/// one factor shared by every channel: the held-out squared error over the mean of
+/// `variance` on the partly observed frames. Else (no partly observed frame, too few
+/// complete frames, the check failing, a zero or non-finite error or mean variance)
+/// f's leave-one-out calibration per channel ([`loo_scale`]). The held-out error sets
+/// the level of the band, f's variance its shape (wider where the latent point is far
+/// from the complete frames).
 pub(super) fn variance_scale(
     f1: &GidrmModel,
     wmask: &Array2<bool>,
@@ -34,39 +36,49 @@ pub(super) fn variance_scale(
         .map(|t| variance[t])
         .collect();
     let mean_var = partly.iter().sum::<f64>() / partly.len().max(1) as f64;
-    match held_out_error(f1, wmask)? {
-        Some(e2) if mean_var > 0.0 => Ok(Array1::from_elem(f1.n_channels(), e2 / mean_var)),
-        _ => loo_scale(f1),
+    match held_out_factor(held_out_error(f1, wmask), mean_var) {
+        Some(k) => Ok(Array1::from_elem(f1.n_channels(), k)),
+        None => loo_scale(f1),
     }
 }
 
+/// The held-out factor `e2 / mean_var`, or `None` (use the leave-one-out scale) when
+/// the check failed or had nothing to check, or the error or the ratio is not a
+/// positive finite number: an sd of 0 would claim the fill exact.
+fn held_out_factor(check: Result<Option<f64>>, mean_var: f64) -> Option<f64> {
+    let e2 = check.ok().flatten()?;
+    let k = e2 / mean_var;
+    (e2 > 0.0 && mean_var > 0.0 && k.is_finite() && k > 0.0).then_some(k)
+}
+
 /// The window's own check of the fill's error on the channels its partly observed
-/// frames miss: blocks of complete frames (as long as the longest incomplete run, at
-/// most half the complete frames; [`HELD_OUT_BLOCKS`] of them spread evenly,
-/// overlapping when the complete frames are few) are taken out of f, each of their frames gets its
-/// latent point from its other channels alone (nearest remaining frame, then the
-/// weighted latent search), and the hidden channels are predicted there. Returns the
-/// mean squared residual in f's scaled units, `(y - mu)^2 w_d^2`, over those entries:
-/// the error of the very prediction the fill makes, latent-point error and f's misfit
-/// included. Nothing inside the gap is read (the blocks are complete frames). `None`
-/// when the window has no partly observed frame or too few complete frames.
-pub(super) fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Option<f64>> {
+/// frames miss. Simulated occlusions are runs of consecutive complete frames
+/// ([`held_out_blocks`]) taken out of f; each of their frames gets its latent point
+/// from its other channels alone (nearest remaining frame, then the weighted latent
+/// search, without the dynamics), and the hidden channels are predicted there by f
+/// refitted without those frames (same latent points, hyperparameters and W: those
+/// were fitted with the frames in). Returns the mean squared residual in f's scaled
+/// units, `(y - mu)^2 w_d^2`, over those entries: the error of a prediction like the
+/// fill's from the observed channels, latent-point error and f's misfit included, but
+/// somewhat optimistic (the hyperparameters saw those frames). Nothing inside the gap is read (the blocks are
+/// complete frames). `None` when the window has no partly observed frame or too few
+/// complete frames.
+fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Option<f64>> {
     let (n, d) = wmask.dim();
     let count = |t: usize| wmask.row(t).iter().filter(|m| **m).count();
-    let complete: Vec<usize> = (0..n).filter(|&t| count(t) == 0).collect();
     let partly: Vec<usize> = (0..n).filter(|&t| (1..d).contains(&count(t))).collect();
     let hidden: Vec<usize> = (0..d).filter(|&c| partly.iter().any(|&t| wmask[[t, c]])).collect();
     let shown: Vec<usize> = (0..d).filter(|c| !hidden.contains(c)).collect();
-    let block = longest_incomplete_run(wmask).min(complete.len() / 2).max(1);
-    let blocks = HELD_OUT_BLOCKS.min(complete.len().saturating_sub(block) + 1);
-    if hidden.is_empty() || shown.is_empty() || complete.len() < block + HELD_OUT_MIN_TRAINING {
+    if hidden.is_empty() || shown.is_empty() {
         return Ok(None);
     }
+    let Some((block, starts)) = held_out_blocks(wmask) else {
+        return Ok(None);
+    };
     let (mut squared, mut entries) = (0.0, 0usize);
-    for b in 0..blocks {
-        let first = b * (complete.len() - block) / (blocks - 1).max(1);
-        let held = &complete[first..first + block];
-        let (full, shown_only, y_held) = without_frames(f1, held, &shown)?;
+    for first in starts {
+        let held: Vec<usize> = (first..first + block).collect();
+        let (full, shown_only, y_held) = without_frames(f1, &held, &shown)?;
         if y_held.nrows() != held.len() {
             return Ok(None); // f1 does not count these frames as observed: no check
         }
@@ -123,6 +135,42 @@ fn longest_incomplete_run(wmask: &Array2<bool>) -> usize {
         best = best.max(run);
     }
     best
+}
+
+/// The simulated occlusions of [`held_out_error`]: their length and first frames, each
+/// block a run of consecutive complete frames (never straddling a gap), at most
+/// [`HELD_OUT_BLOCKS`] of them spread evenly over the possible starts (overlapping when
+/// the complete runs are short). The length is the longest incomplete run, capped at
+/// half the complete frames (so a 60-frame window with a 20-frame gap simulates 10- to
+/// 20-frame blocks) and, when no complete run is that long, shortened to the longest
+/// complete run. `None` when fewer than [`HELD_OUT_MIN_TRAINING`] complete frames would
+/// remain besides a block.
+fn held_out_blocks(wmask: &Array2<bool>) -> Option<(usize, Vec<usize>)> {
+    let complete: Vec<bool> = wmask.rows().into_iter().map(|r| !r.iter().any(|m| *m)).collect();
+    let n_complete = complete.iter().filter(|c| **c).count();
+    let mut runs = Vec::new();
+    let mut t = 0;
+    while t < complete.len() {
+        let start = t;
+        while t < complete.len() && complete[t] {
+            t += 1;
+        }
+        if t > start {
+            runs.push(start..t);
+        }
+        t += 1;
+    }
+    let longest = runs.iter().map(|r| r.len()).max()?;
+    let block = longest_incomplete_run(wmask).min(n_complete / 2).min(longest).max(1);
+    if n_complete < block + HELD_OUT_MIN_TRAINING {
+        return None;
+    }
+    let candidates: Vec<usize> =
+        runs.iter().filter(|r| r.len() >= block).flat_map(|r| r.start..=r.end - block).collect();
+    let blocks = HELD_OUT_BLOCKS.min(candidates.len());
+    let starts =
+        (0..blocks).map(|b| candidates[b * (candidates.len() - 1) / (blocks - 1).max(1)]).collect();
+    Some((block, starts))
 }
 
 /// Per channel, the mean squared leave-one-out residual of f on its complete frames in
@@ -214,7 +262,7 @@ pub struct ChannelSd {
     pub frames: usize,
     /// Mean sd over those frames.
     pub mean: f64,
-    /// Largest sd, and the frame where it is.
+    /// Largest sd over those frames.
     pub max: f64,
     /// The frame of the largest sd.
     pub max_frame: usize,
@@ -247,5 +295,55 @@ impl super::Filled {
             }
         }
         Some(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A window of `n` frames, channel 0 missing on `gap` frames.
+    fn mask(n: usize, gap: std::ops::Range<usize>) -> Array2<bool> {
+        Array2::from_shape_fn((n, 3), |(t, c)| c == 0 && gap.contains(&t))
+    }
+
+    #[test]
+    fn simulated_occlusions_are_runs_of_consecutive_complete_frames() {
+        for (n, gap) in [(60, 20..40), (60, 5..25), (40, 3..23), (100, 40..60), (31, 1..21)] {
+            let m = mask(n, gap.clone());
+            let Some((block, starts)) = held_out_blocks(&m) else {
+                continue;
+            };
+            assert!(!starts.is_empty());
+            for s in starts {
+                assert!(s + block <= n);
+                assert!((s..s + block).all(|t| !gap.contains(&t)), "{gap:?}: block at {s}+{block}");
+            }
+        }
+    }
+
+    #[test]
+    fn blocks_are_capped_at_half_the_complete_frames_and_the_longest_run() {
+        // 60 frames, 20-frame gap in the middle: 40 complete frames, runs of 20
+        assert_eq!(held_out_blocks(&mask(60, 20..40)).unwrap().0, 20);
+        // 40 frames, 20-frame gap: 20 complete, capped at 10
+        assert_eq!(held_out_blocks(&mask(40, 10..30)).unwrap().0, 10);
+        // 70 frames, gap 30..60: runs of 30 and 10, cap 20 fits the 30-frame run
+        let (block, starts) = held_out_blocks(&mask(70, 30..60)).unwrap();
+        assert_eq!(block, 20);
+        assert!(starts.iter().all(|&s| s + 20 <= 30));
+        // too few complete frames besides a block
+        assert!(held_out_blocks(&mask(25, 5..20)).is_none());
+    }
+
+    #[test]
+    fn a_failed_zero_or_non_finite_check_falls_back() {
+        assert_eq!(held_out_factor(Ok(Some(2.0)), 4.0), Some(0.5));
+        assert_eq!(held_out_factor(Err(crate::Error::NotAvailable("test")), 4.0), None);
+        assert_eq!(held_out_factor(Ok(None), 4.0), None);
+        assert_eq!(held_out_factor(Ok(Some(0.0)), 4.0), None);
+        assert_eq!(held_out_factor(Ok(Some(2.0)), 0.0), None);
+        assert_eq!(held_out_factor(Ok(Some(f64::NAN)), 4.0), None);
+        assert_eq!(held_out_factor(Ok(Some(1e300)), 1e-300), None);
     }
 }
