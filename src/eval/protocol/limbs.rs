@@ -174,18 +174,8 @@ fn score_occlusion(
     options: &LimbOptions,
 ) -> Result<LimbScore> {
     let truth = &take.motion;
-    let names = limb.joints(truth)?;
+    let (names, gaps, mask, input) = occlude(truth, limb, frames.clone())?;
     let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-    let gaps = Gaps::new(truth.n_frames(), &[])?.with_joints(frames.clone(), &refs, truth)?;
-    let mask = gaps.entry_mask(truth.n_channels())?;
-    // the occluded entries hold nonsense: nothing of the truth reaches a method
-    let mut hidden = truth.data().to_owned();
-    hidden.zip_mut_with(&mask, |v, &m| {
-        if m {
-            *v = 1.0e3;
-        }
-    });
-    let input = truth.with_data(hidden)?;
     let sk = truth.skeleton().ok_or(Error::NotAvailable("limb occlusion needs a skeleton"))?;
     let joints: Vec<usize> = refs.iter().filter_map(|j| sk.joint_index(j)).collect();
     let truth_pos = joint_positions_mm(truth)?;
@@ -252,6 +242,39 @@ fn limb_errors(
 
 /// Missing entries with a positive sd, and those within 1 and 1.96 sd of the truth
 /// (angle differences taken modulo 360).
+/// `|filled - truth| / sd` of one entry, the difference taken modulo 360 for a rotation
+/// channel (an angle unwrapped to 370 equals 10); `None` when `sd` is not positive and
+/// finite (nothing to score against).
+fn z_score(filled: f64, truth: f64, sd: f64, rotation: bool) -> Option<f64> {
+    let mut e = filled - truth;
+    if rotation {
+        e -= 360.0 * (e / 360.0).round();
+    }
+    (sd > 0.0 && sd.is_finite()).then(|| e.abs() / sd)
+}
+
+/// The occlusion of `limb` over `frames` of `truth`: the limb's joint names, the gaps,
+/// their entry mask and the input the methods see (the occluded entries hold nonsense:
+/// nothing of the truth reaches a method).
+fn occlude(
+    truth: &Motion,
+    limb: Limb,
+    frames: Range<usize>,
+) -> Result<(Vec<String>, Gaps, ndarray::Array2<bool>, Motion)> {
+    let names = limb.joints(truth)?;
+    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+    let gaps = Gaps::new(truth.n_frames(), &[])?.with_joints(frames, &refs, truth)?;
+    let mask = gaps.entry_mask(truth.n_channels())?;
+    let mut hidden = truth.data().to_owned();
+    hidden.zip_mut_with(&mask, |v, &m| {
+        if m {
+            *v = 1.0e3;
+        }
+    });
+    let input = truth.with_data(hidden)?;
+    Ok((names, gaps, mask, input))
+}
+
 fn calibration(
     filled: &Motion,
     truth: &Motion,
@@ -261,14 +284,16 @@ fn calibration(
     let rotations = truth.rotation_channels();
     let mut out = [0; 3];
     for ((t, c), &m) in mask.indexed_iter() {
-        if !m || sd[[t, c]] <= 0.0 {
-            continue;
-        }
-        let mut e = filled.data()[[t, c]] - truth.data()[[t, c]];
-        if rotations.contains(&c) {
-            e -= 360.0 * (e / 360.0).round();
-        }
-        let z = e.abs() / sd[[t, c]];
+        let z = match m {
+            true => z_score(
+                filled.data()[[t, c]],
+                truth.data()[[t, c]],
+                sd[[t, c]],
+                rotations.contains(&c),
+            ),
+            false => None,
+        };
+        let Some(z) = z else { continue };
         out[0] += 1;
         out[1] += usize::from(z <= 1.0);
         out[2] += usize::from(z <= 1.96);
@@ -341,7 +366,8 @@ pub struct LimbBand {
     pub channel: String,
     /// The frames drawn (the occlusion and up to 30 observed frames each side).
     pub frames: Range<usize>,
-    /// Of the channel's hidden values, the share inside the 68 % and the 95 % band.
+    /// Of the channel's hidden values with a positive sd, the share inside the 68 % and
+    /// the 95 % band (angle errors modulo 360, as the protocol's calibration).
     pub inside: [f64; 2],
 }
 
@@ -363,18 +389,9 @@ pub fn limb_band_figure(
     model: &Idrppo,
 ) -> Result<LimbBand> {
     let truth = &take.motion;
-    let names = limb.joints(truth)?;
-    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-    let gaps = Gaps::new(truth.n_frames(), &[])?.with_joints(frames.clone(), &refs, truth)?;
-    let mask = gaps.entry_mask(truth.n_channels())?;
-    let mut hidden = truth.data().to_owned();
-    hidden.zip_mut_with(&mask, |v, &m| {
-        if m {
-            *v = 1.0e3;
-        }
-    });
+    let (names, gaps, mask, input) = occlude(truth, limb, frames.clone())?;
     let filler = Filler::builder().method(FillMethod::Model(model.clone())).build()?;
-    let out = filler.fill(&truth.with_data(hidden)?, &gaps)?;
+    let out = filler.fill(&input, &gaps)?;
     let sd = out.sd.ok_or(Error::NotAvailable("the limb fill carried no sd"))?;
     let observed_range = |c: usize| {
         let v: Vec<f64> = (0..truth.n_frames())
@@ -407,10 +424,25 @@ pub fn limb_band_figure(
     let title =
         format!("{}: {name} hidden over frames {}..{}", take.name, frames.start, frames.end);
     crate::plot::fill_band(path, channel, &title, "degrees")?;
+    let rotation = truth.rotation_channels().contains(&c);
     let z: Vec<f64> = (0..missing.len())
         .filter(|&i| missing[i])
-        .map(|i| (filled_c[i] - truth_c[i]).abs() / sd_c[i])
+        .filter_map(|i| z_score(filled_c[i], truth_c[i], sd_c[i], rotation))
         .collect();
     let share = |k: f64| z.iter().filter(|&&v| v <= k).count() as f64 / z.len().max(1) as f64;
     Ok(LimbBand { channel: name, frames: shown, inside: [share(1.0), share(1.96)] })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::z_score;
+
+    #[test]
+    fn angle_errors_are_taken_modulo_360_and_a_zero_sd_scores_nothing() {
+        assert_eq!(z_score(359.0, -1.0, 2.0, true), Some(0.0));
+        assert_eq!(z_score(10.0, 370.0, 5.0, true), Some(0.0));
+        assert_eq!(z_score(359.0, -1.0, 2.0, false), Some(180.0));
+        assert_eq!(z_score(3.0, 1.0, 0.0, true), None);
+        assert_eq!(z_score(3.0, 1.0, f64::NAN, false), None);
+    }
 }
