@@ -290,7 +290,7 @@ impl Gaps {
 }
 
 /// The maximal runs of `true` in a mask.
-fn true_runs(mask: &[bool]) -> Vec<Range<usize>> {
+pub(crate) fn true_runs(mask: &[bool]) -> Vec<Range<usize>> {
     let mut ranges = Vec::new();
     let mut start = None;
     for (t, &m) in mask.iter().enumerate() {

@@ -39,6 +39,7 @@
 mod auto;
 mod channels;
 mod gaps;
+pub(crate) use gaps::true_runs;
 mod model;
 mod parallel;
 mod partial;

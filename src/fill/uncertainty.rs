@@ -148,18 +148,7 @@ fn longest_incomplete_run(wmask: &Array2<bool>) -> usize {
 fn held_out_blocks(wmask: &Array2<bool>) -> Option<(usize, Vec<usize>)> {
     let complete: Vec<bool> = wmask.rows().into_iter().map(|r| !r.iter().any(|m| *m)).collect();
     let n_complete = complete.iter().filter(|c| **c).count();
-    let mut runs = Vec::new();
-    let mut t = 0;
-    while t < complete.len() {
-        let start = t;
-        while t < complete.len() && complete[t] {
-            t += 1;
-        }
-        if t > start {
-            runs.push(start..t);
-        }
-        t += 1;
-    }
+    let runs = super::gaps::true_runs(&complete);
     let longest = runs.iter().map(|r| r.len()).max()?;
     let block = longest_incomplete_run(wmask).min(n_complete / 2).min(longest).max(1);
     if n_complete < block + HELD_OUT_MIN_TRAINING {

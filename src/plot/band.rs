@@ -63,24 +63,6 @@ impl BandChannel<'_> {
     }
 }
 
-/// The runs of consecutive `true` frames.
-fn runs(missing: &[bool]) -> Vec<Range<usize>> {
-    let mut out = Vec::new();
-    let mut t = 0;
-    while t < missing.len() {
-        if missing[t] {
-            let start = t;
-            while t < missing.len() && missing[t] {
-                t += 1;
-            }
-            out.push(start..t);
-        } else {
-            t += 1;
-        }
-    }
-    out
-}
-
 /// The two-sided band `filled +- z sd` over `run`, as a closed polygon.
 fn band_polygon(channel: &BandChannel<'_>, run: &Range<usize>, z: f64) -> Vec<(f64, f64)> {
     let x = |t: usize| (channel.first_frame + t) as f64;
@@ -114,7 +96,7 @@ pub fn fill_band(
     channel.check()?;
     let n = channel.missing.len();
     let x = |t: usize| (channel.first_frame + t) as f64;
-    let gaps = runs(channel.missing);
+    let gaps = crate::fill::true_runs(channel.missing);
     let extremes = gaps.iter().flat_map(|r| band_polygon(&channel, r, 1.96)).map(|p| p.1);
     let (y0, y1) =
         padded_range(channel.truth.iter().copied().chain(extremes), 0.05).unwrap_or((-1.0, 1.0));
