@@ -223,3 +223,22 @@ fn a_faster_capture_is_filled_at_the_working_rate_and_brought_back() {
     );
     assert!(m < s, "model {m} mm vs spline {s} mm");
 }
+
+#[test]
+fn without_the_sd_check_the_fill_is_the_same_and_keeps_a_loo_sd() {
+    let truth = generated_walk();
+    let n = truth.n_frames();
+    let gaps = Gaps::new(n, &[]).unwrap().with_joints(70..100, &LEFT_ARM, &truth).unwrap();
+    let mask = gaps.entry_mask(truth.n_channels()).unwrap();
+    let input = corrupted(&truth, &mask);
+    let run = |check: bool| {
+        let filler = Filler::builder().method(model()).sd_check(check).build().unwrap();
+        filler.fill(&input, &gaps).unwrap()
+    };
+    let (with, without) = (run(true), run(false));
+    assert_eq!(with.motion.data(), without.motion.data());
+    let (a, b) = (with.sd.unwrap(), without.sd.unwrap());
+    let c = truth.channel_index("lhumerus.rx").unwrap();
+    assert!((70..100).all(|t| b[[t, c]] > 0.0 && b[[t, c]].is_finite()));
+    assert!((70..100).any(|t| a[[t, c]] != b[[t, c]]), "the check set the sd's level");
+}

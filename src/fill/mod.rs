@@ -120,6 +120,7 @@ pub struct FillerBuilder {
     max_frames: usize,
     force: bool,
     threads: usize,
+    sd_check: bool,
 }
 
 impl Default for FillerBuilder {
@@ -133,6 +134,7 @@ impl Default for FillerBuilder {
             max_frames: 1000,
             force: false,
             threads: 1,
+            sd_check: true,
         }
     }
 }
@@ -189,6 +191,17 @@ impl FillerBuilder {
         self
     }
 
+    /// Whether a model fill of channel gaps sets its sd's level ([`Filled::sd`]) by the
+    /// held-out check on occlusions simulated in each window's complete frames (default
+    /// true; `docs/model.md` 2.1). Off, the level is f's leave-one-out calibration,
+    /// which measured overconfident on real walks (70-87 % in the 95 % band), and the
+    /// fill saves the check's cost: up to 8 GP rebuilds and a latent search per
+    /// held-out frame per window (`docs/results.md` section 4).
+    pub fn sd_check(mut self, check: bool) -> Self {
+        self.sd_check = check;
+        self
+    }
+
     /// Check the values.
     ///
     /// # Errors
@@ -225,6 +238,7 @@ impl FillerBuilder {
             max_frames: self.max_frames,
             force: self.force,
             threads: self.threads,
+            sd_check: self.sd_check,
         })
     }
 }
@@ -241,6 +255,7 @@ pub struct Filler {
     pub(crate) max_frames: usize,
     pub(crate) force: bool,
     pub(crate) threads: usize,
+    pub(crate) sd_check: bool,
 }
 
 /// What one gap's fill did.
@@ -325,7 +340,8 @@ pub struct Filled {
     /// For channel gaps filled by a model: the predictive standard deviation of every
     /// entry (frames x channels, in the channel's units): f's posterior at the frame's
     /// latent point, its level checked on occlusions simulated in the window's complete
-    /// frames (`docs/model.md` 2.1; summarised per gap by [`Filled::sd_summary`]); 0 where the value is observed, held constant or filled without the
+    /// frames (`docs/model.md` 2.1; summarised per gap by [`Filled::sd_summary`]); 0
+    /// where the value is observed, held constant or filled without the
     /// model (the root path by spline). `None` for whole-frame gaps and for spline and
     /// linear fills.
     pub sd: Option<Array2<f64>>,

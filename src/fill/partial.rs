@@ -9,8 +9,9 @@
 //! the latent point, its level set by the error of the same prediction on occlusions
 //! simulated in the window's complete frames, plus, for a whole missing frame, the
 //! latent point's own spread mapped through f (see `uncertainty`). The root's horizontal
-//! translation, where missing, is filled by a natural cubic spline ([`RootPath::Interpolate`]) (the root-velocity
-//! channels of [`RootPath::ModelVelocity`] are a whole-frame device). Spline and linear
+//! translation, where missing, is filled by a natural cubic spline
+//! ([`RootPath::Interpolate`]) (the root-velocity channels of [`RootPath::ModelVelocity`]
+//! are a whole-frame device). Spline and linear
 //! fill each channel over its own missing frames. Observed entries come out
 //! bit-identical.
 
@@ -141,7 +142,15 @@ fn fill_model_partial(
         // A window whose working frames miss no model channel needs no fit.
         let modelled = g.working.iter().any(|&t| channels.kept().iter().any(|&c| mask[[t, c]]));
         let (iterations, objective) = if modelled {
-            fill_window(config, g, mask, channels.kept(), data, &mut sd, observer)?
+            fill_window(
+                (config, filler.sd_check),
+                g,
+                mask,
+                channels.kept(),
+                data,
+                &mut sd,
+                observer,
+            )?
         } else {
             (0, 0.0)
         };
@@ -177,9 +186,11 @@ fn fill_model_partial(
 }
 
 /// One window's fit at the working frames: every missing entry of `cols` there is f's
-/// mean, its sd f's predictive standard deviation. Returns iterations and objective.
+/// mean, its sd f's predictive standard deviation (its level from the held-out check
+/// when `sd_check`, else from f's leave-one-out calibration). Returns iterations and
+/// objective.
 fn fill_window(
-    config: &Idrppo,
+    (config, sd_check): (&Idrppo, bool),
     g: &Group,
     mask: &Array2<bool>,
     cols: &[usize],
@@ -194,7 +205,7 @@ fn fill_window(
     let f1 = model.f1();
     let pred = f1.predict(f1.latent())?;
     let spread = latent_spread(f1, &wmask)?;
-    let scale = variance_scale(f1, &wmask, &pred.variance)?;
+    let scale = variance_scale(f1, &wmask, &pred.variance, sd_check)?;
     let w = f1.w();
     for (j, &t) in g.working.iter().enumerate() {
         for (k, &c) in cols.iter().enumerate() {

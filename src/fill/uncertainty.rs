@@ -25,12 +25,17 @@ const HELD_OUT_SEARCH_STEPS: usize = 50;
 /// complete frames, the check failing, a zero or non-finite error or mean variance)
 /// f's leave-one-out calibration per channel ([`loo_scale`]). The held-out error sets
 /// the level of the band, f's variance its shape (wider where the latent point is far
-/// from the complete frames).
+/// from the complete frames). Without `check` (`FillerBuilder::sd_check`), the
+/// leave-one-out calibration straight away.
 pub(super) fn variance_scale(
     f1: &GidrmModel,
     wmask: &Array2<bool>,
     variance: &Array1<f64>,
+    check: bool,
 ) -> Result<Array1<f64>> {
+    if !check {
+        return loo_scale(f1);
+    }
     let partly: Vec<f64> = (0..wmask.nrows())
         .filter(|&t| wmask.row(t).iter().any(|m| *m) && !wmask.row(t).iter().all(|m| *m))
         .map(|t| variance[t])
@@ -56,13 +61,13 @@ fn held_out_factor(check: Result<Option<f64>>, mean_var: f64) -> Option<f64> {
 /// ([`held_out_blocks`]) taken out of f; each of their frames gets its latent point
 /// from its other channels alone (nearest remaining frame, then the weighted latent
 /// search, without the dynamics), and the hidden channels are predicted there by f
-/// refitted without those frames (same latent points, hyperparameters and W: those
-/// were fitted with the frames in). Returns the mean squared residual in f's scaled
-/// units, `(y - mu)^2 w_d^2`, over those entries: the error of a prediction like the
-/// fill's from the observed channels, latent-point error and f's misfit included, but
-/// somewhat optimistic (the hyperparameters saw those frames). Nothing inside the gap is read (the blocks are
-/// complete frames). `None` when the window has no partly observed frame or too few
-/// complete frames.
+/// rebuilt without those frames (same latent points, hyperparameters and W: those were
+/// fitted with the frames in). Returns the mean squared residual in f's scaled units,
+/// `(y - mu)^2 w_d^2`, over those entries: the error of a prediction like the fill's
+/// from the observed channels, latent-point error and f's misfit included, somewhat
+/// optimistic (the hyperparameters saw those frames). Nothing inside the gap is read
+/// (the blocks are complete frames). `None` when the window has no partly observed
+/// frame or too few complete frames.
 fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Option<f64>> {
     let (n, d) = wmask.dim();
     let count = |t: usize| wmask.row(t).iter().filter(|m| **m).count();
@@ -141,8 +146,8 @@ fn longest_incomplete_run(wmask: &Array2<bool>) -> usize {
 /// block a run of consecutive complete frames (never straddling a gap), at most
 /// [`HELD_OUT_BLOCKS`] of them spread evenly over the possible starts (overlapping when
 /// the complete runs are short). The length is the longest incomplete run, capped at
-/// half the complete frames (so a 60-frame window with a 20-frame gap simulates 10- to
-/// 20-frame blocks) and, when no complete run is that long, shortened to the longest
+/// half the complete frames (a window with 20 complete frames around a 60-frame gap
+/// simulates 10-frame blocks) and, when no complete run is that long, shortened to the longest
 /// complete run. `None` when fewer than [`HELD_OUT_MIN_TRAINING`] complete frames would
 /// remain besides a block.
 fn held_out_blocks(wmask: &Array2<bool>) -> Option<(usize, Vec<usize>)> {
