@@ -6,7 +6,7 @@
 //! ```text
 //! cargo run --release --example limb_experiment -- [--subjects 35,07,16]
 //!     [--lengths 15,30,60,120] [--gaps 20] [--seed 2021] [--pca-variance 0.99]
-//!     [--figure docs/figures/limb_band_35.svg]
+//!     [--figure docs/figures/limb_band_35.svg] [--no-sd-check]
 //! ```
 //! Prints one markdown table per subject; with `--figure`, also draws the left arm of
 //! the first take of the first subject hidden over frames 40..70 (the most moving
@@ -44,6 +44,7 @@ fn main() -> Res<()> {
             variance_kept: list(&args, "--pca-variance", "0.99")?[0],
             ..PcaIntercorrelation::default()
         },
+        sd_check: !args.iter().any(|a| a == "--no-sd-check"),
         ..LimbOptions::default()
     };
     let mut figure =

@@ -88,11 +88,14 @@ pub struct LimbOptions {
     pub model: Idrppo,
     /// The PCA intercorrelation baseline's settings.
     pub pca: PcaIntercorrelation,
+    /// Whether the model's fill runs its sd's held-out check
+    /// ([`crate::fill::FillerBuilder::sd_check`]; default true).
+    pub sd_check: bool,
 }
 
 impl Default for LimbOptions {
     /// Lengths 15/30/60/120, 20 occlusions each, seed 2021, margin 4, improved IDRPPO,
-    /// PCA with its defaults.
+    /// PCA with its defaults, the sd check on.
     fn default() -> Self {
         Self {
             lengths: vec![15, 30, 60, 120],
@@ -101,6 +104,7 @@ impl Default for LimbOptions {
             margin: 4,
             model: Idrppo::improved().build().unwrap_or_default(),
             pca: PcaIntercorrelation::default(),
+            sd_check: true,
         }
     }
 }
@@ -192,8 +196,10 @@ fn score_occlusion(
         let clock = Instant::now();
         let filled = match method {
             "model" => {
-                let filler =
-                    Filler::builder().method(FillMethod::Model(options.model.clone())).build()?;
+                let filler = Filler::builder()
+                    .method(FillMethod::Model(options.model.clone()))
+                    .sd_check(options.sd_check)
+                    .build()?;
                 let out = filler.fill(&input, &gaps)?;
                 if let Some(sd) = &out.sd {
                     score.calibration = calibration(&out.motion, truth, &mask, sd);
