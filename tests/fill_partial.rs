@@ -3,7 +3,7 @@
 //! closer to the truth than a whole-frame fill of the same frames, and the predictive
 //! standard deviation growing away from the observed frames.
 
-use idrppo::fill::{FillMethod, Filler, Gaps};
+use idrppo::fill::{ChannelSelection, FillMethod, Filler, Gaps};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::Motion;
@@ -120,8 +120,11 @@ fn the_95_percent_band_holds_about_95_percent_of_the_hidden_values() {
         let mask = gaps.entry_mask(truth.n_channels()).unwrap();
         let filled = fill(model(), &corrupted(&truth, &mask), &gaps);
         let sd = filled.sd.unwrap();
+        let rows: Vec<usize> = (0..n).filter(|t| !frames.contains(t)).collect();
+        let moving = ChannelSelection::moving_on(&truth, &rows, 1e-9).unwrap();
         for ((t, c), &m) in mask.indexed_iter() {
-            if m && sd[[t, c]] > 0.0 {
+            if m && moving.kept().contains(&c) {
+                assert!(sd[[t, c]] > 0.0, "hidden entry ({t}, {c}) of a moving channel has sd 0");
                 let z = (filled.motion.data()[[t, c]] - truth.data()[[t, c]]).abs() / sd[[t, c]];
                 total += 1;
                 inside += usize::from(z <= 1.96);
@@ -219,4 +222,23 @@ fn a_faster_capture_is_filled_at_the_working_rate_and_brought_back() {
         joint_error(&spline.motion, &truth, &LEFT_ARM, 200..320),
     );
     assert!(m < s, "model {m} mm vs spline {s} mm");
+}
+
+#[test]
+fn without_the_sd_check_the_fill_is_the_same_and_keeps_a_loo_sd() {
+    let truth = generated_walk();
+    let n = truth.n_frames();
+    let gaps = Gaps::new(n, &[]).unwrap().with_joints(70..100, &LEFT_ARM, &truth).unwrap();
+    let mask = gaps.entry_mask(truth.n_channels()).unwrap();
+    let input = corrupted(&truth, &mask);
+    let run = |check: bool| {
+        let filler = Filler::builder().method(model()).sd_check(check).build().unwrap();
+        filler.fill(&input, &gaps).unwrap()
+    };
+    let (with, without) = (run(true), run(false));
+    assert_eq!(with.motion.data(), without.motion.data());
+    let (a, b) = (with.sd.unwrap(), without.sd.unwrap());
+    let c = truth.channel_index("lhumerus.rx").unwrap();
+    assert!((70..100).all(|t| b[[t, c]] > 0.0 && b[[t, c]].is_finite()));
+    assert!((70..100).any(|t| a[[t, c]] != b[[t, c]]), "the check set the sd's level");
 }
