@@ -176,7 +176,7 @@ impl AutoFillBuilder {
     }
 }
 
-/// Settings of [`super::FillMethod::Auto`]: per gap, choose among linear
+/// Settings of [`FillMethod::Auto`](crate::fill::FillMethod::Auto): per gap, choose among linear
 /// interpolation, the spline, the model, the model with matched ends and a blend of
 /// spline and model by self-validation on the take.
 ///
@@ -189,7 +189,7 @@ impl AutoFillBuilder {
 /// together with the real gaps and filled by:
 /// - linear interpolation and the natural cubic spline (every moving channel, through
 ///   the take's observed frames);
-/// - the model, fitted on the window exactly as [`super::FillMethod::Model`] does
+/// - the model, fitted on the window exactly as [`FillMethod::Model`](crate::fill::FillMethod::Model) does
 ///   (one fit per round, its root path as the [`Filler`](super::super::Filler) says);
 /// - the model with matched ends: a cubic Hermite correction, fading out within the
 ///   ramp ([`AutoFill::blend_seconds`]), that joins the model's fill to the observed

@@ -9,7 +9,7 @@
 //!          + sum_j ln alpha_j
 //! ```
 //!
-//! F is the bound of [`bound`]: with M = N and Z = X it is the dense term up to the
+//! F is the bound of the private `bound` module: with M = N and Z = X it is the dense term up to the
 //! inducing jitter; for any Z it is at least the dense term (the bound is a lower bound
 //! on the marginal likelihood), so `L_sparse >= L` everywhere. The parameter vector is
 //! the dense one followed by Z: `[X (free rows), ln beta1, ln beta2, ln alpha1..4,
