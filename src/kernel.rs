@@ -245,9 +245,7 @@ impl DynamicsKernel {
         k: &mut Array2<f64>,
         rbf: &mut Array2<f64>,
     ) {
-        fill_unit_rbf(self.rbf_inv_width, r2, rbf);
-        let (amp, lin) = (self.rbf_amplitude, self.linear);
-        Zip::from(&mut *k).and(&*rbf).and(gram).for_each(|k, &e, &g| *k = amp * e + lin * g);
+        self.fill_noise_free(r2, gram, k, rbf);
         let noise = 1.0 / self.precision;
         k.diag_mut().mapv_inplace(|v| v + noise);
     }
