@@ -83,7 +83,7 @@ fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Option<f64>> 
     let (mut squared, mut entries) = (0.0, 0usize);
     for first in starts {
         let held: Vec<usize> = (first..first + block).collect();
-        let (full, shown_only, y_held) = without_frames(f1, &held, &shown)?;
+        let (full, shown_only, y_held) = f1.without_frames(&held, &shown)?;
         if y_held.nrows() != held.len() {
             return Ok(None); // f1 does not count these frames as observed: no check
         }
@@ -106,30 +106,6 @@ fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Option<f64>> 
         }
     }
     Ok((entries > 0 && squared.is_finite()).then(|| squared / entries as f64))
-}
-
-/// `f1` refitted (same latent points, hyperparameters and W) without the complete
-/// frames `held`: over every channel, over the `shown` channels, and the held frames'
-/// data (caller units).
-fn without_frames(
-    f1: &GidrmModel,
-    held: &[usize],
-    shown: &[usize],
-) -> Result<(GidrmModel, GidrmModel, Array2<f64>)> {
-    let mut parts = f1.parts.clone();
-    let observed: Vec<usize> = (0..parts.missing.len()).filter(|&t| !parts.missing[t]).collect();
-    let (kept, taken): (Vec<usize>, Vec<usize>) =
-        (0..observed.len()).partition(|&k| !held.contains(&observed[k]));
-    let y_held = parts.y_observed.select(Axis(0), &taken);
-    parts.y_observed = parts.y_observed.select(Axis(0), &kept);
-    for &t in held {
-        parts.missing[t] = true;
-    }
-    let mut sub = parts.clone();
-    sub.w = sub.w.select(Axis(0), shown);
-    sub.mean = sub.mean.select(Axis(0), shown);
-    sub.y_observed = sub.y_observed.select(Axis(1), shown);
-    Ok((GidrmModel::assemble(parts, None)?, GidrmModel::assemble(sub, None)?, y_held))
 }
 
 /// The longest run of consecutive frames with a missing entry.
@@ -167,21 +143,11 @@ fn held_out_blocks(wmask: &Array2<bool>) -> Option<(usize, Vec<usize>)> {
     Some((block, starts))
 }
 
-/// Per channel, the mean squared leave-one-out residual of f on its complete frames in
-/// units of its leave-one-out variance (Rasmussen & Williams 2006, 5.4.2): with
-/// `a = K^-1 y_d`, residual `a_i / [K^-1]_ii`, variance `1 / ([K^-1]_ii w_d^2)`. It
-/// scales f's variance so that it matches f's own errors on the frames it knows; at
-/// least 1 (it never narrows the band).
+/// Per channel, f's mean squared standardised leave-one-out residual
+/// ([`GidrmModel::loo_standardised_residuals`]), at least 1: it scales f's variance so
+/// that it matches f's own errors on the frames it knows, and never narrows the band.
 pub(super) fn loo_scale(f1: &GidrmModel) -> Result<Array1<f64>> {
-    let kinv = f1.chol_y.inverse();
-    let w = f1.w();
-    let n = kinv.nrows().max(1) as f64;
-    Ok(Array1::from_shape_fn(w.len(), |d| {
-        let z2: f64 = (0..kinv.nrows())
-            .map(|i| f1.weights_y[[i, d]].powi(2) * w[d] * w[d] / kinv[[i, i]])
-            .sum();
-        (z2 / n).max(1.0)
-    }))
+    Ok(f1.loo_standardised_residuals()?.mapv(|z2| z2.max(1.0)))
 }
 
 /// The variance a whole missing frame's latent uncertainty adds to each channel, by

@@ -350,3 +350,47 @@ pub(crate) fn check_latent_points(x: ArrayView2<'_, f64>, q: usize) -> Result<()
     }
     crate::error::check_input("latent points", x)
 }
+
+/// What the fill's uncertainty check asks of a fitted model, kept here so that only the
+/// model reads its own caches.
+impl GidrmModel {
+    /// The model with the same latent points, hyperparameters and W but without the
+    /// observed frames `held` (frame indices): over every channel, over the `shown`
+    /// channels only, and the held frames' data (caller units, held x D).
+    pub(crate) fn without_frames(
+        &self,
+        held: &[usize],
+        shown: &[usize],
+    ) -> Result<(GidrmModel, GidrmModel, Array2<f64>)> {
+        let mut parts = self.parts.clone();
+        let observed: Vec<usize> =
+            (0..parts.missing.len()).filter(|&t| !parts.missing[t]).collect();
+        let (kept, taken): (Vec<usize>, Vec<usize>) =
+            (0..observed.len()).partition(|&k| !held.contains(&observed[k]));
+        let y_held = parts.y_observed.select(Axis(0), &taken);
+        parts.y_observed = parts.y_observed.select(Axis(0), &kept);
+        for &t in held {
+            parts.missing[t] = true;
+        }
+        let mut sub = parts.clone();
+        sub.w = sub.w.select(Axis(0), shown);
+        sub.mean = sub.mean.select(Axis(0), shown);
+        sub.y_observed = sub.y_observed.select(Axis(1), shown);
+        Ok((GidrmModel::assemble(parts, None)?, GidrmModel::assemble(sub, None)?, y_held))
+    }
+
+    /// Per channel, the mean squared leave-one-out residual of f on its observed frames
+    /// in units of its leave-one-out variance (Rasmussen & Williams 2006, 5.4.2): with
+    /// `a = K^-1 y_d`, residual `a_i / [K^-1]_ii`, variance `1 / ([K^-1]_ii w_d^2)`.
+    pub(crate) fn loo_standardised_residuals(&self) -> Result<Array1<f64>> {
+        let kinv = self.chol_y.inverse();
+        let w = self.w();
+        let n = kinv.nrows().max(1) as f64;
+        Ok(Array1::from_shape_fn(w.len(), |d| {
+            let z2: f64 = (0..kinv.nrows())
+                .map(|i| self.weights_y[[i, d]].powi(2) * w[d] * w[d] / kinv[[i, i]])
+                .sum();
+            z2 / n
+        }))
+    }
+}
