@@ -7,7 +7,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{color, draw_legend, padded_range, plot_err, LEGEND_WIDTH};
+use super::{color, draw_legend, padded_range, plot_err, titled_chart};
 use crate::error::{Error, Result};
 
 /// One channel over a run of frames, for [`fill_band`]: every slice has one value per
@@ -100,17 +100,8 @@ pub fn fill_band(
     let extremes = gaps.iter().flat_map(|r| band_polygon(&channel, r, 1.96)).map(|p| p.1);
     let (y0, y1) =
         padded_range(channel.truth.iter().copied().chain(extremes), 0.05).unwrap_or((-1.0, 1.0));
-    let root = SVGBackend::new(path, (800 + LEGEND_WIDTH, 500)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let (plot_area, legend) = root.split_horizontally(800);
-    let mut builder = ChartBuilder::on(&plot_area);
-    builder.margin(15).x_label_area_size(40).y_label_area_size(60);
-    if !title.is_empty() {
-        builder.caption(title, ("sans-serif", 22));
-    }
-    let mut chart =
-        builder.build_cartesian_2d(x(0)..x(n - 1), y0..y1).map_err(|e| plot_err(path, e))?;
-    chart.configure_mesh().x_desc("frame").y_desc(y_label).draw().map_err(|e| plot_err(path, e))?;
+    let (mut chart, legend) =
+        titled_chart(path, title, (x(0)..x(n - 1), y0..y1), ("frame", y_label))?;
     let (observed, filled) = (color(0, 4), color(1, 4));
     let truth = RGBColor(70, 70, 70);
     for run in &gaps {
@@ -144,5 +135,6 @@ pub fn fill_band(
         ("95 % band (1.96 sd)".to_string(), over_white(filled, 0.2), false),
     ];
     draw_legend(&legend, path, &entries)?;
-    root.present().map_err(|e| plot_err(path, e))
+    // every area shares the one backend: presenting any of them writes the file
+    legend.present().map_err(|e| plot_err(path, e))
 }

@@ -25,6 +25,38 @@ fn plot_err<E: std::fmt::Display>(path: &Path, e: E) -> Error {
     Error::Plot { path: path.to_path_buf(), message: e.to_string() }
 }
 
+/// The canvas every single-chart figure uses: an 800 x 500 plot area and the legend
+/// column beside it.
+type Area<'p> = DrawingArea<SVGBackend<'p>, plotters::coord::Shift>;
+
+/// A plain chart with its legend column: the canvas, the caption (none when `title` is
+/// empty), the axes and their labels.
+fn titled_chart<'p>(
+    path: &'p Path,
+    title: &str,
+    (x, y): (std::ops::Range<f64>, std::ops::Range<f64>),
+    (x_label, y_label): (&str, &str),
+) -> Result<(Chart2d<'p>, Area<'p>)> {
+    let root = SVGBackend::new(path, (800 + LEGEND_WIDTH, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let (plot_area, legend) = root.split_horizontally(800);
+    let mut builder = ChartBuilder::on(&plot_area);
+    builder.margin(15).x_label_area_size(40).y_label_area_size(60);
+    if !title.is_empty() {
+        builder.caption(title, ("sans-serif", 22));
+    }
+    let mut chart = builder.build_cartesian_2d(x, y).map_err(|e| plot_err(path, e))?;
+    chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(|e| plot_err(path, e))?;
+    Ok((chart, legend))
+}
+
+/// The chart type of [`titled_chart`].
+type Chart2d<'p> = ChartContext<
+    'p,
+    SVGBackend<'p>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
 /// A padded `[lo, hi]` range of the finite values, widened when degenerate.
 fn padded_range(values: impl Iterator<Item = f64>, pad: f64) -> Option<(f64, f64)> {
     let (lo, hi) = values
@@ -457,17 +489,8 @@ fn draw_lines<S: AsRef<str>, V: AsRef<[f64]>>(
     } else {
         y0
     };
-    let root = SVGBackend::new(path, (800 + LEGEND_WIDTH, 500)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let (plot_area, legend) = root.split_horizontally(800);
-    let mut builder = ChartBuilder::on(&plot_area);
-    builder.margin(15).x_label_area_size(40).y_label_area_size(60);
-    if !title.is_empty() {
-        builder.caption(title, ("sans-serif", 22));
-    }
-    let mut chart =
-        builder.build_cartesian_2d(x_range.0..x_range.1, y0..y1).map_err(|e| plot_err(path, e))?;
-    chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(|e| plot_err(path, e))?;
+    let (mut chart, legend) =
+        titled_chart(path, title, (x_range.0..x_range.1, y0..y1), (x_label, y_label))?;
     let mut entries = Vec::new();
     for (i, (label, values)) in series.iter().enumerate() {
         let col = color(i, series.len());
@@ -484,7 +507,8 @@ fn draw_lines<S: AsRef<str>, V: AsRef<[f64]>>(
         }
     }
     draw_legend(&legend, path, &entries)?;
-    root.present().map_err(|e| plot_err(path, e))
+    // every area shares the one backend: presenting any of them writes the file
+    legend.present().map_err(|e| plot_err(path, e))
 }
 
 /// Per-frame error curves (Fig. 6): one line per `(label, values)`, value `i` at
