@@ -143,7 +143,7 @@ fn bench_fit(c: &mut Criterion) {
             let m = gidrm
                 .fit_with(
                     &data,
-                    Start { latent: x0.clone(), hyper: None },
+                    Start { latent: x0.clone(), hyper: None, inducing: None },
                     &mut idrppo::observer::Silent,
                 )
                 .unwrap();

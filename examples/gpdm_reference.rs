@@ -38,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut reached: Option<(usize, f64)> = None;
     let model = gidrm.fit_with(
         &TrainingSet::new(y),
-        Start { latent: Some(x0), hyper: None },
+        Start { latent: Some(x0), hyper: None, inducing: None },
         &mut |p: &Progress| {
             if reached.is_none() && p.objective <= ORIGINAL_FINAL {
                 reached = Some((p.iteration + 1, clock.elapsed().as_secs_f64()));

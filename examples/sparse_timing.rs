@@ -111,7 +111,7 @@ fn thread_cpu_seconds() -> f64 {
 
 /// A whole sparse fit on `n` frames: M = 100, `outer` x 10 iterations.
 fn fit(n: usize, outer: usize) {
-    use idrppo::gidrm::{Approximation, Gidrm, Start, TrainingSet};
+    use idrppo::gidrm::{Approximation, Gidrm, TrainingSet};
     let y = synthetic(n, 50);
     let gidrm = Gidrm::builder()
         .approximation(Approximation::Sparse { inducing: 100 })
@@ -119,9 +119,7 @@ fn fit(n: usize, outer: usize) {
         .build()
         .unwrap();
     let cpu0 = thread_cpu_seconds();
-    let model = gidrm
-        .fit_sparse(&TrainingSet::new(y.clone()), Start::default(), &mut idrppo::observer::Silent)
-        .unwrap();
+    let model = gidrm.fit(&TrainingSet::new(y.clone())).unwrap();
     let cpu = thread_cpu_seconds() - cpu0;
     let r = model.report();
     let pred = model.predict(model.latent()).unwrap();
@@ -141,7 +139,7 @@ fn fit(n: usize, outer: usize) {
 
 /// Dense against sparse (M = 100) on `n` frames with a 30-frame gap, 20 x 10 each.
 fn compare(n: usize) {
-    use idrppo::gidrm::{Approximation, Gidrm, Start, TrainingSet};
+    use idrppo::gidrm::{Approximation, Gidrm, TrainingSet};
     let y = synthetic(n, 50);
     let gap: Vec<usize> = (n / 2..n / 2 + 30).collect();
     let mut missing = vec![false; n];
@@ -167,7 +165,7 @@ fn compare(n: usize) {
         .build()
         .unwrap();
     let cpu0 = thread_cpu_seconds();
-    let model = sparse.fit_sparse(&data, Start::default(), &mut idrppo::observer::Silent).unwrap();
+    let model = sparse.fit(&data).unwrap();
     let cpu = thread_cpu_seconds() - cpu0;
     let pred = model.predict(model.latent().select(Axis(0), &gap).view()).unwrap();
     println!(

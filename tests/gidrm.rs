@@ -257,7 +257,11 @@ fn non_positive_or_non_finite_hyperparameters_are_invalid() {
             );
             // The same values given as a start.
             let err = small()
-                .fit_with(&data, Start { latent: None, hyper: Some(h) }, &mut Silent)
+                .fit_with(
+                    &data,
+                    Start { latent: None, hyper: Some(h), inducing: None },
+                    &mut Silent,
+                )
                 .unwrap_err();
             assert!(
                 matches!(err, Error::InvalidParameter { .. }),
@@ -304,7 +308,7 @@ fn bad_kappa_lambda_iterations_tolerance_memory_are_invalid() {
 fn initial_latent_of_wrong_shape_or_non_finite_is_rejected() {
     let data = TrainingSet::new(noisy_motion(40, 1));
     for shape in [(40, 2), (40, 4), (39, 3), (41, 3), (0, 3)] {
-        let start = Start { latent: Some(Array2::zeros(shape)), hyper: None };
+        let start = Start { latent: Some(Array2::zeros(shape)), hyper: None, inducing: None };
         let err = small().fit_with(&data, start, &mut Silent).unwrap_err();
         assert!(
             matches!(err, Error::Shape { what: "initial latent points", .. }),
@@ -313,8 +317,9 @@ fn initial_latent_of_wrong_shape_or_non_finite_is_rejected() {
     }
     let mut x = Array2::from_shape_fn((40, 3), |(i, j)| (i as f64 * 0.1 + j as f64).sin());
     x[[5, 1]] = f64::NAN;
-    let err =
-        small().fit_with(&data, Start { latent: Some(x), hyper: None }, &mut Silent).unwrap_err();
+    let err = small()
+        .fit_with(&data, Start { latent: Some(x), hyper: None, inducing: None }, &mut Silent)
+        .unwrap_err();
     assert!(matches!(err, Error::NonFinite { row: 5, col: 1, .. }), "{err:?}");
 }
 
@@ -479,8 +484,13 @@ fn fixed_latent_keeps_x_exactly() {
         .latent_freedom(LatentFreedom::Fixed)
         .build()
         .unwrap();
-    let model =
-        g.fit_with(&data, Start { latent: Some(x0.clone()), hyper: None }, &mut Silent).unwrap();
+    let model = g
+        .fit_with(
+            &data,
+            Start { latent: Some(x0.clone()), hyper: None, inducing: None },
+            &mut Silent,
+        )
+        .unwrap();
     assert_eq!(model.latent(), x0.view());
     assert_monotone(&model);
     // The hyperparameters did move.
@@ -512,8 +522,13 @@ fn fixed_rows_keep_exactly_those_rows() {
         .latent_freedom(LatentFreedom::FixedRows(fixed.clone()))
         .build()
         .unwrap();
-    let model =
-        g.fit_with(&data, Start { latent: Some(x0.clone()), hyper: None }, &mut Silent).unwrap();
+    let model = g
+        .fit_with(
+            &data,
+            Start { latent: Some(x0.clone()), hyper: None, inducing: None },
+            &mut Silent,
+        )
+        .unwrap();
     assert_monotone(&model);
     let mut moved = 0;
     for (t, &is_fixed) in fixed.iter().enumerate() {
@@ -734,7 +749,9 @@ fn custom_start_hyperparameters_are_used() {
         },
     };
     let g = Gidrm::builder().iterations(Iterations::new(1, 1)).build().unwrap();
-    let a = g.fit_with(&data, Start { latent: None, hyper: Some(h) }, &mut Silent).unwrap();
+    let a = g
+        .fit_with(&data, Start { latent: None, hyper: Some(h), inducing: None }, &mut Silent)
+        .unwrap();
     let b = g.fit(&data).unwrap();
     assert_ne!(a.report().initial_objective, b.report().initial_objective);
     let gh = Gidrm::builder().iterations(Iterations::new(1, 1)).hyperparameters(h).build().unwrap();

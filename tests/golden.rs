@@ -152,7 +152,7 @@ fn reference_fit_reaches_the_original_objective() {
         .unwrap()
         .fit_with(
             &TrainingSet::new(g.y.clone()),
-            Start { latent: Some(g.x0.clone()), hyper: None },
+            Start { latent: Some(g.x0.clone()), hyper: None, inducing: None },
             &mut Silent,
         )
         .unwrap();

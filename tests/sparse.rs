@@ -218,10 +218,11 @@ fn sparse_fit_lowers_its_objective_and_reconstructs_the_frames() {
         .build()
         .unwrap();
     let data = TrainingSet::new(y.clone());
-    let model = gidrm.fit_sparse(&data, Start::default(), &mut idrppo::observer::Silent).unwrap();
+    let model = gidrm.fit_with(&data, Start::default(), &mut idrppo::observer::Silent).unwrap();
+    assert_eq!(model.approximation(), Approximation::Sparse { inducing: 12 });
     let report = model.report();
     assert!(report.final_objective < report.initial_objective, "{report:?}");
-    assert_eq!(model.inducing().dim(), (12, 3));
+    assert_eq!(model.inducing().unwrap().dim(), (12, 3));
     let pred = model.predict(model.latent()).unwrap();
     let err = (&pred.mean - &y).mapv(|v| v * v).mean().unwrap();
     let var = (&y - &y.mean_axis(Axis(0)).unwrap()).mapv(|v| v * v).mean().unwrap();
@@ -244,12 +245,13 @@ fn sparse_choice_is_checked_and_the_default_stays_dense() {
     let silent = &mut idrppo::observer::Silent;
     let too_many =
         Gidrm::builder().approximation(Approximation::Sparse { inducing: 21 }).build().unwrap();
-    let err = too_many.fit_sparse(&data, Start::default(), silent).unwrap_err();
+    let err = too_many.fit_with(&data, Start::default(), silent).unwrap_err();
     assert!(err.to_string().contains("inducing"), "{err}");
     let err = too_many.fit(&data).unwrap_err();
-    assert!(err.to_string().contains("fit_sparse"), "{err}");
-    let err = Gidrm::default().fit_sparse(&data, Start::default(), silent).unwrap_err();
-    assert!(err.to_string().contains("Approximation::Sparse"), "{err}");
+    assert!(err.to_string().contains("inducing"), "{err}");
+    let model = Gidrm::default().fit(&data).unwrap();
+    assert_eq!(model.approximation(), Approximation::Dense);
+    assert!(model.inducing().is_none());
 }
 
 /// A deterministic case with noise precisions beta2 = alpha4 = `precision` and M = 12
@@ -370,7 +372,7 @@ fn sparse_fit_refuses_the_argmin_optimiser_up_front() {
         .build()
         .unwrap();
     let data = TrainingSet::new(walk(20));
-    let err = gidrm.fit_sparse(&data, Start::default(), &mut idrppo::observer::Silent).unwrap_err();
+    let err = gidrm.fit_with(&data, Start::default(), &mut idrppo::observer::Silent).unwrap_err();
     assert!(err.to_string().contains("Optimizer::Lbfgs"), "{err}");
 }
 

@@ -144,10 +144,16 @@ fn held_out_blocks(wmask: &Array2<bool>) -> Option<(usize, Vec<usize>)> {
 }
 
 /// Per channel, f's mean squared standardised leave-one-out residual
-/// ([`GidrmModel::loo_standardised_residuals`]), at least 1: it scales f's variance so
-/// that it matches f's own errors on the frames it knows, and never narrows the band.
+/// ([`GidrmModel::loo_standardised_residuals`], dense or sparse), at least 1: it scales
+/// f's variance so that it matches f's own errors on the frames it knows, and never
+/// narrows the band. When the calibration cannot be computed (a leave-one-out precision
+/// not positive, which rounding can give on a degenerate fit), 1 per channel: f's own
+/// variance, uncalibrated, rather than no sd.
 pub(super) fn loo_scale(f1: &GidrmModel) -> Result<Array1<f64>> {
-    Ok(f1.loo_standardised_residuals()?.mapv(|z2| z2.max(1.0)))
+    Ok(match f1.loo_standardised_residuals() {
+        Ok(z2) => z2.mapv(|z2| z2.max(1.0)),
+        Err(_) => Array1::ones(f1.n_channels()),
+    })
 }
 
 /// The variance a whole missing frame's latent uncertainty adds to each channel, by

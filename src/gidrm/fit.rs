@@ -26,12 +26,22 @@ pub struct Start {
     pub latent: Option<Array2<f64>>,
     /// Initial hyperparameters; `None` = the parameters' own.
     pub hyper: Option<Hyperparameters>,
+    /// Initial inducing points of a sparse fit (M x q, 1 <= M <= N); `None` = k-means on
+    /// the starting latent points with the configured M. Given, they replace that start
+    /// and their count M replaces the configured one (a warm start keeps its Z); a dense
+    /// fit ignores them.
+    pub inducing: Option<Array2<f64>>,
 }
 
 impl Start {
-    /// Warm start from a previous fit: its latent points and hyperparameters.
+    /// Warm start from a previous fit: its latent points, hyperparameters and, for a
+    /// sparse model, its inducing points.
     pub fn warm(model: &GidrmModel) -> Self {
-        Self { latent: Some(model.latent().to_owned()), hyper: Some(*model.hyperparameters()) }
+        Self {
+            latent: Some(model.latent().to_owned()),
+            hyper: Some(*model.hyperparameters()),
+            inducing: model.inducing().map(|z| z.to_owned()),
+        }
     }
 }
 
@@ -146,7 +156,14 @@ impl Gidrm {
     }
 
     /// Fit from a given start, reporting each outer iteration to `observer`
-    /// (stage [`Stage::Gidrm`]).
+    /// (stage [`Stage::Gidrm`]). With [`Approximation::Sparse`], the sparse fit
+    /// (`docs/model.md` section 2.2): the inducing points start at [`Start::inducing`] or
+    /// by k-means on the starting latent points and are optimised with them; the model
+    /// predicts from them ([`GidrmModel::inducing`]).
+    ///
+    /// Errors for a sparse choice: [`Error::InvalidParameter`] for M outside 1..=N, an
+    /// entry-wise mask or [`Optimizer::ArgminLbfgs`] (dense objective only),
+    /// [`Error::Shape`] for start inducing points that are not M x q.
     pub fn fit_with(
         &self,
         data: &TrainingSet,
@@ -167,13 +184,11 @@ impl Gidrm {
         let clock = Instant::now();
         // Parameters from a builder are checked already; deserialised ones are not.
         self.check()?;
-        if let Approximation::Sparse { .. } = self.approximation {
-            return Err(Error::InvalidParameter {
-                name: "approximation",
-                value: format!("{:?}", self.approximation),
-                reason: "a GidrmModel is the dense model: fit a sparse choice with \
-                         Gidrm::fit_sparse",
-            });
+        if let Approximation::Sparse { inducing } = self.approximation {
+            let (parts, mut report) =
+                self.fit_sparse_parts(data, start, inducing, stage, observer)?;
+            report.seconds = clock.elapsed().as_secs_f64();
+            return GidrmModel::assemble(parts, Some(report));
         }
         let mut p = self.prepare(data, start)?;
         let (mut report, w) = self.run_schedule(&mut p.objective, &mut p.theta, stage, observer)?;
@@ -193,6 +208,7 @@ impl Gidrm {
                 segment_starts: data.segment_starts().to_vec(),
                 lambda: p.lambda,
                 kappa: self.kappa,
+                inducing: None,
             },
             Some(report),
         )

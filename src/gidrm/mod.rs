@@ -8,8 +8,11 @@
 //! - [`inducing`]: the inducing points' start for a sparse fit (k-means).
 //! - [`fit`]: [`Gidrm::fit`], the original code's schedule: `outer` times { W in closed
 //!   form; `inner` L-BFGS steps on `[X, ln beta, ln alpha]` }.
-//! - [`model`]: [`GidrmModel`], the mapping f (mean and variance), the dynamics, rollouts.
-//! - [`sparse`]: [`Gidrm::fit_sparse`] and [`SparseGidrmModel`], the sparse choice.
+//! - [`model`]: [`GidrmModel`], the mapping f (mean and variance), the dynamics, rollouts,
+//!   dense or sparse.
+//! - `predictor` (private): the model's predictive state, dense (exact conditionals) or
+//!   sparse (on the inducing points).
+//! - [`sparse`]: the sparse fit behind [`Approximation::Sparse`].
 //! - [`search`]: the pose -> latent search ([`GidrmModel::latent_search`]).
 //!
 //! Missing frames: the observation term uses only the observed rows (the exact marginal
@@ -21,6 +24,7 @@ pub mod inducing;
 pub mod init;
 pub mod model;
 pub mod params;
+mod predictor;
 pub mod search;
 pub mod sparse;
 pub mod training;
@@ -33,5 +37,4 @@ pub use params::{
     Approximation, DynamicsWeight, Gidrm, GidrmBuilder, Iterations, LatentFreedom, Optimizer,
 };
 pub use search::{LatentSearchCost, LATENT_SEARCH_PRIOR};
-pub use sparse::SparseGidrmModel;
 pub use training::TrainingSet;

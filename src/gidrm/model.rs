@@ -5,10 +5,11 @@
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
 
 use super::fit::FitReport;
+use super::params::Approximation;
+use super::predictor::{Predictor, TrainingRows};
 use crate::error::{check_finite, Error, Result};
 use crate::kernel::DynamicsKernel;
 use crate::likelihood::{Hyperparameters, Layout};
-use crate::linalg::Cholesky;
 
 /// Most entries a rollout may allocate (n steps x q): beyond it [`GidrmModel::rollout`]
 /// refuses the request instead of exhausting memory.
@@ -37,6 +38,10 @@ pub(crate) struct Parts {
     pub(crate) lambda: f64,
     /// kappa of the prior on w.
     pub(crate) kappa: f64,
+    /// The inducing points of a sparse model (M x q); `None` for the dense model (and in
+    /// JSON written before the sparse model existed).
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub(crate) inducing: Option<Array2<f64>>,
 }
 
 /// The mean and variance of the mapping f at some latent points.
@@ -49,7 +54,9 @@ pub struct Prediction {
     pub variance: Array1<f64>,
 }
 
-/// A fitted GIDRM.
+/// A fitted GIDRM, dense or sparse ([`GidrmModel::approximation`]): every method works on
+/// both; a sparse model predicts from its inducing points ([`GidrmModel::inducing`]) and
+/// holds nothing N x N (`docs/model.md` section 2.2).
 #[derive(Debug, Clone)]
 pub struct GidrmModel {
     pub(crate) parts: Parts,
@@ -57,12 +64,8 @@ pub struct GidrmModel {
     layout: Layout,
     pub(crate) y_centred: Array2<f64>,
     pub(crate) latent_observed: Array2<f64>,
-    pub(crate) chol_y: Cholesky,
-    /// K_Y^-1 Y (No x D).
-    pub(crate) weights_y: Array2<f64>,
-    dyn_inputs: Array2<f64>,
-    /// K_X^-1 Xout (Np x q).
-    weights_x: Array2<f64>,
+    /// f's and the dynamics' bases, weights and variance factors.
+    pub(crate) predictor: Predictor,
 }
 
 fn invalid(what: &str, reason: impl Into<String>) -> Error {
@@ -114,6 +117,15 @@ impl Parts {
         finite_all(&name("w"), self.w.iter())?;
         finite_all(&name("mean"), self.mean.iter())?;
         finite_all(&name("y_observed"), self.y_observed.iter())?;
+        if let Some(z) = &self.inducing {
+            if z.nrows() == 0 || z.ncols() != q {
+                return Err(invalid(
+                    &name("inducing"),
+                    format!("{:?}, expected M x {q} with M >= 1 (inducing points)", z.dim()),
+                ));
+            }
+            finite_all(&name("inducing"), z.iter())?;
+        }
         if self.w.iter().any(|v| *v <= 0.0) {
             return Err(invalid(&name("w"), "channel scales must be positive"));
         }
@@ -138,27 +150,25 @@ impl GidrmModel {
         }
         let y_centred = &parts.y_observed - &parts.mean;
         let latent_observed = parts.latent.select(Axis(0), &layout.observed);
-        let k_y = parts.hyper.observation.matrix(latent_observed.view());
-        let chol_y = Cholesky::factor(k_y.view(), "K_Y")?;
-        let weights_y = chol_y.solve(y_centred.view())?;
         let dyn_inputs = parts.latent.select(Axis(0), &layout.pairs_in);
         let dyn_outputs = parts.latent.select(Axis(0), &layout.pairs_out);
-        let chol_x =
-            Cholesky::factor(parts.hyper.dynamics.matrix(dyn_inputs.view()).view(), "K_X")?;
-        let weights_x = chol_x.solve(dyn_outputs.view())?;
-        if weights_y.iter().chain(weights_x.iter()).any(|v| !v.is_finite()) {
-            return Err(Error::NonFiniteResult { what: "GIDRM kernel weights".into() });
-        }
+        let rows = TrainingRows {
+            latent_observed: latent_observed.view(),
+            y_centred: y_centred.view(),
+            dyn_inputs: dyn_inputs.view(),
+            dyn_outputs: dyn_outputs.view(),
+        };
+        let predictor = match &parts.inducing {
+            None => Predictor::dense(&parts.hyper, &rows)?,
+            Some(z) => Predictor::sparse(&parts.hyper, z.view(), &rows)?,
+        };
         Ok(Self {
             parts,
             report: report.unwrap_or_default(),
             layout,
             y_centred,
             latent_observed,
-            chol_y,
-            weights_y,
-            dyn_inputs,
-            weights_x,
+            predictor,
         })
     }
 
@@ -219,6 +229,18 @@ impl GidrmModel {
     pub fn latent_dim(&self) -> usize {
         self.parts.latent.ncols()
     }
+    /// Dense or sparse, and for a sparse model the number of inducing points it holds
+    /// (which a pipeline window shorter than the requested M lowers to its N).
+    pub fn approximation(&self) -> Approximation {
+        match self.predictor.inducing() {
+            None => Approximation::Dense,
+            Some(z) => Approximation::Sparse { inducing: z.nrows() },
+        }
+    }
+    /// The inducing points Z (M x q) of a sparse model; `None` for the dense model.
+    pub fn inducing(&self) -> Option<ArrayView2<'_, f64>> {
+        self.predictor.inducing()
+    }
     /// The dynamics kernel (for callers who build on the latent dynamics).
     pub fn dynamics_kernel(&self) -> DynamicsKernel {
         self.parts.hyper.dynamics
@@ -239,24 +261,18 @@ impl GidrmModel {
         crate::error::check_input(what, y)
     }
 
-    /// The mapping f (eq. 4) at latent points `x` (M x q): mean poses and variance.
+    /// The mapping f (eq. 4) at latent points `x` (M x q): mean poses and variance. For
+    /// a sparse model, the variational DTC predictions (`docs/model.md` section 2.2).
     pub fn predict(&self, x: ArrayView2<'_, f64>) -> Result<Prediction> {
         self.check_latent(x)?;
-        let kx = self.parts.hyper.observation.cross(x, self.latent_observed.view()); // M x No
-        let mean = kx.dot(&self.weights_y) + &self.parts.mean;
-        let v = self.chol_y.solve(kx.t())?;
-        let quad = (&kx * &v.t()).sum_axis(Axis(1));
-        let kss = self.parts.hyper.observation.self_covariance();
-        let variance = quad.mapv(|s| (kss - s).max(0.0));
-        check_finite("predicted poses", mean.view())?;
+        let (mean, variance) = self.predictor.predict(&self.parts.hyper, x, &self.parts.mean)?;
         Ok(Prediction { mean, variance })
     }
 
     /// Mean poses f(x) at latent points `x` (M x q), in the caller's units.
     pub fn predict_mean(&self, x: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
         self.check_latent(x)?;
-        let kx = self.parts.hyper.observation.cross(x, self.latent_observed.view());
-        let mean = kx.dot(&self.weights_y) + &self.parts.mean;
+        let mean = self.predictor.mean(&self.parts.hyper, x) + &self.parts.mean;
         check_finite("predicted poses", mean.view())?;
         Ok(mean)
     }
@@ -267,7 +283,8 @@ impl GidrmModel {
         Ok(m.row(0).to_owned())
     }
 
-    /// Dynamics mean: x_{t+1} = Xout^T K_X^-1 k_X(x_t).
+    /// Dynamics mean: x_{t+1} = Xout^T K_X^-1 k_X(x_t) (sparse: `A_X^T k_X(x_t, Z)` with
+    /// the bound's optimal weights A_X).
     pub fn dynamics_mean(&self, x: ArrayView1<'_, f64>) -> Result<Array1<f64>> {
         self.check_latent(x.insert_axis(Axis(0)))?;
         self.dynamics_step(x)
@@ -285,10 +302,11 @@ impl GidrmModel {
         let mut mean = Array1::zeros(q);
         let mut jac = Array2::zeros((q, q));
         let mut dk_dx = vec![0.0; q];
-        for (j, xj) in self.dyn_inputs.rows().into_iter().enumerate() {
+        let p = &self.predictor;
+        for (j, xj) in p.basis_x.rows().into_iter().enumerate() {
             dk_dx.fill(0.0);
             let k = dk.add_cross_gradient(x, xj, 1.0, &mut dk_dx);
-            let wj = self.weights_x.row(j);
+            let wj = p.weights_x.row(j);
             mean.scaled_add(k, &wj);
             for (b, dkb) in dk_dx.iter().enumerate() {
                 for a in 0..q {
@@ -303,8 +321,8 @@ impl GidrmModel {
     }
 
     fn dynamics_step(&self, x: ArrayView1<'_, f64>) -> Result<Array1<f64>> {
-        let k = self.parts.hyper.dynamics.cross_one(x, self.dyn_inputs.view());
-        let next = self.weights_x.t().dot(&k);
+        let k = self.parts.hyper.dynamics.cross_one(x, self.predictor.basis_x.view());
+        let next = self.predictor.weights_x.t().dot(&k);
         if next.iter().any(|v| !v.is_finite() || v.abs() > crate::error::MAX_INPUT_MAGNITUDE) {
             return Err(Error::NonFiniteResult {
                 what: "dynamics mean (the latent path overflowed)".into(),
@@ -380,17 +398,14 @@ impl GidrmModel {
     }
 
     /// Per channel, the mean squared leave-one-out residual of f on its observed frames
-    /// in units of its leave-one-out variance (Rasmussen & Williams 2006, 5.4.2): with
-    /// `a = K^-1 y_d`, residual `a_i / [K^-1]_ii`, variance `1 / ([K^-1]_ii w_d^2)`.
+    /// in units of its leave-one-out variance (Rasmussen & Williams 2006, 5.4.2), under
+    /// the model's marginal (the dense K_Y, or the sparse model's Nystrom form): with
+    /// `a = C^-1 y_d`, residual `a_i / [C^-1]_ii`, variance `1 / ([C^-1]_ii w_d^2)`.
     pub(crate) fn loo_standardised_residuals(&self) -> Result<Array1<f64>> {
-        let kinv = self.chol_y.inverse();
-        let w = self.w();
-        let n = kinv.nrows().max(1) as f64;
-        Ok(Array1::from_shape_fn(w.len(), |d| {
-            let z2: f64 = (0..kinv.nrows())
-                .map(|i| self.weights_y[[i, d]].powi(2) * w[d] * w[d] / kinv[[i, i]])
-                .sum();
-            z2 / n
-        }))
+        self.predictor.loo_standardised_residuals(
+            &self.parts.hyper,
+            (self.latent_observed.view(), self.y_centred.view()),
+            self.w(),
+        )
     }
 }

@@ -35,7 +35,8 @@ pub enum LatentSearchCost {
 impl GidrmModel {
     /// The search cost of one pose `y` (D, caller units) at latent point `x` (q), and its
     /// gradient in x, for the chosen [`LatentSearchCost`]. The gradient is analytic:
-    /// `df/dx = sum_i (K_Y^-1 Y)_i dk(x, x_i)/dx` with `dk/dx = -beta1 (x - x_i) k(x, x_i)`.
+    /// `df/dx = sum_i (K_Y^-1 Y)_i dk(x, x_i)/dx` with `dk/dx = -beta1 (x - x_i) k(x, x_i)`
+    /// (a sparse model: the sum runs over the inducing points with their weights).
     pub fn latent_search_cost(
         &self,
         x: ArrayView1<'_, f64>,
@@ -59,10 +60,11 @@ impl GidrmModel {
         cost: LatentSearchCost,
     ) -> Result<f64> {
         let obs = self.hyperparameters().observation;
-        let xo = &self.latent_observed;
+        let p = &self.predictor;
+        let xo = &p.basis_y;
         let k = obs.cross_one(ArrayView1::from(x), xo.view());
-        // f(x) - mean = sum_i k_i A_i, A = K_Y^-1 Y_centred.
-        let f = self.weights_y.t().dot(&k);
+        // f(x) - mean = sum_i k_i A_i, A = K_Y^-1 Y_centred (sparse: the weights on Z).
+        let f = p.weights_y.t().dot(&k);
         let d = self.n_channels();
         let mut value = 0.0;
         let mut r = Array1::<f64>::zeros(d);
@@ -73,13 +75,14 @@ impl GidrmModel {
             r[c] = w2 * e;
         }
         // coef_i = A_i . r (the weighted residual seen by kernel i).
-        let mut coef = self.weights_y.dot(&r);
+        let mut coef = p.weights_y.dot(&r);
         let prior = 0.5 * LATENT_SEARCH_PRIOR * x.iter().map(|v| v * v).sum::<f64>();
         let total = match cost {
             LatentSearchCost::Weighted | LatentSearchCost::Unweighted => value,
             LatentSearchCost::Likelihood => {
-                // L = E / s + D/2 ln s; ds/dx = sum_i (-2 v_i) dk_i/dx with v = K_Y^-1 k.
-                let v = self.chol_y.solve_vec(&k)?;
+                // L = E / s + D/2 ln s; ds/dx = sum_i (-2 v_i) dk_i/dx with v = K_Y^-1 k
+                // (sparse: v = K_mm^-1 k - Sigma^-1 k).
+                let v = p.variance_weights(&k)?;
                 let s = (obs.self_covariance() - k.dot(&v)).max(1e-300);
                 let dl_ds = -value / (s * s) + 0.5 * d as f64 / s;
                 coef.zip_mut_with(&v, |ci, &vi| *ci = *ci / s - 2.0 * dl_ds * vi);

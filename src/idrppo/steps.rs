@@ -14,8 +14,8 @@ use super::model::{completion, Model};
 use super::params::{GapPlacement, Idrppo};
 use crate::error::{Error, Result};
 use crate::gidrm::{
-    interpolate_missing_latent, start_with_entry_mask, whitened_pca, FitReport, GidrmModel,
-    LatentFreedom, Start, TrainingSet,
+    interpolate_missing_latent, start_with_entry_mask, whitened_pca, Approximation, FitReport,
+    Gidrm, GidrmModel, LatentFreedom, Start, TrainingSet,
 };
 use crate::observer::{Observer, Progress, Silent, Stage};
 use crate::projection::{find_gaps, Gap, ProjectionReport};
@@ -172,8 +172,8 @@ impl Idrppo {
         let gidrm = self.gidrm.for_step(self.latent_learning, LatentFreedom::Free);
         let stage = Stage::LatentLearning;
         if !matches!(self.placement, GapPlacement::ObservedBridge { .. }) || gaps.is_empty() {
-            let start = Start { latent: Some(x_start), hyper: None };
-            let m1 = gidrm.fit_staged(type1, start, stage, observer)?;
+            let start = Start { latent: Some(x_start), ..Start::default() };
+            let m1 = for_data(gidrm, type1).fit_staged(type1, start, stage, observer)?;
             let x1 = m1.latent().to_owned();
             return Ok((m1, x1));
         }
@@ -181,8 +181,8 @@ impl Idrppo {
         // A run of a single frame has no dynamics pair: it keeps its PCA start until step 3.
         let (observed, starts) = observed_runs(type1);
         let data = TrainingSet::new(type1.y().select(Axis(0), &observed)).with_segments(starts);
-        let start = Start { latent: Some(x_start.select(Axis(0), &observed)), hyper: None };
-        let m1 = gidrm.fit_staged(&data, start, stage, observer)?;
+        let start = Start { latent: Some(x_start.select(Axis(0), &observed)), ..Start::default() };
+        let m1 = for_data(gidrm, &data).fit_staged(&data, start, stage, observer)?;
         let mut x1 = x_start;
         for (k, &r) in observed.iter().enumerate() {
             x1.row_mut(r).assign(&m1.latent().row(k));
@@ -257,8 +257,13 @@ impl Idrppo {
         } else {
             LatentFreedom::FixedRows(type1.missing().to_vec())
         };
-        let start = Start { latent: Some(x1), hyper: Some(*m1.hyperparameters()) };
-        self.gidrm.for_step(self.refit, freedom).fit_staged(type1, start, Stage::Refit, observer)
+        let start = Start { latent: Some(x1), ..Start::warm(m1) };
+        for_data(self.gidrm.for_step(self.refit, freedom), type1).fit_staged(
+            type1,
+            start,
+            Stage::Refit,
+            observer,
+        )
     }
 
     /// Step 3: the back-mapping g, Y_I -> X_1 by OFS on f_1's observed frames.
@@ -288,12 +293,26 @@ impl Idrppo {
         observer: &mut dyn Observer,
     ) -> Result<GidrmModel> {
         let data = TrainingSet::new(y2.to_owned()).with_segments(f1.segment_starts().to_vec());
-        let start =
-            Start { latent: Some(f1.latent().to_owned()), hyper: Some(*f1.hyperparameters()) };
+        let start = Start::warm(f1);
         let mut gidrm = self.gidrm.for_step(self.type2_mapping, LatentFreedom::Fixed);
         gidrm.latent_dim = f1.latent_dim();
-        gidrm.fit_staged(&data, start, Stage::Type2Mapping, observer)
+        for_data(gidrm, &data).fit_staged(&data, start, Stage::Type2Mapping, observer)
     }
+}
+
+/// The parameters of one fit on `data`: a sparse choice with more inducing points than
+/// frames uses one per frame (M = N), and data with partly observed frames (an entry-wise
+/// mask, which the sparse objective does not take) are fitted dense; the fitted model's
+/// [`GidrmModel::approximation`] records the choice.
+fn for_data(mut gidrm: Gidrm, data: &TrainingSet) -> Gidrm {
+    if let Approximation::Sparse { inducing } = gidrm.approximation {
+        gidrm.approximation = if data.entry_mask().is_some() {
+            Approximation::Dense
+        } else {
+            Approximation::Sparse { inducing: inducing.min(data.y().nrows()) }
+        };
+    }
+    gidrm
 }
 
 /// The type II motion: `n` frames (paired with the type I frames), more than q channels,
