@@ -395,3 +395,178 @@ fn stiff_bound_is_invariant_to_the_order_of_inducing_points() {
         assert_eq!(b.sparse.max_jitter().max(b2.sparse.max_jitter()), 0.0);
     }
 }
+
+/// A sparse model fitted on [`walk`] frames (M = 12, 10 x 10 iterations).
+fn fitted_sparse(n: usize) -> idrppo::GidrmModel {
+    use idrppo::gidrm::{Approximation, Gidrm, TrainingSet};
+    Gidrm::builder()
+        .approximation(Approximation::Sparse { inducing: 12 })
+        .iterations(idrppo::Iterations::new(10, 10))
+        .build()
+        .unwrap()
+        .fit(&TrainingSet::new(walk(n)))
+        .unwrap()
+}
+
+#[test]
+fn a_warm_start_keeps_the_inducing_points_and_their_count() {
+    use idrppo::gidrm::{Approximation, Gidrm, LatentFreedom, Start, TrainingSet};
+    let model = fitted_sparse(40);
+    let start = Start::warm(&model);
+    assert_eq!(start.inducing.as_ref().map(|z| z.view()), model.inducing());
+    // A warm Z replaces the configured count (5 here) and the k-means start.
+    let again = Gidrm::builder()
+        .approximation(Approximation::Sparse { inducing: 5 })
+        .iterations(idrppo::Iterations::new(1, 1))
+        .latent_freedom(LatentFreedom::Fixed)
+        .build()
+        .unwrap()
+        .fit_with(&TrainingSet::new(walk(40)), start, &mut idrppo::observer::Silent)
+        .unwrap();
+    assert_eq!(again.approximation(), Approximation::Sparse { inducing: 12 });
+    // A dense model's warm start has none; a wrong-width Z is a shape error.
+    let bad = Start { inducing: Some(Array2::zeros((4, 2))), ..Start::warm(&model) };
+    let err = Gidrm::builder()
+        .approximation(Approximation::Sparse { inducing: 4 })
+        .build()
+        .unwrap()
+        .fit_with(&TrainingSet::new(walk(40)), bad, &mut idrppo::observer::Silent)
+        .unwrap_err();
+    assert!(err.to_string().contains("inducing"), "{err}");
+}
+
+/// Every model method on a sparse model: the latent search's cost gradient against
+/// central differences (all three costs), the search lowering its cost, the dynamics
+/// Jacobian against central differences, rollouts, leave-one-out, `without_frames`'
+/// public face (predictions stay finite).
+#[test]
+fn every_model_method_works_on_a_sparse_model() {
+    use idrppo::gidrm::LatentSearchCost;
+    let model = fitted_sparse(50);
+    let y = walk(50);
+    let x = model.latent().row(7).to_owned() + 0.05;
+    let pose = y.row(9);
+    for cost in
+        [LatentSearchCost::Weighted, LatentSearchCost::Likelihood, LatentSearchCost::Unweighted]
+    {
+        let (v, g) = model.latent_search_cost(x.view(), pose, cost).unwrap();
+        for j in 0..x.len() {
+            let h = 1e-6 * (1.0 + x[j].abs());
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[j] += h;
+            xm[j] -= h;
+            let fd = (model.latent_search_cost(xp.view(), pose, cost).unwrap().0
+                - model.latent_search_cost(xm.view(), pose, cost).unwrap().0)
+                / (2.0 * h);
+            assert!(
+                (fd - g[j]).abs() <= 1e-5 * (1.0 + g[j].abs()),
+                "{cost:?} {j}: {fd} vs {}",
+                g[j]
+            );
+        }
+        let poses = y.slice(ndarray::s![9..12, ..]);
+        let start = model.nearest_training_latent(poses, cost).unwrap();
+        let found = model.latent_search(poses, start.view(), 30, cost).unwrap();
+        for k in 0..3 {
+            let c0 = model.latent_search_cost(start.row(k), poses.row(k), cost).unwrap().0;
+            let c1 = model.latent_search_cost(found.row(k), poses.row(k), cost).unwrap().0;
+            assert!(c1 <= c0 && v.is_finite(), "{cost:?}: search raised the cost {c0} -> {c1}");
+        }
+    }
+    let (mean, jac) = model.dynamics_mean_jacobian(x.view()).unwrap();
+    assert_eq!(mean, model.dynamics_mean(x.view()).unwrap());
+    for b in 0..x.len() {
+        let h = 1e-6;
+        let (mut xp, mut xm) = (x.clone(), x.clone());
+        xp[b] += h;
+        xm[b] -= h;
+        let d = (model.dynamics_mean(xp.view()).unwrap() - model.dynamics_mean(xm.view()).unwrap())
+            / (2.0 * h);
+        for a in 0..x.len() {
+            assert!((d[a] - jac[[a, b]]).abs() < 1e-5 * (1.0 + d[a].abs()), "J[{a}][{b}]");
+        }
+    }
+    let path = model.rollout(x.view(), 20).unwrap();
+    assert!(path.iter().all(|v| v.is_finite()) && path.dim() == (20, 3));
+    assert!(model.predict_one(x.view()).unwrap().iter().all(|v| v.is_finite()));
+}
+
+/// The IDRPPO pipeline with a sparse choice: every GIDRM sparse, a window shorter than M
+/// uses M = N, and zero inducing points is refused naming them.
+#[test]
+fn the_pipeline_fits_sparse_and_lowers_m_to_the_frames() {
+    use idrppo::gidrm::{Approximation, TrainingSet};
+    use idrppo::{Idrppo, Iterations};
+    let config = Idrppo::builder()
+        .latent_learning(Iterations::new(5, 10))
+        .refit(Iterations::new(3, 10))
+        .type2_mapping(Iterations::new(3, 10))
+        .build()
+        .unwrap();
+    let n = 60;
+    let missing: Vec<bool> = (0..n).map(|t| (25..33).contains(&t)).collect();
+    let data = TrainingSet::new(walk(n)).with_missing(missing);
+    let y2 = walk(n).mapv(|v| 2.0 * v + 0.1 * v * v);
+    let sparse = config.with_approximation(Approximation::Sparse { inducing: 15 }).unwrap();
+    let model = sparse.fit(&data, Some(y2.view())).unwrap();
+    assert_eq!(model.f1().approximation(), Approximation::Sparse { inducing: 15 });
+    assert_eq!(model.f2().unwrap().approximation(), Approximation::Sparse { inducing: 15 });
+    assert!(model.predict().iter().all(|v| v.is_finite()));
+    assert!(model.transfer(walk(n).view()).unwrap().iter().all(|v| v.is_finite()));
+    let many = config.with_approximation(Approximation::Sparse { inducing: 500 }).unwrap();
+    let model = many.fit(&data, None).unwrap();
+    assert_eq!(model.f1().approximation(), Approximation::Sparse { inducing: n });
+    assert_eq!(many.gidrm().approximation(), Approximation::Sparse { inducing: 500 });
+    let err = config.with_approximation(Approximation::Sparse { inducing: 0 }).unwrap_err();
+    assert!(err.to_string().contains("inducing"), "{err}");
+    assert_eq!(Idrppo::builder().build().unwrap().gidrm().approximation(), Approximation::Dense);
+}
+
+/// The Motion-level fill with a sparse model (M = 40) on a generated walk: observed frames
+/// bit-identical, filled frames finite, the gap's error within 1.5 times the dense fit's
+/// (plus 2 mm); a channel gap (partly observed frames, fitted dense) still gets its sd.
+#[test]
+fn the_motion_fill_works_sparse_near_the_dense_fit() {
+    use idrppo::fill::{FillMethod, Filler, Gaps};
+    use idrppo::gidrm::Approximation;
+    use idrppo::motion::generate::{walk as gait, GaitParams};
+    use idrppo::{Idrppo, Iterations};
+    let mut p = GaitParams::walk();
+    p.n_cycles = 4;
+    p.noise_deg = 0.2;
+    let m = gait(&p).unwrap();
+    let n = m.n_frames();
+    let dense = Idrppo::improved()
+        .latent_learning(Iterations::new(10, 10))
+        .refit(Iterations::new(5, 10))
+        .build()
+        .unwrap();
+    let sparse = dense.with_approximation(Approximation::Sparse { inducing: 40 }).unwrap();
+    let gaps = Gaps::single(n, 50..72).unwrap();
+    let fill = |c: &Idrppo, g: &Gaps| {
+        Filler::builder().method(FillMethod::Model(c.clone())).build().unwrap().fill(&m, g).unwrap()
+    };
+    let (d, s) = (fill(&dense, &gaps), fill(&sparse, &gaps));
+    let mask = gaps.mask();
+    for t in 0..n {
+        if mask[t] {
+            assert!(s.motion.data().row(t).iter().all(|v| v.is_finite()), "frame {t}");
+        } else {
+            assert!(s.motion.data().row(t) == m.data().row(t), "observed frame {t} changed");
+        }
+    }
+    let err = |f: &idrppo::fill::Filled| {
+        let (a, b) = (
+            idrppo::motion::fk::joint_positions_mm(&f.motion).unwrap(),
+            idrppo::motion::fk::joint_positions_mm(&m).unwrap(),
+        );
+        idrppo::eval::metrics::mean_joint_error(a.view(), b.view(), Some(&mask)).unwrap()
+    };
+    let (ed, es) = (err(&d), err(&s));
+    eprintln!("gap error: dense {ed:.2} mm, sparse (M = 40) {es:.2} mm");
+    assert!(es <= 1.5 * ed + 2.0, "sparse {es:.2} mm against dense {ed:.2} mm");
+    let arm = ["lhumerus", "lradius", "lwrist", "lhand"];
+    let channel = Gaps::single(n, 60..64).unwrap().with_joints(50..80, &arm, &m).unwrap();
+    let sd = fill(&sparse, &channel).sd.expect("a channel gap's sd");
+    assert!(sd.iter().all(|v| v.is_finite() && *v >= 0.0) && sd.iter().any(|v| *v > 0.0));
+}

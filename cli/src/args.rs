@@ -158,6 +158,12 @@ pub struct FillArgs {
     /// Fit even when a dense fit is larger than the size guard allows.
     #[arg(long)]
     pub force: bool,
+    /// Fit the model sparse with M inducing points (the variational sparse GPDM, for long
+    /// windows: cost grows as N M^2 instead of N^3); absent = dense. A window with fewer
+    /// working frames than M uses one per frame, and channel gaps (partly observed
+    /// frames) are fitted dense. Model methods only (improved, paper, ablation, auto).
+    #[arg(long, value_name = "M")]
+    pub inducing: Option<usize>,
     /// Windows fitted at once (0 = one per core); the result is the same for any number.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
@@ -193,6 +199,10 @@ pub struct TransferArgs {
     /// Keep the input's timing instead of the type II cadence.
     #[arg(long)]
     pub keep_timing: bool,
+    /// Fit the transfer's GIDRMs sparse with M inducing points (fewer when the paired
+    /// cycles have fewer frames); absent = dense.
+    #[arg(long, value_name = "M")]
+    pub inducing: Option<usize>,
     /// Write a JSON report.
     #[arg(long, value_name = "R.json")]
     pub report: Option<PathBuf>,

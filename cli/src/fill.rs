@@ -4,6 +4,7 @@ use std::ops::Range;
 use std::path::Path;
 
 use idrppo::fill::{AutoFill, FillMethod, Filled, Filler, Gaps, Window};
+use idrppo::gidrm::Approximation;
 use idrppo::idrppo::GapPlacement;
 use idrppo::motion::Motion;
 use idrppo::observer::Progress;
@@ -14,18 +15,33 @@ use crate::args::{FillArgs, MethodArg};
 use crate::files::{read_motion_with_gaps, write_motion};
 use crate::progress::Bar;
 
-/// The library's fill method for a command-line method.
-pub fn method(m: MethodArg) -> Result<FillMethod, String> {
-    let model = |b: idrppo::idrppo::IdrppoBuilder| b.build().map(FillMethod::Model);
+/// The library's fill method for a command-line method, its model fitted sparse with
+/// `inducing` points when given (model methods only).
+pub fn method(m: MethodArg, inducing: Option<usize>) -> Result<FillMethod, String> {
+    let approximation = match inducing {
+        Some(m) => Approximation::Sparse { inducing: m },
+        None => Approximation::Dense,
+    };
+    let sparse = |c: Idrppo| c.with_approximation(approximation);
+    let model =
+        |b: idrppo::idrppo::IdrppoBuilder| b.build().and_then(sparse).map(FillMethod::Model);
     match m {
         MethodArg::Improved => model(Idrppo::improved()),
         MethodArg::Paper => model(Idrppo::builder()),
         MethodArg::Ablation => model(Idrppo::builder().gap_placement(GapPlacement::None)),
-        MethodArg::Auto => Ok(FillMethod::Auto(AutoFill::default())),
+        MethodArg::Auto => AutoFill::default_model()
+            .and_then(sparse)
+            .and_then(|c| AutoFill::builder().model(c).build())
+            .map(FillMethod::Auto),
+        MethodArg::Spline | MethodArg::Linear if inducing.is_some() => {
+            return Err("--inducing: only the model methods (improved, paper, ablation, auto) \
+                        fit a model; drop it for --method spline or linear"
+                .to_string())
+        }
         MethodArg::Spline => Ok(FillMethod::Spline),
         MethodArg::Linear => Ok(FillMethod::Linear),
     }
-    .map_err(|e| e.to_string())
+    .map_err(|e| format!("--inducing: {e}"))
 }
 
 /// Run `idrppo fill`.
@@ -34,7 +50,7 @@ pub fn run(a: FillArgs) -> Result<(), String> {
     let gaps =
         gaps_of(&a, &motion, nan_entries).map_err(|e| format!("{}: {e}", a.input.display()))?;
     let mut builder = Filler::builder()
-        .method(method(a.method)?)
+        .method(method(a.method, a.inducing)?)
         .working_fps(a.working_fps)
         .force(a.force)
         .threads(a.threads);

@@ -1,6 +1,7 @@
 //! `idrppo transfer`: learn type I -> type II from unpaired clips with the library's
 //! [`Transfer`], apply it to a new type I take, write the result.
 
+use idrppo::gidrm::Approximation;
 use idrppo::observer::Progress;
 use idrppo::transfer::{Timing, Transfer};
 
@@ -17,7 +18,14 @@ pub fn run(a: TransferArgs) -> Result<(), String> {
     let type2 = read_all(&a.to)?;
     let input = read_motion(&a.input, &a.read)?;
     let timing = if a.keep_timing { Timing::Input } else { Timing::TypeII };
-    let transfer = Transfer::builder().timing(timing).build().map_err(|e| e.to_string())?;
+    let mut builder = Transfer::builder().timing(timing);
+    if let Some(m) = a.inducing {
+        let config = idrppo::Idrppo::default()
+            .with_approximation(Approximation::Sparse { inducing: m })
+            .map_err(|e| format!("--inducing: {e}"))?;
+        builder = builder.config(config);
+    }
+    let transfer = builder.build().map_err(|e| e.to_string())?;
     let mut bar = Bar::new(1, "transfer");
     let model = transfer
         .learn_with(&type1, &type2, &mut |p: &Progress| bar.observe(p))

@@ -211,11 +211,39 @@ mod tests {
             .unwrap()
             .solve((knm_x.t().dot(&xout) * dk.precision).view())
             .unwrap();
+        // Leave-one-out under the Nystrom marginal C = Q + I / beta2, inverted directly.
+        let q = knm.dot(&cm.solve(knm.t()).unwrap());
+        let mut c = q.clone();
+        c.diag_mut().mapv_inplace(|v| v + 1.0 / k.precision);
+        let cinv = Cholesky::factor(c.view(), "C").unwrap().inverse();
+        let a = cinv.dot(&yc);
+        let loo = model.loo_standardised_residuals().unwrap();
+        for d in 0..y.ncols() {
+            let z2 = (0..n).map(|i| a[[i, d]].powi(2) / cinv[[i, i]]).sum::<f64>() / n as f64;
+            assert!((z2 - loo[d]).abs() < 1e-6 * (1.0 + z2), "leave-one-out {z2} vs {}", loo[d]);
+        }
         let x0 = probe.row(2);
         let expected = wx.t().dot(&dk.cross_one(x0, z.view()));
         let got = model.dynamics_mean(x0).unwrap();
         for (a, b) in expected.iter().zip(got.iter()) {
             assert!((a - b).abs() < 1e-9 * (1.0 + a.abs()), "dynamics {a} vs {b}");
+        }
+    }
+
+    /// Inducing points of the wrong width, none, or a non-finite one: a typed error
+    /// naming them, never a panic.
+    #[test]
+    fn inconsistent_inducing_points_are_an_invalid_model() {
+        let (latent, y) = path(10);
+        let mut nan = latent.slice(ndarray::s![..3, ..]).to_owned();
+        nan[[1, 0]] = f64::NAN;
+        for z in [Array2::zeros((3, 3)), Array2::zeros((0, 2)), nan] {
+            match GidrmModel::assemble(parts(&latent, &y, Some(z)), None) {
+                Err(Error::InvalidModel { what, .. }) => {
+                    assert!(what.contains("inducing"), "{what}")
+                }
+                other => panic!("expected InvalidModel naming inducing, got {other:?}"),
+            }
         }
     }
 

@@ -3,7 +3,7 @@
 //! gap placement.
 
 use crate::error::{Error, Result};
-use crate::gidrm::{DynamicsWeight, Gidrm, Iterations};
+use crate::gidrm::{Approximation, DynamicsWeight, Gidrm, Iterations};
 use crate::projection::{Projection, ProjectionBuilder};
 use crate::rbf::{Rbf, RbfBuilder};
 
@@ -170,6 +170,22 @@ impl Idrppo {
             iterations: 50,
             boundary_correction: true,
         })
+    }
+
+    /// These parameters with the three GIDRM fits dense or sparse (`approximation`),
+    /// checked: e.g. `Idrppo::improved().build()?.with_approximation(Approximation::Sparse
+    /// { inducing: 100 })` for long windows. In the pipeline a window with fewer frames
+    /// than M uses M = N, and a window with partly observed frames is fitted dense (the
+    /// sparse objective takes whole-frame masks only); each fitted GIDRM's
+    /// [`crate::GidrmModel::approximation`] records what was used.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `inducing` for `Sparse { inducing: 0 }`.
+    pub fn with_approximation(&self, approximation: Approximation) -> Result<Idrppo> {
+        let mut c = self.clone();
+        c.gidrm.approximation = approximation;
+        c.check()?;
+        Ok(c)
     }
 
     /// Every value in range (what [`IdrppoBuilder::build`] and a model load check).
