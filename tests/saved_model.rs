@@ -330,3 +330,79 @@ proptest! {
         check_loaded(&serde_json::to_string(&v).unwrap())?;
     }
 }
+
+/// One small sparse model (M = 12, a gap, a type II motion), saved once.
+fn sparse_json() -> &'static (String, Array2<f64>) {
+    static F: OnceLock<(String, Array2<f64>)> = OnceLock::new();
+    F.get_or_init(|| {
+        let mut wp = GaitParams::walk();
+        wp.n_cycles = 1;
+        let (walk, run) = walk_run_pair(&wp, &GaitParams::run()).unwrap();
+        let (y1, y2) = (pose_channels(&walk), pose_channels(&run));
+        let missing: Vec<bool> = (0..y1.nrows()).map(|t| (10..16).contains(&t)).collect();
+        let model = Idrppo::builder()
+            .latent_learning(Iterations::new(5, 5))
+            .refit(Iterations::new(3, 5))
+            .type2_mapping(Iterations::new(3, 5))
+            .build()
+            .unwrap()
+            .with_approximation(idrppo::gidrm::Approximation::Sparse { inducing: 12 })
+            .unwrap()
+            .fit(&TrainingSet::new(y1.clone()).with_missing(missing), Some(y2.view()))
+            .unwrap();
+        (model.to_json().unwrap(), y1.slice(ndarray::s![..8, ..]).to_owned())
+    })
+}
+
+#[test]
+fn a_sparse_model_round_trips_bit_for_bit() {
+    use idrppo::gidrm::Approximation;
+    let (json, probe) = sparse_json();
+    let model = Model::from_json(json).unwrap();
+    assert_eq!(model.f1().approximation(), Approximation::Sparse { inducing: 12 });
+    assert_eq!(model.f2().unwrap().approximation(), Approximation::Sparse { inducing: 12 });
+    assert_eq!(&model.to_json().unwrap(), json, "save(load(json)) == json");
+    let again = Model::from_json(&model.to_json().unwrap()).unwrap();
+    assert_eq!(again.predict(), model.predict());
+    assert_eq!(again.transfer(probe.view()).unwrap(), model.transfer(probe.view()).unwrap());
+    let x = model.f1().latent().to_owned();
+    let (a, b) = (model.f1().predict(x.view()).unwrap(), again.f1().predict(x.view()).unwrap());
+    assert_eq!((a.mean, a.variance), (b.mean, b.variance));
+}
+
+#[test]
+fn a_dense_model_without_the_inducing_field_loads_as_dense() {
+    let v = value();
+    assert!(v["f1"].get("inducing").is_none(), "a dense model writes no inducing field");
+    let model = load(&v).unwrap();
+    assert_eq!(model.f1().approximation(), idrppo::gidrm::Approximation::Dense);
+    let mut with_null = v.clone();
+    with_null["f1"]["inducing"] = Value::Null;
+    assert_eq!(load(&with_null).unwrap().predict(), model.predict());
+}
+
+#[test]
+fn inconsistent_inducing_points_are_refused() {
+    let (json, _) = sparse_json();
+    let v: Value = serde_json::from_str(json).unwrap();
+    // a column short: M x (q - 1)
+    let mut short = v.clone();
+    let z = at(&mut short, &["f1", "inducing"]);
+    let (m, q) = (z["dim"][0].as_u64().unwrap() as usize, z["dim"][1].as_u64().unwrap() as usize);
+    z["dim"] = serde_json::json!([m, q - 1]);
+    z["data"].as_array_mut().unwrap().truncate(m * (q - 1));
+    assert_invalid(load(&short), "f1");
+    // no rows
+    let mut empty = v.clone();
+    at(&mut empty, &["f2", "inducing"])["dim"] = serde_json::json!([0, q]);
+    at(&mut empty, &["f2", "inducing"])["data"] = serde_json::json!([]);
+    assert_invalid(load(&empty), "f2");
+    // an overflowing value (JSON has no NaN)
+    let mut huge = v.clone();
+    at(&mut huge, &["f1", "inducing"])["data"][0] = serde_json::json!(1e200);
+    assert_invalid(load(&huge), "f1");
+    // a NaN written as null is malformed JSON for a number
+    let mut nan = v;
+    at(&mut nan, &["f1", "inducing"])["data"][0] = Value::Null;
+    assert!(matches!(load(&nan), Err(Error::MalformedJson { .. })));
+}
