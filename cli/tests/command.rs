@@ -540,3 +540,51 @@ fn evaluate_gapfill_writes_tables_and_figures_and_names_a_missing_folder() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("unknown method 'magic'"), "{}", stderr(&o));
 }
+
+#[test]
+fn inducing_fits_the_model_sparse_and_bad_values_name_the_fix() {
+    let dir = scratch("fill_sparse");
+    let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
+    let t = truth.to_str().unwrap();
+    let out = dir.join("sparse.bvh");
+    let o = out.to_str().unwrap();
+    let r = idrppo(&["fill", t, "--missing", "40..64", "--out", o, "--inducing", "30"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let (a, b) = (bvh::read_bvh(&truth).unwrap(), bvh::read_bvh(&out).unwrap());
+    for f in (0..40).chain(64..a.n_frames()) {
+        assert_eq!(a.data().row(f), b.data().row(f), "observed frame {f} changed");
+    }
+    assert!(b.data().iter().all(|v| v.is_finite()));
+    assert!(scored_mean(&truth, &out, "40..64").is_finite());
+    std::fs::remove_file(&out).ok();
+    let r = idrppo(&["fill", t, "--missing", "40..64", "--out", o, "--inducing", "0"]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(stderr(&r).contains("inducing"), "{}", stderr(&r));
+    let r = idrppo(&[
+        "fill",
+        t,
+        "--missing",
+        "40..64",
+        "--out",
+        o,
+        "--method",
+        "spline",
+        "--inducing",
+        "20",
+    ]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(stderr(&r).contains("--inducing"), "{}", stderr(&r));
+    assert!(!out.exists(), "no output file after an error");
+    let help = idrppo(&["fill", "--help"]);
+    assert!(stdout(&help).contains("--inducing <M>"), "{}", stdout(&help));
+    let walk = generate::walk(&GaitParams::walk()).unwrap();
+    let jog = generate::run(&GaitParams::run()).unwrap();
+    let (w, j) = (dir.join("walk.bvh"), dir.join("jog.bvh"));
+    bvh::write_bvh(&w, &walk).unwrap();
+    bvh::write_bvh(&j, &jog).unwrap();
+    let moved = dir.join("running.bvh");
+    let (w, j, m) = (w.to_str().unwrap(), j.to_str().unwrap(), moved.to_str().unwrap());
+    let r = idrppo(&["transfer", "--from", w, "--to", j, w, "--out", m, "--inducing", "40"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(bvh::read_bvh(&moved).unwrap().data().iter().all(|v| v.is_finite()));
+}
