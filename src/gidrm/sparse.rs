@@ -1,7 +1,8 @@
-//! The sparse GIDRM fit ([`Approximation::Sparse`] in [`Gidrm::fit_with`]): the dense
-//! schedule on the variational DTC objective (`docs/model.md` section 2.2). The fitted
-//! model is a [`super::GidrmModel`] with inducing points, predicting from the bound's
-//! optimal inducing distribution (`super::predictor`), so that nothing N x N is formed.
+//! The sparse GIDRM fit ([`crate::gidrm::Approximation::Sparse`] in
+//! [`Gidrm::fit_with`]): the dense schedule on the variational DTC objective
+//! (`docs/model.md` section 2.2). The fitted model is a [`super::GidrmModel`] with
+//! inducing points, predicting from the bound's optimal inducing distribution
+//! (`super::predictor`), so that nothing N x N is formed.
 
 use ndarray::{Array1, Array2};
 
