@@ -548,8 +548,8 @@ fn the_motion_fill_works_sparse_near_the_dense_fit() {
     };
     let (d, s) = (fill(&dense, &gaps), fill(&sparse, &gaps));
     let mask = gaps.mask();
-    for t in 0..n {
-        if mask[t] {
+    for (t, &missing) in mask.iter().enumerate() {
+        if missing {
             assert!(s.motion.data().row(t).iter().all(|v| v.is_finite()), "frame {t}");
         } else {
             assert!(s.motion.data().row(t) == m.data().row(t), "observed frame {t} changed");
