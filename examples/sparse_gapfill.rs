@@ -11,8 +11,13 @@
 //! ```text
 //! IDRPPO_SHARED=/work/shared cargo run --release --example sparse_gapfill -- \
 //!     [--trials 01,02,...,10] [--lengths 15,30,60] [--gaps 5] [--inducing 100,200]
-//!     [--seed 2021] [--margin 10]
+//!     [--seed 2021] [--margin 10] [--diagnose]
 //! ```
+//!
+//! `--diagnose`: instead, for the first length's gaps, the IDRPPO pipeline on the moving
+//! channels (root translation left out, as the fill's model sees them) dense and sparse,
+//! printing f_1's hyperparameters, its reconstruction RMS on the observed frames and the
+//! channels it reconstructs worst.
 //!
 //! The stacked take jumps at the takes' junctions (the root's position most): gaps stay
 //! `--margin` frames away from them, and the root-relative error leaves the root path out.
@@ -122,6 +127,10 @@ fn main() -> Res<()> {
         methods.push((format!("sparse M = {m}"), sparse));
     }
     let mut rng = SplitMix64::new(seed);
+    if args.iter().any(|a| a == "--diagnose") {
+        let ranges = gaps_of(&spans, lengths[0], 0, per_length, margin, &mut rng);
+        return diagnose(&motion, &ranges, &methods);
+    }
     println!("| gap | method | gaps | mean mm | median mm | mean root-rel mm | median root-rel mm | CPU s |");
     println!("|---|---|---|---|---|---|---|---|");
     for (which, &length) in lengths.iter().enumerate() {
@@ -155,6 +164,46 @@ fn main() -> Res<()> {
                 median(rel.clone()),
             );
         }
+    }
+    Ok(())
+}
+
+/// f_1's fit on the first length's gaps, dense and sparse (see `--diagnose`).
+fn diagnose(motion: &Motion, ranges: &[Range<usize>], methods: &[(String, Idrppo)]) -> Res<()> {
+    use idrppo::fill::ChannelSelection;
+    use idrppo::TrainingSet;
+    let sel = ChannelSelection::moving(motion, 1e-9)?.without_root_translation(motion);
+    let (names, y) = (sel.names(), sel.select(motion)?);
+    let missing: Vec<bool> =
+        (0..y.nrows()).map(|t| ranges.iter().any(|r| r.contains(&t))).collect();
+    for (label, config) in methods {
+        let model = config.fit(&TrainingSet::new(y.clone()).with_missing(missing.clone()), None)?;
+        let f1 = model.f1();
+        let pred = f1.predict_mean(f1.latent())?;
+        let obs: Vec<usize> = (0..y.nrows()).filter(|&t| !missing[t]).collect();
+        let gap: Vec<usize> = (0..y.nrows()).filter(|&t| missing[t]).collect();
+        let rms = |rows: &[usize], c: usize| {
+            let s: f64 = rows.iter().map(|&t| (pred[[t, c]] - y[[t, c]]).powi(2)).sum();
+            (s / rows.len().max(1) as f64).sqrt()
+        };
+        let mut worst: Vec<(f64, usize)> = (0..y.ncols()).map(|c| (rms(&obs, c), c)).collect();
+        worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let total =
+            |rows: &[usize]| (0..y.ncols()).map(|c| rms(rows, c).powi(2)).sum::<f64>().sqrt();
+        println!(
+            "{label}: {:?}, hyper {:?}, objective {:.1}, observed RMS {:.3}, gap RMS {:.3}",
+            f1.approximation(),
+            f1.hyperparameters().to_array().map(|v| (v * 1e3).round() / 1e3),
+            f1.objective(),
+            total(&obs),
+            total(&gap)
+        );
+        let top: Vec<String> = worst
+            .iter()
+            .take(5)
+            .map(|(r, c)| format!("{} {r:.2} (gap {:.2})", names[*c], rms(&gap, *c)))
+            .collect();
+        println!("  worst observed channels: {}", top.join(", "));
     }
     Ok(())
 }
