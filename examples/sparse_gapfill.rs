@@ -11,8 +11,11 @@
 //! ```text
 //! IDRPPO_SHARED=/work/shared cargo run --release --example sparse_gapfill -- \
 //!     [--trials 01,02,...,10] [--lengths 15,30,60] [--gaps 5] [--inducing 100,200]
-//!     [--seed 2021] [--margin 10] [--diagnose]
+//!     [--seed 2021] [--margin 10] [--root interpolate] [--diagnose]
 //! ```
+//!
+//! `--root interpolate`: the root's path by a spline instead of the model's
+//! heading-relative velocity (`RootPath::Interpolate`).
 //!
 //! `--diagnose`: instead, for the first length's gaps, the IDRPPO pipeline on the moving
 //! channels (root translation left out, as the fill's model sees them) dense and sparse,
@@ -26,7 +29,7 @@ use std::ops::Range;
 use std::str::FromStr;
 
 use idrppo::eval::protocol::{score_gap, PlacedGap, Subject};
-use idrppo::fill::{FillMethod, Filler, Gaps, Window};
+use idrppo::fill::{FillMethod, Filler, Gaps, RootPath, Window};
 use idrppo::gidrm::Approximation;
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::SplitMix64;
@@ -126,6 +129,10 @@ fn main() -> Res<()> {
         let sparse = dense.with_approximation(Approximation::Sparse { inducing: m })?;
         methods.push((format!("sparse M = {m}"), sparse));
     }
+    let root = match list::<String>(&args, "--root", "velocity")?[0].as_str() {
+        "interpolate" => RootPath::Interpolate,
+        _ => RootPath::ModelVelocity,
+    };
     let mut rng = SplitMix64::new(seed);
     if args.iter().any(|a| a == "--diagnose") {
         let ranges = gaps_of(&spans, lengths[0], 0, per_length, margin, &mut rng);
@@ -140,6 +147,7 @@ fn main() -> Res<()> {
             let filler = Filler::builder()
                 .method(FillMethod::Model(config.clone()))
                 .window(Window::Whole)
+                .root_path(root)
                 .working_fps(motion.fps())
                 .max_frames(10_000)
                 .threads(1)
