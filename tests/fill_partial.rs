@@ -190,7 +190,8 @@ fn the_limb_protocol_scores_every_method_on_generated_walks() {
         assert!(s.calibration[1] <= s.calibration[2]);
     }
     let mean = |m: usize| scores.iter().map(|s| s.absolute[m]).sum::<f64>() / 4.0;
-    assert!(mean(0) < mean(2), "model {} mm vs spline {} mm", mean(0), mean(2));
+    assert!(mean(0) < mean(3), "model {} mm vs spline {} mm", mean(0), mean(3));
+    assert_eq!(mean(1), mean(0), "one take: the session row is the model's fill");
     let table = report.table().unwrap().to_string();
     assert!(table.contains("PCA intercorrelation"), "{table}");
 }
@@ -241,4 +242,76 @@ fn without_the_sd_check_the_fill_is_the_same_and_keeps_a_loo_sd() {
     let c = truth.channel_index("lhumerus.rx").unwrap();
     assert!((70..100).all(|t| b[[t, c]] > 0.0 && b[[t, c]].is_finite()));
     assert!((70..100).any(|t| a[[t, c]] != b[[t, c]]), "the check set the sd's level");
+}
+
+/// A generated walk of `cycles` cycles with its own noise seed (another recording of
+/// the same performer and skeleton).
+fn other_walk(cycles: usize, seed: u64) -> Motion {
+    let mut p = GaitParams::walk();
+    p.n_cycles = cycles;
+    p.noise_deg = 0.2;
+    p.seed = seed;
+    p.phase = 0.3;
+    walk(&p).unwrap()
+}
+
+#[test]
+fn other_takes_as_training_segments_help_where_few_complete_frames_remain() {
+    // a short take whose arm is hidden over most of it: the window alone has few
+    // complete frames to learn the arm from
+    let mut p = GaitParams::walk();
+    p.n_cycles = 2;
+    p.noise_deg = 0.2;
+    let truth = walk(&p).unwrap();
+    let n = truth.n_frames();
+    let frames = 6..n - 6;
+    let gaps = Gaps::new(n, &[]).unwrap().with_joints(frames.clone(), &LEFT_ARM, &truth).unwrap();
+    let mask = gaps.entry_mask(truth.n_channels()).unwrap();
+    let input = corrupted(&truth, &mask);
+    let alone = fill(model(), &input, &gaps);
+    let other = other_walk(2, 7);
+    let filler = Filler::builder().method(model()).training_takes(vec![other]).build().unwrap();
+    assert_eq!(filler.training_takes().len(), 1);
+    let with = filler.fill(&input, &gaps).unwrap();
+    for ((t, c), v) in with.motion.data().indexed_iter() {
+        if !mask[[t, c]] {
+            assert_eq!(v.to_bits(), truth.data()[[t, c]].to_bits(), "observed ({t}, {c}) changed");
+        }
+    }
+    let sd = with.sd.unwrap();
+    assert!(sd.iter().all(|s| s.is_finite() && *s >= 0.0));
+    let c = truth.channel_index("lhumerus.rx").unwrap();
+    assert!(frames.clone().all(|t| sd[[t, c]] > 0.0));
+    let (a, w) = (
+        joint_error(&alone.motion, &truth, &LEFT_ARM, frames.clone()),
+        joint_error(&with.motion, &truth, &LEFT_ARM, frames),
+    );
+    assert!(w < a, "with the other take {w} mm vs alone {a} mm");
+}
+
+#[test]
+fn training_takes_of_another_layout_rate_or_use_are_typed_errors() {
+    let truth = generated_walk();
+    let n = truth.n_frames();
+    let gaps = Gaps::new(n, &[]).unwrap().with_joints(40..60, &LEFT_ARM, &truth).unwrap();
+    let fill_with = |method: FillMethod, take: Motion, gaps: &Gaps| {
+        Filler::builder().method(method).training_takes(vec![take]).build().unwrap().fill(&truth, gaps)
+    };
+    let fast = other_walk(2, 3).with_fps(120.0).unwrap();
+    let e = fill_with(model(), fast, &gaps).unwrap_err();
+    assert!(matches!(e, Error::InvalidParameter { name: "training take fps", .. }), "{e}");
+    let other = other_walk(2, 3);
+    let fewer = Motion::new(
+        other.data().slice(ndarray::s![.., 1..]).to_owned(),
+        other.channel_names()[1..].to_vec(),
+        other.fps(),
+    )
+    .unwrap();
+    let e = fill_with(model(), fewer, &gaps).unwrap_err();
+    assert!(matches!(e, Error::ChannelMismatch { .. }), "{e}");
+    let e = fill_with(FillMethod::Spline, other_walk(2, 3), &gaps).unwrap_err();
+    assert!(matches!(e, Error::NotAvailable(_)), "{e}");
+    let whole = Gaps::single(n, 40..60).unwrap();
+    let e = fill_with(model(), other_walk(2, 3), &whole).unwrap_err();
+    assert!(matches!(e, Error::NotAvailable(_)), "{e}");
 }

@@ -38,6 +38,7 @@
 
 mod auto;
 mod channels;
+mod extra;
 mod gaps;
 pub(crate) use gaps::true_runs;
 mod model;
@@ -125,6 +126,7 @@ pub struct FillerBuilder {
     force: bool,
     threads: usize,
     sd_check: bool,
+    training_takes: Vec<Motion>,
 }
 
 impl Default for FillerBuilder {
@@ -139,6 +141,7 @@ impl Default for FillerBuilder {
             force: false,
             threads: 1,
             sd_check: true,
+            training_takes: Vec::new(),
         }
     }
 }
@@ -206,6 +209,22 @@ impl FillerBuilder {
         self
     }
 
+    /// Other takes of the same performer, skeleton and rate (other recordings, every
+    /// frame observed) that a model fill of channel gaps also learns from (default
+    /// none): each window's fit stacks their frames (at the working rate) after its own
+    /// as separate segments, so f learns the hidden channels' mapping from many more
+    /// complete frames, which matters when a long occlusion leaves few in the take.
+    /// Their frames count against [`FillerBuilder::max_frames`] in every window. The
+    /// sd's held-out check may hold out their frames too (`docs/model.md` 2.1). Only
+    /// [`FillMethod::Model`] on gaps that name channels uses them: [`Filler::fill`]
+    /// refuses them otherwise ([`Error::NotAvailable`]); a take with another channel
+    /// layout or rate is refused when filling ([`Error::ChannelMismatch`],
+    /// [`Error::InvalidParameter`]).
+    pub fn training_takes(mut self, takes: Vec<Motion>) -> Self {
+        self.training_takes = takes;
+        self
+    }
+
     /// Check the values.
     ///
     /// # Errors
@@ -243,6 +262,7 @@ impl FillerBuilder {
             force: self.force,
             threads: self.threads,
             sd_check: self.sd_check,
+            training_takes: self.training_takes,
         })
     }
 }
@@ -260,6 +280,7 @@ pub struct Filler {
     pub(crate) force: bool,
     pub(crate) threads: usize,
     pub(crate) sd_check: bool,
+    pub(crate) training_takes: Vec<Motion>,
 }
 
 /// What one gap's fill did.
@@ -388,6 +409,11 @@ impl Filler {
     pub fn force(&self) -> bool {
         self.force
     }
+    /// The other takes a model fill of channel gaps learns from
+    /// ([`FillerBuilder::training_takes`]).
+    pub fn training_takes(&self) -> &[Motion] {
+        &self.training_takes
+    }
 
     /// Fill `gaps` of `motion`: whole missing frames, and channel gaps (some channels
     /// missing, e.g. [`Gaps::with_joints`]), whose frames keep their observed channels
@@ -423,6 +449,12 @@ impl Filler {
                 expected: format!("gaps of a motion of {n} frames"),
                 got: format!("gaps of {} frames", gaps.n_frames()),
             });
+        }
+        let model = matches!(self.method, FillMethod::Model(_));
+        if !self.training_takes.is_empty() && !(model && gaps.has_channel_gaps()) {
+            return Err(Error::NotAvailable(
+                "training takes (FillerBuilder::training_takes) are used by FillMethod::Model on channel gaps (Gaps::with_joints, Gaps::with_channels) only: drop them for this fill",
+            ));
         }
         if gaps.has_channel_gaps() {
             return partial::fill_partial(self, motion, gaps, observer);

@@ -67,7 +67,7 @@ pub(super) fn fill_model(
     let fps = motion.fps();
     let step = working_step(fps, filler.working_fps);
     let groups = groups(gaps, fps, filler.window, step);
-    check_budget(filler, &groups, fps)?;
+    check_budget(filler, &groups, fps, 0)?;
     let velocity_root = root.filter(|_| filler.root_path == RootPath::ModelVelocity);
     let mask = gaps.mask();
     let mut reports = Vec::new();
@@ -138,11 +138,11 @@ fn local_window(data: &Array2<f64>, g: &Group, mask: &[bool]) -> (Array2<f64>, G
     (data.slice(s![g.frames.clone(), ..]).to_owned(), local, mask[g.frames.clone()].to_vec())
 }
 
-/// [`Error::TooLarge`] when a window's fit exceeds the filler's frame budget (unless
-/// forced).
-pub(super) fn check_budget(filler: &Filler, groups: &[Group], fps: f64) -> Result<()> {
+/// [`Error::TooLarge`] when a window's fit (its working frames and `extra` frames of
+/// training takes) exceeds the filler's frame budget (unless forced).
+pub(super) fn check_budget(filler: &Filler, groups: &[Group], fps: f64, extra: usize) -> Result<()> {
     if !filler.force {
-        if let Some(g) = groups.iter().find(|g| g.working.len() > filler.max_frames) {
+        if let Some(g) = groups.iter().find(|g| g.working.len() + extra > filler.max_frames) {
             return Err(Error::TooLarge {
                 what: format!(
                     "gap filling of frames {}..{} at {:.1} fps",
@@ -150,7 +150,7 @@ pub(super) fn check_budget(filler: &Filler, groups: &[Group], fps: f64) -> Resul
                     g.frames.end,
                     fps / g.step as f64
                 ),
-                frames: g.working.len(),
+                frames: g.working.len() + extra,
                 budget: filler.max_frames,
                 fix: "use a local window (Window::Seconds), a lower working rate, or force it",
             });

@@ -19,6 +19,7 @@ use std::time::Instant;
 
 use ndarray::{Array2, Axis};
 
+use super::extra::ExtraFrames;
 use super::model::{check_budget, model_channels};
 use super::root::RootColumns;
 use super::uncertainty::{latent_spread, variance_scale};
@@ -134,7 +135,8 @@ fn fill_model_partial(
     let fps = motion.fps();
     let step = working_step(fps, filler.working_fps);
     let windows = groups(union, fps, filler.window, step);
-    check_budget(filler, &windows, fps)?;
+    let extra = ExtraFrames::prepare(&filler.training_takes, motion, step)?;
+    check_budget(filler, &windows, fps, extra.as_ref().map_or(0, ExtraFrames::n_frames))?;
     let mut sd = Array2::zeros(data.dim());
     let mut reports = Vec::new();
     for (i, g) in windows.iter().enumerate() {
@@ -143,7 +145,7 @@ fn fill_model_partial(
         let modelled = g.working.iter().any(|&t| channels.kept().iter().any(|&c| mask[[t, c]]));
         let (iterations, objective) = if modelled {
             fill_window(
-                (config, filler.sd_check),
+                (config, filler.sd_check, extra.as_ref()),
                 g,
                 mask,
                 channels.kept(),
@@ -185,12 +187,13 @@ fn fill_model_partial(
     Ok(PartialRun { channels, root_path: root.map(|_| RootPath::Interpolate), reports, sd })
 }
 
-/// One window's fit at the working frames: every missing entry of `cols` there is f's
-/// mean, its sd f's predictive standard deviation (its level from the held-out check
-/// when `sd_check`, else from f's leave-one-out calibration). Returns iterations and
-/// objective.
+/// One window's fit at the working frames (with the training takes' frames stacked
+/// after them as segments of their own, when given): every missing entry of `cols`
+/// there is f's mean, its sd f's predictive standard deviation (its level from the
+/// held-out check when `sd_check`, else from f's leave-one-out calibration). Returns
+/// iterations and objective.
 fn fill_window(
-    (config, sd_check): (&Idrppo, bool),
+    (config, sd_check, extra): (&Idrppo, bool, Option<&ExtraFrames>),
     g: &Group,
     mask: &Array2<bool>,
     cols: &[usize],
@@ -200,12 +203,16 @@ fn fill_window(
 ) -> Result<(usize, f64)> {
     let y = data.select(Axis(0), &g.working).select(Axis(1), cols);
     let wmask = mask.select(Axis(0), &g.working).select(Axis(1), cols);
-    let set = TrainingSet::new(y).with_entry_mask(wmask.clone());
+    let (y, wmask, starts) = match extra {
+        Some(e) => e.stack(&y, &wmask, cols),
+        None => (y, wmask, vec![0]),
+    };
+    let set = TrainingSet::new(y).with_entry_mask(wmask.clone()).with_segments(starts.clone());
     let model = config.fit_with(&set, None, observer)?;
     let f1 = model.f1();
     let pred = f1.predict(f1.latent())?;
-    let spread = latent_spread(f1, &wmask)?;
-    let scale = variance_scale(f1, &wmask, &pred.variance, sd_check)?;
+    let spread = latent_spread(f1, &wmask, &starts)?;
+    let scale = variance_scale(f1, &wmask, &pred.variance, sd_check, &starts)?;
     let w = f1.w();
     for (j, &t) in g.working.iter().enumerate() {
         for (k, &c) in cols.iter().enumerate() {

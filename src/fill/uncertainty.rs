@@ -32,6 +32,7 @@ pub(super) fn variance_scale(
     wmask: &Array2<bool>,
     variance: &Array1<f64>,
     check: bool,
+    starts: &[usize],
 ) -> Result<Array1<f64>> {
     if !check {
         return loo_scale(f1);
@@ -41,7 +42,7 @@ pub(super) fn variance_scale(
         .map(|t| variance[t])
         .collect();
     let mean_var = partly.iter().sum::<f64>() / partly.len().max(1) as f64;
-    match held_out_factor(held_out_error(f1, wmask), mean_var) {
+    match held_out_factor(held_out_error(f1, wmask, starts), mean_var) {
         Some(k) => Ok(Array1::from_elem(f1.n_channels(), k)),
         None => loo_scale(f1),
     }
@@ -68,7 +69,7 @@ fn held_out_factor(check: Result<Option<f64>>, mean_var: f64) -> Option<f64> {
 /// optimistic (the hyperparameters saw those frames). Nothing inside the gap is read
 /// (the blocks are complete frames). `None` when the window has no partly observed
 /// frame or too few complete frames.
-fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Option<f64>> {
+fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>, starts: &[usize]) -> Result<Option<f64>> {
     let (n, d) = wmask.dim();
     let count = |t: usize| wmask.row(t).iter().filter(|m| **m).count();
     let partly: Vec<usize> = (0..n).filter(|&t| (1..d).contains(&count(t))).collect();
@@ -77,11 +78,11 @@ fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Option<f64>> 
     if hidden.is_empty() || shown.is_empty() {
         return Ok(None);
     }
-    let Some((block, starts)) = held_out_blocks(wmask) else {
+    let Some((block, firsts)) = held_out_blocks(wmask, starts) else {
         return Ok(None);
     };
     let (mut squared, mut entries) = (0.0, 0usize);
-    for first in starts {
+    for first in firsts {
         let held: Vec<usize> = (first..first + block).collect();
         let (full, shown_only, y_held) = f1.without_frames(&held, &shown)?;
         if y_held.nrows() != held.len() {
@@ -126,10 +127,10 @@ fn longest_incomplete_run(wmask: &Array2<bool>) -> usize {
 /// simulates 10-frame blocks) and, when no complete run is that long, shortened to the longest
 /// complete run. `None` when fewer than [`HELD_OUT_MIN_TRAINING`] complete frames would
 /// remain besides a block.
-fn held_out_blocks(wmask: &Array2<bool>) -> Option<(usize, Vec<usize>)> {
+fn held_out_blocks(wmask: &Array2<bool>, starts: &[usize]) -> Option<(usize, Vec<usize>)> {
     let complete: Vec<bool> = wmask.rows().into_iter().map(|r| !r.iter().any(|m| *m)).collect();
     let n_complete = complete.iter().filter(|c| **c).count();
-    let runs = super::gaps::true_runs(&complete);
+    let runs = complete_runs(&complete, starts);
     let longest = runs.iter().map(|r| r.len()).max()?;
     let block = longest_incomplete_run(wmask).min(n_complete / 2).min(longest).max(1);
     if n_complete < block + HELD_OUT_MIN_TRAINING {
@@ -141,6 +142,21 @@ fn held_out_blocks(wmask: &Array2<bool>) -> Option<(usize, Vec<usize>)> {
     let starts =
         (0..blocks).map(|b| candidates[b * (candidates.len() - 1) / (blocks - 1).max(1)]).collect();
     Some((block, starts))
+}
+
+/// The runs of consecutive complete frames, split where a segment starts (the frames
+/// either side of a segment start are not consecutive).
+fn complete_runs(complete: &[bool], starts: &[usize]) -> Vec<std::ops::Range<usize>> {
+    let mut out = Vec::new();
+    for r in super::gaps::true_runs(complete) {
+        let mut first = r.start;
+        for &s in starts.iter().filter(|&&s| s > r.start && s < r.end) {
+            out.push(first..s);
+            first = s;
+        }
+        out.push(first..r.end);
+    }
+    out
 }
 
 /// Per channel, f's mean squared standardised leave-one-out residual
@@ -157,14 +173,18 @@ pub(super) fn loo_scale(f1: &GidrmModel) -> Result<Array1<f64>> {
 /// `s2` is the mean squared step of the latent path between consecutive complete frames
 /// per dimension (the learned dynamics noise 1/alpha4 is far smaller: it measured
 /// overconfident). 0 for partly observed frames: their observed channels pin the point.
-pub(super) fn latent_spread(f1: &GidrmModel, wmask: &Array2<bool>) -> Result<Array2<f64>> {
+pub(super) fn latent_spread(
+    f1: &GidrmModel,
+    wmask: &Array2<bool>,
+    starts: &[usize],
+) -> Result<Array2<f64>> {
     let (n, d) = wmask.dim();
     let whole: Vec<bool> = wmask.rows().into_iter().map(|r| r.iter().all(|m| *m)).collect();
     let x = f1.latent();
     let q = x.ncols();
     let complete: Vec<bool> = wmask.rows().into_iter().map(|r| !r.iter().any(|m| *m)).collect();
     let steps: Vec<f64> = (1..n)
-        .filter(|&t| complete[t] && complete[t - 1])
+        .filter(|&t| complete[t] && complete[t - 1] && !starts.contains(&t))
         .map(|t| (&x.row(t) - &x.row(t - 1)).mapv(|v| v * v).sum() / q as f64)
         .collect();
     let noise = if steps.is_empty() {
@@ -271,7 +291,7 @@ mod tests {
     fn simulated_occlusions_are_runs_of_consecutive_complete_frames() {
         for (n, gap) in [(60, 20..40), (60, 5..25), (40, 3..23), (100, 40..60), (31, 1..21)] {
             let m = mask(n, gap.clone());
-            let Some((block, starts)) = held_out_blocks(&m) else {
+            let Some((block, starts)) = held_out_blocks(&m, &[0]) else {
                 continue;
             };
             assert!(!starts.is_empty());
@@ -285,15 +305,15 @@ mod tests {
     #[test]
     fn blocks_are_capped_at_half_the_complete_frames_and_the_longest_run() {
         // 60 frames, 20-frame gap in the middle: 40 complete frames, runs of 20
-        assert_eq!(held_out_blocks(&mask(60, 20..40)).unwrap().0, 20);
+        assert_eq!(held_out_blocks(&mask(60, 20..40), &[0]).unwrap().0, 20);
         // 40 frames, 20-frame gap: 20 complete, capped at 10
-        assert_eq!(held_out_blocks(&mask(40, 10..30)).unwrap().0, 10);
+        assert_eq!(held_out_blocks(&mask(40, 10..30), &[0]).unwrap().0, 10);
         // 70 frames, gap 30..60: runs of 30 and 10, cap 20 fits the 30-frame run
-        let (block, starts) = held_out_blocks(&mask(70, 30..60)).unwrap();
+        let (block, starts) = held_out_blocks(&mask(70, 30..60), &[0]).unwrap();
         assert_eq!(block, 20);
         assert!(starts.iter().all(|&s| s + 20 <= 30));
         // too few complete frames besides a block
-        assert!(held_out_blocks(&mask(25, 5..20)).is_none());
+        assert!(held_out_blocks(&mask(25, 5..20), &[0]).is_none());
     }
 
     #[test]

@@ -91,11 +91,15 @@ pub struct LimbOptions {
     /// Whether the model's fill runs its sd's held-out check
     /// ([`crate::fill::FillerBuilder::sd_check`]; default true).
     pub sd_check: bool,
+    /// Most frames of the other takes that `model + session takes` learns from besides
+    /// the occluded take (whole takes, in the order after the occluded one, while their
+    /// frames add up to at most this; default 120: one other walk of subjects 35 and 07).
+    pub session_frames: usize,
 }
 
 impl Default for LimbOptions {
     /// Lengths 15/30/60/120, 20 occlusions each, seed 2021, margin 4, improved IDRPPO,
-    /// PCA with its defaults, the sd check on.
+    /// PCA with its defaults, the sd check on, up to 120 frames of other takes.
     fn default() -> Self {
         Self {
             lengths: vec![15, 30, 60, 120],
@@ -105,12 +109,17 @@ impl Default for LimbOptions {
             model: Idrppo::improved().build().unwrap_or_default(),
             pca: PcaIntercorrelation::default(),
             sd_check: true,
+            session_frames: 120,
         }
     }
 }
 
-/// The methods compared, in table order.
-pub const LIMB_METHODS: [&str; 4] = ["model", "PCA intercorrelation", "spline", "linear"];
+/// The methods compared, in table order: `model` learns from the occluded take's own
+/// window, `model + session takes` also from other takes of the same subject and
+/// session ([`crate::fill::FillerBuilder::training_takes`], [`LimbOptions::session_frames`];
+/// with no other take it is the same fill as `model`, which is not run twice).
+pub const LIMB_METHODS: [&str; 5] =
+    ["model", "model + session takes", "PCA intercorrelation", "spline", "linear"];
 
 /// One occlusion's scores.
 #[derive(Debug, Clone, PartialEq)]
@@ -130,6 +139,11 @@ pub struct LimbScore {
     pub seconds: Vec<f64>,
     /// Model entries filled, and those within 1 and 1.96 sd of the truth.
     pub calibration: [usize; 3],
+    /// The same for `model + session takes`.
+    pub session_calibration: [usize; 3],
+    /// Frames of other takes `model + session takes` learned from (0: none, the same
+    /// fill as `model`).
+    pub session_frames: usize,
 }
 
 /// Every occlusion of the protocol.
@@ -141,7 +155,9 @@ pub struct LimbReport {
 
 /// Run the protocol on `takes`: occlusion k of each length is limb `k % 4` of take
 /// `k % takes.len()` at a seeded start. An occlusion that does not fit its take (with
-/// the margin) is left out. Nothing of the occluded entries reaches a method.
+/// the margin) is left out. Nothing of the occluded entries reaches a method: `model +
+/// session takes` learns from other takes (other recordings), never from the occluded
+/// one's hidden values.
 ///
 /// # Errors
 /// [`Error::Empty`] without takes; the errors of the fills and forward kinematics.
@@ -163,16 +179,35 @@ pub fn run_limb_occlusion(takes: &[Take], options: &LimbOptions) -> Result<LimbR
                 continue;
             }
             let start = options.margin + ((u * room as f64) as usize).min(room - 1);
-            scores.push(score_occlusion(take, limb, start..start + len, options)?);
+            let others = session_takes(takes, k % takes.len(), options.session_frames);
+            scores.push(score_occlusion(take, &others, limb, start..start + len, options)?);
         }
         report.scores.push((len, scores));
     }
     Ok(report)
 }
 
-/// Fill one occlusion by every method and score it.
+/// The takes after `index` (cycling, without it), whole, while their frames add up to
+/// at most `budget`.
+fn session_takes(takes: &[Take], index: usize, budget: usize) -> Vec<Motion> {
+    let mut out = Vec::new();
+    let mut frames = 0;
+    for k in 1..takes.len() {
+        let m = &takes[(index + k) % takes.len()].motion;
+        if frames + m.n_frames() > budget {
+            break;
+        }
+        frames += m.n_frames();
+        out.push(m.clone());
+    }
+    out
+}
+
+/// Fill one occlusion by every method and score it (`others`: the takes `model +
+/// session takes` learns from besides the occluded one).
 fn score_occlusion(
     take: &Take,
+    others: &[Motion],
     limb: Limb,
     frames: Range<usize>,
     options: &LimbOptions,
@@ -191,18 +226,36 @@ fn score_occlusion(
         root_relative: Vec::new(),
         seconds: Vec::new(),
         calibration: [0; 3],
+        session_calibration: [0; 3],
+        session_frames: others.iter().map(Motion::n_frames).sum(),
     };
+    let mut model_fill = None;
     for method in LIMB_METHODS {
         let clock = Instant::now();
         let filled = match method {
-            "model" => {
+            "model" | "model + session takes" => {
+                let session = method != "model";
+                if let (true, true, Some((out, secs))) = (session, others.is_empty(), &model_fill) {
+                    // no other take: the same fill as `model`
+                    score.session_calibration = score.calibration;
+                    score.seconds.push(*secs);
+                    let (a, r) = limb_errors(&joint_positions_mm(out)?, &truth_pos, &joints, &frames)?;
+                    score.absolute.push(a);
+                    score.root_relative.push(r);
+                    continue;
+                }
                 let filler = Filler::builder()
                     .method(FillMethod::Model(options.model.clone()))
                     .sd_check(options.sd_check)
+                    .training_takes(if session { others.to_vec() } else { Vec::new() })
                     .build()?;
                 let out = filler.fill(&input, &gaps)?;
                 if let Some(sd) = &out.sd {
-                    score.calibration = calibration(&out.motion, truth, &mask, sd);
+                    let c = calibration(&out.motion, truth, &mask, sd);
+                    *(if session { &mut score.session_calibration } else { &mut score.calibration }) = c;
+                }
+                if !session {
+                    model_fill = Some((out.motion.clone(), clock.elapsed().as_secs_f64()));
                 }
                 out.motion
             }
@@ -338,12 +391,16 @@ impl LimbReport {
                     summarize(&scores.iter().map(|s| s.root_relative[m]).collect::<Vec<_>>())?;
                 let secs = scores.iter().map(|s| s.seconds[m]).sum::<f64>() / scores.len() as f64;
                 let band = |i: usize| {
-                    let total: usize = scores.iter().map(|s| s.calibration[0]).sum();
-                    let inside: usize = scores.iter().map(|s| s.calibration[i]).sum();
-                    if m == 0 && total > 0 {
-                        format!("{:.1} %", 100.0 * inside as f64 / total as f64)
-                    } else {
-                        "-".to_string()
+                    let of = |s: &LimbScore| match m {
+                        0 => s.calibration,
+                        1 => s.session_calibration,
+                        _ => [0; 3],
+                    };
+                    let total: usize = scores.iter().map(|s| of(s)[0]).sum();
+                    let inside: usize = scores.iter().map(|s| of(s)[i]).sum();
+                    match total {
+                        0 => "-".to_string(),
+                        _ => format!("{:.1} %", 100.0 * inside as f64 / total as f64),
                     }
                 };
                 t.push(vec![

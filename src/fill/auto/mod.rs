@@ -119,7 +119,7 @@ pub(super) fn fill_auto(
         let reports = groups.iter().flat_map(|g| spline_only(motion, g)).collect();
         return Ok((moving.clone(), None, reports));
     }
-    check_budget(filler, &groups, motion.fps())?;
+    check_budget(filler, &groups, motion.fps(), 0)?;
     let mut linear = filled.clone();
     fill_columns(&mut linear, 0..n, moving.kept(), &mask, &LinearInterpolation)?;
     let observed: Vec<usize> = (0..n).filter(|&t| !mask[t]).collect();
