@@ -1,12 +1,14 @@
 //! Limb occlusion on real walks (issue 10): one limb at a time missing for 15-120
-//! frames, filled by the model from the observed channels and by PCA intercorrelation,
-//! spline and linear; error over the occluded joints and the calibration of the
-//! model's sd, through `idrppo::eval::protocol::run_limb_occlusion`.
+//! frames, filled by the model from the observed channels (from the take alone, and
+//! with up to `--session-frames` frames of the subject's other takes as extra training
+//! segments) and by PCA intercorrelation, spline and linear; error over the occluded
+//! joints and the calibration of the model's sd, through
+//! `idrppo::eval::protocol::run_limb_occlusion`.
 //!
 //! ```text
 //! cargo run --release --example limb_experiment -- [--subjects 35,07,16]
 //!     [--lengths 15,30,60,120] [--gaps 20] [--seed 2021] [--pca-variance 0.99]
-//!     [--figure docs/figures/limb_band_35.svg] [--no-sd-check]
+//!     [--figure docs/figures/limb_band_35.svg] [--no-sd-check] [--session-frames 120]
 //! ```
 //! Prints one markdown table per subject; with `--figure`, also draws the left arm of
 //! the first take of the first subject hidden over frames 40..70 (the most moving
@@ -45,6 +47,7 @@ fn main() -> Res<()> {
             ..PcaIntercorrelation::default()
         },
         sd_check: !args.iter().any(|a| a == "--no-sd-check"),
+        session_frames: list(&args, "--session-frames", "120")?[0],
         ..LimbOptions::default()
     };
     let mut figure =

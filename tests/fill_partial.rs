@@ -295,7 +295,12 @@ fn training_takes_of_another_layout_rate_or_use_are_typed_errors() {
     let n = truth.n_frames();
     let gaps = Gaps::new(n, &[]).unwrap().with_joints(40..60, &LEFT_ARM, &truth).unwrap();
     let fill_with = |method: FillMethod, take: Motion, gaps: &Gaps| {
-        Filler::builder().method(method).training_takes(vec![take]).build().unwrap().fill(&truth, gaps)
+        Filler::builder()
+            .method(method)
+            .training_takes(vec![take])
+            .build()
+            .unwrap()
+            .fill(&truth, gaps)
     };
     let fast = other_walk(2, 3).with_fps(120.0).unwrap();
     let e = fill_with(model(), fast, &gaps).unwrap_err();

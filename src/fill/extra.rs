@@ -82,8 +82,7 @@ impl ExtraFrames {
             if !self.rotations.contains(c) {
                 continue;
             }
-            let seen: Vec<f64> =
-                (0..n).filter(|&t| !wmask[[t, k]]).map(|t| y[[t, k]]).collect();
+            let seen: Vec<f64> = (0..n).filter(|&t| !wmask[[t, k]]).map(|t| y[[t, k]]).collect();
             if seen.is_empty() {
                 continue;
             }

@@ -140,7 +140,12 @@ fn local_window(data: &Array2<f64>, g: &Group, mask: &[bool]) -> (Array2<f64>, G
 
 /// [`Error::TooLarge`] when a window's fit (its working frames and `extra` frames of
 /// training takes) exceeds the filler's frame budget (unless forced).
-pub(super) fn check_budget(filler: &Filler, groups: &[Group], fps: f64, extra: usize) -> Result<()> {
+pub(super) fn check_budget(
+    filler: &Filler,
+    groups: &[Group],
+    fps: f64,
+    extra: usize,
+) -> Result<()> {
     if !filler.force {
         if let Some(g) = groups.iter().find(|g| g.working.len() + extra > filler.max_frames) {
             return Err(Error::TooLarge {

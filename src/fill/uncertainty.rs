@@ -317,6 +317,19 @@ mod tests {
     }
 
     #[test]
+    fn simulated_occlusions_never_straddle_a_segment_start() {
+        // 40 window frames (gap 10..30) then a 30-frame training take: without the
+        // segment start, 30..70 would be one run and a block could start at 30
+        let m = Array2::from_shape_fn((70, 3), |(t, c)| c == 0 && (10..30).contains(&t));
+        assert_eq!(complete_runs(&[true; 6], &[0, 4]), vec![0..4, 4..6]);
+        let (block, firsts) = held_out_blocks(&m, &[0, 40]).unwrap();
+        assert_eq!(block, 20);
+        for f in firsts {
+            assert!(f >= 40 && f + block <= 70, "block {f}+{block} crosses frame 40");
+        }
+    }
+
+    #[test]
     fn a_failed_zero_or_non_finite_check_falls_back() {
         assert_eq!(held_out_factor(Ok(Some(2.0)), 4.0), Some(0.5));
         assert_eq!(held_out_factor(Err(crate::Error::NotAvailable("test")), 4.0), None);

@@ -239,7 +239,8 @@ fn score_occlusion(
                     // no other take: the same fill as `model`
                     score.session_calibration = score.calibration;
                     score.seconds.push(*secs);
-                    let (a, r) = limb_errors(&joint_positions_mm(out)?, &truth_pos, &joints, &frames)?;
+                    let (a, r) =
+                        limb_errors(&joint_positions_mm(out)?, &truth_pos, &joints, &frames)?;
                     score.absolute.push(a);
                     score.root_relative.push(r);
                     continue;
@@ -252,7 +253,11 @@ fn score_occlusion(
                 let out = filler.fill(&input, &gaps)?;
                 if let Some(sd) = &out.sd {
                     let c = calibration(&out.motion, truth, &mask, sd);
-                    *(if session { &mut score.session_calibration } else { &mut score.calibration }) = c;
+                    *(if session {
+                        &mut score.session_calibration
+                    } else {
+                        &mut score.calibration
+                    }) = c;
                 }
                 if !session {
                     model_fill = Some((out.motion.clone(), clock.elapsed().as_secs_f64()));
