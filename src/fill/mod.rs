@@ -450,8 +450,8 @@ impl Filler {
                 got: format!("gaps of {} frames", gaps.n_frames()),
             });
         }
-        let model = matches!(self.method, FillMethod::Model(_));
-        if !self.training_takes.is_empty() && !(model && gaps.has_channel_gaps()) {
+        let usable = matches!(self.method, FillMethod::Model(_)) && gaps.has_channel_gaps();
+        if !usable && !self.training_takes.is_empty() {
             return Err(Error::NotAvailable(
                 "training takes (FillerBuilder::training_takes) are used by FillMethod::Model on channel gaps (Gaps::with_joints, Gaps::with_channels) only: drop them for this fill",
             ));
