@@ -11,7 +11,9 @@
 //! latent point's own spread mapped through f (see `uncertainty`). The root's horizontal
 //! translation, where missing, is filled by a natural cubic spline
 //! ([`RootPath::Interpolate`]) (the root-velocity channels of [`RootPath::ModelVelocity`]
-//! are a whole-frame device). Spline and linear
+//! are a whole-frame device). With training takes
+//! ([`super::FillerBuilder::training_takes`]) each window's fit also learns from their
+//! frames, stacked after its own as segments of their own (see `extra`). Spline and linear
 //! fill each channel over its own missing frames. Observed entries come out
 //! bit-identical.
 

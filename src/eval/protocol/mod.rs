@@ -9,7 +9,8 @@
 //!   method's own root path beside the root-relative error; mean, median, max, time).
 //! - [`transfer`]: walk -> run cross-validation over folds; a fold that cannot be
 //!   scored is reported and left out.
-//! - [`limbs`]: the limb-occlusion protocol (channel gaps): model against PCA
+//! - [`limbs`]: the limb-occlusion protocol (channel gaps): the model (from the take
+//!   alone, and with the subject's other takes as extra training segments) against PCA
 //!   intercorrelation, spline and linear, with the calibration of the model's sd.
 //! - [`parallel`]: the gap-filling protocol with its gaps on several threads.
 //! - [`subjects`]: the CMU subjects of the shared data (35, 07, 16) at 30 fps.
