@@ -229,65 +229,84 @@ fn score_occlusion(
         session_calibration: [0; 3],
         session_frames: others.iter().map(Motion::n_frames).sum(),
     };
-    let mut model_fill = None;
+    let mut model_fill: Option<(Motion, f64)> = None;
     for method in LIMB_METHODS {
         let clock = Instant::now();
-        let filled = match method {
-            "model" | "model + session takes" => {
-                let session = method != "model";
-                if let (true, true, Some((out, secs))) = (session, others.is_empty(), &model_fill) {
-                    // no other take: the same fill as `model`
+        let seconds = || clock.elapsed().as_secs_f64();
+        let (filled, secs) = match method {
+            "model" => {
+                let (out, c) = model_fill_of(options, &input, &gaps, (truth, &mask), &[])?;
+                score.calibration = c;
+                model_fill = Some((out.clone(), seconds()));
+                (out, seconds())
+            }
+            "model + session takes" => match (others.is_empty(), &model_fill) {
+                // no other take: the same fill as `model`
+                (true, Some(fill)) => {
                     score.session_calibration = score.calibration;
-                    score.seconds.push(*secs);
-                    let (a, r) =
-                        limb_errors(&joint_positions_mm(out)?, &truth_pos, &joints, &frames)?;
-                    score.absolute.push(a);
-                    score.root_relative.push(r);
-                    continue;
+                    fill.clone()
                 }
-                let filler = Filler::builder()
-                    .method(FillMethod::Model(options.model.clone()))
-                    .sd_check(options.sd_check)
-                    .training_takes(if session { others.to_vec() } else { Vec::new() })
-                    .build()?;
-                let out = filler.fill(&input, &gaps)?;
-                if let Some(sd) = &out.sd {
-                    let c = calibration(&out.motion, truth, &mask, sd);
-                    *(if session {
-                        &mut score.session_calibration
-                    } else {
-                        &mut score.calibration
-                    }) = c;
+                _ => {
+                    let (out, c) = model_fill_of(options, &input, &gaps, (truth, &mask), others)?;
+                    score.session_calibration = c;
+                    (out, seconds())
                 }
-                if !session {
-                    model_fill = Some((out.motion.clone(), clock.elapsed().as_secs_f64()));
-                }
-                out.motion
-            }
-            "PCA intercorrelation" => {
-                // as the fills see it: missing entries hold the frame before, angles unwrapped
-                let mut data = input.data().to_owned();
-                for t in 1..data.nrows() {
-                    for c in (0..data.ncols()).filter(|&c| mask[[t, c]]) {
-                        data[[t, c]] = data[[t - 1, c]];
-                    }
-                }
-                unwrap_angles(&mut data, &input.rotation_channels())?;
-                let data = options.pca.fill(data.view(), mask.view())?;
-                input.with_data(data)?
-            }
+            },
+            "PCA intercorrelation" => (pca_fill(&options.pca, &input, &mask)?, seconds()),
             "spline" => {
-                Filler::builder().method(FillMethod::Spline).build()?.fill(&input, &gaps)?.motion
+                let out =
+                    Filler::builder().method(FillMethod::Spline).build()?.fill(&input, &gaps)?;
+                (out.motion, seconds())
             }
-            _ => Filler::builder().method(FillMethod::Linear).build()?.fill(&input, &gaps)?.motion,
+            _ => {
+                let out =
+                    Filler::builder().method(FillMethod::Linear).build()?.fill(&input, &gaps)?;
+                (out.motion, seconds())
+            }
         };
-        score.seconds.push(clock.elapsed().as_secs_f64());
+        score.seconds.push(secs);
         let pos = joint_positions_mm(&filled)?;
         let (a, r) = limb_errors(&pos, &truth_pos, &joints, &frames)?;
         score.absolute.push(a);
         score.root_relative.push(r);
     }
     Ok(score)
+}
+
+/// The model's fill of `gaps` in `input`, learning also from `others` (training takes),
+/// and its calibration against `truth` on the hidden entries `mask`.
+fn model_fill_of(
+    options: &LimbOptions,
+    input: &Motion,
+    gaps: &Gaps,
+    (truth, mask): (&Motion, &ndarray::Array2<bool>),
+    others: &[Motion],
+) -> Result<(Motion, [usize; 3])> {
+    let filler = Filler::builder()
+        .method(FillMethod::Model(options.model.clone()))
+        .sd_check(options.sd_check)
+        .training_takes(others.to_vec())
+        .build()?;
+    let out = filler.fill(input, gaps)?;
+    let c = out.sd.as_ref().map_or([0; 3], |sd| calibration(&out.motion, truth, mask, sd));
+    Ok((out.motion, c))
+}
+
+/// PCA intercorrelation on `input` as the fills see it: missing entries hold the frame
+/// before, angles unwrapped.
+fn pca_fill(
+    pca: &PcaIntercorrelation,
+    input: &Motion,
+    mask: &ndarray::Array2<bool>,
+) -> Result<Motion> {
+    let mut data = input.data().to_owned();
+    for t in 1..data.nrows() {
+        for c in (0..data.ncols()).filter(|&c| mask[[t, c]]) {
+            data[[t, c]] = data[[t - 1, c]];
+        }
+    }
+    unwrap_angles(&mut data, &input.rotation_channels())?;
+    input.with_data(pca.fill(data.view(), mask.view())?)
 }
 
 /// Mean error (mm) of `joints` over `frames`, absolute and root-relative (joint 0).
