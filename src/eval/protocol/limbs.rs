@@ -91,11 +91,15 @@ pub struct LimbOptions {
     /// Whether the model's fill runs its sd's held-out check
     /// ([`crate::fill::FillerBuilder::sd_check`]; default true).
     pub sd_check: bool,
+    /// Most frames of the other takes that `model + session takes` learns from besides
+    /// the occluded take (whole takes, in the order after the occluded one, while their
+    /// frames add up to at most this; default 120: one other walk of subjects 35 and 07).
+    pub session_frames: usize,
 }
 
 impl Default for LimbOptions {
     /// Lengths 15/30/60/120, 20 occlusions each, seed 2021, margin 4, improved IDRPPO,
-    /// PCA with its defaults, the sd check on.
+    /// PCA with its defaults, the sd check on, up to 120 frames of other takes.
     fn default() -> Self {
         Self {
             lengths: vec![15, 30, 60, 120],
@@ -105,12 +109,17 @@ impl Default for LimbOptions {
             model: Idrppo::improved().build().unwrap_or_default(),
             pca: PcaIntercorrelation::default(),
             sd_check: true,
+            session_frames: 120,
         }
     }
 }
 
-/// The methods compared, in table order.
-pub const LIMB_METHODS: [&str; 4] = ["model", "PCA intercorrelation", "spline", "linear"];
+/// The methods compared, in table order: `model` learns from the occluded take's own
+/// window, `model + session takes` also from other takes of the same subject and
+/// session ([`crate::fill::FillerBuilder::training_takes`], [`LimbOptions::session_frames`];
+/// with no other take it is the same fill as `model`, which is not run twice).
+pub const LIMB_METHODS: [&str; 5] =
+    ["model", "model + session takes", "PCA intercorrelation", "spline", "linear"];
 
 /// One occlusion's scores.
 #[derive(Debug, Clone, PartialEq)]
@@ -130,6 +139,11 @@ pub struct LimbScore {
     pub seconds: Vec<f64>,
     /// Model entries filled, and those within 1 and 1.96 sd of the truth.
     pub calibration: [usize; 3],
+    /// The same for `model + session takes`.
+    pub session_calibration: [usize; 3],
+    /// Frames of other takes `model + session takes` learned from (0: none, the same
+    /// fill as `model`).
+    pub session_frames: usize,
 }
 
 /// Every occlusion of the protocol.
@@ -141,7 +155,9 @@ pub struct LimbReport {
 
 /// Run the protocol on `takes`: occlusion k of each length is limb `k % 4` of take
 /// `k % takes.len()` at a seeded start. An occlusion that does not fit its take (with
-/// the margin) is left out. Nothing of the occluded entries reaches a method.
+/// the margin) is left out. Nothing of the occluded entries reaches a method: `model +
+/// session takes` learns from other takes (other recordings), never from the occluded
+/// one's hidden values.
 ///
 /// # Errors
 /// [`Error::Empty`] without takes; the errors of the fills and forward kinematics.
@@ -163,16 +179,35 @@ pub fn run_limb_occlusion(takes: &[Take], options: &LimbOptions) -> Result<LimbR
                 continue;
             }
             let start = options.margin + ((u * room as f64) as usize).min(room - 1);
-            scores.push(score_occlusion(take, limb, start..start + len, options)?);
+            let others = session_takes(takes, k % takes.len(), options.session_frames);
+            scores.push(score_occlusion(take, &others, limb, start..start + len, options)?);
         }
         report.scores.push((len, scores));
     }
     Ok(report)
 }
 
-/// Fill one occlusion by every method and score it.
+/// The takes after `index` (cycling, without it), whole, while their frames add up to
+/// at most `budget`.
+fn session_takes(takes: &[Take], index: usize, budget: usize) -> Vec<Motion> {
+    let mut out = Vec::new();
+    let mut frames = 0;
+    for k in 1..takes.len() {
+        let m = &takes[(index + k) % takes.len()].motion;
+        if frames + m.n_frames() > budget {
+            break;
+        }
+        frames += m.n_frames();
+        out.push(m.clone());
+    }
+    out
+}
+
+/// Fill one occlusion by every method and score it (`others`: the takes `model +
+/// session takes` learns from besides the occluded one).
 fn score_occlusion(
     take: &Take,
+    others: &[Motion],
     limb: Limb,
     frames: Range<usize>,
     options: &LimbOptions,
@@ -191,45 +226,87 @@ fn score_occlusion(
         root_relative: Vec::new(),
         seconds: Vec::new(),
         calibration: [0; 3],
+        session_calibration: [0; 3],
+        session_frames: others.iter().map(Motion::n_frames).sum(),
     };
+    let mut model_fill: Option<(Motion, f64)> = None;
     for method in LIMB_METHODS {
         let clock = Instant::now();
-        let filled = match method {
+        let seconds = || clock.elapsed().as_secs_f64();
+        let (filled, secs) = match method {
             "model" => {
-                let filler = Filler::builder()
-                    .method(FillMethod::Model(options.model.clone()))
-                    .sd_check(options.sd_check)
-                    .build()?;
-                let out = filler.fill(&input, &gaps)?;
-                if let Some(sd) = &out.sd {
-                    score.calibration = calibration(&out.motion, truth, &mask, sd);
-                }
-                out.motion
+                let (out, c) = model_fill_of(options, &input, &gaps, (truth, &mask), &[])?;
+                score.calibration = c;
+                model_fill = Some((out.clone(), seconds()));
+                (out, seconds())
             }
-            "PCA intercorrelation" => {
-                // as the fills see it: missing entries hold the frame before, angles unwrapped
-                let mut data = input.data().to_owned();
-                for t in 1..data.nrows() {
-                    for c in (0..data.ncols()).filter(|&c| mask[[t, c]]) {
-                        data[[t, c]] = data[[t - 1, c]];
-                    }
+            "model + session takes" => match (others.is_empty(), &model_fill) {
+                // no other take: the same fill as `model`
+                (true, Some(fill)) => {
+                    score.session_calibration = score.calibration;
+                    fill.clone()
                 }
-                unwrap_angles(&mut data, &input.rotation_channels())?;
-                let data = options.pca.fill(data.view(), mask.view())?;
-                input.with_data(data)?
-            }
+                _ => {
+                    let (out, c) = model_fill_of(options, &input, &gaps, (truth, &mask), others)?;
+                    score.session_calibration = c;
+                    (out, seconds())
+                }
+            },
+            "PCA intercorrelation" => (pca_fill(&options.pca, &input, &mask)?, seconds()),
             "spline" => {
-                Filler::builder().method(FillMethod::Spline).build()?.fill(&input, &gaps)?.motion
+                let out =
+                    Filler::builder().method(FillMethod::Spline).build()?.fill(&input, &gaps)?;
+                (out.motion, seconds())
             }
-            _ => Filler::builder().method(FillMethod::Linear).build()?.fill(&input, &gaps)?.motion,
+            _ => {
+                let out =
+                    Filler::builder().method(FillMethod::Linear).build()?.fill(&input, &gaps)?;
+                (out.motion, seconds())
+            }
         };
-        score.seconds.push(clock.elapsed().as_secs_f64());
+        score.seconds.push(secs);
         let pos = joint_positions_mm(&filled)?;
         let (a, r) = limb_errors(&pos, &truth_pos, &joints, &frames)?;
         score.absolute.push(a);
         score.root_relative.push(r);
     }
     Ok(score)
+}
+
+/// The model's fill of `gaps` in `input`, learning also from `others` (training takes),
+/// and its calibration against `truth` on the hidden entries `mask`.
+fn model_fill_of(
+    options: &LimbOptions,
+    input: &Motion,
+    gaps: &Gaps,
+    (truth, mask): (&Motion, &ndarray::Array2<bool>),
+    others: &[Motion],
+) -> Result<(Motion, [usize; 3])> {
+    let filler = Filler::builder()
+        .method(FillMethod::Model(options.model.clone()))
+        .sd_check(options.sd_check)
+        .training_takes(others.to_vec())
+        .build()?;
+    let out = filler.fill(input, gaps)?;
+    let c = out.sd.as_ref().map_or([0; 3], |sd| calibration(&out.motion, truth, mask, sd));
+    Ok((out.motion, c))
+}
+
+/// PCA intercorrelation on `input` as the fills see it: missing entries hold the frame
+/// before, angles unwrapped.
+fn pca_fill(
+    pca: &PcaIntercorrelation,
+    input: &Motion,
+    mask: &ndarray::Array2<bool>,
+) -> Result<Motion> {
+    let mut data = input.data().to_owned();
+    for t in 1..data.nrows() {
+        for c in (0..data.ncols()).filter(|&c| mask[[t, c]]) {
+            data[[t, c]] = data[[t - 1, c]];
+        }
+    }
+    unwrap_angles(&mut data, &input.rotation_channels())?;
+    input.with_data(pca.fill(data.view(), mask.view())?)
 }
 
 /// Mean error (mm) of `joints` over `frames`, absolute and root-relative (joint 0).
@@ -338,12 +415,16 @@ impl LimbReport {
                     summarize(&scores.iter().map(|s| s.root_relative[m]).collect::<Vec<_>>())?;
                 let secs = scores.iter().map(|s| s.seconds[m]).sum::<f64>() / scores.len() as f64;
                 let band = |i: usize| {
-                    let total: usize = scores.iter().map(|s| s.calibration[0]).sum();
-                    let inside: usize = scores.iter().map(|s| s.calibration[i]).sum();
-                    if m == 0 && total > 0 {
-                        format!("{:.1} %", 100.0 * inside as f64 / total as f64)
-                    } else {
-                        "-".to_string()
+                    let of = |s: &LimbScore| match m {
+                        0 => s.calibration,
+                        1 => s.session_calibration,
+                        _ => [0; 3],
+                    };
+                    let total: usize = scores.iter().map(|s| of(s)[0]).sum();
+                    let inside: usize = scores.iter().map(|s| of(s)[i]).sum();
+                    match total {
+                        0 => "-".to_string(),
+                        _ => format!("{:.1} %", 100.0 * inside as f64 / total as f64),
                     }
                 };
                 t.push(vec![
