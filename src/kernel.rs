@@ -12,7 +12,7 @@ use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Zip};
 use crate::numeric::{exp_in_place, fill_sq_dists, sq_dist};
 
 mod cross;
-pub(crate) use cross::fill_cross_sq_dists;
+pub(crate) use cross::CrossSums;
 
 /// Hyperparameters of the observation kernel (the paper's beta).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -26,10 +26,10 @@
 
 use std::f64::consts::PI;
 
-use ndarray::{Array1, Array2, ArrayView2, Axis, Zip};
+use ndarray::{s, Array1, Array2, ArrayView2, ArrayViewMut2, Axis, ShapeBuilder, Zip};
 
 use crate::error::Result;
-use crate::linalg::{mat_mul, Cholesky};
+use crate::linalg::{mat_mul, mat_mul_view, sym_mat_mul_t, Cholesky};
 
 /// Jitter added to the inducing points' kernel matrix, a constant of the bound (so its
 /// gradient is exact): with M = N inducing points at the data it bounds the distance to
@@ -59,24 +59,26 @@ pub(crate) struct ScalarAdjoints {
 }
 
 /// The buffers of one DTC bound for fixed sizes (n data rows, m inducing points,
-/// p outputs), reused across evaluations. The caller fills [`DtcBound::kmm`] and
-/// [`DtcBound::knm`] with the noise-free kernel, then calls [`DtcBound::evaluate`].
+/// p outputs), reused across evaluations. The caller fills [`DtcBound::kmm`] and, through
+/// [`DtcBound::knm_mut`], K_nm with the noise-free kernel, then calls
+/// [`DtcBound::evaluate`] and, for the gradient, [`DtcBound::gradient_rows`] block by block.
 #[derive(Debug)]
 pub(crate) struct DtcBound {
     /// k(Z, Z) without noise or jitter (m x m); the bound adds the jitter in place.
     pub(crate) kmm: Array2<f64>,
-    /// k(X, Z) (n x m).
-    pub(crate) knm: Array2<f64>,
     /// dF/dK_mm after a gradient evaluation (m x m, symmetric).
     pub(crate) g_mm: Array2<f64>,
-    /// dF/dK_nm after a gradient evaluation (n x m).
-    pub(crate) g_nm: Array2<f64>,
-    /// dF/dY after a gradient evaluation (n x p).
+    /// dF/dY after a gradient evaluation and every block of [`DtcBound::gradient_rows`]
+    /// (n x p).
     pub(crate) g_y: Array2<f64>,
     chol: Cholesky,
     chol_b: Cholesky,
-    /// `A = L^-1 K_mn` (m x n).
+    /// K_mn as filled, `A = L^-1 K_mn` after an evaluation (m x n, column-major: its
+    /// transpose K_nm is row-major, the order the kernel fills it in, and the solve
+    /// runs where the kernel wrote, with no transposed copy).
     a: Array2<f64>,
+    /// Whether the last evaluation asked for dF/dY.
+    outputs: bool,
     phi: Array2<f64>,
     t_mm: Array2<f64>,
     b_inv: Array2<f64>,
@@ -95,13 +97,12 @@ impl DtcBound {
         let z = |r, c| Array2::<f64>::zeros((r, c));
         Self {
             kmm: z(m, m),
-            knm: z(n, m),
             g_mm: z(m, m),
-            g_nm: z(n, m),
             g_y: z(n, p),
             chol: Cholesky::empty(),
             chol_b: Cholesky::empty(),
-            a: z(m, n),
+            a: Array2::zeros((m, n).f()),
+            outputs: false,
             phi: z(m, m),
             t_mm: z(m, m),
             b_inv: z(m, m),
@@ -113,6 +114,12 @@ impl DtcBound {
             beta: 1.0,
             jitter: 0.0,
         }
+    }
+
+    /// K_nm (n x m, row-major) for the kernel to fill before [`DtcBound::evaluate`],
+    /// which overwrites it (with A^T).
+    pub(crate) fn knm_mut(&mut self) -> ArrayViewMut2<'_, f64> {
+        self.a.view_mut().reversed_axes()
     }
 
     /// Largest jitter the factorisations needed beyond [`INDUCING_JITTER`] (0 when none).
@@ -135,9 +142,8 @@ impl DtcBound {
         self.beta = beta;
         self.kmm.diag_mut().mapv_inplace(|v| v + INDUCING_JITTER);
         self.chol.refactor(self.kmm.view(), "K_mm (inducing points)")?;
-        self.a.assign(&self.knm.t());
         self.chol.solve_lower_in_place(&mut self.a)?;
-        mat_mul(1.0, self.a.view(), self.a.t(), 0.0, &mut self.phi)?;
+        sym_mat_mul_t(1.0, self.a.view(), &mut self.phi)?;
         self.t_mm.assign(&self.phi);
         self.t_mm.mapv_inplace(|v| beta * v);
         self.t_mm.diag_mut().mapv_inplace(|v| v + 1.0);
@@ -158,11 +164,7 @@ impl DtcBound {
             return Ok((value, None));
         }
         let g_beta = self.adjoints(y, diagonal_sum, y2, d2, tr_phi)?;
-        if grad == Adjoints::WithOutputs {
-            // dF/dY = beta Y - beta^2 K_nm E = beta Y - beta^2 A^T u.
-            Zip::from(&mut self.g_y).and(y).for_each(|g, &v| *g = beta * v);
-            mat_mul(-beta * beta, self.a.t(), self.u.view(), 1.0, &mut self.g_y)?;
-        }
+        self.outputs = grad == Adjoints::WithOutputs;
         Ok((value, Some(ScalarAdjoints { diagonal_sum: 0.5 * p * beta, ln_precision: g_beta })))
     }
 
@@ -203,15 +205,38 @@ impl DtcBound {
         mat_mul(0.5 * beta * beta, self.e.view(), self.e.t(), 1.0, &mut self.g_mm)?;
         // dF/dK_nm = 2 K_nm dF/dP - beta^2 Y E^T with P = K_mn K_nm and
         // dF/dP = L^-T [p beta/2 (B^-1 - I)] L^-1 + beta^3/2 E E^T, that is
-        // A^T S L^-1 - beta^2 Y E^T with S = p beta (B^-1 - I) + beta^3 u u^T.
+        // A^T S L^-1 - beta^2 Y E^T with S = p beta (B^-1 - I) + beta^3 u u^T:
+        // `gradient_rows` forms it, a block of rows at a time.
         Zip::from(&mut self.t_mm).and(&self.b_inv).for_each(|t, &bi| *t = p * beta * bi);
         self.t_mm.diag_mut().mapv_inplace(|v| v - p * beta);
         mat_mul(beta.powi(3), self.u.view(), self.u.t(), 1.0, &mut self.t_mm)?;
         // L^-T S, whose transpose is S L^-1 (S symmetric).
         self.chol.solve_upper_in_place(&mut self.t_mm)?;
-        mat_mul(1.0, self.a.t(), self.t_mm.t(), 0.0, &mut self.g_nm)?;
-        mat_mul(-beta * beta, y, self.e.t(), 1.0, &mut self.g_nm)?;
         Ok(g_beta)
+    }
+
+    /// dF/dK_nm for the rows `r0 .. r0 + out.nrows()` into `out` (after an evaluation
+    /// with adjoints): `A^T (L^-T S)^T - beta^2 Y E^T` for these rows. The n x m
+    /// matrix is never formed whole: each block goes straight into the kernel's chain
+    /// rule while it is in cache. With [`Adjoints::WithOutputs`] the same rows of
+    /// dF/dY = beta Y - beta^2 A^T u go into `g_y` (complete once every row was asked for).
+    pub(crate) fn gradient_rows(
+        &mut self,
+        y: ArrayView2<'_, f64>,
+        r0: usize,
+        mut out: ArrayViewMut2<'_, f64>,
+    ) -> Result<()> {
+        let rows = s![r0..r0 + out.nrows(), ..];
+        let (a_t, y_rows) = (self.a.t(), y.slice(rows));
+        let beta = self.beta;
+        mat_mul_view(1.0, a_t.slice(rows), self.t_mm.t(), 0.0, out.view_mut())?;
+        mat_mul_view(-beta * beta, y_rows, self.e.t(), 1.0, out)?;
+        if self.outputs {
+            let mut g_y = self.g_y.slice_mut(rows);
+            Zip::from(&mut g_y).and(y_rows).for_each(|g, &v| *g = beta * v);
+            mat_mul_view(-beta * beta, a_t.slice(rows), self.u.view(), 1.0, g_y)?;
+        }
+        Ok(())
     }
 
     /// `y_k^T (Q + sigma^2 I)^-1 y_k` for each output column k of the `y` of the last
@@ -270,7 +295,7 @@ mod tests {
             let y = Array2::from_shape_fn((n, p), |(i, k)| ((i + 2 * k) as f64 * 0.9).sin());
             let mut bound = DtcBound::new(n, m, p);
             bound.kmm.assign(&rbf(&z, &z));
-            bound.knm.assign(&rbf(&x, &z));
+            bound.knm_mut().assign(&rbf(&x, &z));
             let expected = brute_force(&rbf(&z, &z), &rbf(&x, &z), &y, beta);
             let (value, _) = bound.evaluate(y.view(), n as f64, beta, Adjoints::None).unwrap();
             assert!(

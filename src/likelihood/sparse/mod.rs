@@ -18,20 +18,30 @@
 
 use std::cell::RefCell;
 
-use ndarray::{Array1, Array2, ArrayView2};
+use ndarray::{s, Array1, Array2, ArrayView2};
 
 use super::{
     check_len, check_theta_and_grad, first_points_prior, pack_rows_and_hyper, row_slots,
     unpack_rows_and_hyper, w_terms, Hyperparameters, Layout, ObjectiveSettings, N_HYPER,
 };
 use crate::error::{Error, Result};
-use crate::kernel::{fill_cross_sq_dists, fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
+use crate::kernel::{fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
 
 mod bound;
 mod workspace;
 use bound::Adjoints;
 pub use bound::INDUCING_JITTER;
 use workspace::SparseWorkspace;
+
+/// Rows of dF/dK_nm formed at a time ([`bound::DtcBound::gradient_rows`]) before the
+/// kernel's chain rule consumes them: 256 x M doubles (200 kB at M = 100) stay in L2
+/// between the product that writes them and the pass that reads them.
+const GRADIENT_BLOCK_ROWS: usize = 256;
+
+/// `f(r0, b)` for consecutive blocks of at most [`GRADIENT_BLOCK_ROWS`] of `n` rows.
+fn for_each_block(n: usize, mut f: impl FnMut(usize, usize) -> Result<()>) -> Result<()> {
+    (0..n).step_by(GRADIENT_BLOCK_ROWS).try_for_each(|r0| f(r0, GRADIENT_BLOCK_ROWS.min(n - r0)))
+}
 
 /// The GIDRM negative log posterior with the variational DTC bound for f and for the
 /// dynamics, for long takes where the dense O(N^3) objective does not fit: see the
@@ -209,7 +219,7 @@ impl SparseObjective {
         let hyper = self.unpack_into(theta, &mut ws.x, &mut ws.z);
         self.fill_geometry(ws);
         let beta = hyper.observation;
-        self.fill_observation_kernels(ws, beta);
+        self.fill_observation_kernels(ws, beta)?;
         let diag = beta.noise_free_diagonal_sum(ws.xo.view());
         ws.obs.evaluate(self.y_obs.view(), diag, beta.precision, Adjoints::None)?;
         ws.max_jitter = ws.max_jitter.max(ws.obs.extra_jitter());
@@ -264,8 +274,9 @@ impl SparseObjective {
         Ok(value)
     }
 
-    /// Gather the observed rows and the dynamics pairs' rows of X, and the inducing
-    /// points' squared distances and Gram matrix.
+    /// Gather the observed rows and the dynamics pairs' rows of X, the inducing points
+    /// transposed (for the cross matrices' row loops), their squared distances and Gram
+    /// matrix.
     fn fill_geometry(&self, ws: &mut SparseWorkspace) {
         let lay = &self.layout;
         for (i, &r) in lay.observed.iter().enumerate() {
@@ -275,15 +286,20 @@ impl SparseObjective {
             ws.xin.row_mut(k).assign(&ws.x.row(lay.pairs_in[k]));
             ws.xout.row_mut(k).assign(&ws.x.row(lay.pairs_out[k]));
         }
+        ws.zt.assign(&ws.z.t());
         fill_sq_dists_direct(ws.z.view(), &mut ws.r2_mm, Some(&mut ws.gram_mm));
     }
 
     /// The observation kernel's cross and inducing matrices into the bound's buffers.
-    fn fill_observation_kernels(&self, ws: &mut SparseWorkspace, beta: ObservationKernel) {
-        fill_cross_sq_dists(ws.xo.view(), ws.z.view(), &mut ws.r2_o, None);
-        beta.fill_noise_free(&ws.r2_o, &mut ws.obs.knm);
+    fn fill_observation_kernels(
+        &self,
+        ws: &mut SparseWorkspace,
+        beta: ObservationKernel,
+    ) -> Result<()> {
+        beta.fill_cross(ws.xo.view(), ws.zt.view(), ws.obs.knm_mut(), &mut ws.e_o, &mut ws.sums)?;
         beta.fill_noise_free(&ws.r2_mm, &mut ws.rbf_mm);
         ws.obs.kmm.assign(&ws.rbf_mm);
+        Ok(())
     }
 
     /// The observation term and, with `need_grad`, its dL/dX and dL/dZ (added into the
@@ -295,7 +311,7 @@ impl SparseObjective {
         need_grad: bool,
     ) -> Result<(f64, [f64; 2])> {
         let no = self.layout.observed.len() as f64;
-        self.fill_observation_kernels(ws, beta);
+        self.fill_observation_kernels(ws, beta)?;
         let diag = beta.noise_free_diagonal_sum(ws.xo.view());
         let wanted = if need_grad { Adjoints::Kernel } else { Adjoints::None };
         let (bound, adjoints) = ws.obs.evaluate(self.yw.view(), diag, beta.precision, wanted)?;
@@ -305,16 +321,15 @@ impl SparseObjective {
             + beta.precision.ln()
             + w_terms(&self.w, no, self.settings.kappa);
         let Some(adjoints) = adjoints else { return Ok((value, [0.0; 2])) };
-        let [g_cross, _] = beta.backprop_cross(
-            &ws.obs.g_nm,
-            &ws.obs.knm,
-            &ws.r2_o,
-            ws.xo.view(),
-            ws.z.view(),
-            &mut ws.h_o,
-            &mut ws.dx_o,
-            &mut ws.dz,
-        );
+        ws.sums.reset();
+        for_each_block(ws.xo.nrows(), |r0, b| {
+            let rows = s![r0..r0 + b, ..];
+            let mut g = ws.g_block.slice_mut(s![..b, ..]);
+            ws.obs.gradient_rows(self.yw.view(), r0, g.view_mut())?;
+            let (e, x, dx) = (ws.e_o.slice(rows), ws.xo.slice(rows), ws.dx_o.slice_mut(rows));
+            beta.backprop_cross_rows(g.view(), e, x, ws.zt.view(), &mut ws.sums, dx)
+        })?;
+        let [g_cross, _] = beta.finish_cross(&ws.sums, ws.z.view(), &mut ws.dz);
         ws.gradz += &ws.dz;
         let [g_inducing, _] = beta.backprop(
             &ws.obs.g_mm,
@@ -342,8 +357,13 @@ impl SparseObjective {
     ) -> Result<(f64, [f64; 4])> {
         let lay = &self.layout;
         let lambda = self.settings.lambda;
-        fill_cross_sq_dists(ws.xin.view(), ws.z.view(), &mut ws.r2_x, Some(&mut ws.gram_x));
-        alpha.fill_noise_free(&ws.r2_x, &ws.gram_x, &mut ws.dynb.knm, &mut ws.rbf_x);
+        alpha.fill_cross(
+            ws.xin.view(),
+            ws.zt.view(),
+            ws.dynb.knm_mut(),
+            &mut ws.e_x,
+            &mut ws.sums,
+        )?;
         alpha.fill_noise_free(&ws.r2_mm, &ws.gram_mm, &mut ws.dynb.kmm, &mut ws.rbf_mm);
         let diag = alpha.noise_free_diagonal_sum(ws.xin.view());
         let wanted = if need_grad { Adjoints::WithOutputs } else { Adjoints::None };
@@ -352,17 +372,15 @@ impl SparseObjective {
         let value = lambda * (bound + first_points_prior(lay, &ws.x))
             + alpha.to_array().iter().map(|v| v.ln()).sum::<f64>();
         let Some(adjoints) = adjoints else { return Ok((value, [0.0; 4])) };
-        let g_cross = alpha.backprop_cross(
-            &ws.dynb.g_nm,
-            &ws.rbf_x,
-            &ws.r2_x,
-            &ws.gram_x,
-            ws.xin.view(),
-            ws.z.view(),
-            &mut ws.h_x,
-            &mut ws.dx_in,
-            &mut ws.dz,
-        );
+        ws.sums.reset();
+        for_each_block(ws.xin.nrows(), |r0, b| {
+            let rows = s![r0..r0 + b, ..];
+            let mut g = ws.g_block.slice_mut(s![..b, ..]);
+            ws.dynb.gradient_rows(ws.xout.view(), r0, g.view_mut())?;
+            let (e, x, dx) = (ws.e_x.slice(rows), ws.xin.slice(rows), ws.dx_in.slice_mut(rows));
+            alpha.backprop_cross_rows(g.view(), e, x, ws.zt.view(), &mut ws.sums, dx)
+        })?;
+        let g_cross = alpha.finish_cross(&ws.sums, ws.z.view(), &mut ws.dz);
         ws.gradz.scaled_add(lambda, &ws.dz);
         let g_inducing = alpha.backprop(
             &ws.dynb.g_mm,

@@ -1,0 +1,311 @@
+//! The row loops of the cross matrices (data rows x inducing points): the kernel and its
+//! chain rule each in one pass over the n x m matrix, a row at a time.
+//!
+//! The separate passes they replace (distances, the exponent's argument, `exp`, the
+//! kernel, then `h = g o e`, its contractions with the distances, its row and column
+//! sums and two products with inner size q) each streamed the whole n x m matrices
+//! through memory; at N = 10,000 and M = 100 that was about half of an evaluation. Here
+//! a row of m entries stays in L1 while every quantity that needs it is accumulated, and
+//! the squared distances and inner products are recomputed from the q coordinates
+//! (cheaper than storing and rereading them). The loops run over the inducing points
+//! with q-major inducing coordinates (`zt`, q x m), so the compiler vectorises them;
+//! like [`crate::numeric::exp_in_place`] they are dispatched at run time to an AVX2 + FMA
+//! build where the processor has one.
+
+use crate::numeric::exp_in_place;
+
+/// The kernel of one row, written by [`fill_rows`]: the unit RBF factor `e` (m) from
+/// the squared distances `r2`, the kernel `k` (m) from `e` and the inner products
+/// `gram` (only computed when [`RowKernel::LINEAR`]).
+pub(crate) trait RowKernel {
+    /// Whether the kernel has a linear part (needs the inner products x . z).
+    const LINEAR: bool;
+    /// `-1/2` times the RBF's inverse squared width.
+    fn half_neg_width(&self) -> f64;
+    /// `k_j` from the unit RBF factor `e_j` and the inner product `gram_j`.
+    fn value(&self, e: f64, gram: f64) -> f64;
+}
+
+/// Squared distances `r2[j] = |x - z_j|^2` and, with `gram`, inner products
+/// `gram[j] = x . z_j` of one row `x` (q) against the inducing points `zt` (q x m,
+/// row-major, coordinate k of every point in row k), summed over the q coordinates in
+/// order.
+#[inline(always)]
+fn distances_row<const FMA: bool>(x: &[f64], zt: &[f64], r2: &mut [f64], gram: Option<&mut [f64]>) {
+    let m = r2.len();
+    r2.fill(0.0);
+    for (k, &xk) in x.iter().enumerate() {
+        for (o, &zv) in r2.iter_mut().zip(&zt[k * m..(k + 1) * m]) {
+            let d = xk - zv;
+            *o = madd::<FMA>(d, d, *o);
+        }
+    }
+    if let Some(gram) = gram {
+        gram.fill(0.0);
+        for (k, &xk) in x.iter().enumerate() {
+            for (o, &zv) in gram.iter_mut().zip(&zt[k * m..(k + 1) * m]) {
+                *o = madd::<FMA>(xk, zv, *o);
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// `sum_j a_j b_j` with eight independent partial sums (so it vectorises: a single
+/// running sum is a dependency chain the compiler may not reorder).
+#[inline(always)]
+fn dot<const FMA: bool>(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (u, v) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] = madd::<FMA>(u[l], v[l], acc[l]);
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (u, v) in ra.iter().zip(rb) {
+        s = madd::<FMA>(*u, *v, s);
+    }
+    s
+}
+
+/// Fill the n rows of a cross matrix: `k` (n x m, row-major) with the kernel and `e`
+/// (n x m) with its unit RBF factor, for the rows of `x` (n x q, row-major) against
+/// `zt` (q x m). `scratch` holds two rows of m.
+pub(crate) fn fill_rows<K: RowKernel>(
+    kernel: &K,
+    x: &[f64],
+    zt: &[f64],
+    k: &mut [f64],
+    e: &mut [f64],
+    scratch: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the required CPU features were detected at run time.
+            unsafe { fill_rows_avx2(kernel, x, zt, k, e, scratch) };
+            return;
+        }
+    }
+    fill_rows_body::<K, false>(kernel, x, zt, k, e, scratch);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn fill_rows_avx2<K: RowKernel>(
+    kernel: &K,
+    x: &[f64],
+    zt: &[f64],
+    k: &mut [f64],
+    e: &mut [f64],
+    scratch: &mut [f64],
+) {
+    fill_rows_body::<K, true>(kernel, x, zt, k, e, scratch);
+}
+
+#[inline(always)]
+fn fill_rows_body<K: RowKernel, const FMA: bool>(
+    kernel: &K,
+    x: &[f64],
+    zt: &[f64],
+    k: &mut [f64],
+    e: &mut [f64],
+    scratch: &mut [f64],
+) {
+    let m = scratch.len() / 2;
+    if m == 0 {
+        return;
+    }
+    let q = zt.len() / m;
+    let (r2, gram) = scratch.split_at_mut(m);
+    let half = kernel.half_neg_width();
+    let rows = k.chunks_exact_mut(m).zip(e.chunks_exact_mut(m));
+    for ((krow, erow), xi) in rows.zip(x.chunks_exact(q.max(1))) {
+        distances_row::<FMA>(&xi[..q], zt, r2, K::LINEAR.then_some(&mut *gram));
+        for (o, &d) in erow.iter_mut().zip(r2.iter()) {
+            *o = half * d;
+        }
+        exp_in_place(erow);
+        if K::LINEAR {
+            for ((o, &ev), &gv) in krow.iter_mut().zip(erow.iter()).zip(gram.iter()) {
+                *o = kernel.value(ev, gv);
+            }
+        } else {
+            for (o, &ev) in krow.iter_mut().zip(erow.iter()) {
+                *o = kernel.value(ev, 0.0);
+            }
+        }
+    }
+}
+
+/// What the chain rule through a cross matrix accumulates over its rows, per inducing
+/// point j (each m long; `htx` and `gtx` q x m): `col_h = sum_i h_ij`,
+/// `col_hr2 = sum_i h_ij r2_ij`, `col_ggram = sum_i g_ij x_i.z_j`,
+/// `htx[k] = sum_i h_ij x_ik`, `gtx[k] = sum_i g_ij x_ik`, with `g` = dL/dK and
+/// `h = g o e`. The last two and `col_ggram` only for a kernel with a linear part.
+#[derive(Debug, Clone)]
+pub(crate) struct CrossSums {
+    pub(crate) col_h: Vec<f64>,
+    pub(crate) col_hr2: Vec<f64>,
+    pub(crate) col_ggram: Vec<f64>,
+    pub(crate) htx: Vec<f64>,
+    pub(crate) gtx: Vec<f64>,
+    /// Three rows of scratch (squared distances, inner products, h).
+    scratch: Vec<f64>,
+}
+
+impl CrossSums {
+    /// Zeroed sums for m inducing points in q dimensions.
+    pub(crate) fn new(m: usize, q: usize) -> Self {
+        Self {
+            col_h: vec![0.0; m],
+            col_hr2: vec![0.0; m],
+            col_ggram: vec![0.0; m],
+            htx: vec![0.0; q * m],
+            gtx: vec![0.0; q * m],
+            scratch: vec![0.0; 3 * m],
+        }
+    }
+
+    /// The first `rows` rows (of m) of the scratch, for the kernel's fill.
+    pub(crate) fn scratch_rows(&mut self, rows: usize) -> &mut [f64] {
+        let m = self.col_h.len();
+        &mut self.scratch[..rows.min(3) * m]
+    }
+
+    /// Zero the sums before the first block of rows.
+    pub(crate) fn reset(&mut self) {
+        for v in [&mut self.col_h, &mut self.col_hr2, &mut self.col_ggram, &mut self.htx] {
+            v.fill(0.0);
+        }
+        self.gtx.fill(0.0);
+    }
+}
+
+/// One block of rows of the chain rule: for `g` (b x m) = dL/dK of these rows, `e`
+/// (b x m) their unit RBF factors and `x` (b x q) their points, adds the rows' terms
+/// into `sums` and writes into `dx` (b x q) the position part of dL/dx_i,
+/// `c_rbf (rowsum(h)_i x_i - (h Z)_i) + c_lin (g Z)_i` (`c_lin` only with `linear`).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn backprop_rows(
+    g: &[f64],
+    e: &[f64],
+    x: &[f64],
+    zt: &[f64],
+    linear: bool,
+    (c_rbf, c_lin): (f64, f64),
+    sums: &mut CrossSums,
+    dx: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the required CPU features were detected at run time.
+            unsafe { backprop_rows_avx2(g, e, x, zt, linear, (c_rbf, c_lin), sums, dx) };
+            return;
+        }
+    }
+    backprop_rows_body::<false>(g, e, x, zt, linear, (c_rbf, c_lin), sums, dx);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn backprop_rows_avx2(
+    g: &[f64],
+    e: &[f64],
+    x: &[f64],
+    zt: &[f64],
+    linear: bool,
+    c: (f64, f64),
+    sums: &mut CrossSums,
+    dx: &mut [f64],
+) {
+    backprop_rows_body::<true>(g, e, x, zt, linear, c, sums, dx);
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn backprop_rows_body<const FMA: bool>(
+    g: &[f64],
+    e: &[f64],
+    x: &[f64],
+    zt: &[f64],
+    linear: bool,
+    (c_rbf, c_lin): (f64, f64),
+    sums: &mut CrossSums,
+    dx: &mut [f64],
+) {
+    let m = sums.col_h.len();
+    if m == 0 {
+        return;
+    }
+    let q = zt.len() / m;
+    let (r2, rest) = sums.scratch.split_at_mut(m);
+    let (gram, h) = rest.split_at_mut(m);
+    let rows = g.chunks_exact(m).zip(e.chunks_exact(m));
+    for (((grow, erow), xi), dxi) in
+        rows.zip(x.chunks_exact(q.max(1))).zip(dx.chunks_exact_mut(q.max(1)))
+    {
+        let xi = &xi[..q];
+        distances_row::<FMA>(xi, zt, r2, linear.then_some(&mut *gram));
+        // Slices of one length m: the indexed loop below then carries no bounds checks.
+        let (gr, er, d2, hr) = (&grow[..m], &erow[..m], &r2[..m], &mut h[..m]);
+        let (ch, chr) = (&mut sums.col_h[..m], &mut sums.col_hr2[..m]);
+        for j in 0..m {
+            let hv = gr[j] * er[j];
+            hr[j] = hv;
+            ch[j] += hv;
+            chr[j] = madd::<FMA>(hv, d2[j], chr[j]);
+        }
+        if linear {
+            for ((o, &gv), &kv) in sums.col_ggram.iter_mut().zip(grow).zip(gram.iter()) {
+                *o = madd::<FMA>(gv, kv, *o);
+            }
+        }
+        let rowsum = sum(h);
+        for (k, &xk) in xi.iter().enumerate() {
+            let zk = &zt[k * m..(k + 1) * m];
+            let hz = dot::<FMA>(h, zk);
+            for (o, &hv) in sums.htx[k * m..(k + 1) * m].iter_mut().zip(h.iter()) {
+                *o = madd::<FMA>(hv, xk, *o);
+            }
+            let mut v = c_rbf * (rowsum * xk - hz);
+            if linear {
+                v += c_lin * dot::<FMA>(grow, zk);
+                for (o, &gv) in sums.gtx[k * m..(k + 1) * m].iter_mut().zip(grow) {
+                    *o = madd::<FMA>(gv, xk, *o);
+                }
+            }
+            dxi[k] = v;
+        }
+    }
+}
+
+/// `sum_j a_j` with eight partial sums, as [`dot`].
+#[inline(always)]
+fn sum(a: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    let ca = a.chunks_exact(8);
+    let ra = ca.remainder();
+    for u in ca {
+        for l in 0..8 {
+            acc[l] += u[l];
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for u in ra {
+        s += *u;
+    }
+    s
+}
