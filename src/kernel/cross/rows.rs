@@ -59,23 +59,60 @@ fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
     }
 }
 
-/// `sum_j a_j b_j` with eight independent partial sums (so it vectorises: a single
-/// running sum is a dependency chain the compiler may not reorder).
+/// `sum_j a_j b_j`, adding `a_j s` into `out_j` on the way (the chain rule needs both
+/// of every (h or g, coordinate) pair: one load of each operand serves the two). The
+/// FMA build uses AVX2 intrinsics with two four-wide partial sums: written portably the
+/// compiler left this loop scalar (a single running sum is a dependency chain it may
+/// not reorder).
 #[inline(always)]
-fn dot<const FMA: bool>(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (u, v) in ca.zip(cb) {
-        for l in 0..8 {
-            acc[l] = madd::<FMA>(u[l], v[l], acc[l]);
-        }
+fn dot_axpy<const FMA: bool>(a: &[f64], b: &[f64], s: f64, out: &mut [f64]) -> f64 {
+    let n = a.len().min(b.len()).min(out.len());
+    let (a, b, out) = (&a[..n], &b[..n], &mut out[..n]);
+    #[cfg(target_arch = "x86_64")]
+    if FMA {
+        // SAFETY: FMA builds run only inside `#[target_feature(enable = "avx2,fma")]`
+        // functions, called after the features were detected; the slices have length n.
+        return unsafe { dot_axpy_avx2(a, b, s, out) };
     }
-    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    for (u, v) in ra.iter().zip(rb) {
-        s = madd::<FMA>(*u, *v, s);
+    let mut acc = 0.0;
+    for ((u, v), o) in a.iter().zip(b).zip(out.iter_mut()) {
+        acc = madd::<FMA>(*u, *v, acc);
+        *o = madd::<FMA>(*u, s, *o);
     }
-    s
+    acc
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn dot_axpy_avx2(a: &[f64], b: &[f64], s: f64, out: &mut [f64]) -> f64 {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd,
+    };
+    let n = a.len().min(b.len()).min(out.len());
+    let (pa, pb, po) = (a.as_ptr(), b.as_ptr(), out.as_mut_ptr());
+    let sv = _mm256_set1_pd(s);
+    let (mut lo, mut hi) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+    let mut i = 0;
+    // SAFETY (every pointer below): i + 8 <= n bounds each four-wide access.
+    while i + 8 <= n {
+        let (a0, a1) = (_mm256_loadu_pd(pa.add(i)), _mm256_loadu_pd(pa.add(i + 4)));
+        lo = _mm256_fmadd_pd(a0, _mm256_loadu_pd(pb.add(i)), lo);
+        hi = _mm256_fmadd_pd(a1, _mm256_loadu_pd(pb.add(i + 4)), hi);
+        _mm256_storeu_pd(po.add(i), _mm256_fmadd_pd(a0, sv, _mm256_loadu_pd(po.add(i))));
+        let o1 = _mm256_loadu_pd(po.add(i + 4));
+        _mm256_storeu_pd(po.add(i + 4), _mm256_fmadd_pd(a1, sv, o1));
+        i += 8;
+    }
+    let mut lanes = [0.0; 4];
+    _mm256_storeu_pd(lanes.as_mut_ptr(), _mm256_add_pd(lo, hi));
+    let mut acc = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    while i < n {
+        acc = a[i].mul_add(b[i], acc);
+        out[i] = a[i].mul_add(s, out[i]);
+        i += 1;
+    }
+    acc
 }
 
 /// Fill the n rows of a cross matrix: `k` (n x m, row-major) with the kernel and `e`
@@ -276,36 +313,32 @@ fn backprop_rows_body<const FMA: bool>(
         let rowsum = sum(h);
         for (k, &xk) in xi.iter().enumerate() {
             let zk = &zt[k * m..(k + 1) * m];
-            let hz = dot::<FMA>(h, zk);
-            for (o, &hv) in sums.htx[k * m..(k + 1) * m].iter_mut().zip(h.iter()) {
-                *o = madd::<FMA>(hv, xk, *o);
-            }
+            let hz = dot_axpy::<FMA>(h, zk, xk, &mut sums.htx[k * m..(k + 1) * m]);
             let mut v = c_rbf * (rowsum * xk - hz);
             if linear {
-                v += c_lin * dot::<FMA>(grow, zk);
-                for (o, &gv) in sums.gtx[k * m..(k + 1) * m].iter_mut().zip(grow) {
-                    *o = madd::<FMA>(gv, xk, *o);
-                }
+                let gz = dot_axpy::<FMA>(grow, zk, xk, &mut sums.gtx[k * m..(k + 1) * m]);
+                v += c_lin * gz;
             }
             dxi[k] = v;
         }
     }
 }
 
-/// `sum_j a_j` with eight partial sums, as [`dot`].
+/// `sum_j a_j` with two four-wide partial sums, as [`dot_axpy`].
 #[inline(always)]
 fn sum(a: &[f64]) -> f64 {
-    let mut acc = [0.0; 8];
-    let ca = a.chunks_exact(8);
-    let ra = ca.remainder();
-    for u in ca {
-        for l in 0..8 {
-            acc[l] += u[l];
+    let (mut lo, mut hi) = ([0.0; 4], [0.0; 4]);
+    let mut i = 0;
+    while i + 8 <= a.len() {
+        for l in 0..4 {
+            lo[l] += a[i + l];
+            hi[l] += a[i + 4 + l];
         }
+        i += 8;
     }
-    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    for u in ra {
-        s += *u;
+    let mut acc = ((lo[0] + hi[0]) + (lo[1] + hi[1])) + ((lo[2] + hi[2]) + (lo[3] + hi[3]));
+    for v in &a[i..] {
+        acc += *v;
     }
-    s
+    acc
 }
