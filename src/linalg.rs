@@ -11,6 +11,9 @@ use ndarray::{Array1, Array2, ArrayView2, ShapeBuilder};
 
 use crate::error::{Error, Result};
 
+mod products;
+pub use products::{mat_mul, mat_mul_view, sym_mat_mul_t};
+
 /// First jitter tried, relative to the mean diagonal of the matrix.
 const JITTER_START: f64 = 1e-8;
 /// Largest jitter tried, relative to the mean diagonal, before giving up.
@@ -128,9 +131,11 @@ impl Cholesky {
 
     /// Solve L Z = B in place (the first half of a solve): `|Z|^2 = tr(B^T A^-1 B)`,
     /// so a quadratic form needs only this half.
+    /// A column-major `b` (say the transpose of a row-major n x m buffer) is solved where
+    /// it lies; other non-contiguous layouts are copied first.
     pub fn solve_lower_in_place(&self, b: &mut Array2<f64>) -> Result<()> {
         self.check_rows("right-hand side", b.nrows(), b.ncols())?;
-        if !b.is_standard_layout() {
+        if !(b.is_standard_layout() || b.t().is_standard_layout()) {
             *b = b.as_standard_layout().into_owned();
         }
         backend::solve_lower_in_place(&self.l, b);
@@ -139,9 +144,11 @@ impl Cholesky {
 
     /// Solve L^T X = Z in place (the second half of a solve, after
     /// [`Cholesky::solve_lower_in_place`]).
+    /// Row- or column-major `b` is solved where it lies, as in
+    /// [`Cholesky::solve_lower_in_place`].
     pub fn solve_upper_in_place(&self, b: &mut Array2<f64>) -> Result<()> {
         self.check_rows("right-hand side", b.nrows(), b.ncols())?;
-        if !b.is_standard_layout() {
+        if !(b.is_standard_layout() || b.t().is_standard_layout()) {
             *b = b.as_standard_layout().into_owned();
         }
         backend::solve_upper_in_place(&self.l, b);
@@ -183,89 +190,6 @@ impl Cholesky {
         let mut out = Array2::zeros((n, n));
         backend::cholesky_inverse(&self.l, &mut out);
         out
-    }
-}
-
-/// `C = alpha A B + beta C` by faer's matrix product, single-threaded: at the likelihood's
-/// sizes (130 x 50 x 130) it runs about twice as fast as ndarray's `general_mat_mul`.
-/// Operands may be row- or column-major (a transposed view is column-major); other
-/// layouts are copied first.
-pub fn mat_mul(
-    alpha: f64,
-    a: ArrayView2<'_, f64>,
-    b: ArrayView2<'_, f64>,
-    beta: f64,
-    c: &mut Array2<f64>,
-) -> Result<()> {
-    if a.ncols() != b.nrows() || c.dim() != (a.nrows(), b.ncols()) {
-        return Err(Error::Shape {
-            what: "matrix product",
-            expected: format!(
-                "{}x{} times {}x{} into {}x{}",
-                a.nrows(),
-                a.ncols(),
-                a.ncols(),
-                b.ncols(),
-                a.nrows(),
-                b.ncols()
-            ),
-            got: format!(
-                "{}x{} times {}x{} into {}x{}",
-                a.nrows(),
-                a.ncols(),
-                b.nrows(),
-                b.ncols(),
-                c.nrows(),
-                c.ncols()
-            ),
-        });
-    }
-    let (ac, bc);
-    let a = match faer_view(&a) {
-        Some(v) => v,
-        None => {
-            ac = a.as_standard_layout().into_owned();
-            faer_view(&ac.view()).expect("standard layout")
-        }
-    };
-    let b = match faer_view(&b) {
-        Some(v) => v,
-        None => {
-            bc = b.as_standard_layout().into_owned();
-            faer_view(&bc.view()).expect("standard layout")
-        }
-    };
-    if !(c.is_standard_layout() || c.t().is_standard_layout()) {
-        *c = c.as_standard_layout().into_owned();
-    }
-    let accum = if beta == 0.0 {
-        faer::Accum::Replace
-    } else {
-        if beta != 1.0 {
-            c.mapv_inplace(|v| v * beta);
-        }
-        faer::Accum::Add
-    };
-    let (r, k) = c.dim();
-    let dst = if c.is_standard_layout() {
-        faer::MatMut::from_row_major_slice_mut(c.as_slice_mut().expect("standard layout"), r, k)
-    } else {
-        let s = c.as_slice_memory_order_mut().expect("contiguous");
-        faer::MatMut::from_column_major_slice_mut(s, r, k)
-    };
-    faer::linalg::matmul::matmul(dst, accum, a, b, alpha, faer::Par::Seq);
-    Ok(())
-}
-
-/// A faer view of a row- or column-major contiguous ndarray view.
-fn faer_view<'a>(a: &ArrayView2<'a, f64>) -> Option<faer::MatRef<'a, f64>> {
-    let (r, c) = a.dim();
-    if a.is_standard_layout() {
-        a.to_slice().map(|s| faer::MatRef::from_row_major_slice(s, r, c))
-    } else if a.t().is_standard_layout() {
-        a.to_slice_memory_order().map(|s| faer::MatRef::from_column_major_slice(s, r, c))
-    } else {
-        None
     }
 }
 
@@ -522,34 +446,6 @@ mod tests {
         assert!(matches!(err, Error::NotPositiveDefinite { n: 2, .. }));
         let nan = array![[1.0, f64::NAN], [f64::NAN, 1.0]];
         assert!(matches!(Cholesky::factor(nan.view(), "nan"), Err(Error::NonFinite { .. })));
-    }
-
-    #[test]
-    fn mat_mul_matches_ndarray_for_every_layout_and_beta() {
-        let a = Array2::from_shape_fn((5, 3), |(i, j)| (i as f64 * 0.7 - j as f64).sin());
-        let b = Array2::from_shape_fn((3, 4), |(i, j)| (i as f64 + 0.3 * j as f64).cos());
-        let c0 = Array2::from_shape_fn((5, 4), |(i, j)| i as f64 - 0.5 * j as f64);
-        let want = |beta: f64| 1.5 * a.dot(&b) + beta * &c0;
-        for beta in [0.0, 1.0, -0.25] {
-            let mut c = c0.clone();
-            mat_mul(1.5, a.view(), b.view(), beta, &mut c).unwrap();
-            assert!((&c - &want(beta)).iter().all(|v| v.abs() < 1e-12));
-            // transposed (column-major) and strided operands
-            let at = a.t().to_owned();
-            let bs = Array2::from_shape_fn(
-                (3, 8),
-                |(i, j)| if j % 2 == 0 { b[[i, j / 2]] } else { 9.0 },
-            );
-            let bv = bs.slice(ndarray::s![.., ..;2]);
-            let mut c = c0.clone();
-            mat_mul(1.5, at.t(), bv, beta, &mut c).unwrap();
-            assert!((&c - &want(beta)).iter().all(|v| v.abs() < 1e-12));
-        }
-        let mut wrong = Array2::zeros((4, 4));
-        assert!(matches!(
-            mat_mul(1.0, a.view(), b.view(), 0.0, &mut wrong),
-            Err(Error::Shape { .. })
-        ));
     }
 
     #[test]
