@@ -7,7 +7,7 @@
 //!
 //! ```text
 //! cargo run --release --example transfer_experiment -- [DIR | --out DIR] [--pairs all|K]
-//!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo,searched,motion] [--data CMU_DIR]
+//!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo,searched,motion,motion-all] [--data CMU_DIR]
 //! ```
 //! Writes `transfer.md` and `transfer_per_fold.svg` under DIR (default `out/transfer`).
 

@@ -202,3 +202,40 @@ fn the_running_root_follows_the_input_direction() {
         assert!((a - b).abs() < 1.0, "{a} vs {b}");
     }
 }
+
+/// Stacked on every cycle (each walk cycle once, every jog cycle at least once), every
+/// GIDRM sparse on fewer inducing points than frames: it learns and applies, the output
+/// is finite and runs at the jog's cadence.
+#[test]
+fn every_cycle_sparse_transfer_runs_at_the_type2_cadence() {
+    let (w, w2, r) = clips();
+    let config = quick()
+        .config()
+        .with_approximation(idrppo::gidrm::Approximation::Sparse { inducing: 24 })
+        .unwrap();
+    let stacked = Transfer::builder()
+        .config(config)
+        .frames_per_cycle(32)
+        .pairing(Pairing::EachCycle)
+        .build()
+        .unwrap();
+    let model = stacked.learn(&[w.clone(), w2.clone()], std::slice::from_ref(&r)).unwrap();
+    let rep = model.report();
+    let (n1, n2) = (rep.type1_cycles.iter().sum::<usize>(), rep.type2_cycles[0]);
+    assert!(n1 >= 3 && n2 >= 2, "{rep:?}");
+    assert_eq!(rep.pairs.len(), n1.max(n2), "{rep:?}");
+    for i in 0..n1 {
+        assert_eq!(rep.pairs.iter().filter(|p| p.0 == i).count(), 1, "walk cycle {i}: {rep:?}");
+    }
+    for j in 0..n2 {
+        assert!(rep.pairs.iter().any(|p| p.1 == j), "jog cycle {j}: {rep:?}");
+    }
+    let sparse = idrppo::gidrm::Approximation::Sparse { inducing: 24 };
+    assert_eq!(model.model().f1().approximation(), sparse);
+    let out = model.apply(&w).unwrap();
+    assert!(out.data().iter().all(|v| v.is_finite()));
+    let want = rep.type2_cycle_seconds * w.fps();
+    let got = frames_per_cycle(&out);
+    assert!((got - want).abs() <= 1.0, "output cycle {got:.2} frames, type II {want:.2}");
+    assert!((got - frames_per_cycle(&w)).abs() > 5.0, "the walk's cadence was kept");
+}

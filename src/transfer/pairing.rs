@@ -21,6 +21,10 @@ pub enum Pairing {
     /// type II cycle minor), so every type II cycle takes part when there are enough.
     /// All pairs when there are fewer.
     Count(usize),
+    /// Every cycle of both types exactly as often as needed to take part once: max(n_I,
+    /// n_II) pairs, pair k of type I cycle k mod n_I and type II cycle k mod n_II. Stacks
+    /// every training cycle without the n_I x n_II repeats of [`Pairing::All`].
+    EachCycle,
 }
 
 impl Default for Pairing {
@@ -136,6 +140,7 @@ pub(crate) fn choose_pairs(n1: usize, n2: usize, pairing: Pairing) -> Vec<(usize
         Pairing::Count(k) if k < total => {
             (0..k).map(|i| i * total / k).map(|p| (p / n2, p % n2)).collect()
         }
+        Pairing::EachCycle if total > 0 => (0..n1.max(n2)).map(|k| (k % n1, k % n2)).collect(),
         _ => all.collect(),
     }
 }

@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::eval::baselines::{KernelRidge, NearestFrame, PcaRidge, PoseMap};
 use crate::eval::metrics::{flight_share, mean_joint_error_root_relative, FootContact};
 use crate::fill::ChannelSelection;
+use crate::gidrm::Approximation;
 use crate::gidrm::LatentSearchCost;
 use crate::gidrm::TrainingSet;
 use crate::idrppo::{Idrppo, SearchStart};
@@ -20,7 +21,7 @@ use crate::motion::cycles::{
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::prepare::Interp;
 use crate::motion::Motion;
-use crate::transfer::Transfer;
+use crate::transfer::{Pairing, Transfer};
 
 mod report;
 
@@ -82,11 +83,16 @@ pub enum TransferMethod {
     /// into cycles at left-foot contacts and scored against the true jog cycles. One
     /// score per fold (no per-pair wins).
     Motion,
+    /// The same Motion-level transfer stacked on every training cycle of the other folds
+    /// ([`Pairing::EachCycle`]: each walk cycle once, each jog cycle at least once), every
+    /// GIDRM of the fit sparse on [`TransferOptions::inducing`] points
+    /// ([`Idrppo::with_approximation`]). One score per fold.
+    MotionAll,
 }
 
 impl TransferMethod {
     /// Every method, in table order.
-    pub const ALL: [TransferMethod; 7] = [
+    pub const ALL: [TransferMethod; 8] = [
         Self::Oracle,
         Self::NearestFrame,
         Self::PcaRidge,
@@ -94,6 +100,7 @@ impl TransferMethod {
         Self::Idrppo,
         Self::IdrppoSearched,
         Self::Motion,
+        Self::MotionAll,
     ];
 
     /// Short name for command lines.
@@ -106,6 +113,7 @@ impl TransferMethod {
             Self::Idrppo => "idrppo",
             Self::IdrppoSearched => "searched",
             Self::Motion => "motion",
+            Self::MotionAll => "motion-all",
         }
     }
 
@@ -124,7 +132,13 @@ impl TransferMethod {
             Self::Idrppo => "IDRPPO (paper's g, f_2)",
             Self::IdrppoSearched => "IDRPPO, latent search (best of g, nearest)",
             Self::Motion => "Transfer::learn / apply (Motion level)",
+            Self::MotionAll => "Transfer::learn / apply, every cycle, sparse",
         }
+    }
+
+    /// Learned per fold from whole takes (one score per fold), not per pair.
+    pub fn is_motion_level(self) -> bool {
+        matches!(self, Self::Motion | Self::MotionAll)
     }
 
     /// Fit on one (walk cycle, jog cycle) pair; the map from walk poses to jog poses.
@@ -160,7 +174,7 @@ impl TransferMethod {
                 let cost = LatentSearchCost::Weighted;
                 Box::new(move |w| model.transfer_searched(w, 50, cost, SearchStart::Best))
             }
-            Self::Motion => {
+            Self::Motion | Self::MotionAll => {
                 return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))
             }
         })
@@ -181,6 +195,8 @@ pub struct TransferOptions {
     /// The IDRPPO configuration of [`TransferMethod::Idrppo`] and [`TransferMethod::Motion`]
     /// (default: the paper's, `Idrppo::default()`, as `Idrppo::builder().build()`).
     pub config: Idrppo,
+    /// Inducing points of every GIDRM of [`TransferMethod::MotionAll`] (default 100).
+    pub inducing: usize,
 }
 
 impl Default for TransferOptions {
@@ -191,6 +207,7 @@ impl Default for TransferOptions {
             pairs_per_fold: None,
             feet: vec!["ltoes".into(), "rtoes".into()],
             config: Idrppo::default(),
+            inducing: 100,
         }
     }
 }
@@ -303,24 +320,47 @@ pub fn cross_validate(
             continue;
         }
         score_fold(folds, fi, &pairs, options, &mut report, progress)?;
-        if options.methods.contains(&TransferMethod::Motion) {
-            match score_motion_level(folds, fi, options) {
+        for &method in options.methods.iter().filter(|m| m.is_motion_level()) {
+            match score_motion_level(folds, fi, method, options) {
                 Ok(score) => {
                     progress(&score);
                     report.scores.push(score);
                 }
-                Err(e) => report.failures.push((fi, 0, TransferMethod::Motion, e.to_string())),
+                Err(e) => report.failures.push((fi, 0, method, e.to_string())),
             }
         }
     }
     Ok(report)
 }
 
-/// The Motion-level transfer on fold `fi`: learned from the other folds' takes,
-/// applied to the fold's walks, the output's cycles scored against the true jog cycles.
+/// The Transfer of a Motion-level `method`: [`TransferMethod::Motion`] the builder's
+/// defaults on `options.config`, [`TransferMethod::MotionAll`] every cycle on the sparse
+/// configuration.
+fn motion_transfer(
+    method: TransferMethod,
+    options: &TransferOptions,
+    frames: usize,
+) -> Result<Transfer> {
+    let builder = Transfer::builder().frames_per_cycle(frames);
+    if method != TransferMethod::MotionAll {
+        return builder.config(options.config.clone()).build();
+    }
+    let sparse = Approximation::Sparse { inducing: options.inducing };
+    // The sparse fit is what makes the stacked frames affordable: past the dense budget.
+    builder
+        .config(options.config.with_approximation(sparse)?)
+        .pairing(Pairing::EachCycle)
+        .force(true)
+        .build()
+}
+
+/// The Motion-level transfer `method` on fold `fi`: learned from the other folds' takes
+/// (nothing of fold `fi`), applied to the fold's walks, the output's cycles scored
+/// against the true jog cycles.
 fn score_motion_level(
     folds: &[TransferFold],
     fi: usize,
+    method: TransferMethod,
     options: &TransferOptions,
 ) -> Result<PairScore> {
     let fold = &folds[fi];
@@ -337,11 +377,7 @@ fn score_motion_level(
         others.map(|f| &f.jog).filter(with_cycles).map(|j| j.motion.clone()).collect();
     let frames = fold.jog.cycles[0].data.nrows();
     let clock = Instant::now();
-    let model = Transfer::builder()
-        .config(options.config.clone())
-        .frames_per_cycle(frames)
-        .build()?
-        .learn(&walks, &jogs)?;
+    let model = motion_transfer(method, options, frames)?.learn(&walks, &jogs)?;
     let seconds = clock.elapsed().as_secs_f64();
     let feet = foot_indices(&fold.jog.motion, &options.feet)?;
     let fc = FootContact { floor_per_foot: true, ..FootContact::default() };
@@ -360,7 +396,7 @@ fn score_motion_level(
         return Err(Error::NotAvailable("the transferred motions yield no gait cycle"));
     }
     let error_mm = errs.iter().sum::<f64>() / errs.len() as f64;
-    Ok(PairScore { fold: fi, pair: 0, method: TransferMethod::Motion, error_mm, flight, seconds })
+    Ok(PairScore { fold: fi, pair: 0, method, error_mm, flight, seconds })
 }
 
 /// Joint positions (mm) of every cycle of a take.
@@ -402,7 +438,7 @@ fn score_fold(
         let template = jc.to_motion(&jt.motion)?;
         let w = wc.data.select(Axis(1), walk_ch.kept());
         let j = jog_ch.select(&template)?;
-        for &method in options.methods.iter().filter(|&&m| m != TransferMethod::Motion) {
+        for &method in options.methods.iter().filter(|m| !m.is_motion_level()) {
             let clock = Instant::now();
             let outcome = method.fit(w.view(), j.view(), &options.config).and_then(|map| {
                 let seconds = clock.elapsed().as_secs_f64();

@@ -64,7 +64,7 @@ impl TransferReport {
         );
         let frac = |(w, n): (usize, usize)| format!("{w}/{n}");
         for &m in &self.methods {
-            let pairs = |wn| if m == TransferMethod::Motion { "-".to_string() } else { frac(wn) };
+            let pairs = |wn| if m.is_motion_level() { "-".to_string() } else { frac(wn) };
             let e: Vec<f64> = self.errors(m, None).iter().map(|x| x.2).collect();
             let Ok(s) = summarize(&e) else { continue };
             let mine = self.scores.iter().filter(|s| s.method == m);
