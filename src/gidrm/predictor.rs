@@ -8,10 +8,18 @@
 //!   `A_Y = beta2 Sigma^-1 K_mn Y` with `Sigma = K_mm + eps I + beta2 K_mn K_nm`, the
 //!   dynamics' `A_X = alpha4 Sigma_X^-1 K_mn Xout`; f's variance
 //!   `k(x, x) - k^T (K_mm + eps I)^-1 k + k^T Sigma^-1 k`. Nothing N x N is formed.
+//!
+//! Sigma is never formed: at the noise precisions fits reach (1e5 to 1e7) its condition
+//! number nears 1/machine epsilon. As in the objective's bound, everything goes through
+//! the whitened factors `K_mm + eps I = L L^T`, `A = L^-1 K_mn` and
+//! `B = I + beta A A^T = L_B L_B^T` (`Sigma = L B L^T`, B's condition number only
+//! `1 + beta |A|^2`): `A_Y = L^-T B^-1 (beta A Y)` and
+//! `k^T Sigma^-1 k = |L_B^-1 L^-1 k|^2`.
 
-use ndarray::{Array1, Array2, ArrayView2, Axis};
+use ndarray::{Array1, Array2, ArrayView2, Axis, Zip};
 
 use crate::error::{check_finite, Error, Result};
+use crate::kernel::{fill_cross_sq_dists, fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
 use crate::likelihood::sparse::INDUCING_JITTER;
 use crate::likelihood::Hyperparameters;
 use crate::linalg::{mat_mul, Cholesky};
@@ -21,8 +29,9 @@ use crate::linalg::{mat_mul, Cholesky};
 pub(crate) enum Variance {
     /// The factor of K_Y on the observed latent rows (noise included).
     Dense { chol_y: Cholesky },
-    /// The factors of `K_mm + eps I` and of `Sigma = K_mm + eps I + beta2 K_mn K_nm`.
-    Sparse { chol_mm: Cholesky, chol_sigma: Cholesky },
+    /// The factors `L` of `K_mm + eps I` and `L_B` of `B = I + beta2 A A^T`,
+    /// `A = L^-1 K_mn` (`Sigma = L B L^T`).
+    Sparse { chol_mm: Cholesky, chol_b: Cholesky },
 }
 
 /// f's and the dynamics' bases and weights, and f's variance factors.
@@ -77,16 +86,15 @@ impl Predictor {
         rows: &TrainingRows<'_>,
     ) -> Result<Self> {
         let k = hyper.observation;
-        let kmm = k.cross(z, z);
-        let knm = k.cross(rows.latent_observed, z);
-        let (chol_mm, chol_sigma) = factor_sigma(&kmm, &knm, k.precision)?;
-        let rhs = knm.t().dot(&rows.y_centred) * k.precision;
-        let weights_y = chol_sigma.solve(rhs.view())?;
-        let weights_x = dynamics_weights(hyper, z, rows.dyn_inputs, rows.dyn_outputs)?;
+        let (kmm, knm) = observation_matrices(k, z, rows.latent_observed);
+        let w = Whitened::new(&kmm, &knm, k.precision)?;
+        let weights_y = w.weights(rows.y_centred)?;
+        let weights_x = dynamics_weights(hyper.dynamics, z, rows.dyn_inputs, rows.dyn_outputs)?;
+        let Whitened { chol_mm, chol_b, .. } = w;
         let p = Self {
             basis_y: z.to_owned(),
             weights_y,
-            variance: Variance::Sparse { chol_mm, chol_sigma },
+            variance: Variance::Sparse { chol_mm, chol_b },
             basis_x: z.to_owned(),
             weights_x,
         };
@@ -130,11 +138,13 @@ impl Predictor {
                 let quad = (&kx * &v.t()).sum_axis(Axis(1));
                 quad.mapv(|s| (kss - s).max(0.0))
             }
-            Variance::Sparse { chol_mm, chol_sigma } => {
+            Variance::Sparse { chol_mm, chol_b } => {
+                // a = L^-1 k, b = L_B^-1 a: k^T (K_mm + eps I)^-1 k = |a|^2 and
+                // k^T Sigma^-1 k = |b|^2.
                 let mut a = kx.t().as_standard_layout().into_owned();
-                let mut b = a.clone();
                 chol_mm.solve_lower_in_place(&mut a)?;
-                chol_sigma.solve_lower_in_place(&mut b)?;
+                let mut b = a.clone();
+                chol_b.solve_lower_in_place(&mut b)?;
                 let explained = a.map(|v| v * v).sum_axis(Axis(0));
                 let kept = b.map(|v| v * v).sum_axis(Axis(0));
                 (kss - &explained + &kept).mapv(|v| v.max(0.0))
@@ -149,18 +159,22 @@ impl Predictor {
     pub(crate) fn variance_weights(&self, k: &Array1<f64>) -> Result<Array1<f64>> {
         match &self.variance {
             Variance::Dense { chol_y } => chol_y.solve_vec(k),
-            Variance::Sparse { chol_mm, chol_sigma } => {
-                Ok(chol_mm.solve_vec(k)? - chol_sigma.solve_vec(k)?)
+            Variance::Sparse { chol_mm, chol_b } => {
+                // (K_mm + eps I)^-1 k - Sigma^-1 k = L^-T (a - B^-1 a), a = L^-1 k.
+                let mut a = k.view().insert_axis(Axis(1)).to_owned();
+                chol_mm.solve_lower_in_place(&mut a)?;
+                let mut v = &a - &chol_b.solve(a.view())?;
+                chol_mm.solve_upper_in_place(&mut v)?;
+                Ok(v.column(0).to_owned())
             }
         }
     }
 
     /// Per channel, the mean squared standardised leave-one-out residual of f on its
-    /// observed frames (observed latent rows and centred frames given) (Rasmussen & Williams 2006, 5.4.2) under the model's marginal:
-    /// `C = K_Y` (dense) or the Nystrom form `C = Q + I / beta2` (sparse, its inverse by
-    /// Woodbury: `beta2 I - beta2^2 K_nm Sigma^-1 K_mn`, whose diagonal and
-    /// `C^-1 y = beta2 (y - K_nm A_Y)` need O(N M^2)). With `a = C^-1 y_d`: residual
-    /// `a_i / [C^-1]_ii`, variance `1 / ([C^-1]_ii w_d^2)`.
+    /// observed frames (observed latent rows and centred frames given) (Rasmussen &
+    /// Williams 2006, 5.4.2) under the model's marginal: `C = K_Y` (dense) or the
+    /// Nystrom form `C = Q + I / beta2` (sparse, see [`Predictor::sparse_loo`]). With
+    /// `a = C^-1 y_d`: residual `a_i / [C^-1]_ii`, variance `1 / ([C^-1]_ii w_d^2)`.
     pub(crate) fn loo_standardised_residuals(
         &self,
         hyper: &Hyperparameters,
@@ -171,15 +185,8 @@ impl Predictor {
             Variance::Dense { chol_y } => {
                 (self.weights_y.clone(), chol_y.inverse().diag().to_owned())
             }
-            Variance::Sparse { chol_sigma, .. } => {
-                let k = hyper.observation;
-                let beta = k.precision;
-                let knm = k.cross(latent_observed, self.basis_y.view());
-                let mut s = knm.t().as_standard_layout().into_owned();
-                chol_sigma.solve_lower_in_place(&mut s)?;
-                let diag = s.map(|v| v * v).sum_axis(Axis(0)).mapv(|q| beta - beta * beta * q);
-                let a = (&y_centred - &knm.dot(&self.weights_y)) * beta;
-                (a, diag)
+            Variance::Sparse { chol_mm, chol_b } => {
+                self.sparse_loo(hyper, (latent_observed, y_centred), chol_mm, chol_b)?
             }
         };
         if diag.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
@@ -193,40 +200,131 @@ impl Predictor {
             z2 / n
         }))
     }
+
+    /// The sparse leave-one-out's `C^-1 Y` and diagonal of C^-1, `C = Q + I / beta`,
+    /// `Q = A^T A`, by Woodbury in O(N M^2): `C^-1 = beta I - beta^2 A^T B^-1 A`, so
+    /// `C^-1 Y = beta (Y - K_nm A_Y)` and `[C^-1]_ii = beta - beta^2 |L_B^-1 A_i|^2`.
+    ///
+    /// That difference cancels when a row is well explained (`beta |L_B^-1 A_i|^2`
+    /// near 1, as at high precisions), and rounding can take it below its true value,
+    /// even to zero or below. Each row is clamped to the exact lower bound
+    /// `[C^-1]_ii >= 1 / C_ii = 1 / (|A_i|^2 + 1/beta)` (Cauchy-Schwarz for a positive
+    /// definite C: `1 = (e_i^T e_i)^2 <= C_ii [C^-1]_ii`): the true value is at least the
+    /// bound, so the clamp only ever moves a computed value towards it, and the result
+    /// stays positive.
+    fn sparse_loo(
+        &self,
+        hyper: &Hyperparameters,
+        (latent_observed, y_centred): (ArrayView2<'_, f64>, ArrayView2<'_, f64>),
+        chol_mm: &Cholesky,
+        chol_b: &Cholesky,
+    ) -> Result<(Array2<f64>, Array1<f64>)> {
+        let k = hyper.observation;
+        let beta = k.precision;
+        let knm = observation_cross(k, latent_observed, self.basis_y.view());
+        let mut a = knm.t().as_standard_layout().into_owned();
+        chol_mm.solve_lower_in_place(&mut a)?;
+        let q = a.map(|v| v * v).sum_axis(Axis(0));
+        chol_b.solve_lower_in_place(&mut a)?;
+        let s = a.map(|v| v * v).sum_axis(Axis(0));
+        let diag = Zip::from(&s)
+            .and(&q)
+            .map_collect(|&s, &q| (beta - beta * beta * s).max(1.0 / (q + 1.0 / beta)));
+        let resid = (&y_centred - &knm.dot(&self.weights_y)) * beta;
+        Ok((resid, diag))
+    }
 }
 
-/// `Sigma = K_mm + eps I + beta K_mn K_nm` and its factor, with the factor of
-/// `K_mm + eps I`, from the noise-free K_mm and K_nm.
-pub(crate) fn factor_sigma(
-    kmm: &Array2<f64>,
-    knm: &Array2<f64>,
+/// The whitened factors of one sparse GP term from its noise-free K_mm and K_nm and
+/// noise precision beta: `K_mm + eps I = L L^T`, `A = L^-1 K_mn`,
+/// `B = I + beta A A^T = L_B L_B^T`, as the objective's bound factors them.
+struct Whitened {
+    chol_mm: Cholesky,
+    chol_b: Cholesky,
+    /// `A = L^-1 K_mn` (M x n).
+    a: Array2<f64>,
     beta: f64,
-) -> Result<(Cholesky, Cholesky)> {
-    let mut kmm = kmm.clone();
-    kmm.diag_mut().mapv_inplace(|v| v + INDUCING_JITTER);
-    let chol_mm = Cholesky::factor(kmm.view(), "K_mm (inducing points)")?;
-    mat_mul(beta, knm.t(), knm.view(), 1.0, &mut kmm)?;
-    let chol_sigma = Cholesky::factor(kmm.view(), "K_mm + beta K_mn K_nm")?;
-    Ok((chol_mm, chol_sigma))
+}
+
+impl Whitened {
+    fn new(kmm: &Array2<f64>, knm: &Array2<f64>, beta: f64) -> Result<Self> {
+        let mut kmm = kmm.clone();
+        kmm.diag_mut().mapv_inplace(|v| v + INDUCING_JITTER);
+        let chol_mm = Cholesky::factor(kmm.view(), "K_mm (inducing points)")?;
+        let mut a = knm.t().as_standard_layout().into_owned();
+        chol_mm.solve_lower_in_place(&mut a)?;
+        let m = a.nrows();
+        let mut b = Array2::<f64>::eye(m);
+        mat_mul(beta, a.view(), a.t(), 1.0, &mut b)?;
+        let chol_b = Cholesky::factor(b.view(), "I + beta L^-1 K_mn K_nm L^-T")?;
+        Ok(Self { chol_mm, chol_b, a, beta })
+    }
+
+    /// The mean's weights `beta Sigma^-1 K_mn Y = L^-T B^-1 (beta A Y)` for outputs `y`
+    /// (n x p).
+    fn weights(&self, y: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
+        let mut u = Array2::zeros((self.a.nrows(), y.ncols()));
+        mat_mul(self.beta, self.a.view(), y, 0.0, &mut u)?;
+        self.chol_b.solve_in_place(&mut u)?;
+        self.chol_mm.solve_upper_in_place(&mut u)?;
+        Ok(u)
+    }
+}
+
+/// The squared distances and inner products of the inducing points (M x M each), as
+/// the sparse objective computes them for its K_mm.
+fn inducing_geometry(z: ArrayView2<'_, f64>) -> (Array2<f64>, Array2<f64>) {
+    let m = z.nrows();
+    let (mut r2, mut gram) = (Array2::zeros((m, m)), Array2::zeros((m, m)));
+    fill_sq_dists_direct(z, &mut r2, Some(&mut gram));
+    (r2, gram)
+}
+
+/// The observation kernel's noise-free K_mm and K_nm (rows of `x` against `z`).
+fn observation_matrices(
+    k: ObservationKernel,
+    z: ArrayView2<'_, f64>,
+    x: ArrayView2<'_, f64>,
+) -> (Array2<f64>, Array2<f64>) {
+    let (r2, _) = inducing_geometry(z);
+    let mut kmm = Array2::zeros(r2.dim());
+    k.fill_noise_free(&r2, &mut kmm);
+    (kmm, observation_cross(k, x, z))
+}
+
+/// The observation kernel's noise-free cross matrix k(x_i, z_j), filled as the sparse
+/// objective fills it.
+fn observation_cross(
+    k: ObservationKernel,
+    x: ArrayView2<'_, f64>,
+    z: ArrayView2<'_, f64>,
+) -> Array2<f64> {
+    let mut r2 = Array2::zeros((x.nrows(), z.nrows()));
+    fill_cross_sq_dists(x, z, &mut r2, None);
+    let mut knm = Array2::zeros(r2.dim());
+    k.fill_noise_free(&r2, &mut knm);
+    knm
+}
+
+/// The dynamics kernel's noise-free cross matrix k(x_i, z_j), filled by the kernel's
+/// cross-matrix filler from squared distances `r2` and inner products `gram`.
+fn dynamics_fill(k: DynamicsKernel, r2: &Array2<f64>, gram: &Array2<f64>) -> Array2<f64> {
+    let (mut km, mut rbf) = (Array2::zeros(r2.dim()), Array2::zeros(r2.dim()));
+    k.fill_noise_free(r2, gram, &mut km, &mut rbf);
+    km
 }
 
 /// The dynamics mean's weights `alpha4 Sigma_X^-1 K_mn Xout` on the inducing points.
 fn dynamics_weights(
-    hyper: &Hyperparameters,
+    k: DynamicsKernel,
     z: ArrayView2<'_, f64>,
     xin: ArrayView2<'_, f64>,
     xout: ArrayView2<'_, f64>,
 ) -> Result<Array2<f64>> {
-    let k = hyper.dynamics;
-    let cross = |a: ArrayView2<'_, f64>| {
-        let mut m = Array2::zeros((a.nrows(), z.nrows()));
-        for (i, ai) in a.rows().into_iter().enumerate() {
-            m.row_mut(i).assign(&k.cross_one(ai, z));
-        }
-        m
-    };
-    let (kmm, knm) = (cross(z), cross(xin));
-    let (_, chol_sigma) = factor_sigma(&kmm, &knm, k.precision)?;
-    let rhs = knm.t().dot(&xout) * k.precision;
-    chol_sigma.solve(rhs.view())
+    let (r2_mm, gram_mm) = inducing_geometry(z);
+    let dim = (xin.nrows(), z.nrows());
+    let (mut r2, mut gram) = (Array2::zeros(dim), Array2::zeros(dim));
+    fill_cross_sq_dists(xin, z, &mut r2, Some(&mut gram));
+    let (kmm, knm) = (dynamics_fill(k, &r2_mm, &gram_mm), dynamics_fill(k, &r2, &gram));
+    Whitened::new(&kmm, &knm, k.precision)?.weights(xout)
 }

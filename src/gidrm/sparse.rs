@@ -231,6 +231,82 @@ mod tests {
         }
     }
 
+    /// The DTC predictions from N x N algebra on the Nystrom marginal
+    /// `C = Q + I / beta`, `Q = K_nm (K_mm + eps I)^-1 K_mn`: for a kernel matrix
+    /// function `cross`, inputs `x` -> centred outputs `y` and probes, the means
+    /// `k_*^T G C^-1 y` and the quadratic forms `v^T C^-1 v` (`G = (K_mm + eps I)^-1 K_mn`,
+    /// `v = G k_*`, the variance being `k_** - v^T C^-1 v`), and `C^-1`.
+    fn nystrom_reference(
+        cross: &dyn Fn(&Array2<f64>, &Array2<f64>) -> Array2<f64>,
+        (x, z, y, probe): (&Array2<f64>, &Array2<f64>, &Array2<f64>, &Array2<f64>),
+        beta: f64,
+    ) -> (Array2<f64>, Array1<f64>, Array2<f64>) {
+        let mut kmm = cross(z, z);
+        kmm.diag_mut().mapv_inplace(|v| v + INDUCING_JITTER);
+        let knm = cross(x, z);
+        let g = Cholesky::factor(kmm.view(), "K_mm").unwrap().solve(knm.t()).unwrap();
+        let mut c = knm.dot(&g);
+        c.diag_mut().mapv_inplace(|v| v + 1.0 / beta);
+        let chol_c = Cholesky::factor(c.view(), "C").unwrap();
+        let v = g.t().dot(&cross(z, probe)); // N x probes
+        let mean = v.t().dot(&chol_c.solve(y.view()).unwrap());
+        let quad = (&v * &chol_c.solve(v.view()).unwrap()).sum_axis(Axis(0));
+        (mean, quad, chol_c.inverse())
+    }
+
+    /// At the noise precisions fits reach (beta2, alpha4 ~ 1e6) and M = N, Z = X, where
+    /// `K_mm + eps I + beta K_mn K_nm` has a condition number near 1e15, the predictor
+    /// (whitened: `B = I + beta L^-1 K_mn K_nm L^-T`) still gives the DTC mean, variance,
+    /// dynamics mean and leave-one-out residuals of the N x N Nystrom form.
+    #[test]
+    fn predictions_at_a_high_noise_precision_match_the_nystrom_form() {
+        let n = 40;
+        let (latent, y) = path(n);
+        let mut p = parts(&latent, &y, Some(latent.clone()));
+        let beta = 1e6;
+        p.hyper.observation.precision = beta;
+        p.hyper.dynamics.precision = beta;
+        let (k, dk) = (p.hyper.observation, p.hyper.dynamics);
+        let model = GidrmModel::assemble(p, None).unwrap();
+        let mean_y = y.mean_axis(Axis(0)).unwrap();
+        let yc = &y - &mean_y;
+        let probe = Array2::from_shape_fn((6, 2), |(i, j)| 0.31 * i as f64 - 0.9 + 0.2 * j as f64);
+        let obs = |a: &Array2<f64>, b: &Array2<f64>| k.cross(a.view(), b.view());
+        let (mean, quad, cinv) = nystrom_reference(&obs, (&latent, &latent, &yc, &probe), beta);
+        let pred = model.predict(probe.view()).unwrap();
+        for (i, row) in mean.rows().into_iter().enumerate() {
+            for (a, b) in (&row + &mean_y).iter().zip(pred.mean.row(i)) {
+                assert!((a - b).abs() < 1e-7 * (1.0 + a.abs()), "mean {a} vs {b}");
+            }
+            let var = k.self_covariance() - quad[i];
+            assert!(
+                (var - pred.variance[i]).abs() < 1e-9,
+                "variance {var} vs {}",
+                pred.variance[i]
+            );
+        }
+        let dyn_k = |a: &Array2<f64>, b: &Array2<f64>| {
+            Array2::from_shape_fn((a.nrows(), b.nrows()), |(i, j)| {
+                dk.cross_one(a.row(i), b.view())[j]
+            })
+        };
+        let (xin, xout) =
+            (latent.slice(ndarray::s![..n - 1, ..]).to_owned(), latent.slice(ndarray::s![1.., ..]));
+        let (dyn_mean, _, _) =
+            nystrom_reference(&dyn_k, (&xin, &latent, &xout.to_owned(), &probe), beta);
+        for (i, x) in probe.rows().into_iter().enumerate() {
+            for (a, b) in dyn_mean.row(i).iter().zip(model.dynamics_mean(x).unwrap().iter()) {
+                assert!((a - b).abs() < 1e-7 * (1.0 + a.abs()), "dynamics {a} vs {b}");
+            }
+        }
+        let a = cinv.dot(&yc);
+        let loo = model.loo_standardised_residuals().unwrap();
+        for d in 0..y.ncols() {
+            let z2 = (0..n).map(|i| a[[i, d]].powi(2) / cinv[[i, i]]).sum::<f64>() / n as f64;
+            assert!((z2 - loo[d]).abs() < 1e-6 * (1.0 + z2), "leave-one-out {z2} vs {}", loo[d]);
+        }
+    }
+
     /// Inducing points of the wrong width, none, or a non-finite one: a typed error
     /// naming them, never a panic.
     #[test]
