@@ -491,10 +491,10 @@ fn every_model_method_works_on_a_sparse_model() {
     assert!(model.predict_one(x.view()).unwrap().iter().all(|v| v.is_finite()));
 }
 
-/// The IDRPPO pipeline with a sparse choice: every GIDRM sparse, a window shorter than M
-/// uses M = N, and zero inducing points is refused naming them.
+/// The IDRPPO pipeline with a sparse choice: every GIDRM sparse, a window no longer than
+/// M fitted dense, and zero inducing points is refused naming them.
 #[test]
-fn the_pipeline_fits_sparse_and_lowers_m_to_the_frames() {
+fn the_pipeline_fits_sparse_and_a_window_within_m_dense() {
     use idrppo::gidrm::{Approximation, TrainingSet};
     use idrppo::{Idrppo, Iterations};
     let config = Idrppo::builder()
@@ -515,7 +515,9 @@ fn the_pipeline_fits_sparse_and_lowers_m_to_the_frames() {
     assert!(model.transfer(walk(n).view()).unwrap().iter().all(|v| v.is_finite()));
     let many = config.with_approximation(Approximation::Sparse { inducing: 500 }).unwrap();
     let model = many.fit(&data, None).unwrap();
-    assert_eq!(model.f1().approximation(), Approximation::Sparse { inducing: n });
+    assert_eq!(model.f1().approximation(), Approximation::Dense);
+    let exact = config.with_approximation(Approximation::Sparse { inducing: n }).unwrap();
+    assert_eq!(exact.fit(&data, None).unwrap().f1().approximation(), Approximation::Dense);
     assert_eq!(many.gidrm().approximation(), Approximation::Sparse { inducing: 500 });
     let err = config.with_approximation(Approximation::Sparse { inducing: 0 }).unwrap_err();
     assert!(err.to_string().contains("inducing"), "{err}");

@@ -159,8 +159,8 @@ pub struct FillArgs {
     #[arg(long)]
     pub force: bool,
     /// Fit the model sparse with M inducing points (the variational sparse GPDM, for long
-    /// windows: cost grows as N M^2 instead of N^3); absent = dense. A window with fewer
-    /// working frames than M uses one per frame, and channel gaps (partly observed
+    /// windows: cost grows as N M^2 instead of N^3); absent = dense. A window with no more
+    /// working frames than M is fitted dense, and so are channel gaps (partly observed
     /// frames) are fitted dense. Model methods only (improved, paper, ablation, auto).
     #[arg(long, value_name = "M")]
     pub inducing: Option<usize>,
@@ -199,8 +199,8 @@ pub struct TransferArgs {
     /// Keep the input's timing instead of the type II cadence.
     #[arg(long)]
     pub keep_timing: bool,
-    /// Fit the transfer's GIDRMs sparse with M inducing points (fewer when the paired
-    /// cycles have fewer frames); absent = dense.
+    /// Fit the transfer's GIDRMs sparse with M inducing points (dense when the paired
+    /// cycles have no more frames than M); absent = dense.
     #[arg(long, value_name = "M")]
     pub inducing: Option<usize>,
     /// Write a JSON report.

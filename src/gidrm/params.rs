@@ -50,8 +50,8 @@ pub enum Approximation {
     /// The variational DTC bound for f and for the dynamics with `inducing` points, started
     /// by k-means on the starting latent points and optimised with them
     /// ([`Gidrm::fit_with`] returns a [`crate::GidrmModel`] with them). 1 <= inducing <= N
-    /// for [`Gidrm::fit`]; the IDRPPO pipeline lowers M to a window's N and fits windows
-    /// with partly observed frames dense ([`crate::GidrmModel::approximation`] records
+    /// for [`Gidrm::fit`]; the IDRPPO pipeline fits a window with N <= M dense, and so
+    /// windows with partly observed frames ([`crate::GidrmModel::approximation`] records
     /// what was fitted).
     Sparse {
         /// Number of inducing points M.

@@ -300,17 +300,16 @@ impl Idrppo {
     }
 }
 
-/// The parameters of one fit on `data`: a sparse choice with more inducing points than
-/// frames uses one per frame (M = N), and data with partly observed frames (an entry-wise
-/// mask, which the sparse objective does not take) are fitted dense; the fitted model's
+/// The parameters of one fit on `data`: a sparse choice with at least as many inducing
+/// points as frames (M >= N) is fitted dense (it would cost O(N^3) anyway, and M = N is
+/// the bound's ill-conditioned case), and so is data with partly observed frames (an
+/// entry-wise mask, which the sparse objective does not take); the fitted model's
 /// [`GidrmModel::approximation`] records the choice.
 fn for_data(mut gidrm: Gidrm, data: &TrainingSet) -> Gidrm {
     if let Approximation::Sparse { inducing } = gidrm.approximation {
-        gidrm.approximation = if data.entry_mask().is_some() {
-            Approximation::Dense
-        } else {
-            Approximation::Sparse { inducing: inducing.min(data.y().nrows()) }
-        };
+        if data.entry_mask().is_some() || inducing >= data.y().nrows() {
+            gidrm.approximation = Approximation::Dense;
+        }
     }
     gidrm
 }
