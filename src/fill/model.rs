@@ -10,6 +10,7 @@ use super::root::{heading_velocity, integrate_gaps, RootColumns, RootPath};
 use super::window::{groups, working_step, Group};
 use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
 use crate::eval::baselines::NaturalCubicSpline;
+use crate::gidrm::Approximation;
 use crate::motion::Motion;
 use crate::observer::{Observer, Progress, Stage};
 use crate::{Error, Idrppo, Result, TrainingSet};
@@ -67,7 +68,7 @@ pub(super) fn fill_model(
     let fps = motion.fps();
     let step = working_step(fps, filler.working_fps);
     let groups = groups(gaps, fps, filler.window, step);
-    check_budget(filler, &groups, fps)?;
+    check_model_budget(filler, config, &groups, fps)?;
     let velocity_root = root.filter(|_| filler.root_path == RootPath::ModelVelocity);
     let mask = gaps.mask();
     let mut reports = Vec::new();
@@ -138,11 +139,56 @@ fn local_window(data: &Array2<f64>, g: &Group, mask: &[bool]) -> (Array2<f64>, G
     (data.slice(s![g.frames.clone(), ..]).to_owned(), local, mask[g.frames.clone()].to_vec())
 }
 
-/// [`Error::TooLarge`] when a window's fit exceeds the filler's frame budget (unless
-/// forced).
+/// [`Error::TooLarge`] when a window's dense fit exceeds the filler's frame budget
+/// (unless forced): the guard for windows that are fitted dense whatever the
+/// configuration (partly observed frames).
 pub(super) fn check_budget(filler: &Filler, groups: &[Group], fps: f64) -> Result<()> {
-    if !filler.force {
-        if let Some(g) = groups.iter().find(|g| g.working.len() > filler.max_frames) {
+    check_window_budgets(filler, None, groups, fps)
+}
+
+/// [`check_budget`] for whole-frame windows fitted by `config`: a window the pipeline fits
+/// sparse (M inducing points, M < its N working frames) is exempt from the dense frame
+/// budget B and has its own in the sparse fit's O(N M) memory, `N M <= B^2` (the memory
+/// of the largest dense window); the others keep the dense guard.
+pub(super) fn check_model_budget(
+    filler: &Filler,
+    config: &Idrppo,
+    groups: &[Group],
+    fps: f64,
+) -> Result<()> {
+    let inducing = match config.gidrm().approximation() {
+        Approximation::Sparse { inducing } => Some(inducing),
+        Approximation::Dense => None,
+    };
+    check_window_budgets(filler, inducing, groups, fps)
+}
+
+/// The budgets of [`check_model_budget`], with `inducing` the configured M (None: dense).
+fn check_window_budgets(
+    filler: &Filler,
+    inducing: Option<usize>,
+    groups: &[Group],
+    fps: f64,
+) -> Result<()> {
+    if filler.force {
+        return Ok(());
+    }
+    let dense_budget = filler.max_frames;
+    for g in groups {
+        let n = g.working.len();
+        let (budget, fix) = match inducing {
+            Some(m) if m < n => (
+                dense_budget.saturating_mul(dense_budget) / m.max(1),
+                "use fewer inducing points (--inducing M, Idrppo::with_approximation), a local \
+                 window (Window::Seconds), a lower working rate, or force it",
+            ),
+            _ => (
+                dense_budget,
+                "fit it sparse (--inducing M, Idrppo::with_approximation; whole-frame gaps \
+                 only), use a local window (Window::Seconds), a lower working rate, or force it",
+            ),
+        };
+        if n > budget {
             return Err(Error::TooLarge {
                 what: format!(
                     "gap filling of frames {}..{} at {:.1} fps",
@@ -150,9 +196,9 @@ pub(super) fn check_budget(filler: &Filler, groups: &[Group], fps: f64) -> Resul
                     g.frames.end,
                     fps / g.step as f64
                 ),
-                frames: g.working.len(),
-                budget: filler.max_frames,
-                fix: "use a local window (Window::Seconds), a lower working rate, or force it",
+                frames: n,
+                budget,
+                fix,
             });
         }
     }
@@ -213,4 +259,39 @@ fn fill_group(
     }
     fill_columns(filled, g.frames.clone(), &knot_cols, &rest, &NaturalCubicSpline)?;
     Ok(run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn window(n: usize) -> Group {
+        Group { frames: 0..n, gaps: vec![10..20], step: 1, working: (0..n).collect() }
+    }
+
+    /// A window the pipeline fits sparse (M < N) is exempt from the dense frame budget B
+    /// and held to `N M <= B^2`; a dense window, a sparse choice with M >= N (fitted
+    /// dense) and the partly observed windows' guard keep the dense budget, whose error
+    /// names the sparse fix.
+    #[test]
+    fn sparse_windows_have_their_own_budget_and_dense_ones_keep_the_guard() {
+        let filler = Filler::builder().max_frames(30).build().unwrap();
+        let dense = Idrppo::builder().build().unwrap();
+        let sparse = |m| dense.with_approximation(Approximation::Sparse { inducing: m }).unwrap();
+        let groups = [window(60)];
+        check_model_budget(&filler, &sparse(10), &groups, 120.0).unwrap();
+        for (config, budget) in [(dense.clone(), 30), (sparse(60), 30), (sparse(20), 45)] {
+            match check_model_budget(&filler, &config, &groups, 120.0) {
+                Err(Error::TooLarge { frames: 60, budget: b, fix, .. }) => {
+                    assert_eq!(b, budget);
+                    assert!(fix.contains("--inducing"), "{fix}");
+                    assert!(fix.contains("Idrppo::with_approximation"), "{fix}");
+                }
+                other => panic!("expected TooLarge with budget {budget}, got {other:?}"),
+            }
+        }
+        assert!(matches!(check_budget(&filler, &groups, 120.0), Err(Error::TooLarge { .. })));
+        let forced = Filler::builder().max_frames(30).force(true).build().unwrap();
+        check_model_budget(&forced, &dense, &groups, 120.0).unwrap();
+    }
 }
