@@ -204,8 +204,11 @@ fn rbf_width_negative() {
 #[test]
 fn unknown_version() {
     let mut v = value();
+    // Version 1 files (written before the format carried inducing points) still load.
+    v["format_version"] = serde_json::json!(1);
+    assert!(load(&v).is_ok());
     v["format_version"] = serde_json::json!(99);
-    assert!(matches!(load(&v), Err(Error::UnsupportedFormat { found: 99, supported: 1 })));
+    assert!(matches!(load(&v), Err(Error::UnsupportedFormat { found: 99, supported: 2 })));
     let mut v = value();
     v.as_object_mut().unwrap().remove("format_version");
     assert!(matches!(load(&v), Err(Error::UnsupportedFormat { found: 0, .. })));

@@ -435,10 +435,11 @@ fn a_warm_start_keeps_the_inducing_points_and_their_count() {
     assert!(err.to_string().contains("inducing"), "{err}");
 }
 
-/// Every model method on a sparse model: the latent search's cost gradient against
-/// central differences (all three costs), the search lowering its cost, the dynamics
-/// Jacobian against central differences, rollouts, leave-one-out, `without_frames`'
-/// public face (predictions stay finite).
+/// Every public model method on a sparse model: the latent search's cost gradient
+/// against central differences (all three costs), the search lowering its cost, the
+/// dynamics Jacobian against central differences, rollouts and predictions finite. The
+/// leave-one-out and `without_frames` are crate-private: `gidrm::sparse`'s unit tests
+/// check the sparse leave-one-out against the Nystrom form.
 #[test]
 fn every_model_method_works_on_a_sparse_model() {
     use idrppo::gidrm::LatentSearchCost;
@@ -526,7 +527,8 @@ fn the_pipeline_fits_sparse_and_a_window_within_m_dense() {
 
 /// The Motion-level fill with a sparse model (M = 40) on a generated walk: observed frames
 /// bit-identical, filled frames finite, the gap's error within 1.5 times the dense fit's
-/// (plus 2 mm); a channel gap (partly observed frames, fitted dense) still gets its sd.
+/// (plus 2 mm); a channel gap (partly observed frames) is fitted dense (the same fill as
+/// the dense configuration's) and gets its sd.
 #[test]
 fn the_motion_fill_works_sparse_near_the_dense_fit() {
     use idrppo::fill::{FillMethod, Filler, Gaps};
@@ -569,6 +571,9 @@ fn the_motion_fill_works_sparse_near_the_dense_fit() {
     assert!(es <= 1.5 * ed + 2.0, "sparse {es:.2} mm against dense {ed:.2} mm");
     let arm = ["lhumerus", "lradius", "lwrist", "lhand"];
     let channel = Gaps::single(n, 60..64).unwrap().with_joints(50..80, &arm, &m).unwrap();
-    let sd = fill(&sparse, &channel).sd.expect("a channel gap's sd");
+    let partial = fill(&sparse, &channel);
+    // f_1 was fitted dense: the fill is bit-identical to the dense configuration's.
+    assert!(partial.motion.data() == fill(&dense, &channel).motion.data(), "fitted sparse");
+    let sd = partial.sd.expect("a channel gap's sd");
     assert!(sd.iter().all(|v| v.is_finite() && *v >= 0.0) && sd.iter().any(|v| *v > 0.0));
 }

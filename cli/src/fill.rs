@@ -41,7 +41,10 @@ pub fn method(m: MethodArg, inducing: Option<usize>) -> Result<FillMethod, Strin
         MethodArg::Spline => Ok(FillMethod::Spline),
         MethodArg::Linear => Ok(FillMethod::Linear),
     }
-    .map_err(|e| format!("--inducing: {e}"))
+    .map_err(|e| match inducing {
+        Some(_) => format!("--inducing: {e}"),
+        None => e.to_string(),
+    })
 }
 
 /// Run `idrppo fill`.

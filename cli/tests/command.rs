@@ -556,6 +556,13 @@ fn inducing_fits_the_model_sparse_and_bad_values_name_the_fix() {
     }
     assert!(b.data().iter().all(|v| v.is_finite()));
     assert!(scored_mean(&truth, &out, "40..64").is_finite());
+    // The same fill dense: were --inducing ignored, the gap frames would be identical.
+    let dense = dir.join("dense.bvh");
+    let r = idrppo(&["fill", t, "--missing", "40..64", "--out", dense.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let d = bvh::read_bvh(&dense).unwrap();
+    assert!((40..64).any(|f| d.data().row(f) != b.data().row(f)), "--inducing 30 had no effect");
+    std::fs::remove_file(&dense).ok();
     std::fs::remove_file(&out).ok();
     let r = idrppo(&["fill", t, "--missing", "40..64", "--out", o, "--inducing", "0"]);
     assert_eq!(r.status.code(), Some(1));

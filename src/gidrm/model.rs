@@ -118,10 +118,14 @@ impl Parts {
         finite_all(&name("mean"), self.mean.iter())?;
         finite_all(&name("y_observed"), self.y_observed.iter())?;
         if let Some(z) = &self.inducing {
-            if z.nrows() == 0 || z.ncols() != q {
+            if z.nrows() == 0 || z.nrows() > n || z.ncols() != q {
                 return Err(invalid(
                     &name("inducing"),
-                    format!("{:?}, expected M x {q} with M >= 1 (inducing points)", z.dim()),
+                    format!(
+                        "{:?}, expected M x {q} with 1 <= M <= {n} (inducing points, at most \
+                         one per frame)",
+                        z.dim()
+                    ),
                 ));
             }
             finite_all(&name("inducing"), z.iter())?;

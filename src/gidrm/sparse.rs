@@ -314,7 +314,8 @@ mod tests {
         let (latent, y) = path(10);
         let mut nan = latent.slice(ndarray::s![..3, ..]).to_owned();
         nan[[1, 0]] = f64::NAN;
-        for z in [Array2::zeros((3, 3)), Array2::zeros((0, 2)), nan] {
+        let too_many = Array2::zeros((11, 2));
+        for z in [Array2::zeros((3, 3)), Array2::zeros((0, 2)), nan, too_many] {
             match GidrmModel::assemble(parts(&latent, &y, Some(z)), None) {
                 Err(Error::InvalidModel { what, .. }) => {
                     assert!(what.contains("inducing"), "{what}")

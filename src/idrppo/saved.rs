@@ -17,8 +17,13 @@ use crate::gidrm::model::Parts;
 use crate::gidrm::GidrmModel;
 use crate::rbf::RbfNetwork;
 
-/// The saved-model format this build reads and writes.
-pub const FORMAT_VERSION: u32 = 1;
+/// The saved-model format this build writes: 2 since models may carry inducing points
+/// (a reader of version 1 only then says [`Error::UnsupportedFormat`] rather than
+/// misreading a sparse model); this build reads versions 1 and 2.
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The oldest format version this build still reads (version 1: no inducing points).
+const OLDEST_FORMAT_VERSION: u32 = 1;
 
 /// Hyperparameters beyond these bounds are refused on load (far outside any fit).
 const HYPER_RANGE: (f64, f64) = (1e-100, 1e100);
@@ -96,7 +101,7 @@ impl TryFrom<SavedModel> for Model {
 
     /// Check every part and rebuild every cache (see [`Model::from_json`]).
     fn try_from(saved: SavedModel) -> Result<Model> {
-        if saved.format_version != FORMAT_VERSION {
+        if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&saved.format_version) {
             return Err(Error::UnsupportedFormat {
                 found: saved.format_version,
                 supported: FORMAT_VERSION,
@@ -174,7 +179,7 @@ impl Model {
     pub fn from_json(json: &str) -> Result<Self> {
         let version: VersionOnly = serde_json::from_str(json).map_err(malformed)?;
         match version.format_version {
-            Some(FORMAT_VERSION) => {}
+            Some(v) if (OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&v) => {}
             found => {
                 return Err(Error::UnsupportedFormat {
                     found: found.unwrap_or(0),
