@@ -266,7 +266,12 @@ mod tests {
     use super::*;
 
     fn window(n: usize) -> Group {
-        Group { frames: 0..n, gaps: vec![10..20], step: 1, working: (0..n).collect() }
+        Group {
+            frames: 0..n,
+            gaps: std::iter::once(10..20).collect(),
+            step: 1,
+            working: (0..n).collect(),
+        }
     }
 
     /// A window the pipeline fits sparse (M < N) is exempt from the dense frame budget B

@@ -231,13 +231,16 @@ mod tests {
         }
     }
 
+    /// A kernel matrix between the rows of two point sets.
+    type KernelMatrix<'a> = dyn Fn(&Array2<f64>, &Array2<f64>) -> Array2<f64> + 'a;
+
     /// The DTC predictions from N x N algebra on the Nystrom marginal
     /// `C = Q + I / beta`, `Q = K_nm (K_mm + eps I)^-1 K_mn`: for a kernel matrix
     /// function `cross`, inputs `x` -> centred outputs `y` and probes, the means
     /// `k_*^T G C^-1 y` and the quadratic forms `v^T C^-1 v` (`G = (K_mm + eps I)^-1 K_mn`,
     /// `v = G k_*`, the variance being `k_** - v^T C^-1 v`), and `C^-1`.
     fn nystrom_reference(
-        cross: &dyn Fn(&Array2<f64>, &Array2<f64>) -> Array2<f64>,
+        cross: &KernelMatrix<'_>,
         (x, z, y, probe): (&Array2<f64>, &Array2<f64>, &Array2<f64>, &Array2<f64>),
         beta: f64,
     ) -> (Array2<f64>, Array1<f64>, Array2<f64>) {
