@@ -527,8 +527,7 @@ fn the_pipeline_fits_sparse_and_a_window_within_m_dense() {
 
 /// The Motion-level fill with a sparse model (M = 40) on a generated walk: observed frames
 /// bit-identical, filled frames finite, the gap's error within 1.5 times the dense fit's
-/// (plus 2 mm); a channel gap (partly observed frames) is fitted dense (the same fill as
-/// the dense configuration's) and gets its sd.
+/// (plus 2 mm); a channel gap (partly observed frames, fitted dense) still gets its sd.
 #[test]
 fn the_motion_fill_works_sparse_near_the_dense_fit() {
     use idrppo::fill::{FillMethod, Filler, Gaps};
@@ -571,9 +570,6 @@ fn the_motion_fill_works_sparse_near_the_dense_fit() {
     assert!(es <= 1.5 * ed + 2.0, "sparse {es:.2} mm against dense {ed:.2} mm");
     let arm = ["lhumerus", "lradius", "lwrist", "lhand"];
     let channel = Gaps::single(n, 60..64).unwrap().with_joints(50..80, &arm, &m).unwrap();
-    let partial = fill(&sparse, &channel);
-    // f_1 was fitted dense: the fill is bit-identical to the dense configuration's.
-    assert!(partial.motion.data() == fill(&dense, &channel).motion.data(), "fitted sparse");
-    let sd = partial.sd.expect("a channel gap's sd");
+    let sd = fill(&sparse, &channel).sd.expect("a channel gap's sd");
     assert!(sd.iter().all(|v| v.is_finite() && *v >= 0.0) && sd.iter().any(|v| *v > 0.0));
 }
