@@ -435,10 +435,11 @@ fn a_warm_start_keeps_the_inducing_points_and_their_count() {
     assert!(err.to_string().contains("inducing"), "{err}");
 }
 
-/// Every model method on a sparse model: the latent search's cost gradient against
-/// central differences (all three costs), the search lowering its cost, the dynamics
-/// Jacobian against central differences, rollouts, leave-one-out, `without_frames`'
-/// public face (predictions stay finite).
+/// Every public model method on a sparse model: the latent search's cost gradient
+/// against central differences (all three costs), the search lowering its cost, the
+/// dynamics Jacobian against central differences, rollouts and predictions finite. The
+/// leave-one-out and `without_frames` are crate-private: `gidrm::sparse`'s unit tests
+/// check the sparse leave-one-out against the Nystrom form.
 #[test]
 fn every_model_method_works_on_a_sparse_model() {
     use idrppo::gidrm::LatentSearchCost;
@@ -491,10 +492,10 @@ fn every_model_method_works_on_a_sparse_model() {
     assert!(model.predict_one(x.view()).unwrap().iter().all(|v| v.is_finite()));
 }
 
-/// The IDRPPO pipeline with a sparse choice: every GIDRM sparse, a window shorter than M
-/// uses M = N, and zero inducing points is refused naming them.
+/// The IDRPPO pipeline with a sparse choice: every GIDRM sparse, a window no longer than
+/// M fitted dense, and zero inducing points is refused naming them.
 #[test]
-fn the_pipeline_fits_sparse_and_lowers_m_to_the_frames() {
+fn the_pipeline_fits_sparse_and_a_window_within_m_dense() {
     use idrppo::gidrm::{Approximation, TrainingSet};
     use idrppo::{Idrppo, Iterations};
     let config = Idrppo::builder()
@@ -515,7 +516,9 @@ fn the_pipeline_fits_sparse_and_lowers_m_to_the_frames() {
     assert!(model.transfer(walk(n).view()).unwrap().iter().all(|v| v.is_finite()));
     let many = config.with_approximation(Approximation::Sparse { inducing: 500 }).unwrap();
     let model = many.fit(&data, None).unwrap();
-    assert_eq!(model.f1().approximation(), Approximation::Sparse { inducing: n });
+    assert_eq!(model.f1().approximation(), Approximation::Dense);
+    let exact = config.with_approximation(Approximation::Sparse { inducing: n }).unwrap();
+    assert_eq!(exact.fit(&data, None).unwrap().f1().approximation(), Approximation::Dense);
     assert_eq!(many.gidrm().approximation(), Approximation::Sparse { inducing: 500 });
     let err = config.with_approximation(Approximation::Sparse { inducing: 0 }).unwrap_err();
     assert!(err.to_string().contains("inducing"), "{err}");
