@@ -304,7 +304,8 @@ fn training_takes_of_another_layout_rate_or_use_are_typed_errors() {
     };
     let fast = other_walk(2, 3).with_fps(120.0).unwrap();
     let e = fill_with(model(), fast, &gaps).unwrap_err();
-    assert!(matches!(e, Error::InvalidParameter { name: "training take fps", .. }), "{e}");
+    assert!(matches!(e, Error::InvalidParameter { name: "training_takes", .. }), "{e}");
+    assert!(e.to_string().contains("take 0"), "{e}");
     let other = other_walk(2, 3);
     let fewer = Motion::new(
         other.data().slice(ndarray::s![.., 1..]).to_owned(),
@@ -314,9 +315,133 @@ fn training_takes_of_another_layout_rate_or_use_are_typed_errors() {
     .unwrap();
     let e = fill_with(model(), fewer, &gaps).unwrap_err();
     assert!(matches!(e, Error::ChannelMismatch { .. }), "{e}");
+    assert!(e.to_string().contains("index 0"), "{e}");
     let e = fill_with(FillMethod::Spline, other_walk(2, 3), &gaps).unwrap_err();
     assert!(matches!(e, Error::NotAvailable(_)), "{e}");
     let whole = Gaps::single(n, 40..60).unwrap();
     let e = fill_with(model(), other_walk(2, 3), &whole).unwrap_err();
     assert!(matches!(e, Error::NotAvailable(_)), "{e}");
+}
+
+/// A short take with the left arm hidden over most of it, its gaps, mask and input.
+fn short_occluded_take() -> (Motion, Gaps, Array2<bool>, Motion) {
+    let mut p = GaitParams::walk();
+    p.n_cycles = 2;
+    p.noise_deg = 0.2;
+    let truth = walk(&p).unwrap();
+    let n = truth.n_frames();
+    let gaps = Gaps::new(n, &[]).unwrap().with_joints(6..n - 6, &LEFT_ARM, &truth).unwrap();
+    let mask = gaps.entry_mask(truth.n_channels()).unwrap();
+    let input = corrupted(&truth, &mask);
+    (truth, gaps, mask, input)
+}
+
+fn fill_with_takes(input: &Motion, gaps: &Gaps, takes: Vec<Motion>) -> idrppo::Result<Motion> {
+    let filler = Filler::builder().method(model()).training_takes(takes).build()?;
+    Ok(filler.fill(input, gaps)?.motion)
+}
+
+fn max_diff(a: &Motion, b: &Motion) -> f64 {
+    (&a.data() - &b.data()).iter().fold(0.0, |m: f64, v| m.max(v.abs()))
+}
+
+#[test]
+fn a_take_shifted_by_360_and_other_hidden_values_give_the_same_fill() {
+    let (truth, gaps, mask, input) = short_occluded_take();
+    // the arm's rotation on a grid of 2^-10 degrees, where adding and taking off 360 is
+    // exact: the fill must then not move at all
+    let take = other_walk(2, 7);
+    let c = take.channel_index("lhumerus.rx").unwrap();
+    let mut grid = take.data().to_owned();
+    grid.column_mut(c).mapv_inplace(|v| (v * 1024.0).round() / 1024.0);
+    let take = take.with_data(grid).unwrap();
+    let base = fill_with_takes(&input, &gaps, vec![take.clone()]).unwrap();
+    // +360 on a rotation column the fill learns (the hidden arm's): the same poses
+    let mut shifted = take.data().to_owned();
+    shifted.column_mut(c).mapv_inplace(|v| v + 360.0);
+    let shifted = fill_with_takes(&input, &gaps, vec![take.with_data(shifted).unwrap()]).unwrap();
+    assert!(max_diff(&base, &shifted) < 1e-9, "{}", max_diff(&base, &shifted));
+    // other values in the hidden entries: nothing of them is read
+    let mut other = input.data().to_owned();
+    for ((t, c), v) in other.indexed_iter_mut() {
+        if mask[[t, c]] {
+            *v = -200.0 + (7 * t + c) as f64 % 40.0;
+        }
+    }
+    let other = fill_with_takes(&truth.with_data(other).unwrap(), &gaps, vec![take]).unwrap();
+    assert_eq!(base.data(), other.data());
+}
+
+#[test]
+fn the_filled_take_or_its_original_is_refused_as_a_training_take() {
+    let (truth, gaps, _, input) = short_occluded_take();
+    for takes in [vec![truth.clone()], vec![other_walk(2, 7), input.clone()]] {
+        let index = takes.len() - 1;
+        let e = fill_with_takes(&input, &gaps, takes).unwrap_err();
+        assert!(matches!(e, Error::InvalidParameter { name: "training_takes", .. }), "{e}");
+        assert!(e.to_string().contains(&format!("take {index}")), "{e}");
+    }
+}
+
+#[test]
+fn a_take_of_another_skeleton_or_too_short_or_too_large_is_a_typed_error() {
+    use idrppo::motion::Skeleton;
+    let (_, gaps, _, input) = short_occluded_take();
+    let take = other_walk(2, 7);
+    let sk = take.skeleton().unwrap();
+    let mut joints = sk.joints().to_vec();
+    joints[1].offset[0] += 10.0;
+    let sk2 = Skeleton::new(sk.name(), sk.convention(), joints, sk.unit_mm()).unwrap();
+    let longer = Motion::with_skeleton(take.data().to_owned(), sk2, take.fps()).unwrap();
+    assert_eq!(longer.channel_names(), take.channel_names());
+    let e = fill_with_takes(&input, &gaps, vec![take.clone(), longer]).unwrap_err();
+    assert!(matches!(e, Error::InvalidParameter { name: "training_takes", .. }), "{e}");
+    assert!(e.to_string().contains("take 1") && e.to_string().contains("skeleton"), "{e}");
+    // one frame: under 2 working frames
+    let one = take.with_data(take.data().slice(ndarray::s![..1, ..]).to_owned()).unwrap();
+    let e = fill_with_takes(&input, &gaps, vec![one]).unwrap_err();
+    assert!(matches!(e, Error::TooFewFrames { needed: 2, got: 1, .. }), "{e}");
+    assert!(e.to_string().contains("index 0") && e.to_string().contains("drop it"), "{e}");
+    // the window alone fits the budget, the take's frames take it over
+    let budget = input.n_frames() + 5;
+    let filler = |takes: Vec<Motion>| {
+        Filler::builder()
+            .method(model())
+            .window(idrppo::fill::Window::Whole)
+            .max_frames(budget)
+            .training_takes(takes)
+            .build()
+            .unwrap()
+    };
+    let e = filler(vec![take]).fill(&input, &gaps).unwrap_err();
+    assert!(matches!(e, Error::TooLarge { budget: b, .. } if b == budget), "{e}");
+}
+
+#[test]
+fn the_limb_protocol_learns_from_the_other_take_of_a_session() {
+    use idrppo::eval::protocol::{run_limb_occlusion, LimbOptions, Take};
+    let takes = vec![
+        Take { name: "a".into(), motion: other_walk(3, 1) },
+        Take { name: "b".into(), motion: other_walk(3, 2) },
+    ];
+    let options = LimbOptions {
+        lengths: vec![20],
+        gaps_per_length: 2,
+        session_frames: 100_000,
+        model: Idrppo::improved()
+            .latent_learning(Iterations::new(10, 10))
+            .refit(Iterations::new(5, 10))
+            .build()
+            .unwrap(),
+        ..LimbOptions::default()
+    };
+    let report = run_limb_occlusion(&takes, &options).unwrap();
+    let scores = &report.scores[0].1;
+    assert_eq!(scores.len(), 2);
+    for s in scores {
+        let other = takes.iter().find(|t| t.name != s.take).unwrap();
+        assert_eq!(s.session_frames, other.motion.n_frames(), "{}: the other take only", s.take);
+        assert!(s.absolute[1].is_finite() && s.absolute[1] != s.absolute[0]);
+        assert!(s.session_calibration[0] > 0);
+    }
 }

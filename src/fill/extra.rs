@@ -5,6 +5,7 @@
 
 use ndarray::{s, Array2, Axis};
 
+use super::rewrap;
 use crate::motion::prepare::unwrap_angles;
 use crate::motion::Motion;
 use crate::{Error, Result};
@@ -22,14 +23,23 @@ pub(super) struct ExtraFrames {
 }
 
 impl ExtraFrames {
-    /// `takes` at every `step`-th frame, checked against `motion`: the same channel
-    /// names and rate, at least 2 working frames each (a [`Motion`] holds finite values
-    /// only). `None` without takes.
+    /// `takes` at every `step`-th frame, checked against `motion` (its hidden entries
+    /// `mask`, `true` = missing): the same channel names, skeleton (when both carry one)
+    /// and rate, not the filled motion itself, at least 2 working frames each (a
+    /// [`Motion`] holds finite values only). Each take is unwrapped at its full rate,
+    /// then decimated, as the window is. `None` without takes.
     ///
     /// # Errors
-    /// [`Error::ChannelMismatch`] for another channel layout, [`Error::InvalidParameter`]
-    /// for another rate, [`Error::TooFewFrames`] for a take under 2 working frames.
-    pub(super) fn prepare(takes: &[Motion], motion: &Motion, step: usize) -> Result<Option<Self>> {
+    /// Each naming the take's index: [`Error::ChannelMismatch`] for another channel
+    /// layout, [`Error::InvalidParameter`] for another skeleton or rate or for a take
+    /// whose data equal `motion`'s observed entries (the occluded take itself or its
+    /// original), [`Error::TooFewFrames`] for a take under 2 working frames.
+    pub(super) fn prepare(
+        takes: &[Motion],
+        motion: &Motion,
+        mask: &Array2<bool>,
+        step: usize,
+    ) -> Result<Option<Self>> {
         if takes.is_empty() {
             return Ok(None);
         }
@@ -37,11 +47,12 @@ impl ExtraFrames {
         let rotations = motion.rotation_channels();
         let mut starts = Vec::new();
         let mut rows = 0;
-        for take in takes {
-            check_layout(take, motion)?;
+        for (i, take) in takes.iter().enumerate() {
+            check_layout(i, take, motion)?;
+            check_not_filled(i, take, motion, mask)?;
             if take.n_frames() <= step {
                 return Err(Error::TooFewFrames {
-                    what: "training take of a fill (FillerBuilder::training_takes)",
+                    what: label(&TOO_SHORT, i),
                     needed: step + 1,
                     got: take.n_frames(),
                 });
@@ -51,10 +62,10 @@ impl ExtraFrames {
         }
         let mut data = Array2::zeros((rows, motion.n_channels()));
         for (take, &first) in takes.iter().zip(&starts) {
+            let mut full = take.data().to_owned();
+            unwrap_angles(&mut full, &rotations)?;
             let idx: Vec<usize> = (0..take.n_frames()).step_by(step).collect();
-            let mut part = take.data().select(Axis(0), &idx);
-            unwrap_angles(&mut part, &rotations)?;
-            data.slice_mut(s![first..first + idx.len(), ..]).assign(&part);
+            data.slice_mut(s![first..first + idx.len(), ..]).assign(&full.select(Axis(0), &idx));
         }
         Ok(Some(ExtraFrames { data, starts, rotations }))
     }
@@ -90,7 +101,7 @@ impl ExtraFrames {
             for (s, &first) in self.starts.iter().enumerate() {
                 let end = self.starts.get(s + 1).copied().unwrap_or(self.n_frames());
                 let mean = (first..end).map(|t| extra[[t, k]]).sum::<f64>() / (end - first) as f64;
-                let shift = 360.0 * ((target - mean) / 360.0).round();
+                let shift = rewrap(mean, target, false) - mean;
                 (first..end).for_each(|t| extra[[t, k]] += shift);
             }
         }
@@ -104,22 +115,83 @@ impl ExtraFrames {
     }
 }
 
-/// [`Error::ChannelMismatch`] unless `take` has `motion`'s channel names in its order,
-/// [`Error::InvalidParameter`] unless it has the same rate.
-fn check_layout(take: &Motion, motion: &Motion) -> Result<()> {
+/// `what` of take `i`'s error: its label in `labels` (the last one for a later take).
+fn label(labels: &[&'static str], i: usize) -> &'static str {
+    labels[i.min(labels.len() - 1)]
+}
+
+/// The labels of [`Error::TooFewFrames`] and [`Error::ChannelMismatch`] for takes
+/// 0, 1, ... (their `what` is a static string).
+macro_rules! take_labels {
+    ($rest:literal) => {
+        [
+            concat!("training take 0 (FillerBuilder::training_takes index 0) ", $rest),
+            concat!("training take 1 (FillerBuilder::training_takes index 1) ", $rest),
+            concat!("training take 2 (FillerBuilder::training_takes index 2) ", $rest),
+            concat!("training take 3 (FillerBuilder::training_takes index 3) ", $rest),
+            concat!("training take 4 (FillerBuilder::training_takes index 4) ", $rest),
+            concat!("training take 5 (FillerBuilder::training_takes index 5) ", $rest),
+            concat!("training take 6 (FillerBuilder::training_takes index 6) ", $rest),
+            concat!("training take 7 (FillerBuilder::training_takes index 7) ", $rest),
+            concat!("a training take at index 8 or later (FillerBuilder::training_takes) ", $rest),
+        ]
+    };
+}
+
+const TOO_SHORT: [&str; 9] =
+    take_labels!("of a fill: drop it or lower the working rate (FillerBuilder::working_fps)");
+const OTHER_LAYOUT: [&str; 9] =
+    take_labels!("of a fill: give takes of the filled motion's skeleton, in its channel order");
+
+/// [`Error::ChannelMismatch`] unless take `i` has `motion`'s channel names in its order,
+/// [`Error::InvalidParameter`] unless it has the same skeleton (when both carry one) and
+/// the same rate.
+fn check_layout(i: usize, take: &Motion, motion: &Motion) -> Result<()> {
     if take.channel_names() != motion.channel_names() {
         let has = |m: &Motion, c: &String| m.channel_names().contains(c);
         return Err(Error::ChannelMismatch {
-            what: "training take of a fill (FillerBuilder::training_takes: same skeleton and channel order)",
+            what: label(&OTHER_LAYOUT, i),
             missing: motion.channel_names().iter().filter(|c| !has(take, c)).cloned().collect(),
             extra: take.channel_names().iter().filter(|c| !has(motion, c)).cloned().collect(),
         });
     }
+    if let (Some(a), Some(b)) = (take.skeleton(), motion.skeleton()) {
+        if a != b {
+            return Err(Error::InvalidParameter {
+                name: "training_takes",
+                value: format!("take {i}: skeleton {:?}, the filled motion's {:?}", a.name(), b.name()),
+                reason: "a training take must have the filled motion's skeleton (the same joints, offsets and axes): drop it or give a take of this skeleton",
+            });
+        }
+    }
     if (take.fps() - motion.fps()).abs() > 1e-9 * motion.fps() {
         return Err(Error::InvalidParameter {
-            name: "training take fps",
-            value: take.fps().to_string(),
-            reason: "a training take must have the filled motion's rate (resample it first)",
+            name: "training_takes",
+            value: format!("take {i}: {} fps, the filled motion's {}", take.fps(), motion.fps()),
+            reason: "a training take must have the filled motion's rate: resample it first",
+        });
+    }
+    Ok(())
+}
+
+/// [`Error::InvalidParameter`] when take `i` has `motion`'s frames and equals it on every
+/// observed entry (`mask` `false`; to 1e-9 relative): the occluded take itself or its
+/// unoccluded original, whose hidden values would leak into the fill.
+fn check_not_filled(i: usize, take: &Motion, motion: &Motion, mask: &Array2<bool>) -> Result<()> {
+    if take.data().dim() != motion.data().dim() || mask.dim() != motion.data().dim() {
+        return Ok(());
+    }
+    let same = take
+        .data()
+        .iter()
+        .zip(motion.data().iter())
+        .zip(mask.iter())
+        .all(|((a, b), hidden)| *hidden || (a - b).abs() <= 1e-9 * (1.0 + b.abs()));
+    if same {
+        return Err(Error::InvalidParameter {
+            name: "training_takes",
+            value: format!("take {i}: equals the filled motion on its observed entries"),
+            reason: "a training take must be another recording: the filled take itself (or its original) would leak the hidden values into the fill; drop it",
         });
     }
     Ok(())

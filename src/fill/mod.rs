@@ -44,6 +44,7 @@ pub(crate) use gaps::true_runs;
 mod model;
 mod parallel;
 mod partial;
+pub(crate) use partial::held_and_unwrapped;
 pub(crate) mod root;
 mod uncertainty;
 mod window;

@@ -49,15 +49,7 @@ pub(super) fn fill_partial(
     let incomplete = gaps.incomplete();
     let complete: Vec<usize> = (0..n).filter(|&t| !incomplete[t]).collect();
     let moving = ChannelSelection::moving_on(motion, &complete, filler.constant_tolerance)?;
-    let mut data = motion.data().to_owned();
-    for t in 1..n {
-        for c in 0..d {
-            if mask[[t, c]] {
-                data[[t, c]] = data[[t - 1, c]];
-            }
-        }
-    }
-    unwrap_angles(&mut data, &motion.rotation_channels())?;
+    let mut data = held_and_unwrapped(motion, &mask)?;
     let union = Gaps::from_mask(&incomplete)?;
     let mut sd = None;
     let (channels, root_path, reports) = match &filler.method {
@@ -96,6 +88,23 @@ pub(super) fn fill_partial(
         },
         sd,
     })
+}
+
+/// `motion`'s data as the fills see it: each missing entry (`mask`, `true` = missing)
+/// holds the value of the frame before (the first frame's as given), then the rotation
+/// channels unwrapped at the full rate.
+///
+/// # Errors
+/// From [`unwrap_angles`].
+pub(crate) fn held_and_unwrapped(motion: &Motion, mask: &Array2<bool>) -> Result<Array2<f64>> {
+    let mut data = motion.data().to_owned();
+    for t in 1..data.nrows() {
+        for c in (0..data.ncols()).filter(|&c| mask[[t, c]]) {
+            data[[t, c]] = data[[t - 1, c]];
+        }
+    }
+    unwrap_angles(&mut data, &motion.rotation_channels())?;
+    Ok(data)
 }
 
 /// Fill each of `columns` over its own missing frames of `rows` by `filler`.
@@ -137,7 +146,7 @@ fn fill_model_partial(
     let fps = motion.fps();
     let step = working_step(fps, filler.working_fps);
     let windows = groups(union, fps, filler.window, step);
-    let extra = ExtraFrames::prepare(&filler.training_takes, motion, step)?;
+    let extra = ExtraFrames::prepare(&filler.training_takes, motion, mask, step)?;
     check_budget(filler, &windows, fps, extra.as_ref().map_or(0, ExtraFrames::n_frames))?;
     let mut sd = Array2::zeros(data.dim());
     let mut reports = Vec::new();

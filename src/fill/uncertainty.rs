@@ -5,7 +5,7 @@
 //! uncertainty adds (`latent_spread`); and its per-gap summary ([`ChannelSd`]). See
 //! `docs/model.md` 2.1.
 
-use ndarray::{Array1, Array2, Axis};
+use ndarray::{Array1, Array2, ArrayView2, Axis};
 
 use crate::gidrm::{GidrmModel, LatentSearchCost};
 use crate::Result;
@@ -172,6 +172,18 @@ pub(super) fn loo_scale(f1: &GidrmModel) -> Result<Array1<f64>> {
     })
 }
 
+/// The mean squared step per dimension of the latent path `x` between consecutive
+/// `complete` frames of one segment (no step into a frame of `starts`), pooled over every
+/// segment (the window's and the training takes'); `None` without such a step.
+fn latent_step_variance(x: ArrayView2<f64>, complete: &[bool], starts: &[usize]) -> Option<f64> {
+    let q = x.ncols() as f64;
+    let steps: Vec<f64> = (1..x.nrows())
+        .filter(|&t| complete[t] && complete[t - 1] && !starts.contains(&t))
+        .map(|t| (&x.row(t) - &x.row(t - 1)).mapv(|v| v * v).sum() / q)
+        .collect();
+    (!steps.is_empty()).then(|| steps.iter().sum::<f64>() / steps.len() as f64)
+}
+
 /// The variance a whole missing frame's latent uncertainty adds to each channel, by
 /// linearisation: the frame k steps into a run of m - 1 whole missing frames is a
 /// random-walk bridge between the frames around the run, its latent variance
@@ -189,15 +201,8 @@ pub(super) fn latent_spread(
     let x = f1.latent();
     let q = x.ncols();
     let complete: Vec<bool> = wmask.rows().into_iter().map(|r| !r.iter().any(|m| *m)).collect();
-    let steps: Vec<f64> = (1..n)
-        .filter(|&t| complete[t] && complete[t - 1] && !starts.contains(&t))
-        .map(|t| (&x.row(t) - &x.row(t - 1)).mapv(|v| v * v).sum() / q as f64)
-        .collect();
-    let noise = if steps.is_empty() {
-        1.0 / f1.dynamics_kernel().precision
-    } else {
-        steps.iter().sum::<f64>() / steps.len() as f64
-    };
+    let noise = latent_step_variance(x.view(), &complete, starts)
+        .unwrap_or(1.0 / f1.dynamics_kernel().precision);
     let mut out = Array2::zeros((n, d));
     let mut t = 0;
     while t < n {
@@ -333,6 +338,18 @@ mod tests {
         for f in firsts {
             assert!(f >= 40 && f + block <= 70, "block {f}+{block} crosses frame 40");
         }
+    }
+
+    #[test]
+    fn the_latent_step_is_taken_within_a_segment() {
+        // steps of 1 within each segment, a jump of 100 where the take starts (frame 3)
+        let x = ndarray::array![[0.0], [1.0], [2.0], [102.0], [103.0]];
+        let complete = [true; 5];
+        assert_eq!(latent_step_variance(x.view(), &complete, &[0, 3]), Some(1.0));
+        assert_eq!(
+            latent_step_variance(x.view(), &[true, false, true, true, false], &[0, 3]),
+            None
+        );
     }
 
     #[test]

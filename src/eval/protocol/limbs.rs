@@ -18,7 +18,6 @@ use crate::eval::table::Table;
 use crate::fill::{FillMethod, Filler, Gaps};
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::generate::SplitMix64;
-use crate::motion::prepare::unwrap_angles;
 use crate::motion::Motion;
 use crate::Idrppo;
 
@@ -187,13 +186,19 @@ pub fn run_limb_occlusion(takes: &[Take], options: &LimbOptions) -> Result<LimbR
     Ok(report)
 }
 
-/// The takes after `index` (cycling, without it), whole, while their frames add up to
-/// at most `budget`.
+/// The takes after `index` (cycling, without it or any take of its name or data), whole,
+/// while their frames add up to at most `budget`.
 fn session_takes(takes: &[Take], index: usize, budget: usize) -> Vec<Motion> {
     let mut out = Vec::new();
     let mut frames = 0;
+    let filled = &takes[index];
     for k in 1..takes.len() {
-        let m = &takes[(index + k) % takes.len()].motion;
+        let other = &takes[(index + k) % takes.len()];
+        // the occluded take under another entry (same name or data) would leak its truth
+        if other.name == filled.name || other.motion.data() == filled.motion.data() {
+            continue;
+        }
+        let m = &other.motion;
         if frames + m.n_frames() > budget {
             break;
         }
@@ -237,8 +242,9 @@ fn score_occlusion(
             "model" => {
                 let (out, c) = model_fill_of(options, &input, &gaps, (truth, &mask), &[])?;
                 score.calibration = c;
-                model_fill = Some((out.clone(), seconds()));
-                (out, seconds())
+                let secs = seconds();
+                model_fill = Some((out.clone(), secs));
+                (out, secs)
             }
             "model + session takes" => match (others.is_empty(), &model_fill) {
                 // no other take: the same fill as `model`
@@ -299,13 +305,7 @@ fn pca_fill(
     input: &Motion,
     mask: &ndarray::Array2<bool>,
 ) -> Result<Motion> {
-    let mut data = input.data().to_owned();
-    for t in 1..data.nrows() {
-        for c in (0..data.ncols()).filter(|&c| mask[[t, c]]) {
-            data[[t, c]] = data[[t - 1, c]];
-        }
-    }
-    unwrap_angles(&mut data, &input.rotation_channels())?;
+    let data = crate::fill::held_and_unwrapped(input, mask)?;
     input.with_data(pca.fill(data.view(), mask.view())?)
 }
 
@@ -522,7 +522,23 @@ pub fn limb_band_figure(
 
 #[cfg(test)]
 mod tests {
-    use super::z_score;
+    use super::{session_takes, z_score, Take};
+    use crate::motion::Motion;
+    use ndarray::Array2;
+
+    #[test]
+    fn the_session_takes_never_hold_the_occluded_one() {
+        let motion =
+            |v: f64| Motion::new(Array2::from_elem((5, 1), v), vec!["a.rx".into()], 30.0).unwrap();
+        let take = |name: &str, v: f64| Take { name: name.into(), motion: motion(v) };
+        // the occluded take again under its name, its data under another name, another
+        let takes = [take("x", 1.0), take("x", 2.0), take("copy", 1.0), take("y", 3.0)];
+        let others = session_takes(&takes, 0, 100);
+        assert_eq!(others.len(), 1);
+        assert_eq!(others[0].data()[[0, 0]], 3.0);
+        // the budget still counts whole takes
+        assert!(session_takes(&takes, 0, 4).is_empty());
+    }
 
     #[test]
     fn angle_errors_are_taken_modulo_360_and_a_zero_sd_scores_nothing() {
