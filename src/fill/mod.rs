@@ -219,8 +219,9 @@ impl FillerBuilder {
     /// sd's held-out check may hold out their frames too (`docs/model.md` 2.1). Only
     /// [`FillMethod::Model`] on gaps that name channels uses them: [`Filler::fill`]
     /// refuses them otherwise ([`Error::NotAvailable`]); a take with another channel
-    /// layout or rate is refused when filling ([`Error::ChannelMismatch`],
-    /// [`Error::InvalidParameter`]).
+    /// layout, skeleton or rate, or the filled take itself, is refused when filling
+    /// ([`Error::ChannelMismatch`], [`Error::InvalidParameter`]). A take keeps its own
+    /// heading (root yaw): only multiples of 360 are aligned (`docs/model.md` 2.1).
     pub fn training_takes(mut self, takes: Vec<Motion>) -> Self {
         self.training_takes = takes;
         self
@@ -424,7 +425,16 @@ impl Filler {
     /// # Errors
     /// [`Error::Shape`] when the gaps belong to a motion of another length,
     /// [`Error::TooLarge`] when a model fit would exceed the frame budget (checked before
-    /// any fit starts), and the errors of the model fit.
+    /// any fit starts; the training takes' frames count), and the errors of the model fit.
+    /// With training takes ([`FillerBuilder::training_takes`]), before any fit:
+    /// [`Error::NotAvailable`] unless the fill is [`FillMethod::Model`] on channel gaps
+    /// (drop the takes otherwise); and, each naming the take's index in
+    /// [`FillerBuilder::training_takes`]: [`Error::ChannelMismatch`] for a take of
+    /// other channels or another channel order, [`Error::InvalidParameter`] (`training_takes`)
+    /// for a take of another skeleton or rate (resample it), or whose data equal the filled
+    /// motion's observed entries (the filled take itself or its original: drop it), and
+    /// [`Error::TooFewFrames`] for a take under 2 frames at the working rate (drop it or
+    /// lower the working rate, [`FillerBuilder::working_fps`]).
     pub fn fill(&self, motion: &Motion, gaps: &Gaps) -> Result<Filled> {
         self.fill_with(motion, gaps, &mut Silent)
     }
