@@ -176,6 +176,16 @@ pub struct FillArgs {
     /// channels; 0 where observed), for channel gaps filled by a model.
     #[arg(long, value_name = "SD.csv")]
     pub sd: Option<PathBuf>,
+    /// Another take of the same performer, skeleton and rate (another recording, every
+    /// frame observed) that the model also learns from when filling joints missing over
+    /// frames (A..B:JOINTS); repeat for several. It matters when a long occlusion leaves
+    /// few complete frames in the take. Its frames count against the size guard.
+    #[arg(long = "train-take", value_name = "FILE")]
+    pub train_takes: Vec<PathBuf>,
+    /// Skip the held-out check that calibrates --sd (simulated occlusions of complete
+    /// frames): faster, and the sd falls back to f's leave-one-out level.
+    #[arg(long)]
+    pub no_sd_check: bool,
     /// How to read AMC.
     #[command(flatten)]
     pub read: ReadArgs,

@@ -12,7 +12,7 @@ use idrppo::Idrppo;
 use ndarray::Array2;
 
 use crate::args::{FillArgs, MethodArg};
-use crate::files::{read_motion_with_gaps, write_motion};
+use crate::files::{read_motion, read_motion_with_gaps, write_motion};
 use crate::progress::Bar;
 
 /// The library's fill method for a command-line method, its model fitted sparse with
@@ -47,6 +47,14 @@ pub fn method(m: MethodArg, inducing: Option<usize>) -> Result<FillMethod, Strin
     })
 }
 
+/// The `--train-take` files, read like the input (same AMC options).
+fn read_training_takes(a: &FillArgs) -> Result<Vec<Motion>, String> {
+    a.train_takes
+        .iter()
+        .map(|p| read_motion(p, &a.read).map_err(|e| format!("--train-take {}: {e}", p.display())))
+        .collect()
+}
+
 /// Run `idrppo fill`.
 pub fn run(a: FillArgs) -> Result<(), String> {
     let (motion, nan_entries) = read_motion_with_gaps(&a.input, &a.read)?;
@@ -56,7 +64,9 @@ pub fn run(a: FillArgs) -> Result<(), String> {
         .method(method(a.method, a.inducing)?)
         .working_fps(a.working_fps)
         .force(a.force)
-        .threads(a.threads);
+        .threads(a.threads)
+        .sd_check(!a.no_sd_check)
+        .training_takes(read_training_takes(&a)?);
     if let Some(s) = a.window {
         builder = builder.window(Window::Seconds(s));
     }

@@ -595,3 +595,39 @@ fn inducing_fits_the_model_sparse_and_bad_values_name_the_fix() {
     assert!(r.status.success(), "{}", stderr(&r));
     assert!(bvh::read_bvh(&moved).unwrap().data().iter().all(|v| v.is_finite()));
 }
+
+#[test]
+fn fill_learns_from_another_take_and_refuses_the_filled_take_itself() {
+    let dir = scratch("fill_train_take");
+    let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
+    let other = generate::walk(&GaitParams { noise_deg: 0.3, seed: 7, ..GaitParams::walk() })
+        .expect("another generated walk");
+    let other_path = dir.join("other.bvh");
+    bvh::write_bvh(&other_path, &other).unwrap();
+    let fill = |extra: &[&str], out: &Path| {
+        let mut args = vec![
+            "fill",
+            truth.to_str().unwrap(),
+            "--missing",
+            "40..80:lhumerus,lradius,lwrist,lhand",
+            "--out",
+            out.to_str().unwrap(),
+            "--no-sd-check",
+        ];
+        args.extend_from_slice(extra);
+        idrppo(&args)
+    };
+    let (alone, with_take) = (dir.join("alone.bvh"), dir.join("with_take.bvh"));
+    let o = fill(&[], &alone);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = fill(&["--train-take", other_path.to_str().unwrap()], &with_take);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (bvh::read_bvh(&alone).unwrap(), bvh::read_bvh(&with_take).unwrap());
+    assert!(b.data().iter().all(|v| v.is_finite()));
+    assert_eq!(a.data().row(10), b.data().row(10), "observed frames are written back");
+    assert_ne!(a.data(), b.data(), "the other take changed nothing: --train-take was ignored");
+    // the filled take itself is not another recording
+    let o = fill(&["--train-take", truth.to_str().unwrap()], &dir.join("self.bvh"));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("training_takes"), "{}", stderr(&o));
+}
