@@ -4,6 +4,7 @@ use std::ops::Range;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use idrppo::transfer::Pairing;
 
 /// Fill missing frames of motion-capture takes and turn walking into running (IDRPPO).
 #[derive(Debug, Parser)]
@@ -213,6 +214,14 @@ pub struct TransferArgs {
     /// cycles have no more frames than M); absent = dense.
     #[arg(long, value_name = "M")]
     pub inducing: Option<usize>,
+    /// Which (type I cycle, type II cycle) pairs the model learns from: `each-cycle`
+    /// (every cycle once: what beat the nearest-frame baseline, with --inducing 100 and
+    /// --force), `all` (every pair) or a number of pairs (default 8).
+    #[arg(long, value_name = "each-cycle|all|K", value_parser = parse_pairing)]
+    pub pairing: Option<Pairing>,
+    /// Fit even when the paired cycles have more frames than the size guard allows.
+    #[arg(long)]
+    pub force: bool,
     /// Write a JSON report.
     #[arg(long, value_name = "R.json")]
     pub report: Option<PathBuf>,
@@ -270,6 +279,18 @@ pub struct MissingArg {
     pub frames: Range<usize>,
     /// Joint names; empty for whole missing frames.
     pub joints: Vec<String>,
+}
+
+/// `each-cycle`, `all` or a positive number of pairs.
+pub fn parse_pairing(s: &str) -> Result<Pairing, String> {
+    match s {
+        "each-cycle" => Ok(Pairing::EachCycle),
+        "all" => Ok(Pairing::All),
+        k => match k.parse::<usize>() {
+            Ok(n) if n > 0 => Ok(Pairing::Count(n)),
+            _ => Err(format!("`{k}`: expected each-cycle, all or a number of pairs above 0")),
+        },
+    }
 }
 
 /// `A..B` or `A..B:JOINT,JOINT`.

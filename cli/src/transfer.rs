@@ -25,7 +25,10 @@ pub fn run(a: TransferArgs) -> Result<(), String> {
             .map_err(|e| format!("--inducing: {e}"))?;
         builder = builder.config(config);
     }
-    let transfer = builder.build().map_err(|e| e.to_string())?;
+    if let Some(p) = a.pairing {
+        builder = builder.pairing(p);
+    }
+    let transfer = builder.force(a.force).build().map_err(|e| e.to_string())?;
     let mut bar = Bar::new(1, "transfer");
     let model = transfer
         .learn_with(&type1, &type2, &mut |p: &Progress| bar.observe(p))

@@ -423,6 +423,48 @@ fn transfer_of_a_generated_walk_runs_at_the_jog_cadence() {
 }
 
 #[test]
+fn transfer_pairing_each_cycle_pairs_every_cycle_once_and_bad_values_are_usage_errors() {
+    let dir = scratch("transfer_pairing");
+    let walk = generate::walk(&GaitParams::walk()).unwrap();
+    let jog = generate::run(&GaitParams::run()).unwrap();
+    let (w, j) = (dir.join("walk.bvh"), dir.join("jog.bvh"));
+    bvh::write_bvh(&w, &walk).unwrap();
+    bvh::write_bvh(&j, &jog).unwrap();
+    let (out, report) = (dir.join("running.bvh"), dir.join("report.json"));
+    let run = |pairing: &str| {
+        idrppo(&[
+            "transfer",
+            "--from",
+            w.to_str().unwrap(),
+            "--to",
+            j.to_str().unwrap(),
+            w.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--pairing",
+            pairing,
+            "--report",
+            report.to_str().unwrap(),
+        ])
+    };
+    let o = run("each-cycle");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let count =
+        |k: &str| json[k].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).sum::<u64>();
+    let (n1, n2) = (count("type1_cycles"), count("type2_cycles"));
+    let pairs = json["pairs"].as_array().expect("pairs in the report").len() as u64;
+    assert!(n1 > 1 && n2 > 1, "{n1} walk and {n2} jog cycles");
+    assert_eq!(pairs, n1.max(n2), "each cycle once: max({n1}, {n2}) pairs");
+    for bad in ["0", "most"] {
+        let o = run(bad);
+        assert_eq!(o.status.code(), Some(2), "--pairing {bad}: {}", stderr(&o));
+        assert!(stderr(&o).contains("each-cycle"), "{}", stderr(&o));
+    }
+}
+
+#[test]
 fn real_files_fill_and_transfer() {
     let Some(cmu) = shared_mocap() else { return };
     let dir = scratch("real_fill");
