@@ -379,14 +379,20 @@ fn fill_user_errors_name_the_problem_and_exit_1() {
     assert!(!out.exists(), "no output file after an error");
 }
 
-#[test]
-fn transfer_of_a_generated_walk_runs_at_the_jog_cadence() {
-    let dir = scratch("transfer");
+/// A generated walk and jog written as BVH in `dir`, with the walk.
+fn walk_and_jog_bvh(dir: &Path) -> (PathBuf, PathBuf, idrppo::motion::Motion) {
     let walk = generate::walk(&GaitParams::walk()).unwrap();
     let jog = generate::run(&GaitParams::run()).unwrap();
     let (w, j) = (dir.join("walk.bvh"), dir.join("jog.bvh"));
     bvh::write_bvh(&w, &walk).unwrap();
     bvh::write_bvh(&j, &jog).unwrap();
+    (w, j, walk)
+}
+
+#[test]
+fn transfer_of_a_generated_walk_runs_at_the_jog_cadence() {
+    let dir = scratch("transfer");
+    let (w, j, walk) = walk_and_jog_bvh(&dir);
     let out = dir.join("running.bvh");
     let o = idrppo(&[
         "transfer",
@@ -425,11 +431,7 @@ fn transfer_of_a_generated_walk_runs_at_the_jog_cadence() {
 #[test]
 fn transfer_pairing_each_cycle_pairs_every_cycle_once_and_bad_values_are_usage_errors() {
     let dir = scratch("transfer_pairing");
-    let walk = generate::walk(&GaitParams::walk()).unwrap();
-    let jog = generate::run(&GaitParams::run()).unwrap();
-    let (w, j) = (dir.join("walk.bvh"), dir.join("jog.bvh"));
-    bvh::write_bvh(&w, &walk).unwrap();
-    bvh::write_bvh(&j, &jog).unwrap();
+    let (w, j, _) = walk_and_jog_bvh(&dir);
     let (out, report) = (dir.join("running.bvh"), dir.join("report.json"));
     let run = |pairing: &str| {
         idrppo(&[
