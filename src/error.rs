@@ -130,8 +130,8 @@ pub enum Error {
         /// Channels of the capture the model does not know.
         extra: Vec<String>,
     },
-    /// A dense fit larger than the frame budget was refused before it started.
-    #[error("{what}: a dense fit on {frames} frames exceeds the budget of {budget} frames; {fix}")]
+    /// A fit larger than its frame budget was refused before it started.
+    #[error("{what}: a fit on {frames} frames exceeds the budget of {budget} frames; {fix}")]
     TooLarge {
         /// Which fit.
         what: String,

@@ -161,8 +161,9 @@ pub struct FillArgs {
     pub force: bool,
     /// Fit the model sparse with M inducing points (the variational sparse GPDM, for long
     /// windows: cost grows as N M^2 instead of N^3); absent = dense. A window with no more
-    /// working frames than M is fitted dense, and so are channel gaps (partly observed
-    /// frames) are fitted dense. Model methods only (improved, paper, ablation, auto).
+    /// working frames than M is fitted dense, and so is every fit that sees partly
+    /// observed frames (channel gaps; a first fit on the complete frames alone follows
+    /// --inducing). Model methods only (improved, paper, ablation, auto).
     #[arg(long, value_name = "M")]
     pub inducing: Option<usize>,
     /// Windows fitted at once (0 = one per core); the result is the same for any number.
@@ -184,7 +185,8 @@ pub struct FillArgs {
     #[arg(long = "train-take", value_name = "FILE")]
     pub train_takes: Vec<PathBuf>,
     /// Skip the held-out check that calibrates --sd (simulated occlusions of complete
-    /// frames): faster, and the sd falls back to f's leave-one-out level.
+    /// frames): faster, but the sd falls back to f's leave-one-out level, which measured
+    /// overconfident on real walks (70-87 % of hidden values in the 95 % band).
     #[arg(long)]
     pub no_sd_check: bool,
     /// How to read AMC.

@@ -55,6 +55,20 @@ fn read_training_takes(a: &FillArgs) -> Result<Vec<Motion>, String> {
         .collect()
 }
 
+/// When an error names a training take by its index, which `--train-take` file that is.
+fn take_files(a: &FillArgs, message: &str) -> String {
+    if a.train_takes.is_empty() || !message.contains("take") {
+        return String::new();
+    }
+    let files: Vec<String> = a
+        .train_takes
+        .iter()
+        .enumerate()
+        .map(|(i, p)| format!("take {i} = {}", p.display()))
+        .collect();
+    format!(" (--train-take files in order: {})", files.join(", "))
+}
+
 /// Run `idrppo fill`.
 pub fn run(a: FillArgs) -> Result<(), String> {
     let (motion, nan_entries) = read_motion_with_gaps(&a.input, &a.read)?;
@@ -79,7 +93,7 @@ pub fn run(a: FillArgs) -> Result<(), String> {
     let mut bar = Bar::new(gaps.ranges().len() as u64, "fill");
     let filled = filler
         .fill_with(&motion, &gaps, &mut |p: &Progress| bar.observe(p))
-        .map_err(|e| format!("{}: {e}", a.input.display()))?;
+        .map_err(|e| format!("{}: {e}{}", a.input.display(), take_files(&a, &e.to_string())))?;
     bar.finish();
     write_motion(&a.out, &filled.motion)?;
     if let Some(path) = &a.sd {

@@ -674,4 +674,5 @@ fn fill_learns_from_another_take_and_refuses_the_filled_take_itself() {
     let o = fill(&["--train-take", truth.to_str().unwrap()], &dir.join("self.bvh"));
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("training_takes"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("take 0 = "), "the take's file is named: {}", stderr(&o));
 }

@@ -153,8 +153,9 @@ pub(super) fn check_budget(
 
 /// [`check_budget`] for whole-frame windows fitted by `config`: a window the pipeline fits
 /// sparse (M inducing points, M < its N working frames) is exempt from the dense frame
-/// budget B and has its own in the sparse fit's O(N M) memory, `N M <= B^2` (the memory
-/// of the largest dense window); the others keep the dense guard.
+/// budget B and has its own: `N M <= B^2` (the sparse GIDRMs' memory, that of the largest
+/// dense window) and `N <= 4 B` (the back-mapping g's N x N matrices); the others keep
+/// the dense guard.
 pub(super) fn check_model_budget(
     filler: &Filler,
     config: &Idrppo,
@@ -167,6 +168,10 @@ pub(super) fn check_model_budget(
     };
     check_window_budgets(filler, inducing, groups, fps, 0)
 }
+
+/// How many times the dense frame budget a sparse window may have: its GIDRMs cost
+/// O(N M), but the back-mapping g's centre selection still holds N x N matrices.
+const SPARSE_WINDOW_FACTOR: usize = 4;
 
 /// The budgets of [`check_model_budget`], with `inducing` the configured M (None: dense)
 /// and `extra` frames of training takes added to every window.
@@ -185,7 +190,8 @@ fn check_window_budgets(
         let n = g.working.len() + extra;
         let (budget, fix) = match inducing {
             Some(m) if m < n => (
-                dense_budget.saturating_mul(dense_budget) / m.max(1),
+                (dense_budget.saturating_mul(dense_budget) / m.max(1))
+                    .min(dense_budget.saturating_mul(SPARSE_WINDOW_FACTOR)),
                 "use fewer inducing points (--inducing M, Idrppo::with_approximation), a local \
                  window (Window::Seconds), a lower working rate, or force it",
             ),
@@ -292,6 +298,11 @@ mod tests {
         let sparse = |m| dense.with_approximation(Approximation::Sparse { inducing: m }).unwrap();
         let groups = [window(60)];
         check_model_budget(&filler, &sparse(10), &groups, 120.0).unwrap();
+        // g's N x N matrices bound a sparse window to 4 B whatever M
+        match check_model_budget(&filler, &sparse(2), &[window(121)], 120.0) {
+            Err(Error::TooLarge { frames: 121, budget: 120, .. }) => {}
+            other => panic!("expected TooLarge with budget 120, got {other:?}"),
+        }
         for (config, budget) in [(dense.clone(), 30), (sparse(60), 30), (sparse(20), 45)] {
             match check_model_budget(&filler, &config, &groups, 120.0) {
                 Err(Error::TooLarge { frames: 60, budget: b, fix, .. }) => {

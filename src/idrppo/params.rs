@@ -175,8 +175,9 @@ impl Idrppo {
     /// These parameters with the three GIDRM fits dense or sparse (`approximation`),
     /// checked: e.g. `Idrppo::improved().build()?.with_approximation(Approximation::Sparse
     /// { inducing: 100 })` for long windows. In the pipeline a window with no more frames
-    /// than M is fitted dense, and so is a window with partly observed frames is fitted dense (the
-    /// sparse objective takes whole-frame masks only); each fitted GIDRM's
+    /// than M is fitted dense, and so is every fit that sees partly observed frames (the
+    /// sparse objective takes whole-frame masks only; the observed bridge's first fit, on
+    /// the complete frames alone, follows the choice); each fitted GIDRM's
     /// [`crate::GidrmModel::approximation`] records what was used.
     ///
     /// # Errors

@@ -303,7 +303,9 @@ impl Transfer {
                 what: format!("transfer fit on {} pairs of {n} frames", pairs.len()),
                 frames,
                 budget: self.max_frames,
-                fix: "fit fewer pairs (Pairing::Count), fewer frames per cycle, or force it",
+                fix: "fit fewer pairs (Pairing::Count, --pairing K), fewer frames per cycle, \
+                      or force it (TransferBuilder::force, --force; with sparse GIDRMs, \
+                      --inducing M, the GIDRM fits cost O(N M), the back-mapping g O(N^2))",
             });
         }
         let (y1, starts, y2) = pairing::stack(&c1, &c2, &pairs, &ch1, &ch2)?;

@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use ndarray::{s, Array2, Axis};
 
-use super::model::check_budget;
+use super::model::check_model_budget;
 use super::root::RootColumns;
 use super::window::{groups, working_step, Group};
 use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
@@ -119,7 +119,7 @@ pub(super) fn fill_auto(
         let reports = groups.iter().flat_map(|g| spline_only(motion, g)).collect();
         return Ok((moving.clone(), None, reports));
     }
-    check_budget(filler, &groups, motion.fps(), 0)?;
+    check_model_budget(filler, &auto.model, &groups, motion.fps())?;
     let mut linear = filled.clone();
     fill_columns(&mut linear, 0..n, moving.kept(), &mask, &LinearInterpolation)?;
     let observed: Vec<usize> = (0..n).filter(|&t| !mask[t]).collect();
