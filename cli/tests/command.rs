@@ -389,12 +389,10 @@ fn walk_and_jog_bvh(dir: &Path) -> (PathBuf, PathBuf, idrppo::motion::Motion) {
     (w, j, walk)
 }
 
-#[test]
-fn transfer_of_a_generated_walk_runs_at_the_jog_cadence() {
-    let dir = scratch("transfer");
-    let (w, j, walk) = walk_and_jog_bvh(&dir);
-    let out = dir.join("running.bvh");
-    let o = idrppo(&[
+/// `idrppo transfer --from W --to J W --out OUT` with `extra` arguments: the generated
+/// walk turned into running by a model learned from it and the jog.
+fn transfer_walk(w: &Path, j: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
         "transfer",
         "--from",
         w.to_str().unwrap(),
@@ -403,7 +401,17 @@ fn transfer_of_a_generated_walk_runs_at_the_jog_cadence() {
         w.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    idrppo(&args)
+}
+
+#[test]
+fn transfer_of_a_generated_walk_runs_at_the_jog_cadence() {
+    let dir = scratch("transfer");
+    let (w, j, walk) = walk_and_jog_bvh(&dir);
+    let out = dir.join("running.bvh");
+    let o = transfer_walk(&w, &j, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let running = bvh::read_bvh(&out).unwrap();
     // 33-frame walking cycles retimed to 21-frame running cycles.
@@ -413,17 +421,7 @@ fn transfer_of_a_generated_walk_runs_at_the_jog_cadence() {
         "{} frames, expected about {expected:.0}",
         running.n_frames()
     );
-    let o = idrppo(&[
-        "transfer",
-        "--from",
-        w.to_str().unwrap(),
-        "--to",
-        j.to_str().unwrap(),
-        "--keep-timing",
-        w.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = transfer_walk(&w, &j, &out, &["--keep-timing"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(bvh::read_bvh(&out).unwrap().n_frames(), walk.n_frames());
 }
@@ -434,20 +432,7 @@ fn transfer_pairing_each_cycle_pairs_every_cycle_once_and_bad_values_are_usage_e
     let (w, j, _) = walk_and_jog_bvh(&dir);
     let (out, report) = (dir.join("running.bvh"), dir.join("report.json"));
     let run = |pairing: &str| {
-        idrppo(&[
-            "transfer",
-            "--from",
-            w.to_str().unwrap(),
-            "--to",
-            j.to_str().unwrap(),
-            w.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--pairing",
-            pairing,
-            "--report",
-            report.to_str().unwrap(),
-        ])
+        transfer_walk(&w, &j, &out, &["--pairing", pairing, "--report", report.to_str().unwrap()])
     };
     let o = run("each-cycle");
     assert!(o.status.success(), "{}", stderr(&o));
