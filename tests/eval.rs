@@ -1195,6 +1195,20 @@ mod protocols {
             assert!(on(1).absolute_mm > on(1).root_relative_mm + 400.0, "{:?}", on(1));
             assert!(on(1).absolute_mm > on(0).absolute_mm + 300.0);
         }
+        // Only the model's fill carries an sd: its band counts every modelled entry of
+        // the gap, and the table reports it for that method alone.
+        for s in &report.scores {
+            match s.method {
+                2 => {
+                    let [n, one, two] = s.band.expect("the model's fill carries an sd");
+                    assert!(n > 0 && one <= two && two <= n, "{:?}", s.band);
+                }
+                _ => assert_eq!(s.band, None),
+            }
+        }
+        let bands = report.band_table();
+        assert_eq!(bands.rows().len(), 1, "{bands}");
+        assert_eq!(bands.rows()[0][1], "idrppo");
     }
 
     #[test]

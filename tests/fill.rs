@@ -295,3 +295,60 @@ fn a_bvh_capture_has_its_root_path_filled_too() {
     let lin = filler(FillMethod::Linear, RootPath::Interpolate).fill(&m, &gaps).unwrap();
     assert!(gap_error(&out.motion, &m, 40..60) < gap_error(&lin.motion, &m, 40..60));
 }
+
+/// Share of the model-filled entries (positive sd) of `range` within 1.96 sd of the truth.
+fn band_95(filled: &idrppo::fill::Filled, truth: &Motion, range: std::ops::Range<usize>) -> f64 {
+    let sd = filled.sd.as_ref().expect("a model fill carries an sd");
+    let (mut n, mut inside) = (0usize, 0usize);
+    for t in range {
+        for c in 0..truth.n_channels() {
+            if sd[[t, c]] > 0.0 {
+                n += 1;
+                let e = (filled.motion.data()[[t, c]] - truth.data()[[t, c]]).abs();
+                inside += usize::from(e <= 1.96 * sd[[t, c]]);
+            }
+        }
+    }
+    assert!(n > 0, "no entry carries an sd");
+    inside as f64 / n as f64
+}
+
+#[test]
+fn a_whole_frame_model_fill_carries_an_sd_that_grows_into_the_gap() {
+    let m = generated_walk(3, 30.0);
+    let gap = 40..62;
+    let gaps = Gaps::single(m.n_frames(), gap.clone()).unwrap();
+    let out = filler(quick_model(), RootPath::Interpolate).fill(&m, &gaps).unwrap();
+    let sd = out.sd.as_ref().expect("a model fill of whole frames carries an sd");
+    assert_eq!(sd.dim(), m.data().dim());
+    assert!(sd.iter().all(|v| v.is_finite() && *v >= 0.0));
+    let observed = (0..m.n_frames()).filter(|t| !gap.contains(t));
+    assert!(
+        observed.clone().all(|t| sd.row(t).iter().all(|v| *v == 0.0)),
+        "sd on an observed frame"
+    );
+    for name in out.report.channels.names() {
+        let c = m.channel_names().iter().position(|n| n == name).unwrap();
+        assert!(gap.clone().all(|t| sd[[t, c]] > 0.0), "{name}: a filled entry without an sd");
+    }
+    let mean_sd = |t: usize| sd.row(t).sum() / sd.ncols() as f64;
+    assert!(mean_sd(51) > 1.5 * mean_sd(40), "middle {} vs end {}", mean_sd(51), mean_sd(40));
+    assert!(mean_sd(51) > 1.5 * mean_sd(61), "middle {} vs end {}", mean_sd(51), mean_sd(61));
+    let cover = band_95(&out, &m, gap.clone());
+    assert!((0.6..=1.0).contains(&cover), "95 % band holds {cover:.3}");
+    // spline and linear fills say nothing about their error
+    let spline = filler(FillMethod::Spline, RootPath::Interpolate).fill(&m, &gaps).unwrap();
+    assert!(spline.sd.is_none());
+}
+
+#[test]
+fn a_decimated_fill_gives_the_frames_between_working_frames_an_sd() {
+    let m = generated_walk(3, 120.0);
+    let gap = 160..240;
+    let gaps = Gaps::single(m.n_frames(), gap.clone()).unwrap();
+    let out = filler(quick_model(), RootPath::Interpolate).fill(&m, &gaps).unwrap();
+    assert!((out.report.gaps[0].working_fps - 30.0).abs() < 1e-9);
+    let sd = out.sd.as_ref().unwrap();
+    let c = m.channel_names().iter().position(|n| n == out.report.channels.names()[0]).unwrap();
+    assert!(gap.clone().all(|t| sd[[t, c]] > 0.0), "{:?}", sd.column(c).slice(ndarray::s![gap]));
+}

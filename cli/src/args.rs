@@ -170,12 +170,13 @@ pub struct FillArgs {
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
     /// Write a JSON report (per gap: method, window, iterations, objective, seconds; for
-    /// channel gaps filled by a model, `uncertainty`: per gap and channel the mean and
-    /// largest predictive sd and its frame).
+    /// a fill by a model method, `uncertainty`: per gap and channel the mean and largest
+    /// predictive sd and its frame).
     #[arg(long, value_name = "R.json")]
     pub report: Option<PathBuf>,
     /// Write the predictive standard deviation of every value as CSV (frames x
-    /// channels; 0 where observed), for channel gaps filled by a model.
+    /// channels; 0 where observed or not filled by the model, e.g. the root's horizontal
+    /// path), for the model methods (improved, paper, ablation).
     #[arg(long, value_name = "SD.csv")]
     pub sd: Option<PathBuf>,
     /// Another take of the same performer, skeleton and rate (another recording, every

@@ -85,9 +85,10 @@ pub fn run(a: FillArgs) -> Result<(), String> {
         builder = builder.window(Window::Seconds(s));
     }
     let filler = builder.build().map_err(|e| e.to_string())?;
-    if a.sd.is_some() && !gaps.has_channel_gaps() {
-        return Err("--sd: only channel gaps (--missing A..B:JOINTS) filled by a model carry a \
-                    standard deviation"
+    if a.sd.is_some() && matches!(a.method, MethodArg::Spline | MethodArg::Linear | MethodArg::Auto)
+    {
+        return Err("--sd: only the model methods (improved, paper, ablation) carry a standard \
+                    deviation; drop --sd or choose one of them"
             .to_string());
     }
     let mut bar = Bar::new(gaps.ranges().len() as u64, "fill");
@@ -98,7 +99,7 @@ pub fn run(a: FillArgs) -> Result<(), String> {
     write_motion(&a.out, &filled.motion)?;
     if let Some(path) = &a.sd {
         let sd = filled.sd.as_ref().ok_or_else(|| {
-            "--sd: only channel gaps filled by a model carry a standard deviation".to_string()
+            "--sd: this fill carries no standard deviation (only model fills do)".to_string()
         })?;
         write_sd(path, &motion, sd)?;
     }

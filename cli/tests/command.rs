@@ -188,6 +188,7 @@ fn fill_writes_observed_frames_unchanged_and_beats_linear_on_a_long_gap() {
     let t = truth.to_str().unwrap();
     let model_out = dir.join("model.bvh");
     let report = dir.join("report.json");
+    let sd = dir.join("sd.csv");
     let o = idrppo(&[
         "fill",
         t,
@@ -197,8 +198,22 @@ fn fill_writes_observed_frames_unchanged_and_beats_linear_on_a_long_gap() {
         model_out.to_str().unwrap(),
         "--report",
         report.to_str().unwrap(),
+        "--sd",
+        sd.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // whole missing frames filled by the model carry an sd: 0 on observed frames,
+    // positive somewhere on every gap frame
+    let sds: Vec<Vec<f64>> = std::fs::read_to_string(&sd)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    for (f, row) in sds.iter().enumerate() {
+        let positive = row.iter().any(|v| *v > 0.0);
+        assert_eq!(positive, (40..64).contains(&f), "sd row {f}: {row:?}");
+    }
     let linear_out = dir.join("linear.bvh");
     let o = idrppo(&[
         "fill",
@@ -225,6 +240,22 @@ fn fill_writes_observed_frames_unchanged_and_beats_linear_on_a_long_gap() {
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(json["gaps"].as_array().map(Vec::len), Some(1), "{json}");
     assert_eq!(json["gaps"][0]["gap"]["start"], 40);
+    assert!(json["uncertainty"].as_array().is_some_and(|u| !u.is_empty()), "{json}");
+    // a linear fill says nothing about its error: --sd is refused before any work
+    let r = idrppo(&[
+        "fill",
+        "--method",
+        "linear",
+        t,
+        "--out",
+        linear_out.to_str().unwrap(),
+        "--missing",
+        "40..64",
+        "--sd",
+        sd.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
+    assert!(stderr(&r).contains("--sd"), "{}", stderr(&r));
 }
 
 #[test]

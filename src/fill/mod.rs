@@ -364,13 +364,14 @@ pub struct Filled {
     pub motion: Motion,
     /// Per-gap report.
     pub report: FillReport,
-    /// For channel gaps filled by a model: the predictive standard deviation of every
+    /// For a fill by [`FillMethod::Model`]: the predictive standard deviation of every
     /// entry (frames x channels, in the channel's units): f's posterior at the frame's
-    /// latent point, its level checked on occlusions simulated in the window's complete
-    /// frames (`docs/model.md` 2.1; summarised per gap by [`Filled::sd_summary`]); 0
-    /// where the value is observed, held constant or filled without the
-    /// model (the root path by spline). `None` for whole-frame gaps and for spline and
-    /// linear fills.
+    /// latent point plus, in whole missing frames, the spread of the latent bridge; for
+    /// channel gaps its level checked on occlusions simulated in the window's complete
+    /// frames, for whole-frame gaps f's leave-one-out level (`docs/model.md` 2.1 and
+    /// 2.1.1; summarised per gap by [`Filled::sd_summary`]). 0 where the value is
+    /// observed, held constant or filled without the model (the root's horizontal path).
+    /// `None` for spline, linear and auto fills.
     pub sd: Option<Array2<f64>>,
 }
 
@@ -418,9 +419,10 @@ impl Filler {
     }
 
     /// Fill `gaps` of `motion`: whole missing frames, and channel gaps (some channels
-    /// missing, e.g. [`Gaps::with_joints`]), whose frames keep their observed channels
-    /// and, for a model, carry a predictive sd ([`Filled::sd`]); [`FillMethod::Auto`]
-    /// takes whole-frame gaps only ([`Error::NotAvailable`] for channel gaps).
+    /// missing, e.g. [`Gaps::with_joints`]), whose frames keep their observed channels.
+    /// A model fill carries a predictive sd of every entry ([`Filled::sd`]);
+    /// [`FillMethod::Auto`] takes whole-frame gaps only ([`Error::NotAvailable`] for
+    /// channel gaps).
     ///
     /// # Errors
     /// [`Error::Shape`] when the gaps belong to a motion of another length,
@@ -475,7 +477,7 @@ impl Filler {
         let moving = ChannelSelection::moving_on(motion, &observed, self.constant_tolerance)?;
         let free = observed_only(motion, gaps)?;
         let mut filled = free.clone();
-        let (channels, root_path, reports) = match &self.method {
+        let (channels, root_path, reports, sd) = match &self.method {
             FillMethod::Spline | FillMethod::Linear => {
                 let (used, filler) = self.method.per_channel();
                 let t = Instant::now();
@@ -486,13 +488,15 @@ impl Filler {
                     .iter()
                     .map(|g| GapReport::simple(g.clone(), used, 0..n, motion.fps(), secs))
                     .collect();
-                (moving, None, reports)
+                (moving, None, reports, None)
             }
             FillMethod::Model(config) => {
                 model::fill_model(self, config, motion, gaps, &moving, &mut filled, observer)?
             }
             FillMethod::Auto(auto) => {
-                auto::fill_auto(self, auto, motion, gaps, &moving, &mut filled, observer)?
+                let (c, r, g) =
+                    auto::fill_auto(self, auto, motion, gaps, &moving, &mut filled, observer)?;
+                (c, r, g, None)
             }
         };
         let out = write_gaps(motion, gaps, &filled, channels.kept(), &root_translation(motion))?;
@@ -504,7 +508,7 @@ impl Filler {
                 root_path,
                 seconds: clock.elapsed().as_secs_f64(),
             },
-            sd: None,
+            sd,
         })
     }
 }

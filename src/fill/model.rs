@@ -6,7 +6,9 @@ use std::time::Instant;
 use ndarray::{concatenate, s, Array2, Axis};
 
 use super::parallel::for_each_window;
+use super::partial::spread_sd;
 use super::root::{heading_velocity, integrate_gaps, RootColumns, RootPath};
+use super::uncertainty::{latent_spread, variance_scale};
 use super::window::{groups, working_step, Group};
 use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
 use crate::eval::baselines::NaturalCubicSpline;
@@ -15,24 +17,48 @@ use crate::motion::Motion;
 use crate::observer::{Observer, Progress, Stage};
 use crate::{Error, Idrppo, Result, TrainingSet};
 
-/// The one call into the IDRPPO pipeline for filling: the completed matrix, the
-/// optimiser iterations and the final objective.
+/// What one window's fit returns: the completed matrix, the predictive sd of every entry
+/// (0 on observed frames), the optimiser iterations and the final objective.
+struct WindowFit {
+    completed: Array2<f64>,
+    sd: Array2<f64>,
+    iterations: usize,
+    objective: f64,
+}
+
+/// The one call into the IDRPPO pipeline for filling, and the sd of each missing frame's
+/// entries: f_1's variance at the frame's latent point at its leave-one-out level, plus
+/// the spread of the latent bridge through the gap (`docs/model.md` 2.1).
 fn fit_model(
     config: &Idrppo,
     y: Array2<f64>,
     missing: Vec<bool>,
     observer: &mut dyn Observer,
-) -> Result<(Array2<f64>, usize, f64)> {
-    let model = config.fit_with(&TrainingSet::new(y).with_missing(missing), None, observer)?;
+) -> Result<WindowFit> {
+    let (n, d) = y.dim();
+    let model =
+        config.fit_with(&TrainingSet::new(y).with_missing(missing.clone()), None, observer)?;
     // A model fitted here always carries its fit record (only loaded models lack one).
     let (iterations, objective) = model.report().map_or((0, 0.0), |r| {
         (r.step1.fit.inner_iterations + r.step3.fit.inner_iterations, r.step3.fit.final_objective)
     });
-    Ok((model.predict().to_owned(), iterations, objective))
+    let f1 = model.f1();
+    let wmask = Array2::from_shape_fn((n, d), |(t, _)| missing[t]);
+    let variance = f1.predict(f1.latent())?.variance;
+    let spread = latent_spread(f1, &wmask, &[0])?;
+    let scale = variance_scale(f1, &wmask, &variance, false, &[0])?;
+    let w = f1.w();
+    let sd = Array2::from_shape_fn((n, d), |(t, k)| match missing[t] {
+        true => (scale[k] * variance[t] / (w[k] * w[k]) + spread[[t, k]]).sqrt(),
+        false => 0.0,
+    });
+    Ok(WindowFit { completed: model.predict().to_owned(), sd, iterations, objective })
 }
 
-/// Outcome of filling the model's channels.
-pub(super) type ModelFill = (ChannelSelection, Option<RootPath>, Vec<GapReport>);
+/// Outcome of filling the model's channels: the channels, the root path, the reports and,
+/// for a model fill, the sd of every entry (input frames x channels).
+pub(super) type ModelFill =
+    (ChannelSelection, Option<RootPath>, Vec<GapReport>, Option<Array2<f64>>);
 
 /// The moving root's horizontal columns (filled apart from the model) and the channels
 /// the model fits: the moving ones without them.
@@ -79,7 +105,8 @@ pub(super) fn fill_model(
         let g = &groups[i];
         let clock = Instant::now();
         let (mut local, lg, lmask) = local_window(&base, g, &mask);
-        let run = fill_group(config, &lg, &lmask, cols, velocity_root, &mut local, obs)?;
+        let mut sd = Array2::zeros(local.dim());
+        let run = fill_group(config, &lg, &lmask, cols, velocity_root, (&mut local, &mut sd), obs)?;
         if let (Some(r), None) = (root, velocity_root) {
             fill_columns(
                 &mut local,
@@ -89,11 +116,13 @@ pub(super) fn fill_model(
                 &NaturalCubicSpline,
             )?;
         }
-        Ok((local, run, clock.elapsed().as_secs_f64()))
+        Ok((local, sd, run, clock.elapsed().as_secs_f64()))
     };
-    let then = |i: usize, (rows, run, seconds): WindowRun, obs: &mut dyn Observer| {
+    let mut sd = Array2::zeros(filled.dim());
+    let then = |i: usize, (rows, rows_sd, run, seconds): WindowRun, obs: &mut dyn Observer| {
         let g = &groups[i];
         filled.slice_mut(s![g.frames.clone(), ..]).assign(&rows);
+        sd.slice_mut(s![g.frames.clone(), ..]).assign(&rows_sd);
         obs.observe(&Progress {
             stage: Stage::Window { index: i, of: groups.len() },
             iteration: i,
@@ -119,11 +148,11 @@ pub(super) fn fill_model(
         Ok(())
     };
     for_each_window(filler.threads, groups.len(), observer, fit, then)?;
-    Ok((channels, root.map(|_| filler.root_path), reports))
+    Ok((channels, root.map(|_| filler.root_path), reports, Some(sd)))
 }
 
-/// A window's filled rows, its fit's iterations and objective, and its seconds.
-type WindowRun = (Array2<f64>, Option<(usize, f64)>, f64);
+/// A window's filled rows, their sd, its fit's iterations and objective, and its seconds.
+type WindowRun = (Array2<f64>, Array2<f64>, Option<(usize, f64)>, f64);
 
 /// Window `g` on its own: its rows of `data`, the group with frames counted from the
 /// window's start, and its part of the mask. Every step of a window's fill reads and
@@ -225,15 +254,17 @@ fn headings(filled: &Array2<f64>, working: &[usize], root: RootColumns) -> Vec<f
 
 /// One window: the model at the working rate (with the root's heading-relative velocity
 /// as two more channels when `root` is given), then a spline through the observed and
-/// the model's frames for the input frames between working frames. `None` when no
-/// working frame falls in a gap (the spline alone fills them).
+/// the model's frames for the input frames between working frames; the model channels'
+/// sd at the working frames, an input frame between them taking the nearest working
+/// frame's. `None` when no working frame falls in a gap (the spline alone fills them,
+/// sd 0).
 fn fill_group(
     config: &Idrppo,
     g: &Group,
     mask: &[bool],
     cols: &[usize],
     root: Option<RootColumns>,
-    filled: &mut Array2<f64>,
+    (filled, sd): (&mut Array2<f64>, &mut Array2<f64>),
     observer: &mut dyn Observer,
 ) -> Result<Option<(usize, f64)>> {
     let wmask: Vec<bool> = g.working.iter().map(|&t| mask[t]).collect();
@@ -249,12 +280,16 @@ fn fill_group(
             let v = heading_velocity(pos.view(), &headings(filled, &g.working, r), &wmask)?;
             y = concatenate![Axis(1), y, v];
         }
-        let (pred, iterations, objective) = fit_model(config, y, wmask.clone(), observer)?;
+        let fit = fit_model(config, y, wmask.clone(), observer)?;
+        let pred = &fit.completed;
         for (j, &t) in g.working.iter().enumerate().filter(|(j, _)| wmask[*j]) {
             for (k, &c) in cols.iter().enumerate() {
                 filled[[t, c]] = pred[[j, k]];
+                sd[[t, c]] = fit.sd[[j, k]];
             }
         }
+        let mask2 = Array2::from_shape_fn(sd.dim(), |(t, _)| mask[t]);
+        spread_sd(sd, g, &mask2, cols);
         if let Some(r) = root {
             let mut pos = filled.select(Axis(0), &g.working).select(Axis(1), &[r.tx, r.tz]);
             let heading = headings(filled, &g.working, r);
@@ -264,7 +299,7 @@ fn fill_group(
                 filled[[t, r.tz]] = pos[[j, 1]];
             }
         }
-        run = Some((iterations, objective));
+        run = Some((fit.iterations, fit.objective));
     }
     let mut rest = mask.to_vec();
     for &t in &g.working {

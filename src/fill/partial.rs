@@ -241,7 +241,7 @@ fn fill_window(
 
 /// Missing entries between working frames (a decimated window) take the sd of the
 /// nearest working frame where the same channel is missing.
-fn spread_sd(sd: &mut Array2<f64>, g: &Group, mask: &Array2<bool>, cols: &[usize]) {
+pub(super) fn spread_sd(sd: &mut Array2<f64>, g: &Group, mask: &Array2<bool>, cols: &[usize]) {
     if g.step == 1 {
         return;
     }

@@ -4,6 +4,8 @@
 
 use std::ops::Range;
 
+use ndarray::Array2;
+
 use crate::error::{Error, Result};
 use crate::fill::{AutoFill, FillMethod, Filler, Gaps};
 use crate::idrppo::{GapPlacement, Idrppo};
@@ -18,6 +20,19 @@ pub trait MotionFiller {
     /// # Errors
     /// Whatever the method returns for an unusable motion or gap.
     fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion>;
+
+    /// The completed motion and, for a method that says how sure it is, the predictive
+    /// sd of every entry ([`crate::fill::Filled::sd`]); by default [`Self::fill`] and none.
+    ///
+    /// # Errors
+    /// As [`Self::fill`].
+    fn fill_with_sd(
+        &self,
+        motion: &Motion,
+        gaps: &[Range<usize>],
+    ) -> Result<(Motion, Option<Array2<f64>>)> {
+        Ok((self.fill(motion, gaps)?, None))
+    }
 }
 
 impl<F: Fn(&Motion, &[Range<usize>]) -> Result<Motion>> MotionFiller for F {
@@ -110,8 +125,17 @@ impl GapMethod {
 
 impl MotionFiller for Filler {
     fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
+        Ok(self.fill_with_sd(motion, gaps)?.0)
+    }
+
+    fn fill_with_sd(
+        &self,
+        motion: &Motion,
+        gaps: &[Range<usize>],
+    ) -> Result<(Motion, Option<Array2<f64>>)> {
         let gaps = Gaps::new(motion.n_frames(), gaps)?;
-        Ok(Filler::fill(self, motion, &gaps)?.motion)
+        let filled = Filler::fill(self, motion, &gaps)?;
+        Ok((filled.motion, filled.sd))
     }
 }
 

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use ndarray::{s, Array3};
+use ndarray::{s, Array2, Array3};
 
 use crate::error::{Error, Result};
 use crate::eval::metrics::ErrorSummary;
@@ -13,6 +13,7 @@ use crate::eval::metrics::{
 };
 use crate::eval::protocol::fillers::{hide_gaps, GapMethod, MotionFiller};
 use crate::eval::protocol::gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
+use crate::eval::protocol::limbs::calibration;
 use crate::eval::table::Table;
 use crate::fill::Filler;
 use crate::motion::fk::joint_positions_mm;
@@ -82,6 +83,10 @@ pub struct GapScore {
     pub jerk_ratio: f64,
     /// Wall time of the fill (s).
     pub seconds: f64,
+    /// For a fill that carries an sd ([`crate::fill::Filled::sd`]): the gap's entries
+    /// with a positive sd, and those within 1 and 1.96 sd of the truth (angles modulo
+    /// 360); `None` for a fill without one.
+    pub band: Option<[usize; 3]>,
 }
 
 /// A method that returned an error on a gap: reported, left out of the tables.
@@ -170,6 +175,7 @@ pub fn score_gap(filled: &Motion, truth_joints: &Array3<f64>, gap: &PlacedGap) -
         duplicate_rate,
         jerk_ratio,
         seconds: 0.0,
+        band: None,
     })
 }
 
@@ -235,9 +241,14 @@ pub fn run_gapfill_with(
         let hidden = hide_gaps(&take.motion, &ranges)?;
         for (method, (_, filler)) in fillers.iter().enumerate() {
             let clock = Instant::now();
-            let outcome = filler.fill(&hidden, &ranges).and_then(|filled| {
+            let outcome = filler.fill_with_sd(&hidden, &ranges).and_then(|(filled, sd)| {
                 let seconds = clock.elapsed().as_secs_f64();
-                score_gap(&filled, &truths[gap.take], gap).map(|s| (s, seconds))
+                let mut score = score_gap(&filled, &truths[gap.take], gap)?;
+                score.band = sd.map(|sd| {
+                    let mask = Array2::from_shape_fn(sd.dim(), |(t, _)| gap.frames.contains(&t));
+                    calibration(&filled, &take.motion, &mask, &sd)
+                });
+                Ok((score, seconds))
             });
             match outcome {
                 Ok((mut score, seconds)) => {
@@ -286,6 +297,31 @@ impl GapfillReport {
                 summarize(&j).map_or(f64::NAN, |j| j.median)
             },
         })
+    }
+
+    /// The band coverage of one method at one length, summed over its gaps: entries
+    /// with an sd, and those within 1 and 1.96 sd; `None` when its fills carry no sd.
+    pub fn band(&self, length: usize, method: usize) -> Option<[usize; 3]> {
+        let bands: Vec<[usize; 3]> =
+            self.scores_of(length, method).iter().filter_map(|s| s.band).collect();
+        (!bands.is_empty())
+            .then(|| bands.iter().fold([0; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]]))
+    }
+
+    /// Per length and method whose fills carry an sd: the entries scored and the share
+    /// inside the 68 % and 95 % bands (the calibration of [`crate::fill::Filled::sd`]).
+    pub fn band_table(&self) -> Table {
+        let header = ["L", "method", "entries", "in 68 % band", "in 95 % band"];
+        let mut t = Table::new(header.map(String::from).to_vec());
+        for &l in &self.lengths {
+            for (m, label) in self.methods.iter().enumerate() {
+                if let Some([n, one, two]) = self.band(l, m).filter(|b| b[0] > 0) {
+                    let pct = |k: usize| format!("{:.1} %", 100.0 * k as f64 / n as f64);
+                    t.push(vec![l.to_string(), label.clone(), n.to_string(), pct(one), pct(two)]);
+                }
+            }
+        }
+        t
     }
 
     /// Per-gap wins of method `a` over method `b` at a length: (gaps where `a`'s
@@ -449,6 +485,12 @@ impl GapfillReport {
             self.full_table(),
             self.wins_table(&refs)
         );
+        let bands = self.band_table();
+        if !bands.rows().is_empty() {
+            md += &format!(
+                "Calibration of the model fills' sd (every filled entry with an sd, angles modulo 360):\n\n{bands}\n"
+            );
+        }
         for note in self.notes(takes) {
             md += &format!("- {note}\n");
         }

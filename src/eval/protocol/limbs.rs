@@ -358,7 +358,7 @@ fn occlude(
     Ok((names, gaps, mask, input))
 }
 
-fn calibration(
+pub(super) fn calibration(
     filled: &Motion,
     truth: &Motion,
     mask: &ndarray::Array2<bool>,
