@@ -10,7 +10,10 @@
 //!     [--lengths 15,30,60,120] [--gaps 20] [--seed 2021] [--pca-variance 0.99]
 //!     [--figure docs/figures/limb_band_35.svg] [--no-sd-check] [--session-frames 120]
 //! ```
-//! Prints one markdown table per subject; with `--figure`, also draws the left arm of
+//! Subject 35's 35_29 (125 frames at 30 fps, the only shared walk long enough) is
+//! occluded at the lengths none of the subject's protocol takes fits (120 frames), one
+//! observed frame kept at its start (`run_limb_occlusion_with_long_takes`); 07 and 16
+//! have no such take. Prints one markdown table per subject; with `--figure`, also draws the left arm of
 //! the first take of the first subject hidden over frames 40..70 (the most moving
 //! channel of the shoulder and elbow, filled, with its 68 % and 95 % bands and the
 //! truth).
@@ -19,7 +22,9 @@ use std::str::FromStr;
 use std::time::Instant;
 
 use idrppo::eval::pca_intercorrelation::PcaIntercorrelation;
-use idrppo::eval::protocol::{limb_band_figure, run_limb_occlusion, Limb, LimbOptions, Subject};
+use idrppo::eval::protocol::{
+    limb_band_figure, run_limb_occlusion_with_long_takes, Limb, LimbOptions, Subject,
+};
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
@@ -34,6 +39,16 @@ where
         .map_or(default, String::as_str);
     let parse = |s: &str| s.parse::<T>().map_err(|e| format!("{key} {s}: {e}"));
     Ok(text.split(',').map(parse).collect::<Result<_, _>>()?)
+}
+
+/// The trials occluded only at lengths no protocol take of the subject fits: subject
+/// 35's 35_29 has 125 frames at 30 fps, its protocol walks at most 114; the shared walks
+/// of 07 (79, 82 frames) and 16 (118) leave 120-frame occlusions without a take.
+fn long_trials(subject: &str) -> &'static [&'static str] {
+    match subject {
+        "35" => &["29"],
+        _ => &[],
+    }
 }
 
 fn main() -> Res<()> {
@@ -56,11 +71,15 @@ fn main() -> Res<()> {
         let subject = Subject::from_number(&n).ok_or(format!("unknown subject {n}"))?;
         let takes =
             subject.walk_trials().iter().map(|t| subject.take(t)).collect::<Result<Vec<_>, _>>()?;
+        let long =
+            long_trials(&n).iter().map(|t| subject.take(t)).collect::<Result<Vec<_>, _>>()?;
         let clock = Instant::now();
-        let report = run_limb_occlusion(&takes, &options)?;
+        let report = run_limb_occlusion_with_long_takes(&takes, &long, &options)?;
+        let names: Vec<&str> = long.iter().map(|t| t.name.as_str()).collect();
         println!(
-            "## Subject {n} ({} takes, {:.0} s)\n",
+            "## Subject {n} ({} takes, long takes [{}], {:.0} s)\n",
             takes.len(),
+            names.join(", "),
             clock.elapsed().as_secs_f64()
         );
         println!("{}", report.table()?);

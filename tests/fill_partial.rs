@@ -445,3 +445,44 @@ fn the_limb_protocol_learns_from_the_other_take_of_a_session() {
         assert!(s.session_calibration[0] > 0);
     }
 }
+
+#[test]
+fn a_length_no_protocol_take_fits_is_occluded_on_the_long_take_learning_from_the_others() {
+    use idrppo::eval::protocol::{
+        run_limb_occlusion_with_long_takes, LimbOptions, Take, LONG_TAKE_MARGIN,
+    };
+    let takes = vec![Take { name: "short".into(), motion: other_walk(3, 1) }];
+    let long = vec![Take { name: "long".into(), motion: other_walk(4, 2) }];
+    let n = long[0].motion.n_frames();
+    // fits the long take with one frame kept at each end, no take with the margin of 4
+    let len = n - 2 * LONG_TAKE_MARGIN - 1;
+    assert!(takes[0].motion.n_frames() <= len + 8);
+    let options = LimbOptions {
+        lengths: vec![20, len],
+        gaps_per_length: 2,
+        model: Idrppo::improved()
+            .latent_learning(Iterations::new(10, 10))
+            .refit(Iterations::new(5, 10))
+            .build()
+            .unwrap(),
+        ..LimbOptions::default()
+    };
+    let report = run_limb_occlusion_with_long_takes(&takes, &long, &options).unwrap();
+    assert!(report.scores[0].1.iter().all(|s| s.take == "short"), "the take fits 20 frames");
+    let scores = &report.scores[1].1;
+    assert_eq!(scores.len(), 2, "one occlusion per limb drawn");
+    for s in scores {
+        assert_eq!(s.take, "long");
+        assert_eq!((s.frames.start, s.frames.len()), (LONG_TAKE_MARGIN, len));
+        assert_eq!(s.session_frames, takes[0].motion.n_frames(), "learns from the short take");
+        assert!(s.absolute.iter().all(|e| e.is_finite() && *e >= 0.0));
+        assert!(s.session_calibration[0] > 0 && s.calibration[0] > 0);
+        // the short take teaches the limb the long take hides on all but 5 frames
+        assert!(
+            s.absolute[1] < s.absolute[0],
+            "session {} vs model {}",
+            s.absolute[1],
+            s.absolute[0]
+        );
+    }
+}

@@ -14,10 +14,10 @@ use crate::error::{Error, Result};
 use crate::eval::metrics::{per_frame_joint_error, root_relative, summarize, ErrorSummary};
 use crate::eval::pca_intercorrelation::PcaIntercorrelation;
 use crate::eval::protocol::gapfill::Take;
+use crate::eval::protocol::gaps::{occlusion_plan, Pool};
 use crate::eval::table::Table;
 use crate::fill::{FillMethod, Filler, Gaps};
 use crate::motion::fk::joint_positions_mm;
-use crate::motion::generate::SplitMix64;
 use crate::motion::Motion;
 use crate::Idrppo;
 
@@ -154,46 +154,63 @@ pub struct LimbReport {
 
 /// Run the protocol on `takes`: occlusion k of each length is limb `k % 4` of take
 /// `k % takes.len()` at a seeded start. An occlusion that does not fit its take (with
-/// the margin) is left out. Nothing of the occluded entries reaches a method: `model +
-/// session takes` learns from other takes (other recordings), never from the occluded
-/// one's hidden values.
+/// the margin) is left out.
+/// Nothing of the occluded entries reaches a method: `model + session takes` learns
+/// from other takes (other recordings), never from the occluded one's hidden values.
 ///
 /// # Errors
 /// [`Error::Empty`] without takes; the errors of the fills and forward kinematics.
 pub fn run_limb_occlusion(takes: &[Take], options: &LimbOptions) -> Result<LimbReport> {
+    run_limb_occlusion_with_long_takes(takes, &[], options)
+}
+
+/// As [`run_limb_occlusion`], with `long` takes occluded only at the lengths that no
+/// take of `takes` fits with [`LimbOptions::margin`] (subject 35's 125-frame 35_29 for
+/// 120-frame occlusions: the protocol's walks have at most 114 frames): occlusion k of
+/// such a length is limb `k % 4` of long take `k % long.len()`, keeping
+/// [`super::LONG_TAKE_MARGIN`] observed frames at its start (one more at its end), and its
+/// `model + session takes` learns from `takes` (from take `k % takes.len()` on, within
+/// [`LimbOptions::session_frames`]). A long take's draw that repeats one already drawn
+/// (same limb and frames: the same fill) is left out, so its `n` counts distinct
+/// occlusions (a 120-frame occlusion of a 125-frame take has 3 starts per limb). Every
+/// other length's occlusions are exactly those
+/// of [`run_limb_occlusion`] on `takes` (the same seeded draws), so its rows stay
+/// comparable.
+///
+/// # Errors
+/// As [`run_limb_occlusion`].
+pub fn run_limb_occlusion_with_long_takes(
+    takes: &[Take],
+    long: &[Take],
+    options: &LimbOptions,
+) -> Result<LimbReport> {
     if takes.is_empty() {
         return Err(Error::Empty { what: "limb-occlusion takes" });
     }
-    let mut rng = SplitMix64::new(options.seed);
+    let frames = |t: &[Take]| t.iter().map(|t| t.motion.n_frames()).collect::<Vec<_>>();
     let mut report = LimbReport::default();
-    for &len in &options.lengths {
+    for (len, planned) in occlusion_plan(&frames(takes), &frames(long), options) {
         let mut scores = Vec::new();
-        for k in 0..options.gaps_per_length {
-            let take = &takes[k % takes.len()];
-            let limb = Limb::ALL[k % 4];
-            let n = take.motion.n_frames();
-            let room = n.saturating_sub(len + 2 * options.margin);
-            let u = rng.next_f64();
-            if room == 0 {
-                continue;
-            }
-            let start = options.margin + ((u * room as f64) as usize).min(room - 1);
-            let others = session_takes(takes, k % takes.len(), options.session_frames);
-            scores.push(score_occlusion(take, &others, limb, start..start + len, options)?);
+        for p in planned {
+            let (take, first) = match p.pool {
+                Pool::Takes => (&takes[p.take], p.take + 1),
+                Pool::Long => (&long[p.take], p.k),
+            };
+            let others = session_takes(takes, take, first, options.session_frames);
+            scores.push(score_occlusion(take, &others, p.limb, p.frames, options)?);
         }
         report.scores.push((len, scores));
     }
     Ok(report)
 }
 
-/// The takes after `index` (cycling, without it or any take of its name or data), whole,
-/// while their frames add up to at most `budget`.
-fn session_takes(takes: &[Take], index: usize, budget: usize) -> Vec<Motion> {
+/// The takes of `pool` from index `first` on (cycling, without `filled` or any take of
+/// its name or data), whole, while their frames add up to at most `budget`.
+fn session_takes(pool: &[Take], filled: &Take, first: usize, budget: usize) -> Vec<Motion> {
     let mut out = Vec::new();
     let mut frames = 0;
-    let filled = &takes[index];
-    for k in 1..takes.len() {
-        let other = &takes[(index + k) % takes.len()];
+    for k in 0..pool.len() {
+        let other = &pool[(first + k) % pool.len()];
         // the occluded take under another entry (same name or data) would leak its truth
         if other.name == filled.name || other.motion.data() == filled.motion.data() {
             continue;
@@ -533,11 +550,11 @@ mod tests {
         let take = |name: &str, v: f64| Take { name: name.into(), motion: motion(v) };
         // the occluded take again under its name, its data under another name, another
         let takes = [take("x", 1.0), take("x", 2.0), take("copy", 1.0), take("y", 3.0)];
-        let others = session_takes(&takes, 0, 100);
+        let others = session_takes(&takes, &takes[0], 1, 100);
         assert_eq!(others.len(), 1);
         assert_eq!(others[0].data()[[0, 0]], 3.0);
         // the budget still counts whole takes
-        assert!(session_takes(&takes, 0, 4).is_empty());
+        assert!(session_takes(&takes, &takes[0], 1, 4).is_empty());
     }
 
     #[test]

@@ -30,11 +30,12 @@ pub use gapfill::{
     plan_for, run_gapfill, run_gapfill_with, score_gap, GapFailure, GapScore, GapfillOptions,
     GapfillReport, LengthSummary, Series, Take,
 };
-pub use gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
+pub use gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap, LONG_TAKE_MARGIN};
 #[cfg(feature = "plot")]
 pub use limbs::limb_band_figure;
 pub use limbs::{
-    run_limb_occlusion, Limb, LimbBand, LimbOptions, LimbReport, LimbScore, LIMB_METHODS,
+    run_limb_occlusion, run_limb_occlusion_with_long_takes, Limb, LimbBand, LimbOptions,
+    LimbReport, LimbScore, LIMB_METHODS,
 };
 pub use parallel::run_gapfill_threads;
 pub use subjects::Subject;
