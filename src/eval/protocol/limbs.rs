@@ -168,13 +168,13 @@ pub fn run_limb_occlusion(takes: &[Take], options: &LimbOptions) -> Result<LimbR
 /// take of `takes` fits with [`LimbOptions::margin`] (subject 35's 125-frame 35_29 for
 /// 120-frame occlusions: the protocol's walks have at most 114 frames): occlusion k of
 /// such a length is limb `k % 4` of long take `k % long.len()`, keeping
-/// [`super::LONG_TAKE_MARGIN`] observed frames at its start (one more at its end), and its
-/// `model + session takes` learns from `takes` (from take `k % takes.len()` on, within
-/// [`LimbOptions::session_frames`]). A long take's draw that repeats one already drawn
-/// (same limb and frames: the same fill) is left out, so its `n` counts distinct
-/// occlusions (a 120-frame occlusion of a 125-frame take has 3 starts per limb). Every
-/// other length's occlusions are exactly those
-/// of [`run_limb_occlusion`] on `takes` (the same seeded draws), so its rows stay
+/// [`super::LONG_TAKE_MARGIN`] observed frames at its start (at least one more at its
+/// end), and its `model + session takes` learns from `takes` (from take
+/// `k % takes.len()` on, within [`LimbOptions::session_frames`]). A long take's draw
+/// that repeats one already drawn (same limb and frames: the same fill) is left out, so
+/// its `n` counts distinct occlusions (a 120-frame occlusion of a 125-frame take has 3
+/// starts per limb). Every other length's occlusions are exactly those of
+/// [`run_limb_occlusion`] on `takes` (the same seeded draws), so its rows stay
 /// comparable.
 ///
 /// # Errors
