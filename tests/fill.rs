@@ -351,4 +351,12 @@ fn a_decimated_fill_gives_the_frames_between_working_frames_an_sd() {
     let sd = out.sd.as_ref().unwrap();
     let c = m.channel_names().iter().position(|n| n == out.report.channels.names()[0]).unwrap();
     assert!(gap.clone().all(|t| sd[[t, c]] > 0.0), "{:?}", sd.column(c).slice(ndarray::s![gap]));
+    // a gap shorter than the working step holds no working frame: the spline alone
+    // fills it, and it borrows no other gap's sd
+    let gaps = Gaps::new(m.n_frames(), &[gap.clone(), 301..303]).unwrap();
+    let out = filler(quick_model(), RootPath::Interpolate).fill(&m, &gaps).unwrap();
+    assert_eq!(out.report.gaps[1].method, MethodUsed::Spline);
+    let sd = out.sd.as_ref().unwrap();
+    assert!((301..303).all(|t| sd.row(t).iter().all(|v| *v == 0.0)), "{:?}", sd.row(301));
+    assert!(gap.clone().all(|t| sd[[t, c]] > 0.0));
 }

@@ -454,7 +454,7 @@ fn a_length_no_protocol_take_fits_is_occluded_on_the_long_take_learning_from_the
     let takes = vec![Take { name: "short".into(), motion: other_walk(3, 1) }];
     let long = vec![Take { name: "long".into(), motion: other_walk(4, 2) }];
     let n = long[0].motion.n_frames();
-    // fits the long take with one frame kept at each end, no take with the margin of 4
+    // fits the long take with 1 frame observed before and 2 after, no take with the margin of 4
     let len = n - 2 * LONG_TAKE_MARGIN - 1;
     assert!(takes[0].motion.n_frames() <= len + 8);
     let options = LimbOptions {
@@ -477,7 +477,7 @@ fn a_length_no_protocol_take_fits_is_occluded_on_the_long_take_learning_from_the
         assert_eq!(s.session_frames, takes[0].motion.n_frames(), "learns from the short take");
         assert!(s.absolute.iter().all(|e| e.is_finite() && *e >= 0.0));
         assert!(s.session_calibration[0] > 0 && s.calibration[0] > 0);
-        // the short take teaches the limb the long take hides on all but 5 frames
+        // the short take teaches the limb the long take hides on all but 3 frames
         assert!(
             s.absolute[1] < s.absolute[0],
             "session {} vs model {}",

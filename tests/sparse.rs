@@ -565,6 +565,12 @@ fn the_motion_fill_works_sparse_near_the_dense_fit() {
         );
         idrppo::eval::metrics::mean_joint_error(a.view(), b.view(), Some(&mask)).unwrap()
     };
+    // the sparse whole-frame fill carries an sd too: finite, positive in the gap, 0 outside
+    let sd = s.sd.as_ref().expect("a sparse model fill carries an sd");
+    for (t, &missing) in mask.iter().enumerate() {
+        assert!(sd.row(t).iter().all(|v| v.is_finite() && *v >= 0.0), "frame {t}");
+        assert_eq!(sd.row(t).iter().any(|v| *v > 0.0), missing, "sd on frame {t}");
+    }
     let (ed, es) = (err(&d), err(&s));
     eprintln!("gap error: dense {ed:.2} mm, sparse (M = 40) {es:.2} mm");
     assert!(es <= 1.5 * ed + 2.0, "sparse {es:.2} mm against dense {ed:.2} mm");

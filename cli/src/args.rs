@@ -175,8 +175,8 @@ pub struct FillArgs {
     #[arg(long, value_name = "R.json")]
     pub report: Option<PathBuf>,
     /// Write the predictive standard deviation of every value as CSV (frames x
-    /// channels; 0 where observed or not filled by the model, e.g. the root's horizontal
-    /// path), for the model methods (improved, paper, ablation).
+    /// channels; 0 where observed and on the root's horizontal path, whose sd is not
+    /// estimated), for the model methods (improved, paper, ablation).
     #[arg(long, value_name = "SD.csv")]
     pub sd: Option<PathBuf>,
     /// Another take of the same performer, skeleton and rate (another recording, every
@@ -185,8 +185,10 @@ pub struct FillArgs {
     /// few complete frames in the take. Its frames count against the size guard.
     #[arg(long = "train-take", value_name = "FILE")]
     pub train_takes: Vec<PathBuf>,
-    /// Skip the held-out check that calibrates --sd (simulated occlusions of complete
-    /// frames): faster, but the sd falls back to f's leave-one-out level, which measured
+    /// Skip the held-out check that calibrates --sd of joints missing over frames
+    /// (A..B:JOINTS; simulated occlusions of complete frames; whole missing frames always
+    /// use the leave-one-out level): faster, but the sd falls back to f's leave-one-out
+    /// level, which measured
     /// overconfident on real walks (70-87 % of hidden values in the 95 % band).
     #[arg(long)]
     pub no_sd_check: bool,

@@ -370,8 +370,9 @@ pub struct Filled {
     /// channel gaps its level checked on occlusions simulated in the window's complete
     /// frames, for whole-frame gaps f's leave-one-out level (`docs/model.md` 2.1 and
     /// 2.1.1; summarised per gap by [`Filled::sd_summary`]). 0 where the value is
-    /// observed, held constant or filled without the model (the root's horizontal path).
-    /// `None` for spline, linear and auto fills.
+    /// observed or held constant, on the root's horizontal path (its sd is not
+    /// estimated) and in a gap the spline alone filled. `None` for spline, linear and
+    /// auto fills.
     pub sd: Option<Array2<f64>>,
 }
 

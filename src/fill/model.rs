@@ -8,11 +8,11 @@ use ndarray::{concatenate, s, Array2, Axis};
 use super::parallel::for_each_window;
 use super::partial::spread_sd;
 use super::root::{heading_velocity, integrate_gaps, RootColumns, RootPath};
-use super::uncertainty::{latent_spread, variance_scale};
+use super::uncertainty::{latent_spread, loo_scale};
 use super::window::{groups, working_step, Group};
 use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
 use crate::eval::baselines::NaturalCubicSpline;
-use crate::gidrm::Approximation;
+use crate::gidrm::{Approximation, GidrmModel};
 use crate::motion::Motion;
 use crate::observer::{Observer, Progress, Stage};
 use crate::{Error, Idrppo, Result, TrainingSet};
@@ -42,17 +42,33 @@ fn fit_model(
     let (iterations, objective) = model.report().map_or((0, 0.0), |r| {
         (r.step1.fit.inner_iterations + r.step3.fit.inner_iterations, r.step3.fit.final_objective)
     });
-    let f1 = model.f1();
-    let wmask = Array2::from_shape_fn((n, d), |(t, _)| missing[t]);
-    let variance = f1.predict(f1.latent())?.variance;
-    let spread = latent_spread(f1, &wmask, &[0])?;
-    let scale = variance_scale(f1, &wmask, &variance, false, &[0])?;
-    let w = f1.w();
-    let sd = Array2::from_shape_fn((n, d), |(t, k)| match missing[t] {
-        true => (scale[k] * variance[t] / (w[k] * w[k]) + spread[[t, k]]).sqrt(),
-        false => 0.0,
-    });
+    // The sd only describes the fill: where it cannot be computed the fill stands, with
+    // sd 0 (not estimated) rather than an error.
+    let sd = window_sd(model.f1(), &missing, d)
+        .ok()
+        .filter(|sd| sd.iter().all(|v| v.is_finite()))
+        .unwrap_or_else(|| Array2::zeros((n, d)));
     Ok(WindowFit { completed: model.predict().to_owned(), sd, iterations, objective })
+}
+
+/// The sd of every entry of the `missing` frames of a window fitted by `f1` (`d`
+/// channels): f_1's variance at the frame's latent point at its leave-one-out level,
+/// plus the latent bridge's spread; 0 on observed frames.
+fn window_sd(f1: &GidrmModel, missing: &[bool], d: usize) -> Result<Array2<f64>> {
+    let n = missing.len();
+    let rows: Vec<usize> = (0..n).filter(|&t| missing[t]).collect();
+    let variance = f1.predict(f1.latent().select(Axis(0), &rows).view())?.variance;
+    let wmask = Array2::from_shape_fn((n, d), |(t, _)| missing[t]);
+    let spread = latent_spread(f1, &wmask, &[0])?;
+    let scale = loo_scale(f1)?;
+    let w = f1.w();
+    let mut sd = Array2::zeros((n, d));
+    for (i, &t) in rows.iter().enumerate() {
+        for k in 0..d {
+            sd[[t, k]] = (scale[k] * variance[i] / (w[k] * w[k]) + spread[[t, k]]).sqrt();
+        }
+    }
+    Ok(sd)
 }
 
 /// Outcome of filling the model's channels: the channels, the root path, the reports and,

@@ -240,18 +240,30 @@ fn fill_window(
 }
 
 /// Missing entries between working frames (a decimated window) take the sd of the
-/// nearest working frame where the same channel is missing.
+/// nearest working frame in the same run of missing frames of their channel; an entry
+/// whose run holds no working frame (a gap shorter than the working step, filled by the
+/// spline alone) keeps sd 0.
 pub(super) fn spread_sd(sd: &mut Array2<f64>, g: &Group, mask: &Array2<bool>, cols: &[usize]) {
     if g.step == 1 {
         return;
     }
     let working: std::collections::HashSet<usize> = g.working.iter().copied().collect();
     for &c in cols {
-        for t in g.frames.clone().filter(|t| mask[[*t, c]] && !working.contains(t)) {
-            let near = g.working.iter().filter(|&&w| mask[[w, c]]).min_by_key(|&&w| w.abs_diff(t));
-            if let Some(&w) = near {
-                sd[[t, c]] = sd[[w, c]];
+        let mut t = g.frames.start;
+        while t < g.frames.end {
+            if !mask[[t, c]] {
+                t += 1;
+                continue;
             }
+            let run = t..(t..g.frames.end).find(|&u| !mask[[u, c]]).unwrap_or(g.frames.end);
+            let inside: Vec<usize> =
+                g.working.iter().copied().filter(|w| run.contains(w)).collect();
+            for u in run.clone().filter(|u| !working.contains(u)) {
+                if let Some(&w) = inside.iter().min_by_key(|w| w.abs_diff(u)) {
+                    sd[[u, c]] = sd[[w, c]];
+                }
+            }
+            t = run.end;
         }
     }
 }

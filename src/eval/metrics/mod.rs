@@ -9,7 +9,9 @@ use ndarray::{Array1, Array2, Array3, ArrayView1, ArrayView2, ArrayView3, Axis};
 
 use crate::error::{check_finite, Error, Result};
 
+mod band;
 mod feet;
+pub(crate) use band::{band_counts, z_score};
 pub use feet::*;
 
 // ---------------------------------------------------------------------------

@@ -6,6 +6,7 @@ use std::time::Instant;
 use ndarray::{s, Array2, Array3};
 
 use crate::error::{Error, Result};
+use crate::eval::metrics::band_counts;
 use crate::eval::metrics::ErrorSummary;
 use crate::eval::metrics::{
     duplicate_frames, jerk_ratio, per_frame_joint_error, per_frame_joint_error_root_relative,
@@ -13,7 +14,6 @@ use crate::eval::metrics::{
 };
 use crate::eval::protocol::fillers::{hide_gaps, GapMethod, MotionFiller};
 use crate::eval::protocol::gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
-use crate::eval::protocol::limbs::calibration;
 use crate::eval::table::Table;
 use crate::fill::Filler;
 use crate::motion::fk::joint_positions_mm;
@@ -246,7 +246,7 @@ pub fn run_gapfill_with(
                 let mut score = score_gap(&filled, &truths[gap.take], gap)?;
                 score.band = sd.map(|sd| {
                     let mask = Array2::from_shape_fn(sd.dim(), |(t, _)| gap.frames.contains(&t));
-                    calibration(&filled, &take.motion, &mask, &sd)
+                    band_counts(&filled, &take.motion, &mask, &sd)
                 });
                 Ok((score, seconds))
             });

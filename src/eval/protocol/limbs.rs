@@ -11,7 +11,9 @@ use std::time::Instant;
 use ndarray::{s, Array3, Axis};
 
 use crate::error::{Error, Result};
-use crate::eval::metrics::{per_frame_joint_error, root_relative, summarize, ErrorSummary};
+use crate::eval::metrics::{
+    band_counts, per_frame_joint_error, root_relative, summarize, z_score, ErrorSummary,
+};
 use crate::eval::pca_intercorrelation::PcaIntercorrelation;
 use crate::eval::protocol::gapfill::Take;
 use crate::eval::protocol::gaps::{occlusion_plan, Pool};
@@ -311,7 +313,7 @@ fn model_fill_of(
         .training_takes(others.to_vec())
         .build()?;
     let out = filler.fill(input, gaps)?;
-    let c = out.sd.as_ref().map_or([0; 3], |sd| calibration(&out.motion, truth, mask, sd));
+    let c = out.sd.as_ref().map_or([0; 3], |sd| band_counts(&out.motion, truth, mask, sd));
     Ok((out.motion, c))
 }
 
@@ -340,19 +342,6 @@ fn limb_errors(
     Ok((abs.mean().unwrap_or(0.0), rel.mean().unwrap_or(0.0)))
 }
 
-/// Missing entries with a positive sd, and those within 1 and 1.96 sd of the truth
-/// (angle differences taken modulo 360).
-/// `|filled - truth| / sd` of one entry, the difference taken modulo 360 for a rotation
-/// channel (an angle unwrapped to 370 equals 10); `None` when `sd` is not positive and
-/// finite (nothing to score against).
-fn z_score(filled: f64, truth: f64, sd: f64, rotation: bool) -> Option<f64> {
-    let mut e = filled - truth;
-    if rotation {
-        e -= 360.0 * (e / 360.0).round();
-    }
-    (sd > 0.0 && sd.is_finite()).then(|| e.abs() / sd)
-}
-
 /// The occlusion of `limb` over `frames` of `truth`: the limb's joint names, the gaps,
 /// their entry mask and the input the methods see (the occluded entries hold nonsense:
 /// nothing of the truth reaches a method).
@@ -373,32 +362,6 @@ fn occlude(
     });
     let input = truth.with_data(hidden)?;
     Ok((names, gaps, mask, input))
-}
-
-pub(super) fn calibration(
-    filled: &Motion,
-    truth: &Motion,
-    mask: &ndarray::Array2<bool>,
-    sd: &ndarray::Array2<f64>,
-) -> [usize; 3] {
-    let rotations = truth.rotation_channels();
-    let mut out = [0; 3];
-    for ((t, c), &m) in mask.indexed_iter() {
-        let z = match m {
-            true => z_score(
-                filled.data()[[t, c]],
-                truth.data()[[t, c]],
-                sd[[t, c]],
-                rotations.contains(&c),
-            ),
-            false => None,
-        };
-        let Some(z) = z else { continue };
-        out[0] += 1;
-        out[1] += usize::from(z <= 1.0);
-        out[2] += usize::from(z <= 1.96);
-    }
-    out
 }
 
 impl LimbReport {
@@ -539,7 +502,7 @@ pub fn limb_band_figure(
 
 #[cfg(test)]
 mod tests {
-    use super::{session_takes, z_score, Take};
+    use super::{session_takes, Take};
     use crate::motion::Motion;
     use ndarray::Array2;
 
@@ -555,14 +518,5 @@ mod tests {
         assert_eq!(others[0].data()[[0, 0]], 3.0);
         // the budget still counts whole takes
         assert!(session_takes(&takes, &takes[0], 1, 4).is_empty());
-    }
-
-    #[test]
-    fn angle_errors_are_taken_modulo_360_and_a_zero_sd_scores_nothing() {
-        assert_eq!(z_score(359.0, -1.0, 2.0, true), Some(0.0));
-        assert_eq!(z_score(10.0, 370.0, 5.0, true), Some(0.0));
-        assert_eq!(z_score(359.0, -1.0, 2.0, false), Some(180.0));
-        assert_eq!(z_score(3.0, 1.0, 0.0, true), None);
-        assert_eq!(z_score(3.0, 1.0, f64::NAN, false), None);
     }
 }
