@@ -197,7 +197,7 @@ pub(crate) struct CrossSums {
     pub(crate) col_ggram: Vec<f64>,
     pub(crate) htx: Vec<f64>,
     pub(crate) gtx: Vec<f64>,
-    /// Three rows of scratch (squared distances, inner products, h).
+    /// Three blocks of [`GROUP`] rows of scratch (squared distances, inner products, h).
     scratch: Vec<f64>,
 }
 
@@ -210,7 +210,7 @@ impl CrossSums {
             col_ggram: vec![0.0; m],
             htx: vec![0.0; q * m],
             gtx: vec![0.0; q * m],
-            scratch: vec![0.0; 3 * m],
+            scratch: vec![0.0; 3 * GROUP * m],
         }
     }
 
@@ -271,9 +271,49 @@ unsafe fn backprop_rows_avx2(
     backprop_rows_body::<true>(g, e, x, zt, linear, c, sums, dx);
 }
 
+/// Rows of the chain rule handled together: each load and store of the m-long column
+/// sums (`col_h`, `col_hr2`, `htx`, `gtx`) and of the inducing coordinates then serves
+/// [`GROUP`] rows instead of one. The sums are accumulated in the same order as row by
+/// row, so the result is the same to the last bit.
+pub(crate) const GROUP: usize = 4;
+
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn backprop_rows_body<const FMA: bool>(
+    g: &[f64],
+    e: &[f64],
+    x: &[f64],
+    zt: &[f64],
+    linear: bool,
+    c: (f64, f64),
+    sums: &mut CrossSums,
+    dx: &mut [f64],
+) {
+    let m = sums.col_h.len();
+    if m == 0 {
+        return;
+    }
+    let q = zt.len() / m;
+    let qs = q.max(1);
+    let n = (g.len() / m).min(e.len() / m).min(x.len() / qs).min(dx.len() / qs);
+    let mut i = 0;
+    while i + GROUP <= n {
+        let (rm, rq) = (i * m..(i + GROUP) * m, i * qs..(i + GROUP) * qs);
+        let (gb, eb, xb, dxb) = (&g[rm.clone()], &e[rm], &x[rq.clone()], &mut dx[rq]);
+        backprop_group::<GROUP, FMA>(gb, eb, xb, zt, linear, c, sums, dxb);
+        i += GROUP;
+    }
+    for i in i..n {
+        let (rm, rq) = (i * m..(i + 1) * m, i * qs..(i + 1) * qs);
+        let (gb, eb, xb, dxb) = (&g[rm.clone()], &e[rm], &x[rq.clone()], &mut dx[rq]);
+        backprop_group::<1, FMA>(gb, eb, xb, zt, linear, c, sums, dxb);
+    }
+}
+
+/// The chain rule of `R` consecutive rows (`g`, `e`: R x m; `x`, `dx`: R x q).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn backprop_group<const R: usize, const FMA: bool>(
     g: &[f64],
     e: &[f64],
     x: &[f64],
@@ -284,44 +324,129 @@ fn backprop_rows_body<const FMA: bool>(
     dx: &mut [f64],
 ) {
     let m = sums.col_h.len();
-    if m == 0 {
-        return;
-    }
     let q = zt.len() / m;
-    let (r2, rest) = sums.scratch.split_at_mut(m);
-    let (gram, h) = rest.split_at_mut(m);
-    let rows = g.chunks_exact(m).zip(e.chunks_exact(m));
-    for (((grow, erow), xi), dxi) in
-        rows.zip(x.chunks_exact(q.max(1))).zip(dx.chunks_exact_mut(q.max(1)))
+    let (r2s, rest) = sums.scratch.split_at_mut(R * m);
+    let (grams, hs) = rest.split_at_mut(R * m);
+    for r in 0..R {
+        let gram = linear.then_some(&mut grams[r * m..][..m]);
+        distances_row::<FMA>(&x[r * q..][..q], zt, &mut r2s[r * m..][..m], gram);
+    }
+    let gr: [&[f64]; R] = std::array::from_fn(|r| &g[r * m..][..m]);
+    let er: [&[f64]; R] = std::array::from_fn(|r| &e[r * m..][..m]);
+    let d2: [&[f64]; R] = std::array::from_fn(|r| &r2s[r * m..][..m]);
     {
-        let xi = &xi[..q];
-        distances_row::<FMA>(xi, zt, r2, linear.then_some(&mut *gram));
-        // Slices of one length m: the indexed loop below then carries no bounds checks.
-        let (gr, er, d2, hr) = (&grow[..m], &erow[..m], &r2[..m], &mut h[..m]);
         let (ch, chr) = (&mut sums.col_h[..m], &mut sums.col_hr2[..m]);
+        let hr: [&mut [f64]; R] = {
+            let mut it = hs.chunks_exact_mut(m);
+            std::array::from_fn(|_| it.next().expect("R rows of scratch"))
+        };
         for j in 0..m {
-            let hv = gr[j] * er[j];
-            hr[j] = hv;
-            ch[j] += hv;
-            chr[j] = madd::<FMA>(hv, d2[j], chr[j]);
+            let (mut c, mut cr) = (ch[j], chr[j]);
+            for r in 0..R {
+                let hv = gr[r][j] * er[r][j];
+                hr[r][j] = hv;
+                c += hv;
+                cr = madd::<FMA>(hv, d2[r][j], cr);
+            }
+            ch[j] = c;
+            chr[j] = cr;
         }
-        if linear {
-            for ((o, &gv), &kv) in sums.col_ggram.iter_mut().zip(grow).zip(gram.iter()) {
+    }
+    if linear {
+        let cg = &mut sums.col_ggram[..m];
+        for r in 0..R {
+            for ((o, &gv), &kv) in cg.iter_mut().zip(gr[r]).zip(&grams[r * m..][..m]) {
                 *o = madd::<FMA>(gv, kv, *o);
             }
         }
-        let rowsum = sum(h);
-        for (k, &xk) in xi.iter().enumerate() {
-            let zk = &zt[k * m..(k + 1) * m];
-            let hz = dot_axpy::<FMA>(h, zk, xk, &mut sums.htx[k * m..(k + 1) * m]);
-            let mut v = c_rbf * (rowsum * xk - hz);
+    }
+    let hr: [&[f64]; R] = std::array::from_fn(|r| &hs[r * m..][..m]);
+    let rowsum: [f64; R] = std::array::from_fn(|r| sum(hr[r]));
+    for k in 0..q {
+        let zk = &zt[k * m..(k + 1) * m];
+        let xk: [f64; R] = std::array::from_fn(|r| x[r * q + k]);
+        let hz = dot_axpy_rows::<R, FMA>(hr, zk, xk, &mut sums.htx[k * m..(k + 1) * m]);
+        let gz = if linear {
+            dot_axpy_rows::<R, FMA>(gr, zk, xk, &mut sums.gtx[k * m..(k + 1) * m])
+        } else {
+            [0.0; R]
+        };
+        for r in 0..R {
+            let mut v = c_rbf * (rowsum[r] * xk[r] - hz[r]);
             if linear {
-                let gz = dot_axpy::<FMA>(grow, zk, xk, &mut sums.gtx[k * m..(k + 1) * m]);
-                v += c_lin * gz;
+                v += c_lin * gz[r];
             }
-            dxi[k] = v;
+            dx[r * q + k] = v;
         }
     }
+}
+
+/// [`dot_axpy`] for `R` rows `a` against one `b`, adding `a_r s_r` into `out` row after
+/// row: the FMA build loads `b` and `out` once for all rows.
+#[inline(always)]
+fn dot_axpy_rows<const R: usize, const FMA: bool>(
+    a: [&[f64]; R],
+    b: &[f64],
+    s: [f64; R],
+    out: &mut [f64],
+) -> [f64; R] {
+    #[cfg(target_arch = "x86_64")]
+    if FMA && a.iter().all(|a| a.len() == out.len()) && b.len() == out.len() {
+        // SAFETY: FMA builds run only inside `#[target_feature(enable = "avx2,fma")]`
+        // functions, called after the features were detected; every slice has out's length.
+        return unsafe { dot_axpy_rows_avx2(a, b, s, out) };
+    }
+    std::array::from_fn(|r| dot_axpy::<FMA>(a[r], b, s[r], out))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn dot_axpy_rows_avx2<const R: usize>(
+    a: [&[f64]; R],
+    b: &[f64],
+    s: [f64; R],
+    out: &mut [f64],
+) -> [f64; R] {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd,
+    };
+    let n = out.len();
+    let (pb, po) = (b.as_ptr(), out.as_mut_ptr());
+    let pa: [*const f64; R] = std::array::from_fn(|r| a[r].as_ptr());
+    let mut lo = [_mm256_setzero_pd(); R];
+    let mut hi = [_mm256_setzero_pd(); R];
+    let mut i = 0;
+    // SAFETY (every pointer below): i + 8 <= n bounds each four-wide access, and every
+    // slice has length n (checked by the caller).
+    while i + 8 <= n {
+        let (b0, b1) = (_mm256_loadu_pd(pb.add(i)), _mm256_loadu_pd(pb.add(i + 4)));
+        let (mut o0, mut o1) = (_mm256_loadu_pd(po.add(i)), _mm256_loadu_pd(po.add(i + 4)));
+        for r in 0..R {
+            let (a0, a1) = (_mm256_loadu_pd(pa[r].add(i)), _mm256_loadu_pd(pa[r].add(i + 4)));
+            lo[r] = _mm256_fmadd_pd(a0, b0, lo[r]);
+            hi[r] = _mm256_fmadd_pd(a1, b1, hi[r]);
+            let sv = _mm256_set1_pd(s[r]);
+            o0 = _mm256_fmadd_pd(a0, sv, o0);
+            o1 = _mm256_fmadd_pd(a1, sv, o1);
+        }
+        _mm256_storeu_pd(po.add(i), o0);
+        _mm256_storeu_pd(po.add(i + 4), o1);
+        i += 8;
+    }
+    let mut acc = [0.0; R];
+    for r in 0..R {
+        let mut lanes = [0.0; 4];
+        _mm256_storeu_pd(lanes.as_mut_ptr(), _mm256_add_pd(lo[r], hi[r]));
+        acc[r] = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    }
+    for j in i..n {
+        for r in 0..R {
+            acc[r] = a[r][j].mul_add(b[j], acc[r]);
+            out[j] = a[r][j].mul_add(s[r], out[j]);
+        }
+    }
+    acc
 }
 
 /// `sum_j a_j` with two four-wide partial sums, as [`dot_axpy`].
@@ -341,4 +466,45 @@ fn sum(a: &[f64]) -> f64 {
         acc += *v;
     }
     acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The chain rule of `n` rows by [`backprop_rows`], called on `blocks` of rows at a
+    /// time: `(dx, col_h, col_hr2, col_ggram, htx, gtx)`.
+    fn chain_rule(
+        (g, e, x, zt): (&[f64], &[f64], &[f64], &[f64]),
+        (m, q): (usize, usize),
+        blocks: usize,
+    ) -> Vec<Vec<f64>> {
+        let n = x.len() / q;
+        let mut sums = CrossSums::new(m, q);
+        let mut dx = vec![0.0; n * q];
+        let mut r0 = 0;
+        while r0 < n {
+            let r1 = (r0 + blocks).min(n);
+            let (gb, eb) = (&g[r0 * m..r1 * m], &e[r0 * m..r1 * m]);
+            let (xb, dxb) = (&x[r0 * q..r1 * q], &mut dx[r0 * q..r1 * q]);
+            backprop_rows(gb, eb, xb, zt, true, (-0.7, 0.4), &mut sums, dxb);
+            r0 = r1;
+        }
+        let CrossSums { col_h, col_hr2, col_ggram, htx, gtx, .. } = sums;
+        vec![dx, col_h, col_hr2, col_ggram, htx, gtx]
+    }
+
+    #[test]
+    fn grouped_rows_are_bitwise_the_row_by_row_chain_rule() {
+        // 11 rows: two groups of four and three single rows; m = 13 covers the eight-wide
+        // loops and their remainder.
+        let (n, m, q) = (11, 13, 3);
+        let f = |len: usize, a: f64| (0..len).map(|i| (i as f64 * a).sin()).collect::<Vec<_>>();
+        let (g, e, x, zt) = (f(n * m, 0.37), f(n * m, 0.91), f(n * q, 0.61), f(q * m, 1.3));
+        let args = (&g[..], &e[..], &x[..], &zt[..]);
+        let one_by_one = chain_rule(args, (m, q), 1);
+        let grouped = chain_rule(args, (m, q), n);
+        assert_eq!(grouped, one_by_one);
+        assert!(grouped.iter().all(|v| v.iter().all(|x| x.is_finite() && *x != 0.0)));
+    }
 }
