@@ -127,13 +127,16 @@ impl DtcBound {
         self.jitter
     }
 
-    /// The negative log bound F for outputs `y` (n x p), the noise-free diagonal sum
-    /// `diagonal_sum` and noise precision `beta`; with `grad` also the adjoints (the
-    /// matrix ones in `g_mm`, `g_nm`, and `g_y` for [`Adjoints::WithOutputs`]). `kmm` gets
-    /// the jitter added.
+    /// The negative log bound F for outputs `y` (n x p) with `y2` = [`sum_of_squares`] of
+    /// `y` (the caller keeps it while `y` is fixed: at N x D it is a pass of its own), the
+    /// noise-free diagonal sum `diagonal_sum` and noise precision `beta`; with `grad` also
+    /// the adjoints (the matrix ones in `g_mm`, `g_nm`, and `g_y` for
+    /// [`Adjoints::WithOutputs`]). `kmm` gets the jitter added.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn evaluate(
         &mut self,
         y: ArrayView2<'_, f64>,
+        y2: f64,
         diagonal_sum: f64,
         beta: f64,
         grad: Adjoints,
@@ -152,7 +155,6 @@ impl DtcBound {
         mat_mul(1.0, self.a.view(), y, 0.0, &mut self.c)?;
         self.d.assign(&self.c);
         self.chol_b.solve_lower_in_place(&mut self.d)?;
-        let y2: f64 = y.iter().map(|v| v * v).sum();
         let d2: f64 = self.d.iter().map(|v| v * v).sum();
         let tr_phi = self.phi.diag().sum();
         let value = 0.5 * p * n * (2.0 * PI).ln() - 0.5 * p * n * beta.ln()
@@ -249,6 +251,11 @@ impl DtcBound {
     }
 }
 
+/// `sum_ij y_ij^2`, the `y2` of [`DtcBound::evaluate`].
+pub(crate) fn sum_of_squares(y: ArrayView2<'_, f64>) -> f64 {
+    y.iter().map(|v| v * v).sum()
+}
+
 /// `out = L^-T a L^-1` for a symmetric `a` given in `t` (overwritten), L the factor
 /// `chol`: two triangular solves of m x m.
 fn unwhiten_both_sides(chol: &Cholesky, t: &mut Array2<f64>, out: &mut Array2<f64>) -> Result<()> {
@@ -297,7 +304,9 @@ mod tests {
             bound.kmm.assign(&rbf(&z, &z));
             bound.knm_mut().assign(&rbf(&x, &z));
             let expected = brute_force(&rbf(&z, &z), &rbf(&x, &z), &y, beta);
-            let (value, _) = bound.evaluate(y.view(), n as f64, beta, Adjoints::None).unwrap();
+            let (value, _) = bound
+                .evaluate(y.view(), sum_of_squares(y.view()), n as f64, beta, Adjoints::None)
+                .unwrap();
             assert!(
                 (value - expected).abs() <= 1e-9 * (1.0 + expected.abs()),
                 "n {n}, m {m}: bound {value} vs definition {expected}"

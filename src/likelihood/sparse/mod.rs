@@ -29,8 +29,8 @@ use crate::kernel::{fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
 
 mod bound;
 mod workspace;
-use bound::Adjoints;
 pub use bound::INDUCING_JITTER;
+use bound::{sum_of_squares, Adjoints};
 use workspace::SparseWorkspace;
 
 /// Rows of dF/dK_nm formed at a time ([`bound::DtcBound::gradient_rows`]) before the
@@ -54,6 +54,8 @@ pub struct SparseObjective {
     y_obs: Array2<f64>,
     /// Y W (No x D), updated with `w`.
     yw: Array2<f64>,
+    /// `|Y W|^2`, updated with `w` (the bound needs it at every evaluation).
+    yw_sq: f64,
     w: Array1<f64>,
     free_rows: Vec<usize>,
     row_slot: Vec<Option<usize>>,
@@ -104,11 +106,13 @@ impl SparseObjective {
         let row_slot = row_slots(&free_rows, n)?;
         let ws = SparseWorkspace::new(&base_x, n_inducing, no, np, d);
         let yw = &y_obs * &w;
+        let yw_sq = sum_of_squares(yw.view());
         Ok(Self {
             layout,
             settings,
             y_obs,
             yw,
+            yw_sq,
             w,
             free_rows,
             row_slot,
@@ -141,6 +145,7 @@ impl SparseObjective {
     /// Set the channel scales w.
     pub fn set_w(&mut self, w: Array1<f64>) {
         self.yw = &self.y_obs * &w;
+        self.yw_sq = sum_of_squares(self.yw.view());
         self.w = w;
     }
 
@@ -221,7 +226,8 @@ impl SparseObjective {
         let beta = hyper.observation;
         self.fill_observation_kernels(ws, beta)?;
         let diag = beta.noise_free_diagonal_sum(ws.xo.view());
-        ws.obs.evaluate(self.y_obs.view(), diag, beta.precision, Adjoints::None)?;
+        let y2 = sum_of_squares(self.y_obs.view());
+        ws.obs.evaluate(self.y_obs.view(), y2, diag, beta.precision, Adjoints::None)?;
         ws.max_jitter = ws.max_jitter.max(ws.obs.extra_jitter());
         let quad = ws.obs.column_quadratics(self.y_obs.view());
         let no = self.layout.observed.len() as f64;
@@ -314,7 +320,8 @@ impl SparseObjective {
         self.fill_observation_kernels(ws, beta)?;
         let diag = beta.noise_free_diagonal_sum(ws.xo.view());
         let wanted = if need_grad { Adjoints::Kernel } else { Adjoints::None };
-        let (bound, adjoints) = ws.obs.evaluate(self.yw.view(), diag, beta.precision, wanted)?;
+        let (bound, adjoints) =
+            ws.obs.evaluate(self.yw.view(), self.yw_sq, diag, beta.precision, wanted)?;
         ws.max_jitter = ws.max_jitter.max(ws.obs.extra_jitter());
         let value = bound
             + beta.inv_width.ln()
@@ -367,7 +374,9 @@ impl SparseObjective {
         alpha.fill_noise_free(&ws.r2_mm, &ws.gram_mm, &mut ws.dynb.kmm, &mut ws.rbf_mm);
         let diag = alpha.noise_free_diagonal_sum(ws.xin.view());
         let wanted = if need_grad { Adjoints::WithOutputs } else { Adjoints::None };
-        let (bound, adjoints) = ws.dynb.evaluate(ws.xout.view(), diag, alpha.precision, wanted)?;
+        let y2 = sum_of_squares(ws.xout.view());
+        let (bound, adjoints) =
+            ws.dynb.evaluate(ws.xout.view(), y2, diag, alpha.precision, wanted)?;
         ws.max_jitter = ws.max_jitter.max(ws.dynb.extra_jitter());
         let value = lambda * (bound + first_points_prior(lay, &ws.x))
             + alpha.to_array().iter().map(|v| v.ln()).sum::<f64>();
