@@ -32,18 +32,32 @@ pub(crate) trait RowKernel {
 /// order.
 #[inline(always)]
 fn distances_row<const FMA: bool>(x: &[f64], zt: &[f64], r2: &mut [f64], gram: Option<&mut [f64]>) {
+    // The first coordinate initialises the sums (`d * d` is `madd(d, d, 0)` to the bit):
+    // zeroing a row of m first was a call to `memset` per row.
     let m = r2.len();
-    r2.fill(0.0);
-    for (k, &xk) in x.iter().enumerate() {
-        for (o, &zv) in r2.iter_mut().zip(&zt[k * m..(k + 1) * m]) {
+    let Some((&x0, rest)) = x.split_first() else {
+        r2.fill(0.0);
+        if let Some(gram) = gram {
+            gram.fill(0.0);
+        }
+        return;
+    };
+    for (o, &zv) in r2.iter_mut().zip(&zt[..m]) {
+        let d = x0 - zv;
+        *o = d * d;
+    }
+    for (k, &xk) in rest.iter().enumerate() {
+        for (o, &zv) in r2.iter_mut().zip(&zt[(k + 1) * m..(k + 2) * m]) {
             let d = xk - zv;
             *o = madd::<FMA>(d, d, *o);
         }
     }
     if let Some(gram) = gram {
-        gram.fill(0.0);
-        for (k, &xk) in x.iter().enumerate() {
-            for (o, &zv) in gram.iter_mut().zip(&zt[k * m..(k + 1) * m]) {
+        for (o, &zv) in gram.iter_mut().zip(&zt[..m]) {
+            *o = x0 * zv;
+        }
+        for (k, &xk) in rest.iter().enumerate() {
+            for (o, &zv) in gram.iter_mut().zip(&zt[(k + 1) * m..(k + 2) * m]) {
                 *o = madd::<FMA>(xk, zv, *o);
             }
         }
