@@ -1,8 +1,8 @@
 //! Time one sparse GIDRM objective + gradient (the variational DTC bound, M inducing
 //! points by k-means on the PCA start) at N = 1000 and 10,000 frames, D = 50, q = 3, for
 //! M = 50, 100, 200: the fastest of several batches, beside the dominant flop count
-//! (10 N M^2 + 4 N M D: per term the solve A = L^-1 K_mn, A A^T and A^T S L^-1 of the
-//! adjoints, and f's A Y and Y E^T; the O(N M q) dynamics products are left out).
+//! (8 N M^2 + 4 N M D: per term the solve A = L^-1 K_mn (N M^2), the lower triangle of
+//! A A^T (N M^2) and A^T S L^-1 of the adjoints (2 N M^2), and f's A Y and Y E^T; the O(N M q) dynamics products are left out).
 //!
 //! Times are the fastest batch's wall time and the same batches' mean CPU time of this
 //! thread (from `/proc/thread-self/stat`), which a machine shared with other work
@@ -72,7 +72,7 @@ fn main() {
                 obj.evaluate(&theta, None).unwrap();
             });
             let (nf, mf, df) = (n as f64, m as f64, d as f64);
-            let gflop = (10.0 * nf * mf * mf + 4.0 * nf * mf * df) * 1e-9;
+            let gflop = (8.0 * nf * mf * mf + 4.0 * nf * mf * df) * 1e-9;
             println!(
                 "{n:>6} {m:>4} {with_grad:>12.2} {cpu:>12.2} {value_only:>12.2} {gflop:>9.3} {:>10.1} \
                  {:>11.1e}",
