@@ -2,7 +2,8 @@
 //! points by k-means on the PCA start) at N = 1000 and 10,000 frames, D = 50, q = 3, for
 //! M = 50, 100, 200: the fastest of several batches, beside the dominant flop count
 //! (8 N M^2 + 4 N M D: per term the solve A = L^-1 K_mn (N M^2), the lower triangle of
-//! A A^T (N M^2) and A^T S L^-1 of the adjoints (2 N M^2), and f's A Y and Y E^T; the O(N M q) dynamics products are left out).
+//! A A^T (N M^2) and A^T S L^-1 of the adjoints (2 N M^2), and f's A Y and Y E^T; the
+//! O(N M q) dynamics products are left out).
 //!
 //! Times are the fastest batch's wall time and the same batches' mean CPU time of this
 //! thread (from `/proc/thread-self/stat`), which a machine shared with other work
