@@ -285,11 +285,11 @@ unsafe fn backprop_rows_avx2(
     backprop_rows_body::<true>(g, e, x, zt, linear, c, sums, dx);
 }
 
-/// Rows of the chain rule handled together: each load and store of the m-long column
-/// sums (`col_h`, `col_hr2`, `htx`, `gtx`) and of the inducing coordinates then serves
-/// [`GROUP`] rows instead of one. The sums are accumulated in the same order as row by
-/// row, so the result is the same to the last bit.
-pub(crate) const GROUP: usize = 4;
+/// Rows of the chain rule of a kernel with a linear part handled together: each load
+/// and store of the m-long column sums (`col_h`, `col_hr2`, `htx`, `gtx`) and of the
+/// inducing coordinates then serves [`GROUP`] rows instead of one. The sums are
+/// accumulated in the same order as row by row, so the result is the same to the last bit.
+const GROUP: usize = 4;
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -311,7 +311,9 @@ fn backprop_rows_body<const FMA: bool>(
     let qs = q.max(1);
     let n = (g.len() / m).min(e.len() / m).min(x.len() / qs).min(dx.len() / qs);
     let mut i = 0;
-    while i + GROUP <= n {
+    // Grouped only with the linear part (two contractions per coordinate): for the RBF
+    // alone the group measured slightly slower than row by row (docs/performance.md).
+    while linear && i + GROUP <= n {
         let (rm, rq) = (i * m..(i + GROUP) * m, i * qs..(i + GROUP) * qs);
         let (gb, eb, xb, dxb) = (&g[rm.clone()], &e[rm], &x[rq.clone()], &mut dx[rq]);
         backprop_group::<GROUP, FMA>(gb, eb, xb, zt, linear, c, sums, dxb);
