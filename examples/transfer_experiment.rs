@@ -7,8 +7,11 @@
 //!
 //! ```text
 //! cargo run --release --example transfer_experiment -- [DIR | --out DIR] [--pairs all|K]
-//!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo,searched,motion,motion-all] [--data CMU_DIR]
+//!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo,searched,motion,motion-all,
+//!     motion-mean,motion-sparse8,mean-jog] [--inducing 100] [--folds 0,3] [--data CMU_DIR]
 //! ```
+//! `--folds` scores only those folds (each still trained on all the others): a quick
+//! look, not a table to report. `--inducing` is M of the sparse per-fold transfers.
 //! Writes `transfer.md` and `transfer_per_fold.svg` under DIR (default `out/transfer`).
 
 use std::path::{Path, PathBuf};
@@ -37,7 +40,12 @@ fn main() -> Res<()> {
         .split(',')
         .map(|k| TransferMethod::from_key(k).ok_or(format!("unknown method {k}")))
         .collect::<Result<Vec<_>, _>>()?;
-    let options = TransferOptions { methods, pairs_per_fold, ..TransferOptions::default() };
+    let inducing: usize = value(&args, "--inducing").unwrap_or("100").parse()?;
+    let test_folds = value(&args, "--folds")
+        .map(|f| f.split(',').map(str::parse::<usize>).collect::<Result<Vec<_>, _>>())
+        .transpose()?;
+    let options =
+        TransferOptions { methods, pairs_per_fold, inducing, test_folds, ..TransferOptions::default() };
     let clock = Instant::now();
     let data = value(&args, "--data").map(Path::new);
     let md = transfer_experiment(data, &out, frames, &options, &mut |s| {

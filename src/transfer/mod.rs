@@ -40,6 +40,7 @@ use std::time::Instant;
 
 use ndarray::{Array2, ArrayView2};
 
+pub(crate) use pairing::mean_cycle;
 pub use pairing::Pairing;
 pub use retime::Timing;
 
@@ -193,7 +194,9 @@ pub struct TransferReport {
     pub type1_cycles: Vec<usize>,
     /// Complete cycles found in each type II clip.
     pub type2_cycles: Vec<usize>,
-    /// The (type I cycle, type II cycle) pairs fitted, counting cycles over all clips.
+    /// The (type I cycle, type II cycle) pairs fitted, counting cycles over all clips
+    /// (with [`Pairing::MeanTypeII`], type II index = the number of type II cycles: their
+    /// mean).
     pub pairs: Vec<(usize, usize)>,
     /// Mean type I cycle duration, seconds.
     pub type1_cycle_seconds: f64,
@@ -297,6 +300,10 @@ impl Transfer {
         let c1 = pairing::cycles_of(type1, "type I", n, side, &contacts)?;
         let c2 = pairing::cycles_of(type2, "type II", n, side, &contacts)?;
         let pairs = pairing::choose_pairs(c1.data.len(), c2.data.len(), self.pairing);
+        let c2 = match self.pairing {
+            Pairing::MeanTypeII => pairing::with_mean(c2, &type2[0].rotation_channels()),
+            _ => c2,
+        };
         let frames = pairs.len().saturating_mul(n);
         if frames > self.max_frames && !self.force {
             return Err(Error::TooLarge {

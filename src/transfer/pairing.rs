@@ -25,6 +25,15 @@ pub enum Pairing {
     /// n_II) pairs, pair k of type I cycle k mod n_I and type II cycle k mod n_II. Stacks
     /// every training cycle without the n_I x n_II repeats of [`Pairing::All`].
     EachCycle,
+    /// Every type I cycle once, each with the mean type II cycle (the type II cycles
+    /// averaged frame by frame at the same phase, and their root velocities). The clips
+    /// are unpaired, so which type II cycle goes with a type I cycle is arbitrary: fitted
+    /// on arbitrary pairs, f_2 must explain type II differences that no type I pose
+    /// predicts (as noise, shrinking its output to the mean pose); the mean cycle is the
+    /// one target every type I cycle agrees on. Its index in
+    /// [`TransferReport::pairs`](super::TransferReport::pairs) is the number of type II
+    /// cycles (one past the last).
+    MeanTypeII,
 }
 
 impl Default for Pairing {
@@ -141,8 +150,45 @@ pub(crate) fn choose_pairs(n1: usize, n2: usize, pairing: Pairing) -> Vec<(usize
             (0..k).map(|i| i * total / k).map(|p| (p / n2, p % n2)).collect()
         }
         Pairing::EachCycle if total > 0 => (0..n1.max(n2)).map(|k| (k % n1, k % n2)).collect(),
+        Pairing::MeanTypeII if total > 0 => (0..n1).map(|k| (k, n2)).collect(),
         _ => all.collect(),
     }
+}
+
+/// The mean of equally long cycles (frames x channels), frame by frame, each rotation
+/// channel (`rotations`, degrees) of each cycle first shifted by whole turns to the
+/// first cycle's mean (clips are unwrapped one by one, so one angle may differ by 360
+/// between them). `None` for no cycle.
+pub(crate) fn mean_cycle(cycles: &[&Array2<f64>], rotations: &[usize]) -> Option<Array2<f64>> {
+    let first = cycles.first()?;
+    let col_mean = |m: &Array2<f64>, c: usize| m.column(c).mean().unwrap_or(0.0);
+    let mut mean = Array2::<f64>::zeros(first.raw_dim());
+    for &cy in cycles {
+        let mut cy = cy.clone();
+        for &c in rotations {
+            let turns = ((col_mean(first, c) - col_mean(&cy, c)) / 360.0).round();
+            cy.column_mut(c).mapv_inplace(|v| v + 360.0 * turns);
+        }
+        mean += &cy;
+    }
+    Some(mean / cycles.len() as f64)
+}
+
+/// `cycles` with their [`mean_cycle`] appended (index `cycles.data.len()` before the
+/// call), its root velocity, duration and speed the means of theirs.
+pub(crate) fn with_mean(mut cycles: Cycles, rotations: &[usize]) -> Cycles {
+    let data: Vec<&Array2<f64>> = cycles.data.iter().collect();
+    let Some(mean) = mean_cycle(&data, rotations) else { return cycles };
+    let velocity: Vec<&Array2<f64>> = cycles.velocity.iter().collect();
+    let velocity = mean_cycle(&velocity, &[]).unwrap_or_else(|| Array2::zeros((0, 2)));
+    let n = cycles.data.len() as f64;
+    let seconds = cycles.seconds.iter().sum::<f64>() / n;
+    let speed = cycles.speed.iter().sum::<f64>() / n;
+    cycles.data.push(mean);
+    cycles.velocity.push(velocity);
+    cycles.seconds.push(seconds);
+    cycles.speed.push(speed);
+    cycles
 }
 
 /// The pairs stacked as segments: type I matrix, segment starts, type II matrix.

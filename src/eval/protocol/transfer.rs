@@ -11,7 +11,6 @@ use crate::error::{Error, Result};
 use crate::eval::baselines::{KernelRidge, NearestFrame, PcaRidge, PoseMap};
 use crate::eval::metrics::{flight_share, mean_joint_error_root_relative, FootContact};
 use crate::fill::ChannelSelection;
-use crate::gidrm::Approximation;
 use crate::gidrm::LatentSearchCost;
 use crate::gidrm::TrainingSet;
 use crate::idrppo::{Idrppo, SearchStart};
@@ -21,9 +20,11 @@ use crate::motion::cycles::{
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::prepare::Interp;
 use crate::motion::Motion;
-use crate::transfer::{Pairing, Transfer};
 
+mod motion_level;
 mod report;
+
+use motion_level::score_motion_level;
 
 /// A take cut into gait cycles (at left-foot contacts, ankle-speed rule).
 #[derive(Debug, Clone)]
@@ -84,15 +85,30 @@ pub enum TransferMethod {
     /// score per fold (no per-pair wins).
     Motion,
     /// The same Motion-level transfer stacked on every training cycle of the other folds
-    /// ([`Pairing::EachCycle`]: each walk cycle once, each jog cycle at least once), every
+    /// ([`Pairing::EachCycle`](crate::transfer::Pairing::EachCycle): each walk cycle once, each jog cycle at least once), every
     /// GIDRM of the fit sparse on [`TransferOptions::inducing`] points
     /// ([`Idrppo::with_approximation`]). One score per fold.
     MotionAll,
+    /// [`TransferMethod::MotionAll`] with every training walk cycle paired with the mean
+    /// training jog cycle ([`Pairing::MeanTypeII`](crate::transfer::Pairing::MeanTypeII)) instead of an arbitrary jog cycle.
+    /// One score per fold.
+    MotionMean,
+    /// The Motion-level transfer on the default pairing (8 pairs), sparse as
+    /// [`TransferMethod::MotionAll`]: with [`TransferMethod::Motion`] (8 pairs, dense) and
+    /// [`TransferMethod::MotionAll`] (every cycle, sparse), it separates what the sparse
+    /// fit and what the stacked cycles change. One score per fold.
+    MotionSparse8,
+    /// Not a transfer: the mean of the training jog cycles (the other folds'), compared
+    /// with each test jog cycle at the same phase (both cut at contacts, as the oracle).
+    /// It never reads the walk: the floor of any map that outputs one jog cycle for all
+    /// walks, and the score of a transfer that gets only the phase right. One score per
+    /// fold.
+    MeanJog,
 }
 
 impl TransferMethod {
     /// Every method, in table order.
-    pub const ALL: [TransferMethod; 8] = [
+    pub const ALL: [TransferMethod; 11] = [
         Self::Oracle,
         Self::NearestFrame,
         Self::PcaRidge,
@@ -101,6 +117,9 @@ impl TransferMethod {
         Self::IdrppoSearched,
         Self::Motion,
         Self::MotionAll,
+        Self::MotionMean,
+        Self::MotionSparse8,
+        Self::MeanJog,
     ];
 
     /// Short name for command lines.
@@ -114,6 +133,9 @@ impl TransferMethod {
             Self::IdrppoSearched => "searched",
             Self::Motion => "motion",
             Self::MotionAll => "motion-all",
+            Self::MotionMean => "motion-mean",
+            Self::MotionSparse8 => "motion-sparse8",
+            Self::MeanJog => "mean-jog",
         }
     }
 
@@ -133,12 +155,18 @@ impl TransferMethod {
             Self::IdrppoSearched => "IDRPPO, latent search (best of g, nearest)",
             Self::Motion => "Transfer::learn / apply (Motion level)",
             Self::MotionAll => "Transfer::learn / apply, every cycle, sparse",
+            Self::MotionMean => "Transfer::learn / apply, every walk cycle with the mean jog cycle, sparse",
+            Self::MotionSparse8 => "Transfer::learn / apply, 8 pairs, sparse",
+            Self::MeanJog => "mean training jog cycle (no walk input, true phase)",
         }
     }
 
-    /// Learned per fold from whole takes (one score per fold), not per pair.
+    /// Scored once per fold (learned from whole takes, or the mean jog), not per pair.
     pub fn is_motion_level(self) -> bool {
-        matches!(self, Self::Motion | Self::MotionAll)
+        matches!(
+            self,
+            Self::Motion | Self::MotionAll | Self::MotionMean | Self::MotionSparse8 | Self::MeanJog
+        )
     }
 
     /// Fit on one (walk cycle, jog cycle) pair; the map from walk poses to jog poses.
@@ -174,7 +202,11 @@ impl TransferMethod {
                 let cost = LatentSearchCost::Weighted;
                 Box::new(move |w| model.transfer_searched(w, 50, cost, SearchStart::Best))
             }
-            Self::Motion | Self::MotionAll => {
+            Self::Motion
+            | Self::MotionAll
+            | Self::MotionMean
+            | Self::MotionSparse8
+            | Self::MeanJog => {
                 return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))
             }
         })
@@ -195,8 +227,11 @@ pub struct TransferOptions {
     /// The IDRPPO configuration of [`TransferMethod::Idrppo`] and [`TransferMethod::Motion`]
     /// (default: the paper's, `Idrppo::default()`, as `Idrppo::builder().build()`).
     pub config: Idrppo,
-    /// Inducing points of every GIDRM of [`TransferMethod::MotionAll`] (default 100).
+    /// Inducing points of every GIDRM of the sparse per-fold transfers (default 100).
     pub inducing: usize,
+    /// The folds scored (indices; `None` every fold, the default). Each still trains on
+    /// every other fold: for a quick look, never for a reported table.
+    pub test_folds: Option<Vec<usize>>,
 }
 
 impl Default for TransferOptions {
@@ -208,6 +243,7 @@ impl Default for TransferOptions {
             feet: vec!["ltoes".into(), "rtoes".into()],
             config: Idrppo::default(),
             inducing: 100,
+            test_folds: None,
         }
     }
 }
@@ -227,6 +263,28 @@ pub struct PairScore {
     pub flight: Vec<f64>,
     /// Fit time (s).
     pub seconds: f64,
+    /// Per-fold methods: what the error is made of (`None` for per-pair methods).
+    pub diagnosis: Option<Diagnosis>,
+}
+
+/// Where a per-fold method's error is: per joint, how much a phase shift would remove,
+/// and each predicted cycle's length and flight (to tell a cutting error from the poses).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Diagnosis {
+    /// Mean root-relative error of each joint (mm), over the predicted cycles and true
+    /// jog cycles, in the skeleton's joint order.
+    pub joint_mm: Vec<f64>,
+    /// Joint names, in the same order.
+    pub joints: Vec<String>,
+    /// The mean error with each predicted cycle circularly shifted to its best phase
+    /// against each true cycle (mm): what is left when the phase is right.
+    pub best_shift_mm: f64,
+    /// The mean best shift (frames of the resampled cycle, signed, |shift| <= half).
+    pub mean_shift: f64,
+    /// Length of each predicted cycle before resampling (frames of the output).
+    pub cycle_frames: Vec<f64>,
+    /// Length of each true test jog cycle before resampling (frames).
+    pub truth_frames: Vec<f64>,
 }
 
 /// A fold that could not be scored, and why.
@@ -308,7 +366,8 @@ pub fn cross_validate(
         methods: options.methods.clone(),
         ..TransferReport::default()
     };
-    for fi in 0..folds.len() {
+    let scored = |fi: &usize| options.test_folds.as_ref().is_none_or(|f| f.contains(fi));
+    for fi in (0..folds.len()).filter(scored) {
         if let Some(reason) = unscorable(folds, fi) {
             report.skipped.push(SkippedFold { fold: fi, reason });
             continue;
@@ -333,74 +392,8 @@ pub fn cross_validate(
     Ok(report)
 }
 
-/// The Transfer of a Motion-level `method`: [`TransferMethod::Motion`] the builder's
-/// defaults on `options.config`, [`TransferMethod::MotionAll`] every cycle on the sparse
-/// configuration.
-fn motion_transfer(
-    method: TransferMethod,
-    options: &TransferOptions,
-    frames: usize,
-) -> Result<Transfer> {
-    let builder = Transfer::builder().frames_per_cycle(frames);
-    if method != TransferMethod::MotionAll {
-        return builder.config(options.config.clone()).build();
-    }
-    let sparse = Approximation::Sparse { inducing: options.inducing };
-    // The sparse fit is what makes the stacked frames affordable: past the dense budget.
-    builder
-        .config(options.config.with_approximation(sparse)?)
-        .pairing(Pairing::EachCycle)
-        .force(true)
-        .build()
-}
-
-/// The Motion-level transfer `method` on fold `fi`: learned from the other folds' takes
-/// (nothing of fold `fi`), applied to the fold's walks, the output's cycles scored
-/// against the true jog cycles.
-fn score_motion_level(
-    folds: &[TransferFold],
-    fi: usize,
-    method: TransferMethod,
-    options: &TransferOptions,
-) -> Result<PairScore> {
-    let fold = &folds[fi];
-    let others = folds.iter().enumerate().filter(|(fj, _)| *fj != fi).map(|(_, f)| f);
-    // Takes without a cycle are left out of the training set (Transfer refuses them).
-    let with_cycles = |t: &&CycleTake| !t.cycles.is_empty();
-    let walks: Vec<Motion> = others
-        .clone()
-        .flat_map(|f| f.walks.iter())
-        .filter(with_cycles)
-        .map(|w| w.motion.clone())
-        .collect();
-    let jogs: Vec<Motion> =
-        others.map(|f| &f.jog).filter(with_cycles).map(|j| j.motion.clone()).collect();
-    let frames = fold.jog.cycles[0].data.nrows();
-    let clock = Instant::now();
-    let model = motion_transfer(method, options, frames)?.learn(&walks, &jogs)?;
-    let seconds = clock.elapsed().as_secs_f64();
-    let feet = foot_indices(&fold.jog.motion, &options.feet)?;
-    let fc = FootContact { floor_per_foot: true, ..FootContact::default() };
-    let truths = cycle_joints(&fold.jog)?;
-    let (mut errs, mut flight) = (Vec::new(), Vec::new());
-    for w in &fold.walks {
-        let out = cut_take("transferred", &model.apply(&w.motion)?, frames)?;
-        for pj in cycle_joints(&out)? {
-            flight.push(flight_share(pj.view(), &feet, &fc)?);
-            for t in &truths {
-                errs.push(mean_joint_error_root_relative(pj.view(), t.view(), 0, None)?);
-            }
-        }
-    }
-    if errs.is_empty() {
-        return Err(Error::NotAvailable("the transferred motions yield no gait cycle"));
-    }
-    let error_mm = errs.iter().sum::<f64>() / errs.len() as f64;
-    Ok(PairScore { fold: fi, pair: 0, method, error_mm, flight, seconds })
-}
-
 /// Joint positions (mm) of every cycle of a take.
-fn cycle_joints(take: &CycleTake) -> Result<Vec<Array3<f64>>> {
+pub(super) fn cycle_joints(take: &CycleTake) -> Result<Vec<Array3<f64>>> {
     take.cycles.iter().map(|c| joint_positions_mm(&c.to_motion(&take.motion)?)).collect()
 }
 
@@ -453,7 +446,7 @@ fn score_fold(
                     }
                 }
                 let error_mm = errs.iter().sum::<f64>() / errs.len().max(1) as f64;
-                Ok(PairScore { fold: fi, pair: pi, method, error_mm, flight, seconds })
+                Ok(PairScore { fold: fi, pair: pi, method, error_mm, flight, seconds, diagnosis: None })
             });
             match outcome {
                 Ok(score) => {
@@ -492,7 +485,7 @@ fn in_layout(
     template.with_data(data)
 }
 
-fn foot_indices(motion: &Motion, feet: &[String]) -> Result<Vec<usize>> {
+pub(super) fn foot_indices(motion: &Motion, feet: &[String]) -> Result<Vec<usize>> {
     let skel =
         motion.skeleton().ok_or(Error::NotAvailable("transfer needs motions with a skeleton"))?;
     feet.iter()

@@ -154,6 +154,7 @@ impl TransferReport {
             tf.iter().sum::<f64>() / tf.len().max(1) as f64,
             tf.len()
         );
+        md += &self.diagnosis_markdown();
         for s in &self.skipped {
             md += &format!("- fold {} left out: {}\n", self.folds[s.fold], s.reason);
         }
@@ -172,5 +173,59 @@ impl TransferReport {
                 (m.label().to_string(), v.collect())
             })
             .collect()
+    }
+
+    /// What the per-fold methods' errors are made of: per fold the error, the error at
+    /// the best phase shift, the predicted and true cycle lengths and the flight of each
+    /// predicted cycle; per method the joints with the largest error.
+    pub fn diagnosis_markdown(&self) -> String {
+        let mut md = String::new();
+        for &m in &self.methods {
+            let mine: Vec<_> = self
+                .scores
+                .iter()
+                .filter(|s| s.method == m)
+                .filter_map(|s| Some((s, s.diagnosis.as_ref()?)))
+                .collect();
+            if mine.is_empty() {
+                continue;
+            }
+            let mut t = Table::new(
+                ["fold", "mm", "mm at best phase shift", "mean shift (frames of 64)", "true cycle frames", "predicted cycle frames", "flight per predicted cycle"]
+                    .map(String::from)
+                    .to_vec(),
+            );
+            let list = |v: &[f64], p: usize| {
+                v.iter().map(|x| format!("{x:.p$}")).collect::<Vec<_>>().join(" ")
+            };
+            let mut joints = vec![0.0; mine[0].1.joint_mm.len()];
+            for (s, d) in &mine {
+                joints.iter_mut().zip(&d.joint_mm).for_each(|(a, b)| *a += b / mine.len() as f64);
+                t.push(vec![
+                    self.folds[s.fold].clone(),
+                    format!("{:.1}", s.error_mm),
+                    format!("{:.1}", d.best_shift_mm),
+                    format!("{:+.1}", d.mean_shift),
+                    list(&d.truth_frames, 1),
+                    list(&d.cycle_frames, 1),
+                    list(&s.flight, 2),
+                ]);
+            }
+            let names = &mine[0].1.joints;
+            let mut order: Vec<usize> = (0..joints.len()).collect();
+            order.sort_by(|&a, &b| joints[b].total_cmp(&joints[a]));
+            let worst: Vec<String> = order
+                .iter()
+                .take(8)
+                .map(|&j| format!("{} {:.1}", names.get(j).map_or("?", |n| n.as_str()), joints[j]))
+                .collect();
+            md += &format!(
+                "Diagnosis, {}:\n\n{}\nLargest mean root-relative error per joint (mm, over folds): {}.\n\n",
+                m.label(),
+                t,
+                worst.join(", ")
+            );
+        }
+        md
     }
 }
