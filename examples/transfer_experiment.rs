@@ -44,8 +44,13 @@ fn main() -> Res<()> {
     let test_folds = value(&args, "--folds")
         .map(|f| f.split(',').map(str::parse::<usize>).collect::<Result<Vec<_>, _>>())
         .transpose()?;
-    let options =
-        TransferOptions { methods, pairs_per_fold, inducing, test_folds, ..TransferOptions::default() };
+    let options = TransferOptions {
+        methods,
+        pairs_per_fold,
+        inducing,
+        test_folds,
+        ..TransferOptions::default()
+    };
     let clock = Instant::now();
     let data = value(&args, "--data").map(Path::new);
     let md = transfer_experiment(data, &out, frames, &options, &mut |s| {

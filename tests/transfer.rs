@@ -6,7 +6,7 @@ mod common;
 
 use idrppo::motion::generate::{run, walk, GaitParams};
 use idrppo::motion::{amc, asf, Motion};
-use idrppo::transfer::{Pairing, Timing, Transfer, TransferModel};
+use idrppo::transfer::{Pairing, Poses, Timing, Transfer, TransferModel};
 use idrppo::{Error, Idrppo, Iterations};
 
 fn quick() -> Transfer {
@@ -238,4 +238,64 @@ fn every_cycle_sparse_transfer_runs_at_the_type2_cadence() {
     let got = frames_per_cycle(&out);
     assert!((got - want).abs() <= 1.0, "output cycle {got:.2} frames, type II {want:.2}");
     assert!((got - frames_per_cycle(&w)).abs() > 5.0, "the walk's cadence was kept");
+}
+
+/// Paired with the mean jog cycle, two jogs whose elbows differ by 40 degrees give an
+/// output whose elbow sits at their mean (not at either jog's), and every walk cycle is
+/// paired once with the mean (type II index = the number of jog cycles).
+#[test]
+fn mean_type2_pairing_maps_to_the_mean_jog() {
+    let (w, w2, _) = clips();
+    let jog = |elbow_deg, seed| {
+        run(&GaitParams { noise_deg: 0.2, elbow_deg, seed, ..GaitParams::run() }).unwrap()
+    };
+    let (ra, rb) = (jog(60.0, 3), jog(100.0, 4));
+    let model = Transfer::builder()
+        .config(quick().config().clone())
+        .frames_per_cycle(32)
+        .pairing(Pairing::MeanTypeII)
+        .build()
+        .unwrap()
+        .learn(&[w.clone(), w2], &[ra.clone(), rb.clone()])
+        .unwrap();
+    let rep = model.report();
+    let (n1, n2) = (rep.type1_cycles.iter().sum::<usize>(), rep.type2_cycles.iter().sum());
+    assert_eq!(rep.pairs, (0..n1).map(|k| (k, n2)).collect::<Vec<_>>(), "{rep:?}");
+    let out = model.apply(&w).unwrap();
+    let c = out.channel_index("lradius.rx").unwrap();
+    let mean = |m: &Motion| m.data().column(c).mean().unwrap();
+    let (a, b, got) = (mean(&ra), mean(&rb), mean(&out));
+    let middle = 0.5 * (a + b);
+    assert!((got - middle).abs() < 0.25 * (b - a).abs(), "elbow {got:.1}: jogs {a:.1}, {b:.1}");
+}
+
+/// `Poses::PhaseMean` takes the phase, not the pose, of the input: bending the input's
+/// elbows (which moves no ankle, so no contact) changes the mapped output but not this
+/// one; its hip swings as the jog's does, at the jog's cadence; an input without two
+/// contacts gets a typed error naming it.
+#[test]
+fn phase_mean_poses_follow_the_input_phase_not_its_pose() {
+    let (w, w2, r) = clips();
+    let model = quick().learn(&[w.clone(), w2], std::slice::from_ref(&r)).unwrap();
+    let phase = model.clone().with_poses(Poses::PhaseMean);
+    let mut bent = w.data().to_owned();
+    let elbow = w.channel_index("lradius.rx").unwrap();
+    bent.column_mut(elbow).mapv_inplace(|v| v + 30.0);
+    let bent = w.with_data(bent).unwrap();
+    let (a, b) = (phase.apply(&w).unwrap(), phase.apply(&bent).unwrap());
+    assert_eq!(a.data(), b.data(), "the phase-mean output read the input's pose");
+    let (ma, mb) = (model.apply(&w).unwrap(), model.apply(&bent).unwrap());
+    assert_ne!(ma.data(), mb.data(), "the mapped output should read the pose");
+    let want = model.report().type2_cycle_seconds * w.fps();
+    let got = frames_per_cycle(&a);
+    assert!((got - want).abs() <= 1.0, "output cycle {got:.2} frames, type II {want:.2}");
+    let hip = r.channel_index("lfemur.rx").unwrap();
+    let range = |m: &Motion| {
+        let c = m.data().column(hip).to_owned();
+        c.fold(f64::MIN, |x, &v| x.max(v)) - c.fold(f64::MAX, |x, &v| x.min(v))
+    };
+    let (rr, ra) = (range(&r), range(&a));
+    assert!((ra - rr).abs() < 0.1 * rr, "hip range {ra:.1} vs the jog's {rr:.1}");
+    let short = w.frames(0, 10).unwrap();
+    assert!(matches!(phase.apply(&short), Err(Error::NoGaitCycle { .. })));
 }

@@ -34,6 +34,7 @@
 //! ```
 
 mod pairing;
+mod phase;
 mod retime;
 
 use std::time::Instant;
@@ -42,6 +43,7 @@ use ndarray::{Array2, ArrayView2};
 
 pub(crate) use pairing::mean_cycle;
 pub use pairing::Pairing;
+pub use phase::Poses;
 pub use retime::Timing;
 
 use crate::fill::root::RootColumns;
@@ -75,6 +77,7 @@ pub struct TransferBuilder {
     frames_per_cycle: usize,
     pairing: Pairing,
     timing: Timing,
+    poses: Poses,
     constant_tolerance: f64,
     max_frames: usize,
     force: bool,
@@ -87,6 +90,7 @@ impl Default for TransferBuilder {
             frames_per_cycle: 64,
             pairing: Pairing::default(),
             timing: Timing::default(),
+            poses: Poses::default(),
             constant_tolerance: 1e-6,
             max_frames: 1000,
             force: false,
@@ -114,6 +118,11 @@ impl TransferBuilder {
     /// The output's timing (default [`Timing::TypeII`]).
     pub fn timing(mut self, timing: Timing) -> Self {
         self.timing = timing;
+        self
+    }
+    /// Where the output's poses come from (default [`Poses::Mapped`], the paper's).
+    pub fn poses(mut self, poses: Poses) -> Self {
+        self.poses = poses;
         self
     }
     /// A channel whose range over a type's clips is at most this is constant (default
@@ -166,6 +175,7 @@ impl TransferBuilder {
             frames_per_cycle: self.frames_per_cycle,
             pairing: self.pairing,
             timing: self.timing,
+            poses: self.poses,
             constant_tolerance: self.constant_tolerance,
             max_frames: self.max_frames,
             force: self.force,
@@ -181,6 +191,7 @@ pub struct Transfer {
     pub(crate) frames_per_cycle: usize,
     pub(crate) pairing: Pairing,
     pub(crate) timing: Timing,
+    pub(crate) poses: Poses,
     pub(crate) constant_tolerance: f64,
     pub(crate) max_frames: usize,
     pub(crate) force: bool,
@@ -219,6 +230,13 @@ pub struct TransferModel {
     /// One frame of a type II clip: its layout, skeleton and constant channels.
     type2_frame: Motion,
     timing: Timing,
+    /// Where [`TransferModel::apply`]'s poses come from.
+    #[cfg_attr(feature = "serde", serde(default))]
+    poses: Poses,
+    /// The mean type II training cycle in f_2's layout (kept channels, root velocity),
+    /// for [`Poses::PhaseMean`] (absent from models saved before it existed).
+    #[cfg_attr(feature = "serde", serde(default))]
+    type2_mean: Option<Array2<f64>>,
     report: TransferReport,
 }
 
@@ -300,6 +318,7 @@ impl Transfer {
         let c1 = pairing::cycles_of(type1, "type I", n, side, &contacts)?;
         let c2 = pairing::cycles_of(type2, "type II", n, side, &contacts)?;
         let pairs = pairing::choose_pairs(c1.data.len(), c2.data.len(), self.pairing);
+        let type2_mean = phase::mean_output_cycle(&c2, &ch2, &type2[0].rotation_channels())?;
         let c2 = match self.pairing {
             Pairing::MeanTypeII => pairing::with_mean(c2, &type2[0].rotation_channels()),
             _ => c2,
@@ -329,6 +348,8 @@ impl Transfer {
             type2_channels: ch2,
             type2_frame: type2[0].frames(0, 1)?,
             timing: self.timing,
+            poses: self.poses,
+            type2_mean: Some(type2_mean),
             report: TransferReport {
                 type1_cycles: c1.per_clip,
                 type2_cycles: c2.per_clip,
@@ -415,9 +436,18 @@ impl TransferModel {
                 format!("{} kept plus the root velocity, f_2 maps {d2}", self.type2_channels.len()),
             );
         }
+        if let Some(m) = self.type2_mean.as_ref().filter(|m| m.ncols() != d2) {
+            return invalid("mean type II cycle", format!("{} columns, f_2 maps {d2}", m.ncols()));
+        }
         self.type2_channels
             .check(&self.type2_frame)
             .or_else(|e| invalid("type II frame", e.to_string()))
+    }
+
+    /// The same model with its poses from another source.
+    pub fn with_poses(mut self, poses: Poses) -> TransferModel {
+        self.poses = poses;
+        self
     }
 
     /// The same model with another output timing.
@@ -454,7 +484,16 @@ impl TransferModel {
             h
         });
         let x = data.select(ndarray::Axis(1), &cols);
-        let y = map_poses(&self.model, x.view())?;
+        let y = match (self.poses, &self.type2_mean) {
+            (Poses::Mapped, _) => map_poses(&self.model, x.view())?,
+            (Poses::PhaseMean, Some(mean)) => phase::sample_periodic(mean, &phase::phases(motion)?),
+            (Poses::PhaseMean, None) => {
+                return Err(Error::InvalidModel {
+                    what: "transfer model".into(),
+                    reason: "saved without the mean type II cycle Poses::PhaseMean reads: learn it again, or apply with Poses::Mapped".into(),
+                })
+            }
+        };
         let times: Vec<f64> = match self.timing {
             Timing::TypeII => retime::retimed_times(n, self.report.type2_cycle_seconds / in_cycle),
             Timing::Input => (0..n).map(|t| t as f64).collect(),

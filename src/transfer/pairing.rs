@@ -225,3 +225,48 @@ pub(crate) fn stack(
     let y2 = concatenate(Axis(0), &vb).map_err(shape)?;
     Ok((y1, starts, y2))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cycles(data: Vec<Array2<f64>>) -> Cycles {
+        let n = data.len();
+        let velocity = (0..n).map(|k| Array2::from_elem((4, 2), k as f64)).collect();
+        Cycles {
+            data,
+            seconds: (0..n).map(|k| 1.0 + k as f64).collect(),
+            speed: vec![2.0; n],
+            velocity,
+            per_clip: vec![n],
+        }
+    }
+
+    /// A rotation a whole turn away from the first cycle's counts as the same angle; a
+    /// translation 360 away is averaged as it is.
+    #[test]
+    fn the_mean_cycle_shifts_rotations_by_whole_turns_only() {
+        let a = Array2::from_shape_fn((4, 2), |(t, _)| 10.0 + t as f64);
+        let b = &a + 360.0;
+        let mean = mean_cycle(&[&a, &b], &[0]).unwrap();
+        for t in 0..4 {
+            assert!((mean[[t, 0]] - a[[t, 0]]).abs() < 1e-12, "rotation {}", mean[[t, 0]]);
+            assert!((mean[[t, 1]] - a[[t, 1]] - 180.0).abs() < 1e-12, "other {}", mean[[t, 1]]);
+        }
+        assert!(mean_cycle(&[], &[0]).is_none());
+    }
+
+    /// MeanTypeII pairs every type I cycle once with the appended mean (index n_II), whose
+    /// poses, velocity and duration are the type II cycles' means.
+    #[test]
+    fn mean_type2_pairs_each_type1_cycle_with_the_appended_mean() {
+        let pairs = choose_pairs(5, 3, Pairing::MeanTypeII);
+        assert_eq!(pairs, (0..5).map(|k| (k, 3)).collect::<Vec<_>>());
+        let a = Array2::from_elem((4, 2), 1.0);
+        let c = with_mean(cycles(vec![a.clone(), &a * 2.0, &a * 6.0]), &[]);
+        assert_eq!(c.data.len(), 4);
+        assert!(c.data[3].iter().all(|&v| (v - 3.0).abs() < 1e-12), "{:?}", c.data[3]);
+        assert!(c.velocity[3].iter().all(|&v| (v - 1.0).abs() < 1e-12), "{:?}", c.velocity[3]);
+        assert!((c.seconds[3] - 2.0).abs() < 1e-12 && (c.speed[3] - 2.0).abs() < 1e-12);
+    }
+}

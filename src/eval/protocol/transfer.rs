@@ -93,6 +93,11 @@ pub enum TransferMethod {
     /// training jog cycle ([`Pairing::MeanTypeII`](crate::transfer::Pairing::MeanTypeII)) instead of an arbitrary jog cycle.
     /// One score per fold.
     MotionMean,
+    /// The model of [`TransferMethod::MotionAll`] (the same fit) applied with
+    /// [`Poses::PhaseMean`](crate::transfer::Poses::PhaseMean): the mean training jog
+    /// cycle at each test walk frame's phase, retimed and with the running root as the
+    /// mapped output. One score per fold.
+    MotionPhase,
     /// The Motion-level transfer on the default pairing (8 pairs), sparse as
     /// [`TransferMethod::MotionAll`]: with [`TransferMethod::Motion`] (8 pairs, dense) and
     /// [`TransferMethod::MotionAll`] (every cycle, sparse), it separates what the sparse
@@ -108,7 +113,7 @@ pub enum TransferMethod {
 
 impl TransferMethod {
     /// Every method, in table order.
-    pub const ALL: [TransferMethod; 11] = [
+    pub const ALL: [TransferMethod; 12] = [
         Self::Oracle,
         Self::NearestFrame,
         Self::PcaRidge,
@@ -118,6 +123,7 @@ impl TransferMethod {
         Self::Motion,
         Self::MotionAll,
         Self::MotionMean,
+        Self::MotionPhase,
         Self::MotionSparse8,
         Self::MeanJog,
     ];
@@ -134,6 +140,7 @@ impl TransferMethod {
             Self::Motion => "motion",
             Self::MotionAll => "motion-all",
             Self::MotionMean => "motion-mean",
+            Self::MotionPhase => "motion-phase",
             Self::MotionSparse8 => "motion-sparse8",
             Self::MeanJog => "mean-jog",
         }
@@ -155,8 +162,11 @@ impl TransferMethod {
             Self::IdrppoSearched => "IDRPPO, latent search (best of g, nearest)",
             Self::Motion => "Transfer::learn / apply (Motion level)",
             Self::MotionAll => "Transfer::learn / apply, every cycle, sparse",
-            Self::MotionMean => "Transfer::learn / apply, every walk cycle with the mean jog cycle, sparse",
+            Self::MotionMean => {
+                "Transfer::learn / apply, every walk cycle with the mean jog cycle, sparse"
+            }
             Self::MotionSparse8 => "Transfer::learn / apply, 8 pairs, sparse",
+            Self::MotionPhase => "Transfer::learn / apply, every cycle, sparse, Poses::PhaseMean",
             Self::MeanJog => "mean training jog cycle (no walk input, true phase)",
         }
     }
@@ -165,7 +175,12 @@ impl TransferMethod {
     pub fn is_motion_level(self) -> bool {
         matches!(
             self,
-            Self::Motion | Self::MotionAll | Self::MotionMean | Self::MotionSparse8 | Self::MeanJog
+            Self::Motion
+                | Self::MotionAll
+                | Self::MotionMean
+                | Self::MotionPhase
+                | Self::MotionSparse8
+                | Self::MeanJog
         )
     }
 
@@ -205,6 +220,7 @@ impl TransferMethod {
             Self::Motion
             | Self::MotionAll
             | Self::MotionMean
+            | Self::MotionPhase
             | Self::MotionSparse8
             | Self::MeanJog => {
                 return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))
@@ -379,8 +395,9 @@ pub fn cross_validate(
             continue;
         }
         score_fold(folds, fi, &pairs, options, &mut report, progress)?;
+        let mut learned = Vec::new();
         for &method in options.methods.iter().filter(|m| m.is_motion_level()) {
-            match score_motion_level(folds, fi, method, options) {
+            match score_motion_level(folds, fi, method, options, &mut learned) {
                 Ok(score) => {
                     progress(&score);
                     report.scores.push(score);
@@ -446,7 +463,15 @@ fn score_fold(
                     }
                 }
                 let error_mm = errs.iter().sum::<f64>() / errs.len().max(1) as f64;
-                Ok(PairScore { fold: fi, pair: pi, method, error_mm, flight, seconds, diagnosis: None })
+                Ok(PairScore {
+                    fold: fi,
+                    pair: pi,
+                    method,
+                    error_mm,
+                    flight,
+                    seconds,
+                    diagnosis: None,
+                })
             });
             match outcome {
                 Ok(score) => {

@@ -15,7 +15,7 @@ use crate::eval::metrics::{flight_share, root_relative, FootContact};
 use crate::gidrm::Approximation;
 use crate::motion::cycles::Cycle;
 use crate::motion::Motion;
-use crate::transfer::{mean_cycle, Pairing, Transfer};
+use crate::transfer::{mean_cycle, Pairing, Poses, Transfer, TransferModel};
 
 /// The Transfer of a Motion-level `method`: [`TransferMethod::Motion`] the builder's
 /// defaults on `options.config`; the others sparse on `options.inducing` points, each
@@ -27,7 +27,7 @@ fn motion_transfer(
 ) -> Result<Transfer> {
     let builder = Transfer::builder().frames_per_cycle(frames);
     let pairing = match method {
-        TransferMethod::MotionAll => Pairing::EachCycle,
+        TransferMethod::MotionAll | TransferMethod::MotionPhase => Pairing::EachCycle,
         TransferMethod::MotionMean => Pairing::MeanTypeII,
         TransferMethod::MotionSparse8 => Pairing::default(),
         _ => return builder.config(options.config.clone()).build(),
@@ -47,12 +47,15 @@ fn training_takes(folds: &[TransferFold], fi: usize) -> (Vec<&CycleTake>, Vec<&C
 }
 
 /// The per-fold `method` on fold `fi`: learned from the other folds' takes (nothing of
-/// fold `fi`), its predicted cycles scored against the true jog cycles.
+/// fold `fi`), its predicted cycles scored against the true jog cycles. `learned` holds
+/// the fold's models learned so far: a method whose transfer was learned already (as
+/// [`TransferMethod::MotionPhase`] after [`TransferMethod::MotionAll`]) applies that one.
 pub(super) fn score_motion_level(
     folds: &[TransferFold],
     fi: usize,
     method: TransferMethod,
     options: &TransferOptions,
+    learned: &mut Vec<(Transfer, TransferModel)>,
 ) -> Result<PairScore> {
     let fold = &folds[fi];
     let (walks, jogs) = training_takes(folds, fi);
@@ -63,8 +66,20 @@ pub(super) fn score_motion_level(
     } else {
         let walks: Vec<Motion> = walks.iter().map(|w| w.motion.clone()).collect();
         let jogs: Vec<Motion> = jogs.iter().map(|j| j.motion.clone()).collect();
-        let model = motion_transfer(method, options, frames)?.learn(&walks, &jogs)?;
-        let out = fold.walks.iter().map(|w| cut_take("transferred", &model.apply(&w.motion)?, frames));
+        let transfer = motion_transfer(method, options, frames)?;
+        let model = match learned.iter().find(|(t, _)| *t == transfer) {
+            Some((_, model)) => model.clone(),
+            None => {
+                let model = transfer.learn(&walks, &jogs)?;
+                learned.push((transfer, model.clone()));
+                model
+            }
+        };
+        let poses =
+            if method == TransferMethod::MotionPhase { Poses::PhaseMean } else { Poses::Mapped };
+        let model = model.with_poses(poses);
+        let out =
+            fold.walks.iter().map(|w| cut_take("transferred", &model.apply(&w.motion)?, frames));
         out.collect::<Result<_>>()?
     };
     let seconds = clock.elapsed().as_secs_f64();
@@ -99,9 +114,8 @@ fn mean_jog(jogs: &[&CycleTake]) -> Result<CycleTake> {
     let cycles: Vec<_> = jogs.iter().flat_map(|j| j.cycles.iter()).collect();
     let data: Vec<_> = cycles.iter().map(|c| &c.data).collect();
     let rotations = jogs.first().map(|j| j.motion.rotation_channels()).unwrap_or_default();
-    let mean = mean_cycle(&data, &rotations).ok_or(Error::NotAvailable(
-        "the mean jog cycle needs a training jog with a cycle",
-    ))?;
+    let mean = mean_cycle(&data, &rotations)
+        .ok_or(Error::NotAvailable("the mean jog cycle needs a training jog with a cycle"))?;
     let length = cycles.iter().map(|c| c.length()).sum::<f64>() / cycles.len() as f64;
     let cycle = Cycle { start: 0.0, end: length, data: mean };
     Ok(CycleTake { name: "mean jog".into(), motion: jogs[0].motion.clone(), cycles: vec![cycle] })
@@ -119,7 +133,10 @@ struct Accumulated {
 }
 
 /// Root-relative distance of every (frame, joint), mm.
-fn distances(pred: ArrayView3<'_, f64>, truth: ArrayView3<'_, f64>) -> Result<ndarray::Array2<f64>> {
+fn distances(
+    pred: ArrayView3<'_, f64>,
+    truth: ArrayView3<'_, f64>,
+) -> Result<ndarray::Array2<f64>> {
     if pred.dim() != truth.dim() {
         return Err(Error::Shape {
             what: "predicted cycle joints",

@@ -191,9 +191,17 @@ impl TransferReport {
                 continue;
             }
             let mut t = Table::new(
-                ["fold", "mm", "mm at best phase shift", "mean shift (frames of 64)", "true cycle frames", "predicted cycle frames", "flight per predicted cycle"]
-                    .map(String::from)
-                    .to_vec(),
+                [
+                    "fold",
+                    "mm",
+                    "mm at best phase shift",
+                    "mean shift (frames of 64)",
+                    "true cycle frames",
+                    "predicted cycle frames",
+                    "flight per predicted cycle",
+                ]
+                .map(String::from)
+                .to_vec(),
             );
             let list = |v: &[f64], p: usize| {
                 v.iter().map(|x| format!("{x:.p$}")).collect::<Vec<_>>().join(" ")

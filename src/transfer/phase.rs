@@ -1,0 +1,116 @@
+//! Where a transfer's type II poses come from: the model's mapping of each input pose,
+//! or the mean type II cycle at each input frame's gait phase.
+
+use ndarray::{concatenate, Array2, Axis};
+
+use super::pairing::{mean_cycle, Cycles};
+use crate::fill::ChannelSelection;
+use crate::motion::cycles::{find_contacts, ContactParams, Side};
+use crate::motion::Motion;
+use crate::{Error, Result};
+
+/// The source of the type II poses (and root velocity) of [`TransferModel::apply`](super::TransferModel::apply).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Poses {
+    /// The paper's transfer: each input pose mapped to the latent space by the
+    /// back-mapping g and out by f_2. The default.
+    #[default]
+    Mapped,
+    /// The mean of the type II training cycles (poses and root velocity, frame by frame
+    /// at the same phase) at each input frame's gait phase, the phase read from the
+    /// input's left-foot contacts (linear between them, continued at the mean input
+    /// cycle before the first and after the last). From unpaired clips nothing ties one
+    /// type II cycle to one type I pose, so the mean at the right phase is the type II
+    /// prediction with the least expected squared error; the input gives its timing and
+    /// path, not its pose. Needs two left-foot contacts in the input.
+    PhaseMean,
+}
+
+/// The mean type II cycle in the model's output layout: the kept type II channels, then
+/// the root velocity (along, across the travel).
+pub(crate) fn mean_output_cycle(
+    c2: &Cycles,
+    ch2: &ChannelSelection,
+    rotations: &[usize],
+) -> Result<Array2<f64>> {
+    let data: Vec<&Array2<f64>> = c2.data.iter().collect();
+    let velocity: Vec<&Array2<f64>> = c2.velocity.iter().collect();
+    let none = || Error::TooFewFrames { what: "type II cycles", needed: 1, got: 0 };
+    let poses = mean_cycle(&data, rotations).ok_or_else(none)?.select(Axis(1), ch2.kept());
+    let velocity = mean_cycle(&velocity, &[]).ok_or_else(none)?;
+    concatenate(Axis(1), &[poses.view(), velocity.view()]).map_err(|e| Error::Shape {
+        what: "mean type II cycle",
+        expected: "one row of velocity per frame".into(),
+        got: e.to_string(),
+    })
+}
+
+/// The gait phase (cycles, fractional, increasing) of every frame of `motion`.
+///
+/// # Errors
+/// [`Error::NoGaitCycle`] when the input has fewer than two left-foot contacts.
+pub(crate) fn phases(motion: &Motion) -> Result<Vec<f64>> {
+    let c = find_contacts(motion, Side::Left, &ContactParams::default())?;
+    if c.len() < 2 {
+        return Err(Error::NoGaitCycle {
+            clip: "transfer input (Poses::PhaseMean reads its phase; Poses::Mapped does not)"
+                .into(),
+            found: c.len(),
+        });
+    }
+    let m = c.len() - 1;
+    let mean_len = (c[m] - c[0]) / m as f64;
+    Ok((0..motion.n_frames())
+        .map(|t| {
+            let t = t as f64;
+            match c.iter().rposition(|&ci| ci <= t) {
+                None => (t - c[0]) / mean_len,
+                Some(i) if i == m => m as f64 + (t - c[m]) / mean_len,
+                Some(i) => i as f64 + (t - c[i]) / (c[i + 1] - c[i]),
+            }
+        })
+        .collect())
+}
+
+/// `cycle` (n frames of one period, frame j at phase j / n) at each of `phases`, by a
+/// periodic Catmull-Rom spline: continuous across the cycle's end.
+pub(crate) fn sample_periodic(cycle: &Array2<f64>, phases: &[f64]) -> Array2<f64> {
+    let n = cycle.nrows() as i64;
+    let row = |j: i64| cycle.row(j.rem_euclid(n) as usize);
+    let mut out = Array2::zeros((phases.len(), cycle.ncols()));
+    for (k, &p) in phases.iter().enumerate() {
+        let s = p.rem_euclid(1.0) * n as f64;
+        let (j, u) = (s.floor() as i64, s - s.floor());
+        let (a, b, c, d) = (row(j - 1), row(j), row(j + 1), row(j + 2));
+        for ch in 0..cycle.ncols() {
+            let (p0, p1, p2, p3) = (a[ch], b[ch], c[ch], d[ch]);
+            out[[k, ch]] = p1
+                + 0.5
+                    * u
+                    * (p2 - p0
+                        + u * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3
+                            + u * (3.0 * (p1 - p2) + p3 - p0)));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The spline passes through the cycle's frames, wraps at its end, and reproduces a
+    /// sampled sinusoid between frames.
+    #[test]
+    fn periodic_sampling_interpolates_and_wraps() {
+        let n = 32;
+        let f = |p: f64| (std::f64::consts::TAU * p).sin();
+        let cycle = Array2::from_shape_fn((n, 1), |(j, _)| f(j as f64 / n as f64));
+        let at: Vec<f64> = vec![0.0, 0.25, 1.0, 2.5, -0.25, 0.1234, 0.77];
+        let got = sample_periodic(&cycle, &at);
+        for (k, &p) in at.iter().enumerate() {
+            assert!((got[[k, 0]] - f(p)).abs() < 1e-3, "phase {p}: {} vs {}", got[[k, 0]], f(p));
+        }
+    }
+}
