@@ -299,3 +299,33 @@ fn phase_mean_poses_follow_the_input_phase_not_its_pose() {
     let short = w.frames(0, 10).unwrap();
     assert!(matches!(phase.apply(&short), Err(Error::NoGaitCycle { .. })));
 }
+
+/// The mean-jog row: folds whose jogs are one generated run score (almost) nothing, as
+/// the mean of identical cycles is the cycle; only the folds asked for are scored.
+#[test]
+fn the_mean_jog_of_identical_jogs_scores_zero_on_the_folds_asked_for() {
+    use idrppo::eval::protocol::TransferOptions;
+    use idrppo::eval::protocol::{cross_validate, cut_take, TransferFold, TransferMethod};
+    let (w, _, _) = clips();
+    let r = run(&GaitParams { noise_deg: 0.0, ..GaitParams::run() }).unwrap();
+    let fold = || TransferFold {
+        jog: cut_take("run", &r, 32).unwrap(),
+        walks: vec![cut_take("walk", &w, 32).unwrap()],
+    };
+    let folds = vec![fold(), fold(), fold()];
+    let options = TransferOptions {
+        methods: vec![TransferMethod::NearestFrame, TransferMethod::MeanJog],
+        test_folds: Some(vec![0, 2]),
+        ..TransferOptions::default()
+    };
+    let report = cross_validate(&folds, &options, &mut |_| {}).unwrap();
+    assert!(report.fold_mean(TransferMethod::MeanJog, 1).is_none(), "fold 1 was not asked for");
+    for f in [0, 2] {
+        let e = report.fold_mean(TransferMethod::MeanJog, f).unwrap();
+        assert!(e < 0.5, "fold {f}: {e} mm");
+    }
+    let d = report.scores.iter().find_map(|s| s.diagnosis.as_ref()).unwrap();
+    assert!(d.best_shift_mm < 0.5 && d.mean_shift == 0.0, "{d:?}");
+    assert_eq!(d.joints.len(), d.joint_mm.len());
+    assert!(report.to_markdown(&folds).contains("Diagnosis, mean training jog cycle"));
+}

@@ -295,7 +295,8 @@ pub struct Diagnosis {
     /// The mean error with each predicted cycle circularly shifted to its best phase
     /// against each true cycle (mm): what is left when the phase is right.
     pub best_shift_mm: f64,
-    /// The mean best shift (frames of the resampled cycle, signed, |shift| <= half).
+    /// The mean best shift (frames of the resampled cycle, |shift| <= half a cycle;
+    /// positive: the prediction is late, its frame t + shift matches the truth's t).
     pub mean_shift: f64,
     /// Length of each predicted cycle before resampling (frames of the output).
     pub cycle_frames: Vec<f64>,

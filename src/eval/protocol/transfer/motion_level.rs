@@ -196,3 +196,36 @@ impl Accumulated {
         (self.error / n, Some(diagnosis))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A prediction that is the truth a few frames late scores its full error, nothing
+    /// at the best shift, and the shift itself (signed, within half a cycle).
+    #[test]
+    fn the_best_shift_undoes_a_phase_lag() {
+        let n = 16;
+        let truth = Array3::from_shape_fn((n, 3, 3), |(t, j, k)| {
+            let a = std::f64::consts::TAU * t as f64 / n as f64;
+            if j == 0 {
+                0.0
+            } else {
+                100.0 * (a + (j + k) as f64).sin()
+            }
+        });
+        for lag in [3i64, -5] {
+            let pred = Array3::from_shape_fn((n, 3, 3), |(t, j, k)| {
+                truth[[(t as i64 - lag).rem_euclid(n as i64) as usize, j, k]]
+            });
+            let mut acc = Accumulated::default();
+            acc.add(pred.view(), truth.view()).unwrap();
+            let (error, d) = acc.finish(vec![], vec![]);
+            let d = d.unwrap();
+            assert!(error > 10.0, "lag {lag}: error {error}");
+            assert!(d.best_shift_mm < 1e-9, "lag {lag}: best {}", d.best_shift_mm);
+            assert_eq!(d.mean_shift, lag as f64, "lag {lag}");
+            assert_eq!(d.joint_mm[0], 0.0, "the root is the origin");
+        }
+    }
+}
