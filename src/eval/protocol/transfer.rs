@@ -98,6 +98,11 @@ pub enum TransferMethod {
     /// cycle at each test walk frame's phase, retimed and with the running root as the
     /// mapped output. One score per fold.
     MotionPhase,
+    /// `Poses::PhaseMean` learned from one pair at a time: for each other fold, a
+    /// `Transfer` on its first walk take with cycles and its jog take (`Pairing::Count(1)`,
+    /// the paper's configuration, dense), applied to the fold's walks. One score per fold:
+    /// the mean over the one-pair models and their predicted cycles.
+    PhasePair,
     /// The Motion-level transfer on the default pairing (8 pairs), sparse as
     /// [`TransferMethod::MotionAll`]: with [`TransferMethod::Motion`] (8 pairs, dense) and
     /// [`TransferMethod::MotionAll`] (every cycle, sparse), it separates what the sparse
@@ -113,7 +118,7 @@ pub enum TransferMethod {
 
 impl TransferMethod {
     /// Every method, in table order.
-    pub const ALL: [TransferMethod; 12] = [
+    pub const ALL: [TransferMethod; 13] = [
         Self::Oracle,
         Self::NearestFrame,
         Self::PcaRidge,
@@ -124,6 +129,7 @@ impl TransferMethod {
         Self::MotionAll,
         Self::MotionMean,
         Self::MotionPhase,
+        Self::PhasePair,
         Self::MotionSparse8,
         Self::MeanJog,
     ];
@@ -141,6 +147,7 @@ impl TransferMethod {
             Self::MotionAll => "motion-all",
             Self::MotionMean => "motion-mean",
             Self::MotionPhase => "motion-phase",
+            Self::PhasePair => "phase-pair",
             Self::MotionSparse8 => "motion-sparse8",
             Self::MeanJog => "mean-jog",
         }
@@ -167,6 +174,7 @@ impl TransferMethod {
             }
             Self::MotionSparse8 => "Transfer::learn / apply, 8 pairs, sparse",
             Self::MotionPhase => "Transfer::learn / apply, every cycle, sparse, Poses::PhaseMean",
+            Self::PhasePair => "Transfer::learn / apply, one pair at a time, Poses::PhaseMean",
             Self::MeanJog => "mean training jog cycle (no walk input, true phase)",
         }
     }
@@ -179,6 +187,7 @@ impl TransferMethod {
                 | Self::MotionAll
                 | Self::MotionMean
                 | Self::MotionPhase
+                | Self::PhasePair
                 | Self::MotionSparse8
                 | Self::MeanJog
         )
@@ -221,6 +230,7 @@ impl TransferMethod {
             | Self::MotionAll
             | Self::MotionMean
             | Self::MotionPhase
+            | Self::PhasePair
             | Self::MotionSparse8
             | Self::MeanJog => {
                 return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))

@@ -63,6 +63,8 @@ pub(super) fn score_motion_level(
     let clock = Instant::now();
     let predicted: Vec<CycleTake> = if method == TransferMethod::MeanJog {
         vec![mean_jog(&jogs)?]
+    } else if method == TransferMethod::PhasePair {
+        one_pair_phase(folds, fi, options, frames)?
     } else {
         let walks: Vec<Motion> = walks.iter().map(|w| w.motion.clone()).collect();
         let jogs: Vec<Motion> = jogs.iter().map(|j| j.motion.clone()).collect();
@@ -105,6 +107,34 @@ pub(super) fn score_motion_level(
     let truth_frames = fold.jog.cycles.iter().map(|c| c.length()).collect();
     let (error_mm, diagnosis) = d.finish(joints.unwrap_or_default(), truth_frames);
     Ok(PairScore { fold: fi, pair: 0, method, error_mm, flight, seconds, diagnosis })
+}
+
+/// [`TransferMethod::PhasePair`]: for each other fold, a one-pair transfer (its first
+/// walk take with cycles, its jog) applied with `Poses::PhaseMean` to fold `fi`'s walks.
+fn one_pair_phase(
+    folds: &[TransferFold],
+    fi: usize,
+    options: &TransferOptions,
+    frames: usize,
+) -> Result<Vec<CycleTake>> {
+    let transfer = Transfer::builder()
+        .frames_per_cycle(frames)
+        .config(options.config.clone())
+        .pairing(Pairing::Count(1))
+        .poses(Poses::PhaseMean)
+        .build()?;
+    let mut out = Vec::new();
+    for (_, f) in folds.iter().enumerate().filter(|(fj, _)| *fj != fi) {
+        let Some(walk) = f.walks.iter().find(|w| !w.cycles.is_empty()) else { continue };
+        if f.jog.cycles.is_empty() {
+            continue;
+        }
+        let model = transfer.learn(&[walk.motion.clone()], &[f.jog.motion.clone()])?;
+        for w in &folds[fi].walks {
+            out.push(cut_take("transferred", &model.apply(&w.motion)?, frames)?);
+        }
+    }
+    Ok(out)
 }
 
 /// The mean of the training jog cycles (poses averaged frame by frame, each rotation
