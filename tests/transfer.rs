@@ -301,7 +301,8 @@ fn phase_mean_poses_follow_the_input_phase_not_its_pose() {
 }
 
 /// The mean-jog row: folds whose jogs are one generated run score (almost) nothing, as
-/// the mean of identical cycles is the cycle; only the folds asked for are scored.
+/// the mean of identical cycles is the cycle, and so does the one-pair phase-mean
+/// transfer; only the folds asked for are scored.
 #[test]
 fn the_mean_jog_of_identical_jogs_scores_zero_on_the_folds_asked_for() {
     use idrppo::eval::protocol::TransferOptions;
@@ -314,8 +315,13 @@ fn the_mean_jog_of_identical_jogs_scores_zero_on_the_folds_asked_for() {
     };
     let folds = vec![fold(), fold(), fold()];
     let options = TransferOptions {
-        methods: vec![TransferMethod::NearestFrame, TransferMethod::MeanJog],
+        methods: vec![
+            TransferMethod::NearestFrame,
+            TransferMethod::MeanJog,
+            TransferMethod::PhasePair,
+        ],
         test_folds: Some(vec![0, 2]),
+        config: quick().config().clone(),
         ..TransferOptions::default()
     };
     let report = cross_validate(&folds, &options, &mut |_| {}).unwrap();
@@ -324,6 +330,13 @@ fn the_mean_jog_of_identical_jogs_scores_zero_on_the_folds_asked_for() {
         let e = report.fold_mean(TransferMethod::MeanJog, f).unwrap();
         assert!(e < 0.5, "fold {f}: {e} mm");
     }
+    // One pair at a time, the phase-mean output of identical jogs is that jog, retimed
+    // and cut again (a few mm).
+    for f in [0, 2] {
+        let e = report.fold_mean(TransferMethod::PhasePair, f).unwrap();
+        assert!(e < 10.0, "phase-pair fold {f}: {e} mm");
+    }
+    assert!(report.fold_mean(TransferMethod::PhasePair, 1).is_none());
     let d = report.scores.iter().find_map(|s| s.diagnosis.as_ref()).unwrap();
     assert!(d.best_shift_mm < 0.5 && d.mean_shift == 0.0, "{d:?}");
     assert_eq!(d.joints.len(), d.joint_mm.len());
