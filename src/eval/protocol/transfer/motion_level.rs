@@ -129,7 +129,8 @@ fn one_pair_phase(
         if f.jog.cycles.is_empty() {
             continue;
         }
-        let model = transfer.learn(&[walk.motion.clone()], &[f.jog.motion.clone()])?;
+        let (walk, jog) = (std::slice::from_ref(&walk.motion), std::slice::from_ref(&f.jog.motion));
+        let model = transfer.learn(walk, jog)?;
         for w in &folds[fi].walks {
             out.push(cut_take("transferred", &model.apply(&w.motion)?, frames)?);
         }
