@@ -25,6 +25,15 @@ pub enum Pairing {
     /// n_II) pairs, pair k of type I cycle k mod n_I and type II cycle k mod n_II. Stacks
     /// every training cycle without the n_I x n_II repeats of [`Pairing::All`].
     EachCycle,
+    /// Every type I cycle once, each with the mean type II cycle (the type II cycles
+    /// averaged frame by frame at the same phase, and their root velocities). The clips
+    /// are unpaired, so which type II cycle goes with a type I cycle is arbitrary: fitted
+    /// on arbitrary pairs, f_2 must explain type II differences that no type I pose
+    /// predicts (as noise, shrinking its output to the mean pose); the mean cycle is the
+    /// one target every type I cycle agrees on. Its index in
+    /// [`TransferReport::pairs`](super::TransferReport::pairs) is the number of type II
+    /// cycles (one past the last).
+    MeanTypeII,
 }
 
 impl Default for Pairing {
@@ -141,8 +150,45 @@ pub(crate) fn choose_pairs(n1: usize, n2: usize, pairing: Pairing) -> Vec<(usize
             (0..k).map(|i| i * total / k).map(|p| (p / n2, p % n2)).collect()
         }
         Pairing::EachCycle if total > 0 => (0..n1.max(n2)).map(|k| (k % n1, k % n2)).collect(),
+        Pairing::MeanTypeII if total > 0 => (0..n1).map(|k| (k, n2)).collect(),
         _ => all.collect(),
     }
+}
+
+/// The mean of equally long cycles (frames x channels), frame by frame, each rotation
+/// channel (`rotations`, degrees) of each cycle first shifted by whole turns to the
+/// first cycle's mean (clips are unwrapped one by one, so one angle may differ by 360
+/// between them). `None` for no cycle.
+pub(crate) fn mean_cycle(cycles: &[&Array2<f64>], rotations: &[usize]) -> Option<Array2<f64>> {
+    let first = cycles.first()?;
+    let col_mean = |m: &Array2<f64>, c: usize| m.column(c).mean().unwrap_or(0.0);
+    let mut mean = Array2::<f64>::zeros(first.raw_dim());
+    for &cy in cycles {
+        let mut cy = cy.clone();
+        for &c in rotations {
+            let turns = ((col_mean(first, c) - col_mean(&cy, c)) / 360.0).round();
+            cy.column_mut(c).mapv_inplace(|v| v + 360.0 * turns);
+        }
+        mean += &cy;
+    }
+    Some(mean / cycles.len() as f64)
+}
+
+/// `cycles` with their [`mean_cycle`] appended (index `cycles.data.len()` before the
+/// call), its root velocity, duration and speed the means of theirs.
+pub(crate) fn with_mean(mut cycles: Cycles, rotations: &[usize]) -> Cycles {
+    let data: Vec<&Array2<f64>> = cycles.data.iter().collect();
+    let Some(mean) = mean_cycle(&data, rotations) else { return cycles };
+    let velocity: Vec<&Array2<f64>> = cycles.velocity.iter().collect();
+    let velocity = mean_cycle(&velocity, &[]).unwrap_or_else(|| Array2::zeros((0, 2)));
+    let n = cycles.data.len() as f64;
+    let seconds = cycles.seconds.iter().sum::<f64>() / n;
+    let speed = cycles.speed.iter().sum::<f64>() / n;
+    cycles.data.push(mean);
+    cycles.velocity.push(velocity);
+    cycles.seconds.push(seconds);
+    cycles.speed.push(speed);
+    cycles
 }
 
 /// The pairs stacked as segments: type I matrix, segment starts, type II matrix.
@@ -178,4 +224,49 @@ pub(crate) fn stack(
     let y1 = concatenate(Axis(0), &va).map_err(shape)?;
     let y2 = concatenate(Axis(0), &vb).map_err(shape)?;
     Ok((y1, starts, y2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cycles(data: Vec<Array2<f64>>) -> Cycles {
+        let n = data.len();
+        let velocity = (0..n).map(|k| Array2::from_elem((4, 2), k as f64)).collect();
+        Cycles {
+            data,
+            seconds: (0..n).map(|k| 1.0 + k as f64).collect(),
+            speed: vec![2.0; n],
+            velocity,
+            per_clip: vec![n],
+        }
+    }
+
+    /// A rotation a whole turn away from the first cycle's counts as the same angle; a
+    /// translation 360 away is averaged as it is.
+    #[test]
+    fn the_mean_cycle_shifts_rotations_by_whole_turns_only() {
+        let a = Array2::from_shape_fn((4, 2), |(t, _)| 10.0 + t as f64);
+        let b = &a + 360.0;
+        let mean = mean_cycle(&[&a, &b], &[0]).unwrap();
+        for t in 0..4 {
+            assert!((mean[[t, 0]] - a[[t, 0]]).abs() < 1e-12, "rotation {}", mean[[t, 0]]);
+            assert!((mean[[t, 1]] - a[[t, 1]] - 180.0).abs() < 1e-12, "other {}", mean[[t, 1]]);
+        }
+        assert!(mean_cycle(&[], &[0]).is_none());
+    }
+
+    /// MeanTypeII pairs every type I cycle once with the appended mean (index n_II), whose
+    /// poses, velocity and duration are the type II cycles' means.
+    #[test]
+    fn mean_type2_pairs_each_type1_cycle_with_the_appended_mean() {
+        let pairs = choose_pairs(5, 3, Pairing::MeanTypeII);
+        assert_eq!(pairs, (0..5).map(|k| (k, 3)).collect::<Vec<_>>());
+        let a = Array2::from_elem((4, 2), 1.0);
+        let c = with_mean(cycles(vec![a.clone(), &a * 2.0, &a * 6.0]), &[]);
+        assert_eq!(c.data.len(), 4);
+        assert!(c.data[3].iter().all(|&v| (v - 3.0).abs() < 1e-12), "{:?}", c.data[3]);
+        assert!(c.velocity[3].iter().all(|&v| (v - 1.0).abs() < 1e-12), "{:?}", c.velocity[3]);
+        assert!((c.seconds[3] - 2.0).abs() < 1e-12 && (c.speed[3] - 2.0).abs() < 1e-12);
+    }
 }
