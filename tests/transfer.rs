@@ -142,6 +142,33 @@ fn a_transfer_model_saves_its_channels() {
     assert!(matches!(TransferModel::from_json("{ not json"), Err(Error::MalformedJson { .. })));
 }
 
+/// A model saved before the mean cycle existed loads and maps; asked for the mean at the
+/// walk's phase it says what is missing; a mean cycle without frames or with a NaN is
+/// refused on load (no division by a zero-length cycle at apply).
+#[cfg(feature = "serde")]
+#[test]
+fn a_saved_mean_cycle_is_optional_and_checked() {
+    use idrppo::transfer::Poses;
+    let (w, w2, r) = clips();
+    let model = quick().learn(&[w], &[r]).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&model.to_json().unwrap()).unwrap();
+    let mut old = v.clone();
+    let object = old.as_object_mut().unwrap();
+    assert!(object.remove("type2_mean").is_some() && object.remove("poses").is_some());
+    let back = TransferModel::from_json(&old.to_string()).unwrap();
+    assert!(back.apply(&w2).unwrap().data() == model.apply(&w2).unwrap().data());
+    let err = back.with_poses(Poses::PhaseMean).apply(&w2).unwrap_err();
+    assert!(matches!(err, Error::InvalidModel { .. }), "{err}");
+    let cols = v["type2_mean"]["dim"][1].clone();
+    for data in [serde_json::json!([]), serde_json::json!([f64::NAN])] {
+        let mut bad = v.clone();
+        let rows = if data.as_array().unwrap().is_empty() { 0 } else { 1 };
+        bad["type2_mean"] = serde_json::json!({"v": 1, "dim": [rows, cols], "data": data});
+        let err = TransferModel::from_json(&bad.to_string()).unwrap_err();
+        assert!(matches!(err, Error::InvalidModel { .. } | Error::MalformedJson { .. }), "{err}");
+    }
+}
+
 #[test]
 fn real_walk_to_jog_on_cmu_35() {
     let (Some(asf_path), Some(dir)) = (

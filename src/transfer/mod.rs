@@ -436,8 +436,19 @@ impl TransferModel {
                 format!("{} kept plus the root velocity, f_2 maps {d2}", self.type2_channels.len()),
             );
         }
-        if let Some(m) = self.type2_mean.as_ref().filter(|m| m.ncols() != d2) {
-            return invalid("mean type II cycle", format!("{} columns, f_2 maps {d2}", m.ncols()));
+        if let Some(m) = self.type2_mean.as_ref() {
+            if m.ncols() != d2 {
+                return invalid(
+                    "mean type II cycle",
+                    format!("{} columns, f_2 maps {d2}", m.ncols()),
+                );
+            }
+            if m.nrows() < 2 || m.iter().any(|v| !v.is_finite()) {
+                return invalid(
+                    "mean type II cycle",
+                    format!("{} frames, finite: {}", m.nrows(), m.iter().all(|v| v.is_finite())),
+                );
+            }
         }
         self.type2_channels
             .check(&self.type2_frame)

@@ -173,8 +173,8 @@ impl TransferMethod {
                 "Transfer::learn / apply, every walk cycle with the mean jog cycle, sparse"
             }
             Self::MotionSparse8 => "Transfer::learn / apply, 8 pairs, sparse",
-            Self::MotionPhase => "Transfer::learn / apply, every cycle, sparse, Poses::PhaseMean",
-            Self::PhasePair => "Transfer::learn / apply, one pair at a time, Poses::PhaseMean",
+            Self::MotionPhase => "Poses::PhaseMean: mean training jog cycle retimed to the walk",
+            Self::PhasePair => "Poses::PhaseMean, one pair: its jog cycle retimed to the walk",
             Self::MeanJog => "mean training jog cycle (no walk input, true phase)",
         }
     }

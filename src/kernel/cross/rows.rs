@@ -523,4 +523,30 @@ mod tests {
         assert_eq!(grouped, one_by_one);
         assert!(grouped.iter().all(|v| v.iter().all(|x| x.is_finite() && *x != 0.0)));
     }
+
+    /// The portable body (what a machine without AVX2 and FMA runs) against the
+    /// dispatched path, on sizes with row and column remainders.
+    #[test]
+    fn the_portable_chain_rule_agrees_with_the_dispatched_one() {
+        for (n, m, q) in [(11, 13, 3), (9, 5, 2), (7, 16, 1), (4, 8, 3)] {
+            let f = |len: usize, a: f64| (0..len).map(|i| (i as f64 * a).sin()).collect::<Vec<_>>();
+            let (g, e, x, zt) = (f(n * m, 0.37), f(n * m, 0.91), f(n * q, 0.61), f(q * m, 1.3));
+            let run = |portable: bool| {
+                let mut sums = CrossSums::new(m, q);
+                let mut dx = vec![0.0; n * q];
+                let c = (-0.7, 0.4);
+                if portable {
+                    backprop_rows_body::<false>(&g, &e, &x, &zt, true, c, &mut sums, &mut dx);
+                } else {
+                    backprop_rows(&g, &e, &x, &zt, true, c, &mut sums, &mut dx);
+                }
+                let CrossSums { col_h, col_hr2, col_ggram, htx, gtx, .. } = sums;
+                [dx, col_h, col_hr2, col_ggram, htx, gtx].concat()
+            };
+            let (a, b) = (run(true), run(false));
+            for (u, v) in a.iter().zip(&b) {
+                assert!((u - v).abs() <= 1e-12 * (1.0 + v.abs()), "({n}, {m}, {q}): {u} vs {v}");
+            }
+        }
+    }
 }
