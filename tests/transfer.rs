@@ -325,6 +325,20 @@ fn phase_mean_poses_follow_the_input_phase_not_its_pose() {
     assert!((ra - rr).abs() < 0.1 * rr, "hip range {ra:.1} vs the jog's {rr:.1}");
     let short = w.frames(0, 10).unwrap();
     assert!(matches!(phase.apply(&short), Err(Error::NoGaitCycle { .. })));
+    // The phase is read from the input: the walk started half a cycle later gives a
+    // running hip in opposite phase over the first output cycle (a phase ignored or a
+    // constant offset would give the same curve, correlation +1).
+    let half = (frames_per_cycle(&w) / 2.0).round() as usize;
+    let later = phase.apply(&w.frames(half, w.n_frames()).unwrap()).unwrap();
+    let span = (want.round() as usize).min(later.n_frames()).min(a.n_frames());
+    let (x, y) = (
+        a.data().column(hip).slice(ndarray::s![..span]).to_owned(),
+        later.data().column(hip).slice(ndarray::s![..span]).to_owned(),
+    );
+    let (mx, my) = (x.mean().unwrap(), y.mean().unwrap());
+    let cov = (&x - mx).dot(&(&y - my));
+    let corr = cov / ((&x - mx).dot(&(&x - mx)) * (&y - my).dot(&(&y - my))).sqrt();
+    assert!(corr < -0.5, "hip of the walk started half a cycle later: correlation {corr:.2}");
 }
 
 /// The mean-jog row: folds whose jogs are one generated run score (almost) nothing, as

@@ -32,8 +32,9 @@ pub(crate) trait RowKernel {
 /// order.
 #[inline(always)]
 fn distances_row<const FMA: bool>(x: &[f64], zt: &[f64], r2: &mut [f64], gram: Option<&mut [f64]>) {
-    // The first coordinate initialises the sums (`d * d` is `madd(d, d, 0)` to the bit):
-    // zeroing a row of m first was a call to `memset` per row.
+    // The first coordinate initialises the sums (`d * d` equals `madd(d, d, 0)`; `x0 * z`
+    // may differ from `madd(x0, z, +0)` only in the sign of a zero): zeroing a row of m
+    // first was a call to `memset` per row.
     let m = r2.len();
     let Some((&x0, rest)) = x.split_first() else {
         r2.fill(0.0);
@@ -86,45 +87,12 @@ fn dot_axpy<const FMA: bool>(a: &[f64], b: &[f64], s: f64, out: &mut [f64]) -> f
     if FMA {
         // SAFETY: FMA builds run only inside `#[target_feature(enable = "avx2,fma")]`
         // functions, called after the features were detected; the slices have length n.
-        return unsafe { dot_axpy_avx2(a, b, s, out) };
+        return unsafe { dot_axpy_rows_avx2([a], b, [s], out)[0] };
     }
     let mut acc = 0.0;
     for ((u, v), o) in a.iter().zip(b).zip(out.iter_mut()) {
         acc = madd::<FMA>(*u, *v, acc);
         *o = madd::<FMA>(*u, s, *o);
-    }
-    acc
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn dot_axpy_avx2(a: &[f64], b: &[f64], s: f64, out: &mut [f64]) -> f64 {
-    use std::arch::x86_64::{
-        _mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd,
-        _mm256_storeu_pd,
-    };
-    let n = a.len().min(b.len()).min(out.len());
-    let (pa, pb, po) = (a.as_ptr(), b.as_ptr(), out.as_mut_ptr());
-    let sv = _mm256_set1_pd(s);
-    let (mut lo, mut hi) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-    let mut i = 0;
-    // SAFETY (every pointer below): i + 8 <= n bounds each four-wide access.
-    while i + 8 <= n {
-        let (a0, a1) = (_mm256_loadu_pd(pa.add(i)), _mm256_loadu_pd(pa.add(i + 4)));
-        lo = _mm256_fmadd_pd(a0, _mm256_loadu_pd(pb.add(i)), lo);
-        hi = _mm256_fmadd_pd(a1, _mm256_loadu_pd(pb.add(i + 4)), hi);
-        _mm256_storeu_pd(po.add(i), _mm256_fmadd_pd(a0, sv, _mm256_loadu_pd(po.add(i))));
-        let o1 = _mm256_loadu_pd(po.add(i + 4));
-        _mm256_storeu_pd(po.add(i + 4), _mm256_fmadd_pd(a1, sv, o1));
-        i += 8;
-    }
-    let mut lanes = [0.0; 4];
-    _mm256_storeu_pd(lanes.as_mut_ptr(), _mm256_add_pd(lo, hi));
-    let mut acc = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
-    while i < n {
-        acc = a[i].mul_add(b[i], acc);
-        out[i] = a[i].mul_add(s, out[i]);
-        i += 1;
     }
     acc
 }

@@ -195,7 +195,7 @@ impl TransferReport {
                     "fold",
                     "mm",
                     "mm at best phase shift",
-                    "mean shift (frames of 64)",
+                    "mean shift (frames of the resampled cycle)",
                     "true cycle frames",
                     "predicted cycle frames",
                     "flight per predicted cycle",
