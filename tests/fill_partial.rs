@@ -19,14 +19,17 @@ fn generated_walk() -> Motion {
     walk(&p).unwrap()
 }
 
+/// `Idrppo::improved()` with a short schedule: the tests' model.
+fn quick_config() -> Idrppo {
+    Idrppo::improved()
+        .latent_learning(Iterations::new(10, 10))
+        .refit(Iterations::new(5, 10))
+        .build()
+        .unwrap()
+}
+
 fn model() -> FillMethod {
-    FillMethod::Model(
-        Idrppo::improved()
-            .latent_learning(Iterations::new(10, 10))
-            .refit(Iterations::new(5, 10))
-            .build()
-            .unwrap(),
-    )
+    FillMethod::Model(quick_config())
 }
 
 fn fill(method: FillMethod, m: &Motion, gaps: &Gaps) -> idrppo::fill::Filled {
@@ -172,11 +175,7 @@ fn the_limb_protocol_scores_every_method_on_generated_walks() {
     let options = LimbOptions {
         lengths: vec![20, 100_000],
         gaps_per_length: 4,
-        model: Idrppo::improved()
-            .latent_learning(Iterations::new(10, 10))
-            .refit(Iterations::new(5, 10))
-            .build()
-            .unwrap(),
+        model: quick_config(),
         ..LimbOptions::default()
     };
     let report = run_limb_occlusion(&[take], &options).unwrap();
@@ -428,11 +427,7 @@ fn the_limb_protocol_learns_from_the_other_take_of_a_session() {
         lengths: vec![20],
         gaps_per_length: 2,
         session_frames: 100_000,
-        model: Idrppo::improved()
-            .latent_learning(Iterations::new(10, 10))
-            .refit(Iterations::new(5, 10))
-            .build()
-            .unwrap(),
+        model: quick_config(),
         ..LimbOptions::default()
     };
     let report = run_limb_occlusion(&takes, &options).unwrap();
@@ -460,11 +455,7 @@ fn a_length_no_protocol_take_fits_is_occluded_on_the_long_take_learning_from_the
     let options = LimbOptions {
         lengths: vec![20, len],
         gaps_per_length: 2,
-        model: Idrppo::improved()
-            .latent_learning(Iterations::new(10, 10))
-            .refit(Iterations::new(5, 10))
-            .build()
-            .unwrap(),
+        model: quick_config(),
         ..LimbOptions::default()
     };
     let report = run_limb_occlusion_with_long_takes(&takes, &long, &options).unwrap();
