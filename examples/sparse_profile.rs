@@ -9,7 +9,11 @@
 //! (lower triangle and full), `A Y` (D = 50), the gradient blocks' `A^T T`, and the
 //! forward products fused per block of columns (each block solved and used while in L2).
 //!
-//! `cargo run --release --example sparse_profile -- [N] [M] [REPS]` (default 10000 100 20),
+//! With `--two-threads`, the evaluation's two terms on two threads
+//! (`SparseObjective::set_parallel_terms`).
+//!
+//! `cargo run --release --example sparse_profile -- [N] [M] [REPS] [--two-threads]`
+//! (default 10000 100 20),
 //! `cargo run --release --example sparse_profile -- --faer [N] [M]`
 use std::time::Instant;
 
@@ -139,6 +143,7 @@ fn faer_pieces(n: usize, m: usize, d: usize) {
 
 fn main() {
     let faer_mode = std::env::args().any(|a| a == "--faer");
+    let two_threads = std::env::args().any(|a| a == "--two-threads");
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let n = args.first().copied().unwrap_or(10_000);
     let m = args.get(1).copied().unwrap_or(100);
@@ -152,7 +157,7 @@ fn main() {
     let yc = &y - &y.mean_axis(Axis(0)).unwrap();
     let x = whitened_pca(yc.view(), q).unwrap();
     let z = kmeans_inducing(x.view(), m).unwrap();
-    let obj = SparseObjective::new(
+    let mut obj = SparseObjective::new(
         Layout::new(n, q, &vec![false; n], &[0]).unwrap(),
         ObjectiveSettings { lambda: 1.0, kappa: 1e3 },
         yc,
@@ -162,6 +167,7 @@ fn main() {
         m,
     )
     .unwrap();
+    obj.set_parallel_terms(two_threads);
     let theta = obj.pack(x.view(), &Hyperparameters::default(), z.view()).unwrap();
     let mut grad = vec![0.0; theta.len()];
     let mut value = obj.evaluate(&theta, Some(&mut grad)).unwrap();
@@ -174,9 +180,12 @@ fn main() {
     times.sort_by(f64::total_cmp);
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     let gnorm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
+    // Bit patterns, to see at a glance that two builds or settings agree exactly.
+    let bits = grad.iter().fold(value.to_bits(), |h, g| h.rotate_left(5) ^ g.to_bits());
     println!(
-        "N {n} M {m}: objective + gradient min {:.2} ms, median {:.2} ms over {reps} \
-         (value {value:.10e}, |grad| {gnorm:.10e}); load {}",
+        "N {n} M {m}, {} term thread(s): objective + gradient min {:.2} ms, median {:.2} ms over {reps} \
+         (value {value:.10e}, |grad| {gnorm:.10e}, bits {bits:016x}); load {}",
+        1 + usize::from(two_threads),
         times[0],
         times[reps / 2],
         load.split_whitespace().take(3).collect::<Vec<_>>().join(" ")

@@ -8,11 +8,13 @@
 //! Times are the fastest batch's wall time and the same batches' mean CPU time of this
 //! thread (from `/proc/thread-self/stat`), which a machine shared with other work
 //! inflates less. With `--fit N [OUTER]`, a whole sparse fit instead (M = 100, OUTER x 10,
-//! default 20) on N frames of the same motion. With `--compare N`, a dense and a sparse
+//! default 20) on N frames of the same motion, with `--term-threads 2` its two terms on
+//! two threads (`Gidrm::builder().term_threads(2)`; CPU time then of the whole process). With `--compare N`, a dense and a sparse
 //! (M = 100) fit, 20 x 10 each, on N frames with frames N/2 .. N/2 + 30 missing: time and
 //! the RMS error of f's mean at the missing frames' fitted latent points.
 //!
-//! `cargo run --release --example sparse_timing [-- --fit 10000 100 | -- --compare 1000]`
+//! `cargo run --release --example sparse_timing [-- --fit 10000 100 [--term-threads 2] |
+//! -- --compare 1000]`
 use std::time::Instant;
 
 use idrppo::gidrm::{kmeans_inducing, whitened_pca};
@@ -40,7 +42,9 @@ fn main() {
     if let Some(i) = args.iter().position(|a| a == "--fit") {
         let n = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(10_000);
         let outer = args.get(i + 2).and_then(|v| v.parse().ok()).unwrap_or(20);
-        fit(n, outer);
+        let threads = args.iter().position(|a| a == "--term-threads");
+        let threads = threads.and_then(|j| args.get(j + 1)).and_then(|v| v.parse().ok());
+        fit(n, outer, threads.unwrap_or(1));
         return;
     }
     let (d, q) = (50, 3);
@@ -103,30 +107,43 @@ fn best_ms(mut f: impl FnMut()) -> (f64, f64) {
 
 /// User + system CPU seconds of this thread (clock ticks of 10 ms; NaN off Linux).
 fn thread_cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/thread-self/stat") else { return f64::NAN };
+    cpu_seconds("/proc/thread-self/stat")
+}
+
+/// CPU seconds (user + system) of the whole process: every thread's, for a fit with
+/// `--term-threads 2`.
+fn process_cpu_seconds() -> f64 {
+    cpu_seconds("/proc/self/stat")
+}
+
+/// User + system seconds from a `/proc/.../stat` file (NaN where there is none).
+fn cpu_seconds(path: &str) -> f64 {
+    let Ok(stat) = std::fs::read_to_string(path) else { return f64::NAN };
     let after = stat.rsplit(')').next().unwrap_or("");
     let fields: Vec<&str> = after.split_whitespace().collect();
     let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
     (ticks(11) + ticks(12)) / 100.0
 }
 
-/// A whole sparse fit on `n` frames: M = 100, `outer` x 10 iterations.
-fn fit(n: usize, outer: usize) {
+/// A whole sparse fit on `n` frames: M = 100, `outer` x 10 iterations, one sparse
+/// evaluation on `term_threads` threads (CPU time of the whole process).
+fn fit(n: usize, outer: usize, term_threads: usize) {
     use idrppo::gidrm::{Approximation, Gidrm, TrainingSet};
     let y = synthetic(n, 50);
     let gidrm = Gidrm::builder()
         .approximation(Approximation::Sparse { inducing: 100 })
         .iterations(idrppo::Iterations::new(outer, 10))
+        .term_threads(term_threads)
         .build()
         .unwrap();
-    let cpu0 = thread_cpu_seconds();
+    let cpu0 = process_cpu_seconds();
     let model = gidrm.fit(&TrainingSet::new(y.clone())).unwrap();
-    let cpu = thread_cpu_seconds() - cpu0;
+    let cpu = process_cpu_seconds() - cpu0;
     let r = model.report();
     let pred = model.predict(model.latent()).unwrap();
     let rms = ((&pred.mean - &y).mapv(|v| v * v).mean().unwrap()).sqrt();
     println!(
-        "sparse fit N = {n}, M = 100, {outer} x 10: {:.1} s wall, {cpu:.1} s CPU, {} evaluations \
+        "sparse fit N = {n}, M = 100, {outer} x 10, {term_threads} term thread(s): {:.1} s wall, {cpu:.1} s CPU, {} evaluations \
          ({:.1} ms CPU each), objective {:.1} -> {:.1}, reconstruction RMS {rms:.4}, \
          max jitter {:e}",
         r.seconds,

@@ -139,6 +139,12 @@ proptest! {
     }
 
     #[test]
+    fn sparse_two_term_threads_give_bitwise_the_one_thread_result(c in case()) {
+        let mut b = build(&c, &random_inducing(&c));
+        prop_assert_eq!(two_thread_mismatch(&mut b.sparse, &b.sparse_theta), None);
+    }
+
+    #[test]
     fn sparse_equals_dense_with_every_latent_point_inducing(c in case()) {
         let x = Array2::from_shape_vec((c.n, c.q), c.x.clone()).unwrap();
         let b = build(&c, &x);
@@ -196,6 +202,66 @@ fn inducing_count_outside_one_to_n_is_a_typed_error() {
         )
         .unwrap_err();
         assert!(err.to_string().contains("inducing"), "{err}");
+    }
+}
+
+/// Evaluate `obj` at `theta` (value with gradient, and value only) on one thread and
+/// on two: `None` when every result is bitwise equal, else what differs.
+fn two_thread_mismatch(obj: &mut SparseObjective, theta: &[f64]) -> Option<String> {
+    let mut run = |parallel: bool| {
+        obj.set_parallel_terms(parallel);
+        assert_eq!(obj.parallel_terms(), parallel);
+        let mut grad = vec![0.0; theta.len()];
+        let value = obj.evaluate(theta, Some(&mut grad)).unwrap();
+        let value_only = obj.evaluate(theta, None).unwrap();
+        let bits: Vec<u64> = grad.iter().map(|g| g.to_bits()).collect();
+        (value.to_bits(), value_only.to_bits(), bits)
+    };
+    let (one, two) = (run(false), run(true));
+    if one.0 != two.0 || one.1 != two.1 {
+        return Some(format!("values {:?} vs {:?}", (one.0, one.1), (two.0, two.1)));
+    }
+    let differ = one.2.iter().zip(&two.2).position(|(a, b)| a != b);
+    differ
+        .map(|i| format!("gradient entry {i} of {}: {:x} vs {:x}", one.2.len(), one.2[i], two.2[i]))
+}
+
+#[test]
+fn two_term_threads_are_bitwise_one_thread_over_several_gradient_blocks() {
+    // 700 frames: the chain rule's blocks of 256 rows, three segments, missing frames.
+    let (mut c, _) = stiff_case_sized(7, 50.0, 700, 30);
+    c.segments = vec![0, 250, 480];
+    c.missing = (0..700).map(|t| t % 9 == 4).collect();
+    c.lambda = 2.5;
+    let z = Array2::from_shape_fn((30, c.q), |(j, k)| -1.4 + 0.1 * j as f64 + 0.2 * k as f64);
+    let mut b = build(&c, &z);
+    assert_eq!(two_thread_mismatch(&mut b.sparse, &b.sparse_theta), None);
+}
+
+#[test]
+fn a_sparse_fit_with_two_term_threads_is_the_one_thread_fit() {
+    use idrppo::gidrm::{Approximation, Gidrm, TrainingSet};
+    use idrppo::Iterations;
+    let data = TrainingSet::new(walk(300));
+    let fit = |threads: usize| {
+        let gidrm = Gidrm::builder()
+            .approximation(Approximation::Sparse { inducing: 20 })
+            .iterations(Iterations::new(3, 10))
+            .term_threads(threads)
+            .build()
+            .unwrap();
+        assert_eq!(gidrm.term_threads(), threads);
+        gidrm.fit(&data).unwrap()
+    };
+    let (one, two) = (fit(1), fit(2));
+    assert_eq!(one.report().evaluations, two.report().evaluations);
+    assert_eq!(one.report().final_objective.to_bits(), two.report().final_objective.to_bits());
+    assert_eq!(one.latent(), two.latent());
+    assert_eq!(one.inducing(), two.inducing());
+    assert_eq!(Gidrm::default().term_threads(), 1);
+    for bad in [0, 3] {
+        let err = Gidrm::builder().term_threads(bad).build().unwrap_err().to_string();
+        assert!(err.contains("term_threads"), "{err}");
     }
 }
 

@@ -16,13 +16,26 @@ use crate::files::{read_motion, read_motion_with_gaps, write_motion};
 use crate::progress::Bar;
 
 /// The library's fill method for a command-line method, its model fitted sparse with
-/// `inducing` points when given (model methods only).
-pub fn method(m: MethodArg, inducing: Option<usize>) -> Result<FillMethod, String> {
+/// `inducing` points when given (model methods only), one sparse evaluation on
+/// `term_threads` threads.
+pub fn method(
+    m: MethodArg,
+    inducing: Option<usize>,
+    term_threads: usize,
+) -> Result<FillMethod, String> {
+    if term_threads != 1 && inducing.is_none() {
+        return Err("--term-threads: only a sparse fit (--inducing M) runs its terms on two \
+                    threads; add --inducing or drop --term-threads"
+            .to_string());
+    }
     let approximation = match inducing {
         Some(m) => Approximation::Sparse { inducing: m },
         None => Approximation::Dense,
     };
-    let sparse = |c: Idrppo| c.with_approximation(approximation);
+    let sparse = |c: Idrppo| {
+        let c = c.with_approximation(approximation)?;
+        c.with_term_threads(term_threads)
+    };
     let model =
         |b: idrppo::idrppo::IdrppoBuilder| b.build().and_then(sparse).map(FillMethod::Model);
     match m {
@@ -41,9 +54,10 @@ pub fn method(m: MethodArg, inducing: Option<usize>) -> Result<FillMethod, Strin
         MethodArg::Spline => Ok(FillMethod::Spline),
         MethodArg::Linear => Ok(FillMethod::Linear),
     }
-    .map_err(|e| match inducing {
-        Some(_) => format!("--inducing: {e}"),
-        None => e.to_string(),
+    .map_err(|e| match e.to_string() {
+        s if s.contains("term_threads") => format!("--term-threads: {s}"),
+        s if inducing.is_some() => format!("--inducing: {s}"),
+        s => s,
     })
 }
 
@@ -75,7 +89,7 @@ pub fn run(a: FillArgs) -> Result<(), String> {
     let gaps =
         gaps_of(&a, &motion, nan_entries).map_err(|e| format!("{}: {e}", a.input.display()))?;
     let mut builder = Filler::builder()
-        .method(method(a.method, a.inducing)?)
+        .method(method(a.method, a.inducing, a.term_threads)?)
         .working_fps(a.working_fps)
         .force(a.force)
         .threads(a.threads)

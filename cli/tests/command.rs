@@ -642,6 +642,24 @@ fn inducing_fits_the_model_sparse_and_bad_values_name_the_fix() {
     assert_eq!(r.status.code(), Some(1));
     assert!(stderr(&r).contains("--inducing"), "{}", stderr(&r));
     assert!(!out.exists(), "no output file after an error");
+    // Two term threads: the same file as one thread (bitwise the same fit).
+    let two = dir.join("two.bvh");
+    let (tw, x) = (two.to_str().unwrap(), ["--inducing", "30", "--term-threads", "2"]);
+    let r = idrppo(&["fill", t, "--missing", "40..64", "--out", tw, x[0], x[1], x[2], x[3]]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let r = idrppo(&["fill", t, "--missing", "40..64", "--out", o, "--inducing", "30"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert_eq!(bvh::read_bvh(&two).unwrap().data(), bvh::read_bvh(&out).unwrap().data());
+    std::fs::remove_file(&two).ok();
+    std::fs::remove_file(&out).ok();
+    for bad in [["--term-threads", "2"], ["--term-threads", "3"]] {
+        let extra: &[&str] = if bad[1] == "3" { &["--inducing", "30"] } else { &[] };
+        let args =
+            [&["fill", t, "--missing", "40..64", "--out", o, bad[0], bad[1]], extra].concat();
+        let r = idrppo(&args);
+        assert_eq!(r.status.code(), Some(1));
+        assert!(stderr(&r).contains("term"), "{}", stderr(&r));
+    }
     let help = idrppo(&["fill", "--help"]);
     assert!(stdout(&help).contains("--inducing <M>"), "{}", stdout(&help));
     let walk = generate::walk(&GaitParams::walk()).unwrap();

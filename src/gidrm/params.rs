@@ -117,6 +117,13 @@ pub struct Gidrm {
     pub(crate) optimizer: Optimizer,
     #[cfg_attr(feature = "serde", serde(default))]
     pub(crate) approximation: Approximation,
+    #[cfg_attr(feature = "serde", serde(default = "one_term_thread"))]
+    pub(crate) term_threads: usize,
+}
+
+/// The default of [`GidrmBuilder::term_threads`] (also for parameters saved before it).
+fn one_term_thread() -> usize {
+    1
 }
 
 impl Default for Gidrm {
@@ -134,6 +141,7 @@ impl Default for Gidrm {
             freedom: LatentFreedom::Free,
             optimizer: Optimizer::Lbfgs,
             approximation: Approximation::Dense,
+            term_threads: one_term_thread(),
         }
     }
 }
@@ -196,6 +204,15 @@ impl GidrmBuilder {
         self.g.approximation = a;
         self
     }
+    /// Threads for one sparse evaluation: 1 (the default) or 2, the mapping f's term and
+    /// the dynamics term computed concurrently, with bitwise the same value and gradient.
+    /// Off by default because a second core usually serves another independent fit (a
+    /// window or gap of a fill, `threads` there); it pays for one long sparse fit on an
+    /// otherwise idle core. Dense fits ignore it.
+    pub fn term_threads(mut self, n: usize) -> Self {
+        self.g.term_threads = n;
+        self
+    }
     /// Check the parameters: q >= 1, lambda and kappa finite and positive, iterations
     /// at least 1 x 1, tolerance finite and >= 0, memory >= 1, hyperparameters finite and
     /// positive. Errors: [`Error::InvalidParameter`] naming the first bad value.
@@ -254,6 +271,13 @@ impl Gidrm {
                 reason: "a sparse fit needs at least 1 inducing point (and at most N)",
             });
         }
+        if !(1..=2).contains(&g.term_threads) {
+            return Err(Error::InvalidParameter {
+                name: "term_threads",
+                value: g.term_threads.to_string(),
+                reason: "must be 1 (one thread) or 2 (f and the dynamics term concurrently)",
+            });
+        }
         g.hyper.validate()
     }
 
@@ -300,6 +324,10 @@ impl Gidrm {
     /// Dense or sparse objective.
     pub fn approximation(&self) -> Approximation {
         self.approximation
+    }
+    /// Threads for one sparse evaluation (1 or 2; [`GidrmBuilder::term_threads`]).
+    pub fn term_threads(&self) -> usize {
+        self.term_threads
     }
     /// These parameters with other (checked) iterations and latent freedom: one IDRPPO step.
     pub(crate) fn for_step(&self, iterations: Iterations, freedom: LatentFreedom) -> Gidrm {

@@ -63,6 +63,7 @@ impl Gidrm {
             Array1::ones(d),
             z.nrows(),
         )?;
+        objective.set_parallel_terms(self.term_threads == 2);
         let mut theta = objective.pack(latent.view(), &hyper, z.view())?;
         let (report, w) = self.run_schedule(&mut objective, &mut theta, stage, observer)?;
         let (latent, hyper, z) = objective.unpack(&theta)?;

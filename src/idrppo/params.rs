@@ -189,6 +189,19 @@ impl Idrppo {
         Ok(c)
     }
 
+    /// These parameters with one sparse evaluation on `n` threads (1 or 2, checked;
+    /// [`crate::gidrm::GidrmBuilder::term_threads`]): for one long sparse fit on an
+    /// otherwise idle core; results are bitwise those of one thread.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `term_threads` for other values.
+    pub fn with_term_threads(&self, n: usize) -> Result<Idrppo> {
+        let mut c = self.clone();
+        c.gidrm.term_threads = n;
+        c.check()?;
+        Ok(c)
+    }
+
     /// Every value in range (what [`IdrppoBuilder::build`] and a model load check).
     pub(crate) fn check(&self) -> Result<()> {
         self.gidrm.check()?;

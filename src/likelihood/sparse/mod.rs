@@ -18,19 +18,24 @@
 
 use std::cell::RefCell;
 
-use ndarray::{s, Array1, Array2, ArrayView2};
+use ndarray::{Array1, Array2, ArrayView2};
 
 use super::{
-    check_len, check_theta_and_grad, first_points_prior, pack_rows_and_hyper, row_slots,
-    unpack_rows_and_hyper, w_terms, Hyperparameters, Layout, ObjectiveSettings, N_HYPER,
+    check_len, check_theta_and_grad, pack_rows_and_hyper, row_slots, unpack_rows_and_hyper,
+    Hyperparameters, Layout, ObjectiveSettings, N_HYPER,
 };
 use crate::error::{Error, Result};
-use crate::kernel::{fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
+use crate::kernel::fill_sq_dists_direct;
 
 mod bound;
+mod terms;
 mod workspace;
 pub use bound::INDUCING_JITTER;
 use bound::{sum_of_squares, Adjoints};
+use terms::{
+    apply_dynamics, apply_observation, dynamics_term, fill_observation_kernels, observation_term,
+    ObservationInputs,
+};
 use workspace::SparseWorkspace;
 
 /// Rows of dF/dK_nm formed at a time ([`bound::DtcBound::gradient_rows`]) before the
@@ -62,6 +67,8 @@ pub struct SparseObjective {
     base_x: Array2<f64>,
     n_inducing: usize,
     ws: RefCell<SparseWorkspace>,
+    /// Whether the two terms run on two threads ([`SparseObjective::set_parallel_terms`]).
+    parallel_terms: bool,
 }
 
 impl SparseObjective {
@@ -119,6 +126,7 @@ impl SparseObjective {
             base_x,
             n_inducing,
             ws: RefCell::new(ws),
+            parallel_terms: false,
         })
     }
 
@@ -221,15 +229,16 @@ impl SparseObjective {
         check_len(self.n_params(), theta)?;
         let mut guard = self.ws.borrow_mut();
         let ws = &mut *guard;
-        let hyper = self.unpack_into(theta, &mut ws.x, &mut ws.z);
+        let hyper = self.unpack_into(theta, &mut ws.geo.x, &mut ws.geo.z);
         self.fill_geometry(ws);
         let beta = hyper.observation;
-        self.fill_observation_kernels(ws, beta)?;
-        let diag = beta.noise_free_diagonal_sum(ws.xo.view());
+        let ob = &mut ws.obs;
+        fill_observation_kernels(&ws.geo, ob, beta)?;
+        let diag = beta.noise_free_diagonal_sum(ob.xo.view());
         let y2 = sum_of_squares(self.y_obs.view());
-        ws.obs.evaluate(self.y_obs.view(), y2, diag, beta.precision, Adjoints::None)?;
-        ws.max_jitter = ws.max_jitter.max(ws.obs.extra_jitter());
-        let quad = ws.obs.column_quadratics(self.y_obs.view());
+        ob.bound.evaluate(self.y_obs.view(), y2, diag, beta.precision, Adjoints::None)?;
+        ws.max_jitter = ws.max_jitter.max(ob.bound.extra_jitter());
+        let quad = ob.bound.column_quadratics(self.y_obs.view());
         let no = self.layout.observed.len() as f64;
         let inv_k2 = 1.0 / (self.settings.kappa * self.settings.kappa);
         // s = y_d^T (Q + I/beta2)^-1 y_d >= 0; a negative one (rounding) gives a NaN here
@@ -241,18 +250,47 @@ impl SparseObjective {
         }
     }
 
+    /// Whether one evaluation runs its two terms on two threads (default `false`): see
+    /// [`SparseObjective::set_parallel_terms`].
+    pub fn parallel_terms(&self) -> bool {
+        self.parallel_terms
+    }
+
+    /// Run the observation and dynamics terms of each evaluation concurrently (`true`)
+    /// or one after the other (`false`, the default). Value and gradient are bitwise
+    /// the same either way (the terms' contributions are summed in one fixed order).
+    /// Off by default because the usual use of a second core is another independent fit
+    /// (another window or gap); it pays for one long fit on an otherwise idle core.
+    pub fn set_parallel_terms(&mut self, on: bool) {
+        self.parallel_terms = on;
+    }
+
     /// The objective value at `theta`; when `grad` is given, also its gradient.
     pub fn evaluate(&self, theta: &[f64], grad: Option<&mut [f64]>) -> Result<f64> {
         check_theta_and_grad(self.n_params(), theta, grad.as_deref())?;
         let mut guard = self.ws.borrow_mut();
         let ws = &mut *guard;
-        let hyper = self.unpack_into(theta, &mut ws.x, &mut ws.z);
+        let hyper = self.unpack_into(theta, &mut ws.geo.x, &mut ws.geo.z);
         self.fill_geometry(ws);
         let need_grad = grad.is_some();
-        ws.gradx.fill(0.0);
-        ws.gradz.fill(0.0);
-        let (obs_value, g_beta) = self.observation_term(ws, hyper.observation, need_grad)?;
-        let (dyn_value, g_alpha) = self.dynamics_term(ws, hyper.dynamics, need_grad)?;
+        let (lay, lambda) = (&self.layout, self.settings.lambda);
+        let inputs = ObservationInputs {
+            yw: self.yw.view(),
+            yw_sq: self.yw_sq,
+            w: &self.w,
+            kappa: self.settings.kappa,
+        };
+        let SparseWorkspace { geo, obs, dynamics, .. } = ws;
+        let geo = &*geo;
+        let (obs_result, dyn_result) = both(
+            self.parallel_terms,
+            || observation_term(geo, obs, hyper.observation, &inputs, need_grad),
+            || dynamics_term(geo, dynamics, hyper.dynamics, lay, lambda, need_grad),
+        );
+        let (obs_value, g_beta) = obs_result?;
+        ws.max_jitter = ws.max_jitter.max(ws.obs.bound.extra_jitter());
+        let (dyn_value, g_alpha) = dyn_result?;
+        ws.max_jitter = ws.max_jitter.max(ws.dynamics.bound.extra_jitter());
         let value = obs_value + dyn_value;
         if !value.is_finite() {
             return Err(Error::NonFiniteResult {
@@ -260,7 +298,11 @@ impl SparseObjective {
             });
         }
         let Some(grad) = grad else { return Ok(value) };
-        let q = self.layout.latent_dim;
+        ws.gradx.fill(0.0);
+        ws.gradz.fill(0.0);
+        apply_observation(&ws.obs, &lay.observed, &mut ws.gradx, &mut ws.gradz);
+        apply_dynamics(&ws.dynamics, lay, lambda, &ws.geo.x, &mut ws.gradx, &mut ws.gradz);
+        let q = lay.latent_dim;
         for (k, &r) in self.free_rows.iter().enumerate() {
             for (g, v) in grad[k * q..(k + 1) * q].iter_mut().zip(ws.gradx.row(r)) {
                 *g = *v;
@@ -285,142 +327,45 @@ impl SparseObjective {
     /// matrix.
     fn fill_geometry(&self, ws: &mut SparseWorkspace) {
         let lay = &self.layout;
+        let geo = &mut ws.geo;
         for (i, &r) in lay.observed.iter().enumerate() {
-            ws.xo.row_mut(i).assign(&ws.x.row(r));
+            ws.obs.xo.row_mut(i).assign(&geo.x.row(r));
         }
+        let dy = &mut ws.dynamics;
         for k in 0..lay.pairs_in.len() {
-            ws.xin.row_mut(k).assign(&ws.x.row(lay.pairs_in[k]));
-            ws.xout.row_mut(k).assign(&ws.x.row(lay.pairs_out[k]));
+            dy.xin.row_mut(k).assign(&geo.x.row(lay.pairs_in[k]));
+            dy.xout.row_mut(k).assign(&geo.x.row(lay.pairs_out[k]));
         }
-        ws.zt.assign(&ws.z.t());
-        fill_sq_dists_direct(ws.z.view(), &mut ws.r2_mm, Some(&mut ws.gram_mm));
+        geo.zt.assign(&geo.z.t());
+        fill_sq_dists_direct(geo.z.view(), &mut geo.r2_mm, Some(&mut geo.gram_mm));
     }
+}
 
-    /// The observation kernel's cross and inducing matrices into the bound's buffers.
-    fn fill_observation_kernels(
-        &self,
-        ws: &mut SparseWorkspace,
-        beta: ObservationKernel,
-    ) -> Result<()> {
-        beta.fill_cross(ws.xo.view(), ws.zt.view(), ws.obs.knm_mut(), &mut ws.e_o, &mut ws.sums)?;
-        beta.fill_noise_free(&ws.r2_mm, &mut ws.rbf_mm);
-        ws.obs.kmm.assign(&ws.rbf_mm);
-        Ok(())
+/// `(a(), b())`, on two threads when `parallel` (rayon's `join` with the `threads`
+/// feature, else a scoped thread), one after the other otherwise. A panic in either
+/// is resumed on the caller.
+fn both<A, B, RA, RB>(parallel: bool, a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA + Send,
+    B: FnOnce() -> RB + Send,
+    RA: Send,
+    RB: Send,
+{
+    if !parallel {
+        let ra = a();
+        return (ra, b());
     }
-
-    /// The observation term and, with `need_grad`, its dL/dX and dL/dZ (added into the
-    /// workspace) and dL/d ln beta (priors included).
-    fn observation_term(
-        &self,
-        ws: &mut SparseWorkspace,
-        beta: ObservationKernel,
-        need_grad: bool,
-    ) -> Result<(f64, [f64; 2])> {
-        let no = self.layout.observed.len() as f64;
-        self.fill_observation_kernels(ws, beta)?;
-        let diag = beta.noise_free_diagonal_sum(ws.xo.view());
-        let wanted = if need_grad { Adjoints::Kernel } else { Adjoints::None };
-        let (bound, adjoints) =
-            ws.obs.evaluate(self.yw.view(), self.yw_sq, diag, beta.precision, wanted)?;
-        ws.max_jitter = ws.max_jitter.max(ws.obs.extra_jitter());
-        let value = bound
-            + beta.inv_width.ln()
-            + beta.precision.ln()
-            + w_terms(&self.w, no, self.settings.kappa);
-        let Some(adjoints) = adjoints else { return Ok((value, [0.0; 2])) };
-        ws.sums.reset();
-        for_each_block(ws.xo.nrows(), |r0, b| {
-            let rows = s![r0..r0 + b, ..];
-            let mut g = ws.g_block.slice_mut(s![..b, ..]);
-            ws.obs.gradient_rows(self.yw.view(), r0, g.view_mut())?;
-            let (e, x, dx) = (ws.e_o.slice(rows), ws.xo.slice(rows), ws.dx_o.slice_mut(rows));
-            beta.backprop_cross_rows(g.view(), e, x, ws.zt.view(), &mut ws.sums, dx)
-        })?;
-        let [g_cross, _] = beta.finish_cross(&ws.sums, ws.z.view(), &mut ws.dz);
-        ws.gradz += &ws.dz;
-        let [g_inducing, _] = beta.backprop(
-            &ws.obs.g_mm,
-            &ws.rbf_mm,
-            &ws.r2_mm,
-            ws.z.view(),
-            &mut ws.h_mm,
-            Some(&mut ws.dz),
-        );
-        ws.gradz += &ws.dz;
-        for (i, &r) in self.layout.observed.iter().enumerate() {
-            let mut row = ws.gradx.row_mut(r);
-            row += &ws.dx_o.row(i);
-        }
-        Ok((value, [g_cross + g_inducing + 1.0, adjoints.ln_precision + 1.0]))
+    #[cfg(feature = "threads")]
+    {
+        rayon::join(a, b)
     }
-
-    /// The dynamics term (weighted by lambda) and, with `need_grad`, its dL/dX and dL/dZ
-    /// (added into the workspace) and dL/d ln alpha (priors included).
-    fn dynamics_term(
-        &self,
-        ws: &mut SparseWorkspace,
-        alpha: DynamicsKernel,
-        need_grad: bool,
-    ) -> Result<(f64, [f64; 4])> {
-        let lay = &self.layout;
-        let lambda = self.settings.lambda;
-        alpha.fill_cross(
-            ws.xin.view(),
-            ws.zt.view(),
-            ws.dynb.knm_mut(),
-            &mut ws.e_x,
-            &mut ws.sums,
-        )?;
-        alpha.fill_noise_free(&ws.r2_mm, &ws.gram_mm, &mut ws.dynb.kmm, &mut ws.rbf_mm);
-        let diag = alpha.noise_free_diagonal_sum(ws.xin.view());
-        let wanted = if need_grad { Adjoints::WithOutputs } else { Adjoints::None };
-        let y2 = sum_of_squares(ws.xout.view());
-        let (bound, adjoints) =
-            ws.dynb.evaluate(ws.xout.view(), y2, diag, alpha.precision, wanted)?;
-        ws.max_jitter = ws.max_jitter.max(ws.dynb.extra_jitter());
-        let value = lambda * (bound + first_points_prior(lay, &ws.x))
-            + alpha.to_array().iter().map(|v| v.ln()).sum::<f64>();
-        let Some(adjoints) = adjoints else { return Ok((value, [0.0; 4])) };
-        ws.sums.reset();
-        for_each_block(ws.xin.nrows(), |r0, b| {
-            let rows = s![r0..r0 + b, ..];
-            let mut g = ws.g_block.slice_mut(s![..b, ..]);
-            ws.dynb.gradient_rows(ws.xout.view(), r0, g.view_mut())?;
-            let (e, x, dx) = (ws.e_x.slice(rows), ws.xin.slice(rows), ws.dx_in.slice_mut(rows));
-            alpha.backprop_cross_rows(g.view(), e, x, ws.zt.view(), &mut ws.sums, dx)
-        })?;
-        let g_cross = alpha.finish_cross(&ws.sums, ws.z.view(), &mut ws.dz);
-        ws.gradz.scaled_add(lambda, &ws.dz);
-        let g_inducing = alpha.backprop(
-            &ws.dynb.g_mm,
-            &ws.rbf_mm,
-            &ws.r2_mm,
-            &ws.gram_mm,
-            ws.z.view(),
-            &mut ws.h_mm,
-            Some((&mut ws.dz, &mut ws.gz)),
-        );
-        ws.gradz.scaled_add(lambda, &ws.dz);
-        let g_diag =
-            alpha.backprop_diagonal_sum(adjoints.diagonal_sum, ws.xin.view(), &mut ws.dx_in);
-        for (k, &r) in lay.pairs_in.iter().enumerate() {
-            ws.gradx.row_mut(r).scaled_add(lambda, &ws.dx_in.row(k));
-        }
-        for (k, &r) in lay.pairs_out.iter().enumerate() {
-            ws.gradx.row_mut(r).scaled_add(lambda, &ws.dynb.g_y.row(k));
-        }
-        for &r in &lay.firsts {
-            let x_first = ws.x.row(r).to_owned();
-            ws.gradx.row_mut(r).scaled_add(lambda, &x_first);
-        }
-        let mut g = [0.0; 4];
-        for (j, v) in g.iter_mut().enumerate() {
-            // K_mm carries no noise: its chain rule's noise entry does not apply.
-            let inducing = if j == 3 { 0.0 } else { g_inducing[j] };
-            *v = lambda * (g_cross[j] + inducing + g_diag[j]) + 1.0;
-        }
-        g[3] += lambda * adjoints.ln_precision;
-        Ok((value, g))
+    #[cfg(not(feature = "threads"))]
+    {
+        std::thread::scope(|s| {
+            let handle = s.spawn(b);
+            let ra = a();
+            (ra, handle.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+        })
     }
 }
 
