@@ -4,7 +4,8 @@
 //! data when present, else on a generated motion of the same size).
 //!
 //! The sparse objective (variational DTC bound, inducing points started by k-means) +
-//! gradient at N = 1000 with M = 100 and at N = 10,000 with M = 50, 100 and 200:
+//! gradient at N = 1000 with M = 100 and at N = 10,000 with M = 50, 100 and 200, and at
+//! N = 10,000, M = 100 with its two terms on two threads (`M100_two_threads`):
 //! `cargo bench --bench objective -- sparse`.
 //!
 //! `cargo bench --bench objective`
@@ -115,6 +116,14 @@ fn bench_sparse(c: &mut Criterion) {
             b.iter(|| black_box(obj.evaluate(black_box(&theta), Some(&mut grad)).unwrap()))
         });
     }
+    // The same evaluation with its two terms on two threads (`set_parallel_terms`).
+    let y = synthetic(10_000, 50);
+    let (mut obj, theta) = sparse_objective(&y, 3, 100);
+    obj.set_parallel_terms(true);
+    let mut grad = vec![0.0; theta.len()];
+    group.bench_function(BenchmarkId::new("M100_two_threads/N", 10_000), |b| {
+        b.iter(|| black_box(obj.evaluate(black_box(&theta), Some(&mut grad)).unwrap()))
+    });
     group.finish();
 }
 

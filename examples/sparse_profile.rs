@@ -9,11 +9,13 @@
 //! (lower triangle and full), `A Y` (D = 50), the gradient blocks' `A^T T`, and the
 //! forward products fused per block of columns (each block solved and used while in L2).
 //!
+//! With `--exp`, the shared `exp` on N x M kernel exponents against `f64::exp`.
+//!
 //! With `--two-threads`, the evaluation's two terms on two threads
 //! (`SparseObjective::set_parallel_terms`).
 //!
 //! `cargo run --release --example sparse_profile -- [N] [M] [REPS] [--two-threads]`
-//! (default 10000 100 20),
+//! (default 10000 100 20), `cargo run --release --example sparse_profile -- --exp [N] [M]`,
 //! `cargo run --release --example sparse_profile -- --faer [N] [M]`
 use std::time::Instant;
 
@@ -141,14 +143,40 @@ fn faer_pieces(n: usize, m: usize, d: usize) {
     }
 }
 
+/// `--exp`: the shared vectorised `exp` on N rows of M kernel exponents (in [-8, 0],
+/// where the RBF of the sparse kernels lands), fastest of 15, against `f64::exp`: what
+/// the 2 N M `exp` of one evaluation cost.
+fn exp_pieces(n: usize, m: usize) {
+    let args: Vec<f64> = (0..n * m).map(|i| -8.0 * ((i * 7919) % 1000) as f64 / 999.0).collect();
+    let mut v = args.clone();
+    let copy = fastest(|| v.copy_from_slice(&args));
+    let shared = fastest(|| {
+        v.copy_from_slice(&args);
+        v.chunks_exact_mut(m).for_each(idrppo::numeric::exp_in_place);
+    }) - copy;
+    let std_exp = fastest(|| {
+        v.copy_from_slice(&args);
+        v.iter_mut().for_each(|x| *x = x.exp());
+    }) - copy;
+    let per = |ms: f64| ms * 1e6 / (n * m) as f64;
+    println!("exp of {n} x {m} in rows of {m} (ms, ns per exp; one evaluation needs two such):");
+    println!("  numeric::exp_in_place  {shared:6.2}  {:5.2}", per(shared));
+    println!("  f64::exp               {std_exp:6.2}  {:5.2}", per(std_exp));
+}
+
 fn main() {
     let faer_mode = std::env::args().any(|a| a == "--faer");
+    let exp_mode = std::env::args().any(|a| a == "--exp");
     let two_threads = std::env::args().any(|a| a == "--two-threads");
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let n = args.first().copied().unwrap_or(10_000);
     let m = args.get(1).copied().unwrap_or(100);
     if faer_mode {
         faer_pieces(n, m, 50);
+        return;
+    }
+    if exp_mode {
+        exp_pieces(n, m);
         return;
     }
     let reps = args.get(2).copied().unwrap_or(20).max(1);
