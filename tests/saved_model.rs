@@ -409,3 +409,19 @@ fn inconsistent_inducing_points_are_refused() {
     at(&mut nan, &["f1", "inducing"])["data"][0] = Value::Null;
     assert!(matches!(load(&nan), Err(Error::MalformedJson { .. })));
 }
+
+#[test]
+fn a_model_saved_before_term_threads_loads_with_one_thread_and_a_bad_count_is_refused() {
+    let v = value();
+    assert_eq!(v["config"]["gidrm"]["term_threads"], serde_json::json!(1), "the field is written");
+    let mut old = v.clone();
+    assert!(old["config"]["gidrm"].as_object_mut().unwrap().remove("term_threads").is_some());
+    let model = load(&old).unwrap();
+    assert_eq!(model.config().gidrm().term_threads(), 1);
+    assert_eq!(model.predict(), load(&v).unwrap().predict());
+    for bad in [0, 3] {
+        let mut w = v.clone();
+        w["config"]["gidrm"]["term_threads"] = serde_json::json!(bad);
+        assert_invalid(load(&w), "config");
+    }
+}

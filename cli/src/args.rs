@@ -167,8 +167,9 @@ pub struct FillArgs {
     #[arg(long, value_name = "M")]
     pub inducing: Option<usize>,
     /// Threads for one evaluation of a sparse fit (1 or 2; with --inducing): 2 computes
-    /// the mapping's and the dynamics' terms at once, with the same result. It pays for one
-    /// long window on an otherwise idle core; --threads already runs windows side by side.
+    /// the mapping's and the dynamics' terms at once, with the same result. Meant for one long
+    /// window with a free physical core (it was not faster on a 2-vCPU VM); --threads
+    /// already runs windows side by side.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub term_threads: usize,
     /// Windows fitted at once (0 = one per core); the result is the same for any number.

@@ -207,15 +207,17 @@ impl GidrmBuilder {
     /// Threads for one sparse evaluation: 1 (the default) or 2, the mapping f's term and
     /// the dynamics term computed concurrently, with bitwise the same value and gradient.
     /// Off by default because a second core usually serves another independent fit (a
-    /// window or gap of a fill, `threads` there); it pays for one long sparse fit on an
-    /// otherwise idle core. Dense fits ignore it.
+    /// window or gap of a fill, `threads` there). Meant for one long sparse fit with a
+    /// free physical core; on the project's 2-vCPU VM it was never faster
+    /// (`docs/performance.md`). Dense fits ignore it.
     pub fn term_threads(mut self, n: usize) -> Self {
         self.g.term_threads = n;
         self
     }
     /// Check the parameters: q >= 1, lambda and kappa finite and positive, iterations
-    /// at least 1 x 1, tolerance finite and >= 0, memory >= 1, hyperparameters finite and
-    /// positive. Errors: [`Error::InvalidParameter`] naming the first bad value.
+    /// at least 1 x 1, tolerance finite and >= 0, memory >= 1, at least 1 inducing point
+    /// for a sparse fit, `term_threads` 1 or 2, hyperparameters finite and positive.
+    /// Errors: [`Error::InvalidParameter`] naming the first bad value.
     pub fn build(self) -> Result<Gidrm> {
         self.g.check()?;
         Ok(self.g)
