@@ -4,7 +4,11 @@
 //! The last lines time whole evaluations (objective + gradient, objective only, and with
 //! every latent row fixed) as the criterion bench `objective` sets them up.
 //!
-//! `cargo run --release --example objective_parts`
+//! `cargo run --release --example objective_parts` (all of it), or
+//! `cargo run --release --example objective_parts -- 130 2000` (only 2000 objective +
+//! gradient evaluations at N = 130, every latent row free: the form for `perf record`,
+//! and for `perf stat -e cycles:u`, whose cycle count a busy machine inflates far less
+//! than it does wall time).
 use idrppo::gidrm::whitened_pca;
 use idrppo::kernel::{DynamicsKernel, ObservationKernel};
 use idrppo::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings};
@@ -34,6 +38,18 @@ fn best_of<F: FnMut()>(batches: usize, per: usize, f: &mut F) -> f64 {
     best
 }
 fn main() {
+    let args: Vec<usize> = std::env::args().skip(1).map(|s| s.parse().expect("N count")).collect();
+    if let [n, count] = args[..] {
+        let (obj, theta) = case(n, 50, 3, true);
+        let mut g = vec![0.0; theta.len()];
+        let s = Instant::now();
+        for _ in 0..count {
+            std::hint::black_box(obj.evaluate(&theta, Some(&mut g)).unwrap());
+        }
+        let us = s.elapsed().as_secs_f64() * 1e6 / count as f64;
+        println!("obj+grad N={n} {count} evaluations, {us:.1} us each (wall)");
+        return;
+    }
     let n = 130;
     let d = 50;
     let q = 3;
@@ -85,8 +101,9 @@ fn main() {
     }
 }
 
-/// Whole evaluations at N = `n` frames on a smooth D-channel motion.
-fn whole(n: usize, d: usize, q: usize) {
+/// The objective of the whole-evaluation timings at N = `n` frames on a smooth D-channel
+/// motion (every latent row free, or none) and its parameter vector at the PCA start.
+fn case(n: usize, d: usize, q: usize, free: bool) -> (Objective, Vec<f64>) {
     let y = Array2::from_shape_fn((n, d), |(t, c)| {
         let ph = 2.0 * std::f64::consts::PI * t as f64 / 33.0;
         let a = 1.0 + (c % 7) as f64;
@@ -94,20 +111,24 @@ fn whole(n: usize, d: usize, q: usize) {
     });
     let yc = &y - &y.mean_axis(Axis(0)).unwrap();
     let x = whitened_pca(yc.view(), q).unwrap();
-    let make = |free: Vec<usize>| {
-        Objective::new(
-            Layout::new(n, q, &vec![false; n], &[0]).unwrap(),
-            ObjectiveSettings { lambda: 1.0, kappa: 1e3 },
-            yc.clone(),
-            x.clone(),
-            free,
-            Array1::ones(d),
-        )
-        .unwrap()
-    };
+    let rows = if free { (0..n).collect() } else { Vec::new() };
+    let obj = Objective::new(
+        Layout::new(n, q, &vec![false; n], &[0]).unwrap(),
+        ObjectiveSettings { lambda: 1.0, kappa: 1e3 },
+        yc,
+        x.clone(),
+        rows,
+        Array1::ones(d),
+    )
+    .unwrap();
+    let theta = obj.pack(x.view(), &Hyperparameters::default()).unwrap();
+    (obj, theta)
+}
+
+/// Whole evaluations at N = `n` frames on a smooth D-channel motion.
+fn whole(n: usize, d: usize, q: usize) {
     let (batches, per) = if n > 200 { (5, 2) } else { (40, 20) };
-    let time = |name: &str, obj: &Objective, with_grad: bool| {
-        let theta = obj.pack(x.view(), &Hyperparameters::default()).unwrap();
+    let time = |name: &str, (obj, theta): (Objective, Vec<f64>), with_grad: bool| {
         let mut g = vec![0.0; theta.len()];
         let mut f = || {
             let grad = with_grad.then_some(&mut g[..]);
@@ -117,8 +138,7 @@ fn whole(n: usize, d: usize, q: usize) {
         let us = best_of(batches, per, &mut f);
         println!("{name:20} N={n:5} {us:10.1} us");
     };
-    let free = make((0..n).collect());
-    time("obj+grad", &free, true);
-    time("obj only", &free, false);
-    time("obj+grad, X fixed", &make(Vec::new()), true);
+    time("obj+grad", case(n, d, q, true), true);
+    time("obj only", case(n, d, q, true), false);
+    time("obj+grad, X fixed", case(n, d, q, false), true);
 }

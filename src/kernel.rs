@@ -12,7 +12,10 @@ use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Zip};
 use crate::numeric::{exp_in_place, fill_sq_dists, sq_dist};
 
 mod cross;
+mod dense_rows;
 pub(crate) use cross::CrossSums;
+pub(crate) use dense_rows::fill_sq_dists_direct;
+use dense_rows::{chain_rows, ChainInputs};
 
 /// Hyperparameters of the observation kernel (the paper's beta).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,55 +55,6 @@ impl Default for DynamicsKernel {
     }
 }
 
-/// Pairwise squared distances of the rows of `x` (n x q) into `r2` (n x n), and with
-/// `gram` their inner products, each entry computed directly (one pass over the pairs,
-/// the lower triangle mirrored). For the few latent dimensions of the likelihood this is
-/// several times faster than deriving both from a matrix product with inner size q.
-pub(crate) fn fill_sq_dists_direct(
-    x: ArrayView2<'_, f64>,
-    r2: &mut Array2<f64>,
-    mut gram: Option<&mut Array2<f64>>,
-) {
-    let n = x.nrows();
-    let x = x.as_standard_layout();
-    for i in 0..n {
-        let xi = x.row(i);
-        for j in 0..i {
-            let xj = x.row(j);
-            let (mut d2, mut dot) = (0.0, 0.0);
-            for (a, b) in xi.iter().zip(xj.iter()) {
-                d2 += (a - b) * (a - b);
-                dot += a * b;
-            }
-            r2[[i, j]] = d2;
-            r2[[j, i]] = d2;
-            if let Some(g) = gram.as_deref_mut() {
-                g[[i, j]] = dot;
-                g[[j, i]] = dot;
-            }
-        }
-        r2[[i, i]] = 0.0;
-        if let Some(g) = gram.as_deref_mut() {
-            g[[i, i]] = xi.dot(&xi);
-        }
-    }
-}
-
-/// `out = alpha a b + beta out` through the linear-algebra seam's product (faer),
-/// shapes being the caller's (checked by it); ndarray's product if that reports a shape
-/// error.
-fn mat_mul_or_fallback(
-    alpha: f64,
-    a: ArrayView2<'_, f64>,
-    b: ArrayView2<'_, f64>,
-    beta: f64,
-    out: &mut Array2<f64>,
-) {
-    if crate::linalg::mat_mul(alpha, a, b, beta, out).is_err() {
-        ndarray::linalg::general_mat_mul(alpha, &a, &b, beta, out);
-    }
-}
-
 /// `rbf = exp(-inv_width/2 r2)`, entrywise, on the whole (contiguous) buffer.
 fn fill_unit_rbf(inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
     let half = -0.5 * inv_width;
@@ -124,10 +78,22 @@ impl ObservationKernel {
 
     /// Fill the kernel matrix `k` and its RBF factor `rbf` from squared distances `r2`.
     pub(crate) fn fill_matrix(&self, r2: &Array2<f64>, k: &mut Array2<f64>, rbf: &mut Array2<f64>) {
-        fill_unit_rbf(self.inv_width, r2, rbf);
+        self.fill_rbf(r2, rbf);
         k.assign(rbf);
-        let noise = 1.0 / self.precision;
+        let noise = self.noise_variance();
         k.diag_mut().mapv_inplace(|v| v + noise);
+    }
+
+    /// The RBF factor alone, `rbf = exp(-beta1/2 r2)`: the kernel matrix without its noise
+    /// diagonal, for a consumer that adds [`ObservationKernel::noise_variance`] itself
+    /// (the likelihood's factorisation, which saves a copy of the matrix).
+    pub(crate) fn fill_rbf(&self, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
+        fill_unit_rbf(self.inv_width, r2, rbf);
+    }
+
+    /// The noise variance 1 / beta2 on the kernel matrix's diagonal.
+    pub(crate) fn noise_variance(&self) -> f64 {
+        1.0 / self.precision
     }
 
     /// The kernel matrix of the rows of `x` (noise on the diagonal).
@@ -191,22 +157,17 @@ impl ObservationKernel {
         h: &mut Array2<f64>,
         dx: Option<&mut Array2<f64>>,
     ) -> [f64; 2] {
-        let mut s_width = 0.0;
-        Zip::from(&mut *h).and(g).and(rbf).and(r2).for_each(|h, &g, &e, &r2| {
-            *h = g * e;
-            s_width += *h * r2;
-        });
-        let tr_g: f64 = g.diag().sum();
-        if let Some(dx) = dx {
-            mat_mul_or_fallback(1.0, h.view(), x, 0.0, dx);
-            let c = -2.0 * self.inv_width;
-            for (i, mut row) in dx.rows_mut().into_iter().enumerate() {
-                let rowsum: f64 = h.row(i).sum();
-                for (m, v) in row.iter_mut().enumerate() {
-                    *v = c * (rowsum * x[[i, m]] - *v);
-                }
+        let inputs = ChainInputs { g, e: rbf, r2, gram: None, x };
+        let c = -2.0 * self.inv_width;
+        let sums = match dx {
+            Some(dx) => {
+                let sums = chain_rows(&inputs, h, Some((&mut *dx, None)));
+                dx.mapv_inplace(|v| c * v);
+                sums
             }
-        }
+            None => chain_rows(&inputs, h, None),
+        };
+        let (s_width, tr_g) = (sums.h_r2, sums.trace_g);
         [self.inv_width * (-0.5 * s_width), -tr_g / self.precision]
     }
 }
@@ -246,8 +207,13 @@ impl DynamicsKernel {
         rbf: &mut Array2<f64>,
     ) {
         self.fill_noise_free(r2, gram, k, rbf);
-        let noise = 1.0 / self.precision;
+        let noise = self.noise_variance();
         k.diag_mut().mapv_inplace(|v| v + noise);
+    }
+
+    /// The noise variance 1 / alpha4 on the kernel matrix's diagonal.
+    pub(crate) fn noise_variance(&self) -> f64 {
+        1.0 / self.precision
     }
 
     /// The kernel matrix of the rows of `x` (noise on the diagonal).
@@ -288,26 +254,18 @@ impl DynamicsKernel {
         h: &mut Array2<f64>,
         dx: Option<(&mut Array2<f64>, &mut Array2<f64>)>,
     ) -> [f64; 4] {
-        let (mut s_amp, mut s_wid, mut s_lin) = (0.0, 0.0, 0.0);
-        Zip::from(&mut *h).and(g).and(rbf).and(r2).for_each(|h, &g, &e, &r2| {
-            *h = g * e;
-            s_amp += *h;
-            s_wid += *h * r2;
-        });
-        Zip::from(g).and(gram).for_each(|&g, &k| s_lin += g * k);
-        let tr_g: f64 = g.diag().sum();
-        if let Some((dx, gx)) = dx {
-            mat_mul_or_fallback(1.0, h.view(), x, 0.0, dx);
-            mat_mul_or_fallback(1.0, g.view(), x, 0.0, gx);
-            let c_rbf = -2.0 * self.rbf_amplitude * self.rbf_inv_width;
-            let c_lin = 2.0 * self.linear;
-            for (k, mut row) in dx.rows_mut().into_iter().enumerate() {
-                let rowsum: f64 = h.row(k).sum();
-                for (m, v) in row.iter_mut().enumerate() {
-                    *v = c_rbf * (rowsum * x[[k, m]] - *v) + c_lin * gx[[k, m]];
-                }
+        let inputs = ChainInputs { g, e: rbf, r2, gram: Some(gram), x };
+        let sums = match dx {
+            Some((dx, gx)) => {
+                let sums = chain_rows(&inputs, h, Some((&mut *dx, Some(&mut *gx))));
+                let c_rbf = -2.0 * self.rbf_amplitude * self.rbf_inv_width;
+                let c_lin = 2.0 * self.linear;
+                Zip::from(dx).and(&*gx).for_each(|v, &l| *v = c_rbf * *v + c_lin * l);
+                sums
             }
-        }
+            None => chain_rows(&inputs, h, None),
+        };
+        let (s_amp, s_wid, s_lin, tr_g) = (sums.h, sums.h_r2, sums.g_gram, sums.trace_g);
         [
             self.rbf_amplitude * s_amp,
             -0.5 * self.rbf_amplitude * self.rbf_inv_width * s_wid,
@@ -379,6 +337,30 @@ mod tests {
         for (a, e) in g.iter().zip(fd.iter()) {
             assert!((a - e).abs() < 1e-8 * (1.0 + e.abs()), "{a} vs {e}");
         }
+    }
+
+    #[test]
+    fn direct_distances_are_the_scalar_sums_and_exactly_symmetric() {
+        for (n, q) in [(1, 3), (9, 1), (37, 3), (130, 5)] {
+            let x = Array2::from_shape_fn((n, q), |(i, m)| ((i * q + m) as f64 * 0.61).sin() * 3.0);
+            let (mut r2, mut gram) = (Array2::zeros((n, n)), Array2::from_elem((n, n), 7.0));
+            fill_sq_dists_direct(x.view(), &mut r2, Some(&mut gram));
+            for i in 0..n {
+                for j in 0..n {
+                    let (mut d2, mut dot) = (0.0, 0.0);
+                    for m in 0..q {
+                        d2 += (x[[i, m]] - x[[j, m]]) * (x[[i, m]] - x[[j, m]]);
+                        dot += x[[i, m]] * x[[j, m]];
+                    }
+                    let want = if i == j { 0.0 } else { d2 };
+                    assert_eq!(r2[[i, j]], want, "r2[{i}][{j}], n = {n}, q = {q}");
+                    assert_eq!(gram[[i, j]], dot, "gram[{i}][{j}], n = {n}, q = {q}");
+                }
+            }
+        }
+        let mut r2 = Array2::from_elem((4, 4), 1.0);
+        fill_sq_dists_direct(Array2::<f64>::zeros((4, 0)).view(), &mut r2, None);
+        assert!(r2.iter().all(|v| *v == 0.0));
     }
 
     /// A symmetric "dL/dK" and points for the backprop tests.

@@ -23,10 +23,13 @@ const JITTER_MAX: f64 = 1e-2;
 #[derive(Debug, Clone)]
 pub struct Cholesky {
     /// Lower-triangular factor, column-major (Fortran) layout, which faer works on
-    /// natively; the strict upper part is zero.
+    /// natively. Only the lower triangle is the factor: the strict upper part holds
+    /// leftovers of the input (nothing reads it; [`Cholesky::lower`] returns a clean copy).
     l: Array2<f64>,
     /// Jitter added to the diagonal to make the factorisation succeed (0 when none).
     jitter: f64,
+    /// The backend's scratch memory, kept so that refactoring allocates nothing.
+    scratch: backend::Scratch,
 }
 
 impl Cholesky {
@@ -42,13 +45,43 @@ impl Cholesky {
     /// A 0 x 0 factor whose buffer [`Cholesky::refactor`] grows once: workspaces hold
     /// one so that repeated factorisations of same-sized matrices never allocate.
     pub fn empty() -> Self {
-        Self { l: Array2::zeros((0, 0).f()), jitter: 0.0 }
+        Self { l: Array2::zeros((0, 0).f()), jitter: 0.0, scratch: backend::Scratch::default() }
     }
 
     /// Factor `a` into this factor's own buffer (reused when the size matches), with
     /// the jitter retry of [`Cholesky::factor`]. On error the factor is empty (0 x 0)
     /// until the next successful call.
     pub fn refactor(&mut self, a: ArrayView2<'_, f64>, what: &'static str) -> Result<()> {
+        self.refactor_impl(a, 0.0, false, what)
+    }
+
+    /// [`Cholesky::refactor`] of `a + shift I` for an `a` that is exactly symmetric (as
+    /// the kernels build their matrices): its memory is copied as it lies, whatever its
+    /// order (a plain copy, where reading one triangle of a row-major matrix into the
+    /// column-major factor is a transposing one), so either triangle may be the one read,
+    /// and the shift (a kernel's noise variance) is added on the copy. Debug builds check
+    /// the symmetry.
+    pub fn refactor_symmetric(
+        &mut self,
+        a: ArrayView2<'_, f64>,
+        shift: f64,
+        what: &'static str,
+    ) -> Result<()> {
+        debug_assert!(
+            a.nrows() != a.ncols() || a.indexed_iter().all(|((i, j), v)| *v == a[[j, i]]
+                || v.is_nan()),
+            "{what} is not exactly symmetric"
+        );
+        self.refactor_impl(a, shift, true, what)
+    }
+
+    fn refactor_impl(
+        &mut self,
+        a: ArrayView2<'_, f64>,
+        shift: f64,
+        symmetric: bool,
+        what: &'static str,
+    ) -> Result<()> {
         let n = a.nrows();
         if a.ncols() != n {
             return Err(Error::Shape {
@@ -57,22 +90,26 @@ impl Cholesky {
                 got: format!("{}x{}", a.nrows(), a.ncols()),
             });
         }
-        crate::error::check_finite(what, a)?;
         if self.l.dim() != (n, n) {
             self.l = Array2::zeros((n, n).f());
         }
         self.jitter = 0.0;
-        self.l.assign(&a);
-        if backend::cholesky_lower_in_place(&mut self.l) {
+        self.load(a, shift, 0.0, symmetric);
+        if backend::cholesky_lower_in_place(&mut self.l, &mut self.scratch) {
             return Ok(());
         }
-        let mean_diag = (a.diag().sum() / n.max(1) as f64).abs().max(f64::MIN_POSITIVE);
+        // Only a failed factorisation pays for the finiteness pass: a non-finite entry of
+        // the triangle read always reaches a pivot, so it cannot pass unseen.
+        if let Err(e) = crate::error::check_finite(what, a) {
+            self.l = Array2::zeros((0, 0).f());
+            return Err(e);
+        }
+        let mean_diag = (a.diag().sum() / n.max(1) as f64 + shift).abs().max(f64::MIN_POSITIVE);
         let mut rel = JITTER_START;
         while rel <= JITTER_MAX * (1.0 + 1e-12) {
             let jitter = rel * mean_diag;
-            self.l.assign(&a);
-            self.l.diag_mut().mapv_inplace(|v| v + jitter);
-            if backend::cholesky_lower_in_place(&mut self.l) {
+            self.load(a, shift, jitter, symmetric);
+            if backend::cholesky_lower_in_place(&mut self.l, &mut self.scratch) {
                 self.jitter = jitter;
                 return Ok(());
             }
@@ -81,6 +118,22 @@ impl Cholesky {
         // No half-finished factor survives a failure: later solves see a size error.
         self.l = Array2::zeros((0, 0).f());
         Err(Error::NotPositiveDefinite { what, n, max_jitter: JITTER_MAX * mean_diag })
+    }
+
+    /// Copy `a + shift I + jitter I` (added in that order) into the factor's buffer: as
+    /// its memory lies when `a` is column-major, or symmetric and contiguous; entry by
+    /// entry otherwise.
+    fn load(&mut self, a: ArrayView2<'_, f64>, shift: f64, jitter: f64, symmetric: bool) {
+        let same_memory = a.t().is_standard_layout() || (symmetric && a.is_standard_layout());
+        match (same_memory, a.as_slice_memory_order(), self.l.as_slice_memory_order_mut()) {
+            (true, Some(src), Some(dst)) => dst.copy_from_slice(src),
+            _ => self.l.assign(&a),
+        }
+        for add in [shift, jitter] {
+            if add != 0.0 {
+                self.l.diag_mut().mapv_inplace(|v| v + add);
+            }
+        }
     }
 
     /// Matrix size.
@@ -93,9 +146,14 @@ impl Cholesky {
         self.jitter
     }
 
-    /// The lower-triangular factor L.
-    pub fn lower(&self) -> ArrayView2<'_, f64> {
-        self.l.view()
+    /// The lower-triangular factor L, as a copy with zeros above the diagonal (the
+    /// factor's own buffer keeps leftovers there, which nothing reads).
+    pub fn lower(&self) -> Array2<f64> {
+        let mut l = self.l.clone();
+        for (j, mut col) in l.columns_mut().into_iter().enumerate() {
+            col.slice_mut(ndarray::s![..j]).fill(0.0);
+        }
+        l
     }
 
     /// ln |A| = 2 sum ln L_ii.
@@ -228,6 +286,7 @@ mod backend {
     use faer::linalg::cholesky::llt;
     use faer::{MatMut, MatRef, Par, Side};
     use ndarray::{Array1, Array2};
+    use std::mem::MaybeUninit;
 
     use crate::error::{Error, Result};
 
@@ -256,37 +315,28 @@ mod backend {
         }
     }
 
-    /// Overwrite `a` with its lower Cholesky factor (upper part zeroed); false if not PD.
-    pub fn cholesky_lower_in_place(a: &mut Array2<f64>) -> bool {
+    /// faer's scratch memory for the factorisation, grown to the largest size seen.
+    #[derive(Debug, Clone, Default)]
+    pub struct Scratch(Vec<MaybeUninit<u8>>);
+
+    /// Overwrite the lower triangle of `a` with its Cholesky factor (the strict upper
+    /// part is left as it was); false if not PD.
+    pub fn cholesky_lower_in_place(a: &mut Array2<f64>, scratch: &mut Scratch) -> bool {
         let n = a.nrows();
         let req = llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default());
-        let mut buf = MemBuffer::new(req);
+        let bytes = req.unaligned_bytes_required();
+        if scratch.0.len() < bytes {
+            scratch.0.resize(bytes, MaybeUninit::new(0));
+        }
         let ok = llt::factor::cholesky_in_place(
             view_mut(a),
             Default::default(),
             Par::Seq,
-            MemStack::new(&mut buf),
+            MemStack::new(&mut scratch.0),
             Default::default(),
         )
         .is_ok();
-        if !ok {
-            return false;
-        }
-        zero_strict_upper(a);
-        a.diag().iter().all(|v| v.is_finite() && *v > 0.0)
-    }
-
-    /// Zero the strict upper triangle, in memory order.
-    fn zero_strict_upper(a: &mut Array2<f64>) {
-        if a.is_standard_layout() {
-            for (i, mut row) in a.rows_mut().into_iter().enumerate() {
-                row.slice_mut(ndarray::s![i + 1..]).fill(0.0);
-            }
-        } else {
-            for j in 0..a.ncols() {
-                a.column_mut(j).slice_mut(ndarray::s![..j]).fill(0.0);
-            }
-        }
+        ok && a.diag().iter().all(|v| v.is_finite() && *v > 0.0)
     }
 
     pub fn solve_lower_in_place(l: &Array2<f64>, b: &mut Array2<f64>) {
@@ -322,13 +372,19 @@ mod backend {
             Par::Seq,
             MemStack::new(&mut buf),
         );
-        let upper_filled = out.is_standard_layout();
-        for i in 0..n {
-            for j in (i + 1)..n {
-                if upper_filled {
-                    out[[j, i]] = out[[i, j]];
-                } else {
-                    out[[i, j]] = out[[j, i]];
+        mirror_lower(slice, n);
+    }
+
+    /// Copy the lower triangle of the column-major n x n matrix in `m` onto its upper
+    /// triangle, in 32 x 32 tiles (a row-by-row mirror strides through the whole buffer).
+    fn mirror_lower(m: &mut [f64], n: usize) {
+        const T: usize = 32;
+        for jb in (0..n).step_by(T) {
+            for ib in (jb..n).step_by(T) {
+                for j in jb..(jb + T).min(n) {
+                    for i in ib.max(j + 1)..(ib + T).min(n) {
+                        m[i * n + j] = m[j * n + i];
+                    }
                 }
             }
         }
@@ -357,7 +413,11 @@ mod backend {
 
     pub const NAME: &str = "LAPACK (ndarray-linalg)";
 
-    pub fn cholesky_lower_in_place(a: &mut Array2<f64>) -> bool {
+    /// LAPACK needs no scratch from the caller.
+    #[derive(Debug, Clone, Default)]
+    pub struct Scratch;
+
+    pub fn cholesky_lower_in_place(a: &mut Array2<f64>, _scratch: &mut Scratch) -> bool {
         match a.cholesky(UPLO::Lower) {
             Ok(l) if l.diag().iter().all(|v| v.is_finite() && *v > 0.0) => {
                 a.assign(&l);
@@ -462,6 +522,60 @@ mod tests {
         c.solve_upper_in_place(&mut z).unwrap();
         assert!(((&a * 2.0).dot(&z) - &b).iter().all(|v| v.abs() < 1e-12));
         assert!(c.refactor(array![[1.0, 0.0]].view(), "wide").is_err());
+    }
+
+    /// A random-looking symmetric positive definite n x n matrix (row-major).
+    fn spd(n: usize, seed: f64) -> Array2<f64> {
+        let b = Array2::from_shape_fn((n, n), |(i, j)| ((i * n + j) as f64 * 0.37 + seed).sin());
+        let mut a = b.dot(&b.t()) / n as f64;
+        a.diag_mut().mapv_inplace(|v| v + 0.1);
+        a
+    }
+
+    #[test]
+    fn the_symmetric_path_with_a_shift_is_the_plain_path_exactly() {
+        for n in [1, 7, 64, 130] {
+            let a = spd(n, n as f64);
+            let mut shifted = a.clone();
+            shifted.diag_mut().mapv_inplace(|v| v + 0.25);
+            let plain = Cholesky::factor(shifted.view(), "a + 0.25 I").unwrap();
+            let mut sym = Cholesky::empty();
+            sym.refactor_symmetric(a.view(), 0.25, "a").unwrap();
+            assert_eq!(plain.lower(), sym.lower(), "n = {n}");
+            assert_eq!(plain.log_det(), sym.log_det());
+            let l = sym.lower();
+            let err = (l.dot(&l.t()) - &shifted).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(err < 1e-12, "n = {n}: |L L^T - A| = {err}");
+        }
+    }
+
+    #[test]
+    fn nothing_reads_the_factors_upper_part() {
+        let n = 40;
+        let a = spd(n, 0.5);
+        let mut c = Cholesky::factor(a.view(), "a").unwrap();
+        let (inv, b) = (c.inverse(), Array2::from_shape_fn((n, 3), |(i, j)| (i + j) as f64));
+        let x = c.solve(b.view()).unwrap();
+        for j in 0..n {
+            c.l.column_mut(j).slice_mut(ndarray::s![..j]).fill(f64::NAN);
+        }
+        assert_eq!(c.inverse(), inv);
+        assert_eq!(c.solve(b.view()).unwrap(), x);
+        assert!(c.lower().iter().all(|v| v.is_finite()));
+        let eye = a.dot(&inv);
+        assert!(eye.indexed_iter().all(|((i, j), v)| (v - f64::from(i == j as usize)).abs() < 1e-9));
+    }
+
+    #[test]
+    fn a_nan_in_the_triangle_read_is_a_non_finite_error() {
+        let mut a = spd(5, 1.0);
+        a[[3, 1]] = f64::NAN;
+        let mut c = Cholesky::empty();
+        assert!(matches!(c.refactor(a.view(), "a"), Err(Error::NonFinite { .. })));
+        assert_eq!(c.dim(), 0);
+        a[[3, 1]] = a[[1, 3]];
+        a[[4, 4]] = f64::INFINITY;
+        assert!(matches!(c.refactor(a.view(), "a"), Err(Error::NonFinite { .. })));
     }
 
     #[test]

@@ -411,8 +411,8 @@ impl Objective {
         let lay = &self.layout;
         let d = self.y_obs.ncols() as f64;
         let no = lay.observed.len();
-        beta.fill_matrix(&ws.r2, &mut ws.k, &mut ws.rbf);
-        ws.chol.refactor(ws.k.view(), "K_Y")?;
+        beta.fill_rbf(&ws.r2, &mut ws.rbf);
+        ws.chol.refactor_symmetric(ws.rbf.view(), beta.noise_variance(), "K_Y")?;
         ws.max_jitter = ws.max_jitter.max(ws.chol.jitter());
         ws.a.assign(&self.yw);
         ws.chol.solve_lower_in_place(&mut ws.a)?;
@@ -440,8 +440,8 @@ impl Objective {
         let lay = &self.layout;
         let q = lay.latent_dim;
         let np = lay.pairs_in.len();
-        alpha.fill_matrix_from_gram(&ws.r2x, &ws.gram, &mut ws.kx, &mut ws.rbfx);
-        ws.cholx.refactor(ws.kx.view(), "K_X")?;
+        alpha.fill_noise_free(&ws.r2x, &ws.gram, &mut ws.kx, &mut ws.rbfx);
+        ws.cholx.refactor_symmetric(ws.kx.view(), alpha.noise_variance(), "K_X")?;
         ws.max_jitter = ws.max_jitter.max(ws.cholx.jitter());
         ws.b.assign(&ws.xout);
         ws.cholx.solve_lower_in_place(&mut ws.b)?;

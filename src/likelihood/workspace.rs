@@ -12,7 +12,6 @@ pub(super) struct Workspace {
     // observation part (No x No unless noted)
     pub(super) xo: Array2<f64>,
     pub(super) r2: Array2<f64>,
-    pub(super) k: Array2<f64>,
     pub(super) rbf: Array2<f64>,
     pub(super) chol: Cholesky, // factor of K_Y, buffer reused across evaluations
     pub(super) g: Array2<f64>, // K_Y^-1, then G = dL/dK_Y in place
@@ -23,7 +22,7 @@ pub(super) struct Workspace {
     pub(super) xin: Array2<f64>,
     pub(super) xout: Array2<f64>,
     pub(super) r2x: Array2<f64>,
-    pub(super) kx: Array2<f64>,
+    pub(super) kx: Array2<f64>, // K_X without its noise diagonal
     pub(super) rbfx: Array2<f64>,
     pub(super) gram: Array2<f64>,
     pub(super) cholx: Cholesky,    // factor of K_X
@@ -48,7 +47,6 @@ impl Workspace {
             x: base_x.clone(),
             xo: z(no, q),
             r2: z(no, no),
-            k: z(no, no),
             rbf: z(no, no),
             chol: Cholesky::empty(),
             g: z(no, no),
