@@ -1,6 +1,8 @@
 //! The dense kernels under the likelihood at one size, in us and GFLOP/s: the crate's
-//! Cholesky seam (`linalg::Cholesky`: copy, finiteness check, faer, zeroed upper part)
-//! against faer's factorisation alone, the inverse from the factor both ways, and an
+//! Cholesky seam (`linalg::Cholesky::factor`: a transposing copy of the lower triangle
+//! into the column-major buffer, then faer; `refactor_symmetric`, the likelihood's path:
+//! a plain copy into a reused buffer) against faer's factorisation alone (after the same
+//! transposing copy), the inverse from the factor both ways, and an
 //! n x n x n product by ndarray (matrixmultiply) and by faer; and faer on a row-major
 //! buffer (slower: why the factor is column-major). The flop-count limits in
 //! docs/performance.md come from here.
@@ -36,6 +38,8 @@ fn main() {
     let nf = n as f64;
     let c3 = nf * nf * nf / 3.0;
     t("wrapper factor", c3, || drop(Cholesky::factor(k.view(), "k").unwrap()));
+    let mut ws = Cholesky::empty();
+    t("wrapper refactor_symmetric", c3, || ws.refactor_symmetric(k.view(), 0.0, "k").unwrap());
     let mut l = Array2::zeros((n, n).f());
     let req = llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default());
     let mut buf = MemBuffer::new(req);

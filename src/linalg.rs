@@ -68,8 +68,8 @@ impl Cholesky {
         what: &'static str,
     ) -> Result<()> {
         debug_assert!(
-            a.nrows() != a.ncols() || a.indexed_iter().all(|((i, j), v)| *v == a[[j, i]]
-                || v.is_nan()),
+            a.nrows() != a.ncols()
+                || a.indexed_iter().all(|((i, j), v)| *v == a[[j, i]] || v.is_nan()),
             "{what} is not exactly symmetric"
         );
         self.refactor_impl(a, shift, true, what)
@@ -563,7 +563,7 @@ mod tests {
         assert_eq!(c.solve(b.view()).unwrap(), x);
         assert!(c.lower().iter().all(|v| v.is_finite()));
         let eye = a.dot(&inv);
-        assert!(eye.indexed_iter().all(|((i, j), v)| (v - f64::from(i == j as usize)).abs() < 1e-9));
+        assert!(eye.indexed_iter().all(|((i, j), v)| (v - f64::from(i == j)).abs() < 1e-9));
     }
 
     #[test]

@@ -6,9 +6,8 @@
 //! against the distances, the Gram contraction, the row sums, and products with inner
 //! size q), each streaming the n x n matrices through memory. Here a row stays in L1
 //! while every sum that needs it is taken, and the q products become q dot products
-//! with the transposed points. The loops are written so that the compiler vectorises
-//! them (several partial sums per dot product) and are dispatched at run time to an
-//! AVX2 build where the processor has one.
+//! with the transposed points (eight partial sums each). The loops are dispatched at run
+//! time to an AVX2 build where the processor has one.
 
 use ndarray::{Array2, ArrayView2};
 
@@ -20,31 +19,6 @@ fn transposed(x: ArrayView2<'_, f64>) -> Vec<f64> {
         xt[m * n + i] = v;
     }
     xt
-}
-
-/// Call the `#[inline(always)]` body `$body` with `$args`, from an AVX2 build of it when
-/// the processor has one (the same code: the build only widens the compiler's vectors).
-macro_rules! dispatch_avx2 {
-    ($body:ident($($arg:expr),*) as $avx2:ident($($p:ident: $t:ty),*)) => {{
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        unsafe fn $avx2($($p: $t),*) {
-            $body($($p),*)
-        }
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = std::is_x86_feature_detected!("avx2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx2 = false;
-        if avx2 {
-            // SAFETY: the required CPU feature was detected at run time.
-            #[cfg(target_arch = "x86_64")]
-            unsafe {
-                $avx2($($arg),*)
-            };
-        } else {
-            $body($($arg),*);
-        }
-    }};
 }
 
 /// Pairwise squared distances of the rows of `x` (n x q) into `r2` (n x n), and with
@@ -64,9 +38,7 @@ pub(crate) fn fill_sq_dists_direct(
     let xt = transposed(x);
     let r2s = r2.as_slice_memory_order_mut().expect("a contiguous distance buffer");
     let gs = gram.as_deref_mut().map(|g| g.as_slice_memory_order_mut().expect("contiguous Gram"));
-    dispatch_avx2!(distance_rows(&xt, n, r2s, gs) as distance_rows_avx2(
-        xt: &[f64], n: usize, r2: &mut [f64], gram: Option<&mut [f64]>
-    ));
+    distance_rows_dispatched(&xt, n, r2s, gs);
     // The Gram matrix's diagonal as `ArrayView1::dot` sums it (the kernels' other self
     // inner products are summed so).
     if let Some(g) = gram {
@@ -74,6 +46,21 @@ pub(crate) fn fill_sq_dists_direct(
             g[[i, i]] = xi.dot(&xi);
         }
     }
+}
+
+/// [`distance_rows`] from its AVX2 build when the processor has one (the same code: the
+/// build only widens the compiler's vectors).
+fn distance_rows_dispatched(xt: &[f64], n: usize, r2: &mut [f64], gram: Option<&mut [f64]>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(xt: &[f64], n: usize, r2: &mut [f64], gram: Option<&mut [f64]>) {
+            distance_rows(xt, n, r2, gram)
+        }
+        // SAFETY: the required CPU feature was detected at run time.
+        return unsafe { avx2(xt, n, r2, gram) };
+    }
+    distance_rows(xt, n, r2, gram)
 }
 
 /// The rows of [`fill_sq_dists_direct`] from the transposed points `xt` (q x n).
@@ -88,29 +75,34 @@ fn distance_rows(xt: &[f64], n: usize, r2: &mut [f64], gram: Option<&mut [f64]>)
         return;
     }
     let (first, rest) = xt.split_at(n);
+    sum_over_coordinates(first, rest, r2, |xi, xj| (xi - xj) * (xi - xj));
     for (i, row) in r2.chunks_exact_mut(n).enumerate() {
-        let xi = first[i];
-        for (o, &xj) in row.iter_mut().zip(first) {
-            *o = 0.0 + (xi - xj) * (xi - xj);
-        }
-        for col in rest.chunks_exact(n) {
-            let xi = col[i];
-            for (o, &xj) in row.iter_mut().zip(col) {
-                *o += (xi - xj) * (xi - xj);
-            }
-        }
         row[i] = 0.0;
     }
-    let Some(gram) = gram else { return };
-    for (i, row) in gram.chunks_exact_mut(n).enumerate() {
+    if let Some(gram) = gram {
+        sum_over_coordinates(first, rest, gram, |xi, xj| xi * xj);
+    }
+}
+
+/// `out[i][j] = 0.0 + term(x_i1, x_j1) + term(x_i2, x_j2) + ...` over the coordinates
+/// (the first column of the transposed points in `first`, the others in `rest`).
+#[inline(always)]
+fn sum_over_coordinates(
+    first: &[f64],
+    rest: &[f64],
+    out: &mut [f64],
+    term: impl Fn(f64, f64) -> f64,
+) {
+    let n = first.len();
+    for (i, row) in out.chunks_exact_mut(n).enumerate() {
         let xi = first[i];
         for (o, &xj) in row.iter_mut().zip(first) {
-            *o = 0.0 + xi * xj;
+            *o = 0.0 + term(xi, xj);
         }
         for col in rest.chunks_exact(n) {
             let xi = col[i];
             for (o, &xj) in row.iter_mut().zip(col) {
-                *o += xi * xj;
+                *o += term(xi, xj);
             }
         }
     }
@@ -267,6 +259,7 @@ fn chain_body<const AVX: bool>(
     }
 }
 
+/// The contiguous row-major memory of a standard-layout matrix.
 fn slice<'a>(a: &'a ndarray::CowArray<'_, f64, ndarray::Ix2>) -> &'a [f64] {
     a.as_slice().expect("standard layout")
 }

@@ -12,12 +12,12 @@ pub(super) struct Workspace {
     // observation part (No x No unless noted)
     pub(super) xo: Array2<f64>,
     pub(super) r2: Array2<f64>,
-    pub(super) rbf: Array2<f64>,
-    pub(super) chol: Cholesky, // factor of K_Y, buffer reused across evaluations
-    pub(super) g: Array2<f64>, // K_Y^-1, then G = dL/dK_Y in place
-    pub(super) h: Array2<f64>, // G o E
+    pub(super) rbf: Array2<f64>, // K_Y without its noise diagonal (added on the factor's copy)
+    pub(super) chol: Cholesky,   // factor of K_Y, buffer reused across evaluations
+    pub(super) g: Array2<f64>,   // K_Y^-1, then G = dL/dK_Y in place
+    pub(super) h: Array2<f64>,   // G o E
     pub(super) hx_o: Array2<f64>, // H Xo (No x q)
-    pub(super) a: Array2<f64>, // No x D
+    pub(super) a: Array2<f64>,   // No x D
     // dynamics part (Np x Np unless noted)
     pub(super) xin: Array2<f64>,
     pub(super) xout: Array2<f64>,
