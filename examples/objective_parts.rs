@@ -15,7 +15,28 @@ use idrppo::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings};
 use idrppo::linalg::Cholesky;
 use idrppo::numeric::fill_sq_dists;
 use ndarray::{linalg::general_mat_mul, Array1, Array2, Axis};
+use std::alloc::{GlobalAlloc, Layout as AllocLayout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
+
+/// The system allocator, counting allocations (the loop mode reports them per evaluation).
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator unchanged.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: AllocLayout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: AllocLayout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
 /// Time `f`: 50 warm-up calls, then the fastest of 40 batches of 50 calls (the minimum
 /// is what survives a machine shared with other work).
 fn t<F: FnMut()>(name: &str, mut f: F) {
@@ -42,12 +63,15 @@ fn main() {
     if let [n, count] = args[..] {
         let (obj, theta) = case(n, 50, 3, true);
         let mut g = vec![0.0; theta.len()];
+        obj.evaluate(&theta, Some(&mut g)).unwrap();
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
         let s = Instant::now();
         for _ in 0..count {
             std::hint::black_box(obj.evaluate(&theta, Some(&mut g)).unwrap());
         }
         let us = s.elapsed().as_secs_f64() * 1e6 / count as f64;
-        println!("obj+grad N={n} {count} evaluations, {us:.1} us each (wall)");
+        let allocs = (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / count as f64;
+        println!("obj+grad N={n} {count} evaluations, {us:.1} us each (wall), {allocs:.1} allocations each");
         return;
     }
     let n = 130;
