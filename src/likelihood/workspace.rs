@@ -12,18 +12,17 @@ pub(super) struct Workspace {
     // observation part (No x No unless noted)
     pub(super) xo: Array2<f64>,
     pub(super) r2: Array2<f64>,
-    pub(super) k: Array2<f64>,
-    pub(super) rbf: Array2<f64>,
-    pub(super) chol: Cholesky, // factor of K_Y, buffer reused across evaluations
-    pub(super) g: Array2<f64>, // K_Y^-1, then G = dL/dK_Y in place
-    pub(super) h: Array2<f64>, // G o E
+    pub(super) rbf: Array2<f64>, // K_Y without its noise diagonal (added on the factor's copy)
+    pub(super) chol: Cholesky,   // factor of K_Y, buffer reused across evaluations
+    pub(super) g: Array2<f64>,   // K_Y^-1, then G = dL/dK_Y in place
+    pub(super) h: Array2<f64>,   // G o E
     pub(super) hx_o: Array2<f64>, // H Xo (No x q)
-    pub(super) a: Array2<f64>, // No x D
+    pub(super) a: Array2<f64>,   // No x D
     // dynamics part (Np x Np unless noted)
     pub(super) xin: Array2<f64>,
     pub(super) xout: Array2<f64>,
     pub(super) r2x: Array2<f64>,
-    pub(super) kx: Array2<f64>,
+    pub(super) kx: Array2<f64>, // K_X without its noise diagonal
     pub(super) rbfx: Array2<f64>,
     pub(super) gram: Array2<f64>,
     pub(super) cholx: Cholesky,    // factor of K_X
@@ -48,7 +47,6 @@ impl Workspace {
             x: base_x.clone(),
             xo: z(no, q),
             r2: z(no, no),
-            k: z(no, no),
             rbf: z(no, no),
             chol: Cholesky::empty(),
             g: z(no, no),
