@@ -318,8 +318,9 @@ fn training_takes_of_another_layout_rate_or_use_are_typed_errors() {
     let e = fill_with(FillMethod::Spline, other_walk(2, 3), &gaps).unwrap_err();
     assert!(matches!(e, Error::NotAvailable(_)), "{e}");
     let whole = Gaps::single(n, 40..60).unwrap();
-    let e = fill_with(model(), other_walk(2, 3), &whole).unwrap_err();
+    let e = fill_with(FillMethod::Linear, other_walk(2, 3), &whole).unwrap_err();
     assert!(matches!(e, Error::NotAvailable(_)), "{e}");
+    assert!(e.to_string().contains("FillMethod::Model"), "the error names the fix: {e}");
 }
 
 /// A short take with the left arm hidden over most of it, its gaps, mask and input.

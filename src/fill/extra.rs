@@ -1,11 +1,13 @@
-//! Other takes as extra training segments of a channel-gap fill
-//! ([`super::FillerBuilder::training_takes`]): other recordings of the same performer
-//! and skeleton, every frame complete, stacked after each window's frames as segments
-//! of their own (no dynamics pair joins them to the window or to each other).
+//! Other takes as extra training segments of a model fill, channel gaps and whole
+//! missing frames alike ([`super::FillerBuilder::training_takes`]): other recordings of
+//! the same performer and skeleton, every frame complete, stacked after each window's
+//! frames as segments of their own (no dynamics pair joins them to the window or to each
+//! other).
 
 use ndarray::{s, Array2, Axis};
 
 use super::rewrap;
+use super::root::{heading_velocity, RootColumns};
 use crate::motion::prepare::unwrap_angles;
 use crate::motion::Motion;
 use crate::{Error, Result};
@@ -73,6 +75,22 @@ impl ExtraFrames {
     /// Frames of the takes.
     pub(super) fn n_frames(&self) -> usize {
         self.data.nrows()
+    }
+
+    /// The takes' heading-relative root velocity (frames x 2, the root-velocity channels
+    /// of [`super::RootPath::ModelVelocity`]), each take on its own: no difference spans
+    /// two takes, as no dynamics pair does.
+    pub(super) fn heading_velocity(&self, root: RootColumns) -> Result<Array2<f64>> {
+        let mut out = Array2::zeros((self.n_frames(), 2));
+        for (s, &first) in self.starts.iter().enumerate() {
+            let end = self.starts.get(s + 1).copied().unwrap_or(self.n_frames());
+            let pos = self.data.slice(s![first..end, ..]).select(Axis(1), &[root.tx, root.tz]);
+            let heading: Vec<f64> =
+                (first..end).map(|t| root.yaw.map_or(0.0, |c| self.data[[t, c]])).collect();
+            let v = heading_velocity(pos.view(), &heading, &vec![false; end - first])?;
+            out.slice_mut(s![first..end, ..]).assign(&v);
+        }
+        Ok(out)
     }
 
     /// The window's training data with the takes stacked after it: `y` (the window's

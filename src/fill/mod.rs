@@ -211,17 +211,21 @@ impl FillerBuilder {
     }
 
     /// Other takes of the same performer, skeleton and rate (other recordings, every
-    /// frame observed) that a model fill of channel gaps also learns from (default
-    /// none): each window's fit stacks their frames (at the working rate) after its own
-    /// as separate segments, so f learns the hidden channels' mapping from many more
-    /// complete frames, which matters when a long occlusion leaves few in the take.
-    /// Their frames count against [`FillerBuilder::max_frames`] in every window. The
-    /// sd's held-out check may hold out their frames too (`docs/model.md` 2.1). Only
-    /// [`FillMethod::Model`] on gaps that name channels uses them: [`Filler::fill`]
-    /// refuses them otherwise ([`Error::NotAvailable`]); a take with another channel
-    /// layout, skeleton or rate, or the filled take itself, is refused when filling
-    /// ([`Error::ChannelMismatch`], [`Error::InvalidParameter`]). A take keeps its own
-    /// heading (root yaw): only multiples of 360 are aligned (`docs/model.md` 2.1).
+    /// frame observed) that a model fill also learns from (default none): each window's
+    /// fit stacks their frames (at the working rate) after its own as separate segments,
+    /// so f and the dynamics learn from many more complete frames, which matters when a
+    /// long gap or occlusion leaves few in the take. The fill, the root path and the sd
+    /// read only the window's rows. Their frames count against
+    /// [`FillerBuilder::max_frames`] in every window. Used by [`FillMethod::Model`]
+    /// (channel gaps and whole missing frames) and by [`FillMethod::Auto`] (its model
+    /// candidates, in the simulated gaps as in the real ones; the simulated gaps are
+    /// placed in the filled take only). For channel gaps the sd's held-out check may
+    /// hold out their frames too (`docs/model.md` 2.1). [`Filler::fill`] refuses them
+    /// for the spline and linear interpolation ([`Error::NotAvailable`]); a take with
+    /// another channel layout, skeleton or rate, or the filled take itself, is refused
+    /// when filling ([`Error::ChannelMismatch`], [`Error::InvalidParameter`]). A take
+    /// keeps its own heading (root yaw): only multiples of 360 are aligned
+    /// (`docs/model.md` 2.1).
     pub fn training_takes(mut self, takes: Vec<Motion>) -> Self {
         self.training_takes = takes;
         self
@@ -413,8 +417,7 @@ impl Filler {
     pub fn force(&self) -> bool {
         self.force
     }
-    /// The other takes a model fill of channel gaps learns from
-    /// ([`FillerBuilder::training_takes`]).
+    /// The other takes a model fill learns from ([`FillerBuilder::training_takes`]).
     pub fn training_takes(&self) -> &[Motion] {
         &self.training_takes
     }
@@ -430,8 +433,8 @@ impl Filler {
     /// [`Error::TooLarge`] when a model fit would exceed the frame budget (checked before
     /// any fit starts; the training takes' frames count), and the errors of the model fit.
     /// With training takes ([`FillerBuilder::training_takes`]), before any fit:
-    /// [`Error::NotAvailable`] unless the fill is [`FillMethod::Model`] on channel gaps
-    /// (drop the takes otherwise); and, each naming the take's index in
+    /// [`Error::NotAvailable`] for [`FillMethod::Spline`] and [`FillMethod::Linear`]
+    /// (drop the takes or use a model); and, each naming the take's index in
     /// [`FillerBuilder::training_takes`]: [`Error::ChannelMismatch`] for a take of
     /// other channels or another channel order, [`Error::InvalidParameter`] (`training_takes`)
     /// for a take of another skeleton or rate (resample it), or whose data equal the filled
@@ -464,10 +467,10 @@ impl Filler {
                 got: format!("gaps of {} frames", gaps.n_frames()),
             });
         }
-        let usable = matches!(self.method, FillMethod::Model(_)) && gaps.has_channel_gaps();
-        if !usable && !self.training_takes.is_empty() {
+        let learns = matches!(self.method, FillMethod::Model(_) | FillMethod::Auto(_));
+        if !learns && !self.training_takes.is_empty() {
             return Err(Error::NotAvailable(
-                "training takes (FillerBuilder::training_takes) are used by FillMethod::Model on channel gaps (Gaps::with_joints, Gaps::with_channels) only: drop them for this fill",
+                "training takes (FillerBuilder::training_takes) are learned from by a model (FillMethod::Model or FillMethod::Auto); the spline and linear interpolation learn nothing: drop the takes or use FillMethod::Model / FillMethod::Auto",
             ));
         }
         if gaps.has_channel_gaps() {
@@ -492,7 +495,9 @@ impl Filler {
                 (moving, None, reports, None)
             }
             FillMethod::Model(config) => {
-                model::fill_model(self, config, motion, gaps, &moving, &mut filled, observer)?
+                let extra = model::whole_frame_extra(self, motion, gaps)?;
+                let with = (config, extra.as_ref());
+                model::fill_model(self, with, motion, gaps, &moving, &mut filled, observer)?
             }
             FillMethod::Auto(auto) => {
                 let (c, r, g) =

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use ndarray::{concatenate, s, Array2, Axis};
 
+use super::extra::ExtraFrames;
 use super::parallel::for_each_window;
 use super::partial::spread_sd;
 use super::root::{heading_velocity, integrate_gaps, RootColumns, RootPath};
@@ -28,38 +29,45 @@ struct WindowFit {
 
 /// The one call into the IDRPPO pipeline for filling, and the sd of each missing frame's
 /// entries: f_1's variance at the frame's latent point at its leave-one-out level, plus
-/// the spread of the latent bridge through the gap (`docs/model.md` 2.1).
+/// the spread of the latent bridge through the gap (`docs/model.md` 2.1). `y` holds the
+/// window's working frames, then (from `starts[1]` on, when given) the training takes'
+/// frames as segments of their own, all observed; the completed matrix and the sd hold
+/// the window's rows only.
 fn fit_model(
     config: &Idrppo,
     y: Array2<f64>,
     missing: Vec<bool>,
+    starts: Vec<usize>,
     observer: &mut dyn Observer,
 ) -> Result<WindowFit> {
-    let (n, d) = y.dim();
-    let model =
-        config.fit_with(&TrainingSet::new(y).with_missing(missing.clone()), None, observer)?;
+    let (rows, d) = y.dim();
+    let n = starts.get(1).copied().unwrap_or(rows);
+    let set = TrainingSet::new(y).with_missing(missing.clone()).with_segments(starts.clone());
+    let model = config.fit_with(&set, None, observer)?;
     // A model fitted here always carries its fit record (only loaded models lack one).
     let (iterations, objective) = model.report().map_or((0, 0.0), |r| {
         (r.step1.fit.inner_iterations + r.step3.fit.inner_iterations, r.step3.fit.final_objective)
     });
     // The sd only describes the fill: where it cannot be computed the fill stands, with
     // sd 0 (not estimated) rather than an error.
-    let sd = window_sd(model.f1(), &missing, d)
+    let sd = window_sd(model.f1(), &missing, d, &starts)
         .ok()
+        .map(|sd| sd.slice_move(s![..n, ..]))
         .filter(|sd| sd.iter().all(|v| v.is_finite()))
         .unwrap_or_else(|| Array2::zeros((n, d)));
-    Ok(WindowFit { completed: model.predict().to_owned(), sd, iterations, objective })
+    let completed = model.predict().slice(s![..n, ..]).to_owned();
+    Ok(WindowFit { completed, sd, iterations, objective })
 }
 
-/// The sd of every entry of the `missing` frames of a window fitted by `f1` (`d`
-/// channels): f_1's variance at the frame's latent point at its leave-one-out level,
-/// plus the latent bridge's spread; 0 on observed frames.
-fn window_sd(f1: &GidrmModel, missing: &[bool], d: usize) -> Result<Array2<f64>> {
+/// The sd of every entry of the `missing` frames of a fit by `f1` (`d` channels, its
+/// segments starting at `starts`): f_1's variance at the frame's latent point at its
+/// leave-one-out level, plus the latent bridge's spread; 0 on observed frames.
+fn window_sd(f1: &GidrmModel, missing: &[bool], d: usize, starts: &[usize]) -> Result<Array2<f64>> {
     let n = missing.len();
     let rows: Vec<usize> = (0..n).filter(|&t| missing[t]).collect();
     let variance = f1.predict(f1.latent().select(Axis(0), &rows).view())?.variance;
     let wmask = Array2::from_shape_fn((n, d), |(t, _)| missing[t]);
-    let spread = latent_spread(f1, &wmask, &[0])?;
+    let spread = latent_spread(f1, &wmask, starts)?;
     let scale = loo_scale(f1)?;
     let w = f1.w();
     let mut sd = Array2::zeros((n, d));
@@ -69,6 +77,51 @@ fn window_sd(f1: &GidrmModel, missing: &[bool], d: usize) -> Result<Array2<f64>>
         }
     }
     Ok(sd)
+}
+
+/// A fit's training rows: the window's working frames `y` (`cols` of the motion, then
+/// the root velocity `v` when given) with its missing frames `wmask`, then, with
+/// training takes, their frames (the same columns, their own root velocity) as segments
+/// of their own, all observed. Returns the rows, the missing frames and the segment
+/// starts.
+fn training_rows(
+    y: Array2<f64>,
+    v: Option<(Array2<f64>, RootColumns)>,
+    wmask: &[bool],
+    cols: &[usize],
+    extra: Option<&ExtraFrames>,
+) -> Result<(Array2<f64>, Vec<bool>, Vec<usize>)> {
+    let Some(e) = extra else {
+        let y = match v {
+            Some((v, _)) => concatenate![Axis(1), y, v],
+            None => y,
+        };
+        return Ok((y, wmask.to_vec(), vec![0]));
+    };
+    let mask = Array2::from_shape_fn(y.dim(), |(t, _)| wmask[t]);
+    let (mut data, _, starts) = e.stack(&y, &mask, cols);
+    if let Some((v, r)) = v {
+        let velocity = concatenate![Axis(0), v, e.heading_velocity(r)?];
+        data = concatenate![Axis(1), data, velocity];
+    }
+    let mut missing = wmask.to_vec();
+    missing.resize(data.nrows(), false);
+    Ok((data, missing, starts))
+}
+
+/// The training takes of a whole-frame model fill of `gaps` of `motion`, prepared and
+/// checked once for every window ([`ExtraFrames::prepare`]); `None` without takes.
+pub(super) fn whole_frame_extra(
+    filler: &Filler,
+    motion: &Motion,
+    gaps: &Gaps,
+) -> Result<Option<ExtraFrames>> {
+    if filler.training_takes.is_empty() {
+        return Ok(None);
+    }
+    let mask = gaps.entry_mask(motion.n_channels())?;
+    let step = working_step(motion.fps(), filler.working_fps);
+    ExtraFrames::prepare(&filler.training_takes, motion, &mask, step)
 }
 
 /// Outcome of filling the model's channels: the channels, the root path, the reports and,
@@ -96,10 +149,11 @@ pub(super) fn model_channels(
     Ok((root, channels))
 }
 
-/// Fill the gaps of `filled` (the observed-only data) by `config`, window by window.
+/// Fill the gaps of `filled` (the observed-only data) by `config`, window by window,
+/// each window's fit learning from the training takes `extra` too (when given).
 pub(super) fn fill_model(
     filler: &Filler,
-    config: &Idrppo,
+    (config, extra): (&Idrppo, Option<&ExtraFrames>),
     motion: &Motion,
     gaps: &Gaps,
     moving: &ChannelSelection,
@@ -110,7 +164,7 @@ pub(super) fn fill_model(
     let fps = motion.fps();
     let step = working_step(fps, filler.working_fps);
     let groups = groups(gaps, fps, filler.window, step);
-    check_model_budget(filler, config, &groups, fps)?;
+    check_model_budget(filler, config, &groups, fps, extra.map_or(0, ExtraFrames::n_frames))?;
     let velocity_root = root.filter(|_| filler.root_path == RootPath::ModelVelocity);
     let mask = gaps.mask();
     let mut reports = Vec::new();
@@ -122,7 +176,15 @@ pub(super) fn fill_model(
         let clock = Instant::now();
         let (mut local, lg, lmask) = local_window(&base, g, &mask);
         let mut sd = Array2::zeros(local.dim());
-        let run = fill_group(config, &lg, &lmask, cols, velocity_root, (&mut local, &mut sd), obs)?;
+        let run = fill_group(
+            (config, extra),
+            &lg,
+            &lmask,
+            cols,
+            velocity_root,
+            (&mut local, &mut sd),
+            obs,
+        )?;
         if let (Some(r), None) = (root, velocity_root) {
             fill_columns(
                 &mut local,
@@ -200,18 +262,19 @@ pub(super) fn check_budget(
 /// sparse (M inducing points, M < its N working frames) is exempt from the dense frame
 /// budget B and has its own: `N M <= B^2` (the sparse GIDRMs' memory, that of the largest
 /// dense window) and `N <= 4 B` (the back-mapping g's N x N matrices); the others keep
-/// the dense guard.
+/// the dense guard. `extra` frames of training takes count in every window.
 pub(super) fn check_model_budget(
     filler: &Filler,
     config: &Idrppo,
     groups: &[Group],
     fps: f64,
+    extra: usize,
 ) -> Result<()> {
     let inducing = match config.gidrm().approximation() {
         Approximation::Sparse { inducing } => Some(inducing),
         Approximation::Dense => None,
     };
-    check_window_budgets(filler, inducing, groups, fps, 0)
+    check_window_budgets(filler, inducing, groups, fps, extra)
 }
 
 /// How many times the dense frame budget a sparse window may have: its GIDRMs cost
@@ -273,9 +336,9 @@ fn headings(filled: &Array2<f64>, working: &[usize], root: RootColumns) -> Vec<f
 /// the model's frames for the input frames between working frames; the model channels'
 /// sd at the working frames, an input frame between them taking the nearest working
 /// frame's. `None` when no working frame falls in a gap (the spline alone fills them,
-/// sd 0).
+/// sd 0). The fit learns from the training takes `extra` too (when given).
 fn fill_group(
-    config: &Idrppo,
+    (config, extra): (&Idrppo, Option<&ExtraFrames>),
     g: &Group,
     mask: &[bool],
     cols: &[usize],
@@ -290,13 +353,14 @@ fn fill_group(
     }
     let mut run = None;
     if wmask.iter().any(|&m| m) {
-        let mut y = filled.select(Axis(0), &g.working).select(Axis(1), cols);
+        let y = filled.select(Axis(0), &g.working).select(Axis(1), cols);
+        let mut v = None;
         if let Some(r) = root {
             let pos = filled.select(Axis(0), &g.working).select(Axis(1), &[r.tx, r.tz]);
-            let v = heading_velocity(pos.view(), &headings(filled, &g.working, r), &wmask)?;
-            y = concatenate![Axis(1), y, v];
+            v = Some((heading_velocity(pos.view(), &headings(filled, &g.working, r), &wmask)?, r));
         }
-        let fit = fit_model(config, y, wmask.clone(), observer)?;
+        let (y, missing, starts) = training_rows(y, v, &wmask, cols, extra)?;
+        let fit = fit_model(config, y, missing, starts, observer)?;
         let pred = &fit.completed;
         for (j, &t) in g.working.iter().enumerate().filter(|(j, _)| wmask[*j]) {
             for (k, &c) in cols.iter().enumerate() {
@@ -348,14 +412,14 @@ mod tests {
         let dense = Idrppo::builder().build().unwrap();
         let sparse = |m| dense.with_approximation(Approximation::Sparse { inducing: m }).unwrap();
         let groups = [window(60)];
-        check_model_budget(&filler, &sparse(10), &groups, 120.0).unwrap();
+        check_model_budget(&filler, &sparse(10), &groups, 120.0, 0).unwrap();
         // g's N x N matrices bound a sparse window to 4 B whatever M
-        match check_model_budget(&filler, &sparse(2), &[window(121)], 120.0) {
+        match check_model_budget(&filler, &sparse(2), &[window(121)], 120.0, 0) {
             Err(Error::TooLarge { frames: 121, budget: 120, .. }) => {}
             other => panic!("expected TooLarge with budget 120, got {other:?}"),
         }
         for (config, budget) in [(dense.clone(), 30), (sparse(60), 30), (sparse(20), 45)] {
-            match check_model_budget(&filler, &config, &groups, 120.0) {
+            match check_model_budget(&filler, &config, &groups, 120.0, 0) {
                 Err(Error::TooLarge { frames: 60, budget: b, fix, .. }) => {
                     assert_eq!(b, budget);
                     assert!(fix.contains("--inducing"), "{fix}");
@@ -366,6 +430,6 @@ mod tests {
         }
         assert!(matches!(check_budget(&filler, &groups, 120.0, 0), Err(Error::TooLarge { .. })));
         let forced = Filler::builder().max_frames(30).force(true).build().unwrap();
-        check_model_budget(&forced, &dense, &groups, 120.0).unwrap();
+        check_model_budget(&forced, &dense, &groups, 120.0, 0).unwrap();
     }
 }

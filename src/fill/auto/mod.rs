@@ -13,7 +13,8 @@ use std::time::Instant;
 
 use ndarray::{s, Array2, Axis};
 
-use super::model::check_model_budget;
+use super::extra::ExtraFrames;
+use super::model::{check_model_budget, whole_frame_extra};
 use super::root::RootColumns;
 use super::window::{groups, working_step, Group};
 use super::{fill_columns, ChannelSelection, Filler, GapReport, Gaps, MethodUsed};
@@ -77,6 +78,8 @@ pub struct AutoReport {
 struct Ctx<'a> {
     filler: Filler,
     config: &'a Idrppo,
+    /// The training takes every model fit (real and simulated gaps) learns from.
+    extra: Option<ExtraFrames>,
     auto: &'a AutoFill,
     motion: &'a Motion,
     moving: &'a ChannelSelection,
@@ -119,7 +122,9 @@ pub(super) fn fill_auto(
         let reports = groups.iter().flat_map(|g| spline_only(motion, g)).collect();
         return Ok((moving.clone(), None, reports));
     }
-    check_model_budget(filler, &auto.model, &groups, motion.fps())?;
+    let extra = whole_frame_extra(filler, motion, gaps)?;
+    let extra_frames = extra.as_ref().map_or(0, ExtraFrames::n_frames);
+    check_model_budget(filler, &auto.model, &groups, motion.fps(), extra_frames)?;
     let mut linear = filled.clone();
     fill_columns(&mut linear, 0..n, moving.kept(), &mask, &LinearInterpolation)?;
     let observed: Vec<usize> = (0..n).filter(|&t| !mask[t]).collect();
@@ -128,6 +133,7 @@ pub(super) fn fill_auto(
     let ctx = Ctx {
         filler: Filler { window: Window::Whole, ..filler.clone() },
         config: &auto.model,
+        extra,
         auto,
         motion,
         moving,

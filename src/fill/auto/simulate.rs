@@ -33,8 +33,15 @@ pub(super) fn fit_window(
     let sub_gaps = Gaps::new(g.frames.len(), &rel)?;
     let slice = ctx.motion.frames(a, g.frames.end)?;
     let mut sub = work.slice(s![a..g.frames.end, ..]).to_owned();
-    let (_, _, reports, _) =
-        fill_model(&ctx.filler, ctx.config, &slice, &sub_gaps, ctx.moving, &mut sub, &mut Silent)?;
+    let (_, _, reports, _) = fill_model(
+        &ctx.filler,
+        (ctx.config, ctx.extra.as_ref()),
+        &slice,
+        &sub_gaps,
+        ctx.moving,
+        &mut sub,
+        &mut Silent,
+    )?;
     work.slice_mut(s![a..g.frames.end, ..]).assign(&sub);
     let real: Vec<GapReport> = reports
         .into_iter()
