@@ -6,8 +6,8 @@
 //! ```text
 //! cargo run --release --example gapfill_experiment -- [DIR | --out DIR] [--subjects 35,07,16]
 //!     [--lengths 5,10,15,30,45,60] [--gaps 20] [--seed 2021]
-//!     [--methods linear,spline,idrnppo,idrppo,improved,auto] [--takes35 02,05,09,13,03,07]
-//!     [--data CMU_DIR] [--threads N]
+//!     [--methods linear,spline,idrnppo,idrppo,improved,auto,improved-takes,auto-takes]
+//!     [--takes35 02,05,09,13,03,07] [--session-frames 120] [--data CMU_DIR] [--threads N]
 //! ```
 //! Writes `gapfill_SUBJECT.md`, `.tsv` (every score) and `gapfill_SUBJECT_*.svg` under DIR
 //! (default `out/gapfill`).
@@ -16,6 +16,10 @@
 //! default list's (the draws follow the list, `place_gaps`), so its numbers compare with
 //! a run of the same `--lengths` only. A prefix of the default list (`5,10,15,30`) keeps
 //! the default plan's gaps; `auto_decisions` always uses the default plan.
+//!
+//! `improved-takes` and `auto-takes` learn also from the subject's other takes (whole,
+//! in the order after the filled take, up to `--session-frames` frames; never the take
+//! holding the gap).
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -62,6 +66,7 @@ fn main() -> Res<()> {
             gaps_per_length: list(&args, "--gaps", "20")?[0],
             seed: list(&args, "--seed", "2021")?[0],
             methods,
+            session_frames: list(&args, "--session-frames", "120")?[0],
             ..GapfillOptions::default()
         },
         threads: list(&args, "--threads", "1")?[0],

@@ -6,6 +6,7 @@ use std::ops::Range;
 
 use ndarray::Array2;
 
+use super::gapfill::Take;
 use crate::error::{Error, Result};
 use crate::fill::{AutoFill, FillMethod, Filler, Gaps};
 use crate::idrppo::{GapPlacement, Idrppo};
@@ -32,6 +33,22 @@ pub trait MotionFiller {
         gaps: &[Range<usize>],
     ) -> Result<(Motion, Option<Array2<f64>>)> {
         Ok((self.fill(motion, gaps)?, None))
+    }
+
+    /// [`Self::fill_with_sd`] of `motion`, the protocol's take number `take` with its gaps
+    /// hidden: a method that learns from the session's other takes picks them by this
+    /// number (never the take itself); by default the take is ignored.
+    ///
+    /// # Errors
+    /// As [`Self::fill`].
+    fn fill_take(
+        &self,
+        take: usize,
+        motion: &Motion,
+        gaps: &[Range<usize>],
+    ) -> Result<(Motion, Option<Array2<f64>>)> {
+        let _ = take;
+        self.fill_with_sd(motion, gaps)
     }
 }
 
@@ -60,11 +77,17 @@ pub enum GapMethod {
     /// The improved preset whose bridge chooses among rollout durations by landing
     /// (`Idrppo::improved().bridge_candidates(Idrppo::LANDING_BRIDGES)`).
     Landing,
+    /// [`GapMethod::Improved`] learning also from the subject's other takes
+    /// (`FillerBuilder::training_takes`, [`session_takes`]).
+    ImprovedTakes,
+    /// [`GapMethod::Auto`] whose model candidates learn also from the subject's other
+    /// takes, in the simulated gaps as in the real one.
+    AutoTakes,
 }
 
 impl GapMethod {
     /// Every method, in table order.
-    pub const ALL: [GapMethod; 7] = [
+    pub const ALL: [GapMethod; 9] = [
         Self::Linear,
         Self::Spline,
         Self::Idrnppo,
@@ -72,6 +95,8 @@ impl GapMethod {
         Self::Improved,
         Self::Auto,
         Self::Landing,
+        Self::ImprovedTakes,
+        Self::AutoTakes,
     ];
 
     /// Short name for command lines and file names.
@@ -84,6 +109,8 @@ impl GapMethod {
             Self::Improved => "improved",
             Self::Auto => "auto",
             Self::Landing => "landing",
+            Self::ImprovedTakes => "improved-takes",
+            Self::AutoTakes => "auto-takes",
         }
     }
 
@@ -102,24 +129,124 @@ impl GapMethod {
             Self::Improved => "Idrppo::improved()",
             Self::Auto => "auto (self-validated)",
             Self::Landing => "improved, landing bridge",
+            Self::ImprovedTakes => "improved + session takes",
+            Self::AutoTakes => "auto + session takes",
         }
     }
 
+    /// The method without the session's other takes: itself, or the method a session
+    /// method adds them to.
+    pub fn alone(self) -> GapMethod {
+        match self {
+            Self::ImprovedTakes => Self::Improved,
+            Self::AutoTakes => Self::Auto,
+            m => m,
+        }
+    }
+
+    /// Whether the method learns from the subject's other takes.
+    pub fn learns_from_session(self) -> bool {
+        self != self.alone()
+    }
+
     /// The Motion-level [`Filler`] of this method, with the crate's defaults for
-    /// everything else (root path, window, working rate).
+    /// everything else (root path, window, working rate); a session method's without
+    /// its takes (those depend on the filled take: [`GapMethod::protocol_filler`]).
     ///
     /// # Errors
     /// As the IDRPPO and filler builders.
     pub fn filler(self) -> Result<Filler> {
-        let method = match self {
+        let method = match self.alone() {
             Self::Linear => FillMethod::Linear,
             Self::Spline => FillMethod::Spline,
             Self::Auto => FillMethod::Auto(AutoFill::default()),
-            Self::Idrnppo | Self::Idrppo | Self::Improved | Self::Landing => {
-                FillMethod::Model(idrppo_config(self)?)
-            }
+            m => FillMethod::Model(idrppo_config(m)?),
         };
         Filler::builder().method(method).build()
+    }
+
+    /// The method's filler for the protocol on `takes`: [`GapMethod::filler`], or, for a
+    /// session method, one filler per take learning from that take's
+    /// [`session_takes`] (at most `session_frames` frames of other takes).
+    ///
+    /// # Errors
+    /// As [`GapMethod::filler`].
+    pub fn protocol_filler(self, takes: &[Take], session_frames: usize) -> Result<ProtocolFiller> {
+        let filler = self.filler()?;
+        if !self.learns_from_session() {
+            return Ok(ProtocolFiller::One(filler));
+        }
+        let per_take = (0..takes.len())
+            .map(|i| {
+                let others = session_takes(takes, &takes[i], i + 1, session_frames);
+                Filler { training_takes: others, ..filler.clone() }
+            })
+            .collect();
+        Ok(ProtocolFiller::PerTake(per_take))
+    }
+}
+
+/// The takes of `pool` from index `first` on (cycling, without `filled` or any take of
+/// its name or data), whole, while their frames add up to at most `budget`: the other
+/// takes a session method learns from (other recordings, never the filled one).
+pub fn session_takes(pool: &[Take], filled: &Take, first: usize, budget: usize) -> Vec<Motion> {
+    let mut out = Vec::new();
+    let mut frames = 0;
+    for k in 0..pool.len() {
+        let other = &pool[(first + k) % pool.len()];
+        // the filled take under another entry (same name or data) would leak its truth
+        if other.name == filled.name || other.motion.data() == filled.motion.data() {
+            continue;
+        }
+        let m = &other.motion;
+        if frames + m.n_frames() > budget {
+            break;
+        }
+        frames += m.n_frames();
+        out.push(m.clone());
+    }
+    out
+}
+
+/// A method's filler in the protocol: one for every take, or one per take (a session
+/// method, whose training takes depend on the filled take).
+#[derive(Debug, Clone)]
+pub enum ProtocolFiller {
+    /// The same filler for every take.
+    One(Filler),
+    /// Take `i`'s filler at index `i`.
+    PerTake(Vec<Filler>),
+}
+
+impl MotionFiller for ProtocolFiller {
+    /// The filler of every take; a per-take filler needs the take's number
+    /// ([`MotionFiller::fill_take`]).
+    fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
+        match self {
+            Self::One(f) => MotionFiller::fill(f, motion, gaps),
+            Self::PerTake(_) => Err(Error::NotAvailable(
+                "a session method's filler depends on the filled take: call fill_take with the take's number",
+            )),
+        }
+    }
+
+    fn fill_take(
+        &self,
+        take: usize,
+        motion: &Motion,
+        gaps: &[Range<usize>],
+    ) -> Result<(Motion, Option<Array2<f64>>)> {
+        match self {
+            Self::One(f) => f.fill_with_sd(motion, gaps),
+            Self::PerTake(fs) => fs
+                .get(take)
+                .ok_or(Error::InvalidParameter {
+                    name: "take",
+                    value: take.to_string(),
+                    reason: "no filler for this take: build the session filler on the protocol's takes",
+                })?
+                .fill_with_sd(motion, gaps),
+        }
     }
 }
 
@@ -146,6 +273,27 @@ fn idrppo_config(method: GapMethod) -> Result<Idrppo> {
         GapMethod::Idrnppo => Idrppo::builder().gap_placement(GapPlacement::None).build(),
         GapMethod::Landing => Idrppo::improved().bridge_candidates(Idrppo::LANDING_BRIDGES).build(),
         _ => Idrppo::improved().build(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{session_takes, Take};
+    use crate::motion::Motion;
+    use ndarray::Array2;
+
+    #[test]
+    fn the_session_takes_never_hold_the_filled_one() {
+        let motion =
+            |v: f64| Motion::new(Array2::from_elem((5, 1), v), vec!["a.rx".into()], 30.0).unwrap();
+        let take = |name: &str, v: f64| Take { name: name.into(), motion: motion(v) };
+        // the filled take again under its name, its data under another name, another
+        let takes = [take("x", 1.0), take("x", 2.0), take("copy", 1.0), take("y", 3.0)];
+        let others = session_takes(&takes, &takes[0], 1, 100);
+        assert_eq!(others.len(), 1);
+        assert_eq!(others[0].data()[[0, 0]], 3.0);
+        // the budget still counts whole takes
+        assert!(session_takes(&takes, &takes[0], 1, 4).is_empty());
     }
 }
 

@@ -12,10 +12,9 @@ use crate::eval::metrics::{
     duplicate_frames, jerk_ratio, per_frame_joint_error, per_frame_joint_error_root_relative,
     summarize, Displacement,
 };
-use crate::eval::protocol::fillers::{hide_gaps, GapMethod, MotionFiller};
+use crate::eval::protocol::fillers::{hide_gaps, GapMethod, MotionFiller, ProtocolFiller};
 use crate::eval::protocol::gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap};
 use crate::eval::table::Table;
-use crate::fill::Filler;
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::Motion;
 
@@ -46,10 +45,15 @@ pub struct GapfillOptions {
     pub margin: usize,
     /// The methods, in table order.
     pub methods: Vec<GapMethod>,
+    /// Most frames of the other takes a session method ([`GapMethod::learns_from_session`])
+    /// learns from besides the filled take (whole takes, in the order after the filled
+    /// one, [`super::session_takes`]; default 120, as the limb protocol's).
+    pub session_frames: usize,
 }
 
 impl Default for GapfillOptions {
-    /// Lengths 5/10/15/30/45/60, 20 gaps each, seed 2021, margin 4, every method.
+    /// Lengths 5/10/15/30/45/60, 20 gaps each, seed 2021, margin 4, every method, up to
+    /// 120 frames of other takes for the session methods.
     fn default() -> Self {
         Self {
             lengths: vec![5, 10, 15, 30, 45, 60],
@@ -57,6 +61,7 @@ impl Default for GapfillOptions {
             seed: 2021,
             margin: 4,
             methods: GapMethod::ALL.to_vec(),
+            session_frames: 120,
         }
     }
 }
@@ -189,7 +194,7 @@ pub fn run_gapfill(
     progress: &mut dyn FnMut(&GapScore),
 ) -> Result<GapfillReport> {
     let plan = plan_for(takes, options)?;
-    let fillers: Vec<Filler> = options.methods.iter().map(|m| m.filler()).collect::<Result<_>>()?;
+    let fillers = protocol_fillers(takes, options)?;
     let named: Vec<(&str, &dyn MotionFiller)> = options
         .methods
         .iter()
@@ -197,6 +202,14 @@ pub fn run_gapfill(
         .map(|(m, f)| (m.label(), f as &dyn MotionFiller))
         .collect();
     run_gapfill_with(takes, &options.lengths, &plan, &named, progress)
+}
+
+/// The fillers of `options`' methods on `takes` ([`GapMethod::protocol_filler`]).
+///
+/// # Errors
+/// As [`GapMethod::filler`].
+pub fn protocol_fillers(takes: &[Take], options: &GapfillOptions) -> Result<Vec<ProtocolFiller>> {
+    options.methods.iter().map(|m| m.protocol_filler(takes, options.session_frames)).collect()
 }
 
 /// The gaps of the protocol on `takes`.
@@ -209,7 +222,8 @@ pub fn plan_for(takes: &[Take], options: &GapfillOptions) -> Result<GapPlan> {
 }
 
 /// Run any labelled fillers on the gaps of `plan`: each filler gets the take with
-/// the gap's frames hidden ([`hide_gaps`]) and the gap; the filled motion is scored
+/// the gap's frames hidden ([`hide_gaps`]), the gap and the take's number
+/// ([`MotionFiller::fill_take`]); the filled motion is scored
 /// against the truth. A fill that fails is recorded in
 /// [`GapfillReport::failures`]; `progress` sees every score.
 ///
@@ -241,7 +255,7 @@ pub fn run_gapfill_with(
         let hidden = hide_gaps(&take.motion, &ranges)?;
         for (method, (_, filler)) in fillers.iter().enumerate() {
             let clock = Instant::now();
-            let outcome = filler.fill_with_sd(&hidden, &ranges).and_then(|(filled, sd)| {
+            let outcome = filler.fill_take(gap.take, &hidden, &ranges).and_then(|(filled, sd)| {
                 let seconds = clock.elapsed().as_secs_f64();
                 let mut score = score_gap(&filled, &truths[gap.take], gap)?;
                 score.band = sd.map(|sd| {
@@ -266,6 +280,26 @@ pub fn run_gapfill_with(
         }
     }
     Ok(report)
+}
+
+/// Which other takes the session methods learned from, per filled take.
+fn session_note(takes: &[Take], budget: usize) -> String {
+    let each: Vec<String> = takes
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let others = super::session_takes(takes, t, i + 1, budget);
+            let frames: usize = others.iter().map(Motion::n_frames).sum();
+            match others.len() {
+                0 => format!("{}: none (its session rows are its plain rows)", t.name),
+                k => format!("{}: {k} other take(s), {frames} frames", t.name),
+            }
+        })
+        .collect();
+    format!(
+        "Session takes (the other takes a `+ session takes` method learns from, whole, up to {budget} frames, never the filled take): {}.\n\n",
+        each.join("; ")
+    )
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -490,6 +524,9 @@ impl GapfillReport {
             md += &format!(
                 "Calibration of the model fills' sd (every filled entry with an sd, angles modulo 360):\n\n{bands}\n"
             );
+        }
+        if options.methods.iter().any(|m| m.learns_from_session()) {
+            md += &session_note(takes, options.session_frames);
         }
         for note in self.notes(takes) {
             md += &format!("- {note}\n");

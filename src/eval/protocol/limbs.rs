@@ -15,6 +15,7 @@ use crate::eval::metrics::{
     band_counts, per_frame_joint_error, root_relative, summarize, z_score, ErrorSummary,
 };
 use crate::eval::pca_intercorrelation::PcaIntercorrelation;
+use crate::eval::protocol::fillers::session_takes;
 use crate::eval::protocol::gapfill::Take;
 use crate::eval::protocol::gaps::{occlusion_plan, Pool};
 use crate::eval::table::Table;
@@ -204,27 +205,6 @@ pub fn run_limb_occlusion_with_long_takes(
         report.scores.push((len, scores));
     }
     Ok(report)
-}
-
-/// The takes of `pool` from index `first` on (cycling, without `filled` or any take of
-/// its name or data), whole, while their frames add up to at most `budget`.
-fn session_takes(pool: &[Take], filled: &Take, first: usize, budget: usize) -> Vec<Motion> {
-    let mut out = Vec::new();
-    let mut frames = 0;
-    for k in 0..pool.len() {
-        let other = &pool[(first + k) % pool.len()];
-        // the occluded take under another entry (same name or data) would leak its truth
-        if other.name == filled.name || other.motion.data() == filled.motion.data() {
-            continue;
-        }
-        let m = &other.motion;
-        if frames + m.n_frames() > budget {
-            break;
-        }
-        frames += m.n_frames();
-        out.push(m.clone());
-    }
-    out
 }
 
 /// Fill one occlusion by every method and score it (`others`: the takes `model +
@@ -498,25 +478,4 @@ pub fn limb_band_figure(
         .collect();
     let share = |k: f64| z.iter().filter(|&&v| v <= k).count() as f64 / z.len().max(1) as f64;
     Ok(LimbBand { channel: name, frames: shown, inside: [share(1.0), share(1.96)] })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::{session_takes, Take};
-    use crate::motion::Motion;
-    use ndarray::Array2;
-
-    #[test]
-    fn the_session_takes_never_hold_the_occluded_one() {
-        let motion =
-            |v: f64| Motion::new(Array2::from_elem((5, 1), v), vec!["a.rx".into()], 30.0).unwrap();
-        let take = |name: &str, v: f64| Take { name: name.into(), motion: motion(v) };
-        // the occluded take again under its name, its data under another name, another
-        let takes = [take("x", 1.0), take("x", 2.0), take("copy", 1.0), take("y", 3.0)];
-        let others = session_takes(&takes, &takes[0], 1, 100);
-        assert_eq!(others.len(), 1);
-        assert_eq!(others[0].data()[[0, 0]], 3.0);
-        // the budget still counts whole takes
-        assert!(session_takes(&takes, &takes[0], 1, 4).is_empty());
-    }
 }

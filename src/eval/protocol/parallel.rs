@@ -2,10 +2,11 @@
 //! thread (but for the seconds each fill took).
 
 use super::fillers::MotionFiller;
-use super::gapfill::{plan_for, run_gapfill_with, GapScore, GapfillOptions, GapfillReport, Take};
+use super::gapfill::{
+    plan_for, protocol_fillers, run_gapfill_with, GapScore, GapfillOptions, GapfillReport, Take,
+};
 use super::gaps::GapPlan;
 use crate::error::Result;
-use crate::fill::Filler;
 
 /// [`super::run_gapfill`] with its gaps filled `threads` at a time (1: one after
 /// another; 0: one per core). Each gap runs every method on one thread, as
@@ -22,7 +23,7 @@ pub fn run_gapfill_threads(
     progress: &mut dyn FnMut(&GapScore),
 ) -> Result<GapfillReport> {
     let plan = plan_for(takes, options)?;
-    let fillers: Vec<Filler> = options.methods.iter().map(|m| m.filler()).collect::<Result<_>>()?;
+    let fillers = protocol_fillers(takes, options)?;
     let labels: Vec<&str> = options.methods.iter().map(|m| m.label()).collect();
     let one_gap = |k: usize| {
         let named: Vec<(&str, &dyn MotionFiller)> =
