@@ -180,9 +180,11 @@ pub struct FillArgs {
     #[arg(long, value_name = "SD.csv")]
     pub sd: Option<PathBuf>,
     /// Another take of the same performer, skeleton and rate (another recording, every
-    /// frame observed) that the model also learns from when filling joints missing over
-    /// frames (A..B:JOINTS); repeat for several. It matters when a long occlusion leaves
-    /// few complete frames in the take. Its frames count against the size guard.
+    /// frame observed) that the model also learns from, for whole missing frames and for
+    /// joints missing over frames (A..B:JOINTS) alike; repeat for several. With --method
+    /// auto its model candidates learn from it too (the spline and linear do not: they
+    /// refuse it). It matters when a long gap or occlusion leaves few complete frames in
+    /// the take. Its frames count against the size guard.
     #[arg(long = "train-take", value_name = "FILE")]
     pub train_takes: Vec<PathBuf>,
     /// Skip the held-out check that calibrates --sd of joints missing over frames

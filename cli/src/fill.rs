@@ -85,6 +85,11 @@ pub fn run(a: FillArgs) -> Result<(), String> {
         builder = builder.window(Window::Seconds(s));
     }
     let filler = builder.build().map_err(|e| e.to_string())?;
+    if !a.train_takes.is_empty() && matches!(a.method, MethodArg::Spline | MethodArg::Linear) {
+        return Err("--train-take: only the model methods (improved, paper, ablation, auto) \
+                    learn from other takes; drop --train-take or choose one of them"
+            .to_string());
+    }
     if a.sd.is_some() && matches!(a.method, MethodArg::Spline | MethodArg::Linear | MethodArg::Auto)
     {
         return Err("--sd: only the model methods (improved, paper, ablation) carry a standard \

@@ -692,3 +692,53 @@ fn fill_learns_from_another_take_and_refuses_the_filled_take_itself() {
     assert!(stderr(&o).contains("training_takes"), "{}", stderr(&o));
     assert!(stderr(&o).contains("take 0 = "), "the take's file is named: {}", stderr(&o));
 }
+
+#[test]
+fn fill_learns_from_another_take_on_whole_missing_frames_with_model_and_auto() {
+    let dir = scratch("fill_train_take_whole");
+    let short = generate::walk(&GaitParams { noise_deg: 0.3, n_cycles: 2, ..GaitParams::walk() })
+        .expect("a short generated walk");
+    let truth = dir.join("short.bvh");
+    bvh::write_bvh(&truth, &short).unwrap();
+    let other =
+        generate::walk(&GaitParams { noise_deg: 0.3, seed: 7, phase: 0.3, ..GaitParams::walk() })
+            .expect("another generated walk");
+    let other_path = dir.join("other.bvh");
+    bvh::write_bvh(&other_path, &other).unwrap();
+    let fill = |extra: &[&str], out: &Path| {
+        let mut args = vec![
+            "fill",
+            truth.to_str().unwrap(),
+            "--missing",
+            "25..37",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        idrppo(&args)
+    };
+    let take = other_path.to_str().unwrap();
+    for method in ["improved", "auto"] {
+        let (alone, with) =
+            (dir.join(format!("{method}_alone.bvh")), dir.join(format!("{method}_with.bvh")));
+        let o = fill(&["--method", method], &alone);
+        assert!(o.status.success(), "{method}: {}", stderr(&o));
+        let o = fill(&["--method", method, "--train-take", take], &with);
+        assert!(o.status.success(), "{method} with --train-take: {}", stderr(&o));
+        let (a, b) = (bvh::read_bvh(&alone).unwrap(), bvh::read_bvh(&with).unwrap());
+        assert!(b.data().iter().all(|v| v.is_finite()));
+        assert_eq!(a.data().row(10), b.data().row(10), "observed frames are written back");
+        if method == "improved" {
+            assert_ne!(
+                a.data(),
+                b.data(),
+                "the other take changed nothing: --train-take was ignored"
+            );
+        }
+    }
+    for method in ["spline", "linear"] {
+        let o = fill(&["--method", method, "--train-take", take], &dir.join("refused.bvh"));
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(stderr(&o).contains("--train-take"), "the fix names the option: {}", stderr(&o));
+    }
+}
