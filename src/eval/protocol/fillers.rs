@@ -174,7 +174,7 @@ impl GapMethod {
     pub fn protocol_filler(self, takes: &[Take], session_frames: usize) -> Result<ProtocolFiller> {
         let filler = self.filler()?;
         if !self.learns_from_session() {
-            return Ok(ProtocolFiller::One(filler));
+            return Ok(ProtocolFiller::One(Box::new(filler)));
         }
         let per_take = (0..takes.len())
             .map(|i| {
@@ -213,7 +213,7 @@ pub fn session_takes(pool: &[Take], filled: &Take, first: usize, budget: usize) 
 #[derive(Debug, Clone)]
 pub enum ProtocolFiller {
     /// The same filler for every take.
-    One(Filler),
+    One(Box<Filler>),
     /// Take `i`'s filler at index `i`.
     PerTake(Vec<Filler>),
 }
@@ -223,7 +223,7 @@ impl MotionFiller for ProtocolFiller {
     /// ([`MotionFiller::fill_take`]).
     fn fill(&self, motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
         match self {
-            Self::One(f) => MotionFiller::fill(f, motion, gaps),
+            Self::One(f) => MotionFiller::fill(f.as_ref(), motion, gaps),
             Self::PerTake(_) => Err(Error::NotAvailable(
                 "a session method's filler depends on the filled take: call fill_take with the take's number",
             )),
@@ -243,7 +243,8 @@ impl MotionFiller for ProtocolFiller {
                 .ok_or(Error::InvalidParameter {
                     name: "take",
                     value: take.to_string(),
-                    reason: "no filler for this take: build the session filler on the protocol's takes",
+                    reason:
+                        "no filler for this take: build the session filler on the protocol's takes",
                 })?
                 .fill_with_sd(motion, gaps),
         }
@@ -273,27 +274,6 @@ fn idrppo_config(method: GapMethod) -> Result<Idrppo> {
         GapMethod::Idrnppo => Idrppo::builder().gap_placement(GapPlacement::None).build(),
         GapMethod::Landing => Idrppo::improved().bridge_candidates(Idrppo::LANDING_BRIDGES).build(),
         _ => Idrppo::improved().build(),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::{session_takes, Take};
-    use crate::motion::Motion;
-    use ndarray::Array2;
-
-    #[test]
-    fn the_session_takes_never_hold_the_filled_one() {
-        let motion =
-            |v: f64| Motion::new(Array2::from_elem((5, 1), v), vec!["a.rx".into()], 30.0).unwrap();
-        let take = |name: &str, v: f64| Take { name: name.into(), motion: motion(v) };
-        // the filled take again under its name, its data under another name, another
-        let takes = [take("x", 1.0), take("x", 2.0), take("copy", 1.0), take("y", 3.0)];
-        let others = session_takes(&takes, &takes[0], 1, 100);
-        assert_eq!(others.len(), 1);
-        assert_eq!(others[0].data()[[0, 0]], 3.0);
-        // the budget still counts whole takes
-        assert!(session_takes(&takes, &takes[0], 1, 4).is_empty());
     }
 }
 
@@ -339,4 +319,25 @@ pub fn hide_gaps(motion: &Motion, gaps: &[Range<usize>]) -> Result<Motion> {
         }
     }
     motion.with_data(data)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{session_takes, Take};
+    use crate::motion::Motion;
+    use ndarray::Array2;
+
+    #[test]
+    fn the_session_takes_never_hold_the_filled_one() {
+        let motion =
+            |v: f64| Motion::new(Array2::from_elem((5, 1), v), vec!["a.rx".into()], 30.0).unwrap();
+        let take = |name: &str, v: f64| Take { name: name.into(), motion: motion(v) };
+        // the filled take again under its name, its data under another name, another
+        let takes = [take("x", 1.0), take("x", 2.0), take("copy", 1.0), take("y", 3.0)];
+        let others = session_takes(&takes, &takes[0], 1, 100);
+        assert_eq!(others.len(), 1);
+        assert_eq!(others[0].data()[[0, 0]], 3.0);
+        // the budget still counts whole takes
+        assert!(session_takes(&takes, &takes[0], 1, 4).is_empty());
+    }
 }

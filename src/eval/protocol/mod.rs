@@ -27,8 +27,8 @@ pub mod transfer;
 pub use experiment::{gapfill_experiment, transfer_experiment, GapfillExperiment};
 pub use fillers::{gap_mask, hide_gaps, session_takes, GapMethod, MotionFiller, ProtocolFiller};
 pub use gapfill::{
-    plan_for, protocol_fillers, run_gapfill, run_gapfill_with, score_gap, GapFailure, GapScore, GapfillOptions,
-    GapfillReport, LengthSummary, Series, Take,
+    plan_for, protocol_fillers, run_gapfill, run_gapfill_with, score_gap, GapFailure, GapScore,
+    GapfillOptions, GapfillReport, LengthSummary, Series, Take,
 };
 pub use gaps::{place_gaps, GapPlan, PlacedGap, SkippedGap, LONG_TAKE_MARGIN};
 #[cfg(feature = "plot")]
