@@ -176,3 +176,31 @@ fn the_filled_take_itself_and_interpolation_with_takes_are_refused() {
         assert!(e.to_string().contains("FillMethod::Model"), "the error names the fix: {e}");
     }
 }
+
+#[test]
+fn the_gap_fill_protocol_learns_from_the_other_take_and_equals_the_plain_row_alone() {
+    use idrppo::eval::protocol::{run_gapfill, GapMethod, GapfillOptions, Take};
+    let take = |name: &str, seed: u64, phase: f64| Take {
+        name: name.into(),
+        motion: walk_of(2, seed, phase),
+    };
+    let options = GapfillOptions {
+        lengths: vec![20],
+        gaps_per_length: 2,
+        methods: vec![GapMethod::Improved, GapMethod::ImprovedTakes],
+        ..GapfillOptions::default()
+    };
+    let absolute = |takes: &[Take]| {
+        let r = run_gapfill(takes, &options, &mut |_| {}).unwrap();
+        assert!(r.failures.is_empty(), "{:?}", r.failures);
+        let of = |m: usize| r.scores_of(20, m).iter().map(|s| s.absolute_mm).collect::<Vec<_>>();
+        (of(0), of(1))
+    };
+    // two takes: each gap's session fill learns from the other take
+    let (plain, session) = absolute(&[take("a", 1, 0.0), take("b", 7, 0.3)]);
+    assert_eq!(plain.len(), 2);
+    assert!(plain.iter().zip(&session).all(|(p, s)| p != s), "{plain:?} {session:?}");
+    // one take (subject 16): nothing else to learn from, the session row is the plain row
+    let (plain, session) = absolute(&[take("a", 1, 0.0)]);
+    assert_eq!(plain, session);
+}
