@@ -656,26 +656,33 @@ fn inducing_fits_the_model_sparse_and_bad_values_name_the_fix() {
     assert!(bvh::read_bvh(&moved).unwrap().data().iter().all(|v| v.is_finite()));
 }
 
+/// Another generated walk (seed 7, `phase` of the cycle) written to `dir/other.bvh`.
+fn other_walk_bvh(dir: &Path, phase: f64) -> PathBuf {
+    let other =
+        generate::walk(&GaitParams { noise_deg: 0.3, seed: 7, phase, ..GaitParams::walk() })
+            .expect("another generated walk");
+    let path = dir.join("other.bvh");
+    bvh::write_bvh(&path, &other).unwrap();
+    path
+}
+
+/// `idrppo fill TRUTH --missing MISSING --out OUT` and `extra` arguments.
+fn fill_file(truth: &Path, missing: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args =
+        vec!["fill", truth.to_str().unwrap(), "--missing", missing, "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    idrppo(&args)
+}
+
 #[test]
 fn fill_learns_from_another_take_and_refuses_the_filled_take_itself() {
     let dir = scratch("fill_train_take");
     let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
-    let other = generate::walk(&GaitParams { noise_deg: 0.3, seed: 7, ..GaitParams::walk() })
-        .expect("another generated walk");
-    let other_path = dir.join("other.bvh");
-    bvh::write_bvh(&other_path, &other).unwrap();
+    let other_path = other_walk_bvh(&dir, 0.0);
     let fill = |extra: &[&str], out: &Path| {
-        let mut args = vec![
-            "fill",
-            truth.to_str().unwrap(),
-            "--missing",
-            "40..80:lhumerus,lradius,lwrist,lhand",
-            "--out",
-            out.to_str().unwrap(),
-            "--no-sd-check",
-        ];
+        let mut args = vec!["--no-sd-check"];
         args.extend_from_slice(extra);
-        idrppo(&args)
+        fill_file(&truth, "40..80:lhumerus,lradius,lwrist,lhand", out, &args)
     };
     let (alone, with_take) = (dir.join("alone.bvh"), dir.join("with_take.bvh"));
     let o = fill(&[], &alone);
@@ -700,23 +707,8 @@ fn fill_learns_from_another_take_on_whole_missing_frames_with_model_and_auto() {
         .expect("a short generated walk");
     let truth = dir.join("short.bvh");
     bvh::write_bvh(&truth, &short).unwrap();
-    let other =
-        generate::walk(&GaitParams { noise_deg: 0.3, seed: 7, phase: 0.3, ..GaitParams::walk() })
-            .expect("another generated walk");
-    let other_path = dir.join("other.bvh");
-    bvh::write_bvh(&other_path, &other).unwrap();
-    let fill = |extra: &[&str], out: &Path| {
-        let mut args = vec![
-            "fill",
-            truth.to_str().unwrap(),
-            "--missing",
-            "25..37",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        idrppo(&args)
-    };
+    let other_path = other_walk_bvh(&dir, 0.3);
+    let fill = |extra: &[&str], out: &Path| fill_file(&truth, "25..37", out, extra);
     let take = other_path.to_str().unwrap();
     for method in ["improved", "auto"] {
         let (alone, with) =
