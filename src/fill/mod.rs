@@ -214,18 +214,15 @@ impl FillerBuilder {
     /// frame observed) that a model fill also learns from (default none): each window's
     /// fit stacks their frames (at the working rate) after its own as separate segments,
     /// so f and the dynamics learn from many more complete frames, which matters when a
-    /// long gap or occlusion leaves few in the take. The fill, the root path and the sd
-    /// read only the window's rows. Their frames count against
-    /// [`FillerBuilder::max_frames`] in every window. Used by [`FillMethod::Model`]
-    /// (channel gaps and whole missing frames) and by [`FillMethod::Auto`] (its model
-    /// candidates, in the simulated gaps as in the real ones; the simulated gaps are
-    /// placed in the filled take only). For channel gaps the sd's held-out check may
-    /// hold out their frames too (`docs/model.md` 2.1). [`Filler::fill`] refuses them
-    /// for the spline and linear interpolation ([`Error::NotAvailable`]); a take with
-    /// another channel layout, skeleton or rate, or the filled take itself, is refused
-    /// when filling ([`Error::ChannelMismatch`], [`Error::InvalidParameter`]). A take
-    /// keeps its own heading (root yaw): only multiples of 360 are aligned
-    /// (`docs/model.md` 2.1).
+    /// long gap leaves few in the take; the fill, the root path and the sd read only the
+    /// window's rows. Their frames count against [`FillerBuilder::max_frames`] in every
+    /// window. Used by [`FillMethod::Model`] (channel gaps and whole frames) and by
+    /// [`FillMethod::Auto`]'s model candidates (in the simulated gaps too, which lie in
+    /// the filled take only); the spline and linear interpolation refuse them
+    /// ([`Error::NotAvailable`]). A take of another channel layout, skeleton or rate, or
+    /// the filled take itself, is refused ([`Error::ChannelMismatch`],
+    /// [`Error::InvalidParameter`]). A take keeps its own heading (root yaw): only
+    /// multiples of 360 are aligned (`docs/model.md` 2.1, 2.1.1).
     pub fn training_takes(mut self, takes: Vec<Motion>) -> Self {
         self.training_takes = takes;
         self
