@@ -100,7 +100,14 @@ impl Cholesky {
         }
         // Only a failed factorisation pays for the finiteness pass: a non-finite entry of
         // the triangle read always reaches a pivot, so it cannot pass unseen.
-        if let Err(e) = crate::error::check_finite(what, a) {
+        // A non-finite shift (a noise precision that under- or overflowed) makes every
+        // diagonal entry of `a + shift I` non-finite: the first is reported.
+        let finite = if shift.is_finite() {
+            crate::error::check_finite(what, a)
+        } else {
+            Err(Error::NonFinite { what, row: 0, col: 0 })
+        };
+        if let Err(e) = finite {
             self.l = Array2::zeros((0, 0).f());
             return Err(e);
         }
@@ -576,6 +583,28 @@ mod tests {
         a[[3, 1]] = a[[1, 3]];
         a[[4, 4]] = f64::INFINITY;
         assert!(matches!(c.refactor(a.view(), "a"), Err(Error::NonFinite { .. })));
+    }
+
+    /// The symmetric path reports a NaN in either triangle of its (row-major) input and a
+    /// non-finite shift (a noise variance that overflowed) as non-finite, not as a matrix
+    /// that is not positive definite.
+    #[test]
+    fn the_symmetric_path_refuses_a_nan_and_a_non_finite_shift() {
+        let mut c = Cholesky::empty();
+        for (i, j) in [(3, 1), (1, 3)] {
+            let mut a = spd(5, 1.0);
+            a[[i, j]] = f64::NAN;
+            a[[j, i]] = f64::NAN;
+            assert!(matches!(
+                c.refactor_symmetric(a.view(), 0.1, "a"),
+                Err(Error::NonFinite { .. })
+            ));
+            assert_eq!(c.dim(), 0);
+        }
+        for shift in [f64::INFINITY, f64::NAN] {
+            let r = c.refactor_symmetric(spd(5, 1.0).view(), shift, "a");
+            assert!(matches!(r, Err(Error::NonFinite { what: "a", .. })), "shift {shift}: {r:?}");
+        }
     }
 
     #[test]

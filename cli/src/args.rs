@@ -70,7 +70,8 @@ pub struct GapfillEvalArgs {
     /// Seed of the gap positions.
     #[arg(long, default_value_t = 2021)]
     pub seed: u64,
-    /// Methods (linear, spline, idrnppo, idrppo, improved, auto).
+    /// Methods (linear, spline, idrnppo, idrppo, improved, auto, landing, improved-takes,
+    /// auto-takes: the last two also learn from the subject's other takes).
     #[arg(long, value_delimiter = ',', default_value = "linear,spline,idrnppo,idrppo,improved")]
     pub methods: Vec<String>,
     /// Subject 35's trials.

@@ -30,7 +30,7 @@ fn gapfill(a: GapfillEvalArgs) -> Result<(), String> {
         &a.methods,
         "method",
         GapMethod::from_key,
-        "linear, spline, idrnppo, idrppo, improved, auto",
+        "linear, spline, idrnppo, idrppo, improved, auto, landing, improved-takes, auto-takes",
     )?;
     let experiment = GapfillExperiment {
         subjects,

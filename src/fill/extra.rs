@@ -22,6 +22,13 @@ pub(super) struct ExtraFrames {
     starts: Vec<usize>,
     /// The rotation channels.
     rotations: Vec<usize>,
+    /// Every frame of every take, unwrapped, stacked (input rate), and the first row of
+    /// each: a window that falls back to the input rate ([`super::window`]) takes the
+    /// takes at that rate too ([`Self::at_step`]).
+    full: Array2<f64>,
+    full_starts: Vec<usize>,
+    /// The decimation of `data`.
+    step: usize,
 }
 
 impl ExtraFrames {
@@ -47,7 +54,7 @@ impl ExtraFrames {
         }
         let step = step.max(1);
         let rotations = motion.rotation_channels();
-        let mut starts = Vec::new();
+        let mut full_starts = Vec::new();
         let mut rows = 0;
         for (i, take) in takes.iter().enumerate() {
             check_layout(i, take, motion)?;
@@ -59,22 +66,46 @@ impl ExtraFrames {
                     got: take.n_frames(),
                 });
             }
-            starts.push(rows);
-            rows += take.n_frames().div_ceil(step);
+            full_starts.push(rows);
+            rows += take.n_frames();
         }
-        let mut data = Array2::zeros((rows, motion.n_channels()));
-        for (take, &first) in takes.iter().zip(&starts) {
-            let mut full = take.data().to_owned();
-            unwrap_angles(&mut full, &rotations)?;
-            let idx: Vec<usize> = (0..take.n_frames()).step_by(step).collect();
-            data.slice_mut(s![first..first + idx.len(), ..]).assign(&full.select(Axis(0), &idx));
+        let mut full = Array2::zeros((rows, motion.n_channels()));
+        for (take, &first) in takes.iter().zip(&full_starts) {
+            let mut data = take.data().to_owned();
+            unwrap_angles(&mut data, &rotations)?;
+            full.slice_mut(s![first..first + take.n_frames(), ..]).assign(&data);
         }
-        Ok(Some(ExtraFrames { data, starts, rotations }))
+        let (data, starts) = decimate(&full, &full_starts, step);
+        Ok(Some(ExtraFrames { data, starts, rotations, full, full_starts, step }))
     }
 
     /// Frames of the takes.
     pub(super) fn n_frames(&self) -> usize {
         self.data.nrows()
+    }
+
+    /// Frames of the takes at every `step`-th input frame (what [`Self::at_step`] holds).
+    pub(super) fn n_frames_at(&self, step: usize) -> usize {
+        let ends = self.full_starts.iter().skip(1).copied().chain([self.full.nrows()]);
+        self.full_starts.iter().zip(ends).map(|(a, b)| (b - a).div_ceil(step.max(1))).sum()
+    }
+
+    /// The takes at every `step`-th input frame: the rate of a window whose working
+    /// frames are every `step`-th (step 1 for a window that falls back to the input rate).
+    pub(super) fn at_step(&self, step: usize) -> std::borrow::Cow<'_, ExtraFrames> {
+        let step = step.max(1);
+        if step == self.step {
+            return std::borrow::Cow::Borrowed(self);
+        }
+        let (data, starts) = decimate(&self.full, &self.full_starts, step);
+        std::borrow::Cow::Owned(ExtraFrames {
+            data,
+            starts,
+            rotations: self.rotations.clone(),
+            full: self.full.clone(),
+            full_starts: self.full_starts.clone(),
+            step,
+        })
     }
 
     /// The takes' heading-relative root velocity (frames x 2, the root-velocity channels
@@ -131,6 +162,19 @@ impl ExtraFrames {
         let starts = std::iter::once(0).chain(self.starts.iter().map(|s| s + n)).collect();
         (data, mask, starts)
     }
+}
+
+/// Every `step`-th frame of each take of `full` (takes starting at `starts`), stacked,
+/// and the first row of each.
+fn decimate(full: &Array2<f64>, starts: &[usize], step: usize) -> (Array2<f64>, Vec<usize>) {
+    let ends = starts.iter().skip(1).copied().chain([full.nrows()]);
+    let mut rows = Vec::new();
+    let mut firsts = Vec::new();
+    for (&a, b) in starts.iter().zip(ends) {
+        firsts.push(rows.len());
+        rows.extend((a..b).step_by(step));
+    }
+    (full.select(Axis(0), &rows), firsts)
 }
 
 /// `what` of take `i`'s error: its label in `labels` (the last one for a later take).
@@ -213,4 +257,55 @@ fn check_not_filled(i: usize, take: &Motion, motion: &Motion, mask: &Array2<bool
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::motion::generate::{walk, GaitParams};
+
+    /// A 120-fps take and a filled 120-fps motion (another seed), no entry hidden.
+    fn takes() -> (Vec<Motion>, Motion, Array2<bool>) {
+        let at = |seed, cycles| {
+            walk(&GaitParams {
+                fps: 120.0,
+                cycle_frames: 132,
+                n_cycles: cycles,
+                seed,
+                ..GaitParams::walk()
+            })
+            .unwrap()
+        };
+        let motion = at(1, 2);
+        let mask = Array2::from_elem(motion.data().dim(), false);
+        (vec![at(2, 1), at(3, 1)], motion, mask)
+    }
+
+    /// A window that falls back to the input rate (step 1) gets the takes at that rate:
+    /// every frame of each take, unwrapped, in order, with the take boundaries kept; a
+    /// window at the working step gets what `prepare` decimated, and the frame counts the
+    /// budget reads agree with both.
+    #[test]
+    fn the_takes_follow_the_rate_of_the_window() {
+        let (takes, motion, mask) = takes();
+        let e = ExtraFrames::prepare(&takes, &motion, &mask, 4).unwrap().unwrap();
+        let lens: Vec<usize> = takes.iter().map(Motion::n_frames).collect();
+        assert_eq!(e.n_frames(), lens.iter().map(|n| n.div_ceil(4)).sum::<usize>());
+        assert_eq!(e.n_frames_at(4), e.n_frames());
+        assert!(matches!(e.at_step(4), std::borrow::Cow::Borrowed(_)));
+        let full = e.at_step(1);
+        assert_eq!(full.n_frames(), lens.iter().sum::<usize>());
+        assert_eq!(full.n_frames_at(1), full.n_frames());
+        assert_eq!(full.starts, vec![0, lens[0]]);
+        let rotations = motion.rotation_channels();
+        for (take, &first) in takes.iter().zip(&full.starts) {
+            let mut data = take.data().to_owned();
+            unwrap_angles(&mut data, &rotations).unwrap();
+            assert_eq!(full.data.slice(s![first..first + take.n_frames(), ..]), data);
+        }
+        // every 4th frame of the full-rate takes is what the working step holds
+        let back = full.at_step(4);
+        assert_eq!(back.data, e.data);
+        assert_eq!(back.starts, e.starts);
+    }
 }

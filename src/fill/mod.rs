@@ -190,7 +190,8 @@ impl FillerBuilder {
         self
     }
     /// How many windows are fitted at once (default 1: one after another; 0: one per
-    /// core). Each window's fit runs on one thread; the filled data, the reports and the
+    /// core). Each window's fit runs on one thread (two with
+    /// [`crate::gidrm::GidrmBuilder::term_threads`] on a sparse fit); the filled data, the reports and the
     /// progress an observer sees are the same for every thread count (progress comes
     /// window by window once the windows are done). Gaps that name channels
     /// ([`Gaps::with_channels`]) are fitted one window after another.

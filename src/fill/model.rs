@@ -164,7 +164,7 @@ pub(super) fn fill_model(
     let fps = motion.fps();
     let step = working_step(fps, filler.working_fps);
     let groups = groups(gaps, fps, filler.window, step);
-    check_model_budget(filler, config, &groups, fps, extra.map_or(0, ExtraFrames::n_frames))?;
+    check_model_budget(filler, config, &groups, fps, extra)?;
     let velocity_root = root.filter(|_| filler.root_path == RootPath::ModelVelocity);
     let mask = gaps.mask();
     let mut reports = Vec::new();
@@ -253,7 +253,7 @@ pub(super) fn check_budget(
     filler: &Filler,
     groups: &[Group],
     fps: f64,
-    extra: usize,
+    extra: Option<&ExtraFrames>,
 ) -> Result<()> {
     check_window_budgets(filler, None, groups, fps, extra)
 }
@@ -262,13 +262,14 @@ pub(super) fn check_budget(
 /// sparse (M inducing points, M < its N working frames) is exempt from the dense frame
 /// budget B and has its own: `N M <= B^2` (the sparse GIDRMs' memory, that of the largest
 /// dense window) and `N <= 4 B` (the back-mapping g's N x N matrices); the others keep
-/// the dense guard. `extra` frames of training takes count in every window.
+/// the dense guard. The frames of the training takes `extra`, at each window's rate, count
+/// in every window.
 pub(super) fn check_model_budget(
     filler: &Filler,
     config: &Idrppo,
     groups: &[Group],
     fps: f64,
-    extra: usize,
+    extra: Option<&ExtraFrames>,
 ) -> Result<()> {
     let inducing = match config.gidrm().approximation() {
         Approximation::Sparse { inducing } => Some(inducing),
@@ -282,31 +283,34 @@ pub(super) fn check_model_budget(
 const SPARSE_WINDOW_FACTOR: usize = 4;
 
 /// The budgets of [`check_model_budget`], with `inducing` the configured M (None: dense)
-/// and `extra` frames of training takes added to every window.
+/// and the frames of the training takes `extra` (at each window's rate) added to every
+/// window.
 fn check_window_budgets(
     filler: &Filler,
     inducing: Option<usize>,
     groups: &[Group],
     fps: f64,
-    extra: usize,
+    extra: Option<&ExtraFrames>,
 ) -> Result<()> {
     if filler.force {
         return Ok(());
     }
     let dense_budget = filler.max_frames;
     for g in groups {
-        let n = g.working.len() + extra;
+        let n = g.working.len() + extra.map_or(0, |e| e.n_frames_at(g.step));
         let (budget, fix) = match inducing {
             Some(m) if m < n => (
                 (dense_budget.saturating_mul(dense_budget) / m.max(1))
                     .min(dense_budget.saturating_mul(SPARSE_WINDOW_FACTOR)),
                 "use fewer inducing points (--inducing M, Idrppo::with_approximation), a local \
-                 window (Window::Seconds), a lower working rate, or force it",
+                 window (Window::Seconds), a lower working rate, fewer or shorter training \
+                 takes, or force it",
             ),
             _ => (
                 dense_budget,
                 "fit it sparse (--inducing M, Idrppo::with_approximation; whole-frame gaps \
-                 only), use a local window (Window::Seconds), a lower working rate, or force it",
+                 only), use a local window (Window::Seconds), a lower working rate, fewer or \
+                 shorter training takes, or force it",
             ),
         };
         if n > budget {
@@ -359,7 +363,8 @@ fn fill_group(
             let pos = filled.select(Axis(0), &g.working).select(Axis(1), &[r.tx, r.tz]);
             v = Some((heading_velocity(pos.view(), &headings(filled, &g.working, r), &wmask)?, r));
         }
-        let (y, missing, starts) = training_rows(y, v, &wmask, cols, extra)?;
+        let extra = extra.map(|e| e.at_step(g.step));
+        let (y, missing, starts) = training_rows(y, v, &wmask, cols, extra.as_deref())?;
         let fit = fit_model(config, y, missing, starts, observer)?;
         let pred = &fit.completed;
         for (j, &t) in g.working.iter().enumerate().filter(|(j, _)| wmask[*j]) {
@@ -412,14 +417,14 @@ mod tests {
         let dense = Idrppo::builder().build().unwrap();
         let sparse = |m| dense.with_approximation(Approximation::Sparse { inducing: m }).unwrap();
         let groups = [window(60)];
-        check_model_budget(&filler, &sparse(10), &groups, 120.0, 0).unwrap();
+        check_model_budget(&filler, &sparse(10), &groups, 120.0, None).unwrap();
         // g's N x N matrices bound a sparse window to 4 B whatever M
-        match check_model_budget(&filler, &sparse(2), &[window(121)], 120.0, 0) {
+        match check_model_budget(&filler, &sparse(2), &[window(121)], 120.0, None) {
             Err(Error::TooLarge { frames: 121, budget: 120, .. }) => {}
             other => panic!("expected TooLarge with budget 120, got {other:?}"),
         }
         for (config, budget) in [(dense.clone(), 30), (sparse(60), 30), (sparse(20), 45)] {
-            match check_model_budget(&filler, &config, &groups, 120.0, 0) {
+            match check_model_budget(&filler, &config, &groups, 120.0, None) {
                 Err(Error::TooLarge { frames: 60, budget: b, fix, .. }) => {
                     assert_eq!(b, budget);
                     assert!(fix.contains("--inducing"), "{fix}");
@@ -428,8 +433,8 @@ mod tests {
                 other => panic!("expected TooLarge with budget {budget}, got {other:?}"),
             }
         }
-        assert!(matches!(check_budget(&filler, &groups, 120.0, 0), Err(Error::TooLarge { .. })));
+        assert!(matches!(check_budget(&filler, &groups, 120.0, None), Err(Error::TooLarge { .. })));
         let forced = Filler::builder().max_frames(30).force(true).build().unwrap();
-        check_model_budget(&forced, &dense, &groups, 120.0, 0).unwrap();
+        check_model_budget(&forced, &dense, &groups, 120.0, None).unwrap();
     }
 }

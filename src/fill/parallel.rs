@@ -1,8 +1,9 @@
 //! Independent windows on several threads, with results and progress identical to one
 //! thread.
 //!
-//! Each window's fit runs whole on one thread (the objective itself stays
-//! single-threaded); the progress a fit reports is recorded and replayed to the caller's
+//! Each window's fit runs whole on one thread (the objective itself is single-threaded
+//! unless a sparse fit asks for its two terms at once, `GidrmBuilder::term_threads`); the
+//! progress a fit reports is recorded and replayed to the caller's
 //! observer in window order once the windows are done, so an observer sees the same
 //! sequence as with one thread, only later.
 

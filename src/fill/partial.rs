@@ -147,7 +147,7 @@ fn fill_model_partial(
     let step = working_step(fps, filler.working_fps);
     let windows = groups(union, fps, filler.window, step);
     let extra = ExtraFrames::prepare(&filler.training_takes, motion, mask, step)?;
-    check_budget(filler, &windows, fps, extra.as_ref().map_or(0, ExtraFrames::n_frames))?;
+    check_budget(filler, &windows, fps, extra.as_ref())?;
     let mut sd = Array2::zeros(data.dim());
     let mut reports = Vec::new();
     for (i, g) in windows.iter().enumerate() {
@@ -215,7 +215,7 @@ fn fill_window(
     let y = data.select(Axis(0), &g.working).select(Axis(1), cols);
     let wmask = mask.select(Axis(0), &g.working).select(Axis(1), cols);
     let (y, wmask, starts) = match extra {
-        Some(e) => e.stack(&y, &wmask, cols),
+        Some(e) => e.at_step(g.step).stack(&y, &wmask, cols),
         None => (y, wmask, vec![0]),
     };
     let set = TrainingSet::new(y).with_entry_mask(wmask.clone()).with_segments(starts.clone());

@@ -113,6 +113,7 @@ fn sum_over_coordinates(
 /// by rounding.
 #[inline(always)]
 fn dot<const AVX: bool>(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert!(!AVX || has_avx2(), "the AVX2 build of a pass ran without AVX2");
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
     #[cfg(target_arch = "x86_64")]
@@ -182,6 +183,25 @@ pub(super) fn chain_rows(
     h: &mut Array2<f64>,
     dx: Option<(&mut Array2<f64>, Option<&mut Array2<f64>>)>,
 ) -> ChainSums {
+    chain_rows_on(inp, h, dx, true)
+}
+
+/// Whether this processor runs the AVX2 builds of the passes.
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// [`chain_rows`], on its AVX2 build only when `avx2` and the processor has one (the
+/// tests compare both builds).
+fn chain_rows_on(
+    inp: &ChainInputs<'_>,
+    h: &mut Array2<f64>,
+    dx: Option<(&mut Array2<f64>, Option<&mut Array2<f64>>)>,
+    avx2: bool,
+) -> ChainSums {
     let n = inp.g.nrows();
     if !h.is_standard_layout() {
         *h = Array2::zeros((n, n));
@@ -196,7 +216,7 @@ pub(super) fn chain_rows(
     let hs = h.as_slice_mut().expect("standard layout");
     let rows = ChainRows { g: gs, e: es, r2: rs, gram, xt: xt.as_deref(), ones: vec![1.0; n], n };
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
+    if avx2 && has_avx2() {
         #[target_feature(enable = "avx2")]
         unsafe fn chain_body_avx2(
             rows: &ChainRows<'_>,
@@ -262,4 +282,39 @@ fn chain_body<const AVX: bool>(
 /// The contiguous row-major memory of a standard-layout matrix.
 fn slice<'a>(a: &'a ndarray::CowArray<'_, f64, ndarray::Ix2>) -> &'a [f64] {
     a.as_slice().expect("standard layout")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 build of the chain-rule pass gives the portable build's results bit for
+    /// bit (the same products and sums in the same order), on a size with full chunks of
+    /// eight and a remainder.
+    #[test]
+    fn the_avx2_chain_pass_is_the_portable_one_exactly() {
+        let (n, q) = (37, 3);
+        let sym = |f: fn(usize, usize) -> f64| {
+            Array2::from_shape_fn((n, n), |(i, j)| f(i.min(j), i.max(j)))
+        };
+        let g = sym(|i, j| ((i * 7 + j * 3) as f64 * 0.37).sin());
+        let e = sym(|i, j| (-((i as f64) - (j as f64)).powi(2) * 0.01).exp());
+        let r2 = sym(|i, j| ((i as f64) - (j as f64)).powi(2) * 0.02);
+        let gram = sym(|i, j| ((i + j) as f64 * 0.11).cos());
+        let x = Array2::from_shape_fn((n, q), |(i, k)| ((i * (k + 2)) as f64 * 0.29).sin());
+        let inp = ChainInputs { g: &g, e: &e, r2: &r2, gram: Some(&gram), x: x.view() };
+        let run = |avx2| {
+            let (mut h, mut dx, mut lin) =
+                (Array2::zeros((n, n)), Array2::zeros((n, q)), Array2::zeros((n, q)));
+            let s = chain_rows_on(&inp, &mut h, Some((&mut dx, Some(&mut lin))), avx2);
+            ([s.h_r2, s.h, s.g_gram, s.trace_g], h, dx, lin)
+        };
+        let (portable, fast) = (run(false), run(true));
+        assert_eq!(portable.0.map(f64::to_bits), fast.0.map(f64::to_bits));
+        assert_eq!((&portable.1, &portable.2, &portable.3), (&fast.1, &fast.2, &fast.3));
+        // and the sums are those of the formula (to rounding)
+        let h = &g * &e;
+        assert!((portable.0[0] - (&h * &r2).sum()).abs() < 1e-10 * (&h * &r2).sum().abs().max(1.0));
+        assert!((portable.0[1] - h.sum()).abs() < 1e-10 * h.sum().abs().max(1.0));
+    }
 }

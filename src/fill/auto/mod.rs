@@ -123,8 +123,7 @@ pub(super) fn fill_auto(
         return Ok((moving.clone(), None, reports));
     }
     let extra = whole_frame_extra(filler, motion, gaps)?;
-    let extra_frames = extra.as_ref().map_or(0, ExtraFrames::n_frames);
-    check_model_budget(filler, &auto.model, &groups, motion.fps(), extra_frames)?;
+    check_model_budget(filler, &auto.model, &groups, motion.fps(), extra.as_ref())?;
     let mut linear = filled.clone();
     fill_columns(&mut linear, 0..n, moving.kept(), &mask, &LinearInterpolation)?;
     let observed: Vec<usize> = (0..n).filter(|&t| !mask[t]).collect();
