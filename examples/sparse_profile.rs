@@ -143,7 +143,7 @@ fn faer_pieces(n: usize, m: usize, d: usize) {
     }
 }
 
-/// `--exp`: the shared vectorised `exp` on N rows of M kernel exponents (in [-8, 0],
+/// `--exp`: the shared vectorised `exp` (and the sparse kernels' own) on N rows of M kernel exponents (in [-8, 0],
 /// where the RBF of the sparse kernels lands), fastest of 15, against `f64::exp`: what
 /// the 2 N M `exp` of one evaluation cost.
 fn exp_pieces(n: usize, m: usize) {
@@ -154,6 +154,10 @@ fn exp_pieces(n: usize, m: usize) {
         v.copy_from_slice(&args);
         v.chunks_exact_mut(m).for_each(idrppo::numeric::exp_in_place);
     }) - copy;
+    let sparse = fastest(|| {
+        v.copy_from_slice(&args);
+        v.chunks_exact_mut(m).for_each(idrppo::numeric::exp_in_place_sparse);
+    }) - copy;
     let std_exp = fastest(|| {
         v.copy_from_slice(&args);
         v.iter_mut().for_each(|x| *x = x.exp());
@@ -161,6 +165,7 @@ fn exp_pieces(n: usize, m: usize) {
     let per = |ms: f64| ms * 1e6 / (n * m) as f64;
     println!("exp of {n} x {m} in rows of {m} (ms, ns per exp; one evaluation needs two such):");
     println!("  numeric::exp_in_place  {shared:6.2}  {:5.2}", per(shared));
+    println!("  numeric::exp_in_place_sparse  {sparse:6.2}  {:5.2}", per(sparse));
     println!("  f64::exp               {std_exp:6.2}  {:5.2}", per(std_exp));
 }
 

@@ -93,6 +93,28 @@ pub fn median_pairwise_sq_dist(dist: ArrayView2<'_, f64>) -> Option<f64> {
     (count > 0 && sum.is_finite() && sum > 0.0).then(|| sum / count as f64)
 }
 
+/// The high part of ln 2 (its leading 32 bits: `n LN2_HI` is exact for |n| < 2^21) and
+/// the rest, for the Cody-Waite range reduction of both `exp`s.
+const LN2_HI: f64 = 0.693_147_180_369_123_8;
+const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+/// 1/k! for k = 0..=13: the Taylor polynomial of both `exp`s.
+const INV_FACT: [f64; 14] = [
+    1.0,
+    1.0,
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5040.0,
+    1.0 / 40320.0,
+    1.0 / 362880.0,
+    1.0 / 3628800.0,
+    1.0 / 39916800.0,
+    1.0 / 479001600.0,
+    1.0 / 6227020800.0,
+];
+
 /// `exp` of every entry of `v`, in place, by a branch-free routine the compiler
 /// vectorises: x = n ln2 + r with |r| <= ln2/2 (Cody-Waite split of ln2), exp(r) by its
 /// degree-13 Taylor polynomial (truncation below 2e-17 relative), times 2^n built from
@@ -121,25 +143,7 @@ unsafe fn exp_in_place_avx2(v: &mut [f64]) {
 #[inline(always)]
 fn exp_body<const FMA: bool>(v: &mut [f64]) {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 0.693_147_180_369_123_8;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 x 2^52: adding it rounds to an integer
-    const INV_FACT: [f64; 14] = [
-        1.0,
-        1.0,
-        1.0 / 2.0,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5040.0,
-        1.0 / 40320.0,
-        1.0 / 362880.0,
-        1.0 / 3628800.0,
-        1.0 / 39916800.0,
-        1.0 / 479001600.0,
-        1.0 / 6227020800.0,
-    ];
     let madd = |a: f64, b: f64, c: f64| if FMA { a.mul_add(b, c) } else { a * b + c };
     for x in v.iter_mut() {
         let xc = x.clamp(-708.0, 709.0);
@@ -155,6 +159,74 @@ fn exp_body<const FMA: bool>(v: &mut [f64]) {
         let y = p * f64::from_bits(k << 52);
         *x = if *x < -708.0 { 0.0 } else { y };
     }
+}
+
+/// `exp` of every entry of `v`, in place, for the sparse kernels: on a processor with
+/// AVX-512 eight lanes at a time ([`exp_in_place_avx512`]: the same range reduction and
+/// degree-13 Taylor polynomial as [`exp_in_place`], evaluated by Estrin's scheme, 2^n by
+/// `vscalefpd`), elsewhere [`exp_in_place`]. Within 2 ulp of `f64::exp`; arguments below
+/// -708 give 0. A separate function so the dense objective's values do not move.
+pub fn exp_in_place_sparse(v: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the required CPU feature was detected at run time.
+            unsafe { exp_in_place_avx512(v) };
+            return;
+        }
+    }
+    exp_in_place(v);
+}
+
+/// The AVX-512 body of [`exp_in_place_sparse`] (callers detect `avx512f` first); the
+/// last `len % 8` entries by masked loads and stores.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+pub(crate) unsafe fn exp_in_place_avx512(v: &mut [f64]) {
+    use std::arch::x86_64::_mm512_storeu_pd;
+    use std::arch::x86_64::{_mm512_loadu_pd, _mm512_mask_storeu_pd, _mm512_maskz_loadu_pd};
+    let n = v.len();
+    let p = v.as_mut_ptr();
+    let mut i = 0;
+    // SAFETY (every pointer below): i + 8 <= n bounds each full access; the tail's mask
+    // covers only the n - i < 8 entries that remain.
+    while i + 8 <= n {
+        _mm512_storeu_pd(p.add(i), exp_pd512(_mm512_loadu_pd(p.add(i))));
+        i += 8;
+    }
+    if i < n {
+        let mask = (1u8 << (n - i)) - 1;
+        let x = _mm512_maskz_loadu_pd(mask, p.add(i));
+        _mm512_mask_storeu_pd(p.add(i), mask, exp_pd512(x));
+    }
+}
+
+/// `exp` of eight lanes ([`exp_in_place_sparse`]); NaN stays NaN.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+pub(crate) fn exp_pd512(x: std::arch::x86_64::__m512d) -> std::arch::x86_64::__m512d {
+    use std::arch::x86_64::*;
+    let c: [__m512d; 14] = std::array::from_fn(|k| _mm512_set1_pd(INV_FACT[k]));
+    // max/min return their second operand for a NaN: x second keeps NaN.
+    let xc = _mm512_min_pd(_mm512_set1_pd(709.0), _mm512_max_pd(_mm512_set1_pd(-708.0), x));
+    let t = _mm512_mul_pd(xc, _mm512_set1_pd(std::f64::consts::LOG2_E));
+    let n = _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(t);
+    let r = _mm512_fnmadd_pd(n, _mm512_set1_pd(LN2_HI), xc);
+    let r = _mm512_fnmadd_pd(n, _mm512_set1_pd(LN2_LO), r);
+    let r2 = _mm512_mul_pd(r, r);
+    let r4 = _mm512_mul_pd(r2, r2);
+    let r8 = _mm512_mul_pd(r4, r4);
+    // Estrin: pairs c_2j + c_2j+1 r, then by r^2, r^4, r^8 (a chain of 4 instead of 13).
+    let q: [__m512d; 7] = std::array::from_fn(|j| _mm512_fmadd_pd(c[2 * j + 1], r, c[2 * j]));
+    let s0 = _mm512_fmadd_pd(q[1], r2, q[0]);
+    let s1 = _mm512_fmadd_pd(q[3], r2, q[2]);
+    let s2 = _mm512_fmadd_pd(q[5], r2, q[4]);
+    let t0 = _mm512_fmadd_pd(s1, r4, s0);
+    let t1 = _mm512_fmadd_pd(q[6], r4, s2);
+    let y = _mm512_scalef_pd(_mm512_fmadd_pd(t1, r8, t0), n);
+    let under = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(x, _mm512_set1_pd(-708.0));
+    _mm512_mask_blend_pd(under, y, _mm512_setzero_pd())
 }
 
 /// Second derivatives of the natural cubic spline through the knots `x` (strictly
@@ -220,6 +292,45 @@ mod tests {
                 assert!(((y - want) / want).abs() < 5e-16, "exp({x}) = {y}, want {want}");
             }
         }
+    }
+
+    /// Distance in units in the last place between two finite positive doubles.
+    fn ulps(a: f64, b: f64) -> u64 {
+        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    #[test]
+    fn sparse_exp_is_within_two_ulp_of_std_exp() {
+        // The kernels' arguments are -r2 / (2 w^2) <= 0; a dense sweep of [-708, 0], the
+        // reduction's boundaries |r| = ln2 / 2, a few positive values, and odd lengths for
+        // the masked tail (every length 0..=17).
+        let mut xs: Vec<f64> = (0..200_001).map(|i| -708.0 * i as f64 / 200_000.0).collect();
+        xs.extend((0..2000).map(|i| -0.35 + 0.7 * i as f64 / 1999.0));
+        xs.extend([0.0, -0.0, -1e-300, -1e-12, -0.3465735902799726, 0.3465735902799726]);
+        xs.extend([-707.9999, -708.0, 1.0, 5.0, 700.0, 709.0]);
+        let mut worst = 0;
+        for len in 0..=17 {
+            let mut ys = xs[1000..1000 + len + 1].to_vec();
+            exp_in_place_sparse(&mut ys[..len]);
+            assert_eq!(ys[len], xs[1000 + len], "the entry after the slice is left alone");
+            for (&x, &y) in xs[1000..].iter().zip(&ys[..len]) {
+                assert!(ulps(y, x.exp()) <= 2, "length {len}: exp({x}) = {y:e}");
+            }
+        }
+        let mut ys = xs.clone();
+        exp_in_place_sparse(&mut ys);
+        for (&x, &y) in xs.iter().zip(&ys) {
+            let d = ulps(y, x.exp());
+            assert!(d <= 2, "exp({x}) = {y:e}, want {:e} ({d} ulp)", x.exp());
+            worst = worst.max(d);
+        }
+        assert!(worst >= 1, "the ulp measure distinguishes values");
+        let mut edge = [0.0, -708.5, -709.0, -1e4, f64::NEG_INFINITY, f64::NAN, -3.0, 0.0, -0.5];
+        exp_in_place_sparse(&mut edge);
+        assert_eq!(edge[0], 1.0);
+        assert!(edge[1..5].iter().all(|&v| v == 0.0), "{edge:?}");
+        assert!(edge[5].is_nan());
+        assert_eq!((edge[6], edge[7]), ((-3.0f64).exp(), 1.0));
     }
 
     #[test]

@@ -9,10 +9,23 @@
 //! the squared distances and inner products are recomputed from the q coordinates
 //! (cheaper than storing and rereading them). The loops run over the inducing points
 //! with q-major inducing coordinates (`zt`, q x m), so the compiler vectorises them;
-//! like [`crate::numeric::exp_in_place`] they are dispatched at run time to an AVX2 + FMA
-//! build where the processor has one.
+//! they are dispatched at run time to an AVX-512 build (512-bit vectors, the AVX-512
+//! `exp` of [`crate::numeric::exp_in_place_sparse`]) or an AVX2 + FMA build where the
+//! processor has one, else run portably.
 
 use crate::numeric::exp_in_place;
+
+/// Whether the processor runs the AVX-512 builds (F for the 512-bit vectors and `exp`,
+/// plus the AVX2 + FMA the narrower code inside them assumes).
+#[cfg(target_arch = "x86_64")]
+fn has_avx512() -> bool {
+    std::is_x86_feature_detected!("avx512f") && has_avx2_fma()
+}
+
+#[cfg(target_arch = "x86_64")]
+fn has_avx2_fma() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
 
 /// The kernel of one row, written by [`fill_rows`]: the unit RBF factor `e` (m) from
 /// the squared distances `r2`, the kernel `k` (m) from `e` and the inner products
@@ -110,13 +123,31 @@ pub(crate) fn fill_rows<K: RowKernel>(
 ) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        if has_avx512() {
+            // SAFETY: the required CPU features were detected at run time.
+            unsafe { fill_rows_avx512(kernel, x, zt, k, e, scratch) };
+            return;
+        }
+        if has_avx2_fma() {
             // SAFETY: the required CPU features were detected at run time.
             unsafe { fill_rows_avx2(kernel, x, zt, k, e, scratch) };
             return;
         }
     }
-    fill_rows_body::<K, false>(kernel, x, zt, k, e, scratch);
+    fill_rows_body::<K, false, false>(kernel, x, zt, k, e, scratch);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn fill_rows_avx512<K: RowKernel>(
+    kernel: &K,
+    x: &[f64],
+    zt: &[f64],
+    k: &mut [f64],
+    e: &mut [f64],
+    scratch: &mut [f64],
+) {
+    fill_rows_body::<K, true, true>(kernel, x, zt, k, e, scratch);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -129,11 +160,11 @@ unsafe fn fill_rows_avx2<K: RowKernel>(
     e: &mut [f64],
     scratch: &mut [f64],
 ) {
-    fill_rows_body::<K, true>(kernel, x, zt, k, e, scratch);
+    fill_rows_body::<K, true, false>(kernel, x, zt, k, e, scratch);
 }
 
 #[inline(always)]
-fn fill_rows_body<K: RowKernel, const FMA: bool>(
+fn fill_rows_body<K: RowKernel, const FMA: bool, const W512: bool>(
     kernel: &K,
     x: &[f64],
     zt: &[f64],
@@ -154,6 +185,15 @@ fn fill_rows_body<K: RowKernel, const FMA: bool>(
         for (o, &d) in erow.iter_mut().zip(r2.iter()) {
             *o = half * d;
         }
+        #[cfg(target_arch = "x86_64")]
+        if W512 {
+            // SAFETY: W512 builds run only inside `fill_rows_avx512`, called after
+            // `avx512f` was detected.
+            unsafe { crate::numeric::exp_in_place_avx512(erow) };
+        } else {
+            exp_in_place(erow);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
         exp_in_place(erow);
         if K::LINEAR {
             for ((o, &ev), &gv) in krow.iter_mut().zip(erow.iter()).zip(gram.iter()) {
@@ -226,15 +266,37 @@ pub(crate) fn backprop_rows(
     sums: &mut CrossSums,
     dx: &mut [f64],
 ) {
+    let c = (c_rbf, c_lin);
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        if has_avx512() {
             // SAFETY: the required CPU features were detected at run time.
-            unsafe { backprop_rows_avx2(g, e, x, zt, linear, (c_rbf, c_lin), sums, dx) };
+            unsafe { backprop_rows_avx512(g, e, x, zt, linear, c, sums, dx) };
+            return;
+        }
+        if has_avx2_fma() {
+            // SAFETY: the required CPU features were detected at run time.
+            unsafe { backprop_rows_avx2(g, e, x, zt, linear, c, sums, dx) };
             return;
         }
     }
-    backprop_rows_body::<false>(g, e, x, zt, linear, (c_rbf, c_lin), sums, dx);
+    backprop_rows_body::<false, false>(g, e, x, zt, linear, c, sums, dx);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn backprop_rows_avx512(
+    g: &[f64],
+    e: &[f64],
+    x: &[f64],
+    zt: &[f64],
+    linear: bool,
+    c: (f64, f64),
+    sums: &mut CrossSums,
+    dx: &mut [f64],
+) {
+    backprop_rows_body::<true, true>(g, e, x, zt, linear, c, sums, dx);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -250,7 +312,7 @@ unsafe fn backprop_rows_avx2(
     sums: &mut CrossSums,
     dx: &mut [f64],
 ) {
-    backprop_rows_body::<true>(g, e, x, zt, linear, c, sums, dx);
+    backprop_rows_body::<true, false>(g, e, x, zt, linear, c, sums, dx);
 }
 
 /// Rows of the chain rule of a kernel with a linear part handled together: each load
@@ -261,7 +323,7 @@ const GROUP: usize = 4;
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn backprop_rows_body<const FMA: bool>(
+fn backprop_rows_body<const FMA: bool, const W512: bool>(
     g: &[f64],
     e: &[f64],
     x: &[f64],
@@ -284,20 +346,20 @@ fn backprop_rows_body<const FMA: bool>(
     while linear && i + GROUP <= n {
         let (rm, rq) = (i * m..(i + GROUP) * m, i * qs..(i + GROUP) * qs);
         let (gb, eb, xb, dxb) = (&g[rm.clone()], &e[rm], &x[rq.clone()], &mut dx[rq]);
-        backprop_group::<GROUP, FMA>(gb, eb, xb, zt, linear, c, sums, dxb);
+        backprop_group::<GROUP, FMA, W512>(gb, eb, xb, zt, linear, c, sums, dxb);
         i += GROUP;
     }
     for i in i..n {
         let (rm, rq) = (i * m..(i + 1) * m, i * qs..(i + 1) * qs);
         let (gb, eb, xb, dxb) = (&g[rm.clone()], &e[rm], &x[rq.clone()], &mut dx[rq]);
-        backprop_group::<1, FMA>(gb, eb, xb, zt, linear, c, sums, dxb);
+        backprop_group::<1, FMA, W512>(gb, eb, xb, zt, linear, c, sums, dxb);
     }
 }
 
 /// The chain rule of `R` consecutive rows (`g`, `e`: R x m; `x`, `dx`: R x q).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn backprop_group<const R: usize, const FMA: bool>(
+fn backprop_group<const R: usize, const FMA: bool, const W512: bool>(
     g: &[f64],
     e: &[f64],
     x: &[f64],
@@ -349,9 +411,9 @@ fn backprop_group<const R: usize, const FMA: bool>(
     for k in 0..q {
         let zk = &zt[k * m..(k + 1) * m];
         let xk: [f64; R] = std::array::from_fn(|r| x[r * q + k]);
-        let hz = dot_axpy_rows::<R, FMA>(hr, zk, xk, &mut sums.htx[k * m..(k + 1) * m]);
+        let hz = dot_axpy_rows::<R, FMA, W512>(hr, zk, xk, &mut sums.htx[k * m..(k + 1) * m]);
         let gz = if linear {
-            dot_axpy_rows::<R, FMA>(gr, zk, xk, &mut sums.gtx[k * m..(k + 1) * m])
+            dot_axpy_rows::<R, FMA, W512>(gr, zk, xk, &mut sums.gtx[k * m..(k + 1) * m])
         } else {
             [0.0; R]
         };
@@ -368,12 +430,18 @@ fn backprop_group<const R: usize, const FMA: bool>(
 /// [`dot_axpy`] for `R` rows `a` against one `b`, adding `a_r s_r` into `out` row after
 /// row: the FMA build loads `b` and `out` once for all rows.
 #[inline(always)]
-fn dot_axpy_rows<const R: usize, const FMA: bool>(
+fn dot_axpy_rows<const R: usize, const FMA: bool, const W512: bool>(
     a: [&[f64]; R],
     b: &[f64],
     s: [f64; R],
     out: &mut [f64],
 ) -> [f64; R] {
+    #[cfg(target_arch = "x86_64")]
+    if W512 && a.iter().all(|a| a.len() == out.len()) && b.len() == out.len() {
+        // SAFETY: W512 builds run only inside `#[target_feature(enable = "avx512f,...")]`
+        // functions, called after the features were detected; every slice has out's length.
+        return unsafe { dot_axpy_rows_avx512(a, b, s, out) };
+    }
     #[cfg(target_arch = "x86_64")]
     if FMA && a.iter().all(|a| a.len() == out.len()) && b.len() == out.len() {
         // SAFETY: FMA builds run only inside `#[target_feature(enable = "avx2,fma")]`
@@ -433,6 +501,62 @@ unsafe fn dot_axpy_rows_avx2<const R: usize>(
     acc
 }
 
+/// [`dot_axpy_rows_avx2`] eight lanes wide: two eight-wide partial sums per row over 16
+/// entries at a time, then one eight-wide step and a masked one for the rest. `out`
+/// gets the same operations in the same order as the portable loop (bitwise equal to
+/// it with FMA); the dot products are summed in another order (rounding only).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn dot_axpy_rows_avx512<const R: usize>(
+    a: [&[f64]; R],
+    b: &[f64],
+    s: [f64; R],
+    out: &mut [f64],
+) -> [f64; R] {
+    use std::arch::x86_64::{
+        __m512d, _mm512_add_pd, _mm512_fmadd_pd, _mm512_loadu_pd, _mm512_mask_storeu_pd,
+        _mm512_maskz_loadu_pd, _mm512_reduce_add_pd, _mm512_set1_pd, _mm512_setzero_pd,
+        _mm512_storeu_pd,
+    };
+    let n = out.len();
+    let (pb, po) = (b.as_ptr(), out.as_mut_ptr());
+    let pa: [*const f64; R] = std::array::from_fn(|r| a[r].as_ptr());
+    let sv: [__m512d; R] = std::array::from_fn(|r| _mm512_set1_pd(s[r]));
+    let mut lo = [_mm512_setzero_pd(); R];
+    let mut hi = [_mm512_setzero_pd(); R];
+    let mut i = 0;
+    // SAFETY (every pointer below): i + 16 <= n (i + 8 <= n) bounds each eight-wide
+    // access, the tail's mask covers only the n - i < 8 entries left, and every slice
+    // has length n (checked by the caller).
+    while i + 16 <= n {
+        let (b0, b1) = (_mm512_loadu_pd(pb.add(i)), _mm512_loadu_pd(pb.add(i + 8)));
+        let (mut o0, mut o1) = (_mm512_loadu_pd(po.add(i)), _mm512_loadu_pd(po.add(i + 8)));
+        for r in 0..R {
+            let (a0, a1) = (_mm512_loadu_pd(pa[r].add(i)), _mm512_loadu_pd(pa[r].add(i + 8)));
+            lo[r] = _mm512_fmadd_pd(a0, b0, lo[r]);
+            hi[r] = _mm512_fmadd_pd(a1, b1, hi[r]);
+            o0 = _mm512_fmadd_pd(a0, sv[r], o0);
+            o1 = _mm512_fmadd_pd(a1, sv[r], o1);
+        }
+        _mm512_storeu_pd(po.add(i), o0);
+        _mm512_storeu_pd(po.add(i + 8), o1);
+        i += 16;
+    }
+    while i < n {
+        let mask = if i + 8 <= n { 0xff } else { (1u8 << (n - i)) - 1 };
+        let b0 = _mm512_maskz_loadu_pd(mask, pb.add(i));
+        let mut o0 = _mm512_maskz_loadu_pd(mask, po.add(i));
+        for r in 0..R {
+            let a0 = _mm512_maskz_loadu_pd(mask, pa[r].add(i));
+            lo[r] = _mm512_fmadd_pd(a0, b0, lo[r]);
+            o0 = _mm512_fmadd_pd(a0, sv[r], o0);
+        }
+        _mm512_mask_storeu_pd(po.add(i), mask, o0);
+        i += 8;
+    }
+    std::array::from_fn(|r| _mm512_reduce_add_pd(_mm512_add_pd(lo[r], hi[r])))
+}
+
 /// `sum_j a_j` with two four-wide partial sums, as [`dot_axpy`].
 #[inline(always)]
 fn sum(a: &[f64]) -> f64 {
@@ -453,68 +577,5 @@ fn sum(a: &[f64]) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The chain rule of `n` rows by [`backprop_rows`], called on `blocks` of rows at a
-    /// time: `(dx, col_h, col_hr2, col_ggram, htx, gtx)`.
-    fn chain_rule(
-        (g, e, x, zt): (&[f64], &[f64], &[f64], &[f64]),
-        (m, q): (usize, usize),
-        blocks: usize,
-    ) -> Vec<Vec<f64>> {
-        let n = x.len() / q;
-        let mut sums = CrossSums::new(m, q);
-        let mut dx = vec![0.0; n * q];
-        let mut r0 = 0;
-        while r0 < n {
-            let r1 = (r0 + blocks).min(n);
-            let (gb, eb) = (&g[r0 * m..r1 * m], &e[r0 * m..r1 * m]);
-            let (xb, dxb) = (&x[r0 * q..r1 * q], &mut dx[r0 * q..r1 * q]);
-            backprop_rows(gb, eb, xb, zt, true, (-0.7, 0.4), &mut sums, dxb);
-            r0 = r1;
-        }
-        let CrossSums { col_h, col_hr2, col_ggram, htx, gtx, .. } = sums;
-        vec![dx, col_h, col_hr2, col_ggram, htx, gtx]
-    }
-
-    #[test]
-    fn grouped_rows_are_bitwise_the_row_by_row_chain_rule() {
-        // 11 rows: two groups of four and three single rows; m = 13 covers the eight-wide
-        // loops and their remainder.
-        let (n, m, q) = (11, 13, 3);
-        let f = |len: usize, a: f64| (0..len).map(|i| (i as f64 * a).sin()).collect::<Vec<_>>();
-        let (g, e, x, zt) = (f(n * m, 0.37), f(n * m, 0.91), f(n * q, 0.61), f(q * m, 1.3));
-        let args = (&g[..], &e[..], &x[..], &zt[..]);
-        let one_by_one = chain_rule(args, (m, q), 1);
-        let grouped = chain_rule(args, (m, q), n);
-        assert_eq!(grouped, one_by_one);
-        assert!(grouped.iter().all(|v| v.iter().all(|x| x.is_finite() && *x != 0.0)));
-    }
-
-    /// The portable body (what a machine without AVX2 and FMA runs) against the
-    /// dispatched path, on sizes with row and column remainders.
-    #[test]
-    fn the_portable_chain_rule_agrees_with_the_dispatched_one() {
-        for (n, m, q) in [(11, 13, 3), (9, 5, 2), (7, 16, 1), (4, 8, 3)] {
-            let f = |len: usize, a: f64| (0..len).map(|i| (i as f64 * a).sin()).collect::<Vec<_>>();
-            let (g, e, x, zt) = (f(n * m, 0.37), f(n * m, 0.91), f(n * q, 0.61), f(q * m, 1.3));
-            let run = |portable: bool| {
-                let mut sums = CrossSums::new(m, q);
-                let mut dx = vec![0.0; n * q];
-                let c = (-0.7, 0.4);
-                if portable {
-                    backprop_rows_body::<false>(&g, &e, &x, &zt, true, c, &mut sums, &mut dx);
-                } else {
-                    backprop_rows(&g, &e, &x, &zt, true, c, &mut sums, &mut dx);
-                }
-                let CrossSums { col_h, col_hr2, col_ggram, htx, gtx, .. } = sums;
-                [dx, col_h, col_hr2, col_ggram, htx, gtx].concat()
-            };
-            let (a, b) = (run(true), run(false));
-            for (u, v) in a.iter().zip(&b) {
-                assert!((u - v).abs() <= 1e-12 * (1.0 + v.abs()), "({n}, {m}, {q}): {u} vs {v}");
-            }
-        }
-    }
-}
+#[path = "rows_tests.rs"]
+mod tests;
