@@ -162,7 +162,7 @@ fn exp_body<const FMA: bool>(v: &mut [f64]) {
 }
 
 /// `exp` of every entry of `v`, in place, for the sparse kernels: on a processor with
-/// AVX-512 eight lanes at a time ([`exp_in_place_avx512`]: the same range reduction and
+/// AVX-512 eight lanes at a time (`exp_in_place_avx512`: the same range reduction and
 /// degree-13 Taylor polynomial as [`exp_in_place`], evaluated by Estrin's scheme, 2^n by
 /// `vscalefpd`), elsewhere [`exp_in_place`]. Within 2 ulp of `f64::exp`; arguments below
 /// -708 give 0. A separate function so the dense objective's values do not move.
