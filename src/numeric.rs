@@ -164,8 +164,10 @@ fn exp_body<const FMA: bool>(v: &mut [f64]) {
 /// `exp` of every entry of `v`, in place, for the sparse kernels: on a processor with
 /// AVX-512 eight lanes at a time (`exp_in_place_avx512`: the same range reduction and
 /// degree-13 Taylor polynomial as [`exp_in_place`], evaluated by Estrin's scheme, 2^n by
-/// `vscalefpd`), elsewhere [`exp_in_place`]. Within 2 ulp of `f64::exp`; arguments below
-/// -708 give 0. A separate function so the dense objective's values do not move.
+/// `vscalefpd`), elsewhere [`exp_in_place`]. Within 2 ulp of `f64::exp` on [-708, 709]
+/// (the kernels' arguments are <= 0); arguments below -708 give 0, above 709 (and +Inf)
+/// exp(709). A separate function so the dense objective's values do not move; public
+/// for `examples/sparse_profile.rs`'s timing (the sparse kernels call its AVX-512 body).
 pub fn exp_in_place_sparse(v: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
@@ -205,7 +207,7 @@ pub(crate) unsafe fn exp_in_place_avx512(v: &mut [f64]) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
-pub(crate) fn exp_pd512(x: std::arch::x86_64::__m512d) -> std::arch::x86_64::__m512d {
+fn exp_pd512(x: std::arch::x86_64::__m512d) -> std::arch::x86_64::__m512d {
     use std::arch::x86_64::*;
     let c: [__m512d; 14] = std::array::from_fn(|k| _mm512_set1_pd(INV_FACT[k]));
     // max/min return their second operand for a NaN: x second keeps NaN.

@@ -40,6 +40,7 @@ mod auto;
 mod channels;
 mod extra;
 mod gaps;
+#[cfg(feature = "plot")]
 pub(crate) use gaps::true_runs;
 mod model;
 mod parallel;

@@ -408,6 +408,7 @@ impl TransferModel {
     }
 
     /// The channel records agree with the mappings and the type II layout.
+    #[cfg(feature = "serde")]
     fn check(&self) -> Result<()> {
         let invalid = |what: &str, reason: String| {
             Err(Error::InvalidModel { what: format!("transfer model: {what}"), reason })

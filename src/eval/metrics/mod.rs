@@ -11,7 +11,9 @@ use crate::error::{check_finite, Error, Result};
 
 mod band;
 mod feet;
-pub(crate) use band::{band_counts, z_score};
+pub(crate) use band::band_counts;
+#[cfg(feature = "plot")]
+pub(crate) use band::z_score;
 pub use feet::*;
 
 // ---------------------------------------------------------------------------

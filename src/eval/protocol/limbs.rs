@@ -12,7 +12,7 @@ use ndarray::{s, Array3, Axis};
 
 use crate::error::{Error, Result};
 use crate::eval::metrics::{
-    band_counts, per_frame_joint_error, root_relative, summarize, z_score, ErrorSummary,
+    band_counts, per_frame_joint_error, root_relative, summarize, ErrorSummary,
 };
 use crate::eval::pca_intercorrelation::PcaIntercorrelation;
 use crate::eval::protocol::fillers::session_takes;
@@ -474,7 +474,7 @@ pub fn limb_band_figure(
     let rotation = truth.rotation_channels().contains(&c);
     let z: Vec<f64> = (0..missing.len())
         .filter(|&i| missing[i])
-        .filter_map(|i| z_score(filled_c[i], truth_c[i], sd_c[i], rotation))
+        .filter_map(|i| crate::eval::metrics::z_score(filled_c[i], truth_c[i], sd_c[i], rotation))
         .collect();
     let share = |k: f64| z.iter().filter(|&&v| v <= k).count() as f64 / z.len().max(1) as f64;
     Ok(LimbBand { channel: name, frames: shown, inside: [share(1.0), share(1.96)] })

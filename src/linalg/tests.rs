@@ -1,0 +1,142 @@
+//! Tests of the Cholesky seam and the eigen-decomposition (`super`).
+
+use super::*;
+use ndarray::array;
+
+#[test]
+fn factor_solve_inverse_logdet() {
+    let a = array![[4.0, 2.0, 0.6], [2.0, 5.0, 1.0], [0.6, 1.0, 3.0]];
+    let c = Cholesky::factor(a.view(), "test").unwrap();
+    assert_eq!(c.jitter(), 0.0);
+    let l = c.lower();
+    let rebuilt = l.dot(&l.t());
+    assert!((&rebuilt - &a).iter().all(|v| v.abs() < 1e-12));
+    let inv = c.inverse();
+    let eye = a.dot(&inv);
+    for i in 0..3 {
+        for j in 0..3 {
+            let want = if i == j { 1.0 } else { 0.0 };
+            assert!((eye[[i, j]] - want).abs() < 1e-12);
+        }
+    }
+    let det: f64 = 4.0 * (5.0 * 3.0 - 1.0) - 2.0 * (2.0 * 3.0 - 0.6) + 0.6 * (2.0 - 5.0 * 0.6);
+    assert!((c.log_det() - det.ln()).abs() < 1e-12);
+    let b = array![[1.0, 0.0], [2.0, 1.0], [3.0, -1.0]];
+    let x = c.solve(b.view()).unwrap();
+    assert!((a.dot(&x) - &b).iter().all(|v| v.abs() < 1e-12));
+}
+
+#[test]
+fn jitter_rescues_a_singular_psd_matrix_and_is_reported() {
+    let v = array![[1.0, 2.0, 3.0]];
+    let a = v.t().dot(&v); // rank one
+    let c = Cholesky::factor(a.view(), "rank one").unwrap();
+    assert!(c.jitter() > 0.0);
+}
+
+#[test]
+fn indefinite_matrix_is_an_error_not_a_panic() {
+    let a = array![[1.0, 0.0], [0.0, -1.0]];
+    let err = Cholesky::factor(a.view(), "indefinite").unwrap_err();
+    assert!(matches!(err, Error::NotPositiveDefinite { n: 2, .. }));
+    let nan = array![[1.0, f64::NAN], [f64::NAN, 1.0]];
+    assert!(matches!(Cholesky::factor(nan.view(), "nan"), Err(Error::NonFinite { .. })));
+}
+
+#[test]
+fn refactor_reuses_the_buffer_and_half_solves_compose() {
+    let a = array![[4.0, 2.0, 0.6], [2.0, 5.0, 1.0], [0.6, 1.0, 3.0]];
+    let mut c = Cholesky::empty();
+    c.refactor(a.view(), "a").unwrap();
+    let direct = Cholesky::factor(a.view(), "a").unwrap();
+    assert_eq!(c.lower(), direct.lower());
+    c.refactor((&a * 2.0).view(), "2a").unwrap();
+    let b = array![[1.0], [2.0], [3.0]];
+    let mut z = b.clone();
+    c.solve_lower_in_place(&mut z).unwrap();
+    c.solve_upper_in_place(&mut z).unwrap();
+    assert!(((&a * 2.0).dot(&z) - &b).iter().all(|v| v.abs() < 1e-12));
+    assert!(c.refactor(array![[1.0, 0.0]].view(), "wide").is_err());
+}
+
+/// A random-looking symmetric positive definite n x n matrix (row-major).
+fn spd(n: usize, seed: f64) -> Array2<f64> {
+    let b = Array2::from_shape_fn((n, n), |(i, j)| ((i * n + j) as f64 * 0.37 + seed).sin());
+    let mut a = b.dot(&b.t()) / n as f64;
+    a.diag_mut().mapv_inplace(|v| v + 0.1);
+    a
+}
+
+#[test]
+fn the_symmetric_path_with_a_shift_is_the_plain_path_exactly() {
+    for n in [1, 7, 64, 130] {
+        let a = spd(n, n as f64);
+        let mut shifted = a.clone();
+        shifted.diag_mut().mapv_inplace(|v| v + 0.25);
+        let plain = Cholesky::factor(shifted.view(), "a + 0.25 I").unwrap();
+        let mut sym = Cholesky::empty();
+        sym.refactor_symmetric(a.view(), 0.25, "a").unwrap();
+        assert_eq!(plain.lower(), sym.lower(), "n = {n}");
+        assert_eq!(plain.log_det(), sym.log_det());
+        let l = sym.lower();
+        let err = (l.dot(&l.t()) - &shifted).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(err < 1e-12, "n = {n}: |L L^T - A| = {err}");
+    }
+}
+
+#[test]
+fn nothing_reads_the_factors_upper_part() {
+    let n = 40;
+    let a = spd(n, 0.5);
+    let mut c = Cholesky::factor(a.view(), "a").unwrap();
+    let (inv, b) = (c.inverse(), Array2::from_shape_fn((n, 3), |(i, j)| (i + j) as f64));
+    let x = c.solve(b.view()).unwrap();
+    for j in 0..n {
+        c.l.column_mut(j).slice_mut(ndarray::s![..j]).fill(f64::NAN);
+    }
+    assert_eq!(c.inverse(), inv);
+    assert_eq!(c.solve(b.view()).unwrap(), x);
+    assert!(c.lower().iter().all(|v| v.is_finite()));
+    let eye = a.dot(&inv);
+    assert!(eye.indexed_iter().all(|((i, j), v)| (v - f64::from(i == j)).abs() < 1e-9));
+}
+
+#[test]
+fn a_nan_in_the_triangle_read_is_a_non_finite_error() {
+    let mut a = spd(5, 1.0);
+    a[[3, 1]] = f64::NAN;
+    let mut c = Cholesky::empty();
+    assert!(matches!(c.refactor(a.view(), "a"), Err(Error::NonFinite { .. })));
+    assert_eq!(c.dim(), 0);
+    a[[3, 1]] = a[[1, 3]];
+    a[[4, 4]] = f64::INFINITY;
+    assert!(matches!(c.refactor(a.view(), "a"), Err(Error::NonFinite { .. })));
+}
+
+/// The symmetric path reports a NaN in either triangle of its (row-major) input and a
+/// non-finite shift (a noise variance that overflowed) as non-finite, not as a matrix
+/// that is not positive definite.
+#[test]
+fn the_symmetric_path_refuses_a_nan_and_a_non_finite_shift() {
+    let mut c = Cholesky::empty();
+    for (i, j) in [(3, 1), (1, 3)] {
+        let mut a = spd(5, 1.0);
+        a[[i, j]] = f64::NAN;
+        a[[j, i]] = f64::NAN;
+        assert!(matches!(c.refactor_symmetric(a.view(), 0.1, "a"), Err(Error::NonFinite { .. })));
+        assert_eq!(c.dim(), 0);
+    }
+    for shift in [f64::INFINITY, f64::NAN] {
+        let r = c.refactor_symmetric(spd(5, 1.0).view(), shift, "a");
+        assert!(matches!(r, Err(Error::NonFinite { what: "a", .. })), "shift {shift}: {r:?}");
+    }
+}
+
+#[test]
+fn eigen_descending() {
+    let a = array![[2.0, 1.0], [1.0, 2.0]];
+    let (vals, vecs) = symmetric_eigen_descending(a.view()).unwrap();
+    assert!((vals[0] - 3.0).abs() < 1e-12 && (vals[1] - 1.0).abs() < 1e-12);
+    let v0 = vecs.column(0);
+    assert!((a.dot(&v0) - &(&v0 * 3.0)).iter().all(|x| x.abs() < 1e-12));
+}
