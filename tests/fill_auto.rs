@@ -3,6 +3,8 @@
 //! worse of spline and model, observed frames bit-identical, no truth read, the fallback,
 //! determinism.
 
+mod common;
+
 use std::ops::Range;
 
 use idrppo::fill::{
@@ -11,7 +13,7 @@ use idrppo::fill::{
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::Motion;
-use idrppo::{Error, Idrppo, Iterations};
+use idrppo::{Error, Idrppo};
 
 /// A generated walk of `cycles` cycles (33 frames each, 30 fps) with white noise of
 /// `noise_deg` on the moving rotations.
@@ -23,16 +25,10 @@ fn noisy_walk(cycles: usize, noise_deg: f64) -> Motion {
     walk(&p).unwrap()
 }
 
-fn quick() -> Idrppo {
-    Idrppo::improved()
-        .latent_learning(Iterations::new(10, 10))
-        .refit(Iterations::new(5, 10))
-        .build()
-        .unwrap()
-}
-
 fn auto(seed: u64) -> FillMethod {
-    FillMethod::Auto(AutoFill::builder().model(quick()).seed(seed).build().unwrap())
+    FillMethod::Auto(
+        AutoFill::builder().model(common::quick_improved()).seed(seed).build().unwrap(),
+    )
 }
 
 fn fill(m: &Motion, method: FillMethod, gap: Range<usize>) -> Filled {
@@ -115,7 +111,8 @@ fn a_short_gap_goes_to_the_spline_or_the_blend() {
     check_choice(r.method, &e);
     // With a huge tolerance the simplest candidate (linear) always wins; a four-frame gap
     // is short, so its tolerance is the short-gap one.
-    let lax = AutoFill::builder().model(quick()).seed(1).short_gap_tie_tolerance(1e9);
+    let lax =
+        AutoFill::builder().model(common::quick_improved()).seed(1).short_gap_tie_tolerance(1e9);
     let lax = lax.build().unwrap();
     let out = fill(&noisy_walk(6, 0.5), FillMethod::Auto(lax), 100..104);
     assert_eq!(out.report.gaps[0].method, MethodUsed::Linear);
@@ -176,7 +173,7 @@ fn auto_is_near_the_better_candidate_keeps_observed_frames_and_is_seeded() {
     let out = fill(&m, auto(3), gap.clone());
     let e_auto = gap_error(&out.motion, &m, gap.clone());
     let spline = fill(&m, FillMethod::Spline, gap.clone());
-    let model = fill(&m, FillMethod::Model(quick()), gap.clone());
+    let model = fill(&m, FillMethod::Model(common::quick_improved()), gap.clone());
     let (e_s, e_m) =
         (gap_error(&spline.motion, &m, gap.clone()), gap_error(&model.motion, &m, gap.clone()));
     // Near the better of the two on the real gap (the choice is made on simulated gaps,
@@ -216,7 +213,7 @@ fn with_no_room_to_simulate_long_gaps_go_to_the_fallback_and_short_ones_to_the_s
     let m = noisy_walk(3, 0.5);
     let gaps = Gaps::new(m.n_frames(), &[20..25, 60..80]).unwrap();
     let with = |fallback: Option<MethodUsed>| {
-        let mut b = AutoFill::builder().model(quick()).seed(1);
+        let mut b = AutoFill::builder().model(common::quick_improved()).seed(1);
         if let Some(f) = fallback {
             b = b.long_gap_fallback(f);
         }
@@ -317,7 +314,8 @@ fn the_short_gap_tolerance_applies_to_short_gaps_only() {
     // and leaves the long one to the default rule, which takes a model candidate there.
     let m = noisy_walk(8, 0.5);
     let gaps = Gaps::new(m.n_frames(), &[40..44, 150..190]).unwrap();
-    let a = AutoFill::builder().model(quick()).seed(1).short_gap_tie_tolerance(1e9);
+    let a =
+        AutoFill::builder().model(common::quick_improved()).seed(1).short_gap_tie_tolerance(1e9);
     let f = Filler::builder().method(FillMethod::Auto(a.build().unwrap())).build().unwrap();
     let out = f.fill(&m, &gaps).unwrap();
     let r = &out.report.gaps;
@@ -346,12 +344,14 @@ fn the_model_candidate_is_the_plain_model_fill_bit_for_bit() {
     p.cycle_frames = 132;
     let at120 = walk(&p).unwrap();
     for (m, gap) in [(&at30, 18..48), (&at120, 72..192)] {
-        let a = AutoFill::builder().model(quick()).long_gap_fallback(MethodUsed::Model);
+        let a = AutoFill::builder()
+            .model(common::quick_improved())
+            .long_gap_fallback(MethodUsed::Model);
         let auto = fill(m, FillMethod::Auto(a.build().unwrap()), gap.clone());
         let r = &auto.report.gaps[0];
         assert_eq!(r.method, MethodUsed::Model, "{r:?}");
         assert!(r.auto.as_ref().is_some_and(|a| a.fallback), "{r:?}");
-        let plain = fill(m, FillMethod::Model(quick()), gap.clone());
+        let plain = fill(m, FillMethod::Model(common::quick_improved()), gap.clone());
         assert_eq!(plain.report.gaps[0].working_fps, r.working_fps);
         assert_eq!(auto.motion.data(), plain.motion.data(), "{} fps, gap {gap:?}", m.fps());
     }

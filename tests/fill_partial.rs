@@ -3,11 +3,13 @@
 //! closer to the truth than a whole-frame fill of the same frames, and the predictive
 //! standard deviation growing away from the observed frames.
 
+mod common;
+
 use idrppo::fill::{ChannelSelection, FillMethod, Filler, Gaps};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::Motion;
-use idrppo::{Error, Idrppo, Iterations};
+use idrppo::Error;
 use ndarray::{Array2, Axis};
 
 const LEFT_ARM: [&str; 4] = ["lhumerus", "lradius", "lwrist", "lhand"];
@@ -19,17 +21,8 @@ fn generated_walk() -> Motion {
     walk(&p).unwrap()
 }
 
-/// `Idrppo::improved()` with a short schedule: the tests' model.
-fn quick_config() -> Idrppo {
-    Idrppo::improved()
-        .latent_learning(Iterations::new(10, 10))
-        .refit(Iterations::new(5, 10))
-        .build()
-        .unwrap()
-}
-
 fn model() -> FillMethod {
-    FillMethod::Model(quick_config())
+    FillMethod::Model(common::quick_improved())
 }
 
 fn fill(method: FillMethod, m: &Motion, gaps: &Gaps) -> idrppo::fill::Filled {
@@ -175,7 +168,7 @@ fn the_limb_protocol_scores_every_method_on_generated_walks() {
     let options = LimbOptions {
         lengths: vec![20, 100_000],
         gaps_per_length: 4,
-        model: quick_config(),
+        model: common::quick_improved(),
         ..LimbOptions::default()
     };
     let report = run_limb_occlusion(&[take], &options).unwrap();
@@ -428,7 +421,7 @@ fn the_limb_protocol_learns_from_the_other_take_of_a_session() {
         lengths: vec![20],
         gaps_per_length: 2,
         session_frames: 100_000,
-        model: quick_config(),
+        model: common::quick_improved(),
         ..LimbOptions::default()
     };
     let report = run_limb_occlusion(&takes, &options).unwrap();
@@ -456,7 +449,7 @@ fn a_length_no_protocol_take_fits_is_occluded_on_the_long_take_learning_from_the
     let options = LimbOptions {
         lengths: vec![20, len],
         gaps_per_length: 2,
-        model: quick_config(),
+        model: common::quick_improved(),
         ..LimbOptions::default()
     };
     let report = run_limb_occlusion_with_long_takes(&takes, &long, &options).unwrap();

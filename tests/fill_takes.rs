@@ -5,22 +5,15 @@
 //! them in the simulated gaps too, its spline and linear candidates do not; the filled
 //! take itself and the spline with takes are refused.
 
+mod common;
+
 use std::ops::Range;
 
 use idrppo::fill::{AutoFill, FillMethod, Filled, Filler, FillerBuilder, Gaps, Window};
 use idrppo::motion::fk::joint_positions_mm;
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::Motion;
-use idrppo::{Error, Idrppo, Iterations};
-
-/// `Idrppo::improved()` with a short schedule: the tests' model.
-fn quick() -> Idrppo {
-    Idrppo::improved()
-        .latent_learning(Iterations::new(10, 10))
-        .refit(Iterations::new(5, 10))
-        .build()
-        .unwrap()
-}
+use idrppo::Error;
 
 /// A generated walk of `cycles` cycles (33 frames each, 30 fps), its noise seeded by
 /// `seed`, starting at `phase` of the cycle.
@@ -57,7 +50,7 @@ fn gap_error(a: &Motion, b: &Motion, range: Range<usize>) -> f64 {
 #[test]
 fn another_take_teaches_the_cycle_a_short_take_cannot() {
     let (truth, gap) = short_take();
-    let model = || FillMethod::Model(quick());
+    let model = || FillMethod::Model(common::quick_improved());
     let alone = fill_gap(&truth, gap.clone(), builder(model(), vec![])).unwrap();
     let other = walk_of(4, 7, 0.3);
     let with = fill_gap(&truth, gap.clone(), builder(model(), vec![other])).unwrap();
@@ -75,12 +68,16 @@ fn another_take_teaches_the_cycle_a_short_take_cannot() {
 fn a_sparse_fit_learns_from_the_takes_too() {
     use idrppo::gidrm::Approximation;
     let (truth, gap) = short_take();
-    let sparse = quick().with_approximation(Approximation::Sparse { inducing: 40 }).unwrap();
+    let sparse = common::quick_improved()
+        .with_approximation(Approximation::Sparse { inducing: 40 })
+        .unwrap();
     let b = builder(FillMethod::Model(sparse), vec![walk_of(4, 7, 0.3)]).max_frames(100);
     // 66 frames of the take and 132 of the other: over the dense budget of 100,
     // within the sparse one (N M <= B^2)
     let with = fill_gap(&truth, gap.clone(), b).unwrap();
-    let alone = fill_gap(&truth, gap.clone(), builder(FillMethod::Model(quick()), vec![])).unwrap();
+    let alone =
+        fill_gap(&truth, gap.clone(), builder(FillMethod::Model(common::quick_improved()), vec![]))
+            .unwrap();
     let (a, w) =
         (gap_error(&alone.motion, &truth, gap.clone()), gap_error(&with.motion, &truth, gap));
     assert!(
@@ -94,8 +91,12 @@ fn a_sparse_fit_learns_from_the_takes_too() {
 fn the_sd_covers_the_filled_takes_frames_only() {
     let (truth, gap) = short_take();
     let other = walk_of(4, 7, 0.3);
-    let filled =
-        fill_gap(&truth, gap.clone(), builder(FillMethod::Model(quick()), vec![other])).unwrap();
+    let filled = fill_gap(
+        &truth,
+        gap.clone(),
+        builder(FillMethod::Model(common::quick_improved()), vec![other]),
+    )
+    .unwrap();
     let sd = filled.sd.expect("a model fill carries its sd");
     assert_eq!(sd.dim(), truth.data().dim(), "one sd per entry of the filled take");
     let kept = filled.report.channels.kept().to_vec();
@@ -121,8 +122,8 @@ fn the_takes_count_against_the_frame_budget() {
     let n = truth.n_frames();
     let budget = n + 5;
     let methods = [
-        FillMethod::Model(quick()),
-        FillMethod::Auto(AutoFill::builder().model(quick()).build().unwrap()),
+        FillMethod::Model(common::quick_improved()),
+        FillMethod::Auto(AutoFill::builder().model(common::quick_improved()).build().unwrap()),
     ];
     for method in methods {
         let b = builder(method, vec![other.clone()]).window(Window::Whole).max_frames(budget);
@@ -140,7 +141,11 @@ fn the_takes_count_against_the_frame_budget() {
 fn auto_validates_its_model_candidates_with_the_takes_and_not_its_interpolations() {
     // room for simulated gaps of the real gap's length beside it
     let (truth, gap) = (walk_of(3, 1, 0.0), 40..55);
-    let auto = || FillMethod::Auto(AutoFill::builder().model(quick()).seed(3).build().unwrap());
+    let auto = || {
+        FillMethod::Auto(
+            AutoFill::builder().model(common::quick_improved()).seed(3).build().unwrap(),
+        )
+    };
     let alone = fill_gap(&truth, gap.clone(), builder(auto(), vec![])).unwrap();
     let with = fill_gap(&truth, gap.clone(), builder(auto(), vec![walk_of(4, 7, 0.3)])).unwrap();
     let (a, w) = (&alone.report.gaps[0], &with.report.gaps[0]);
@@ -161,8 +166,8 @@ fn auto_validates_its_model_candidates_with_the_takes_and_not_its_interpolations
 fn the_filled_take_itself_and_interpolation_with_takes_are_refused() {
     let (truth, gap) = short_take();
     let methods = [
-        FillMethod::Model(quick()),
-        FillMethod::Auto(AutoFill::builder().model(quick()).build().unwrap()),
+        FillMethod::Model(common::quick_improved()),
+        FillMethod::Auto(AutoFill::builder().model(common::quick_improved()).build().unwrap()),
     ];
     for method in methods {
         let e = fill_gap(&truth, gap.clone(), builder(method, vec![truth.clone()])).unwrap_err();

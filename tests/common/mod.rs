@@ -27,3 +27,12 @@ pub fn assert_exact(a: &idrppo::motion::Motion, b: &idrppo::motion::Motion) {
         assert_eq!(x.to_bits(), y.to_bits(), "{x} vs {y}");
     }
 }
+
+/// `Idrppo::improved()` with a short schedule (10 x 10, refit 5 x 10): the fill tests' model.
+pub fn quick_improved() -> idrppo::Idrppo {
+    idrppo::Idrppo::improved()
+        .latent_learning(idrppo::Iterations::new(10, 10))
+        .refit(idrppo::Iterations::new(5, 10))
+        .build()
+        .unwrap()
+}
