@@ -208,7 +208,7 @@ impl GidrmBuilder {
     /// the dynamics term computed concurrently, with bitwise the same value and gradient.
     /// Off by default because a second core usually serves another independent fit (a
     /// window or gap of a fill, `threads` there). Meant for one long sparse fit with a
-    /// free physical core; on the project's 2-vCPU VM it was never faster
+    /// free physical core; measured not faster on a two-vCPU machine
     /// (`docs/performance.md`). Dense fits ignore it.
     pub fn term_threads(mut self, n: usize) -> Self {
         self.g.term_threads = n;

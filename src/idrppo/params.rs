@@ -191,8 +191,8 @@ impl Idrppo {
 
     /// These parameters with one sparse evaluation on `n` threads (1 or 2, checked;
     /// [`crate::gidrm::GidrmBuilder::term_threads`]): meant for one long sparse fit with a
-    /// free physical core (not faster on the project's 2-vCPU VM); results are bitwise
-    /// those of one thread.
+    /// free physical core (measured not faster on a two-vCPU machine, `docs/performance.md`);
+    /// results are bitwise those of one thread.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming `term_threads` for other values.
