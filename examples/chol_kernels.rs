@@ -1,8 +1,11 @@
 //! The dense kernels under the likelihood at one size, in us and GFLOP/s: the crate's
 //! Cholesky seam (`linalg::Cholesky::factor`: a transposing copy of the lower triangle
-//! into the column-major buffer, then faer; `refactor_symmetric`, the likelihood's path:
-//! a plain copy into a reused buffer) against faer's factorisation alone (after the same
-//! transposing copy), the inverse from the factor both ways, and an
+//! into the column-major buffer, then the factorisation; `refactor_symmetric`, the
+//! likelihood's path: a plain copy into a reused buffer), which runs the crate's own
+//! small-matrix kernels up to the size in `src/linalg/small.rs` on a processor with
+//! AVX-512 and faer elsewhere, against faer's factorisation alone (after the same
+//! transposing copy, and after the seam's plain copy), the inverse from the factor both
+//! ways (seam, faer), and an
 //! n x n x n product by ndarray (matrixmultiply) and by faer; and faer on a row-major
 //! buffer (slower: why the factor is column-major). The flop-count limits in
 //! docs/performance.md come from here.
@@ -56,6 +59,20 @@ fn main() {
         .unwrap();
     });
     t("assign only", c3, || l.assign(&k));
+    // Like for like with `refactor_symmetric`: the same plain copy (k is symmetric), faer.
+    let ks = k.as_slice().unwrap();
+    t("faer, plain copy + factor", c3, || {
+        let s = l.as_slice_memory_order_mut().unwrap();
+        s.copy_from_slice(ks);
+        llt::factor::cholesky_in_place(
+            MatMut::from_column_major_slice_mut(s, n, n),
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut buf),
+            Default::default(),
+        )
+        .unwrap();
+    });
     let mut lr = Array2::zeros((n, n));
     t("faer raw, row-major", c3, || {
         lr.assign(&k);

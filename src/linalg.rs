@@ -12,6 +12,8 @@ use ndarray::{Array1, Array2, ArrayView2, ShapeBuilder};
 use crate::error::{Error, Result};
 
 mod products;
+#[cfg(not(any(feature = "openblas-system", feature = "netlib-system")))]
+mod small;
 pub use products::{mat_mul, mat_mul_view, sym_mat_mul_t};
 
 /// First jitter tried, relative to the mean diagonal of the matrix.
@@ -295,6 +297,7 @@ mod backend {
     use ndarray::{Array1, Array2};
     use std::mem::MaybeUninit;
 
+    use super::small;
     use crate::error::{Error, Result};
 
     pub const NAME: &str = "faer (pure Rust)";
@@ -330,6 +333,10 @@ mod backend {
     /// part is left as it was); false if not PD.
     pub fn cholesky_lower_in_place(a: &mut Array2<f64>, scratch: &mut Scratch) -> bool {
         let n = a.nrows();
+        if let Some(isa) = small::Isa::for_size(n) {
+            let ok = small::factor(isa, a.as_slice_memory_order_mut().expect("contiguous"), n);
+            return ok && a.diag().iter().all(|v| v.is_finite() && *v > 0.0);
+        }
         let req = llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default());
         let bytes = req.unaligned_bytes_required();
         if scratch.0.len() < bytes {
@@ -369,32 +376,22 @@ mod backend {
 
     pub fn cholesky_inverse(l: &Array2<f64>, out: &mut Array2<f64>) {
         let n = l.nrows();
+        let (lf, slice) = (view(l), out.as_slice_memory_order_mut().expect("contiguous"));
+        if let Some(isa) = small::Isa::for_size(n) {
+            let lc = l.as_slice_memory_order().expect("contiguous");
+            debug_assert!(lf.row_stride() == 1, "the factor is column-major");
+            return small::inverse(isa, lc, n, slice);
+        }
         let mut buf = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq));
         // The inverse is symmetric: let faer fill the lower triangle of a column-major view
         // of `out` (the upper triangle of a row-major buffer), then mirror it.
-        let slice = out.as_slice_memory_order_mut().expect("contiguous");
         llt::inverse::inverse(
             MatMut::from_column_major_slice_mut(slice, n, n),
-            view(l),
+            lf,
             Par::Seq,
             MemStack::new(&mut buf),
         );
-        mirror_lower(slice, n);
-    }
-
-    /// Copy the lower triangle of the column-major n x n matrix in `m` onto its upper
-    /// triangle, in 32 x 32 tiles (a row-by-row mirror strides through the whole buffer).
-    fn mirror_lower(m: &mut [f64], n: usize) {
-        const T: usize = 32;
-        for jb in (0..n).step_by(T) {
-            for ib in (jb..n).step_by(T) {
-                for j in jb..(jb + T).min(n) {
-                    for i in ib.max(j + 1)..(ib + T).min(n) {
-                        m[i * n + j] = m[j * n + i];
-                    }
-                }
-            }
-        }
+        small::mirror_lower(slice, n);
     }
 
     pub fn symmetric_eigen_ascending(a: &Array2<f64>) -> Result<(Array1<f64>, Array2<f64>)> {

@@ -1,0 +1,382 @@
+//! The crate's own Cholesky factorisation and inverse from the factor for small matrices
+//! (n up to [`SMALL_MAX`]), where faer's blocked code reaches only 15-18 GFLOP/s (at
+//! n = 130 the objective's two factorisations and two inverses were two thirds of an
+//! evaluation).
+//!
+//! Both work on column-major n x n buffers in block columns of [`NB`] columns. Nearly all
+//! flops are one product, `acc = A B^T` over a row tile of up to [`MR`] rows and the
+//! block's columns, where A and B are row ranges of column-major buffers (each step of
+//! the inner size is one column: contiguous rows of A, a few entries of B broadcast);
+//! the tile then finishes its rows in registers ([`Epilogue`]): subtract, or subtract
+//! and solve against the diagonal block, or multiply by an upper-triangular block. The
+//! tile runs as an AVX-512 micro-kernel (24 x 8 accumulators in registers, masked loads
+//! for a short last tile) where the processor has AVX-512F, else portably.
+//!
+//! - Factor (left-looking): for each block column J, `A[J.., J] -= L[J.., ..J] L[J, ..J]^T`,
+//!   the nb x nb diagonal block factored by scalar code, the rows below solved against it.
+//! - Inverse: `W^T = L^-T` block column by block column
+//!   (`W^T[..J, J] = -W^T[..J, ..J] L[J, ..J]^T W^T[J, J]`), then `A^-1 = W^T W`, lower
+//!   block columns, mirrored. Triangular zeros are skipped per tile (the inner size of a
+//!   tile starts at its first row), so each half costs n^3/3 flops, as faer's.
+
+// Triangular loops over block indices (`t[j][d]` for d < j) read as the formulas do.
+#![allow(clippy::needless_range_loop)]
+
+use std::cell::RefCell;
+
+#[cfg(target_arch = "x86_64")]
+mod avx512;
+#[cfg(test)]
+mod tests;
+
+/// Largest n factored and inverted here by the AVX-512 tile (faer above): measured with
+/// `examples/chol_kernels.rs` (docs/performance.md, the dense section).
+const AVX512_MAX: usize = 256;
+/// Largest n for the portable tile (0: faer is faster everywhere, measured likewise).
+const PORTABLE_MAX: usize = 0;
+/// Columns of a block column (and of a tile).
+pub(super) const NB: usize = 8;
+/// Rows of a tile (three AVX-512 vectors).
+pub(super) const MR: usize = 24;
+
+/// An nb x nb block, `b[row][col]`.
+pub(super) type Block = [[f64; NB]; NB];
+
+/// Which implementation of the tile runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Isa {
+    /// Plain Rust (any processor; the reference of the SIMD tests).
+    Portable,
+    /// The AVX-512F micro-kernel.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Isa {
+    /// The fastest implementation this processor runs.
+    pub(super) fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx512f") {
+            return Isa::Avx512;
+        }
+        Isa::Portable
+    }
+
+    /// The implementation to use for an n x n matrix, or `None` where faer is faster.
+    pub(super) fn for_size(n: usize) -> Option<Self> {
+        let isa = Self::detect();
+        let max = match isa {
+            Isa::Portable => PORTABLE_MAX,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => AVX512_MAX,
+        };
+        (n <= max).then_some(isa)
+    }
+}
+
+/// What a tile does with its product `acc = A B^T` before storing it in C.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Epilogue<'a> {
+    /// `C -= acc`.
+    Sub,
+    /// `C = (C - acc) T^-T` for the lower-triangular diagonal block `t` (`t[c][d]`,
+    /// d <= c), given with the reciprocals of its diagonal `inv`.
+    SubSolve { t: &'a Block, inv: &'a [f64; NB] },
+    /// `C = -acc U` for the upper-triangular block `u` (`u[d][c]`, d <= c).
+    NegMulUpper { u: &'a Block },
+    /// `C = acc`.
+    Store,
+}
+
+/// One tiled product over column-major buffers that share the leading dimension `ld`:
+/// `C (m x nr) <- epi(A (m x k) B (nr x k)^T)`, the inner size running over columns
+/// `k0..k_end`, where `k0` is 0, or with `k_from_row = Some(base)` `base + r0` for the
+/// tile whose first row is `r0` (A is zero left of that column in every row of the tile).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Job<'a> {
+    pub m: usize,
+    pub nr: usize,
+    pub k_end: usize,
+    pub k_from_row: Option<usize>,
+    pub a: *const f64,
+    pub b: *const f64,
+    pub c: *mut f64,
+    pub ld: usize,
+    pub epi: Epilogue<'a>,
+}
+
+impl Job<'_> {
+    /// The tiles, as (first row, rows, first column of the inner size).
+    pub(super) fn tiles(&self) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+        (0..self.m).step_by(MR).map(move |r0| {
+            let k0 = self.k_from_row.map_or(0, |base| (base + r0).min(self.k_end));
+            (r0, MR.min(self.m - r0), k0)
+        })
+    }
+}
+
+/// Run `job` on `isa`.
+///
+/// # Safety
+/// Every entry of A, B and C the job names (rows `..m`, inner columns `k0..k_end`, C's
+/// `nr` columns) lies in a live allocation, C's entries overlap neither A's nor B's, and
+/// nothing else accesses C meanwhile.
+unsafe fn run(isa: Isa, job: &Job<'_>) {
+    match isa {
+        // SAFETY: the caller's contract; the variant exists only where it was detected.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { avx512::run(job) },
+        // SAFETY: the caller's contract.
+        Isa::Portable => unsafe { run_portable(job) },
+    }
+}
+
+/// The portable tile loop: [`run`]'s arithmetic in the same order, without fused
+/// multiply-adds.
+///
+/// # Safety
+/// As [`run`].
+unsafe fn run_portable(job: &Job<'_>) {
+    let ld = job.ld;
+    for (r0, rows, k0) in job.tiles() {
+        let mut acc = [[0.0f64; MR]; NB];
+        for p in k0..job.k_end {
+            // SAFETY: rows r0..r0 + rows of column p of A and entries ..nr of column p of
+            // B are inside the job (the caller's contract).
+            let (ap, bp) = unsafe { (job.a.add(r0 + p * ld), job.b.add(p * ld)) };
+            for (j, accj) in acc.iter_mut().enumerate().take(job.nr) {
+                let bj = unsafe { *bp.add(j) };
+                for (i, v) in accj.iter_mut().enumerate().take(rows) {
+                    *v += unsafe { *ap.add(i) } * bj;
+                }
+            }
+        }
+        for i in 0..rows {
+            // SAFETY: row r0 + i of C's columns ..nr is inside the job and C is ours.
+            let cp = unsafe { job.c.add(r0 + i) };
+            let mut x = [0.0f64; NB];
+            for (j, xj) in x.iter_mut().enumerate().take(job.nr) {
+                *xj = acc[j][i];
+            }
+            let mut y = [0.0f64; NB];
+            if matches!(job.epi, Epilogue::Sub | Epilogue::SubSolve { .. }) {
+                for (j, yj) in y.iter_mut().enumerate().take(job.nr) {
+                    *yj = unsafe { *cp.add(j * ld) };
+                }
+            }
+            finish_row(job.epi, job.nr, &mut x, &y);
+            for (j, xj) in x.iter().enumerate().take(job.nr) {
+                unsafe { *cp.add(j * ld) = *xj };
+            }
+        }
+    }
+}
+
+/// [`Epilogue`] on one row: `x` holds the row of `acc` and becomes the row stored, `c`
+/// the row of C as it was (read only by the subtracting epilogues).
+fn finish_row(epi: Epilogue<'_>, nr: usize, x: &mut [f64; NB], c: &[f64; NB]) {
+    match epi {
+        Epilogue::Sub => (0..nr).for_each(|j| x[j] = c[j] - x[j]),
+        Epilogue::SubSolve { t, inv } => {
+            for j in 0..nr {
+                let mut y = c[j] - x[j];
+                for d in 0..j {
+                    y -= x[d] * t[j][d];
+                }
+                x[j] = y * inv[j];
+            }
+        }
+        Epilogue::NegMulUpper { u } => {
+            for j in (0..nr).rev() {
+                let mut y = x[j] * u[j][j];
+                for d in 0..j {
+                    y += x[d] * u[d][j];
+                }
+                x[j] = -y;
+            }
+        }
+        Epilogue::Store => {}
+    }
+}
+
+/// Overwrite the lower triangle of the column-major n x n matrix in `a` with its
+/// Cholesky factor (the strict upper part of the diagonal blocks gets scratch values,
+/// the rest of it is left as it was; only the lower triangle is read). False at the
+/// first pivot that is not positive and finite.
+pub(super) fn factor(isa: Isa, a: &mut [f64], n: usize) -> bool {
+    assert_eq!(a.len(), n * n, "factor buffer");
+    for j0 in (0..n).step_by(NB) {
+        let nb = NB.min(n - j0);
+        let p = a.as_mut_ptr();
+        // SAFETY (both jobs): A and B are rows j0.. of columns ..j0, C rows j0.. of
+        // columns j0..j0 + nb, all inside the n x n buffer; C's columns are not A's or B's.
+        let diag = Job {
+            m: nb,
+            nr: nb,
+            k_end: j0,
+            k_from_row: None,
+            a: unsafe { p.add(j0) },
+            b: unsafe { p.add(j0) },
+            c: unsafe { p.add(j0 + j0 * n) },
+            ld: n,
+            epi: Epilogue::Sub,
+        };
+        unsafe { run(isa, &diag) };
+        let Some((t, inv)) = factor_diagonal(a, n, j0, nb) else {
+            return false;
+        };
+        if j0 + nb < n {
+            let p = a.as_mut_ptr();
+            let below = Job {
+                m: n - j0 - nb,
+                a: unsafe { p.add(j0 + nb) },
+                c: unsafe { p.add(j0 + nb + j0 * n) },
+                epi: Epilogue::SubSolve { t: &t, inv: &inv },
+                b: unsafe { p.add(j0) },
+                ..diag
+            };
+            unsafe { run(isa, &below) };
+        }
+    }
+    true
+}
+
+/// Factor the (already updated) nb x nb diagonal block at (j0, j0) in place; returns it
+/// and the reciprocals of its diagonal, or `None` at a pivot that is not positive and
+/// finite.
+fn factor_diagonal(a: &mut [f64], n: usize, j0: usize, nb: usize) -> Option<(Block, [f64; NB])> {
+    let mut t = [[0.0f64; NB]; NB];
+    let mut inv = [0.0f64; NB];
+    let at = |r: usize, c: usize| j0 + r + (j0 + c) * n;
+    for c in 0..nb {
+        let mut d = a[at(c, c)];
+        for p in 0..c {
+            d -= t[c][p] * t[c][p];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return None;
+        }
+        let s = d.sqrt();
+        (t[c][c], inv[c], a[at(c, c)]) = (s, 1.0 / s, s);
+        for r in c + 1..nb {
+            let mut v = a[at(r, c)];
+            for p in 0..c {
+                v -= t[r][p] * t[c][p];
+            }
+            t[r][c] = v * inv[c];
+            a[at(r, c)] = t[r][c];
+        }
+    }
+    Some((t, inv))
+}
+
+thread_local! {
+    /// The inverse's n x n scratch (`W^T`), grown to the largest size seen on the thread.
+    static SCRATCH: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+}
+
+/// `A^-1` from the factor `l` (column-major n x n, lower triangle read) into `out`
+/// (n x n, contiguous, either order: it is symmetric).
+pub(super) fn inverse(isa: Isa, l: &[f64], n: usize, out: &mut [f64]) {
+    assert!(l.len() == n * n && out.len() == n * n, "inverse buffers");
+    SCRATCH.with(|s| {
+        let mut wt = s.borrow_mut();
+        if wt.len() < n * n {
+            wt.resize(n * n, 0.0);
+        }
+        let wt = &mut wt[..n * n];
+        upper_inverse(isa, l, n, wt);
+        let (w, o) = (wt.as_ptr(), out.as_mut_ptr());
+        for j0 in (0..n).step_by(NB) {
+            // SAFETY: A and B are rows j0.. of W^T, C rows j0.. of columns j0..j0 + nb of
+            // `out`, a different buffer.
+            let job = Job {
+                m: n - j0,
+                nr: NB.min(n - j0),
+                k_end: n,
+                k_from_row: Some(j0),
+                a: unsafe { w.add(j0) },
+                b: unsafe { w.add(j0) },
+                c: unsafe { o.add(j0 + j0 * n) },
+                ld: n,
+                epi: Epilogue::Store,
+            };
+            unsafe { run(isa, &job) };
+        }
+    });
+    mirror_lower(out, n);
+}
+
+/// `W^T = L^-T` (upper triangular, zeros below the diagonal) into `wt`, block column by
+/// block column: the diagonal block by [`upper_inverse_diagonal`], the rows above it
+/// `-W^T[..J, ..J] L[J, ..J]^T W^T[J, J]` by one tiled job.
+fn upper_inverse(isa: Isa, l: &[f64], n: usize, wt: &mut [f64]) {
+    for j0 in (0..n).step_by(NB) {
+        let nb = NB.min(n - j0);
+        let u = upper_inverse_diagonal(l, n, j0, nb);
+        for c in 0..nb {
+            let col = &mut wt[(j0 + c) * n..(j0 + c + 1) * n];
+            for r in 0..nb {
+                col[j0 + r] = if r <= c { u[r][c] } else { 0.0 };
+            }
+            col[j0 + nb..].fill(0.0);
+        }
+        if j0 > 0 {
+            let w = wt.as_mut_ptr();
+            // SAFETY: A is rows ..j0 of columns ..j0 of W^T, C the same rows of columns
+            // j0..j0 + nb (disjoint), B rows j0..j0 + nb of columns ..j0 of `l`.
+            let job = Job {
+                m: j0,
+                nr: nb,
+                k_end: j0,
+                k_from_row: Some(0),
+                a: w,
+                b: unsafe { l.as_ptr().add(j0) },
+                c: unsafe { w.add(j0 * n) },
+                ld: n,
+                epi: Epilogue::NegMulUpper { u: &u },
+            };
+            unsafe { run(isa, &job) };
+        }
+    }
+}
+
+/// `L[J, J]^-T` of the nb x nb diagonal block at (j0, j0) of the factor `l`, as `u[d][c]`
+/// (d <= c; zero below the diagonal).
+fn upper_inverse_diagonal(l: &[f64], n: usize, j0: usize, nb: usize) -> Block {
+    let at = |r: usize, c: usize| l[j0 + r + (j0 + c) * n];
+    // w = L[J, J]^-1, lower, column by column; u is its transpose.
+    let mut w = [[0.0f64; NB]; NB];
+    for c in 0..nb {
+        w[c][c] = 1.0 / at(c, c);
+        for r in c + 1..nb {
+            let mut s = 0.0;
+            for p in c..r {
+                s += at(r, p) * w[p][c];
+            }
+            w[r][c] = -s / at(r, r);
+        }
+    }
+    let mut u = [[0.0f64; NB]; NB];
+    for c in 0..nb {
+        for d in 0..=c {
+            u[d][c] = w[c][d];
+        }
+    }
+    u
+}
+
+/// Copy the lower triangle of the column-major n x n matrix in `m` onto its upper
+/// triangle, in 32 x 32 tiles (a row-by-row mirror strides through the whole buffer).
+pub(super) fn mirror_lower(m: &mut [f64], n: usize) {
+    const T: usize = 32;
+    for jb in (0..n).step_by(T) {
+        for ib in (jb..n).step_by(T) {
+            for j in jb..(jb + T).min(n) {
+                for i in ib.max(j + 1)..(ib + T).min(n) {
+                    m[i * n + j] = m[j * n + i];
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,107 @@
+//! The AVX-512F tile of [`super::run`]: up to 24 rows (three vectors) x up to 8 columns
+//! of accumulators in registers, one column of A (three loads, the last masked for a
+//! short tile) and eight broadcasts of B per step of the inner size, then the epilogue
+//! in registers.
+
+// Triangular loops over block indices (`t[j][d]` for d < j) read as the formulas do.
+#![allow(clippy::needless_range_loop)]
+
+use std::arch::x86_64::*;
+
+use super::{Epilogue, Job, MR, NB};
+
+/// [`super::run`] on AVX-512F: each tile dispatched to the micro-kernel of its shape.
+///
+/// # Safety
+/// As [`super::run`], on a processor with AVX-512F.
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn run(job: &Job<'_>) {
+    debug_assert!(job.nr >= 1 && job.nr <= NB);
+    for (r0, rows, k0) in job.tiles() {
+        let mv = rows.div_ceil(8);
+        macro_rules! shapes {
+            ($($mv:literal $nr:literal),*) => {
+                match (mv, job.nr) {
+                    // SAFETY: the caller's contract, with rows <= 8 mv and nr <= NB.
+                    $(($mv, $nr) => unsafe { tile::<$mv, $nr>(job, r0, rows, k0) },)*
+                    _ => unreachable!("tile of {rows} rows x {} columns", job.nr),
+                }
+            };
+        }
+        shapes!(1 1, 1 2, 1 3, 1 4, 1 5, 1 6, 1 7, 1 8,
+                2 1, 2 2, 2 3, 2 4, 2 5, 2 6, 2 7, 2 8,
+                3 1, 3 2, 3 3, 3 4, 3 5, 3 6, 3 7, 3 8);
+    }
+}
+
+/// One tile of `rows` (8 (MV - 1) < rows <= 8 MV) rows from row `r0` and NR columns,
+/// the inner size from column `k0`.
+///
+/// # Safety
+/// As [`super::run`], on a processor with AVX-512F.
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn tile<const MV: usize, const NR: usize>(job: &Job<'_>, r0: usize, rows: usize, k0: usize) {
+    const { assert!(MV * 8 <= MR && NR <= NB) };
+    let ld = job.ld;
+    let last = rows - 8 * (MV - 1);
+    let mask = |v: usize| if v + 1 == MV { ((1u16 << last) - 1) as u8 } else { 0xFF };
+    let mut acc = [[_mm512_setzero_pd(); MV]; NR];
+    // SAFETY (every access): rows r0..r0 + rows (the masks cover only those) of columns
+    // k0..k_end of A, entries ..NR of those columns of B and of C's NR columns lie
+    // inside the job (the caller's contract); masked-off lanes are never touched.
+    unsafe {
+        let a = job.a.add(r0 + k0 * ld);
+        let b = job.b.add(k0 * ld);
+        for p in 0..job.k_end - k0 {
+            let (ap, bp) = (a.add(p * ld), b.add(p * ld));
+            let av: [__m512d; MV] =
+                std::array::from_fn(|v| _mm512_maskz_loadu_pd(mask(v), ap.add(8 * v)));
+            for (j, accj) in acc.iter_mut().enumerate() {
+                let bj = _mm512_set1_pd(*bp.add(j));
+                for v in 0..MV {
+                    accj[v] = _mm512_fmadd_pd(av[v], bj, accj[v]);
+                }
+            }
+        }
+        let c = job.c.add(r0);
+        for v in 0..MV {
+            let m = mask(v);
+            let mut x: [__m512d; NR] = std::array::from_fn(|j| acc[j][v]);
+            let cv = |j: usize| _mm512_maskz_loadu_pd(m, c.add(j * ld + 8 * v));
+            finish(job.epi, &mut x, cv);
+            for (j, xj) in x.iter().enumerate() {
+                _mm512_mask_storeu_pd(c.add(j * ld + 8 * v), m, *xj);
+            }
+        }
+    }
+}
+
+/// The epilogue on one vector of rows (`super::finish_row`'s arithmetic, with fused
+/// multiply-adds): `x` holds `acc` and becomes what is stored; `c(j)` loads C's column j.
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn finish<const NR: usize>(epi: Epilogue<'_>, x: &mut [__m512d; NR], c: impl Fn(usize) -> __m512d) {
+    match epi {
+        Epilogue::Sub => (0..NR).for_each(|j| x[j] = _mm512_sub_pd(c(j), x[j])),
+        Epilogue::SubSolve { t, inv } => {
+            for j in 0..NR {
+                let mut y = _mm512_sub_pd(c(j), x[j]);
+                for d in 0..j {
+                    y = _mm512_fnmadd_pd(x[d], _mm512_set1_pd(t[j][d]), y);
+                }
+                x[j] = _mm512_mul_pd(y, _mm512_set1_pd(inv[j]));
+            }
+        }
+        Epilogue::NegMulUpper { u } => {
+            for j in (0..NR).rev() {
+                let mut y = _mm512_mul_pd(x[j], _mm512_set1_pd(u[j][j]));
+                for d in 0..j {
+                    y = _mm512_fmadd_pd(x[d], _mm512_set1_pd(u[d][j]), y);
+                }
+                x[j] = _mm512_sub_pd(_mm512_setzero_pd(), y);
+            }
+        }
+        Epilogue::Store => {}
+    }
+}
