@@ -31,7 +31,7 @@ mod tests;
 
 /// Largest n factored and inverted here by the AVX-512 tile (faer above): measured with
 /// `examples/chol_kernels.rs` (docs/performance.md, the dense section).
-const AVX512_MAX: usize = 256;
+const AVX512_MAX: usize = 384;
 /// Largest n for the portable tile (0: faer is faster everywhere, measured likewise).
 const PORTABLE_MAX: usize = 0;
 /// Columns of a block column (and of a tile).
