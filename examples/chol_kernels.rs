@@ -33,6 +33,17 @@ fn t<F: FnMut()>(name: &str, flops: f64, mut f: F) {
     }
     println!("{name:24} {us:8.1} us  {:6.1} GFLOP/s", flops / us * 1e-3);
 }
+/// faer's Cholesky factorisation of `m` in place, sequential, with scratch `buf`.
+fn faer_factor(m: MatMut<'_, f64>, buf: &mut MemBuffer) {
+    llt::factor::cholesky_in_place(
+        m,
+        Default::default(),
+        Par::Seq,
+        MemStack::new(buf),
+        Default::default(),
+    )
+    .unwrap();
+}
 fn main() {
     let n: usize = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(130);
     let q = 3;
@@ -49,14 +60,7 @@ fn main() {
     t("faer raw factor", c3, || {
         l.assign(&k);
         let s = l.as_slice_memory_order_mut().unwrap();
-        llt::factor::cholesky_in_place(
-            MatMut::from_column_major_slice_mut(s, n, n),
-            Default::default(),
-            Par::Seq,
-            MemStack::new(&mut buf),
-            Default::default(),
-        )
-        .unwrap();
+        faer_factor(MatMut::from_column_major_slice_mut(s, n, n), &mut buf);
     });
     t("assign only", c3, || l.assign(&k));
     // Like for like with `refactor_symmetric`: the same plain copy (k is symmetric), faer.
@@ -64,27 +68,13 @@ fn main() {
     t("faer, plain copy + factor", c3, || {
         let s = l.as_slice_memory_order_mut().unwrap();
         s.copy_from_slice(ks);
-        llt::factor::cholesky_in_place(
-            MatMut::from_column_major_slice_mut(s, n, n),
-            Default::default(),
-            Par::Seq,
-            MemStack::new(&mut buf),
-            Default::default(),
-        )
-        .unwrap();
+        faer_factor(MatMut::from_column_major_slice_mut(s, n, n), &mut buf);
     });
     let mut lr = Array2::zeros((n, n));
     t("faer raw, row-major", c3, || {
         lr.assign(&k);
         let s = lr.as_slice_mut().unwrap();
-        llt::factor::cholesky_in_place(
-            MatMut::from_row_major_slice_mut(s, n, n),
-            Default::default(),
-            Par::Seq,
-            MemStack::new(&mut buf),
-            Default::default(),
-        )
-        .unwrap();
+        faer_factor(MatMut::from_row_major_slice_mut(s, n, n), &mut buf);
     });
     t("memcpy only", c3, || lr.assign(&k));
     let c = Cholesky::factor(k.view(), "k").unwrap();
