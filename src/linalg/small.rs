@@ -1,5 +1,5 @@
 //! The crate's own Cholesky factorisation and inverse from the factor for small matrices
-//! (n up to [`SMALL_MAX`]), where faer's blocked code reaches only 15-18 GFLOP/s (at
+//! (n up to `AVX512_MAX`, on a processor with AVX-512F), where faer's blocked code reaches only 15-18 GFLOP/s (at
 //! n = 130 the objective's two factorisations and two inverses were two thirds of an
 //! evaluation).
 //!
