@@ -1,7 +1,7 @@
 //! The crate's own Cholesky factorisation and inverse from the factor for small matrices
-//! (n up to `AVX512_MAX`, on a processor with AVX-512F), where faer's blocked code reaches only 15-18 GFLOP/s (at
-//! n = 130 the objective's two factorisations and two inverses were two thirds of an
-//! evaluation).
+//! (n up to `AVX512_MAX`, on a processor with AVX-512F), where faer's blocked code
+//! reaches only 15-18 GFLOP/s (at n = 130 the objective's two factorisations and two
+//! inverses were two thirds of an evaluation).
 //!
 //! Both work on column-major n x n buffers in block columns of [`NB`] columns. Nearly all
 //! flops are one product, `acc = A B^T` over a row tile of up to [`MR`] rows and the
