@@ -26,7 +26,8 @@ const JITTER_MAX: f64 = 1e-2;
 pub struct Cholesky {
     /// Lower-triangular factor, column-major (Fortran) layout, which faer works on
     /// natively. Only the lower triangle is the factor: the strict upper part holds
-    /// leftovers of the input (nothing reads it; [`Cholesky::lower`] returns a clean copy).
+    /// leftovers of the input or scratch values (never used; [`Cholesky::lower`] returns a
+    /// clean copy).
     l: Array2<f64>,
     /// Jitter added to the diagonal to make the factorisation succeed (0 when none).
     jitter: f64,
@@ -330,12 +331,15 @@ mod backend {
     pub struct Scratch(Vec<MaybeUninit<u8>>);
 
     /// Overwrite the lower triangle of `a` with its Cholesky factor (the strict upper
-    /// part is left as it was); false if not PD.
+    /// part gets scratch values and is never used); false if not PD.
     pub fn cholesky_lower_in_place(a: &mut Array2<f64>, scratch: &mut Scratch) -> bool {
         let n = a.nrows();
         if let Some(isa) = small::Isa::for_size(n) {
-            let ok = small::factor(isa, a.as_slice_memory_order_mut().expect("contiguous"), n);
-            return ok && a.diag().iter().all(|v| v.is_finite() && *v > 0.0);
+            // The kernel reads its buffer as column-major: a row-major one would be read
+            // through its upper triangle (O(1) check, release builds too).
+            assert!(n < 2 || a.strides()[0] == 1, "the factor is column-major");
+            // `small::factor` returns true only with every pivot positive and finite.
+            return small::factor(isa, a.as_slice_memory_order_mut().expect("contiguous"), n);
         }
         let req = llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default());
         let bytes = req.unaligned_bytes_required();
@@ -379,7 +383,7 @@ mod backend {
         let (lf, slice) = (view(l), out.as_slice_memory_order_mut().expect("contiguous"));
         if let Some(isa) = small::Isa::for_size(n) {
             let lc = l.as_slice_memory_order().expect("contiguous");
-            debug_assert!(lf.row_stride() == 1, "the factor is column-major");
+            assert!(n < 2 || lf.row_stride() == 1, "the factor is column-major");
             return small::inverse(isa, lc, n, slice);
         }
         let mut buf = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq));

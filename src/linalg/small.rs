@@ -47,17 +47,23 @@ pub(super) type Block = [[f64; NB]; NB];
 pub(super) enum Isa {
     /// Plain Rust (any processor; the reference of the SIMD tests).
     Portable,
-    /// The AVX-512F micro-kernel.
+    /// The AVX-512F micro-kernel (only [`Isa::detect`] makes the token, so the variant
+    /// exists only where the processor has AVX-512F).
     #[cfg(target_arch = "x86_64")]
-    Avx512,
+    Avx512(Detected),
 }
+
+/// Proof that AVX-512F was detected at run time (private: made by [`Isa::detect`] only).
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Detected(());
 
 impl Isa {
     /// The fastest implementation this processor runs.
     pub(super) fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx512f") {
-            return Isa::Avx512;
+            return Isa::Avx512(Detected(()));
         }
         Isa::Portable
     }
@@ -68,7 +74,7 @@ impl Isa {
         let max = match isa {
             Isa::Portable => PORTABLE_MAX,
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => AVX512_MAX,
+            Isa::Avx512(_) => AVX512_MAX,
         };
         (n <= max).then_some(isa)
     }
@@ -94,15 +100,24 @@ pub(super) enum Epilogue<'a> {
 /// tile whose first row is `r0` (A is zero left of that column in every row of the tile).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Job<'a> {
-    pub m: usize,
-    pub nr: usize,
-    pub k_end: usize,
-    pub k_from_row: Option<usize>,
-    pub a: *const f64,
-    pub b: *const f64,
-    pub c: *mut f64,
-    pub ld: usize,
-    pub epi: Epilogue<'a>,
+    /// Rows of A and C.
+    m: usize,
+    /// Columns of C (rows of B), at most [`NB`].
+    nr: usize,
+    /// End of the inner size (columns of A and B).
+    k_end: usize,
+    /// `Some(base)`: a tile's inner size starts at `base + r0` (A is zero left of it).
+    k_from_row: Option<usize>,
+    /// First entry of A.
+    a: *const f64,
+    /// First entry of B.
+    b: *const f64,
+    /// First entry of C.
+    c: *mut f64,
+    /// The buffers' leading dimension (column stride).
+    ld: usize,
+    /// What the tile does with its product.
+    epi: Epilogue<'a>,
 }
 
 impl Job<'_> {
@@ -125,7 +140,7 @@ unsafe fn run(isa: Isa, job: &Job<'_>) {
     match isa {
         // SAFETY: the caller's contract; the variant exists only where it was detected.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { avx512::run(job) },
+        Isa::Avx512(_) => unsafe { avx512::run(job) },
         // SAFETY: the caller's contract.
         Isa::Portable => unsafe { run_portable(job) },
     }
@@ -200,9 +215,9 @@ fn finish_row(epi: Epilogue<'_>, nr: usize, x: &mut [f64; NB], c: &[f64; NB]) {
 }
 
 /// Overwrite the lower triangle of the column-major n x n matrix in `a` with its
-/// Cholesky factor (the strict upper part of the diagonal blocks gets scratch values,
-/// the rest of it is left as it was; only the lower triangle is read). False at the
-/// first pivot that is not positive and finite.
+/// Cholesky factor (the strict upper part of the diagonal blocks is read and overwritten
+/// with scratch values, the rest of it is left as it was; no lower-triangle result
+/// depends on it). False at the first pivot that is not positive and finite.
 pub(super) fn factor(isa: Isa, a: &mut [f64], n: usize) -> bool {
     assert_eq!(a.len(), n * n, "factor buffer");
     for j0 in (0..n).step_by(NB) {

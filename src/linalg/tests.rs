@@ -140,3 +140,22 @@ fn eigen_descending() {
     let v0 = vecs.column(0);
     assert!((a.dot(&v0) - &(&v0 * 3.0)).iter().all(|x| x.abs() < 1e-12));
 }
+
+/// Either side of the small-matrix kernels' threshold (384 on AVX-512 processors, faer
+/// above): the seam's factor inverts, and its jitter rescues a singular matrix, on both
+/// paths.
+#[test]
+fn the_seam_either_side_of_the_small_kernels_threshold() {
+    for n in [384, 385] {
+        let a = spd(n, 2.0);
+        let c = Cholesky::factor(a.view(), "a").unwrap();
+        assert_eq!(c.jitter(), 0.0);
+        let eye = a.dot(&c.inverse());
+        let worst = eye.indexed_iter().map(|((i, j), v)| (v - f64::from(i == j)).abs());
+        assert!(worst.fold(0.0, f64::max) < 1e-8, "n = {n}");
+        let v = Array2::from_shape_fn((n, 1), |(i, _)| 1.0 + i as f64 / n as f64);
+        let rank_one = v.dot(&v.t());
+        let c = Cholesky::factor(rank_one.view(), "rank one").unwrap();
+        assert!(c.jitter() > 0.0, "n = {n}");
+    }
+}

@@ -64,10 +64,19 @@ fn lower_only(a: &[f64], n: usize) -> Vec<f64> {
     l
 }
 
-/// max |x - y| / max |y|.
+/// max |x - y| / max |y|; infinite where an entry differs by NaN (a NaN or unwritten
+/// entry must fail, and `f64::max` would skip it).
 fn rel(x: &[f64], y: &[f64]) -> f64 {
     let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    x.iter().zip(y).fold(0.0f64, |m, (a, b)| m.max((a - b).abs())) / scale
+    let diff = |(a, b): (&f64, &f64)| {
+        let d = (a - b).abs();
+        if d.is_nan() {
+            f64::INFINITY
+        } else {
+            d
+        }
+    };
+    x.iter().zip(y).map(diff).fold(0.0f64, f64::max) / scale
 }
 
 /// Every implementation this processor runs.
@@ -100,9 +109,9 @@ fn check_against_faer(isa: Isa, n: usize, seed: u64) -> std::result::Result<(), 
 }
 
 #[test]
-fn every_size_to_300_matches_faer() {
+fn every_size_to_the_threshold_matches_faer() {
     for isa in isas() {
-        for n in (1..=40).chain([47, 63, 64, 65, 97, 130, 131, 200, 255, 256, 257, 300]) {
+        for n in (1..=40).chain([47, 63, 64, 65, 97, 130, 131, 200, 255, 256, 257, 300, 383, 384]) {
             check_against_faer(isa, n, n as u64).unwrap();
         }
     }
@@ -142,9 +151,9 @@ fn the_simd_paths_agree_with_the_portable_one() {
 /// bad entry in every block position.
 #[test]
 fn indefinite_and_non_finite_matrices_fail() {
-    let n = 37;
-    for isa in isas() {
-        for k in [0, 5, 8, 20, 36] {
+    // 37: a short last block; 48: the last block full, two tiles, the last pivot failing.
+    for (n, isa) in [37, 48].into_iter().flat_map(|n| isas().into_iter().map(move |i| (n, i))) {
+        for k in [0, 5, 8, 20, 36, n - 1] {
             let mut a = spd(n, 3);
             a[k + k * n] = -1.0;
             assert!(!factor(isa, &mut a, n), "{isa:?}: indefinite at {k}");
