@@ -38,6 +38,7 @@
 
 mod auto;
 mod channels;
+mod choice;
 mod extra;
 mod gaps;
 #[cfg(feature = "plot")]
@@ -57,6 +58,7 @@ use std::time::Instant;
 
 use ndarray::{Array2, Axis};
 
+pub use choice::end_mismatch;
 pub use auto::{AutoFill, AutoFillBuilder, AutoMetric, AutoReport, CandidateErrors};
 pub use channels::ChannelSelection;
 pub use gaps::{ChannelGap, Gaps};

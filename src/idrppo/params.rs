@@ -63,9 +63,18 @@ pub struct Idrppo {
     /// ([`super::bridge::landing_bridge`]); 1 = the single rollout.
     #[cfg_attr(feature = "serde", serde(default = "one"))]
     pub(crate) bridge_candidates: usize,
+    /// Seeded starts of steps 1-3, the lowest step-3 objective kept
+    /// ([`IdrppoBuilder::restarts`]); 1 = the single unperturbed start.
+    #[cfg_attr(feature = "serde", serde(default = "one"))]
+    pub(crate) restarts: usize,
+    /// The index of the first start tried ([`IdrppoBuilder::first_restart`]); 0 = the
+    /// unperturbed start.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub(crate) first_restart: usize,
 }
 
-/// The serde default of [`Idrppo::bridge_candidates`] (models saved before it existed).
+/// The serde default of [`Idrppo::bridge_candidates`] and of the restarts (models saved
+/// before they existed).
 #[cfg(feature = "serde")]
 fn one() -> usize {
     1
@@ -86,6 +95,8 @@ impl Default for Idrppo {
             placement: GapPlacement::default(),
             refit_moves_missing: true,
             bridge_candidates: 1,
+            restarts: 1,
+            first_restart: 0,
         }
     }
 }
@@ -144,6 +155,23 @@ impl IdrppoBuilder {
         self.c.bridge_candidates = n;
         self
     }
+    /// Fit steps 1-3 from `n` starts and keep the fit with the lowest step-3 objective
+    /// (default 1: the single start, the paper's). Start 0 is the usual one (whitened
+    /// PCA); start k > 0 adds seeded Gaussian noise (seed k, sd
+    /// [`Idrppo::RESTART_SPREAD`] of each latent dimension's spread) to it, so a fit
+    /// that lands in a poor optimum gets other chances on the same data. Costs n times
+    /// the fits. At most 16.
+    pub fn restarts(mut self, n: usize) -> Self {
+        self.c.restarts = n;
+        self
+    }
+    /// The index of the first start [`IdrppoBuilder::restarts`] tries (default 0, the
+    /// unperturbed start): `restarts(1).first_restart(k)` fits start k alone, so each
+    /// start can be examined on its own.
+    pub fn first_restart(mut self, k: usize) -> Self {
+        self.c.first_restart = k;
+        self
+    }
     /// Check the parameters. Errors: [`Error::InvalidParameter`] naming the bad value.
     pub fn build(self) -> Result<Idrppo> {
         self.c.check()?;
@@ -156,6 +184,10 @@ impl Idrppo {
     /// [`crate::fill::AutoFill`] and the protocol's `landing` method use with
     /// [`Idrppo::improved`].
     pub const LANDING_BRIDGES: usize = 9;
+
+    /// The sd of a restart's start noise as a share of each latent dimension's sd
+    /// ([`IdrppoBuilder::restarts`]).
+    pub const RESTART_SPREAD: f64 = 0.3;
 
     /// A builder with the defaults of [`Idrppo::default`]: the paper's method.
     pub fn builder() -> IdrppoBuilder {
@@ -211,6 +243,13 @@ impl Idrppo {
                 name: "bridge_candidates",
                 value: self.bridge_candidates.to_string(),
                 reason: "must be from 1 to 64",
+            });
+        }
+        if !(1..=16).contains(&self.restarts) {
+            return Err(Error::InvalidParameter {
+                name: "restarts",
+                value: self.restarts.to_string(),
+                reason: "must be from 1 to 16",
             });
         }
         self.latent_learning.check("latent_learning iterations (S11 x S12)")?;
@@ -275,5 +314,13 @@ impl Idrppo {
     /// Rollout durations the observed bridge chooses among.
     pub fn bridge_candidates(&self) -> usize {
         self.bridge_candidates
+    }
+    /// Starts of steps 1-3 the lowest objective is chosen among.
+    pub fn restarts(&self) -> usize {
+        self.restarts
+    }
+    /// The index of the first start tried.
+    pub fn first_restart(&self) -> usize {
+        self.first_restart
     }
 }

@@ -17,6 +17,7 @@ use crate::gidrm::{
     interpolate_missing_latent, start_with_entry_mask, whitened_pca, Approximation, FitReport,
     Gidrm, GidrmModel, LatentFreedom, Start, TrainingSet,
 };
+use crate::motion::generate::SplitMix64;
 use crate::observer::{Observer, Progress, Silent, Stage};
 use crate::projection::{find_gaps, Gap, ProjectionReport};
 use crate::rbf::RbfNetwork;
@@ -92,13 +93,18 @@ impl Idrppo {
         // Parameters from a builder are checked already; deserialised ones are not.
         self.check()?;
         let gaps = self.check_inputs(type1, type2)?;
-        let t = Instant::now();
-        let (m1, x1) = self.latent_learning_step(type1, &gaps, observer)?;
-        let step1 = StepReport { fit: m1.report().clone(), seconds: t.elapsed().as_secs_f64() };
-        let (x1, placement) = self.placement_step(&m1, x1, type1, &gaps, observer)?;
-        let t = Instant::now();
-        let f1 = self.refit_step(type1, &m1, x1, observer)?;
-        let step3 = StepReport { fit: f1.report().clone(), seconds: t.elapsed().as_secs_f64() };
+        let first = self.first_restart;
+        let mut best = self.steps_1_to_3(type1, &gaps, first, observer)?;
+        for k in first + 1..first + self.restarts {
+            // A perturbed start that fails numerically is one chance less, not an error.
+            // The first of equal objectives stays, so n = 1 is exactly the single fit.
+            if let Ok(fit) = self.steps_1_to_3(type1, &gaps, k, observer) {
+                if fit.step3.fit.final_objective < best.step3.fit.final_objective {
+                    best = fit;
+                }
+            }
+        }
+        let Steps13 { f1, step1, placement, step3 } = best;
         let completed = completion(&f1, self.placement.boundary_correction())?;
         let t = Instant::now();
         let g = self.back_mapping_step(&f1, observer)?;
@@ -130,6 +136,25 @@ impl Idrppo {
             .with_observed_entries(type1))
     }
 
+    /// Steps 1-3 from start `restart` (0: the unperturbed start; see
+    /// [`crate::IdrppoBuilder::restarts`]): the refit f_1 and the steps' reports.
+    fn steps_1_to_3(
+        &self,
+        type1: &TrainingSet,
+        gaps: &[Gap],
+        restart: usize,
+        observer: &mut dyn Observer,
+    ) -> Result<Steps13> {
+        let t = Instant::now();
+        let (m1, x1) = self.latent_learning_step(type1, gaps, restart, observer)?;
+        let step1 = StepReport { fit: m1.report().clone(), seconds: t.elapsed().as_secs_f64() };
+        let (x1, placement) = self.placement_step(&m1, x1, type1, gaps, observer)?;
+        let t = Instant::now();
+        let f1 = self.refit_step(type1, &m1, x1, observer)?;
+        let step3 = StepReport { fit: f1.report().clone(), seconds: t.elapsed().as_secs_f64() };
+        Ok(Steps13 { f1, step1, placement, step3 })
+    }
+
     /// Every check that can fail before the fits: the type I data, the type II motion's
     /// size and values, gaps at an edge, and the observed runs an observed bridge needs.
     fn check_inputs(
@@ -159,16 +184,18 @@ impl Idrppo {
         Ok(gaps)
     }
 
-    /// Step 1: the GIDRM on Y_I from whitened PCA (missing frames interpolated), or on
-    /// the observed frames only for an observed bridge. Returns the model and every
+    /// Step 1: the GIDRM on Y_I from whitened PCA (missing frames interpolated; perturbed
+    /// for a `restart` > 0), or on the observed frames only for an observed bridge. Returns the model and every
     /// frame's latent point.
     fn latent_learning_step(
         &self,
         type1: &TrainingSet,
         gaps: &[Gap],
+        restart: usize,
         observer: &mut dyn Observer,
     ) -> Result<(GidrmModel, Array2<f64>)> {
-        let x_start = start_latent(type1, self.gidrm.latent_dim)?;
+        let mut x_start = start_latent(type1, self.gidrm.latent_dim)?;
+        perturb_start(&mut x_start, restart);
         let gidrm = self.gidrm.for_step(self.latent_learning, LatentFreedom::Free);
         let stage = Stage::LatentLearning;
         if !matches!(self.placement, GapPlacement::ObservedBridge { .. }) || gaps.is_empty() {
@@ -297,6 +324,30 @@ impl Idrppo {
         let mut gidrm = self.gidrm.for_step(self.type2_mapping, LatentFreedom::Fixed);
         gidrm.latent_dim = f1.latent_dim();
         for_data(gidrm, &data).fit_staged(&data, start, Stage::Type2Mapping, observer)
+    }
+}
+
+/// Steps 1-3 of one start: the refit f_1 and the steps' reports.
+struct Steps13 {
+    f1: GidrmModel,
+    step1: StepReport,
+    placement: PlacementReport,
+    step3: StepReport,
+}
+
+/// Start `restart` of [`crate::IdrppoBuilder::restarts`]: for `restart` > 0, Gaussian
+/// noise seeded by `restart`, of sd [`Idrppo::RESTART_SPREAD`] times each column's sd,
+/// added to every latent point; start 0 is left as it is.
+fn perturb_start(x: &mut Array2<f64>, restart: usize) {
+    if restart == 0 {
+        return;
+    }
+    let mut rng = SplitMix64::new(0x5EED_0000 ^ restart as u64);
+    let sds: Vec<f64> = x.columns().into_iter().map(|c| c.std(0.0)).collect();
+    for mut row in x.rows_mut() {
+        for (v, sd) in row.iter_mut().zip(&sds) {
+            *v += Idrppo::RESTART_SPREAD * sd * rng.next_normal();
+        }
     }
 }
 
