@@ -83,11 +83,22 @@ pub enum GapMethod {
     /// [`GapMethod::Auto`] whose model candidates learn also from the subject's other
     /// takes, in the simulated gaps as in the real one.
     AutoTakes,
+    /// [`GapMethod::ImprovedTakes`] from [`PROTOCOL_RESTARTS`] seeded starts, the lowest
+    /// objective kept (`IdrppoBuilder::restarts`).
+    ImprovedTakesRestarts,
+    /// [`GapMethod::AutoTakes`] whose real gap's model fit runs from
+    /// [`PROTOCOL_RESTARTS`] seeded starts, the lowest objective kept
+    /// (`AutoFillBuilder::final_restarts`; the simulated gaps' fits keep one start).
+    AutoTakesRestarts,
 }
+
+/// The starts of the protocol's restart methods ([`GapMethod::ImprovedTakesRestarts`],
+/// [`GapMethod::AutoTakesRestarts`]).
+pub const PROTOCOL_RESTARTS: usize = 3;
 
 impl GapMethod {
     /// Every method, in table order.
-    pub const ALL: [GapMethod; 9] = [
+    pub const ALL: [GapMethod; 11] = [
         Self::Linear,
         Self::Spline,
         Self::Idrnppo,
@@ -97,6 +108,8 @@ impl GapMethod {
         Self::Landing,
         Self::ImprovedTakes,
         Self::AutoTakes,
+        Self::ImprovedTakesRestarts,
+        Self::AutoTakesRestarts,
     ];
 
     /// Short name for command lines and file names.
@@ -111,6 +124,8 @@ impl GapMethod {
             Self::Landing => "landing",
             Self::ImprovedTakes => "improved-takes",
             Self::AutoTakes => "auto-takes",
+            Self::ImprovedTakesRestarts => "improved-takes-restarts",
+            Self::AutoTakesRestarts => "auto-takes-restarts",
         }
     }
 
@@ -131,15 +146,17 @@ impl GapMethod {
             Self::Landing => "improved, landing bridge",
             Self::ImprovedTakes => "improved + session takes",
             Self::AutoTakes => "auto + session takes",
+            Self::ImprovedTakesRestarts => "improved + session takes, 3 starts",
+            Self::AutoTakesRestarts => "auto + session takes, 3 starts of the real fit",
         }
     }
 
     /// The method without the session's other takes: itself, or the method a session
-    /// method adds them to.
+    /// method adds them to (the restart methods: the method without takes and restarts).
     pub fn alone(self) -> GapMethod {
         match self {
-            Self::ImprovedTakes => Self::Improved,
-            Self::AutoTakes => Self::Auto,
+            Self::ImprovedTakes | Self::ImprovedTakesRestarts => Self::Improved,
+            Self::AutoTakes | Self::AutoTakesRestarts => Self::Auto,
             m => m,
         }
     }
@@ -156,6 +173,20 @@ impl GapMethod {
     /// # Errors
     /// As the IDRPPO and filler builders.
     pub fn filler(self) -> Result<Filler> {
+        let method = match self {
+            Self::ImprovedTakesRestarts => {
+                FillMethod::Model(Idrppo::improved().restarts(PROTOCOL_RESTARTS).build()?)
+            }
+            Self::AutoTakesRestarts => FillMethod::Auto(
+                AutoFill::builder().final_restarts(PROTOCOL_RESTARTS).build()?,
+            ),
+            _ => return self.alone().plain_filler(),
+        };
+        Filler::builder().method(method).build()
+    }
+
+    /// [`GapMethod::filler`] of a method without restarts (its takes aside).
+    fn plain_filler(self) -> Result<Filler> {
         let method = match self.alone() {
             Self::Linear => FillMethod::Linear,
             Self::Spline => FillMethod::Spline,

@@ -25,7 +25,9 @@ pub mod subjects;
 pub mod transfer;
 
 pub use experiment::{gapfill_experiment, transfer_experiment, GapfillExperiment};
-pub use fillers::{gap_mask, hide_gaps, session_takes, GapMethod, MotionFiller, ProtocolFiller};
+pub use fillers::{
+    gap_mask, hide_gaps, session_takes, GapMethod, MotionFiller, ProtocolFiller, PROTOCOL_RESTARTS,
+};
 pub use gapfill::{
     plan_for, protocol_fillers, run_gapfill, run_gapfill_with, score_gap, GapFailure, GapScore,
     GapfillOptions, GapfillReport, LengthSummary, Series, Take,

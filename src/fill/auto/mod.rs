@@ -256,7 +256,7 @@ fn fill_window(ctx: &Ctx, g: &Group, out: &mut Array2<f64>) -> Result<(Vec<GapRe
     let mut fit: Option<(Array2<f64>, Vec<GapReport>)> = None;
     if needs_model {
         let mut work = ctx.free.clone();
-        let reports = fit_window(ctx, g, &[], &mut work)?;
+        let reports = fit_window(ctx, &ctx.auto.final_model, g, &[], &mut work)?;
         fit = Some((work, reports));
     }
     let model = fit.as_ref().map_or(&ctx.spline, |f| &f.0);

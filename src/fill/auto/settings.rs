@@ -17,6 +17,7 @@ pub struct AutoFillBuilder {
     short_gap_seconds: f64,
     short_gap_simulations: usize,
     long_gap_fallback: MethodUsed,
+    final_restarts: Option<usize>,
 }
 
 impl Default for AutoFillBuilder {
@@ -32,6 +33,7 @@ impl Default for AutoFillBuilder {
             short_gap_seconds: 0.34,
             short_gap_simulations: 6,
             long_gap_fallback: MethodUsed::Blend,
+            final_restarts: None,
         }
     }
 }
@@ -108,6 +110,16 @@ impl AutoFillBuilder {
         self.long_gap_fallback = method;
         self
     }
+    /// Starts of the real gap's model fit, the lowest objective kept
+    /// ([`crate::idrppo::IdrppoBuilder::restarts`]; default: the model's own, 1 in
+    /// [`AutoFill::default_model`]). The simulated gaps' fits
+    /// keep the model's own starts: restarts there would multiply the validation's cost,
+    /// while a bad optimum of the real fit is what loses a gap the model won in
+    /// validation (docs/results.md 1.9). From 1 to 16.
+    pub fn final_restarts(mut self, n: usize) -> Self {
+        self.final_restarts = Some(n);
+        self
+    }
     /// Check the values.
     ///
     /// # Errors
@@ -161,6 +173,9 @@ impl AutoFillBuilder {
             Some(m) => m,
             None => AutoFill::default_model()?,
         };
+        let mut final_model = model.clone();
+        final_model.restarts = self.final_restarts.unwrap_or(model.restarts);
+        final_model.check()?;
         Ok(AutoFill {
             model,
             simulations: self.simulations,
@@ -172,6 +187,7 @@ impl AutoFillBuilder {
             short_gap_seconds: self.short_gap_seconds,
             short_gap_simulations: self.short_gap_simulations,
             long_gap_fallback: self.long_gap_fallback,
+            final_model,
         })
     }
 }
@@ -221,13 +237,18 @@ pub struct AutoFill {
     pub(crate) short_gap_seconds: f64,
     pub(crate) short_gap_simulations: usize,
     pub(crate) long_gap_fallback: MethodUsed,
+    /// The model of the real gap's fit: [`AutoFill::model`] with
+    /// [`AutoFillBuilder::final_restarts`] starts.
+    pub(crate) final_model: Idrppo,
 }
 
 impl Default for AutoFill {
     fn default() -> Self {
         let b = AutoFillBuilder::default();
+        let model = AutoFill::default_model().unwrap_or_default();
         AutoFill {
-            model: AutoFill::default_model().unwrap_or_default(),
+            final_model: model.clone(),
+            model,
             simulations: b.simulations,
             seed: b.seed,
             blend_seconds: b.blend_seconds,
@@ -258,6 +279,10 @@ impl AutoFill {
     /// The model candidate.
     pub fn model(&self) -> &Idrppo {
         &self.model
+    }
+    /// Starts of the real gap's model fit ([`AutoFillBuilder::final_restarts`]).
+    pub fn final_restarts(&self) -> usize {
+        self.final_model.restarts
     }
     /// Simulated gaps per real gap.
     pub fn simulations(&self) -> usize {

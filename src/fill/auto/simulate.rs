@@ -15,14 +15,15 @@ use crate::fill::{fill_columns, GapReport, Gaps};
 use crate::motion::fk::joint_positions_mm;
 use crate::motion::generate::SplitMix64;
 use crate::observer::Silent;
-use crate::Result;
+use crate::{Idrppo, Result};
 
-/// The model fitted on window `g` with the real gaps and `extra` (simulated) gaps
+/// The model `config` fitted on window `g` with the real gaps and `extra` (simulated) gaps
 /// hidden; `work` holds the observed-only data of the take with `extra` held too and
 /// gets the model's fill in the window's rows. Returns the per-gap reports of the real
 /// gaps (in `g.gaps` order).
 pub(super) fn fit_window(
     ctx: &Ctx,
+    config: &Idrppo,
     g: &Group,
     extra: &[Range<usize>],
     work: &mut Array2<f64>,
@@ -35,7 +36,7 @@ pub(super) fn fit_window(
     let mut sub = work.slice(s![a..g.frames.end, ..]).to_owned();
     let (_, _, reports, _) = fill_model(
         &ctx.filler,
-        (ctx.config, ctx.extra.as_ref()),
+        (config, ctx.extra.as_ref()),
         &slice,
         &sub_gaps,
         ctx.moving,
@@ -135,7 +136,7 @@ pub(super) fn measure_round(
     let mut linear = work.clone();
     fill_columns(&mut linear, 0..n, kept, &mask, &LinearInterpolation)?;
     let mut model = work;
-    fit_window(ctx, g, &sims, &mut model)?;
+    fit_window(ctx, ctx.config, g, &sims, &mut model)?;
     let mut ends = model.clone();
     for r in &sims {
         match_ends(&mut ends, r, kept, ctx.ramp);
