@@ -61,9 +61,13 @@ fn argmin(c: &[Candidate], keep: impl Fn(&Candidate) -> bool, key: fn(&Candidate
 
 fn main() -> Res<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let subject = Subject::from_number(value(&args, "--subject").unwrap_or("35")).ok_or("subject")?;
-    let lengths: Vec<usize> =
-        value(&args, "--lengths").unwrap_or("15,30").split(',').map(str::parse).collect::<Result<_, _>>()?;
+    let subject =
+        Subject::from_number(value(&args, "--subject").unwrap_or("35")).ok_or("subject")?;
+    let lengths: Vec<usize> = value(&args, "--lengths")
+        .unwrap_or("15,30")
+        .split(',')
+        .map(str::parse)
+        .collect::<Result<_, _>>()?;
     let starts: usize = value(&args, "--starts").unwrap_or("3").parse()?;
     let only = value(&args, "--only");
     let options = GapfillOptions {
@@ -73,7 +77,13 @@ fn main() -> Res<()> {
     let takes = subject.walks(None)?;
     let plan = plan_for(&takes, &options)?;
     // rule name -> (sum of errors, count) per length
-    let rules = ["first start alone", "first start + takes", "lowest objective (takes)", "lowest mismatch", "oracle"];
+    let rules = [
+        "first start alone",
+        "first start + takes",
+        "lowest objective (takes)",
+        "lowest mismatch",
+        "oracle",
+    ];
     let mut sums = std::collections::BTreeMap::<usize, [f64; 5]>::new();
     let mut counts = std::collections::BTreeMap::<usize, usize>::new();
     println!("take\tgap\ttakes\tstart\terror_mm\tobjective\tend_mismatch");
@@ -131,7 +141,8 @@ fn main() -> Res<()> {
     }
     for (len, s) in &sums {
         let n = counts[len] as f64;
-        let cells: Vec<String> = rules.iter().zip(s).map(|(r, v)| format!("{r} {:.1}", v / n)).collect();
+        let cells: Vec<String> =
+            rules.iter().zip(s).map(|(r, v)| format!("{r} {:.1}", v / n)).collect();
         println!("## length {len} ({n} gaps), mean mm: {}", cells.join(" | "));
     }
     Ok(())

@@ -50,7 +50,7 @@ pub fn end_mismatch(motion: &Motion, gap: &Range<usize>) -> Result<f64> {
 /// Mean joint distance between frame `t` of `p` and frame `u1` extrapolated from
 /// frames `u0`, `u1` at constant velocity (`2 p[u1] - p[u0]`).
 fn extrapolation_error(p: &Array3<f64>, u0: usize, u1: usize, t: usize) -> f64 {
-    let guess = 2.0 * &p.slice(s![u1, .., ..]) - &p.slice(s![u0, .., ..]);
+    let guess = 2.0 * &p.slice(s![u1, .., ..]) - p.slice(s![u0, .., ..]);
     mean_distance(p.slice(s![t, .., ..]), guess.view())
 }
 

@@ -58,9 +58,9 @@ use std::time::Instant;
 
 use ndarray::{Array2, Axis};
 
-pub use choice::end_mismatch;
 pub use auto::{AutoFill, AutoFillBuilder, AutoMetric, AutoReport, CandidateErrors};
 pub use channels::ChannelSelection;
+pub use choice::end_mismatch;
 pub use gaps::{ChannelGap, Gaps};
 pub use root::RootPath;
 pub use uncertainty::ChannelSd;

@@ -177,9 +177,9 @@ impl GapMethod {
             Self::ImprovedTakesRestarts => {
                 FillMethod::Model(Idrppo::improved().restarts(PROTOCOL_RESTARTS).build()?)
             }
-            Self::AutoTakesRestarts => FillMethod::Auto(
-                AutoFill::builder().final_restarts(PROTOCOL_RESTARTS).build()?,
-            ),
+            Self::AutoTakesRestarts => {
+                FillMethod::Auto(AutoFill::builder().final_restarts(PROTOCOL_RESTARTS).build()?)
+            }
             _ => return self.alone().plain_filler(),
         };
         Filler::builder().method(method).build()
