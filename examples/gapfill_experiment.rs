@@ -6,7 +6,8 @@
 //! ```text
 //! cargo run --release --example gapfill_experiment -- [DIR | --out DIR] [--subjects 35,07,16]
 //!     [--lengths 5,10,15,30,45,60] [--gaps 20] [--seed 2021]
-//!     [--methods linear,spline,idrnppo,idrppo,improved,auto,improved-takes,auto-takes]
+//!     [--methods linear,spline,idrnppo,idrppo,improved,auto,improved-takes,auto-takes,
+//!                improved-takes-restarts,auto-takes-restarts]
 //!     [--takes35 02,05,09,13,03,07] [--session-frames 120] [--data CMU_DIR] [--threads N]
 //! ```
 //! Writes `gapfill_SUBJECT.md`, `.tsv` (every score) and `gapfill_SUBJECT_*.svg` under DIR
