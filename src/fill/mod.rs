@@ -38,6 +38,7 @@
 
 mod auto;
 mod channels;
+mod choice;
 mod extra;
 mod gaps;
 #[cfg(feature = "plot")]
@@ -59,6 +60,7 @@ use ndarray::{Array2, Axis};
 
 pub use auto::{AutoFill, AutoFillBuilder, AutoMetric, AutoReport, CandidateErrors};
 pub use channels::ChannelSelection;
+pub use choice::end_mismatch;
 pub use gaps::{ChannelGap, Gaps};
 pub use root::RootPath;
 pub use uncertainty::ChannelSd;
