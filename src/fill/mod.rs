@@ -374,8 +374,12 @@ pub struct Filled {
     /// frames, for whole-frame gaps f's leave-one-out level (`docs/model.md` 2.1 and
     /// 2.1.1; summarised per gap by [`Filled::sd_summary`]). 0 where the value is
     /// observed or held constant, on the root's horizontal path (its sd is not
-    /// estimated) and in a gap the spline alone filled. `None` for spline, linear and
-    /// auto fills.
+    /// estimated) and in a gap the spline alone filled. For a fill by
+    /// [`FillMethod::Auto`]: the error its chosen candidate made on the simulated gaps of
+    /// the real gap's length, per channel and relative position in the gap (the root's
+    /// horizontal path included; `docs/model.md` 2.1.2); in a gap without simulations
+    /// (the fallback) the model's own sd when a model candidate filled it, else 0 (not
+    /// estimated). `None` for spline and linear fills.
     pub sd: Option<Array2<f64>>,
 }
 
@@ -499,9 +503,9 @@ impl Filler {
                 model::fill_model(self, with, motion, gaps, &moving, &mut filled, observer)?
             }
             FillMethod::Auto(auto) => {
-                let (c, r, g) =
+                let (c, r, g, sd) =
                     auto::fill_auto(self, auto, motion, gaps, &moving, &mut filled, observer)?;
-                (c, r, g, None)
+                (c, r, g, Some(sd))
             }
         };
         let out = write_gaps(motion, gaps, &filled, channels.kept(), &root_translation(motion))?;

@@ -2,9 +2,11 @@
 //! gap's length are simulated in observed frames of the same window, filled by linear
 //! interpolation, the spline, the model, the model with matched ends and a blend of
 //! spline and model, scored against the frames they hid, and the real gap is filled by
-//! the candidate that scored best (or a simpler one within the noise).
+//! the candidate that scored best (or a simpler one within the noise). The sd of the
+//! fill is the chosen candidate's error on those simulated gaps ([`sd`]).
 
 mod decide;
+mod sd;
 mod settings;
 mod simulate;
 
@@ -25,7 +27,8 @@ use crate::observer::{Observer, Progress, Stage};
 use crate::{Idrppo, Result};
 use decide::{decide, match_ends, means, write_from, Candidate, Sources};
 pub use settings::{AutoFill, AutoFillBuilder};
-use simulate::{fit_window, measure_round, simulate};
+use sd::empirical_sd;
+use simulate::{fit_window, measure_round, simulate, Simulated};
 
 /// The unit of [`CandidateErrors`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -96,8 +99,9 @@ struct Ctx<'a> {
     ramp: usize,
 }
 
-/// Outcome of the auto fill: the channels, the root path, the per-gap reports.
-type AutoFilled = (ChannelSelection, Option<RootPath>, Vec<GapReport>);
+/// Outcome of the auto fill: the channels, the root path, the per-gap reports, the sd
+/// of every entry ([`crate::fill::Filled::sd`]).
+type AutoFilled = (ChannelSelection, Option<RootPath>, Vec<GapReport>, Array2<f64>);
 
 /// Fill the gaps of `filled` (the observed-only data) by `auto`, window by window.
 pub(super) fn fill_auto(
@@ -120,7 +124,8 @@ pub(super) fn fill_auto(
     if model_channels.is_empty() {
         *filled = spline;
         let reports = groups.iter().flat_map(|g| spline_only(motion, g)).collect();
-        return Ok((moving.clone(), None, reports));
+        // Nothing was simulated: the sd is not estimated (0).
+        return Ok((moving.clone(), None, reports, Array2::zeros(filled.dim())));
     }
     let extra = whole_frame_extra(filler, motion, gaps)?;
     check_model_budget(filler, &auto.model, &groups, motion.fps(), extra.as_ref())?;
@@ -144,18 +149,20 @@ pub(super) fn fill_auto(
         ramp: (auto.blend_seconds * motion.fps()).round() as usize,
     };
     let mut out = ctx.spline.clone();
+    let mut sd = Array2::zeros(out.dim());
     let mut reports = Vec::new();
     let mut model_ran = false;
     // Windows are disjoint and a window writes only its gaps' rows: each may start from
     // its own copy of the spline fill (see `parallel`).
     let fit = |i: usize, _: &mut dyn Observer| {
         let mut local = ctx.spline.clone();
-        let (r, ran) = fill_window(&ctx, &groups[i], &mut local)?;
-        Ok((local.slice_move(s![groups[i].frames.clone(), ..]), r, ran))
+        let (r, ran, rows_sd) = fill_window(&ctx, &groups[i], &mut local)?;
+        Ok((local.slice_move(s![groups[i].frames.clone(), ..]), r, ran, rows_sd))
     };
     let then =
-        |i: usize, (rows, r, ran): (Array2<f64>, Vec<GapReport>, bool), obs: &mut dyn Observer| {
+        |i: usize, (rows, r, ran, rows_sd): WindowOut, obs: &mut dyn Observer| {
             out.slice_mut(s![groups[i].frames.clone(), ..]).assign(&rows);
+            sd.slice_mut(s![groups[i].frames.clone(), ..]).assign(&rows_sd);
             model_ran |= ran;
             let objective = r.iter().find_map(|g| g.objective).unwrap_or(0.0);
             reports.extend(r);
@@ -170,11 +177,14 @@ pub(super) fn fill_auto(
     super::parallel::for_each_window(filler.threads, groups.len(), observer, fit, then)?;
     *filled = out;
     if model_ran {
-        Ok((model_channels, Some(filler.root_path), reports))
+        Ok((model_channels, Some(filler.root_path), reports, sd))
     } else {
-        Ok((moving.clone(), None, reports))
+        Ok((moving.clone(), None, reports, sd))
     }
 }
+
+/// A window's filled rows, reports, whether the model filled a gap, and its rows' sd.
+type WindowOut = (Array2<f64>, Vec<GapReport>, bool, Array2<f64>);
 
 /// Reports of a window whose gaps the spline fills without validation.
 fn spline_only(motion: &Motion, g: &Group) -> Vec<GapReport> {
@@ -202,10 +212,10 @@ fn spline_only(motion: &Motion, g: &Group) -> Vec<GapReport> {
 /// The decision for each real gap of window `g` from the validation rounds: the
 /// candidate, its measured errors (`None` on the fallback) and each simulation's.
 fn decisions(ctx: &Ctx, g: &Group, rounds: &[Vec<(usize, Range<usize>)>]) -> Result<Vec<Decision>> {
-    let mut per_gap = vec![Vec::new(); g.gaps.len()];
+    let mut per_gap: Vec<Vec<Simulated>> = (0..g.gaps.len()).map(|_| Vec::new()).collect();
     for round in rounds {
-        for (k, e) in measure_round(ctx, g, round)? {
-            per_gap[k].push(e);
+        for sim in measure_round(ctx, g, round)? {
+            per_gap[sim.gap].push(sim);
         }
     }
     let metric = if ctx.motion.skeleton().is_some() {
@@ -217,28 +227,44 @@ fn decisions(ctx: &Ctx, g: &Group, rounds: &[Vec<(usize, Range<usize>)>]) -> Res
     Ok(g.gaps
         .iter()
         .zip(&per_gap)
-        .map(|(gap, errors)| {
-            if errors.is_empty() {
+        .map(|(gap, sims)| {
+            if sims.is_empty() {
                 let long = gap.len() as f64 / fps >= ctx.auto.long_gap_seconds;
-                let fallback = if long {
+                let choice = if long {
                     Candidate::of(ctx.auto.long_gap_fallback)
                 } else {
                     Candidate::Spline
                 };
-                return (fallback, None, vec![]);
+                return Decision { choice, errors: None, each: vec![], sd: None };
             }
+            let errors: Vec<[f64; decide::N]> = sims.iter().map(|s| s.errors).collect();
             let each = errors.iter().map(|e| candidate_errors(e, metric)).collect();
-            let errs = candidate_errors(&means(errors), metric);
+            let errs = candidate_errors(&means(&errors), metric);
             let short = gap.len() as f64 <= ctx.auto.short_gap_seconds * fps;
             let tolerance =
                 if short { ctx.auto.short_gap_tie_tolerance } else { ctx.auto.tie_tolerance };
-            (decide(errors, tolerance), Some(errs), each)
+            let choice = decide(&errors, tolerance);
+            let chosen = Candidate::ALL.iter().position(|&c| c == choice);
+            let sd = chosen.and_then(|c| {
+                empirical_sd(&sims.iter().map(|s| &s.residuals[c]).collect::<Vec<_>>())
+            });
+            Decision { choice, errors: Some(errs), each, sd }
         })
         .collect())
 }
 
-/// A gap's decision: the candidate, the mean errors, each simulation's errors.
-type Decision = (Candidate, Option<CandidateErrors>, Vec<CandidateErrors>);
+/// A gap's decision and what backs it.
+struct Decision {
+    /// The candidate that fills the gap.
+    choice: Candidate,
+    /// The mean errors on the simulated gaps (`None` on the fallback).
+    errors: Option<CandidateErrors>,
+    /// Each simulated gap's errors.
+    each: Vec<CandidateErrors>,
+    /// The chosen candidate's empirical sd of the gap's frames (gap frames x kept
+    /// channels; `None` on the fallback).
+    sd: Option<Array2<f64>>,
+}
 
 /// The errors in [`Candidate::ALL`] order as [`CandidateErrors`].
 fn candidate_errors(e: &[f64; decide::N], metric: AutoMetric) -> CandidateErrors {
@@ -247,17 +273,22 @@ fn candidate_errors(e: &[f64; decide::N], metric: AutoMetric) -> CandidateErrors
 }
 
 /// One window: validate, decide, fill the real gaps into `out` (whole-take rows).
-/// Returns the reports and whether the model filled any gap.
-fn fill_window(ctx: &Ctx, g: &Group, out: &mut Array2<f64>) -> Result<(Vec<GapReport>, bool)> {
+/// Returns the reports, whether the model filled any gap, and the sd of the window's
+/// rows ([`gap_sd`]).
+fn fill_window(
+    ctx: &Ctx,
+    g: &Group,
+    out: &mut Array2<f64>,
+) -> Result<(Vec<GapReport>, bool, Array2<f64>)> {
     let clock = Instant::now();
     let rounds = simulate(ctx, g);
     let decisions = decisions(ctx, g, &rounds)?;
-    let needs_model = decisions.iter().any(|d| d.0.needs_model());
-    let mut fit: Option<(Array2<f64>, Vec<GapReport>)> = None;
+    let needs_model = decisions.iter().any(|d| d.choice.needs_model());
+    let mut fit: Option<(Array2<f64>, Vec<GapReport>, Option<Array2<f64>>)> = None;
     if needs_model {
         let mut work = ctx.free.clone();
-        let reports = fit_window(ctx, g, &[], &mut work)?;
-        fit = Some((work, reports));
+        let (reports, sd) = fit_window(ctx, g, &[], &mut work)?;
+        fit = Some((work, reports, sd));
     }
     let model = fit.as_ref().map_or(&ctx.spline, |f| &f.0);
     let mut ends = model.clone();
@@ -266,8 +297,10 @@ fn fill_window(ctx: &Ctx, g: &Group, out: &mut Array2<f64>) -> Result<(Vec<GapRe
     }
     let src = Sources { linear: &ctx.linear, spline: &ctx.spline, model, ends: &ends };
     for (gap, d) in g.gaps.iter().zip(&decisions) {
-        write_from(d.0, gap, ctx.moving.kept(), ctx.ramp, &src, out);
+        write_from(d.choice, gap, ctx.moving.kept(), ctx.ramp, &src, out);
     }
+    let model_sd = fit.as_ref().and_then(|f| f.2.as_ref());
+    let sd = gap_sd(ctx, g, &decisions, model_sd);
     let seconds = clock.elapsed().as_secs_f64();
     let fps = ctx.motion.fps();
     let reports = g
@@ -275,11 +308,12 @@ fn fill_window(ctx: &Ctx, g: &Group, out: &mut Array2<f64>) -> Result<(Vec<GapRe
         .iter()
         .enumerate()
         .map(|(k, gap)| {
-            let fitted = fit.as_ref().filter(|_| decisions[k].0.needs_model());
+            let d = &decisions[k];
+            let fitted = fit.as_ref().filter(|_| d.choice.needs_model());
             let fitted = fitted.and_then(|f| f.1.get(k));
             GapReport {
                 gap: gap.clone(),
-                method: decisions[k].0.used(),
+                method: d.choice.used(),
                 window: g.frames.clone(),
                 working_fps: fps / g.step as f64,
                 iterations: fitted.map_or(0, |r| r.iterations),
@@ -292,13 +326,42 @@ fn fill_window(ctx: &Ctx, g: &Group, out: &mut Array2<f64>) -> Result<(Vec<GapRe
                         .filter(|s| s.0 == k)
                         .map(|s| s.1.clone())
                         .collect(),
-                    errors: decisions[k].1,
-                    per_simulation: decisions[k].2.clone(),
-                    fallback: decisions[k].1.is_none(),
+                    errors: d.errors,
+                    per_simulation: d.each.clone(),
+                    fallback: d.errors.is_none(),
                     validation_fits: rounds.len(),
                 }),
             }
         })
         .collect();
-    Ok((reports, needs_model))
+    Ok((reports, needs_model, sd))
+}
+
+/// The sd of window `g`'s rows (window rows x all channels): in a gap with simulations
+/// the chosen candidate's empirical sd ([`empirical_sd`]); in a gap without (the
+/// fallback) filled by a model candidate, the window's model fit's own sd `model_sd`
+/// (its window rows; 0 on the root's horizontal path); 0 (not estimated) elsewhere:
+/// observed frames, constant channels, and a fallback gap the spline filled.
+fn gap_sd(
+    ctx: &Ctx,
+    g: &Group,
+    decisions: &[Decision],
+    model_sd: Option<&Array2<f64>>,
+) -> Array2<f64> {
+    let a = g.frames.start;
+    let mut sd = Array2::zeros((g.frames.len(), ctx.free.ncols()));
+    let kept = ctx.moving.kept();
+    for (gap, d) in g.gaps.iter().zip(decisions) {
+        let rows = gap.start - a..gap.end - a;
+        if let Some(e) = &d.sd {
+            for (i, t) in rows.enumerate() {
+                for (k, &c) in kept.iter().enumerate() {
+                    sd[[t, c]] = e[[i, k]];
+                }
+            }
+        } else if let Some(m) = model_sd.filter(|_| d.choice.needs_model()) {
+            sd.slice_mut(s![rows.clone(), ..]).assign(&m.slice(s![rows, ..]));
+        }
+    }
+    sd
 }

@@ -20,20 +20,21 @@ use crate::Result;
 /// The model fitted on window `g` with the real gaps and `extra` (simulated) gaps
 /// hidden; `work` holds the observed-only data of the take with `extra` held too and
 /// gets the model's fill in the window's rows. Returns the per-gap reports of the real
-/// gaps (in `g.gaps` order).
+/// gaps (in `g.gaps` order) and the model's own sd of the window's rows
+/// ([`crate::fill::Filled::sd`] of a model fill).
 pub(super) fn fit_window(
     ctx: &Ctx,
     g: &Group,
     extra: &[Range<usize>],
     work: &mut Array2<f64>,
-) -> Result<Vec<GapReport>> {
+) -> Result<(Vec<GapReport>, Option<Array2<f64>>)> {
     let a = g.frames.start;
     let rel: Vec<Range<usize>> =
         g.gaps.iter().chain(extra).map(|r| r.start - a..r.end - a).collect();
     let sub_gaps = Gaps::new(g.frames.len(), &rel)?;
     let slice = ctx.motion.frames(a, g.frames.end)?;
     let mut sub = work.slice(s![a..g.frames.end, ..]).to_owned();
-    let (_, _, reports, _) = fill_model(
+    let (_, _, reports, sd) = fill_model(
         &ctx.filler,
         (ctx.config, ctx.extra.as_ref()),
         &slice,
@@ -47,7 +48,7 @@ pub(super) fn fit_window(
         .into_iter()
         .filter(|r| g.gaps.iter().any(|gap| gap.start == r.gap.start + a))
         .collect();
-    Ok(real)
+    Ok((real, sd))
 }
 
 /// Seeded positions of the simulated gaps of window `g`: rounds of (real gap index,
@@ -110,14 +111,24 @@ pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> 
     rounds
 }
 
+/// What one simulated gap measured.
+pub(super) struct Simulated {
+    /// The index of its real gap in the window.
+    pub gap: usize,
+    /// The mean error per frame of each candidate (in [`Candidate::ALL`] order).
+    pub errors: [f64; N],
+    /// Each candidate's fill minus the hidden truth (frames x [`Ctx::moving`]'s kept
+    /// channels, channel units; in [`Candidate::ALL`] order): the evidence of the sd.
+    pub residuals: Vec<Array2<f64>>,
+}
+
 /// One validation round: hide its simulated gaps, fill them by every candidate and
-/// score them. Returns, per simulated gap, its real gap's index and the mean error per
-/// frame of each candidate (in [`Candidate::ALL`] order).
+/// score them: per simulated gap, what it measured.
 pub(super) fn measure_round(
     ctx: &Ctx,
     g: &Group,
     round: &[(usize, Range<usize>)],
-) -> Result<Vec<(usize, [f64; N])>> {
+) -> Result<Vec<Simulated>> {
     let n = ctx.motion.n_frames();
     let sims: Vec<Range<usize>> = round.iter().map(|r| r.1.clone()).collect();
     let mut work = ctx.free.clone();
@@ -142,21 +153,28 @@ pub(super) fn measure_round(
     }
     let src = Sources { linear: &linear, spline: &spline, model: &model, ends: &ends };
     let mut per_frame = Vec::with_capacity(N);
+    let mut residuals = vec![Vec::with_capacity(N); sims.len()];
     for choice in Candidate::ALL {
         let mut cand = ctx.free.clone();
         for r in &sims {
             write_from(choice, r, kept, ctx.ramp, &src, &mut cand);
         }
         per_frame.push(frame_errors(ctx, g, &cand)?);
+        for (res, r) in residuals.iter_mut().zip(&sims) {
+            res.push(Array2::from_shape_fn((r.len(), kept.len()), |(i, k)| {
+                cand[[r.start + i, kept[k]]] - ctx.free[[r.start + i, kept[k]]]
+            }));
+        }
     }
     let a = g.frames.start;
     Ok(round
         .iter()
-        .map(|(k, r)| {
-            let e = std::array::from_fn(|c| {
+        .zip(residuals)
+        .map(|((k, r), residuals)| {
+            let errors = std::array::from_fn(|c| {
                 r.clone().map(|t| per_frame[c][t - a]).sum::<f64>() / r.len().max(1) as f64
             });
-            (*k, e)
+            Simulated { gap: *k, errors, residuals }
         })
         .collect())
 }
