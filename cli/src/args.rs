@@ -177,13 +177,16 @@ pub struct FillArgs {
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
     /// Write a JSON report (per gap: method, window, iterations, objective, seconds; for
-    /// a fill by a model method, `uncertainty`: per gap and channel the mean and largest
-    /// predictive sd and its frame).
+    /// a fill by a model method or auto, `uncertainty`: per gap and channel the mean and
+    /// largest predictive sd and its frame).
     #[arg(long, value_name = "R.json")]
     pub report: Option<PathBuf>,
     /// Write the predictive standard deviation of every value as CSV (frames x
-    /// channels; 0 where observed and on the root's horizontal path, whose sd is not
-    /// estimated), for the model methods (improved, paper, ablation).
+    /// channels; 0 where observed and, for the model methods, on the root's horizontal
+    /// path, whose sd is not estimated), for the model methods (improved, paper,
+    /// ablation) and auto (its candidate's error on gaps of the same length simulated in
+    /// the take's observed frames; 0 where a short gap without room to simulate went to
+    /// the spline).
     #[arg(long, value_name = "SD.csv")]
     pub sd: Option<PathBuf>,
     /// Another take of the same performer, skeleton and rate (another recording, every

@@ -104,10 +104,9 @@ pub fn run(a: FillArgs) -> Result<(), String> {
                     learn from other takes; drop --train-take or choose one of them"
             .to_string());
     }
-    if a.sd.is_some() && matches!(a.method, MethodArg::Spline | MethodArg::Linear | MethodArg::Auto)
-    {
-        return Err("--sd: only the model methods (improved, paper, ablation) carry a standard \
-                    deviation; drop --sd or choose one of them"
+    if a.sd.is_some() && matches!(a.method, MethodArg::Spline | MethodArg::Linear) {
+        return Err("--sd: only the model methods (improved, paper, ablation) and auto carry a \
+                    standard deviation; drop --sd or choose one of them"
             .to_string());
     }
     let mut bar = Bar::new(gaps.ranges().len() as u64, "fill");
@@ -118,7 +117,8 @@ pub fn run(a: FillArgs) -> Result<(), String> {
     write_motion(&a.out, &filled.motion)?;
     if let Some(path) = &a.sd {
         let sd = filled.sd.as_ref().ok_or_else(|| {
-            "--sd: this fill carries no standard deviation (only model fills do)".to_string()
+            "--sd: this fill carries no standard deviation (only model and auto fills do)"
+                .to_string()
         })?;
         write_sd(path, &motion, sd)?;
     }

@@ -259,6 +259,44 @@ fn fill_writes_observed_frames_unchanged_and_beats_linear_on_a_long_gap() {
 }
 
 #[test]
+fn fill_by_auto_writes_its_sd_and_the_reports_uncertainty() {
+    let dir = scratch("fill_auto_sd");
+    let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
+    let (out, report, sd) = (dir.join("auto.bvh"), dir.join("report.json"), dir.join("sd.csv"));
+    let o = idrppo(&[
+        "fill",
+        truth.to_str().unwrap(),
+        "--method",
+        "auto",
+        "--missing",
+        "40..64",
+        "--out",
+        out.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--sd",
+        sd.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sds: Vec<Vec<f64>> = std::fs::read_to_string(&sd)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(sds.len(), bvh::read_bvh(&truth).unwrap().n_frames());
+    for (f, row) in sds.iter().enumerate() {
+        assert!(row.iter().all(|v| v.is_finite() && *v >= 0.0), "sd row {f}: {row:?}");
+        let positive = row.iter().any(|v| *v > 0.0);
+        assert_eq!(positive, (40..64).contains(&f), "sd row {f}: {row:?}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert!(json["uncertainty"].as_array().is_some_and(|u| !u.is_empty()), "{json}");
+    assert!(json["gaps"][0]["auto"]["simulated"].as_array().is_some_and(|s| !s.is_empty()));
+}
+
+#[test]
 fn fill_takes_rows_of_nan_as_gaps() {
     let dir = scratch("fill_nan");
     let (truth, walk) = generated_walk_bvh(&dir, "walk.bvh");

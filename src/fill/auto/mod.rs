@@ -26,8 +26,8 @@ use crate::motion::Motion;
 use crate::observer::{Observer, Progress, Stage};
 use crate::{Idrppo, Result};
 use decide::{decide, match_ends, means, write_from, Candidate, Sources};
-pub use settings::{AutoFill, AutoFillBuilder};
 use sd::empirical_sd;
+pub use settings::{AutoFill, AutoFillBuilder};
 use simulate::{fit_window, measure_round, simulate, Simulated};
 
 /// The unit of [`CandidateErrors`].
@@ -159,21 +159,20 @@ pub(super) fn fill_auto(
         let (r, ran, rows_sd) = fill_window(&ctx, &groups[i], &mut local)?;
         Ok((local.slice_move(s![groups[i].frames.clone(), ..]), r, ran, rows_sd))
     };
-    let then =
-        |i: usize, (rows, r, ran, rows_sd): WindowOut, obs: &mut dyn Observer| {
-            out.slice_mut(s![groups[i].frames.clone(), ..]).assign(&rows);
-            sd.slice_mut(s![groups[i].frames.clone(), ..]).assign(&rows_sd);
-            model_ran |= ran;
-            let objective = r.iter().find_map(|g| g.objective).unwrap_or(0.0);
-            reports.extend(r);
-            obs.observe(&Progress {
-                stage: Stage::Window { index: i, of: groups.len() },
-                iteration: i,
-                max_iterations: groups.len(),
-                objective,
-            });
-            Ok(())
-        };
+    let then = |i: usize, (rows, r, ran, rows_sd): WindowOut, obs: &mut dyn Observer| {
+        out.slice_mut(s![groups[i].frames.clone(), ..]).assign(&rows);
+        sd.slice_mut(s![groups[i].frames.clone(), ..]).assign(&rows_sd);
+        model_ran |= ran;
+        let objective = r.iter().find_map(|g| g.objective).unwrap_or(0.0);
+        reports.extend(r);
+        obs.observe(&Progress {
+            stage: Stage::Window { index: i, of: groups.len() },
+            iteration: i,
+            max_iterations: groups.len(),
+            objective,
+        });
+        Ok(())
+    };
     super::parallel::for_each_window(filler.threads, groups.len(), observer, fit, then)?;
     *filled = out;
     if model_ran {
