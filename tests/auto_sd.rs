@@ -158,7 +158,7 @@ fn a_fallback_gap_takes_the_models_sd_and_a_spline_fallback_none() {
         .window(Window::Frames(10))
         .build()
         .unwrap()
-        .fill(&m, &Gaps::new(m.n_frames(), &[60..80]).unwrap())
+        .fill(&m, &Gaps::single(m.n_frames(), 60..80).unwrap())
         .unwrap();
     let model_sd = model.sd.unwrap();
     let d = (60..80)

@@ -283,7 +283,7 @@ fn fill_window(
     let rounds = simulate(ctx, g);
     let decisions = decisions(ctx, g, &rounds)?;
     let needs_model = decisions.iter().any(|d| d.choice.needs_model());
-    let mut fit: Option<(Array2<f64>, Vec<GapReport>, Option<Array2<f64>>)> = None;
+    let mut fit: Option<WindowFit> = None;
     if needs_model {
         let mut work = ctx.free.clone();
         let (reports, sd) = fit_window(ctx, g, &[], &mut work)?;
@@ -335,6 +335,10 @@ fn fill_window(
         .collect();
     Ok((reports, needs_model, sd))
 }
+
+/// The window's model fit: the filled take, the real gaps' reports, the model's sd of
+/// the window's rows.
+type WindowFit = (Array2<f64>, Vec<GapReport>, Option<Array2<f64>>);
 
 /// The sd of window `g`'s rows (window rows x all channels): in a gap with simulations
 /// the chosen candidate's empirical sd ([`empirical_sd`]); in a gap without (the
