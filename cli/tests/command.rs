@@ -1,6 +1,7 @@
 //! The `idrppo` binary run as a user runs it: on generated takes, and on the shared CMU
 //! files when they are present (required when IDRPPO_REQUIRE_SHARED=1).
 
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -204,16 +205,7 @@ fn fill_writes_observed_frames_unchanged_and_beats_linear_on_a_long_gap() {
     assert!(o.status.success(), "{}", stderr(&o));
     // whole missing frames filled by the model carry an sd: 0 on observed frames,
     // positive somewhere on every gap frame
-    let sds: Vec<Vec<f64>> = std::fs::read_to_string(&sd)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    for (f, row) in sds.iter().enumerate() {
-        let positive = row.iter().any(|v| *v > 0.0);
-        assert_eq!(positive, (40..64).contains(&f), "sd row {f}: {row:?}");
-    }
+    sd_rows_positive_on(&sd, 40..64);
     let linear_out = dir.join("linear.bvh");
     let o = idrppo(&[
         "fill",
@@ -258,38 +250,32 @@ fn fill_writes_observed_frames_unchanged_and_beats_linear_on_a_long_gap() {
     assert!(stderr(&r).contains("--sd"), "{}", stderr(&r));
 }
 
+/// The rows of the text of an `--sd` CSV (its header skipped).
+fn sd_rows(text: &str) -> Vec<Vec<f64>> {
+    text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect()
+}
+
+/// The rows of an `--sd` CSV, checked: finite and non-negative, and
+/// positive somewhere exactly on the frames of `gap`.
+fn sd_rows_positive_on(sd: &Path, gap: Range<usize>) -> Vec<Vec<f64>> {
+    let rows = sd_rows(&std::fs::read_to_string(sd).unwrap());
+    for (f, row) in rows.iter().enumerate() {
+        assert!(row.iter().all(|v| v.is_finite() && *v >= 0.0), "sd row {f}: {row:?}");
+        let positive = row.iter().any(|v| *v > 0.0);
+        assert_eq!(positive, gap.contains(&f), "sd row {f}: {row:?}");
+    }
+    rows
+}
+
 #[test]
 fn fill_by_auto_writes_its_sd_and_the_reports_uncertainty() {
     let dir = scratch("fill_auto_sd");
-    let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
+    let (truth, walk) = generated_walk_bvh(&dir, "walk.bvh");
     let (out, report, sd) = (dir.join("auto.bvh"), dir.join("report.json"), dir.join("sd.csv"));
-    let o = idrppo(&[
-        "fill",
-        truth.to_str().unwrap(),
-        "--method",
-        "auto",
-        "--missing",
-        "40..64",
-        "--out",
-        out.to_str().unwrap(),
-        "--report",
-        report.to_str().unwrap(),
-        "--sd",
-        sd.to_str().unwrap(),
-    ]);
+    let (r, s) = (report.to_str().unwrap(), sd.to_str().unwrap());
+    let o = fill_file(&truth, "40..64", &out, &["--method", "auto", "--report", r, "--sd", s]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let sds: Vec<Vec<f64>> = std::fs::read_to_string(&sd)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    assert_eq!(sds.len(), bvh::read_bvh(&truth).unwrap().n_frames());
-    for (f, row) in sds.iter().enumerate() {
-        assert!(row.iter().all(|v| v.is_finite() && *v >= 0.0), "sd row {f}: {row:?}");
-        let positive = row.iter().any(|v| *v > 0.0);
-        assert_eq!(positive, (40..64).contains(&f), "sd row {f}: {row:?}");
-    }
+    assert_eq!(sd_rows_positive_on(&sd, 40..64).len(), walk.n_frames());
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert!(json["uncertainty"].as_array().is_some_and(|u| !u.is_empty()), "{json}");
@@ -392,8 +378,7 @@ fn fill_an_occluded_arm_writes_observed_values_unchanged_and_the_sd() {
     assert!(!moving.is_empty());
     assert!(moving.iter().all(|&c| row[c] > 0.0), "sd of the filled arm at frame 70: {row:?}");
     // the report's summary per gap and channel agrees with the CSV
-    let sds: Vec<Vec<f64>> =
-        text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let sds: Vec<Vec<f64>> = sd_rows(&text);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     let summary = json["uncertainty"].as_array().expect("an uncertainty summary");
