@@ -119,7 +119,9 @@ fn main() -> Res<()> {
                 cands.push(Candidate { takes: with_takes, start: k, error, objective, mismatch });
             }
         }
-        if cands.is_empty() {
+        // Every rule needs both first starts: a gap where one failed is left out (said).
+        if ![false, true].iter().all(|&t| cands.iter().any(|c| c.takes == t && c.start == 0)) {
+            println!("# {tag}: a first start failed, gap left out of the sums");
             continue;
         }
         let first_alone = argmin(&cands, |c| !c.takes && c.start == 0, |c| c.error);

@@ -79,6 +79,10 @@ fn restarts_out_of_range_are_refused_by_name() {
             Err(Error::InvalidParameter { name: "restarts", .. })
         ));
     }
+    assert!(matches!(
+        quick().first_restart(usize::MAX).build(),
+        Err(Error::InvalidParameter { name: "first_restart", .. })
+    ));
     assert_eq!(AutoFill::default().final_restarts(), 1);
     assert_eq!(AutoFill::builder().final_restarts(3).build().unwrap().final_restarts(), 3);
     // the simulations keep the model's own starts

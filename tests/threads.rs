@@ -43,6 +43,7 @@ fn fill(
 
 fn assert_same(a: &(Filled, Vec<Progress>), b: &(Filled, Vec<Progress>)) {
     assert_eq!(a.0.motion.data(), b.0.motion.data(), "filled data differ");
+    assert_eq!(a.0.sd, b.0.sd, "sd differs");
     assert_eq!(a.1, b.1, "progress differs");
     assert_eq!(a.0.report.gaps.len(), b.0.report.gaps.len());
     for (x, y) in a.0.report.gaps.iter().zip(&b.0.report.gaps) {

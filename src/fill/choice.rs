@@ -1,6 +1,6 @@
 //! Choosing among several fills of the same gap without its truth: the end mismatch,
 //! how far the filled frames next to each observed neighbour leave the path the
-//! observed frames were on (`docs/model.md` 2.1.2).
+//! observed frames were on (`docs/model.md` 2.1.3).
 
 use std::ops::Range;
 
@@ -11,10 +11,12 @@ use crate::motion::Motion;
 use crate::{Error, Result};
 
 /// The end mismatch of the fill of `gap` in `motion` (with a skeleton): at each end of
-/// the gap with two observed frames beside it, the mean joint distance (world
-/// positions) between the filled frame next to the observed neighbour and that frame
-/// extrapolated at constant velocity from the two observed frames, summed over the two
-/// ends and divided by the observed frames' mean joint motion per frame there. 0 is a
+/// the gap with two frames of the motion beside it (taken as observed: a neighbouring
+/// gap's fill is used as it is), the mean joint distance (world positions) between the
+/// filled frame next to the neighbour and that frame extrapolated at constant velocity
+/// from the two frames beside it, summed over those ends (one or two) and divided by
+/// the neighbours' mean joint motion per frame there. Forward kinematics runs on the
+/// whole motion: pass a slice around the gap when the motion is long. 0 is a
 /// fill that leaves the observed path smoothly (position and velocity); a bad optimum's
 /// fill jumps or turns at an end, which shows here without the truth. Unitless.
 ///
@@ -25,7 +27,7 @@ pub fn end_mismatch(motion: &Motion, gap: &Range<usize>) -> Result<f64> {
     let n = motion.n_frames();
     let (a, b) = (gap.start, gap.end);
     let before = a >= 2;
-    let after = b + 2 <= n;
+    let after = n.checked_sub(2).is_some_and(|last| b <= last);
     if gap.is_empty() || b > n || !(before || after) {
         return Err(Error::InvalidParameter {
             name: "gap",

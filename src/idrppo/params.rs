@@ -73,6 +73,10 @@ pub struct Idrppo {
     pub(crate) first_restart: usize,
 }
 
+/// Largest [`IdrppoBuilder::first_restart`] accepted (so `first + restarts` cannot
+/// overflow, also for a loaded model).
+const MAX_FIRST_RESTART: usize = 1_000_000;
+
 /// The serde default of [`Idrppo::bridge_candidates`] and of the restarts (models saved
 /// before they existed).
 #[cfg(feature = "serde")]
@@ -250,6 +254,13 @@ impl Idrppo {
                 name: "restarts",
                 value: self.restarts.to_string(),
                 reason: "must be from 1 to 16",
+            });
+        }
+        if self.first_restart > MAX_FIRST_RESTART {
+            return Err(Error::InvalidParameter {
+                name: "first_restart",
+                value: self.first_restart.to_string(),
+                reason: "must be at most 1000000 (a start's index seeds its perturbation)",
             });
         }
         self.latent_learning.check("latent_learning iterations (S11 x S12)")?;

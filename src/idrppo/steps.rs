@@ -96,12 +96,16 @@ impl Idrppo {
         let first = self.first_restart;
         let mut best = self.steps_1_to_3(type1, &gaps, first, observer)?;
         for k in first + 1..first + self.restarts {
-            // A perturbed start that fails numerically is one chance less, not an error.
-            // The first of equal objectives stays, so n = 1 is exactly the single fit.
-            if let Ok(fit) = self.steps_1_to_3(type1, &gaps, k, observer) {
-                if fit.step3.fit.final_objective < best.step3.fit.final_objective {
+            // A perturbed start that fails numerically is one chance less, not an error;
+            // any other error is the caller's. The first of equal objectives stays, so
+            // n = 1 is exactly the single fit.
+            match self.steps_1_to_3(type1, &gaps, k, observer) {
+                Ok(fit) if fit.step3.fit.final_objective < best.step3.fit.final_objective => {
                     best = fit;
                 }
+                Ok(_) => {}
+                Err(e) if is_numerical(&e) => {}
+                Err(e) => return Err(e),
             }
         }
         let Steps13 { f1, step1, placement, step3 } = best;
@@ -425,4 +429,18 @@ fn observed_runs(data: &TrainingSet) -> (Vec<usize>, Vec<usize>) {
         observed.extend_from_slice(run);
     }
     (observed, starts)
+}
+
+/// True for the errors a perturbed start can meet by its own numerics (a factorisation,
+/// a non-finite value, an optimiser that fails or diverges), which skip that start.
+fn is_numerical(e: &Error) -> bool {
+    matches!(
+        e,
+        Error::NotPositiveDefinite { .. }
+            | Error::NonFinite { .. }
+            | Error::NonFiniteResult { .. }
+            | Error::Diverged { .. }
+            | Error::Optimizer { .. }
+            | Error::NoConvergence { .. }
+    )
 }

@@ -95,6 +95,8 @@ pub enum GapMethod {
 /// The starts of the protocol's restart methods ([`GapMethod::ImprovedTakesRestarts`],
 /// [`GapMethod::AutoTakesRestarts`]).
 pub const PROTOCOL_RESTARTS: usize = 3;
+// The methods' labels say "3 starts".
+const _: () = assert!(PROTOCOL_RESTARTS == 3);
 
 impl GapMethod {
     /// Every method, in table order.

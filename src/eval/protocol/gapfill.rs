@@ -52,8 +52,9 @@ pub struct GapfillOptions {
 }
 
 impl Default for GapfillOptions {
-    /// Lengths 5/10/15/30/45/60, 20 gaps each, seed 2021, margin 4, every method, up to
-    /// 120 frames of other takes for the session methods.
+    /// Lengths 5/10/15/30/45/60, 20 gaps each, seed 2021, margin 4, every method (the
+    /// session and restart methods fit several times per gap: set `methods` to leave them
+    /// out), up to 120 frames of other takes for the session methods.
     fn default() -> Self {
         Self {
             lengths: vec![5, 10, 15, 30, 45, 60],
@@ -522,7 +523,7 @@ impl GapfillReport {
         let bands = self.band_table();
         if !bands.rows().is_empty() {
             md += &format!(
-                "Calibration of the model fills' sd (every filled entry with an sd, angles modulo 360):\n\n{bands}\n"
+                "Calibration of the fills' sd (model and auto fills; every filled entry with an sd, angles modulo 360):\n\n{bands}\n"
             );
         }
         if options.methods.iter().any(|m| m.learns_from_session()) {
