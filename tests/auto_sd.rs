@@ -116,23 +116,27 @@ fn the_sd_never_reads_the_real_gaps_truth() {
 fn the_95_percent_band_holds_most_of_the_truth_over_several_gaps() {
     // Six gaps of 10-45 frames in three generated noisy walks; the band of each gap is
     // built from three to six simulated gaps of its take, so it is itself noisy: over
-    // all of them, between 75 % and 99.5 % of the hidden values lie within 1.96 sd and
-    // between 45 % and 90 % within 1 sd (a Gaussian error: 95 % and 68 %).
+    // all of them, between 91 % and 99 % of the hidden values lie within 1.96 sd and
+    // between 64 % and 85 % within 1 sd (a Gaussian error: 95 % and 68 %).
     let mut total = [0usize; 3];
     for (seed, gaps) in
         [(3, [60..70, 150..180]), (11, [40..55, 130..175]), (19, [80..100, 170..190])]
     {
         let m = noisy_walk(8, 0.8, seed);
         let out = auto_fill(&m, &Gaps::new(m.n_frames(), &gaps).unwrap());
-        for g in gaps {
+        for (k, g) in gaps.into_iter().enumerate() {
+            // Every gap validated: the band is the empirical sd's, not a fallback's.
+            let auto = out.report.gaps[k].auto.as_ref().expect("an auto report");
+            assert!(!auto.simulated.is_empty(), "gap {g:?} of seed {seed} had no simulation");
             let b = band(&out, &m, g);
             (0..3).for_each(|i| total[i] += b[i]);
         }
     }
     let (one, two) = (total[1] as f64 / total[0] as f64, total[2] as f64 / total[0] as f64);
     assert!(total[0] > 1000, "{total:?}");
-    assert!((0.75..=0.995).contains(&two), "95 % band holds {two:.3} ({total:?})");
-    assert!((0.45..=0.9).contains(&one), "68 % band holds {one:.3} ({total:?})");
+    // Measured 0.953 and 0.745 (seeded); the ranges leave about 4 points for rounding.
+    assert!((0.91..=0.99).contains(&two), "95 % band holds {two:.3} ({total:?})");
+    assert!((0.64..=0.85).contains(&one), "68 % band holds {one:.3} ({total:?})");
 }
 
 #[test]

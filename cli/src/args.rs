@@ -185,8 +185,9 @@ pub struct FillArgs {
     /// channels; 0 where observed and, for the model methods, on the root's horizontal
     /// path, whose sd is not estimated), for the model methods (improved, paper,
     /// ablation) and auto (its candidate's error on gaps of the same length simulated in
-    /// the take's observed frames; 0 where a short gap without room to simulate went to
-    /// the spline).
+    /// the take's observed frames, root path included; where the take has no room to
+    /// simulate, the model's own sd, 0 on the root's path, or 0 where such a short gap
+    /// went to the spline).
     #[arg(long, value_name = "SD.csv")]
     pub sd: Option<PathBuf>,
     /// Another take of the same performer, skeleton and rate (another recording, every

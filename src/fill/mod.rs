@@ -379,9 +379,10 @@ pub struct Filled {
     /// estimated) and in a gap the spline alone filled. For a fill by
     /// [`FillMethod::Auto`]: the error its chosen candidate made on the simulated gaps of
     /// the real gap's length, per channel and relative position in the gap (the root's
-    /// horizontal path included; `docs/model.md` 2.1.2); in a gap without simulations
-    /// (the fallback) the model's own sd when a model candidate filled it, else 0 (not
-    /// estimated). `None` for spline and linear fills.
+    /// horizontal path included; with `final_restarts` above 1, of the single-start
+    /// validation fits; `docs/model.md` 2.1.2); in a gap without simulations (the
+    /// fallback) the model's own sd when a model candidate filled it (0 on the root's
+    /// horizontal path), else 0 (not estimated). `None` for spline and linear fills.
     pub sd: Option<Array2<f64>>,
 }
 
@@ -429,7 +430,7 @@ impl Filler {
 
     /// Fill `gaps` of `motion`: whole missing frames, and channel gaps (some channels
     /// missing, e.g. [`Gaps::with_joints`]), whose frames keep their observed channels.
-    /// A model fill carries a predictive sd of every entry ([`Filled::sd`]);
+    /// A model or auto fill carries a predictive sd of every entry ([`Filled::sd`]);
     /// [`FillMethod::Auto`] takes whole-frame gaps only ([`Error::NotAvailable`] for
     /// channel gaps).
     ///
