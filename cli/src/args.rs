@@ -176,6 +176,12 @@ pub struct FillArgs {
     /// Windows fitted at once (0 = one per core); the result is the same for any number.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
+    /// Fit each gap's model from N seeded starts and keep the lowest objective (model
+    /// methods; for auto, the real gap's fit only, its simulations keep one start): it
+    /// avoids most of the bad optima that fill a long gap at the wrong gait phase, for N
+    /// times the fit's cost (3 measured on real walks, `docs/results.md` 1.9).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub restarts: usize,
     /// Write a JSON report (per gap: method, window, iterations, objective, seconds; for
     /// a fill by a model method or auto, `uncertainty`: per gap and channel the mean and
     /// largest predictive sd and its frame).

@@ -17,12 +17,19 @@ use crate::progress::Bar;
 
 /// The library's fill method for a command-line method, its model fitted sparse with
 /// `inducing` points when given (model methods only), one sparse evaluation on
-/// `term_threads` threads.
+/// `term_threads` threads, each gap's (for auto: the real gap's) fit from `restarts`
+/// starts.
 pub fn method(
     m: MethodArg,
     inducing: Option<usize>,
     term_threads: usize,
+    restarts: usize,
 ) -> Result<FillMethod, String> {
+    if restarts != 1 && matches!(m, MethodArg::Spline | MethodArg::Linear) {
+        return Err("--restarts: only the model methods (improved, paper, ablation, auto) fit \
+                    a model; drop it for --method spline or linear"
+            .to_string());
+    }
     if term_threads != 1 && inducing.is_none() {
         return Err("--term-threads: only a sparse fit (--inducing M) runs its terms on two \
                     threads; add --inducing or drop --term-threads"
@@ -36,15 +43,16 @@ pub fn method(
         let c = c.with_approximation(approximation)?;
         c.with_term_threads(term_threads)
     };
-    let model =
-        |b: idrppo::idrppo::IdrppoBuilder| b.build().and_then(sparse).map(FillMethod::Model);
+    let model = |b: idrppo::idrppo::IdrppoBuilder| {
+        b.restarts(restarts).build().and_then(sparse).map(FillMethod::Model)
+    };
     match m {
         MethodArg::Improved => model(Idrppo::improved()),
         MethodArg::Paper => model(Idrppo::builder()),
         MethodArg::Ablation => model(Idrppo::builder().gap_placement(GapPlacement::None)),
         MethodArg::Auto => AutoFill::default_model()
             .and_then(sparse)
-            .and_then(|c| AutoFill::builder().model(c).build())
+            .and_then(|c| AutoFill::builder().model(c).final_restarts(restarts).build())
             .map(FillMethod::Auto),
         MethodArg::Spline | MethodArg::Linear if inducing.is_some() => {
             return Err("--inducing: only the model methods (improved, paper, ablation, auto) \
@@ -56,6 +64,7 @@ pub fn method(
     }
     .map_err(|e| match e.to_string() {
         s if s.contains("term_threads") => format!("--term-threads: {s}"),
+        s if s.contains("restarts") => format!("--restarts: {s}"),
         s if inducing.is_some() => format!("--inducing: {s}"),
         s => s,
     })
@@ -89,7 +98,7 @@ pub fn run(a: FillArgs) -> Result<(), String> {
     let gaps =
         gaps_of(&a, &motion, nan_entries).map_err(|e| format!("{}: {e}", a.input.display()))?;
     let mut builder = Filler::builder()
-        .method(method(a.method, a.inducing, a.term_threads)?)
+        .method(method(a.method, a.inducing, a.term_threads, a.restarts)?)
         .working_fps(a.working_fps)
         .force(a.force)
         .threads(a.threads)

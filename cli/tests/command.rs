@@ -775,3 +775,26 @@ fn fill_learns_from_another_take_on_whole_missing_frames_with_model_and_auto() {
         assert!(stderr(&o).contains("--train-take"), "the fix names the option: {}", stderr(&o));
     }
 }
+
+#[test]
+fn fill_restarts_is_the_librarys_several_start_fit_and_refuses_bad_counts() {
+    use idrppo::fill::{FillMethod, Filler, Gaps};
+    let dir = scratch("fill_restarts");
+    let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
+    let three = dir.join("three.bvh");
+    let o = fill_file(&truth, "40..64", &three, &["--restarts", "3"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The same fill through the library: the command's file is its result, written.
+    let input = bvh::read_bvh(&truth).unwrap();
+    let config = idrppo::Idrppo::improved().restarts(3).build().unwrap();
+    let filler = Filler::builder().method(FillMethod::Model(config)).build().unwrap();
+    let gaps = Gaps::new(input.n_frames(), &[40..64]).unwrap();
+    let library = dir.join("library.bvh");
+    bvh::write_bvh(&library, &filler.fill(&input, &gaps).unwrap().motion).unwrap();
+    assert_eq!(bvh::read_bvh(&three).unwrap().data(), bvh::read_bvh(&library).unwrap().data());
+    for (bad, method) in [("0", "improved"), ("17", "auto"), ("2", "spline")] {
+        let r = fill_file(&truth, "40..64", &three, &["--restarts", bad, "--method", method]);
+        assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
+        assert!(stderr(&r).contains("--restarts"), "{}", stderr(&r));
+    }
+}
