@@ -33,6 +33,7 @@
 //! # }
 //! ```
 
+mod anchored;
 mod pairing;
 mod phase;
 mod retime;
@@ -41,6 +42,7 @@ use std::time::Instant;
 
 use ndarray::{Array2, ArrayView2};
 
+pub(crate) use anchored::{anchor, anchored};
 pub(crate) use pairing::mean_cycle;
 pub use pairing::Pairing;
 pub use phase::Poses;
@@ -146,7 +148,8 @@ impl TransferBuilder {
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for fewer than 4 frames per cycle, zero pairs, a
-    /// negative or non-finite tolerance or a zero budget.
+    /// negative or non-finite tolerance, a zero budget or an anchored residual scale
+    /// outside [0, 1].
     pub fn build(self) -> Result<Transfer> {
         let bad =
             |name, value: String, reason| Err(Error::InvalidParameter { name, value, reason });
@@ -169,6 +172,9 @@ impl TransferBuilder {
         }
         if self.max_frames == 0 {
             return bad("max_frames", "0".into(), "must be at least 1");
+        }
+        if let Poses::Anchored { residual } = self.poses {
+            anchored::check_residual(residual)?;
         }
         Ok(Transfer {
             config: self.config,
@@ -237,6 +243,11 @@ pub struct TransferModel {
     /// for [`Poses::PhaseMean`] (absent from models saved before it existed).
     #[cfg_attr(feature = "serde", serde(default))]
     type2_mean: Option<Array2<f64>>,
+    /// W_f: the mean over the type I training cycles of the model's mapping, frame by
+    /// frame, in f_2's layout, for [`Poses::Anchored`] (absent from models saved before
+    /// it existed).
+    #[cfg_attr(feature = "serde", serde(default))]
+    type1_mapped_mean: Option<Array2<f64>>,
     report: TransferReport,
 }
 
@@ -342,6 +353,7 @@ impl Transfer {
             objective: 0.0,
         });
         let model = fit_pairs(&self.config, y1, starts, y2.view(), observer)?;
+        let type1_mapped_mean = Some(anchored::mapped_mean(&model, &c1, &ch1)?);
         Ok(TransferModel {
             model,
             type1_channels: ch1,
@@ -350,6 +362,7 @@ impl Transfer {
             timing: self.timing,
             poses: self.poses,
             type2_mean: Some(type2_mean),
+            type1_mapped_mean,
             report: TransferReport {
                 type1_cycles: c1.per_clip,
                 type2_cycles: c2.per_clip,
@@ -437,19 +450,29 @@ impl TransferModel {
                 format!("{} kept plus the root velocity, f_2 maps {d2}", self.type2_channels.len()),
             );
         }
-        if let Some(m) = self.type2_mean.as_ref() {
+        let means = [
+            ("mean type II cycle", &self.type2_mean),
+            ("mean mapped type I cycle", &self.type1_mapped_mean),
+        ];
+        for (what, m) in means.into_iter().filter_map(|(w, m)| Some((w, m.as_ref()?))) {
             if m.ncols() != d2 {
-                return invalid(
-                    "mean type II cycle",
-                    format!("{} columns, f_2 maps {d2}", m.ncols()),
-                );
+                return invalid(what, format!("{} columns, f_2 maps {d2}", m.ncols()));
             }
             if m.nrows() < 2 || m.iter().any(|v| !v.is_finite()) {
                 return invalid(
-                    "mean type II cycle",
+                    what,
                     format!("{} frames, finite: {}", m.nrows(), m.iter().all(|v| v.is_finite())),
                 );
             }
+        }
+        if let (Some(j), Some(w)) = (&self.type2_mean, &self.type1_mapped_mean) {
+            if j.nrows() != w.nrows() {
+                let rows = format!("{} frames, the mean type II cycle {}", w.nrows(), j.nrows());
+                return invalid("mean mapped type I cycle", rows);
+            }
+        }
+        if let Poses::Anchored { residual } = self.poses {
+            anchored::check_residual(residual).or_else(|e| invalid("poses", e.to_string()))?;
         }
         self.type2_channels
             .check(&self.type2_frame)
@@ -496,16 +519,7 @@ impl TransferModel {
             h
         });
         let x = data.select(ndarray::Axis(1), &cols);
-        let y = match (self.poses, &self.type2_mean) {
-            (Poses::Mapped, _) => map_poses(&self.model, x.view())?,
-            (Poses::PhaseMean, Some(mean)) => phase::sample_periodic(mean, &phase::phases(motion)?),
-            (Poses::PhaseMean, None) => {
-                return Err(Error::InvalidModel {
-                    what: "transfer model".into(),
-                    reason: "saved without the mean type II cycle Poses::PhaseMean reads: learn it again, or apply with Poses::Mapped".into(),
-                })
-            }
-        };
+        let y = self.type2_poses(motion, x.view())?;
         let times: Vec<f64> = match self.timing {
             Timing::TypeII => retime::retimed_times(n, self.report.type2_cycle_seconds / in_cycle),
             Timing::Input => (0..n).map(|t| t as f64).collect(),

@@ -1,16 +1,19 @@
 //! Where a transfer's type II poses come from: the model's mapping of each input pose,
-//! or the mean type II cycle at each input frame's gait phase.
+//! the mean type II cycle at each input frame's gait phase, or that cycle plus the
+//! model's difference between the input and the type I training cycles (anchored).
 
-use ndarray::{concatenate, Array2, Axis};
+use ndarray::{concatenate, Array2, ArrayView2, Axis};
 
+use super::anchored::{anchor, anchored};
 use super::pairing::{mean_cycle, Cycles};
+use super::{map_poses, TransferModel};
 use crate::fill::ChannelSelection;
 use crate::motion::cycles::{find_contacts, ContactParams, Side};
 use crate::motion::Motion;
 use crate::{Error, Result};
 
 /// The source of the type II poses (and root velocity) of [`TransferModel::apply`](super::TransferModel::apply).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Poses {
     /// The paper's transfer: each input pose mapped to the latent space by the
@@ -25,6 +28,56 @@ pub enum Poses {
     /// prediction with the least expected squared error; the input gives its timing and
     /// path, not its pose. Needs two left-foot contacts in the input.
     PhaseMean,
+    /// The anchored (difference) transfer: [`Poses::PhaseMean`]'s mean type II cycle
+    /// J at each input frame's phase plus `residual` times the model's difference
+    /// between the input pose's mapping f_2(g(y_t)) and W_f, the mean mapping of the
+    /// type I training cycles at the same phase: J(phi) + residual (f_2(g(y_t)) -
+    /// W_f(phi)). The mapping's bias depends mostly on the phase, so it cancels in the
+    /// difference while the input's pose still moves the output; a type I training
+    /// cycle at its own phases returns J. `residual` within [0, 1]; 1 is the method
+    /// ([`Poses::ANCHORED`]), 0 equals [`Poses::PhaseMean`]. Needs two left-foot
+    /// contacts in the input.
+    Anchored {
+        /// The scale of the model's difference (1: the method).
+        residual: f64,
+    },
+}
+
+impl Poses {
+    /// The anchored transfer with the full residual (scale 1).
+    pub const ANCHORED: Poses = Poses::Anchored { residual: 1.0 };
+}
+
+impl TransferModel {
+    /// The type II poses (f_2's layout) of the input `motion`, whose model channels
+    /// (unwrapped, yaw about its running mean) are `x`.
+    pub(super) fn type2_poses(
+        &self,
+        motion: &Motion,
+        x: ArrayView2<'_, f64>,
+    ) -> Result<Array2<f64>> {
+        let missing = |what: &str| Error::InvalidModel {
+            what: "transfer model".into(),
+            reason: format!(
+                "saved without the {what} {:?} reads: learn it again, or apply with Poses::Mapped",
+                self.poses
+            ),
+        };
+        match self.poses {
+            Poses::Mapped => map_poses(&self.model, x),
+            Poses::PhaseMean => {
+                let mean = self.type2_mean.as_ref().ok_or_else(|| missing("mean type II cycle"))?;
+                Ok(sample_periodic(mean, &phases(motion)?))
+            }
+            Poses::Anchored { residual } => {
+                let j = self.type2_mean.as_ref().ok_or_else(|| missing("mean type II cycle"))?;
+                let w = self.type1_mapped_mean.as_ref();
+                let w = w.ok_or_else(|| missing("mean mapped type I cycle"))?;
+                let at = sample_periodic(&anchor(j, w, residual)?, &phases(motion)?);
+                anchored(at, map_poses(&self.model, x)?.view(), residual)
+            }
+        }
+    }
 }
 
 /// The mean type II cycle in the model's output layout: the kept type II channels, then
@@ -54,7 +107,7 @@ pub(crate) fn phases(motion: &Motion) -> Result<Vec<f64>> {
     let c = find_contacts(motion, Side::Left, &ContactParams::default())?;
     if c.len() < 2 {
         return Err(Error::NoGaitCycle {
-            clip: "transfer input (Poses::PhaseMean reads its phase; Poses::Mapped does not)"
+            clip: "transfer input (Poses::PhaseMean and Poses::Anchored read its phase; Poses::Mapped does not)"
                 .into(),
             found: c.len(),
         });

@@ -3,17 +3,12 @@
 //! the fold's walk cycles against its jog cycles at the same phase (root-relative
 //! joint-position error, mm). A fold that cannot be scored is reported and left out.
 
-use std::time::Instant;
-
 use ndarray::{Array2, Array3, ArrayView2, Axis};
 
 use crate::error::{Error, Result};
-use crate::eval::baselines::{KernelRidge, NearestFrame, PcaRidge, PoseMap};
 use crate::eval::metrics::{flight_share, mean_joint_error_root_relative, FootContact};
 use crate::fill::ChannelSelection;
-use crate::gidrm::LatentSearchCost;
-use crate::gidrm::TrainingSet;
-use crate::idrppo::{Idrppo, SearchStart};
+use crate::idrppo::Idrppo;
 use crate::motion::cycles::{
     cut_cycles, find_contacts, trim_frozen_end, ContactParams, Cycle, Side,
 };
@@ -21,8 +16,11 @@ use crate::motion::fk::joint_positions_mm;
 use crate::motion::prepare::Interp;
 use crate::motion::Motion;
 
+mod method;
 mod motion_level;
 mod report;
+
+pub use method::TransferMethod;
 
 use motion_level::score_motion_level;
 
@@ -59,187 +57,6 @@ pub struct TransferFold {
     /// The walks (type I).
     pub walks: Vec<CycleTake>,
 }
-
-/// A transfer method of the protocol.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum TransferMethod {
-    /// The training jog cycle itself at the same phase (the floor: perfect phase).
-    Oracle,
-    /// The nearest training walk frame's paired jog frame.
-    NearestFrame,
-    /// Ridge regression in PCA space (8 components, lambda 1e-3).
-    PcaRidge,
-    /// Kernel ridge regression (median-heuristic width, lambda 1e-3).
-    KernelRidge,
-    /// The paper's IDRPPO transfer, f_2(g(y_I)) (`Idrppo::builder()`), fitted on one pair.
-    Idrppo,
-    /// The same fit, mapped through latent points searched on f_1 from the better of
-    /// g(y_I) and the nearest training frame's point (`Model::transfer_searched`, 50
-    /// iterations, [`SearchStart::Best`]): the pose-to-latent step does not inherit g's
-    /// phase errors, and starts no worse than the nearest-frame baseline.
-    IdrppoSearched,
-    /// The Motion-level transfer a user runs ([`crate::transfer::Transfer`] with its
-    /// defaults): learned once per fold from the other folds' whole walk and jog takes
-    /// (cycles found and paired inside), applied to each test walk take, its output cut
-    /// into cycles at left-foot contacts and scored against the true jog cycles. One
-    /// score per fold (no per-pair wins).
-    Motion,
-    /// The same Motion-level transfer stacked on every training cycle of the other folds
-    /// ([`Pairing::EachCycle`](crate::transfer::Pairing::EachCycle): each walk cycle once, each jog cycle at least once), every
-    /// GIDRM of the fit sparse on [`TransferOptions::inducing`] points
-    /// ([`Idrppo::with_approximation`]). One score per fold.
-    MotionAll,
-    /// [`TransferMethod::MotionAll`] with every training walk cycle paired with the mean
-    /// training jog cycle ([`Pairing::MeanTypeII`](crate::transfer::Pairing::MeanTypeII)) instead of an arbitrary jog cycle.
-    /// One score per fold.
-    MotionMean,
-    /// The model of [`TransferMethod::MotionAll`] (the same fit) applied with
-    /// [`Poses::PhaseMean`](crate::transfer::Poses::PhaseMean): the mean training jog
-    /// cycle at each test walk frame's phase, retimed and with the running root as the
-    /// mapped output. One score per fold.
-    MotionPhase,
-    /// `Poses::PhaseMean` learned from one pair at a time: for each other fold, a
-    /// `Transfer` on its first walk take with cycles and its jog take (`Pairing::Count(1)`,
-    /// the paper's configuration, dense), applied to the fold's walks. One score per fold:
-    /// the mean over the one-pair models and their predicted cycles.
-    PhasePair,
-    /// The Motion-level transfer on the default pairing (8 pairs), sparse as
-    /// [`TransferMethod::MotionAll`]: with [`TransferMethod::Motion`] (8 pairs, dense) and
-    /// [`TransferMethod::MotionAll`] (every cycle, sparse), it separates what the sparse
-    /// fit and what the stacked cycles change. One score per fold.
-    MotionSparse8,
-    /// Not a transfer: the mean of the training jog cycles (the other folds'), compared
-    /// with each test jog cycle at the same phase (both cut at contacts, as the oracle).
-    /// It never reads the walk: the floor of any map that outputs one jog cycle for all
-    /// walks, and the score of a transfer that gets only the phase right. One score per
-    /// fold.
-    MeanJog,
-}
-
-impl TransferMethod {
-    /// Every method, in table order.
-    pub const ALL: [TransferMethod; 13] = [
-        Self::Oracle,
-        Self::NearestFrame,
-        Self::PcaRidge,
-        Self::KernelRidge,
-        Self::Idrppo,
-        Self::IdrppoSearched,
-        Self::Motion,
-        Self::MotionAll,
-        Self::MotionMean,
-        Self::MotionPhase,
-        Self::PhasePair,
-        Self::MotionSparse8,
-        Self::MeanJog,
-    ];
-
-    /// Short name for command lines.
-    pub fn key(self) -> &'static str {
-        match self {
-            Self::Oracle => "oracle",
-            Self::NearestFrame => "nearest",
-            Self::PcaRidge => "pca",
-            Self::KernelRidge => "kernel",
-            Self::Idrppo => "idrppo",
-            Self::IdrppoSearched => "searched",
-            Self::Motion => "motion",
-            Self::MotionAll => "motion-all",
-            Self::MotionMean => "motion-mean",
-            Self::MotionPhase => "motion-phase",
-            Self::PhasePair => "phase-pair",
-            Self::MotionSparse8 => "motion-sparse8",
-            Self::MeanJog => "mean-jog",
-        }
-    }
-
-    /// The method whose [`key`](Self::key) is `key`.
-    pub fn from_key(key: &str) -> Option<TransferMethod> {
-        Self::ALL.into_iter().find(|m| m.key() == key)
-    }
-
-    /// Label for tables.
-    pub fn label(self) -> &'static str {
-        match self {
-            Self::Oracle => "oracle phase",
-            Self::NearestFrame => "nearest frame",
-            Self::PcaRidge => "PCA ridge",
-            Self::KernelRidge => "kernel ridge",
-            Self::Idrppo => "IDRPPO (paper's g, f_2)",
-            Self::IdrppoSearched => "IDRPPO, latent search (best of g, nearest)",
-            Self::Motion => "Transfer::learn / apply (Motion level)",
-            Self::MotionAll => "Transfer::learn / apply, every cycle, sparse",
-            Self::MotionMean => {
-                "Transfer::learn / apply, every walk cycle with the mean jog cycle, sparse"
-            }
-            Self::MotionSparse8 => "Transfer::learn / apply, 8 pairs, sparse",
-            Self::MotionPhase => "Poses::PhaseMean: mean training jog cycle retimed to the walk",
-            Self::PhasePair => "Poses::PhaseMean, one pair: its jog cycle retimed to the walk",
-            Self::MeanJog => "mean training jog cycle (no walk input, true phase)",
-        }
-    }
-
-    /// Scored once per fold (learned from whole takes, or the mean jog), not per pair.
-    pub fn is_motion_level(self) -> bool {
-        matches!(
-            self,
-            Self::Motion
-                | Self::MotionAll
-                | Self::MotionMean
-                | Self::MotionPhase
-                | Self::PhasePair
-                | Self::MotionSparse8
-                | Self::MeanJog
-        )
-    }
-
-    /// Fit on one (walk cycle, jog cycle) pair; the map from walk poses to jog poses.
-    fn fit<'a>(
-        self,
-        walk: ArrayView2<'a, f64>,
-        jog: ArrayView2<'a, f64>,
-        config: &Idrppo,
-    ) -> Result<Map<'a>> {
-        Ok(match self {
-            Self::Oracle => {
-                let j = jog.to_owned();
-                Box::new(move |_| Ok(j.clone()))
-            }
-            Self::NearestFrame => {
-                let m = NearestFrame::fit(walk, jog)?;
-                Box::new(move |w| m.predict(w))
-            }
-            Self::PcaRidge => {
-                let m = PcaRidge::fit(walk, jog, 8, 1e-3)?;
-                Box::new(move |w| m.predict(w))
-            }
-            Self::KernelRidge => {
-                let m = KernelRidge::fit(walk, jog, 1e-3)?;
-                Box::new(move |w| m.predict(w))
-            }
-            Self::Idrppo => {
-                let model = config.fit(&TrainingSet::new(walk.to_owned()), Some(jog))?;
-                Box::new(move |w| model.transfer(w))
-            }
-            Self::IdrppoSearched => {
-                let model = config.fit(&TrainingSet::new(walk.to_owned()), Some(jog))?;
-                let cost = LatentSearchCost::Weighted;
-                Box::new(move |w| model.transfer_searched(w, 50, cost, SearchStart::Best))
-            }
-            Self::Motion
-            | Self::MotionAll
-            | Self::MotionMean
-            | Self::MotionPhase
-            | Self::PhasePair
-            | Self::MotionSparse8
-            | Self::MeanJog => {
-                return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))
-            }
-        })
-    }
-}
-
-type Map<'a> = Box<dyn Fn(ArrayView2<'_, f64>) -> Result<Array2<f64>> + 'a>;
 
 /// Options of the transfer protocol.
 #[derive(Debug, Clone, PartialEq)]
@@ -459,10 +276,10 @@ fn score_fold(
         let template = jc.to_motion(&jt.motion)?;
         let w = wc.data.select(Axis(1), walk_ch.kept());
         let j = jog_ch.select(&template)?;
+        let mut fitted = None;
         for &method in options.methods.iter().filter(|m| !m.is_motion_level()) {
-            let clock = Instant::now();
-            let outcome = method.fit(w.view(), j.view(), &options.config).and_then(|map| {
-                let seconds = clock.elapsed().as_secs_f64();
+            let fit = method.fit(w.view(), j.view(), &options.config, &mut fitted);
+            let outcome = fit.and_then(|(map, seconds)| {
                 let mut errs = Vec::new();
                 let mut flight = Vec::new();
                 for x in &tests {

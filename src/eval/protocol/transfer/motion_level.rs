@@ -27,7 +27,10 @@ fn motion_transfer(
 ) -> Result<Transfer> {
     let builder = Transfer::builder().frames_per_cycle(frames);
     let pairing = match method {
-        TransferMethod::MotionAll | TransferMethod::MotionPhase => Pairing::EachCycle,
+        TransferMethod::MotionAll
+        | TransferMethod::MotionPhase
+        | TransferMethod::MotionAnchored
+        | TransferMethod::MotionAnchoredHalf => Pairing::EachCycle,
         TransferMethod::MotionMean => Pairing::MeanTypeII,
         TransferMethod::MotionSparse8 => Pairing::default(),
         _ => return builder.config(options.config.clone()).build(),
@@ -35,6 +38,16 @@ fn motion_transfer(
     let sparse = Approximation::Sparse { inducing: options.inducing };
     // The sparse fit is what makes the stacked frames affordable: past the dense budget.
     builder.config(options.config.with_approximation(sparse)?).pairing(pairing).force(true).build()
+}
+
+/// The poses a Motion-level `method` applies its fitted model with.
+fn poses_of(method: TransferMethod) -> Poses {
+    match method {
+        TransferMethod::MotionPhase => Poses::PhaseMean,
+        TransferMethod::MotionAnchored | TransferMethod::MotionAnchored8 => Poses::ANCHORED,
+        TransferMethod::MotionAnchoredHalf => Poses::Anchored { residual: 0.5 },
+        _ => Poses::Mapped,
+    }
 }
 
 /// The other folds' takes with cycles (Transfer refuses a take without one).
@@ -49,7 +62,9 @@ fn training_takes(folds: &[TransferFold], fi: usize) -> (Vec<&CycleTake>, Vec<&C
 /// The per-fold `method` on fold `fi`: learned from the other folds' takes (nothing of
 /// fold `fi`), its predicted cycles scored against the true jog cycles. `learned` holds
 /// the fold's models learned so far: a method whose transfer was learned already (as
-/// [`TransferMethod::MotionPhase`] after [`TransferMethod::MotionAll`]) applies that one.
+/// [`TransferMethod::MotionPhase`] or [`TransferMethod::MotionAnchored`] after
+/// [`TransferMethod::MotionAll`], [`TransferMethod::MotionAnchored8`] after
+/// [`TransferMethod::Motion`]) applies that one.
 pub(super) fn score_motion_level(
     folds: &[TransferFold],
     fi: usize,
@@ -77,9 +92,7 @@ pub(super) fn score_motion_level(
                 model
             }
         };
-        let poses =
-            if method == TransferMethod::MotionPhase { Poses::PhaseMean } else { Poses::Mapped };
-        let model = model.with_poses(poses);
+        let model = model.with_poses(poses_of(method));
         let out =
             fold.walks.iter().map(|w| cut_take("transferred", &model.apply(&w.motion)?, frames));
         out.collect::<Result<_>>()?
