@@ -92,3 +92,98 @@ pub(crate) fn anchored(
     anchor_at.scaled_add(residual, &mapped);
     Ok(anchor_at)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::phase::sample_periodic;
+    use super::super::{pairing, Pairing, Transfer};
+    use super::*;
+    use crate::motion::cycles::{ContactParams, Side};
+    use crate::motion::generate::{run, walk, GaitParams};
+    use crate::{Idrppo, Iterations};
+
+    /// A cycle whose mapping is W_f, at its own phases, returns the type II cycle
+    /// exactly, for any residual scale; another mapping moves the output by s times its
+    /// difference; shapes that disagree are refused by name.
+    #[test]
+    fn a_cycle_mapped_to_w_f_returns_the_type2_cycle() {
+        let n = 16;
+        let j = Array2::from_shape_fn((n, 3), |(t, c)| (t as f64 * 0.7 + c as f64).sin() * 40.0);
+        let w = Array2::from_shape_fn((n, 3), |(t, c)| (t as f64 * 0.3 - c as f64).cos() * 25.0);
+        let phases: Vec<f64> = (0..n).map(|t| t as f64 / n as f64).collect();
+        for s in [1.0, 0.5, 0.0] {
+            let at = sample_periodic(&anchor(&j, &w, s).unwrap(), &phases);
+            let out = anchored(at.clone(), w.view(), s).unwrap();
+            let worst = (&out - &j).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(worst < 1e-9, "residual {s}: {worst}");
+            let moved = anchored(at, (&w + 2.0).view(), s).unwrap();
+            assert!((&moved - &j).iter().all(|v| (v - 2.0 * s).abs() < 1e-9), "residual {s}");
+        }
+        assert!(matches!(
+            anchor(&j, &w.slice(ndarray::s![..4, ..]).to_owned(), 1.0),
+            Err(Error::Shape { .. })
+        ));
+        assert!(matches!(
+            anchored(j.clone(), w.slice(ndarray::s![..4, ..]), 1.0),
+            Err(Error::Shape { .. })
+        ));
+        for bad in [-0.1, 1.5, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                anchor(&j, &w, bad),
+                Err(Error::InvalidParameter { name: "residual", .. })
+            ));
+        }
+    }
+
+    /// On a learned transfer, W_f is the mean mapping of every type I training cycle:
+    /// the residual f_2(g(y)) - W_f is zero-mean at each phase over them, so the
+    /// anchored poses of the training cycles at their own phases average to the mean
+    /// type II cycle J; and W_f is not J itself (the mapping has a bias to cancel).
+    #[test]
+    fn the_residual_is_zero_mean_over_the_training_cycles() {
+        let config = Idrppo::builder()
+            .latent_learning(Iterations::new(5, 10))
+            .refit(Iterations::new(3, 10))
+            .type2_mapping(Iterations::new(5, 10))
+            .build()
+            .unwrap();
+        let frames = 32;
+        let transfer = Transfer::builder()
+            .config(config)
+            .frames_per_cycle(frames)
+            .pairing(Pairing::Count(2))
+            .build()
+            .unwrap();
+        let walks = [
+            walk(&GaitParams { noise_deg: 0.5, ..GaitParams::walk() }).unwrap(),
+            walk(&GaitParams { noise_deg: 0.5, seed: 9, n_cycles: 3, ..GaitParams::walk() })
+                .unwrap(),
+        ];
+        let jogs = [run(&GaitParams { noise_deg: 0.5, ..GaitParams::run() }).unwrap()];
+        let model = transfer.learn(&walks, &jogs).unwrap();
+        let c1 =
+            pairing::cycles_of(&walks, "type I", frames, Side::Left, &ContactParams::default())
+                .unwrap();
+        assert!(c1.data.len() > model.report.pairs.len(), "every cycle, not only the fitted ones");
+        let (j, w_f) =
+            (model.type2_mean.clone().unwrap(), model.type1_mapped_mean.clone().unwrap());
+        let phases: Vec<f64> = (0..frames).map(|t| t as f64 / frames as f64).collect();
+        let at = sample_periodic(&anchor(&j, &w_f, 1.0).unwrap(), &phases);
+        let mut residual = Array2::<f64>::zeros(j.raw_dim());
+        let mut mean_out = Array2::<f64>::zeros(j.raw_dim());
+        for c in &c1.data {
+            let mapped = super::super::map_poses(
+                &model.model,
+                c.select(ndarray::Axis(1), model.type1_channels.kept()).view(),
+            )
+            .unwrap();
+            residual += &(&mapped - &w_f);
+            mean_out += &anchored(at.clone(), mapped.view(), 1.0).unwrap();
+        }
+        let k = c1.data.len() as f64;
+        let worst = |m: &Array2<f64>| m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!(worst(&(residual / k)) < 1e-9);
+        assert!(worst(&(mean_out / k - &j)) < 1e-9);
+        assert!(worst(&(&w_f - &j)) > 1e-3, "W_f equals J: nothing to cancel");
+    }
+}

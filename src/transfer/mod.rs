@@ -302,6 +302,10 @@ impl Transfer {
     pub fn timing(&self) -> Timing {
         self.timing
     }
+    /// Where the output's poses come from.
+    pub fn poses(&self) -> Poses {
+        self.poses
+    }
 
     /// Learn from type I clips and type II clips (unpaired, any lengths, each with a
     /// skeleton and at least one complete gait cycle).

@@ -278,3 +278,57 @@ fn shared_fit(
 
 /// A fitted per-pair map from walk poses to jog poses.
 pub(super) type Map<'a> = Box<dyn Fn(ArrayView2<'_, f64>) -> Result<Array2<f64>> + 'a>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::protocol::cut_take;
+    use crate::motion::generate::{run, walk, GaitParams};
+    use crate::Iterations;
+
+    /// The anchored per-pair map returns the training jog cycle exactly for the training
+    /// walk cycle (full and halved difference), and for another walk cycle the jog plus
+    /// the paper's map's difference (the shared fit is the paper's: one fit per pair).
+    #[test]
+    fn the_anchored_map_of_the_training_walk_is_the_training_jog() {
+        let config = Idrppo::builder()
+            .latent_learning(Iterations::new(5, 10))
+            .refit(Iterations::new(3, 10))
+            .type2_mapping(Iterations::new(5, 10))
+            .build()
+            .unwrap();
+        let w = cut_take(
+            "walk",
+            &walk(&GaitParams { noise_deg: 0.5, ..GaitParams::walk() }).unwrap(),
+            32,
+        )
+        .unwrap();
+        let r =
+            cut_take("run", &run(&GaitParams { noise_deg: 0.5, ..GaitParams::run() }).unwrap(), 32)
+                .unwrap();
+        assert!(w.cycles.len() >= 2);
+        let (train, test, jog) = (&w.cycles[0].data, &w.cycles[1].data, &r.cycles[0].data);
+        let mut fitted = None;
+        let (paper, s0) =
+            TransferMethod::Idrppo.fit(train.view(), jog.view(), &config, &mut fitted).unwrap();
+        let worst = |m: Array2<f64>| m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for method in [TransferMethod::Anchored, TransferMethod::AnchoredHalf] {
+            let (map, s) = method.fit(train.view(), jog.view(), &config, &mut fitted).unwrap();
+            assert_eq!(s, s0, "{method:?} reports the shared fit's seconds");
+            assert!(worst(map(train.view()).unwrap() - jog) < 1e-9, "{method:?}");
+        }
+        let (map, _) =
+            TransferMethod::Anchored.fit(train.view(), jog.view(), &config, &mut fitted).unwrap();
+        let want = jog + &paper(test.view()).unwrap() - paper(train.view()).unwrap();
+        assert!(worst(map(test.view()).unwrap() - want) < 1e-9);
+        assert!(worst(map(test.view()).unwrap() - jog) > 1e-6, "a new walk moves the output");
+        // A new pair fits again: the cache is the caller's, emptied per pair.
+        let mut fresh = None;
+        let (again, _) =
+            TransferMethod::Idrppo.fit(train.view(), jog.view(), &config, &mut fresh).unwrap();
+        assert!(
+            worst(again(test.view()).unwrap() - paper(test.view()).unwrap()) < 1e-12,
+            "the fit is deterministic"
+        );
+    }
+}
