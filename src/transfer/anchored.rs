@@ -100,7 +100,6 @@ mod tests {
     use super::*;
     use crate::motion::cycles::{ContactParams, Side};
     use crate::motion::generate::{run, walk, GaitParams};
-    use crate::{Idrppo, Iterations};
 
     /// A cycle whose mapping is W_f, at its own phases, returns the type II cycle
     /// exactly, for any residual scale; another mapping moves the output by s times its
@@ -141,12 +140,7 @@ mod tests {
     /// type II cycle J; and W_f is not J itself (the mapping has a bias to cancel).
     #[test]
     fn the_residual_is_zero_mean_over_the_training_cycles() {
-        let config = Idrppo::builder()
-            .latent_learning(Iterations::new(5, 10))
-            .refit(Iterations::new(3, 10))
-            .type2_mapping(Iterations::new(5, 10))
-            .build()
-            .unwrap();
+        let config = super::super::quick_config();
         let frames = 32;
         let transfer = Transfer::builder()
             .config(config)

@@ -72,6 +72,15 @@ fn map_poses(model: &Model, type1: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
     model.transfer(type1)
 }
 
+/// A few iterations of the paper's schedule: the unit tests' quick fits.
+#[cfg(test)]
+pub(crate) fn quick_config() -> Idrppo {
+    use crate::Iterations;
+    let quick =
+        Idrppo::builder().latent_learning(Iterations::new(5, 10)).refit(Iterations::new(3, 10));
+    quick.type2_mapping(Iterations::new(5, 10)).build().expect("a valid schedule")
+}
+
 /// Builder of [`Transfer`]; [`TransferBuilder::build`] checks every value.
 #[derive(Debug, Clone)]
 pub struct TransferBuilder {

@@ -47,7 +47,7 @@ pub enum TransferMethod {
     Motion,
     /// The same Motion-level transfer stacked on every training cycle of the other folds
     /// ([`Pairing::EachCycle`](crate::transfer::Pairing::EachCycle): each walk cycle once, each jog cycle at least once), every
-    /// GIDRM of the fit sparse on [`TransferOptions::inducing`] points
+    /// GIDRM of the fit sparse on [`TransferOptions::inducing`](super::TransferOptions::inducing) points
     /// ([`Idrppo::with_approximation`]). One score per fold.
     MotionAll,
     /// [`TransferMethod::MotionAll`] with every training walk cycle paired with the mean
@@ -218,18 +218,8 @@ impl TransferMethod {
                 let (model, fit_seconds) = shared_fit(walk, jog, config, fitted)?;
                 return Ok((self.idrppo_map(model, walk, jog)?, fit_seconds));
             }
-            Self::Motion
-            | Self::MotionAll
-            | Self::MotionMean
-            | Self::MotionPhase
-            | Self::MotionAnchored
-            | Self::MotionAnchoredHalf
-            | Self::MotionAnchored8
-            | Self::PhasePair
-            | Self::MotionSparse8
-            | Self::MeanJog => {
-                return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))
-            }
+            // Every other method is scored per fold (`is_motion_level`).
+            _ => return Err(Error::NotAvailable("the Motion-level transfer is learned per fold")),
         };
         Ok((map, seconds()))
     }
@@ -284,19 +274,13 @@ mod tests {
     use super::*;
     use crate::eval::protocol::cut_take;
     use crate::motion::generate::{run, walk, GaitParams};
-    use crate::Iterations;
 
     /// The anchored per-pair map returns the training jog cycle exactly for the training
     /// walk cycle (full and halved difference), and for another walk cycle the jog plus
     /// the paper's map's difference (the shared fit is the paper's: one fit per pair).
     #[test]
     fn the_anchored_map_of_the_training_walk_is_the_training_jog() {
-        let config = Idrppo::builder()
-            .latent_learning(Iterations::new(5, 10))
-            .refit(Iterations::new(3, 10))
-            .type2_mapping(Iterations::new(5, 10))
-            .build()
-            .unwrap();
+        let config = crate::transfer::quick_config();
         let w = cut_take(
             "walk",
             &walk(&GaitParams { noise_deg: 0.5, ..GaitParams::walk() }).unwrap(),
