@@ -451,10 +451,19 @@ fn an_anchored_transfer_round_trips_and_old_ones_say_what_they_lack() {
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     let mut old = v.clone();
     assert!(old.as_object_mut().unwrap().remove("type1_mapped_mean").is_some());
+    // Saved asking for the anchored poses without W_f: refused on load, naming it.
+    let err = TransferModel::from_json(&old.to_string()).unwrap_err();
+    assert!(
+        matches!(err, Error::InvalidModel { ref reason, .. } if reason.contains("mapped type I")),
+        "{err}"
+    );
+    // The same file asking for the paper's mapping loads and maps as before; switched to
+    // the anchored poses afterwards it says what is missing when applied.
+    old["poses"] = serde_json::to_value(Poses::Mapped).unwrap();
     let back = TransferModel::from_json(&old.to_string()).unwrap();
-    let mapped = back.clone().with_poses(Poses::Mapped).apply(&w2).unwrap();
+    let mapped = back.clone().apply(&w2).unwrap();
     assert!(mapped.data() == model.clone().with_poses(Poses::Mapped).apply(&w2).unwrap().data());
-    let err = back.apply(&w2).unwrap_err();
+    let err = back.with_poses(Poses::ANCHORED).apply(&w2).unwrap_err();
     assert!(
         matches!(err, Error::InvalidModel { ref reason, .. } if reason.contains("mapped type I")),
         "{err}"
@@ -463,12 +472,23 @@ fn an_anchored_transfer_round_trips_and_old_ones_say_what_they_lack() {
     let rows = v["type1_mapped_mean"]["dim"][0].as_u64().unwrap() as usize;
     let short =
         serde_json::json!({"v": 1, "dim": [rows - 1, cols], "data": vec![0.0; (rows - 1) * cols]});
-    let nan = serde_json::json!({"v": 1, "dim": [1, 1], "data": [f64::NAN]});
-    for w in [short, nan] {
+    // JSON has no NaN: a null of the right shape is refused by name, not a panic.
+    let mut null_entry = vec![serde_json::json!(0.0); rows * cols];
+    null_entry[cols + 1] = serde_json::Value::Null;
+    let null = serde_json::json!({"v": 1, "dim": [rows, cols], "data": null_entry});
+    for (w, short_one) in [(short, true), (null, false)] {
         let mut bad = v.clone();
         bad["type1_mapped_mean"] = w;
         let err = TransferModel::from_json(&bad.to_string()).unwrap_err();
-        assert!(matches!(err, Error::InvalidModel { .. } | Error::MalformedJson { .. }), "{err}");
+        if short_one {
+            assert!(
+                matches!(err, Error::InvalidModel { ref reason, .. } if reason.contains("frames")),
+                "{err}"
+            );
+        } else {
+            let typed = matches!(err, Error::InvalidModel { .. } | Error::MalformedJson { .. });
+            assert!(typed && err.to_string().contains("null"), "{err}");
+        }
     }
     let mut bad = v;
     bad["poses"] = serde_json::json!({"Anchored": {"residual": 2.0}});

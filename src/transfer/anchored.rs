@@ -6,9 +6,11 @@
 //!
 //! with J the (mean) type II training cycle, W_f the mean of f_2(g(.)) over the type I
 //! training cycles frame by frame at the same phase, and s the residual scale (1 the
-//! method). The mapping's bias, which depends mostly on the phase, is nearly the same
-//! for two type I frames at one phase, so it cancels in the difference; the input's
-//! pose still moves the output, and a training type I cycle returns J exactly.
+//! method). The idea: the mapping's bias, which depends mostly on the phase, is nearly
+//! the same for two type I frames at one phase, so it cancels in the difference; the
+//! input's pose still moves the output. The training type I cycles return J on average
+//! (exactly only when there is one). Measured, it does not beat the mean cycle alone
+//! (`docs/results.md` 2.2).
 
 use ndarray::{Array2, ArrayView2};
 
@@ -96,7 +98,7 @@ pub(crate) fn anchored(
 #[cfg(test)]
 mod tests {
     use super::super::phase::sample_periodic;
-    use super::super::{pairing, Pairing, Transfer};
+    use super::super::{max_abs, pairing, Pairing, Poses, Transfer};
     use super::*;
     use crate::motion::cycles::{ContactParams, Side};
     use crate::motion::generate::{run, walk, GaitParams};
@@ -113,7 +115,7 @@ mod tests {
         for s in [1.0, 0.5, 0.0] {
             let at = sample_periodic(&anchor(&j, &w, s).unwrap(), &phases);
             let out = anchored(at.clone(), w.view(), s).unwrap();
-            let worst = (&out - &j).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let worst = max_abs(&(&out - &j));
             assert!(worst < 1e-9, "residual {s}: {worst}");
             let moved = anchored(at, (&w + 2.0).view(), s).unwrap();
             assert!((&moved - &j).iter().all(|v| (v - 2.0 * s).abs() < 1e-9), "residual {s}");
@@ -175,9 +177,18 @@ mod tests {
             mean_out += &anchored(at.clone(), mapped.view(), 1.0).unwrap();
         }
         let k = c1.data.len() as f64;
-        let worst = |m: &Array2<f64>| m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        assert!(worst(&(residual / k)) < 1e-9);
-        assert!(worst(&(mean_out / k - &j)) < 1e-9);
-        assert!(worst(&(&w_f - &j)) > 1e-3, "W_f equals J: nothing to cancel");
+        assert!(max_abs(&(residual / k)) < 1e-9);
+        assert!(max_abs(&(mean_out / k - &j)) < 1e-9);
+        assert!(max_abs(&(&w_f - &j)) > 1e-3, "W_f equals J: nothing to cancel");
+        // What a load checks: a W_f with a NaN, or anchored poses without W_f, refused.
+        let mut bad = model.clone().with_poses(Poses::ANCHORED);
+        assert!(bad.check().is_ok());
+        bad.type1_mapped_mean.as_mut().unwrap()[[1, 1]] = f64::NAN;
+        assert!(matches!(bad.check(), Err(Error::InvalidModel { .. })));
+        bad.type1_mapped_mean = None;
+        assert!(
+            matches!(bad.check(), Err(Error::InvalidModel { ref reason, .. }) if reason.contains("mapped type I"))
+        );
+        assert!(bad.with_poses(Poses::Mapped).check().is_ok());
     }
 }

@@ -81,6 +81,12 @@ pub(crate) fn quick_config() -> Idrppo {
     quick.type2_mapping(Iterations::new(5, 10)).build().expect("a valid schedule")
 }
 
+/// The largest absolute entry: the unit tests' distance between two arrays.
+#[cfg(test)]
+pub(crate) fn max_abs(m: &Array2<f64>) -> f64 {
+    m.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+}
+
 /// Builder of [`Transfer`]; [`TransferBuilder::build`] checks every value.
 #[derive(Debug, Clone)]
 pub struct TransferBuilder {
@@ -323,7 +329,9 @@ impl Transfer {
     /// [`Error::TooFewFrames`] for an empty list, [`Error::ChannelMismatch`] when the
     /// clips of one type have different channels, [`Error::NoGaitCycle`] naming a clip
     /// without a complete cycle, [`Error::TooLarge`] when the stacked pairs exceed the
-    /// budget (checked before the fit), and the errors of the fit.
+    /// budget (checked before the fit), and the errors of the fit and of mapping every
+    /// type I training cycle through it (W_f, kept for [`Poses::Anchored`] whatever
+    /// the poses: one transfer per cycle, small beside the fit).
     pub fn learn(&self, type1: &[Motion], type2: &[Motion]) -> Result<TransferModel> {
         self.learn_with(type1, type2, &mut Silent)
     }
@@ -486,6 +494,19 @@ impl TransferModel {
         }
         if let Poses::Anchored { residual } = self.poses {
             anchored::check_residual(residual).or_else(|e| invalid("poses", e.to_string()))?;
+        }
+        let needs = match self.poses {
+            Poses::Mapped => (false, false),
+            Poses::PhaseMean => (true, false),
+            Poses::Anchored { .. } => (true, true),
+        };
+        if needs.0 && self.type2_mean.is_none() || needs.1 && self.type1_mapped_mean.is_none() {
+            let reason = format!(
+                "{:?} reads the mean type II cycle{}, which this file lacks: learn it again",
+                self.poses,
+                if needs.1 { " and the mean mapped type I cycle" } else { "" }
+            );
+            return invalid("poses", reason);
         }
         self.type2_channels
             .check(&self.type2_frame)

@@ -13,6 +13,7 @@ use crate::motion::Motion;
 use crate::{Error, Result};
 
 /// The source of the type II poses (and root velocity) of [`TransferModel::apply`](super::TransferModel::apply).
+/// (`PartialEq` but not `Eq`: [`Poses::Anchored`] holds an `f64`.)
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Poses {
@@ -32,9 +33,9 @@ pub enum Poses {
     /// J at each input frame's phase plus `residual` times the model's difference
     /// between the input pose's mapping f_2(g(y_t)) and W_f, the mean mapping of the
     /// type I training cycles at the same phase: J(phi) + residual (f_2(g(y_t)) -
-    /// W_f(phi)). The mapping's bias depends mostly on the phase, so it cancels in the
-    /// difference while the input's pose still moves the output; a type I training
-    /// cycle at its own phases returns J. `residual` within [0, 1]; 1 is the method
+    /// W_f(phi)). Meant to cancel the mapping's phase-dependent bias while the input's
+    /// pose still moves the output; the type I training cycles at their own phases
+    /// return J on average (exactly only for a single one). `residual` within [0, 1]; 1 is the method
     /// ([`Poses::ANCHORED`]), 0 equals [`Poses::PhaseMean`]. Needs two left-foot
     /// contacts in the input.
     Anchored {
@@ -65,7 +66,7 @@ impl TransferModel {
         };
         match self.poses {
             Poses::Mapped => map_poses(&self.model, x),
-            Poses::PhaseMean => {
+            Poses::PhaseMean | Poses::Anchored { residual: 0.0 } => {
                 let mean = self.type2_mean.as_ref().ok_or_else(|| missing("mean type II cycle"))?;
                 Ok(sample_periodic(mean, &phases(motion)?))
             }

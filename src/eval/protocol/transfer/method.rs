@@ -33,8 +33,10 @@ pub enum TransferMethod {
     /// [`TransferMethod::Idrppo`]: the training jog cycle plus the model's difference
     /// between the test walk cycle and the training walk cycle at the same frame (both
     /// resampled cycles, so the same index is the same phase), j(t) + f_2(g(x_t)) -
-    /// f_2(g(w_t)). The mapping's phase-dependent bias cancels; the training walk
-    /// returns the training jog exactly.
+    /// f_2(g(w_t)), meant to cancel the mapping's phase-dependent bias; the training
+    /// walk returns the training jog exactly. Fitted on one pair the model reproduces
+    /// that pair (f_2(g(w)) is j up to its noise), so this is the paper's map again
+    /// (`docs/results.md` 2.2).
     Anchored,
     /// [`TransferMethod::Anchored`] with the difference halved: a sensitivity row, not
     /// a selected setting.
@@ -218,8 +220,18 @@ impl TransferMethod {
                 let (model, fit_seconds) = shared_fit(walk, jog, config, fitted)?;
                 return Ok((self.idrppo_map(model, walk, jog)?, fit_seconds));
             }
-            // Every other method is scored per fold (`is_motion_level`).
-            _ => return Err(Error::NotAvailable("the Motion-level transfer is learned per fold")),
+            Self::Motion
+            | Self::MotionAll
+            | Self::MotionMean
+            | Self::MotionPhase
+            | Self::MotionAnchored
+            | Self::MotionAnchoredHalf
+            | Self::MotionAnchored8
+            | Self::PhasePair
+            | Self::MotionSparse8
+            | Self::MeanJog => {
+                return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))
+            }
         };
         Ok((map, seconds()))
     }
@@ -295,7 +307,7 @@ mod tests {
         let mut fitted = None;
         let (paper, s0) =
             TransferMethod::Idrppo.fit(train.view(), jog.view(), &config, &mut fitted).unwrap();
-        let worst = |m: Array2<f64>| m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let worst = |m: Array2<f64>| crate::transfer::max_abs(&m);
         for method in [TransferMethod::Anchored, TransferMethod::AnchoredHalf] {
             let (map, s) = method.fit(train.view(), jog.view(), &config, &mut fitted).unwrap();
             assert_eq!(s, s0, "{method:?} reports the shared fit's seconds");
