@@ -239,6 +239,34 @@ impl Cholesky {
     /// A^-1 from the factor, written into `out` (n x n). Needed only where every entry of
     /// the inverse is used (the trace terms of the likelihood gradient).
     pub fn inverse_into(&self, out: &mut Array2<f64>) -> Result<()> {
+        self.check_inverse_buffer(out)?;
+        backend::cholesky_inverse(&self.l, out);
+        Ok(())
+    }
+
+    /// `alpha A^-1 - beta B B^T` from the factor, written into `out` (n x n; `b` is
+    /// n x k): the likelihood gradient's dL/dK, `D/2 K^-1 - 1/2 (K^-1 Y)(K^-1 Y)^T`, in
+    /// one call, so that the small-matrix kernels form the symmetric product's lower
+    /// half only, in the same pass as the inverse (a column-major `b` is read where it
+    /// lies; other layouts are copied first).
+    pub fn inverse_minus_outer_into(
+        &self,
+        alpha: f64,
+        b: ArrayView2<'_, f64>,
+        beta: f64,
+        out: &mut Array2<f64>,
+    ) -> Result<()> {
+        self.check_rows("outer product operand", b.nrows(), b.ncols())?;
+        self.check_inverse_buffer(out)?;
+        if !backend::cholesky_inverse_minus_outer(&self.l, alpha, b, beta, out) {
+            backend::cholesky_inverse(&self.l, out);
+            mat_mul(-beta, b, b.t(), alpha, out)?;
+        }
+        Ok(())
+    }
+
+    /// [`Error::Shape`] unless `out` is a contiguous n x n matrix.
+    fn check_inverse_buffer(&self, out: &Array2<f64>) -> Result<()> {
         self.check_rows("inverse buffer", out.nrows(), out.ncols())?;
         if out.ncols() != self.dim() || !(out.is_standard_layout() || out.t().is_standard_layout())
         {
@@ -248,7 +276,6 @@ impl Cholesky {
                 got: format!("{}x{}", out.nrows(), out.ncols()),
             });
         }
-        backend::cholesky_inverse(&self.l, out);
         Ok(())
     }
 
@@ -295,7 +322,7 @@ mod backend {
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::cholesky::llt;
     use faer::{MatMut, MatRef, Par, Side};
-    use ndarray::{Array1, Array2};
+    use ndarray::{Array1, Array2, ArrayView2};
     use std::mem::MaybeUninit;
 
     use super::small;
@@ -398,6 +425,35 @@ mod backend {
         small::mirror_lower(slice, n);
     }
 
+    /// `alpha A^-1 - beta B B^T` by the small-matrix kernels, where they run (false
+    /// elsewhere: the caller forms it from the inverse and a product).
+    pub fn cholesky_inverse_minus_outer(
+        l: &Array2<f64>,
+        alpha: f64,
+        b: ArrayView2<'_, f64>,
+        beta: f64,
+        out: &mut Array2<f64>,
+    ) -> bool {
+        let n = l.nrows();
+        let Some(isa) = small::Isa::for_size(n) else { return false };
+        assert!(n < 2 || l.strides()[0] == 1, "the factor is column-major");
+        let k = b.ncols();
+        let owned;
+        let bs = match (b.t().is_standard_layout(), b.to_slice_memory_order()) {
+            (true, Some(s)) => s,
+            _ => {
+                owned = b.t().as_standard_layout().into_owned();
+                owned.as_slice().expect("standard layout")
+            }
+        };
+        let (lc, slice) = (
+            l.as_slice_memory_order().expect("contiguous"),
+            out.as_slice_memory_order_mut().expect("contiguous"),
+        );
+        small::inverse_minus_outer(isa, lc, n, alpha, Some((bs, k, beta)), slice);
+        true
+    }
+
     pub fn symmetric_eigen_ascending(a: &Array2<f64>) -> Result<(Array1<f64>, Array2<f64>)> {
         let n = a.nrows();
         let evd = view(a)
@@ -414,7 +470,7 @@ mod backend {
 #[cfg(any(feature = "openblas-system", feature = "netlib-system"))]
 mod backend {
     //! LAPACK backend through ndarray-linalg.
-    use ndarray::{Array1, Array2};
+    use ndarray::{Array1, Array2, ArrayView2};
     use ndarray_linalg::{Cholesky as _, Diag, Eigh, SolveTriangularInplace, UPLO};
 
     use crate::error::{Error, Result};
@@ -463,6 +519,17 @@ mod backend {
                 out[[j, i]] = m;
             }
         }
+    }
+
+    /// LAPACK has no fused form: the caller forms it from the inverse and a product.
+    pub fn cholesky_inverse_minus_outer(
+        _l: &Array2<f64>,
+        _alpha: f64,
+        _b: ArrayView2<'_, f64>,
+        _beta: f64,
+        _out: &mut Array2<f64>,
+    ) -> bool {
+        false
     }
 
     pub fn symmetric_eigen_ascending(a: &Array2<f64>) -> Result<(Array1<f64>, Array2<f64>)> {

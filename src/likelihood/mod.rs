@@ -20,11 +20,11 @@
 use std::cell::RefCell;
 use std::f64::consts::PI;
 
-use ndarray::{Array1, Array2, ArrayView2, Axis};
+use ndarray::{Array1, Array2, ArrayView2, Axis, ShapeBuilder};
 
 use crate::error::{Error, Result};
 use crate::kernel::{fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
-use crate::linalg::{mat_mul, Cholesky};
+use crate::linalg::Cholesky;
 
 mod masked;
 mod packing;
@@ -169,7 +169,7 @@ pub struct Objective {
     settings: ObjectiveSettings,
     /// Centred observed rows (No x D).
     y_obs: Array2<f64>,
-    /// Y W (No x D), updated with `w`.
+    /// Y W (No x D, column-major like the solves' buffer `a`), updated with `w`.
     yw: Array2<f64>,
     w: Array1<f64>,
     /// Latent rows that are optimised (the others stay at `base_x`).
@@ -178,6 +178,23 @@ pub struct Objective {
     row_slot: Vec<Option<usize>>,
     base_x: Array2<f64>,
     ws: RefCell<Workspace>,
+}
+
+/// `y W` (each channel times its scale), column-major: the layout of the workspace's
+/// `a`, which the solves and the small-matrix kernels read column by column.
+fn scaled_columns(y: &Array2<f64>, w: &Array1<f64>) -> Array2<f64> {
+    let mut yw = Array2::zeros(y.dim().f());
+    yw.assign(&(y * w));
+    yw
+}
+
+/// `sum_ij y_ij^2`, in memory order where `y` is contiguous (the dense objective's
+/// solves run on column-major buffers), else in logical order.
+pub(crate) fn sum_of_squares(y: ArrayView2<'_, f64>) -> f64 {
+    match y.as_slice_memory_order() {
+        Some(v) => v.iter().map(|x| x * x).sum(),
+        None => y.iter().map(|x| x * x).sum(),
+    }
 }
 
 fn ln_2pi() -> f64 {
@@ -249,7 +266,7 @@ impl Objective {
         }
         let row_slot = row_slots(&free_rows, n)?;
         let ws = Workspace::new(&base_x, no, np, d);
-        let yw = &y_obs * &w;
+        let yw = scaled_columns(&y_obs, &w);
         Ok(Self {
             layout,
             settings,
@@ -280,7 +297,7 @@ impl Objective {
 
     /// Set the channel scales w.
     pub fn set_w(&mut self, w: Array1<f64>) {
-        self.yw = &self.y_obs * &w;
+        self.yw = scaled_columns(&self.y_obs, &w);
         self.w = w;
     }
 
@@ -416,7 +433,7 @@ impl Objective {
         ws.max_jitter = ws.max_jitter.max(ws.chol.jitter());
         ws.a.assign(&self.yw);
         ws.chol.solve_lower_in_place(&mut ws.a)?;
-        let quad: f64 = ws.a.iter().map(|v| v * v).sum();
+        let quad = sum_of_squares(ws.a.view());
         if need_grad {
             ws.chol.solve_upper_in_place(&mut ws.a)?;
         }
@@ -445,7 +462,7 @@ impl Objective {
         ws.max_jitter = ws.max_jitter.max(ws.cholx.jitter());
         ws.b.assign(&ws.xout);
         ws.cholx.solve_lower_in_place(&mut ws.b)?;
-        let tr: f64 = ws.b.iter().map(|v| v * v).sum();
+        let tr = sum_of_squares(ws.b.view());
         if need_grad {
             ws.cholx.solve_upper_in_place(&mut ws.b)?;
         }
@@ -472,8 +489,7 @@ impl Objective {
         let q = lay.latent_dim;
         let d = self.y_obs.ncols() as f64;
         let x_free = !self.free_rows.is_empty();
-        ws.chol.inverse_into(&mut ws.g)?;
-        mat_mul(-0.5, ws.a.view(), ws.a.t(), 0.5 * d, &mut ws.g)?;
+        ws.chol.inverse_minus_outer_into(0.5 * d, ws.a.view(), 0.5, &mut ws.g)?;
         let [d_beta1, d_beta2] = beta.backprop(
             &ws.g,
             &ws.rbf,
@@ -503,8 +519,12 @@ impl Objective {
         let qf = q as f64;
         let lambda = self.settings.lambda;
         let x_free = !self.free_rows.is_empty();
-        ws.cholx.inverse_into(&mut ws.gx)?;
-        mat_mul(-0.5 * lambda, ws.b.view(), ws.b.t(), 0.5 * lambda * qf, &mut ws.gx)?;
+        ws.cholx.inverse_minus_outer_into(
+            0.5 * lambda * qf,
+            ws.b.view(),
+            0.5 * lambda,
+            &mut ws.gx,
+        )?;
         let d_alpha = alpha.backprop(
             &ws.gx,
             &ws.rbfx,

@@ -1,7 +1,7 @@
 //! The buffers of one objective evaluation, allocated once per `Objective` and reused
 //! (the factors too), so repeated evaluations allocate nothing.
 
-use ndarray::Array2;
+use ndarray::{Array2, ShapeBuilder};
 
 use crate::linalg::Cholesky;
 
@@ -17,7 +17,7 @@ pub(super) struct Workspace {
     pub(super) g: Array2<f64>,   // K_Y^-1, then G = dL/dK_Y in place
     pub(super) h: Array2<f64>,   // G o E
     pub(super) hx_o: Array2<f64>, // H Xo (No x q)
-    pub(super) a: Array2<f64>,   // No x D
+    pub(super) a: Array2<f64>,   // No x D, column-major (read so by the inverse's kernel)
     // dynamics part (Np x Np unless noted)
     pub(super) xin: Array2<f64>,
     pub(super) xout: Array2<f64>,
@@ -30,7 +30,7 @@ pub(super) struct Workspace {
     pub(super) hxx: Array2<f64>,   // Gx o Ex
     pub(super) hx_in: Array2<f64>, // Hx Xin (Np x q)
     pub(super) gx_in: Array2<f64>, // Gx Xin (Np x q)
-    pub(super) b: Array2<f64>,     // Np x q
+    pub(super) b: Array2<f64>,     // Np x q, column-major as `a`
     pub(super) gradx: Array2<f64>, // N x q
     pub(super) max_jitter: f64,
     /// The latent geometry (gathered rows, squared distances, Gram matrix) is filled
@@ -52,7 +52,7 @@ impl Workspace {
             g: z(no, no),
             h: z(no, no),
             hx_o: z(no, q),
-            a: z(no, d),
+            a: Array2::zeros((no, d).f()),
             xin: z(np, q),
             xout: z(np, q),
             r2x: z(np, np),
@@ -64,7 +64,7 @@ impl Workspace {
             hxx: z(np, np),
             hx_in: z(np, q),
             gx_in: z(np, q),
-            b: z(np, q),
+            b: Array2::zeros((np, q).f()),
             gradx: z(n, q),
             max_jitter: 0.0,
             geometry_ready: false,

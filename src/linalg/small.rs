@@ -90,8 +90,10 @@ pub(super) enum Epilogue<'a> {
     SubSolve { t: &'a Block, inv: &'a [f64; NB] },
     /// `C = -acc U` for the upper-triangular block `u` (`u[d][c]`, d <= c).
     NegMulUpper { u: &'a Block },
-    /// `C = acc`.
-    Store,
+    /// `C = s acc` (`s = 1`: a plain store, exact).
+    Scale(f64),
+    /// `C -= s acc` (one fused multiply-add in the AVX-512 tile).
+    SubScaled(f64),
 }
 
 /// One tiled product over column-major buffers that share the leading dimension `ld`:
@@ -174,7 +176,8 @@ unsafe fn run_portable(job: &Job<'_>) {
                 *xj = acc[j][i];
             }
             let mut y = [0.0f64; NB];
-            if matches!(job.epi, Epilogue::Sub | Epilogue::SubSolve { .. }) {
+            if matches!(job.epi, Epilogue::Sub | Epilogue::SubSolve { .. } | Epilogue::SubScaled(_))
+            {
                 for (j, yj) in y.iter_mut().enumerate().take(job.nr) {
                     *yj = unsafe { *cp.add(j * ld) };
                 }
@@ -210,7 +213,8 @@ fn finish_row(epi: Epilogue<'_>, nr: usize, x: &mut [f64; NB], c: &[f64; NB]) {
                 x[j] = -y;
             }
         }
-        Epilogue::Store => {}
+        Epilogue::Scale(s) => (0..nr).for_each(|j| x[j] *= s),
+        Epilogue::SubScaled(s) => (0..nr).for_each(|j| x[j] = c[j] - s * x[j]),
     }
 }
 
@@ -293,7 +297,26 @@ thread_local! {
 /// `A^-1` from the factor `l` (column-major n x n, lower triangle read) into `out`
 /// (n x n, contiguous, either order: it is symmetric).
 pub(super) fn inverse(isa: Isa, l: &[f64], n: usize, out: &mut [f64]) {
+    inverse_minus_outer(isa, l, n, 1.0, None, out);
+}
+
+/// `alpha A^-1 - beta B B^T` from the factor `l` (column-major n x n) into `out` (n x n,
+/// contiguous, either order: it is symmetric), with `outer = Some((b, k, beta))` for a
+/// column-major n x k `b`, else `alpha A^-1`: the likelihood gradient's dL/dK. The
+/// product's lower blocks are subtracted from the inverse's before the one mirror, so
+/// `B B^T` costs half the flops of a general product and no pass of its own.
+pub(super) fn inverse_minus_outer(
+    isa: Isa,
+    l: &[f64],
+    n: usize,
+    alpha: f64,
+    outer: Option<(&[f64], usize, f64)>,
+    out: &mut [f64],
+) {
     assert!(l.len() == n * n && out.len() == n * n, "inverse buffers");
+    if let Some((b, k, _)) = outer {
+        assert_eq!(b.len(), n * k, "outer product operand");
+    }
     SCRATCH.with(|s| {
         let mut wt = s.borrow_mut();
         if wt.len() < n * n {
@@ -303,8 +326,9 @@ pub(super) fn inverse(isa: Isa, l: &[f64], n: usize, out: &mut [f64]) {
         upper_inverse(isa, l, n, wt);
         let (w, o) = (wt.as_ptr(), out.as_mut_ptr());
         for j0 in (0..n).step_by(NB) {
-            // SAFETY: A and B are rows j0.. of W^T, C rows j0.. of columns j0..j0 + nb of
-            // `out`, a different buffer.
+            // SAFETY: A and B are rows j0.. of W^T (then of `b`, n x k with the same
+            // leading dimension), C rows j0.. of columns j0..j0 + nb of `out`, a
+            // different buffer.
             let job = Job {
                 m: n - j0,
                 nr: NB.min(n - j0),
@@ -314,9 +338,21 @@ pub(super) fn inverse(isa: Isa, l: &[f64], n: usize, out: &mut [f64]) {
                 b: unsafe { w.add(j0) },
                 c: unsafe { o.add(j0 + j0 * n) },
                 ld: n,
-                epi: Epilogue::Store,
+                epi: Epilogue::Scale(alpha),
             };
             unsafe { run(isa, &job) };
+            if let Some((b, k, beta)) = outer {
+                let bp = unsafe { b.as_ptr().add(j0) };
+                let sub = Job {
+                    k_end: k,
+                    k_from_row: None,
+                    a: bp,
+                    b: bp,
+                    epi: Epilogue::SubScaled(beta),
+                    ..job
+                };
+                unsafe { run(isa, &sub) };
+            }
         }
     });
     mirror_lower(out, n);

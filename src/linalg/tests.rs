@@ -159,3 +159,31 @@ fn the_seam_either_side_of_the_small_kernels_threshold() {
         assert!(c.jitter() > 0.0, "n = {n}");
     }
 }
+
+/// The seam's `alpha A^-1 - beta B B^T` is the inverse and the product formed apart (to
+/// rounding), either side of the small kernels' threshold and for row- and column-major B.
+#[test]
+fn the_inverse_minus_outer_product_at_the_seam() {
+    use ndarray::ShapeBuilder;
+    for n in [40, 130, 400] {
+        let a = spd(n, 0.3);
+        let c = Cholesky::factor(a.view(), "a").unwrap();
+        let b = Array2::from_shape_fn((n, 7), |(i, j)| ((i * 7 + j) as f64 * 0.21).cos());
+        let want = c.inverse() * 3.0 - b.dot(&b.t()) * 0.75;
+        let mut bf = Array2::zeros((n, 7).f());
+        bf.assign(&b);
+        for bv in [b.view(), bf.view()] {
+            let mut out = Array2::from_elem((n, n), f64::NAN);
+            c.inverse_minus_outer_into(3.0, bv, 0.75, &mut out).unwrap();
+            let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let err = (&out - &want).iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale;
+            assert!(err < 1e-12, "n = {n}: {err:e}");
+        }
+        let mut wrong = Array2::zeros((n, n));
+        let short = Array2::zeros((n - 1, 2));
+        assert!(matches!(
+            c.inverse_minus_outer_into(1.0, short.view(), 1.0, &mut wrong),
+            Err(Error::Shape { .. })
+        ));
+    }
+}

@@ -127,7 +127,7 @@ impl DtcBound {
         self.jitter
     }
 
-    /// The negative log bound F for outputs `y` (n x p) with `y2` = [`sum_of_squares`] of
+    /// The negative log bound F for outputs `y` (n x p) with `y2` = [`crate::likelihood::sum_of_squares`] of
     /// `y` (the caller keeps it while `y` is fixed: at N x D it is a pass of its own), the
     /// noise-free diagonal sum `diagonal_sum` and noise precision `beta`; with `grad` also
     /// the adjoints (the matrix ones in `g_mm`, `g_nm`, and `g_y` for
@@ -251,11 +251,6 @@ impl DtcBound {
     }
 }
 
-/// `sum_ij y_ij^2`, the `y2` of [`DtcBound::evaluate`].
-pub(crate) fn sum_of_squares(y: ArrayView2<'_, f64>) -> f64 {
-    y.iter().map(|v| v * v).sum()
-}
-
 /// `out = L^-T a L^-1` for a symmetric `a` given in `t` (overwritten), L the factor
 /// `chol`: two triangular solves of m x m.
 fn unwhiten_both_sides(chol: &Cholesky, t: &mut Array2<f64>, out: &mut Array2<f64>) -> Result<()> {
@@ -267,6 +262,7 @@ fn unwhiten_both_sides(chol: &Cholesky, t: &mut Array2<f64>, out: &mut Array2<f6
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::likelihood::sum_of_squares;
     use ndarray::Array2;
 
     /// F from its definition (`docs/model.md` section 2.2), with Q built explicitly.

@@ -30,8 +30,9 @@ use crate::kernel::fill_sq_dists_direct;
 mod bound;
 mod terms;
 mod workspace;
+use super::sum_of_squares;
+use bound::Adjoints;
 pub use bound::INDUCING_JITTER;
-use bound::{sum_of_squares, Adjoints};
 use terms::{
     apply_dynamics, apply_observation, dynamics_term, fill_observation_kernels, observation_term,
     ObservationInputs,

@@ -7,12 +7,12 @@
 
 use ndarray::{s, Array1, Array2, ArrayView2};
 
-use super::bound::{sum_of_squares, Adjoints};
+use super::bound::Adjoints;
 use super::for_each_block;
 use super::workspace::{DynamicsBuffers, Geometry, ObservationBuffers};
 use crate::error::Result;
 use crate::kernel::{DynamicsKernel, ObservationKernel};
-use crate::likelihood::{first_points_prior, w_terms, Layout};
+use crate::likelihood::{first_points_prior, sum_of_squares, w_terms, Layout};
 
 /// What the observation term reads besides the geometry: the scaled outputs Y W, their
 /// squared norm, the scales w and the prior's kappa.

@@ -102,6 +102,13 @@ fn finish<const NR: usize>(epi: Epilogue<'_>, x: &mut [__m512d; NR], c: impl Fn(
                 x[j] = _mm512_sub_pd(_mm512_setzero_pd(), y);
             }
         }
-        Epilogue::Store => {}
+        Epilogue::Scale(s) => {
+            let s = _mm512_set1_pd(s);
+            (0..NR).for_each(|j| x[j] = _mm512_mul_pd(x[j], s));
+        }
+        Epilogue::SubScaled(s) => {
+            let s = _mm512_set1_pd(s);
+            (0..NR).for_each(|j| x[j] = _mm512_fnmadd_pd(x[j], s, c(j)));
+        }
     }
 }

@@ -184,3 +184,33 @@ fn the_inverse_inverts() {
         }
     }
 }
+
+/// `alpha A^-1 - beta B B^T` against faer's inverse and the product summed directly, for
+/// inner sizes 0 (no product), 1, 3 (the dynamics term's q) and 50 (the channels), sizes
+/// with short last blocks and tiles, and a signed alpha and beta.
+#[test]
+fn the_inverse_minus_an_outer_product_matches_its_definition() {
+    for isa in isas() {
+        for (n, k) in [(1, 1), (9, 3), (25, 0), (37, 50), (61, 1), (130, 50), (129, 3)] {
+            let a = spd(n, 5 + n as u64);
+            let mut l = a.clone();
+            assert!(factor(isa, &mut l, n));
+            let b: Vec<f64> = (0..n * k).map(|i| ((i as f64) * 0.37).sin()).collect();
+            let inv = faer_inverse(&lower_only(&l, n), n);
+            for (alpha, beta) in [(25.0, 0.5), (-1.5, -2.0)] {
+                let want: Vec<f64> = (0..n * n)
+                    .map(|e| {
+                        let (i, j) = (e % n, e / n);
+                        let bb: f64 = (0..k).map(|p| b[i + p * n] * b[j + p * n]).sum();
+                        alpha * inv[e] - beta * bb
+                    })
+                    .collect();
+                let mut got = vec![f64::NAN; n * n];
+                inverse_minus_outer(isa, &l, n, alpha, Some((&b, k, beta)), &mut got);
+                let e = rel(&got, &want);
+                assert!(e <= 1e-12, "{isa:?} n = {n}, k = {k}: relative error {e:e}");
+                assert!(got.iter().enumerate().all(|(e, v)| *v == got[(e % n) * n + e / n]));
+            }
+        }
+    }
+}
