@@ -9,7 +9,7 @@
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Zip};
 
-use crate::numeric::{exp_in_place, fill_sq_dists, sq_dist};
+use crate::numeric::{exp_in_place, exp_scaled_into, fill_sq_dists, sq_dist};
 
 mod cross;
 mod dense_rows;
@@ -55,13 +55,18 @@ impl Default for DynamicsKernel {
     }
 }
 
-/// `rbf = exp(-inv_width/2 r2)`, entrywise, on the whole (contiguous) buffer.
+/// `rbf = exp(-inv_width/2 r2)`, entrywise, in one pass where both buffers lie in the
+/// same order.
 fn fill_unit_rbf(inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
     let half = -0.5 * inv_width;
-    Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
-    match rbf.as_slice_memory_order_mut() {
-        Some(v) => exp_in_place(v),
-        None => rbf.mapv_inplace(f64::exp),
+    let same_order = r2.dim() == rbf.dim() && r2.strides() == rbf.strides();
+    match (same_order, r2.as_slice_memory_order(), rbf.as_slice_memory_order_mut()) {
+        (true, Some(src), Some(dst)) => exp_scaled_into(half, src, dst),
+        (_, _, Some(_)) => {
+            Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
+            exp_in_place(rbf.as_slice_memory_order_mut().expect("contiguous"));
+        }
+        _ => Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = (half * d).exp()),
     }
 }
 
@@ -145,8 +150,8 @@ impl ObservationKernel {
 
     /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric) for
     /// `K = k(x_i, x_j)` filled by [`ObservationKernel::fill_matrix`] from squared
-    /// distances `r2` (its RBF factor in `rbf`), writes `h = g o rbf` and returns
-    /// `[dL/d ln beta1, dL/d ln beta2]`. With `dx`, also writes dL/dx (n x q) into it:
+    /// distances `r2` (its RBF factor in `rbf`), returns `[dL/d ln beta1, dL/d ln beta2]`
+    /// (through `h = g o rbf`, formed a row at a time). With `dx`, also writes dL/dx (n x q) into it:
     /// `dL/dx_i = -2 beta1 (rowsum(h)_i x_i - (h X)_i)`.
     pub(crate) fn backprop(
         &self,
@@ -154,18 +159,17 @@ impl ObservationKernel {
         rbf: &Array2<f64>,
         r2: &Array2<f64>,
         x: ArrayView2<'_, f64>,
-        h: &mut Array2<f64>,
         dx: Option<&mut Array2<f64>>,
     ) -> [f64; 2] {
         let inputs = ChainInputs { g, e: rbf, r2, gram: None, x };
         let c = -2.0 * self.inv_width;
         let sums = match dx {
             Some(dx) => {
-                let sums = chain_rows(&inputs, h, Some((&mut *dx, None)));
+                let sums = chain_rows(&inputs, Some((&mut *dx, None)));
                 dx.mapv_inplace(|v| c * v);
                 sums
             }
-            None => chain_rows(&inputs, h, None),
+            None => chain_rows(&inputs, None),
         };
         let (s_width, tr_g) = (sums.h_r2, sums.trace_g);
         [self.inv_width * (-0.5 * s_width), -tr_g / self.precision]
@@ -239,8 +243,9 @@ impl DynamicsKernel {
 impl DynamicsKernel {
     /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric) for the
     /// matrix filled by [`DynamicsKernel::fill_matrix`] (its unit RBF factor `rbf`, the
-    /// squared distances `r2`, the Gram matrix `gram`), writes `h = g o rbf` and returns
-    /// `[dL/d ln alpha1, dL/d ln alpha2, dL/d ln alpha3, dL/d ln alpha4]`. With `dx` and
+    /// squared distances `r2`, the Gram matrix `gram`), returns
+    /// `[dL/d ln alpha1, dL/d ln alpha2, dL/d ln alpha3, dL/d ln alpha4]` (through
+    /// `h = g o rbf`, formed a row at a time). With `dx` and
     /// its buffer `gx` (both n x q), also writes dL/dx into `dx`: the RBF part
     /// `-2 alpha1 alpha2 (rowsum(h)_i x_i - (h X)_i)` plus the linear part `2 alpha3 (g X)_i`.
     #[allow(clippy::too_many_arguments)]
@@ -251,19 +256,18 @@ impl DynamicsKernel {
         r2: &Array2<f64>,
         gram: &Array2<f64>,
         x: ArrayView2<'_, f64>,
-        h: &mut Array2<f64>,
         dx: Option<(&mut Array2<f64>, &mut Array2<f64>)>,
     ) -> [f64; 4] {
         let inputs = ChainInputs { g, e: rbf, r2, gram: Some(gram), x };
         let sums = match dx {
             Some((dx, gx)) => {
-                let sums = chain_rows(&inputs, h, Some((&mut *dx, Some(&mut *gx))));
+                let sums = chain_rows(&inputs, Some((&mut *dx, Some(&mut *gx))));
                 let c_rbf = -2.0 * self.rbf_amplitude * self.rbf_inv_width;
                 let c_lin = 2.0 * self.linear;
                 Zip::from(dx).and(&*gx).for_each(|v, &l| *v = c_rbf * *v + c_lin * l);
                 sums
             }
-            None => chain_rows(&inputs, h, None),
+            None => chain_rows(&inputs, None),
         };
         let (s_amp, s_wid, s_lin, tr_g) = (sums.h, sums.h_r2, sums.g_gram, sums.trace_g);
         [
@@ -384,8 +388,8 @@ mod tests {
         fill_sq_dists(x.view(), &mut r2);
         let (mut km, mut rbf) = (Array2::zeros((n, n)), Array2::zeros((n, n)));
         k.fill_matrix(&r2, &mut km, &mut rbf);
-        let (mut h, mut dx) = (Array2::zeros((n, n)), Array2::zeros(x.dim()));
-        let d = k.backprop(&g, &rbf, &r2, x.view(), &mut h, Some(&mut dx));
+        let mut dx = Array2::zeros(x.dim());
+        let d = k.backprop(&g, &rbf, &r2, x.view(), Some(&mut dx));
         let e: f64 = 1e-6;
         for (i, want) in d.iter().enumerate() {
             let mut a = k.to_array();
@@ -422,9 +426,8 @@ mod tests {
         let (mut km, mut rbf, mut gram) =
             (Array2::zeros((n, n)), Array2::zeros((n, n)), Array2::zeros((n, n)));
         k.fill_matrix(x.view(), &r2, &mut km, &mut rbf, &mut gram);
-        let (mut h, mut dx, mut gx) =
-            (Array2::zeros((n, n)), Array2::zeros(x.dim()), Array2::zeros(x.dim()));
-        let d = k.backprop(&g, &rbf, &r2, &gram, x.view(), &mut h, Some((&mut dx, &mut gx)));
+        let (mut dx, mut gx) = (Array2::zeros(x.dim()), Array2::zeros(x.dim()));
+        let d = k.backprop(&g, &rbf, &r2, &gram, x.view(), Some((&mut dx, &mut gx)));
         let e: f64 = 1e-6;
         for (i, want) in d.iter().enumerate() {
             let mut a = k.to_array();

@@ -166,8 +166,8 @@ fn exp_body<const FMA: bool>(v: &mut [f64]) {
 /// degree-13 Taylor polynomial as [`exp_in_place`], evaluated by Estrin's scheme, 2^n by
 /// `vscalefpd`), elsewhere [`exp_in_place`]. Within 2 ulp of `f64::exp` on [-708, 709]
 /// (the kernels' arguments are <= 0); arguments below -708 give 0, above 709 (and +Inf)
-/// exp(709). A separate function so the dense objective's values do not move; public
-/// for `examples/sparse_profile.rs`'s timing (the sparse kernels call its AVX-512 body).
+/// exp(709). Public for `examples/sparse_profile.rs`'s timing (the sparse kernels call
+/// its AVX-512 body; the dense kernels the same body through [`exp_scaled_into`]).
 pub fn exp_in_place_sparse(v: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
@@ -178,6 +178,48 @@ pub fn exp_in_place_sparse(v: &mut [f64]) {
         }
     }
     exp_in_place(v);
+}
+
+/// `dst = exp(scale src)` entrywise (the kernels' `exp(-width/2 r2)`), in one pass: on a
+/// processor with AVX-512 by the eight-lane body of [`exp_in_place_sparse`] (within 2 ulp
+/// of `f64::exp`), elsewhere the product then [`exp_in_place`]. Both multiply before the
+/// `exp`, so the argument is the same rounded product either way.
+pub fn exp_scaled_into(scale: f64, src: &[f64], dst: &mut [f64]) {
+    assert_eq!(src.len(), dst.len(), "exp_scaled_into: buffers of different lengths");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the required CPU feature was detected at run time.
+            unsafe { exp_scaled_avx512(scale, src, dst) };
+            return;
+        }
+    }
+    dst.iter_mut().zip(src).for_each(|(d, &s)| *d = scale * s);
+    exp_in_place(dst);
+}
+
+/// The AVX-512 body of [`exp_scaled_into`]; the last `len % 8` entries by masked loads
+/// and stores.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn exp_scaled_avx512(scale: f64, src: &[f64], dst: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let n = src.len().min(dst.len());
+    let (s, d) = (src.as_ptr(), dst.as_mut_ptr());
+    let k = _mm512_set1_pd(scale);
+    let mut i = 0;
+    // SAFETY (every pointer below): i + 8 <= n bounds each full access; the tail's mask
+    // covers only the n - i < 8 entries that remain.
+    while i + 8 <= n {
+        let x = _mm512_mul_pd(k, _mm512_loadu_pd(s.add(i)));
+        _mm512_storeu_pd(d.add(i), exp_pd512(x));
+        i += 8;
+    }
+    if i < n {
+        let mask = (1u8 << (n - i)) - 1;
+        let x = _mm512_mul_pd(k, _mm512_maskz_loadu_pd(mask, s.add(i)));
+        _mm512_mask_storeu_pd(d.add(i), mask, exp_pd512(x));
+    }
 }
 
 /// The AVX-512 body of [`exp_in_place_sparse`] (callers detect `avx512f` first); the
@@ -299,6 +341,27 @@ mod tests {
     /// Distance in units in the last place between two finite positive doubles.
     fn ulps(a: f64, b: f64) -> u64 {
         (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    /// `exp(scale src)` into another buffer: within 2 ulp of `f64::exp` of the same
+    /// rounded product, every tail length, the flush below -708, and the entry after the
+    /// destination left alone.
+    #[test]
+    fn scaled_exp_into_a_buffer_matches_std_exp() {
+        let src: Vec<f64> = (0..4001).map(|i| 2.0 * 708.0 * i as f64 / 4000.0).collect();
+        for len in (0..=17).chain([4001]) {
+            let mut dst = vec![7.0; len + 1];
+            exp_scaled_into(-0.5, &src[..len], &mut dst[..len]);
+            assert_eq!(dst[len], 7.0, "length {len}: the entry after the slice is left alone");
+            for (&r, &y) in src.iter().zip(&dst[..len]) {
+                let x = -0.5 * r;
+                if x < -708.0 {
+                    assert_eq!(y, 0.0, "exp({x}) flushes to 0");
+                } else {
+                    assert!(ulps(y, x.exp()) <= 2, "length {len}: exp({x}) = {y:e}");
+                }
+            }
+        }
     }
 
     #[test]

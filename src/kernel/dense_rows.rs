@@ -175,15 +175,15 @@ pub(super) struct ChainInputs<'a> {
     pub(super) x: ArrayView2<'a, f64>,
 }
 
-/// The chain-rule pass described at [`ChainInputs`]: `h = g o e` into `h`, the sums, and
-/// with `dx` the latent contractions `rowsum(h)_i x_i - (h X)_i` (and `(g X)_i` into the
-/// second buffer when given).
+/// The chain-rule pass described at [`ChainInputs`]: the sums of `h = g o e`, and with
+/// `dx` the latent contractions `rowsum(h)_i x_i - (h X)_i` (and `(g X)_i` into the
+/// second buffer when given). Each row of `h` lives only in a row of scratch while its
+/// sums are taken (no n x n buffer is written).
 pub(super) fn chain_rows(
     inp: &ChainInputs<'_>,
-    h: &mut Array2<f64>,
     dx: Option<(&mut Array2<f64>, Option<&mut Array2<f64>>)>,
 ) -> ChainSums {
-    chain_rows_on(inp, h, dx, true)
+    chain_rows_on(inp, dx, true)
 }
 
 /// Whether this processor runs the AVX2 builds of the passes.
@@ -198,14 +198,10 @@ fn has_avx2() -> bool {
 /// tests compare both builds).
 fn chain_rows_on(
     inp: &ChainInputs<'_>,
-    h: &mut Array2<f64>,
     dx: Option<(&mut Array2<f64>, Option<&mut Array2<f64>>)>,
     avx2: bool,
 ) -> ChainSums {
     let n = inp.g.nrows();
-    if !h.is_standard_layout() {
-        *h = Array2::zeros((n, n));
-    }
     let (g, e, r2) =
         (inp.g.as_standard_layout(), inp.e.as_standard_layout(), inp.r2.as_standard_layout());
     let gram = inp.gram.map(|m| m.as_standard_layout());
@@ -213,18 +209,20 @@ fn chain_rows_on(
     let mut sums = ChainSums::default();
     let (gs, es, rs) = (slice(&g), slice(&e), slice(&r2));
     let gram = gram.as_ref().map(slice);
-    let hs = h.as_slice_mut().expect("standard layout");
-    let rows = ChainRows { g: gs, e: es, r2: rs, gram, xt: xt.as_deref(), ones: vec![1.0; n], n };
+    // n ones (a row sum is the dot product with them), then the row of h.
+    let mut scratch = vec![1.0; 2 * n];
+    let (ones, hs) = scratch.split_at_mut(n);
+    let rows = ChainRows { g: gs, e: es, r2: rs, gram, xt: xt.as_deref(), ones, n };
     #[cfg(target_arch = "x86_64")]
     if avx2 && has_avx2() {
         #[target_feature(enable = "avx2")]
         unsafe fn chain_body_avx2(
             rows: &ChainRows<'_>,
-            h: &mut [f64],
+            hi: &mut [f64],
             dx: Option<(&mut Array2<f64>, Option<&mut Array2<f64>>)>,
             sums: &mut ChainSums,
         ) {
-            chain_body::<true>(rows, h, dx, sums)
+            chain_body::<true>(rows, hi, dx, sums)
         }
         // SAFETY: the required CPU feature was detected at run time.
         unsafe { chain_body_avx2(&rows, hs, dx, &mut sums) };
@@ -243,27 +241,28 @@ struct ChainRows<'a> {
     /// The transposed points (q x n), when the latent contractions are wanted.
     xt: Option<&'a [f64]>,
     /// n ones: a row sum is the dot product with them (`1.0 * h` is exact).
-    ones: Vec<f64>,
+    ones: &'a [f64],
     n: usize,
 }
 
-/// The loop of [`chain_rows`] (`AVX` only in its AVX2 build).
+/// The loop of [`chain_rows`] (`AVX` only in its AVX2 build): row i of h into `hi` (n
+/// entries of scratch), then its sums.
 #[inline(always)]
 fn chain_body<const AVX: bool>(
     m: &ChainRows<'_>,
-    hs: &mut [f64],
+    hi: &mut [f64],
     mut dx: Option<(&mut Array2<f64>, Option<&mut Array2<f64>>)>,
     sums: &mut ChainSums,
 ) {
     let n = m.n;
-    for (i, hi) in hs.chunks_exact_mut(n).enumerate() {
+    for i in 0..n {
         let row = i * n..(i + 1) * n;
         let gi = &m.g[row.clone()];
         for ((h, &g), &e) in hi.iter_mut().zip(gi).zip(&m.e[row.clone()]) {
             *h = g * e;
         }
         sums.h_r2 += dot::<AVX>(hi, &m.r2[row.clone()]);
-        let rowsum = dot::<AVX>(hi, &m.ones[..n]);
+        let rowsum = dot::<AVX>(hi, m.ones);
         sums.h += rowsum;
         sums.trace_g += gi[i];
         if let Some(gm) = m.gram {
@@ -304,14 +303,13 @@ mod tests {
         let x = Array2::from_shape_fn((n, q), |(i, k)| ((i * (k + 2)) as f64 * 0.29).sin());
         let inp = ChainInputs { g: &g, e: &e, r2: &r2, gram: Some(&gram), x: x.view() };
         let run = |avx2| {
-            let (mut h, mut dx, mut lin) =
-                (Array2::zeros((n, n)), Array2::zeros((n, q)), Array2::zeros((n, q)));
-            let s = chain_rows_on(&inp, &mut h, Some((&mut dx, Some(&mut lin))), avx2);
-            ([s.h_r2, s.h, s.g_gram, s.trace_g], h, dx, lin)
+            let (mut dx, mut lin) = (Array2::zeros((n, q)), Array2::zeros((n, q)));
+            let s = chain_rows_on(&inp, Some((&mut dx, Some(&mut lin))), avx2);
+            ([s.h_r2, s.h, s.g_gram, s.trace_g], dx, lin)
         };
         let (portable, fast) = (run(false), run(true));
         assert_eq!(portable.0.map(f64::to_bits), fast.0.map(f64::to_bits));
-        assert_eq!((&portable.1, &portable.2, &portable.3), (&fast.1, &fast.2, &fast.3));
+        assert_eq!((&portable.1, &portable.2), (&fast.1, &fast.2));
         // and the sums are those of the formula (to rounding)
         let h = &g * &e;
         assert!((portable.0[0] - (&h * &r2).sum()).abs() < 1e-10 * (&h * &r2).sum().abs().max(1.0));

@@ -305,9 +305,8 @@ impl MaskedObjective {
         let mut gk = Array2::zeros((ng, ng));
         chol.inverse_into(&mut gk)?;
         general_mat_mul(-0.5, &a, &a.t(), 0.5 * dgf, &mut gk);
-        let mut hbuf = Array2::zeros((ng, ng));
         let mut hx = Array2::zeros(xo.dim());
-        let [d_beta1, d_beta2] = beta.backprop(&gk, &rbf, &r2, xo.view(), &mut hbuf, Some(&mut hx));
+        let [d_beta1, d_beta2] = beta.backprop(&gk, &rbf, &r2, xo.view(), Some(&mut hx));
         let off = self.main.n_params() - N_HYPER;
         grad[off] += d_beta1;
         grad[off + 1] += d_beta2;

@@ -490,14 +490,8 @@ impl Objective {
         let d = self.y_obs.ncols() as f64;
         let x_free = !self.free_rows.is_empty();
         ws.chol.inverse_minus_outer_into(0.5 * d, ws.a.view(), 0.5, &mut ws.g)?;
-        let [d_beta1, d_beta2] = beta.backprop(
-            &ws.g,
-            &ws.rbf,
-            &ws.r2,
-            ws.xo.view(),
-            &mut ws.h,
-            x_free.then_some(&mut ws.hx_o),
-        );
+        let [d_beta1, d_beta2] =
+            beta.backprop(&ws.g, &ws.rbf, &ws.r2, ws.xo.view(), x_free.then_some(&mut ws.hx_o));
         let g_ln_beta1 = d_beta1 + 1.0;
         let g_ln_beta2 = d_beta2 + 1.0;
         if x_free {
@@ -531,7 +525,6 @@ impl Objective {
             &ws.r2x,
             &ws.gram,
             ws.xin.view(),
-            &mut ws.hxx,
             x_free.then_some((&mut ws.hx_in, &mut ws.gx_in)),
         );
         let g_ln_alpha = d_alpha.map(|v| v + 1.0);

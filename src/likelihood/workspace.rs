@@ -15,7 +15,6 @@ pub(super) struct Workspace {
     pub(super) rbf: Array2<f64>, // K_Y without its noise diagonal (added on the factor's copy)
     pub(super) chol: Cholesky,   // factor of K_Y, buffer reused across evaluations
     pub(super) g: Array2<f64>,   // K_Y^-1, then G = dL/dK_Y in place
-    pub(super) h: Array2<f64>,   // G o E
     pub(super) hx_o: Array2<f64>, // H Xo (No x q)
     pub(super) a: Array2<f64>,   // No x D, column-major (read so by the inverse's kernel)
     // dynamics part (Np x Np unless noted)
@@ -27,7 +26,6 @@ pub(super) struct Workspace {
     pub(super) gram: Array2<f64>,
     pub(super) cholx: Cholesky,    // factor of K_X
     pub(super) gx: Array2<f64>,    // K_X^-1, then Gx = dL/dK_X in place
-    pub(super) hxx: Array2<f64>,   // Gx o Ex
     pub(super) hx_in: Array2<f64>, // Hx Xin (Np x q)
     pub(super) gx_in: Array2<f64>, // Gx Xin (Np x q)
     pub(super) b: Array2<f64>,     // Np x q, column-major as `a`
@@ -50,7 +48,6 @@ impl Workspace {
             rbf: z(no, no),
             chol: Cholesky::empty(),
             g: z(no, no),
-            h: z(no, no),
             hx_o: z(no, q),
             a: Array2::zeros((no, d).f()),
             xin: z(np, q),
@@ -61,7 +58,6 @@ impl Workspace {
             gram: z(np, np),
             cholx: Cholesky::empty(),
             gx: z(np, np),
-            hxx: z(np, np),
             hx_in: z(np, q),
             gx_in: z(np, q),
             b: Array2::zeros((np, q).f()),

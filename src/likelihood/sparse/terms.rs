@@ -69,7 +69,6 @@ pub(super) fn observation_term(
         &t.rbf_mm,
         &geo.r2_mm,
         geo.z.view(),
-        &mut t.h_mm,
         Some(&mut t.dz_inducing),
     );
     Ok((value, [g_cross + g_inducing + 1.0, adjoints.ln_precision + 1.0]))
@@ -125,7 +124,6 @@ pub(super) fn dynamics_term(
         &geo.r2_mm,
         &geo.gram_mm,
         geo.z.view(),
-        &mut t.h_mm,
         Some((&mut t.dz_inducing, &mut t.gz)),
     );
     let g_diag = alpha.backprop_diagonal_sum(adjoints.diagonal_sum, dy.xin.view(), &mut dy.dx_in);

@@ -28,12 +28,11 @@ pub(super) struct Geometry {
 /// K_nm and through K_mm), kept apart so that they are added in the one-thread order.
 #[derive(Debug)]
 pub(super) struct TermScratch {
-    pub(super) rbf_mm: Array2<f64>, // unit RBF factor of the term's K_mm
-    pub(super) h_mm: Array2<f64>,
-    pub(super) dz_cross: Array2<f64>,    // M x q
+    pub(super) rbf_mm: Array2<f64>,   // unit RBF factor of the term's K_mm
+    pub(super) dz_cross: Array2<f64>, // M x q
     pub(super) dz_inducing: Array2<f64>, // M x q
-    pub(super) gz: Array2<f64>,          // M x q
-    pub(super) g_block: Array2<f64>,     // GRADIENT_BLOCK_ROWS x M, one block of dF/dK_nm
+    pub(super) gz: Array2<f64>,       // M x q
+    pub(super) g_block: Array2<f64>,  // GRADIENT_BLOCK_ROWS x M, one block of dF/dK_nm
     pub(super) sums: CrossSums,
 }
 
@@ -42,7 +41,6 @@ impl TermScratch {
         let z = |r, c| Array2::<f64>::zeros((r, c));
         Self {
             rbf_mm: z(m, m),
-            h_mm: z(m, m),
             dz_cross: z(m, q),
             dz_inducing: z(m, q),
             gz: z(m, q),
