@@ -120,6 +120,10 @@ pub(super) struct Job<'a> {
     ld: usize,
     /// What the tile does with its product.
     epi: Epilogue<'a>,
+    /// Also store the finished tile's transpose (entry (i, j) of C at `c + j + i ld` as
+    /// well): the symmetric inverse's upper blocks, written while the tile is in
+    /// registers instead of by a mirror pass over the whole matrix.
+    mirror: bool,
 }
 
 impl Job<'_> {
@@ -168,10 +172,12 @@ unsafe fn run_portable(job: &Job<'_>) {
                 }
             }
         }
-        for i in 0..rows {
+        // The finished rows, stored transposed only once every row of the tile has read
+        // C (a transposed row of the diagonal block lands on a later row).
+        let mut done = [[0.0f64; NB]; MR];
+        for (i, x) in done.iter_mut().enumerate().take(rows) {
             // SAFETY: row r0 + i of C's columns ..nr is inside the job and C is ours.
             let cp = unsafe { job.c.add(r0 + i) };
-            let mut x = [0.0f64; NB];
             for (j, xj) in x.iter_mut().enumerate().take(job.nr) {
                 *xj = acc[j][i];
             }
@@ -182,9 +188,18 @@ unsafe fn run_portable(job: &Job<'_>) {
                     *yj = unsafe { *cp.add(j * ld) };
                 }
             }
-            finish_row(job.epi, job.nr, &mut x, &y);
+            finish_row(job.epi, job.nr, x, &y);
             for (j, xj) in x.iter().enumerate().take(job.nr) {
                 unsafe { *cp.add(j * ld) = *xj };
+            }
+        }
+        if job.mirror {
+            for (i, x) in done.iter().enumerate().take(rows) {
+                // SAFETY: the transposed entries are inside the job (the caller's contract).
+                let tp = unsafe { job.c.add((r0 + i) * ld) };
+                for (j, xj) in x.iter().enumerate().take(job.nr) {
+                    unsafe { *tp.add(j) = *xj };
+                }
             }
         }
     }
@@ -239,6 +254,7 @@ pub(super) fn factor(isa: Isa, a: &mut [f64], n: usize) -> bool {
             c: unsafe { p.add(j0 + j0 * n) },
             ld: n,
             epi: Epilogue::Sub,
+            mirror: false,
         };
         unsafe { run(isa, &diag) };
         let Some((t, inv)) = factor_diagonal(a, n, j0, nb) else {
@@ -327,8 +343,10 @@ pub(super) fn inverse_minus_outer(
         let (w, o) = (wt.as_ptr(), out.as_mut_ptr());
         for j0 in (0..n).step_by(NB) {
             // SAFETY: A and B are rows j0.. of W^T (then of `b`, n x k with the same
-            // leading dimension), C rows j0.. of columns j0..j0 + nb of `out`, a
-            // different buffer.
+            // leading dimension), C rows j0.. of columns j0..j0 + nb of `out` (and, in
+            // the last job, its transpose: rows j0..j0 + nb of columns j0..), a
+            // different buffer. The diagonal block is stored both ways with the same
+            // values (its entries (i, j) and (j, i) are the same sums in the same order).
             let job = Job {
                 m: n - j0,
                 nr: NB.min(n - j0),
@@ -339,6 +357,7 @@ pub(super) fn inverse_minus_outer(
                 c: unsafe { o.add(j0 + j0 * n) },
                 ld: n,
                 epi: Epilogue::Scale(alpha),
+                mirror: outer.is_none(),
             };
             unsafe { run(isa, &job) };
             if let Some((b, k, beta)) = outer {
@@ -349,16 +368,17 @@ pub(super) fn inverse_minus_outer(
                     a: bp,
                     b: bp,
                     epi: Epilogue::SubScaled(beta),
+                    mirror: true,
                     ..job
                 };
                 unsafe { run(isa, &sub) };
             }
         }
     });
-    mirror_lower(out, n);
 }
 
-/// `W^T = L^-T` (upper triangular, zeros below the diagonal) into `wt`, block column by
+/// `W^T = L^-T` (upper triangular, zeros in the MR - 1 rows below the diagonal, the rest
+/// below it left as it was) into `wt`, block column by
 /// block column: the diagonal block by [`upper_inverse_diagonal`], the rows above it
 /// `-W^T[..J, ..J] L[J, ..J]^T W^T[J, J]` by one tiled job.
 fn upper_inverse(isa: Isa, l: &[f64], n: usize, wt: &mut [f64]) {
@@ -370,7 +390,9 @@ fn upper_inverse(isa: Isa, l: &[f64], n: usize, wt: &mut [f64]) {
             for r in 0..nb {
                 col[j0 + r] = if r <= c { u[r][c] } else { 0.0 };
             }
-            col[j0 + nb..].fill(0.0);
+            // A tile reads at most MR - 1 rows below the diagonal of a column (its inner
+            // size starts at its first row): only those zeros are ever read.
+            col[j0 + nb..n.min(j0 + c + MR)].fill(0.0);
         }
         if j0 > 0 {
             let w = wt.as_mut_ptr();
@@ -386,6 +408,7 @@ fn upper_inverse(isa: Isa, l: &[f64], n: usize, wt: &mut [f64]) {
                 c: unsafe { w.add(j0 * n) },
                 ld: n,
                 epi: Epilogue::NegMulUpper { u: &u },
+                mirror: false,
             };
             unsafe { run(isa, &job) };
         }

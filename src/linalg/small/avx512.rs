@@ -73,8 +73,58 @@ unsafe fn tile<const MV: usize, const NR: usize>(job: &Job<'_>, r0: usize, rows:
             for (j, xj) in x.iter().enumerate() {
                 _mm512_mask_storeu_pd(c.add(j * ld + 8 * v), m, *xj);
             }
+            if job.mirror {
+                // Row t of the transpose: the NR entries of tile row 8 v + t.
+                let rows_here = if v + 1 == MV { last } else { 8 };
+                let t = transpose8(std::array::from_fn(|j| {
+                    if j < NR {
+                        x[j]
+                    } else {
+                        _mm512_setzero_pd()
+                    }
+                }));
+                let cols = ((1u16 << NR) - 1) as u8;
+                for (r, tr) in t.iter().enumerate().take(rows_here) {
+                    _mm512_mask_storeu_pd(job.c.add((r0 + 8 * v + r) * ld), cols, *tr);
+                }
+            }
         }
     }
+}
+
+/// The transpose of the 8 x 8 block whose rows are `r` (three rounds of shuffles: pairs
+/// within 128-bit lanes, then 128-bit lanes twice).
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn transpose8(r: [__m512d; 8]) -> [__m512d; 8] {
+    let t: [__m512d; 8] = std::array::from_fn(|k| {
+        let (a, b) = (r[k & !1], r[k | 1]);
+        if k % 2 == 0 {
+            _mm512_unpacklo_pd(a, b)
+        } else {
+            _mm512_unpackhi_pd(a, b)
+        }
+    });
+    // u[4h + s]: rows 4h..4h + 4; s = 0: lanes of entries (0, 4), 1: (2, 6), 2: (1, 5),
+    // 3: (3, 7).
+    let u: [__m512d; 8] = std::array::from_fn(|k| {
+        let (h, s) = (k / 4, k % 4);
+        let (a, b) = (t[4 * h + s / 2], t[4 * h + 2 + s / 2]);
+        if s % 2 == 0 {
+            _mm512_shuffle_f64x2::<0x88>(a, b)
+        } else {
+            _mm512_shuffle_f64x2::<0xDD>(a, b)
+        }
+    });
+    // Column c comes from u[s] and u[4 + s] with s = 2 (c % 2) + (c % 4) / 2.
+    std::array::from_fn(|c| {
+        let s = 2 * (c % 2) + (c % 4) / 2;
+        if c < 4 {
+            _mm512_shuffle_f64x2::<0x88>(u[s], u[4 + s])
+        } else {
+            _mm512_shuffle_f64x2::<0xDD>(u[s], u[4 + s])
+        }
+    })
 }
 
 /// The epilogue on one vector of rows (`super::finish_row`'s arithmetic, with fused

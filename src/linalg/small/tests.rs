@@ -214,3 +214,23 @@ fn the_inverse_minus_an_outer_product_matches_its_definition() {
         }
     }
 }
+
+/// The inverse reads no scratch entry it did not write: NaN left in the thread's scratch
+/// (below the diagonal of W^T, where only the rows next to it are zeroed) changes nothing.
+#[test]
+fn the_inverse_reads_no_stale_scratch() {
+    for isa in isas() {
+        for n in [9, 61, 130] {
+            let a = spd(n, 17);
+            let mut l = a.clone();
+            assert!(factor(isa, &mut l, n));
+            let mut clean = vec![0.0; n * n];
+            SCRATCH.with(|s| *s.borrow_mut() = vec![0.0; n * n]);
+            inverse(isa, &l, n, &mut clean);
+            SCRATCH.with(|s| *s.borrow_mut() = vec![f64::NAN; n * n]);
+            let mut stale = vec![0.0; n * n];
+            inverse(isa, &l, n, &mut stale);
+            assert_eq!(rel(&stale, &clean), 0.0, "{isa:?} n = {n}");
+        }
+    }
+}
