@@ -1,7 +1,8 @@
 //! Where the objective's time goes: each dense piece of one GIDRM objective + gradient
 //! evaluation at N = 130 frames, D = 50 channels, q = 3, timed as the fastest of 40 batches of 50 calls.
 //!
-//! The last lines time whole evaluations (objective + gradient, objective only, and with
+//! `dL/dK (one call)` is the likelihood's form of `inverse` + `A A^T` + `scaled_add`
+//! (`Cholesky::inverse_minus_outer_into`). The last lines time whole evaluations (objective + gradient, objective only, and with
 //! every latent row fixed) as the criterion bench `objective` sets them up.
 //!
 //! `cargo run --release --example objective_parts` (all of it), or
@@ -14,7 +15,7 @@ use idrppo::kernel::{DynamicsKernel, ObservationKernel};
 use idrppo::likelihood::{Hyperparameters, Layout, Objective, ObjectiveSettings};
 use idrppo::linalg::Cholesky;
 use idrppo::numeric::fill_sq_dists;
-use ndarray::{linalg::general_mat_mul, Array1, Array2, Axis};
+use ndarray::{linalg::general_mat_mul, Array1, Array2, Axis, ShapeBuilder};
 use std::alloc::{GlobalAlloc, Layout as AllocLayout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -102,6 +103,11 @@ fn main() {
     let mut g = Array2::zeros((n, n));
     t("A A^T", || general_mat_mul(-0.5, &a, &a.t(), 0.0, &mut g));
     t("scaled_add", || g.scaled_add(0.5, &inv));
+    // What the likelihood runs instead of the three lines above: D/2 K^-1 - 1/2 A A^T in
+    // one call (A column-major, as the likelihood keeps it).
+    let mut af = Array2::zeros(a.dim().f());
+    af.assign(&a);
+    t("dL/dK (one call)", || c.inverse_minus_outer_into(25.0, af.view(), 0.5, &mut g).unwrap());
     let mut h = Array2::zeros((n, n));
     t("zip4", || {
         let mut s = 0.0;
