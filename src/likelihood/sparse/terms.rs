@@ -7,12 +7,12 @@
 
 use ndarray::{s, Array1, Array2, ArrayView2};
 
-use super::bound::{sum_of_squares, Adjoints};
+use super::bound::Adjoints;
 use super::for_each_block;
 use super::workspace::{DynamicsBuffers, Geometry, ObservationBuffers};
 use crate::error::Result;
 use crate::kernel::{DynamicsKernel, ObservationKernel};
-use crate::likelihood::{first_points_prior, w_terms, Layout};
+use crate::likelihood::{first_points_prior, sum_of_squares, w_terms, Layout};
 
 /// What the observation term reads besides the geometry: the scaled outputs Y W, their
 /// squared norm, the scales w and the prior's kappa.
@@ -69,7 +69,6 @@ pub(super) fn observation_term(
         &t.rbf_mm,
         &geo.r2_mm,
         geo.z.view(),
-        &mut t.h_mm,
         Some(&mut t.dz_inducing),
     );
     Ok((value, [g_cross + g_inducing + 1.0, adjoints.ln_precision + 1.0]))
@@ -125,7 +124,6 @@ pub(super) fn dynamics_term(
         &geo.r2_mm,
         &geo.gram_mm,
         geo.z.view(),
-        &mut t.h_mm,
         Some((&mut t.dz_inducing, &mut t.gz)),
     );
     let g_diag = alpha.backprop_diagonal_sum(adjoints.diagonal_sum, dy.xin.view(), &mut dy.dx_in);
