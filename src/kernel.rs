@@ -248,7 +248,6 @@ impl DynamicsKernel {
     /// `h = g o rbf`, formed a row at a time). With `dx` and
     /// its buffer `gx` (both n x q), also writes dL/dx into `dx`: the RBF part
     /// `-2 alpha1 alpha2 (rowsum(h)_i x_i - (h X)_i)` plus the linear part `2 alpha3 (g X)_i`.
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn backprop(
         &self,
         g: &Array2<f64>,
