@@ -788,7 +788,8 @@ fn fill_restarts_is_the_librarys_several_start_fit_and_refuses_bad_counts() {
     let input = bvh::read_bvh(&truth).unwrap();
     let config = idrppo::Idrppo::improved().restarts(3).build().unwrap();
     let filler = Filler::builder().method(FillMethod::Model(config)).build().unwrap();
-    let gaps = Gaps::new(input.n_frames(), &[40..64]).unwrap();
+    let gap = std::slice::from_ref(&(40..64));
+    let gaps = Gaps::new(input.n_frames(), gap).unwrap();
     let library = dir.join("library.bvh");
     bvh::write_bvh(&library, &filler.fill(&input, &gaps).unwrap().motion).unwrap();
     assert_eq!(bvh::read_bvh(&three).unwrap().data(), bvh::read_bvh(&library).unwrap().data());
