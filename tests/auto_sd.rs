@@ -1,7 +1,9 @@
 //! The sd of auto fills: finite, 0 on observed frames, positive in a gap with simulated
 //! gaps and larger in its middle than next to the observed frames; its 95 % band holds
 //! most of the hidden truth over several gaps of a generated noisy walk; it never reads
-//! the real gap's truth; a fallback gap filled by the model takes the model's own sd.
+//! the real gap's truth; a fallback gap filled by a model candidate takes the model's own
+//! sd scaled by its calibration on shorter simulated gaps, which moves no filled value,
+//! reads no hidden value, and widens an sd too small for the fill.
 
 mod common;
 
@@ -10,6 +12,7 @@ use std::ops::Range;
 use idrppo::fill::{AutoFill, FillMethod, Filled, Filler, Gaps, MethodUsed, Window};
 use idrppo::motion::generate::{walk, GaitParams};
 use idrppo::motion::Motion;
+use ndarray::Array2;
 
 /// A generated walk of `cycles` cycles (33 frames each, 30 fps) with white noise of
 /// `noise_deg` on the moving rotations, seeded by `seed`.
@@ -139,35 +142,128 @@ fn the_95_percent_band_holds_most_of_the_truth_over_several_gaps() {
     assert!((0.64..=0.85).contains(&one), "68 % band holds {one:.3} ({total:?})");
 }
 
+/// A filler of `auto` on windows of `window`.
+fn auto_filler(auto: AutoFill, window: Window) -> Filler {
+    Filler::builder().method(FillMethod::Auto(auto)).window(window).build().unwrap()
+}
+
+/// The model's own fill of `gap` alone, with the same model and window.
+fn model_fill(m: &Motion, gap: Range<usize>, window: Window) -> Filled {
+    let filler = Filler::builder()
+        .method(FillMethod::Model(common::quick_improved()))
+        .window(window)
+        .build()
+        .unwrap();
+    filler.fill(m, &Gaps::single(m.n_frames(), gap).unwrap()).unwrap()
+}
+
+/// The one factor `sd = c * model_sd` over the entries of `frames` where the model's sd
+/// is positive; panics when the entries disagree on it or `sd` is positive elsewhere.
+fn common_factor(sd: &Array2<f64>, model_sd: &Array2<f64>, frames: Range<usize>) -> f64 {
+    let mut c = None;
+    for t in frames {
+        for k in 0..sd.ncols() {
+            if model_sd[[t, k]] > 0.0 {
+                let r = sd[[t, k]] / model_sd[[t, k]];
+                let c = *c.get_or_insert(r);
+                assert!((r - c).abs() < 1e-9 * c, "factor {r} at ({t}, {k}), {c} elsewhere");
+            } else {
+                assert_eq!(sd[[t, k]], 0.0, "({t}, {k}) has an sd the model does not give");
+            }
+        }
+    }
+    c.expect("the model gave an sd")
+}
+
 #[test]
-fn a_fallback_gap_takes_the_models_sd_and_a_spline_fallback_none() {
-    // No room to simulate: the long gap goes to the blend (a model candidate), whose sd
-    // is the model's own; the short gap to the spline, not estimated (0).
+fn a_fallback_gap_takes_the_models_sd_scaled_by_its_calibration_and_a_spline_fallback_none() {
+    // No room to simulate the gap's own 20 frames: the long gap goes to the blend (a
+    // model candidate), whose sd is the model's own times one factor measured on shorter
+    // simulated gaps; the short gap to the spline, not estimated (0).
     let m = noisy_walk(3, 0.5, 7);
     let gaps = Gaps::new(m.n_frames(), &[20..25, 60..80]).unwrap();
     let auto = AutoFill::builder().model(common::quick_improved()).seed(1).build().unwrap();
-    let filler = Filler::builder()
-        .method(FillMethod::Auto(auto))
-        .window(Window::Frames(10))
-        .build()
-        .unwrap();
-    let out = filler.fill(&m, &gaps).unwrap();
+    let out = auto_filler(auto, Window::Frames(10)).fill(&m, &gaps).unwrap();
     let r = &out.report.gaps;
     assert_eq!((r[0].method, r[1].method), (MethodUsed::Spline, MethodUsed::Blend));
     let sd = out.sd.as_ref().unwrap();
     assert!((20..25).all(|t| sd.row(t).iter().all(|&v| v == 0.0)));
+    let auto = r[1].auto.as_ref().unwrap();
+    assert!(auto.fallback && auto.simulated.is_empty());
+    assert!(r[0].auto.as_ref().unwrap().sd_calibration.is_empty());
+    // Calibration gaps: shorter than the gap, in observed frames of its window.
+    assert!(!auto.sd_calibration.is_empty());
+    for c in &auto.sd_calibration {
+        assert!(c.len() < 20 && c.start >= r[1].window.start && c.end <= r[1].window.end);
+        assert!(c.end <= 60 || c.start >= 80, "calibration gap {c:?} overlaps the gap");
+    }
+    let model_sd = model_fill(&m, 60..80, Window::Frames(10)).sd.unwrap();
+    let c = common_factor(sd, &model_sd, 60..80);
+    assert!((c - auto.sd_scale.unwrap()).abs() < 1e-9 * c, "{c} {:?}", auto.sd_scale);
+    assert!(c.is_finite() && c > 0.0);
+    assert!((60..80).all(|t| sd.row(t).iter().all(|v| v.is_finite() && *v >= 0.0)));
     assert!((60..80).all(|t| sd.row(t).iter().any(|&v| v > 0.0)));
-    let model = Filler::builder()
-        .method(FillMethod::Model(common::quick_improved()))
-        .window(Window::Frames(10))
-        .build()
-        .unwrap()
-        .fill(&m, &Gaps::single(m.n_frames(), 60..80).unwrap())
-        .unwrap();
-    let model_sd = model.sd.unwrap();
-    let d = (60..80)
-        .flat_map(|t| (0..sd.ncols()).map(move |c| (t, c)))
-        .map(|(t, c)| (sd[[t, c]] - model_sd[[t, c]]).abs())
-        .fold(0.0, f64::max);
-    assert!(d < 1e-9, "the fallback's sd differs from the model's by {d}");
+}
+
+#[test]
+fn the_calibration_changes_no_filled_value_and_never_reads_the_gaps_truth() {
+    // A 30-frame gap with 40 and 29 observed frames beside it: no simulated gap of 30
+    // frames fits, shorter ones do. With the model as the fallback the fill is the model
+    // fill's bit for bit; the calibrated sd is finite, positive wherever the model's is,
+    // 0 on observed frames; overwriting the gap's hidden values changes neither.
+    let m = noisy_walk(3, 0.5, 7);
+    let gap = 40..70;
+    let gaps = Gaps::single(m.n_frames(), gap.clone()).unwrap();
+    let auto = || {
+        let b = AutoFill::builder().model(common::quick_improved()).seed(3);
+        b.long_gap_fallback(MethodUsed::Model).build().unwrap()
+    };
+    let out = auto_filler(auto(), Window::Whole).fill(&m, &gaps).unwrap();
+    let report = out.report.gaps[0].auto.as_ref().unwrap();
+    assert!(report.fallback && !report.sd_calibration.is_empty());
+    assert!(report.sd_calibration.iter().all(|c| c.len() < gap.len()));
+    let model = model_fill(&m, gap.clone(), Window::Whole);
+    assert!(out.motion.data() == model.motion.data(), "the calibration moved the fill");
+    let sd = out.sd.as_ref().unwrap();
+    let c = common_factor(sd, model.sd.as_ref().unwrap(), gap.clone());
+    assert!(c.is_finite() && c > 0.0 && report.sd_scale.is_some());
+    assert!(sd.iter().all(|v| v.is_finite() && *v >= 0.0));
+    for t in (0..m.n_frames()).filter(|t| !gap.contains(t)) {
+        assert!(sd.row(t).iter().all(|&v| v == 0.0), "observed frame {t} has an sd");
+    }
+    let mut data = m.data().to_owned();
+    for t in gap.clone() {
+        for k in 0..data.ncols() {
+            data[[t, k]] = 500.0 - 3.0 * k as f64 + 7.0 * t as f64;
+        }
+    }
+    let again = auto_filler(auto(), Window::Whole).fill(&m.with_data(data).unwrap(), &gaps);
+    let again = again.unwrap();
+    assert!(again.motion.data() == out.motion.data());
+    assert!(again.sd == out.sd, "the sd changed with the gap's hidden values");
+}
+
+#[test]
+fn the_calibration_widens_a_model_sd_that_is_too_small_for_the_fill() {
+    // The hedge (the mean of the model and linear interpolation) takes the model's sd,
+    // which describes the model's error; on a walk the hedge's error over a 30-frame gap
+    // is half linear interpolation's across most of a cycle, above it. The calibration
+    // measures the hedge on a shorter gap (20 frames) and widens the sd: its 95 % band
+    // then holds more of the truth than the model's own.
+    let m = noisy_walk(3, 0.2, 7);
+    let gap = 40..70;
+    let gaps = Gaps::single(m.n_frames(), gap.clone()).unwrap();
+    let b = AutoFill::builder().model(common::quick_improved()).seed(3);
+    let auto = b.long_gap_fallback(MethodUsed::ModelLinearMean).build().unwrap();
+    let out = auto_filler(auto, Window::Whole).fill(&m, &gaps).unwrap();
+    assert_eq!(out.report.gaps[0].method, MethodUsed::ModelLinearMean);
+    let model = model_fill(&m, gap.clone(), Window::Whole);
+    let c = common_factor(out.sd.as_ref().unwrap(), model.sd.as_ref().unwrap(), gap.clone());
+    let uncalibrated = Filled { sd: model.sd.clone(), ..out.clone() };
+    let (wide, narrow) = (band(&out, &m, gap.clone()), band(&uncalibrated, &m, gap));
+    // The construction: the model's own sd holds well under 90 % of the hedge's errors
+    // (measured 78.8 %, seeded); calibrated (factor 1.39) it holds more (86.3 %).
+    assert!((narrow[2] as f64) < 0.9 * narrow[0] as f64, "the model's own sd {narrow:?}");
+    assert!(c > 1.2, "the hedge's sd was widened by only {c}");
+    assert!(wide[2] > narrow[2], "calibrated {wide:?}, the model's own {narrow:?}");
 }

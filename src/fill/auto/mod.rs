@@ -3,7 +3,9 @@
 //! interpolation, the spline, the model, the model with matched ends and a blend of
 //! spline and model, scored against the frames they hid, and the real gap is filled by
 //! the candidate that scored best (or a simpler one within the noise). The sd of the
-//! fill is the chosen candidate's error on those simulated gaps ([`sd`]).
+//! fill is the chosen candidate's error on those simulated gaps ([`sd`]); a gap with no
+//! room for its own length that a model candidate fills takes the model's own sd, scaled
+//! to the error the same candidate made on the longest shorter gaps that fit.
 
 mod decide;
 mod sd;
@@ -26,7 +28,7 @@ use crate::motion::Motion;
 use crate::observer::{Observer, Progress, Stage};
 use crate::{Idrppo, Result};
 use decide::{decide, match_ends, means, write_from, Candidate, Sources};
-use sd::empirical_sd;
+use sd::{calibrate, empirical_sd};
 pub use settings::{AutoFill, AutoFillBuilder};
 use simulate::{fit_window, measure_round, simulate, Simulated};
 
@@ -75,6 +77,14 @@ pub struct AutoReport {
     pub fallback: bool,
     /// Model fits of the window spent on validation (shared by its gaps).
     pub validation_fits: usize,
+    /// On a fallback gap a model candidate filled: the simulated gaps, shorter than the
+    /// real one, that calibrated the model's sd (input frames; empty otherwise).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub sd_calibration: Vec<Range<usize>>,
+    /// The factor the model's sd of that gap was scaled by (`None`: not calibrated, the
+    /// model's own sd, or no model sd at all).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub sd_scale: Option<f64>,
 }
 
 /// What every window shares.
@@ -203,14 +213,22 @@ fn spline_only(motion: &Motion, g: &Group) -> Vec<GapReport> {
                 per_simulation: vec![],
                 fallback: true,
                 validation_fits: 0,
+                sd_calibration: vec![],
+                sd_scale: None,
             }),
         })
         .collect()
 }
 
 /// The decision for each real gap of window `g` from the validation rounds: the
-/// candidate, its measured errors (`None` on the fallback) and each simulation's.
-fn decisions(ctx: &Ctx, g: &Group, rounds: &[Vec<(usize, Range<usize>)>]) -> Result<Vec<Decision>> {
+/// candidate, its measured errors (`None` on the fallback) and each simulation's, the
+/// calibration of a fallback's model sd ([`calibrate`]); and per gap the calibration's
+/// simulated gaps.
+fn decisions(
+    ctx: &Ctx,
+    g: &Group,
+    rounds: &[Vec<(usize, Range<usize>)>],
+) -> Result<(Vec<Decision>, Vec<Ranges>)> {
     let mut per_gap: Vec<Vec<Simulated>> = (0..g.gaps.len()).map(|_| Vec::new()).collect();
     for round in rounds {
         for sim in measure_round(ctx, g, round)? {
@@ -223,7 +241,8 @@ fn decisions(ctx: &Ctx, g: &Group, rounds: &[Vec<(usize, Range<usize>)>]) -> Res
         AutoMetric::ScaledChannels
     };
     let fps = ctx.motion.fps();
-    Ok(g.gaps
+    let mut out: Vec<Decision> = g
+        .gaps
         .iter()
         .zip(&per_gap)
         .map(|(gap, sims)| {
@@ -234,7 +253,7 @@ fn decisions(ctx: &Ctx, g: &Group, rounds: &[Vec<(usize, Range<usize>)>]) -> Res
                 } else {
                     Candidate::Spline
                 };
-                return Decision { choice, errors: None, each: vec![], sd: None };
+                return Decision { choice, errors: None, each: vec![], sd: None, scale: None };
             }
             let errors: Vec<[f64; decide::N]> = sims.iter().map(|s| s.errors).collect();
             let each = errors.iter().map(|e| candidate_errors(e, metric)).collect();
@@ -247,10 +266,20 @@ fn decisions(ctx: &Ctx, g: &Group, rounds: &[Vec<(usize, Range<usize>)>]) -> Res
             let sd = chosen.and_then(|c| {
                 empirical_sd(&sims.iter().map(|s| &s.residuals[c]).collect::<Vec<_>>())
             });
-            Decision { choice, errors: Some(errs), each, sd }
+            Decision { choice, errors: Some(errs), each, sd, scale: None }
         })
-        .collect())
+        .collect();
+    let fallbacks: Vec<_> = out.iter().map(|d| d.errors.is_none().then_some(d.choice)).collect();
+    let mut calibration = Vec::with_capacity(out.len());
+    for (d, c) in out.iter_mut().zip(calibrate(ctx, g, &fallbacks)) {
+        d.scale = c.factor;
+        calibration.push(c.simulated);
+    }
+    Ok((out, calibration))
 }
+
+/// Simulated gaps (input frames).
+type Ranges = Vec<Range<usize>>;
 
 /// A gap's decision and what backs it.
 struct Decision {
@@ -263,6 +292,8 @@ struct Decision {
     /// The chosen candidate's empirical sd of the gap's frames (gap frames x kept
     /// channels; `None` on the fallback).
     sd: Option<Array2<f64>>,
+    /// The factor of the model's sd on a fallback gap ([`sd::calibration_factor`]).
+    scale: Option<f64>,
 }
 
 /// The errors in [`Candidate::ALL`] order as [`CandidateErrors`].
@@ -281,7 +312,7 @@ fn fill_window(
 ) -> Result<(Vec<GapReport>, bool, Array2<f64>)> {
     let clock = Instant::now();
     let rounds = simulate(ctx, g);
-    let decisions = decisions(ctx, g, &rounds)?;
+    let (decisions, calibration) = decisions(ctx, g, &rounds)?;
     let needs_model = decisions.iter().any(|d| d.choice.needs_model());
     let mut fit: Option<WindowFit> = None;
     if needs_model {
@@ -329,6 +360,8 @@ fn fill_window(
                     per_simulation: d.each.clone(),
                     fallback: d.errors.is_none(),
                     validation_fits: rounds.len(),
+                    sd_calibration: calibration[k].clone(),
+                    sd_scale: d.scale,
                 }),
             }
         })
@@ -343,7 +376,8 @@ type WindowFit = (Array2<f64>, Vec<GapReport>, Option<Array2<f64>>);
 /// The sd of window `g`'s rows (window rows x all channels): in a gap with simulations
 /// the chosen candidate's empirical sd ([`empirical_sd`]); in a gap without (the
 /// fallback) filled by a model candidate, the window's model fit's own sd `model_sd`
-/// (its window rows; 0 on the root's horizontal path); 0 (not estimated) elsewhere:
+/// (its window rows; 0 on the root's horizontal path) times the gap's calibration factor
+/// (none when it could not be measured); 0 (not estimated) elsewhere:
 /// observed frames, constant channels, and a fallback gap the spline filled.
 fn gap_sd(
     ctx: &Ctx,
@@ -363,7 +397,8 @@ fn gap_sd(
                 }
             }
         } else if let Some(m) = model_sd.filter(|_| d.choice.needs_model()) {
-            sd.slice_mut(s![rows.clone(), ..]).assign(&m.slice(s![rows, ..]));
+            let scale = d.scale.unwrap_or(1.0);
+            sd.slice_mut(s![rows.clone(), ..]).assign(&(&m.slice(s![rows, ..]) * scale));
         }
     }
     sd

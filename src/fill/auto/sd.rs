@@ -1,8 +1,16 @@
 //! The auto method's predictive sd: empirical, from the errors its chosen candidate made
 //! on the simulated gaps of the real gap's length (the take's own observed frames), as
-//! a per-channel level times a profile over the relative position in the gap.
+//! a per-channel level times a profile over the relative position in the gap; and the
+//! factor that calibrates a fallback's model sd on shorter simulated gaps.
+
+use std::ops::Range;
 
 use ndarray::Array2;
+
+use super::decide::Candidate;
+use super::simulate::{calibration_rounds, measure_round, Simulated};
+use super::Ctx;
+use crate::fill::window::Group;
 
 /// Exponents `a` of the profile family `(4 u (1 - u))^a` tried by [`empirical_sd`]: 0 is
 /// flat, 1 the variance of a Brownian bridge, 2 and more an error that is pinned with
@@ -83,6 +91,96 @@ fn profile(len: usize, a: f64) -> Vec<f64> {
     raw.iter().map(|v| v / mean).collect()
 }
 
+/// The factor that brings the model's own sd to the level of the error it describes,
+/// from calibration gaps (simulated gaps shorter than a fallback gap, which has no room
+/// for its own length): `pairs` holds, per calibration gap, the chosen candidate's errors
+/// (fill minus hidden truth) and the model fit's own sd there, both frames x channels.
+/// With `E_k` and `P_k` channel `k`'s sums of squared errors and of squared sd over every
+/// calibration gap, the factor is `sqrt(mean over k of E_k / P_k)`, over the channels with
+/// `P_k > 0` (the sd's shape over channels and frames is the model's; only its level is
+/// measured, each channel's ratio unit-free and counted once). `None` without such a
+/// channel, when the shapes disagree, or when the factor is zero or not finite (an sd of 0
+/// would claim the fill exact).
+pub(super) fn calibration_factor(pairs: &[(&Array2<f64>, &Array2<f64>)]) -> Option<f64> {
+    let d = pairs.first()?.0.ncols();
+    if pairs.iter().any(|(e, p)| e.dim() != p.dim() || e.ncols() != d) {
+        return None;
+    }
+    let ratios: Vec<f64> = (0..d)
+        .filter_map(|k| {
+            let square_sum = |a: &Array2<f64>| a.column(k).iter().map(|v| v * v).sum::<f64>();
+            let e: f64 = pairs.iter().map(|(e, _)| square_sum(e)).sum();
+            let p: f64 = pairs.iter().map(|(_, p)| square_sum(p)).sum();
+            (p > 0.0).then(|| e / p)
+        })
+        .collect();
+    if ratios.is_empty() {
+        return None;
+    }
+    let c = (ratios.iter().sum::<f64>() / ratios.len() as f64).sqrt();
+    (c.is_finite() && c > 0.0).then_some(c)
+}
+
+/// What calibrated a fallback gap's model sd.
+pub(super) struct Calibration {
+    /// The calibration gaps (input frames, shorter than the real gap).
+    pub simulated: Vec<Range<usize>>,
+    /// The factor of the model's sd ([`calibration_factor`]); `None`: not calibrated.
+    pub factor: Option<f64>,
+}
+
+/// Calibrate, per real gap of window `g`, the model sd of a fallback gap: `choices[i]`
+/// is the candidate that fills gap `i` when it had no simulated gap of its own length
+/// (`None` otherwise). A model candidate's gap gets calibration gaps
+/// ([`calibration_rounds`]), each filled by the same candidate from a model fit with it
+/// hidden (the take's observed frames only), and the factor of the errors there against
+/// the model's own sd. An error inside a calibration round never aborts the fill: the
+/// round is left out (and without any round the gap's sd stays the model's own).
+pub(super) fn calibrate(ctx: &Ctx, g: &Group, choices: &[Option<Candidate>]) -> Vec<Calibration> {
+    let fallback: Vec<bool> =
+        choices.iter().map(|c| c.is_some_and(Candidate::needs_model)).collect();
+    let rounds = calibration_rounds(ctx, g, &fallback);
+    let mut per_gap: Vec<Vec<Simulated>> = (0..g.gaps.len()).map(|_| Vec::new()).collect();
+    for round in &rounds {
+        for sim in measure_round(ctx, g, round).into_iter().flatten() {
+            per_gap[sim.gap].push(sim);
+        }
+    }
+    per_gap
+        .iter()
+        .zip(choices)
+        .enumerate()
+        .map(|(k, (sims, choice))| {
+            let pairs: Vec<(Array2<f64>, Array2<f64>)> = sims
+                .iter()
+                .filter_map(|s| Some((residual(s, (*choice)?)?, s.model_sd.clone()?)))
+                .collect();
+            let refs: Vec<_> = pairs.iter().map(|(e, p)| (e, p)).collect();
+            Calibration {
+                simulated: rounds
+                    .iter()
+                    .flatten()
+                    .filter(|s| s.0 == k)
+                    .map(|s| s.1.clone())
+                    .collect(),
+                factor: calibration_factor(&refs),
+            }
+        })
+        .collect()
+}
+
+/// The errors of candidate `choice` on simulated gap `sim` (the hedge's: the mean of the
+/// model's and linear interpolation's, as it fills).
+fn residual(sim: &Simulated, choice: Candidate) -> Option<Array2<f64>> {
+    let of = |c: Candidate| {
+        Candidate::ALL.iter().position(|&x| x == c).and_then(|i| sim.residuals.get(i))
+    };
+    match choice {
+        Candidate::Hedge => Some((of(Candidate::Model)? + of(Candidate::Linear)?) * 0.5),
+        c => of(c).cloned(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,6 +207,46 @@ mod tests {
         assert!(sd.iter().all(|v| (v - 2.0).abs() < 1e-12));
         let q = profile(len, 1.0);
         assert!(q[len / 2] > 2.0 * q[0]);
+    }
+
+    #[test]
+    fn the_calibration_factor_is_the_mean_channel_ratio_of_error_to_predicted_variance() {
+        // Channel 0's errors are twice its predicted sd, channel 1's three times, over two
+        // gaps of different lengths and levels; channel 2 has no predicted sd (the root's
+        // path) and is left out however large its errors.
+        let pred = |len: usize, level: f64| {
+            Array2::from_shape_fn(
+                (len, 3),
+                |(i, k)| if k == 2 { 0.0 } else { level * (1.0 + i as f64) },
+            )
+        };
+        let err = |p: &Array2<f64>| {
+            Array2::from_shape_fn(p.dim(), |(i, k)| {
+                [2.0, -3.0, 1e6][k] * p[[i, k]].max(f64::from(k == 2))
+            })
+        };
+        let (p1, p2) = (pred(4, 0.5), pred(7, 2.0));
+        let (e1, e2) = (err(&p1), err(&p2));
+        let c = calibration_factor(&[(&e1, &p1), (&e2, &p2)]).unwrap();
+        assert!((c - (6.5f64).sqrt()).abs() < 1e-12, "{c}");
+        // The factor scales with the errors and against the sd.
+        let c2 = calibration_factor(&[(&(&e1 * 3.0), &p1), (&(&e2 * 3.0), &p2)]).unwrap();
+        assert!((c2 - 3.0 * c).abs() < 1e-12);
+        let c3 = calibration_factor(&[(&e1, &(&p1 * 4.0)), (&e2, &(&p2 * 4.0))]).unwrap();
+        assert!((c3 - c / 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_calibration_without_evidence_is_none() {
+        let p = Array2::from_elem((5, 2), 1.0);
+        assert!(calibration_factor(&[]).is_none());
+        // Exact fills: a factor of 0 would claim the fill exact.
+        assert!(calibration_factor(&[(&Array2::zeros((5, 2)), &p)]).is_none());
+        // No predicted sd anywhere, or shapes that disagree.
+        assert!(calibration_factor(&[(&p, &Array2::zeros((5, 2)))]).is_none());
+        assert!(calibration_factor(&[(&p, &Array2::zeros((4, 2)))]).is_none());
+        let nan = Array2::from_elem((5, 2), f64::NAN);
+        assert!(calibration_factor(&[(&nan, &p)]).is_none());
     }
 
     #[test]

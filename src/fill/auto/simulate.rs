@@ -66,7 +66,6 @@ pub(super) fn fit_window(
 /// by two such gaps, and lost decisions the model should win).
 pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> {
     let fps = ctx.motion.fps();
-    let base = (2 * g.step).max((0.1 * fps).ceil() as usize).max(2);
     let count = |len: usize| {
         if len as f64 <= ctx.auto.short_gap_seconds * fps {
             ctx.auto.short_gap_simulations
@@ -74,28 +73,81 @@ pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> 
             ctx.auto.simulations
         }
     };
-    let total = g.gaps.iter().map(|gap| count(gap.len())).max().unwrap_or(0);
+    let plan: Vec<_> = g.gaps.iter().map(|gap| Some((gap.len(), count(gap.len())))).collect();
     let mut rng =
         SplitMix64::new(ctx.auto.seed ^ (g.frames.start as u64).wrapping_mul(0x9E37_79B9));
+    draw_rounds(g, base_margin(ctx, g), &plan, &mut rng)
+}
+
+/// Seeds the calibration's draws apart from the validation's (any fixed odd constant).
+const CALIBRATION_SALT: u64 = 0xCA1B_5D00_0000_0001;
+
+/// Seeded positions of the calibration gaps of window `g` ([`super::sd::calibration_factor`]):
+/// for each real gap with `fallback[i]` set (no simulated gap of its own length fits),
+/// [`super::AutoFill::simulations`] simulated gaps of the longest length shorter than it
+/// that has a free position under [`simulate`]'s margins (at least two working frames;
+/// none when even that does not fit), drawn as [`simulate`] draws, as rounds of one model
+/// fit each; a round drawn twice (few free positions) is kept once, since its fit would
+/// repeat exactly.
+pub(super) fn calibration_rounds(
+    ctx: &Ctx,
+    g: &Group,
+    fallback: &[bool],
+) -> Vec<Vec<(usize, Range<usize>)>> {
+    let base = base_margin(ctx, g);
+    let shortest = (2 * g.step).max(2);
+    let plan: Vec<_> = g
+        .gaps
+        .iter()
+        .zip(fallback)
+        .map(|(gap, &f)| {
+            if !f {
+                return None;
+            }
+            let fits = |&len: &usize| !free_starts(g, len, base.max(len / 2), &g.gaps).is_empty();
+            (shortest..gap.len()).rev().find(fits).map(|len| (len, ctx.auto.simulations))
+        })
+        .collect();
+    let mut rng = SplitMix64::new(
+        ctx.auto.seed ^ CALIBRATION_SALT ^ (g.frames.start as u64).wrapping_mul(0x9E37_79B9),
+    );
+    let mut rounds: Vec<Vec<(usize, Range<usize>)>> = Vec::new();
+    for round in draw_rounds(g, base, &plan, &mut rng) {
+        if !rounds.contains(&round) {
+            rounds.push(round);
+        }
+    }
+    rounds
+}
+
+/// The least observed frames a simulated gap keeps from the window's edges and from
+/// other gaps, whatever its length: 0.1 s and two working frames.
+fn base_margin(ctx: &Ctx, g: &Group) -> usize {
+    (2 * g.step).max((0.1 * ctx.motion.fps()).ceil() as usize).max(2)
+}
+
+/// Rounds of simulated gaps in window `g`: `plan[i]` is real gap `i`'s (length, number
+/// of rounds), `None` for none; round `j` draws gap `i`'s simulated gap from the `j`-th
+/// share of its free positions (margin max(`base`, length / 2) from the window's edges,
+/// the real gaps and the round's earlier simulated gaps).
+fn draw_rounds(
+    g: &Group,
+    base: usize,
+    plan: &[Option<(usize, usize)>],
+    rng: &mut SplitMix64,
+) -> Vec<Vec<(usize, Range<usize>)>> {
+    let total = plan.iter().flatten().map(|p| p.1).max().unwrap_or(0);
     let mut rounds = Vec::new();
     for j in 0..total {
         let mut round: Vec<(usize, Range<usize>)> = Vec::new();
-        for (i, gap) in g.gaps.iter().enumerate() {
-            let (len, k) = (gap.len(), count(gap.len()));
+        for (i, p) in plan.iter().enumerate() {
+            let Some((len, k)) = *p else { continue };
             if j >= k {
                 continue;
             }
-            let margin = base.max(len / 2);
             let blocked: Vec<Range<usize>> =
                 g.gaps.iter().cloned().chain(round.iter().map(|r| r.1.clone())).collect();
-            let lo = g.frames.start + margin;
-            let hi = g.frames.end.saturating_sub(margin + len);
-            let free: Vec<usize> = (lo..=hi.max(lo))
-                .filter(|&s| s + len + margin <= g.frames.end)
-                .filter(|&s| {
-                    blocked.iter().all(|b| s + len + margin <= b.start || s >= b.end + margin)
-                })
-                .collect();
+            let free = free_starts(g, len, base.max(len / 2), &blocked);
             if free.is_empty() {
                 continue;
             }
@@ -112,6 +164,17 @@ pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> 
     rounds
 }
 
+/// The starts of a gap of `len` frames in window `g` that keep `margin` frames from the
+/// window's edges and from every `blocked` range.
+fn free_starts(g: &Group, len: usize, margin: usize, blocked: &[Range<usize>]) -> Vec<usize> {
+    let lo = g.frames.start + margin;
+    let hi = g.frames.end.saturating_sub(margin + len);
+    (lo..=hi.max(lo))
+        .filter(|&s| s + len + margin <= g.frames.end)
+        .filter(|&s| blocked.iter().all(|b| s + len + margin <= b.start || s >= b.end + margin))
+        .collect()
+}
+
 /// What one simulated gap measured.
 pub(super) struct Simulated {
     /// The index of its real gap in the window.
@@ -121,6 +184,9 @@ pub(super) struct Simulated {
     /// Each candidate's fill minus the hidden truth (frames x [`Ctx::moving`]'s kept
     /// channels, channel units; in [`Candidate::ALL`] order): the evidence of the sd.
     pub residuals: Vec<Array2<f64>>,
+    /// The model fit's own sd of the simulated gap ([`crate::fill::Filled::sd`] of a
+    /// model fill; frames x kept channels, as `residuals`), `None` when the fit gave none.
+    pub model_sd: Option<Array2<f64>>,
 }
 
 /// One validation round: hide its simulated gaps, fill them by every candidate and
@@ -147,7 +213,7 @@ pub(super) fn measure_round(
     let mut linear = work.clone();
     fill_columns(&mut linear, 0..n, kept, &mask, &LinearInterpolation)?;
     let mut model = work;
-    fit_window(ctx, ctx.config, g, &sims, &mut model)?;
+    let (_, window_sd) = fit_window(ctx, ctx.config, g, &sims, &mut model)?;
     let mut ends = model.clone();
     for r in &sims {
         match_ends(&mut ends, r, kept, ctx.ramp);
@@ -175,7 +241,12 @@ pub(super) fn measure_round(
             let errors = std::array::from_fn(|c| {
                 r.clone().map(|t| per_frame[c][t - a]).sum::<f64>() / r.len().max(1) as f64
             });
-            Simulated { gap: *k, errors, residuals }
+            let model_sd = window_sd.as_ref().map(|sd| {
+                Array2::from_shape_fn((r.len(), kept.len()), |(i, k)| {
+                    sd[[r.start - a + i, kept[k]]]
+                })
+            });
+            Simulated { gap: *k, errors, residuals, model_sd }
         })
         .collect())
 }
