@@ -244,6 +244,27 @@ fn the_calibration_changes_no_filled_value_and_never_reads_the_gaps_truth() {
 }
 
 #[test]
+fn the_blend_and_matched_ends_are_calibrated_on_the_models_errors() {
+    // Their fill is the model beyond a fixed ramp, which covers most of a short
+    // calibration gap: the factor is the model's, from the same calibration fits.
+    let m = noisy_walk(3, 0.5, 7);
+    let gaps = Gaps::single(m.n_frames(), 40..70).unwrap();
+    let scale = |fallback: MethodUsed| {
+        let b = AutoFill::builder().model(common::quick_improved()).seed(3);
+        let out = auto_filler(b.long_gap_fallback(fallback).build().unwrap(), Window::Whole)
+            .fill(&m, &gaps)
+            .unwrap();
+        assert_eq!(out.report.gaps[0].method, fallback);
+        out.report.gaps[0].auto.as_ref().unwrap().sd_scale.expect("calibrated")
+    };
+    let model = scale(MethodUsed::Model);
+    assert_eq!(scale(MethodUsed::Blend), model);
+    assert_eq!(scale(MethodUsed::ModelMatchedEnds), model);
+    // The hedge's own errors are not the model's.
+    assert!((scale(MethodUsed::ModelLinearMean) - model).abs() > 1e-6 * model);
+}
+
+#[test]
 fn the_calibration_widens_a_model_sd_that_is_too_small_for_the_fill() {
     // The hedge (the mean of the model and linear interpolation) takes the model's sd,
     // which describes the model's error; on a walk the hedge's error over a 30-frame gap

@@ -169,14 +169,18 @@ pub(super) fn calibrate(ctx: &Ctx, g: &Group, choices: &[Option<Candidate>]) -> 
         .collect()
 }
 
-/// The errors of candidate `choice` on simulated gap `sim` (the hedge's: the mean of the
-/// model's and linear interpolation's, as it fills).
+/// The errors on simulated gap `sim` that calibrate the sd of a gap filled by `choice`:
+/// the plain model's for the model, the blend and the matched ends (the last two are the
+/// model beyond a ramp of fixed length, which covers most of a short calibration gap and
+/// little of the long real one, so their errors on the short gap are not the long gap's),
+/// the hedge's own (the mean of the model's and linear interpolation's, as it fills).
 fn residual(sim: &Simulated, choice: Candidate) -> Option<Array2<f64>> {
     let of = |c: Candidate| {
         Candidate::ALL.iter().position(|&x| x == c).and_then(|i| sim.residuals.get(i))
     };
     match choice {
         Candidate::Hedge => Some((of(Candidate::Model)? + of(Candidate::Linear)?) * 0.5),
+        Candidate::Blend | Candidate::ModelEnds | Candidate::Model => of(Candidate::Model).cloned(),
         c => of(c).cloned(),
     }
 }
