@@ -200,13 +200,13 @@ fn a_fallback_gap_takes_the_models_sd_scaled_by_its_calibration_and_a_spline_fal
     let model_sd = model_fill(&m, 60..80, Window::Frames(10)).sd.unwrap();
     let c = common_factor(sd, &model_sd, 60..80);
     assert!((c - auto.sd_scale.unwrap()).abs() < 1e-9 * c, "{c} {:?}", auto.sd_scale);
-    assert!(c.is_finite() && c > 0.0);
+    assert!(c.is_finite() && c >= 1.0, "the calibration never narrows the band: {c}");
     assert!((60..80).all(|t| sd.row(t).iter().all(|v| v.is_finite() && *v >= 0.0)));
     assert!((60..80).all(|t| sd.row(t).iter().any(|&v| v > 0.0)));
 }
 
 #[test]
-fn the_calibration_changes_no_filled_value_and_never_reads_the_gaps_truth() {
+fn the_calibration_changes_no_filled_value_never_narrows_and_never_reads_the_gaps_truth() {
     // A 30-frame gap with 40 and 29 observed frames beside it: no simulated gap of 30
     // frames fits, shorter ones do. With the model as the fallback the fill is the model
     // fill's bit for bit; the calibrated sd is finite, positive wherever the model's is,
@@ -226,7 +226,10 @@ fn the_calibration_changes_no_filled_value_and_never_reads_the_gaps_truth() {
     assert!(out.motion.data() == model.motion.data(), "the calibration moved the fill");
     let sd = out.sd.as_ref().unwrap();
     let c = common_factor(sd, model.sd.as_ref().unwrap(), gap.clone());
-    assert!(c.is_finite() && c > 0.0 && report.sd_scale.is_some());
+    assert!(c.is_finite() && c >= 1.0 && report.sd_scale.is_some());
+    // On this walk the model's errors on the shorter calibration gaps are below its sd:
+    // the factor is held at 1 (the calibration never narrows), the model's own sd.
+    assert_eq!(report.sd_scale, Some(1.0));
     assert!(sd.iter().all(|v| v.is_finite() && *v >= 0.0));
     for t in (0..m.n_frames()).filter(|t| !gap.contains(t)) {
         assert!(sd.row(t).iter().all(|&v| v == 0.0), "observed frame {t} has an sd");

@@ -134,7 +134,10 @@ pub(super) struct Calibration {
 /// (`None` otherwise). A model candidate's gap gets calibration gaps
 /// ([`calibration_rounds`]), each filled by the same candidate from a model fit with it
 /// hidden (the take's observed frames only), and the factor of the errors there against
-/// the model's own sd. An error inside a calibration round never aborts the fill: the
+/// the model's own sd, at least 1: the calibration gaps are shorter than the real gap,
+/// and shorter gaps are easier relative to the model's sd, so a factor below 1 is not
+/// evidence that the real gap's band is too wide (as f's leave-one-out level, it never
+/// narrows the band). An error inside a calibration round never aborts the fill: the
 /// round is left out (and without any round the gap's sd stays the model's own).
 pub(super) fn calibrate(ctx: &Ctx, g: &Group, choices: &[Option<Candidate>]) -> Vec<Calibration> {
     let fallback: Vec<bool> =
@@ -163,7 +166,7 @@ pub(super) fn calibrate(ctx: &Ctx, g: &Group, choices: &[Option<Candidate>]) -> 
                     .filter(|s| s.0 == k)
                     .map(|s| s.1.clone())
                     .collect(),
-                factor: calibration_factor(&refs),
+                factor: calibration_factor(&refs).map(|c| c.max(1.0)),
             }
         })
         .collect()
@@ -251,6 +254,23 @@ mod tests {
         assert!(calibration_factor(&[(&p, &Array2::zeros((4, 2)))]).is_none());
         let nan = Array2::from_elem((5, 2), f64::NAN);
         assert!(calibration_factor(&[(&nan, &p)]).is_none());
+    }
+
+    #[test]
+    fn each_candidate_is_calibrated_on_the_errors_its_sd_describes() {
+        let of = |v: f64| Array2::from_elem((3, 2), v);
+        // Candidate::ALL order: linear, spline, blend, model, matched ends.
+        let sim = Simulated {
+            gap: 0,
+            errors: [0.0; 5],
+            residuals: vec![of(4.0), of(3.0), of(2.0), of(1.0), of(5.0)],
+            model_sd: None,
+        };
+        for c in [Candidate::Model, Candidate::Blend, Candidate::ModelEnds] {
+            assert_eq!(residual(&sim, c), Some(of(1.0)), "{c:?}");
+        }
+        assert_eq!(residual(&sim, Candidate::Hedge), Some(of(2.5)));
+        assert_eq!(residual(&sim, Candidate::Spline), Some(of(3.0)));
     }
 
     #[test]
