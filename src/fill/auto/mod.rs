@@ -30,7 +30,7 @@ use crate::{Idrppo, Result};
 use decide::{decide, match_ends, means, write_from, Candidate, Sources};
 use sd::{calibrate, empirical_sd};
 pub use settings::{AutoFill, AutoFillBuilder};
-use simulate::{fit_window, measure_round, simulate, Simulated};
+use simulate::{fit_window, gap_rounds, measure_round, simulate, Simulated};
 
 /// The unit of [`CandidateErrors`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -350,12 +350,7 @@ fn fill_window(
                 objective: fitted.and_then(|r| r.objective),
                 seconds,
                 auto: Some(AutoReport {
-                    simulated: rounds
-                        .iter()
-                        .flatten()
-                        .filter(|s| s.0 == k)
-                        .map(|s| s.1.clone())
-                        .collect(),
+                    simulated: gap_rounds(&rounds, k),
                     errors: d.errors,
                     per_simulation: d.each.clone(),
                     fallback: d.errors.is_none(),

@@ -8,7 +8,7 @@ use std::ops::Range;
 use ndarray::Array2;
 
 use super::decide::Candidate;
-use super::simulate::{calibration_rounds, measure_round, Simulated};
+use super::simulate::{calibration_rounds, gap_rounds, measure_round, Simulated};
 use super::Ctx;
 use crate::fill::window::Group;
 
@@ -160,12 +160,7 @@ pub(super) fn calibrate(ctx: &Ctx, g: &Group, choices: &[Option<Candidate>]) -> 
                 .collect();
             let refs: Vec<_> = pairs.iter().map(|(e, p)| (e, p)).collect();
             Calibration {
-                simulated: rounds
-                    .iter()
-                    .flatten()
-                    .filter(|s| s.0 == k)
-                    .map(|s| s.1.clone())
-                    .collect(),
+                simulated: gap_rounds(&rounds, k),
                 factor: calibration_factor(&refs).map(|c| c.max(1.0)),
             }
         })

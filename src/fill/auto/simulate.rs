@@ -175,6 +175,11 @@ fn free_starts(g: &Group, len: usize, margin: usize, blocked: &[Range<usize>]) -
         .collect()
 }
 
+/// The simulated gaps of real gap `k` in `rounds`, in round order.
+pub(super) fn gap_rounds(rounds: &[Vec<(usize, Range<usize>)>], k: usize) -> Vec<Range<usize>> {
+    rounds.iter().flatten().filter(|s| s.0 == k).map(|s| s.1.clone()).collect()
+}
+
 /// What one simulated gap measured.
 pub(super) struct Simulated {
     /// The index of its real gap in the window.
