@@ -348,7 +348,8 @@ mod tests {
     /// destination left alone.
     #[test]
     fn scaled_exp_into_a_buffer_matches_std_exp() {
-        let src: Vec<f64> = (0..4001).map(|i| 2.0 * 708.0 * i as f64 / 4000.0).collect();
+        // Products from 0 down to -720: past -708, where the flush to 0 starts.
+        let src: Vec<f64> = (0..4001).map(|i| 2.0 * 720.0 * i as f64 / 4000.0).collect();
         for len in (0..=17).chain([4001]) {
             let mut dst = vec![7.0; len + 1];
             exp_scaled_into(-0.5, &src[..len], &mut dst[..len]);

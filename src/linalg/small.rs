@@ -16,7 +16,8 @@
 //!   the nb x nb diagonal block factored by scalar code, the rows below solved against it.
 //! - Inverse: `W^T = L^-T` block column by block column
 //!   (`W^T[..J, J] = -W^T[..J, ..J] L[J, ..J]^T W^T[J, J]`), then `A^-1 = W^T W`, lower
-//!   block columns, mirrored. Triangular zeros are skipped per tile (the inner size of a
+//!   block columns, each upper block stored transposed from the same registers (no
+//!   mirror pass). Triangular zeros are skipped per tile (the inner size of a
 //!   tile starts at its first row), so each half costs n^3/3 flops, as faer's.
 
 // Triangular loops over block indices (`t[j][d]` for d < j) read as the formulas do.
@@ -140,8 +141,9 @@ impl Job<'_> {
 ///
 /// # Safety
 /// Every entry of A, B and C the job names (rows `..m`, inner columns `k0..k_end`, C's
-/// `nr` columns) lies in a live allocation, C's entries overlap neither A's nor B's, and
-/// nothing else accesses C meanwhile.
+/// `nr` columns; with `mirror`, also C's transposed region, rows `..nr` of columns `..m`)
+/// lies in a live allocation, C's entries overlap neither A's nor B's, and nothing else
+/// accesses C meanwhile.
 unsafe fn run(isa: Isa, job: &Job<'_>) {
     match isa {
         // SAFETY: the caller's contract; the variant exists only where it was detected.
@@ -319,8 +321,8 @@ pub(super) fn inverse(isa: Isa, l: &[f64], n: usize, out: &mut [f64]) {
 /// `alpha A^-1 - beta B B^T` from the factor `l` (column-major n x n) into `out` (n x n,
 /// contiguous, either order: it is symmetric), with `outer = Some((b, k, beta))` for a
 /// column-major n x k `b`, else `alpha A^-1`: the likelihood gradient's dL/dK. The
-/// product's lower blocks are subtracted from the inverse's before the one mirror, so
-/// `B B^T` costs half the flops of a general product and no pass of its own.
+/// product's lower blocks are subtracted from the inverse's before their transposed
+/// store, so `B B^T` costs half the flops of a general product and no pass of its own.
 pub(super) fn inverse_minus_outer(
     isa: Isa,
     l: &[f64],
@@ -333,6 +335,8 @@ pub(super) fn inverse_minus_outer(
     if let Some((b, k, _)) = outer {
         assert_eq!(b.len(), n * k, "outer product operand");
     }
+    // B with no columns adds nothing (and has no entry to point at).
+    let outer = outer.filter(|o| o.1 > 0);
     SCRATCH.with(|s| {
         let mut wt = s.borrow_mut();
         if wt.len() < n * n {

@@ -132,7 +132,9 @@ pub(super) struct Calibration {
 /// Calibrate, per real gap of window `g`, the model sd of a fallback gap: `choices[i]`
 /// is the candidate that fills gap `i` when it had no simulated gap of its own length
 /// (`None` otherwise). A model candidate's gap gets calibration gaps
-/// ([`calibration_rounds`]), each filled by the same candidate from a model fit with it
+/// ([`calibration_rounds`]), each filled by the plain model (the hedge: by the hedge;
+/// the blend's and matched ends' fixed ramps would cover most of a short calibration
+/// gap) from a model fit with it
 /// hidden (the take's observed frames only), and the factor of the errors there against
 /// the model's own sd, at least 1: the calibration gaps are shorter than the real gap,
 /// and shorter gaps are easier relative to the model's sd, so a factor below 1 is not
