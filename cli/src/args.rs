@@ -192,8 +192,9 @@ pub struct FillArgs {
     /// path, whose sd is not estimated), for the model methods (improved, paper,
     /// ablation) and auto (its candidate's error on gaps of the same length simulated in
     /// the take's observed frames, root path included; where the take has no room to
-    /// simulate, the model's own sd, 0 on the root's path, or 0 where such a short gap
-    /// went to the spline).
+    /// simulate, the model's own sd scaled up by its error on the longest shorter gaps
+    /// simulated there, 0 on the root's path, or 0 where such a short gap went to the
+    /// spline).
     #[arg(long, value_name = "SD.csv")]
     pub sd: Option<PathBuf>,
     /// Another take of the same performer, skeleton and rate (another recording, every
