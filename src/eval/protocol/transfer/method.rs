@@ -171,20 +171,29 @@ impl TransferMethod {
     }
 
     /// Scored once per fold (learned from whole takes, or the mean jog), not per pair.
+    /// Exhaustive, so a new method must say which it is; [`TransferMethod::fit`] fits
+    /// every per-pair one (tested).
     pub fn is_motion_level(self) -> bool {
-        matches!(
-            self,
+        match self {
+            Self::Oracle
+            | Self::NearestFrame
+            | Self::PcaRidge
+            | Self::KernelRidge
+            | Self::Idrppo
+            | Self::IdrppoSearched
+            | Self::Anchored
+            | Self::AnchoredHalf => false,
             Self::Motion
-                | Self::MotionAll
-                | Self::MotionMean
-                | Self::MotionPhase
-                | Self::MotionAnchored
-                | Self::MotionAnchoredHalf
-                | Self::MotionAnchored8
-                | Self::PhasePair
-                | Self::MotionSparse8
-                | Self::MeanJog
-        )
+            | Self::MotionAll
+            | Self::MotionMean
+            | Self::MotionPhase
+            | Self::MotionAnchored
+            | Self::MotionAnchoredHalf
+            | Self::MotionAnchored8
+            | Self::PhasePair
+            | Self::MotionSparse8
+            | Self::MeanJog => true,
+        }
     }
 
     /// Fit on one (walk cycle, jog cycle) pair: the map from walk poses to jog poses
@@ -220,18 +229,9 @@ impl TransferMethod {
                 let (model, fit_seconds) = shared_fit(walk, jog, config, fitted)?;
                 return Ok((self.idrppo_map(model, walk, jog)?, fit_seconds));
             }
-            Self::Motion
-            | Self::MotionAll
-            | Self::MotionMean
-            | Self::MotionPhase
-            | Self::MotionAnchored
-            | Self::MotionAnchoredHalf
-            | Self::MotionAnchored8
-            | Self::PhasePair
-            | Self::MotionSparse8
-            | Self::MeanJog => {
-                return Err(Error::NotAvailable("the Motion-level transfer is learned per fold"))
-            }
+            // The Motion-level methods (`is_motion_level`); the per-pair ones are all
+            // above (a test fits each).
+            _ => return Err(Error::NotAvailable("the Motion-level transfer is learned per fold")),
         };
         Ok((map, seconds()))
     }
@@ -326,5 +326,11 @@ mod tests {
             worst(again(test.view()).unwrap() - paper(test.view()).unwrap()) < 1e-12,
             "the fit is deterministic"
         );
+        // Every per-pair method fits (none falls through to the Motion-level arm), and
+        // every Motion-level one is refused there.
+        for m in TransferMethod::ALL {
+            let r = m.fit(train.view(), jog.view(), &config, &mut fitted);
+            assert_eq!(r.is_err(), m.is_motion_level(), "{m:?}");
+        }
     }
 }
