@@ -297,6 +297,14 @@ fn without_a_skeleton_channels_are_scored_and_the_report_round_trips() {
         let json = serde_json::to_string(&out.report).unwrap();
         let back: idrppo::fill::FillReport = serde_json::from_str(&json).unwrap();
         assert_eq!(back, out.report);
+        // An auto report written before the sd's calibration fields existed reads as
+        // having none.
+        let mut old: serde_json::Value = serde_json::from_str(&json).unwrap();
+        let auto = old["gaps"][0]["auto"].as_object_mut().unwrap();
+        assert!(auto.remove("sd_calibration").is_some() && auto.remove("sd_scale").is_some());
+        let back: idrppo::fill::FillReport = serde_json::from_value(old).unwrap();
+        let a = back.gaps[0].auto.as_ref().unwrap();
+        assert!(a.sd_calibration.is_empty() && a.sd_scale.is_none(), "{a:?}");
         // A report written before the auto field existed still reads.
         let spline = fill(&m, FillMethod::Spline, 80..120).report;
         let json = serde_json::to_string(&spline).unwrap();
