@@ -97,19 +97,24 @@ fn the_sd_is_zero_on_observed_frames_positive_in_the_gap_and_largest_in_its_midd
     assert!(middle > 1.2 * first.max(last), "middle {middle}, ends {first} {last}");
 }
 
+/// `m` with nonsense in the frames of `gap`: what a fill must not read.
+fn with_gap_overwritten(m: &Motion, gap: Range<usize>) -> Motion {
+    let mut data = m.data().to_owned();
+    for t in gap {
+        for c in 0..data.ncols() {
+            data[[t, c]] = 500.0 - 3.0 * c as f64 + 7.0 * t as f64;
+        }
+    }
+    m.with_data(data).unwrap()
+}
+
 #[test]
 fn the_sd_never_reads_the_real_gaps_truth() {
     let m = noisy_walk(6, 0.5, 7);
     let gap = 95..110;
     let gaps = Gaps::single(m.n_frames(), gap.clone()).unwrap();
     let out = auto_fill(&m, &gaps);
-    let mut data = m.data().to_owned();
-    for t in gap.clone() {
-        for c in 0..data.ncols() {
-            data[[t, c]] = 500.0 - 3.0 * c as f64 + 7.0 * t as f64;
-        }
-    }
-    let again = auto_fill(&m.with_data(data).unwrap(), &gaps);
+    let again = auto_fill(&with_gap_overwritten(&m, gap.clone()), &gaps);
     assert!(again.motion.data() == out.motion.data());
     assert!(again.sd == out.sd, "the sd changed with the gap's hidden values");
     assert!(out.sd.unwrap().iter().any(|&v| v > 0.0));
@@ -234,13 +239,7 @@ fn the_calibration_changes_no_filled_value_never_narrows_and_never_reads_the_gap
     for t in (0..m.n_frames()).filter(|t| !gap.contains(t)) {
         assert!(sd.row(t).iter().all(|&v| v == 0.0), "observed frame {t} has an sd");
     }
-    let mut data = m.data().to_owned();
-    for t in gap.clone() {
-        for k in 0..data.ncols() {
-            data[[t, k]] = 500.0 - 3.0 * k as f64 + 7.0 * t as f64;
-        }
-    }
-    let again = auto_filler(auto(), Window::Whole).fill(&m.with_data(data).unwrap(), &gaps);
+    let again = auto_filler(auto(), Window::Whole).fill(&with_gap_overwritten(&m, gap), &gaps);
     let again = again.unwrap();
     assert!(again.motion.data() == out.motion.data());
     assert!(again.sd == out.sd, "the sd changed with the gap's hidden values");
@@ -279,15 +278,22 @@ fn the_calibration_widens_a_model_sd_that_is_too_small_for_the_fill() {
     let gaps = Gaps::single(m.n_frames(), gap.clone()).unwrap();
     let b = AutoFill::builder().model(common::quick_improved()).seed(3);
     let auto = b.long_gap_fallback(MethodUsed::ModelLinearMean).build().unwrap();
-    let out = auto_filler(auto, Window::Whole).fill(&m, &gaps).unwrap();
+    let out = auto_filler(auto.clone(), Window::Whole).fill(&m, &gaps).unwrap();
     assert_eq!(out.report.gaps[0].method, MethodUsed::ModelLinearMean);
     let model = model_fill(&m, gap.clone(), Window::Whole);
     let c = common_factor(out.sd.as_ref().unwrap(), model.sd.as_ref().unwrap(), gap.clone());
     let uncalibrated = Filled { sd: model.sd.clone(), ..out.clone() };
-    let (wide, narrow) = (band(&out, &m, gap.clone()), band(&uncalibrated, &m, gap));
+    let (wide, narrow) = (band(&out, &m, gap.clone()), band(&uncalibrated, &m, gap.clone()));
     // The construction: the model's own sd holds well under 90 % of the hedge's errors
     // (measured 78.8 %, seeded); calibrated (factor 1.39) it holds more (86.3 %).
     assert!((narrow[2] as f64) < 0.9 * narrow[0] as f64, "the model's own sd {narrow:?}");
     assert!(c > 1.2, "the hedge's sd was widened by only {c}");
     assert!(wide[2] > narrow[2], "calibrated {wide:?}, the model's own {narrow:?}");
+    // A factor above 1 is measured on observed frames only: the gap's hidden values
+    // change neither it nor the sd.
+    let again = auto_filler(auto, Window::Whole).fill(&with_gap_overwritten(&m, gap), &gaps);
+    let again = again.unwrap();
+    let scale = |f: &Filled| f.report.gaps[0].auto.as_ref().unwrap().sd_scale;
+    assert_eq!(scale(&again), scale(&out));
+    assert!(again.sd == out.sd && again.motion.data() == out.motion.data());
 }
