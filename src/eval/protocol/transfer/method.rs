@@ -171,8 +171,8 @@ impl TransferMethod {
     }
 
     /// Scored once per fold (learned from whole takes, or the mean jog), not per pair.
-    /// Exhaustive, so a new method must say which it is; [`TransferMethod::fit`] fits
-    /// every per-pair one (tested).
+    /// Exhaustive, so a new method must say which it is; the per-pair fit takes every
+    /// method this says false of (tested).
     pub fn is_motion_level(self) -> bool {
         match self {
             Self::Oracle
