@@ -258,7 +258,11 @@ fn dynamics_jacobian_matches_central_differences_and_the_bridge_lowers_its_energ
         let (mean, jac) = model.dynamics_mean_jacobian(x.view()).unwrap();
         assert!((&mean - &model.dynamics_mean(x.view()).unwrap()).iter().all(|v| v.abs() < 1e-12));
         for b in 0..q {
-            let h = 1e-6;
+            // The step where truncation (h^2) and the mean's rounding (amplified by the
+            // dynamics kernel's conditioning, divided by h) balance: on one fit the error
+            // was 3e-9 at h = 1e-4 and 1e-6 at h = 1e-6 (rounding), so 1e-4, and a
+            // tolerance tighter than the old one's.
+            let h = 1e-4;
             let mut xp = x.clone();
             xp[b] += h;
             let mut xm = x.clone();
@@ -268,7 +272,7 @@ fn dynamics_jacobian_matches_central_differences_and_the_bridge_lowers_its_energ
                 / (2.0 * h);
             for a in 0..q {
                 assert!(
-                    (fd[a] - jac[[a, b]]).abs() < 1e-6 * (1.0 + jac[[a, b]].abs()),
+                    (fd[a] - jac[[a, b]]).abs() < 1e-7 * (1.0 + jac[[a, b]].abs()),
                     "J[{a}][{b}] = {} vs {}",
                     jac[[a, b]],
                     fd[a]
