@@ -364,3 +364,44 @@ fn the_model_candidate_is_the_plain_model_fill_bit_for_bit() {
         assert_eq!(auto.motion.data(), plain.motion.data(), "{} fps, gap {gap:?}", m.fps());
     }
 }
+
+/// Observed frames from `s` to the window's edge or the real gap on each side, the
+/// shorter first (`AutoFillBuilder::match_context`'s measure, uncapped).
+fn context(window: &Range<usize>, gap: &Range<usize>, s: &Range<usize>) -> [usize; 2] {
+    let left = if gap.end <= s.start { gap.end } else { window.start };
+    let right = if gap.start >= s.end { gap.start } else { window.end };
+    let (a, b) = (s.start - left, right - s.end);
+    [a.min(b), a.max(b)]
+}
+
+#[test]
+fn simulated_gaps_keep_the_real_gaps_observed_context() {
+    // Four cycles (132 frames, one window) and a 15-frame gap: each simulated gap keeps
+    // at least the 7-frame margin (half its length) from the window's edges and the
+    // real gap; placed to match the real gap's context, counted up to 15 frames a side.
+    let m = noisy_walk(4, 0.5);
+    let placed = |gap: Range<usize>, on: bool| {
+        let b = AutoFill::builder().model(common::quick_improved()).seed(5).match_context(on);
+        let out = fill(&m, FillMethod::Auto(b.build().unwrap()), gap.clone());
+        check_simulated(&out, &gap, 3);
+        let r = &out.report.gaps[0];
+        let sims = r.auto.as_ref().unwrap().simulated.clone();
+        let ctx: Vec<[usize; 2]> = sims.iter().map(|s| context(&r.window, &gap, s)).collect();
+        (sims, ctx)
+    };
+    // In the middle (58 and 59 observed frames beside it) the real gap has 15 frames or
+    // more on each side, and so has every simulated gap (there is room on both sides);
+    // no two are at the same place.
+    let (sims, ctx) = placed(58..73, true);
+    assert!(ctx.iter().all(|c| c[0] >= 15), "{sims:?}: {ctx:?}");
+    assert!((1..sims.len()).all(|i| !sims[..i].contains(&sims[i])), "{sims:?}");
+    // Near the take's start (5 frames before it): the simulated gaps keep one short side
+    // too, as short as the margin allows (7), and 15 or more on the other.
+    let (sims, ctx) = placed(5..20, true);
+    assert!(ctx.iter().all(|c| c[0] == 7 && c[1] >= 15), "{sims:?}: {ctx:?}");
+    // Spread over the window instead (the earlier placement), the middle gap's
+    // simulations are drawn from each third of the free positions, the first from the
+    // third nearest the window's start: the share's starts lie within 7 + 20 frames.
+    let (sims, _) = placed(58..73, false);
+    assert!(sims[0].start < 7 + 21, "{sims:?}");
+}

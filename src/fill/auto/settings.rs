@@ -18,6 +18,7 @@ pub struct AutoFillBuilder {
     short_gap_simulations: usize,
     long_gap_fallback: MethodUsed,
     final_restarts: Option<usize>,
+    match_context: bool,
 }
 
 impl Default for AutoFillBuilder {
@@ -34,6 +35,7 @@ impl Default for AutoFillBuilder {
             short_gap_simulations: 6,
             long_gap_fallback: MethodUsed::Blend,
             final_restarts: None,
+            match_context: true,
         }
     }
 }
@@ -120,6 +122,14 @@ impl AutoFillBuilder {
         self.final_restarts = Some(n);
         self
     }
+    /// Place each simulated gap where its observed context (frames to the nearest hidden
+    /// frame or the window's edge on each side, counted up to the gap's length) is
+    /// nearest the real gap's (default true); false spreads them over the window's free
+    /// positions, as before (`docs/model.md` 2.1.2, `docs/results.md` 1.11).
+    pub fn match_context(mut self, on: bool) -> Self {
+        self.match_context = on;
+        self
+    }
     /// Check the values.
     ///
     /// # Errors
@@ -188,6 +198,7 @@ impl AutoFillBuilder {
             short_gap_simulations: self.short_gap_simulations,
             long_gap_fallback: self.long_gap_fallback,
             final_model,
+            match_context: self.match_context,
         })
     }
 }
@@ -198,9 +209,10 @@ impl AutoFillBuilder {
 ///
 /// For each real gap of `L` frames, [`AutoFill::simulations`] gaps of `L` frames
 /// ([`AutoFill::short_gap_simulations`] for a gap of at most
-/// [`AutoFill::short_gap_seconds`]) are placed at seeded, spread-out positions in
-/// observed frames of the window the model fits on, with observed context on each side
-/// (half the gap's length, at least 0.1 s, from the window's edges and the real gaps).
+/// [`AutoFill::short_gap_seconds`]) are placed at seeded positions in observed frames of
+/// the window the model fits on, with observed context on each side (half the gap's
+/// length, at least 0.1 s, from the window's edges and the real gaps), where that
+/// context is most like the real gap's ([`AutoFillBuilder::match_context`]).
 /// Each round of simulated gaps (at most one per real gap of the window) is hidden
 /// together with the real gaps and filled by:
 /// - linear interpolation and the natural cubic spline (every moving channel, through
@@ -240,6 +252,7 @@ pub struct AutoFill {
     /// The model of the real gap's fit: [`AutoFill::model`] with
     /// [`AutoFillBuilder::final_restarts`] starts.
     pub(crate) final_model: Idrppo,
+    pub(crate) match_context: bool,
 }
 
 impl Default for AutoFill {
@@ -258,6 +271,7 @@ impl Default for AutoFill {
             short_gap_seconds: b.short_gap_seconds,
             short_gap_simulations: b.short_gap_simulations,
             long_gap_fallback: b.long_gap_fallback,
+            match_context: b.match_context,
         }
     }
 }
@@ -320,5 +334,10 @@ impl AutoFill {
     /// The candidate of a long gap that no simulated gap validates.
     pub fn long_gap_fallback(&self) -> MethodUsed {
         self.long_gap_fallback
+    }
+    /// True when simulated gaps are placed to match the real gap's observed context
+    /// ([`AutoFillBuilder::match_context`]).
+    pub fn match_context(&self) -> bool {
+        self.match_context
     }
 }

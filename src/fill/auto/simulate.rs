@@ -56,14 +56,16 @@ pub(super) fn fit_window(
 /// frames), each round one model fit. A real gap takes part in
 /// [`super::AutoFill::simulations`] rounds, or [`super::AutoFill::short_gap_simulations`]
 /// for a gap no longer than [`super::AutoFill::short_gap_seconds`], with one simulated
-/// gap each where one fits; round `j` draws it from the `j`-th share of the window's
-/// free positions. (Several simulated gaps per round were tried: hiding that much more
-/// of a 3-4 s take weakened the model in validation and sent gaps it wins to the
-/// spline.) A simulated gap of `L` frames keeps max(L / 2, 0.1 s, 2 working frames)
+/// gap each where one fits. (Several simulated gaps per round were tried: hiding that
+/// much more of a 3-4 s take weakened the model in validation and sent gaps it wins to
+/// the spline.) A simulated gap of `L` frames keeps max(L / 2, 0.1 s, 2 working frames)
 /// observed frames from the window's edges, the real gaps and the round's other
 /// simulated gaps, so both the spline and the model have context on each side, as at
 /// the real gap (L / 4 let 30-frame gaps validate in short takes, on a model weakened
-/// by two such gaps, and lost decisions the model should win).
+/// by two such gaps, and lost decisions the model should win). Where it goes among the
+/// free positions: [`place_rounds`] with [`super::AutoFill::match_context`] (the
+/// default), else [`draw_rounds`] (round `j` from the `j`-th share of the free
+/// positions).
 pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> {
     let fps = ctx.motion.fps();
     let count = |len: usize| {
@@ -76,7 +78,11 @@ pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> 
     let plan: Vec<_> = g.gaps.iter().map(|gap| Some((gap.len(), count(gap.len())))).collect();
     let mut rng =
         SplitMix64::new(ctx.auto.seed ^ (g.frames.start as u64).wrapping_mul(0x9E37_79B9));
-    draw_rounds(g, base_margin(ctx, g), &plan, &mut rng)
+    if ctx.auto.match_context {
+        place_rounds(g, base_margin(ctx, g), &plan, &mut rng)
+    } else {
+        draw_rounds(g, base_margin(ctx, g), &plan, &mut rng)
+    }
 }
 
 /// Seeds the calibration's draws apart from the validation's (any fixed odd constant).
@@ -162,6 +168,79 @@ fn draw_rounds(
         }
     }
     rounds
+}
+
+/// Rounds of simulated gaps in window `g` placed where their observed context resembles
+/// their real gap's: `plan` as in [`draw_rounds`]. The context of a gap is its observed
+/// frames on each side up to the nearest hidden frame (a real gap, the round's earlier
+/// simulated gaps) or the window's edge, the shorter side first, each side counted up to
+/// the gap's length `L` ([`context`]). Among the free positions (the same margins as
+/// [`draw_rounds`]) the round takes those whose context is nearest the real gap's (the
+/// sum of the two sides' absolute differences), then those that do not overlap the real
+/// gap's earlier simulated gaps, never one already used, and draws one of them.
+///
+/// Why: a simulated gap should measure the candidates where they work as at the real
+/// gap. The spline is local, but the model fills from the latent points around the gap
+/// and the dynamics through them, and is weaker with few observed frames beside the
+/// gap, next to the window's edge or an island between the hidden real gap and the
+/// simulated one. Spread over the window ([`draw_rounds`]), a take of about 4 s with its
+/// real gap in the middle puts the simulated gaps near its edges, where the model
+/// measured 12-58 % worse than the spline on subject 16's 15-frame gaps while it was
+/// better at the real gaps (`docs/results.md` 1.9): the validation then judged another
+/// problem than the real one. Matching (rather than maximising) the context keeps a
+/// real gap near the take's edge validated near an edge too. Context beyond `L` frames
+/// counts as `L`: the neighbours within about a gap's length are what shape a fill of
+/// it, and the cap leaves the positions with that much context equal, free to spread.
+fn place_rounds(
+    g: &Group,
+    base: usize,
+    plan: &[Option<(usize, usize)>],
+    rng: &mut SplitMix64,
+) -> Vec<Vec<(usize, Range<usize>)>> {
+    let total = plan.iter().flatten().map(|p| p.1).max().unwrap_or(0);
+    let mut rounds: Vec<Vec<(usize, Range<usize>)>> = Vec::new();
+    for j in 0..total {
+        let mut round: Vec<(usize, Range<usize>)> = Vec::new();
+        for (i, p) in plan.iter().enumerate() {
+            let Some((len, k)) = *p else { continue };
+            if j >= k {
+                continue;
+            }
+            let blocked: Vec<Range<usize>> =
+                g.gaps.iter().cloned().chain(round.iter().map(|r| r.1.clone())).collect();
+            let earlier = gap_rounds(&rounds, i);
+            let target = context(g, &g.gaps[i], &g.gaps, len);
+            let key = |&s: &usize| {
+                let c = context(g, &(s..s + len), &blocked, len);
+                let mismatch = c[0].abs_diff(target[0]) + c[1].abs_diff(target[1]);
+                let overlaps = earlier.iter().any(|e| s < e.end && e.start < s + len);
+                (mismatch, overlaps)
+            };
+            let free: Vec<usize> = free_starts(g, len, base.max(len / 2), &blocked)
+                .into_iter()
+                .filter(|s| earlier.iter().all(|e| e.start != *s))
+                .collect();
+            let Some(best) = free.iter().map(key).min() else { continue };
+            let ties: Vec<usize> = free.into_iter().filter(|s| key(s) == best).collect();
+            let s = ties[(rng.next_u64() % ties.len() as u64) as usize];
+            round.push((i, s..s + len));
+        }
+        if !round.is_empty() {
+            rounds.push(round);
+        }
+    }
+    rounds
+}
+
+/// The observed context of `r` in window `g`: the frames from it to the nearest
+/// `blocked` range (ranges overlapping `r`, itself included, are ignored) or window
+/// edge on each side, each at most `cap`, the shorter side first.
+fn context(g: &Group, r: &Range<usize>, blocked: &[Range<usize>], cap: usize) -> [usize; 2] {
+    let left = blocked.iter().filter(|b| b.end <= r.start).map(|b| b.end).max();
+    let right = blocked.iter().filter(|b| b.start >= r.end).map(|b| b.start).min();
+    let before = (r.start - left.unwrap_or(g.frames.start).max(g.frames.start)).min(cap);
+    let after = (right.unwrap_or(g.frames.end).min(g.frames.end) - r.end).min(cap);
+    [before.min(after), before.max(after)]
 }
 
 /// The starts of a gap of `len` frames in window `g` that keep `margin` frames from the
