@@ -145,15 +145,8 @@ fn a_long_gap_in_a_periodic_walk_goes_to_the_model() {
         matches!(r.method, MethodUsed::Model | MethodUsed::Blend | MethodUsed::ModelMatchedEnds),
         "{r:?}"
     );
-    let a = r.auto.as_ref().unwrap();
-    let e = a.errors.unwrap();
-    // The model measures better than the spline and linear interpolation, and far better
-    // on at least one simulated gap. (Not on every one: a single fit can end in a poor
-    // optimum; two of the three do here, at 167 and 129 mm, where the same gap 1-3 frames
-    // away fills at 16-27 mm: docs/results.md 1.11.)
-    assert!(e.model < e.spline.min(e.linear), "the model should measure better: {e:?}");
-    let far = |p: &&CandidateErrors| p.model < 0.5 * p.spline.min(p.linear);
-    assert!(a.per_simulation.iter().any(|p| far(&p)), "{:?}", a.per_simulation);
+    let e = r.auto.as_ref().unwrap().errors.unwrap();
+    assert!(e.model < 0.5 * e.spline.min(e.linear), "the model should measure far better: {e:?}");
     check_choice(r.method, &e);
     assert!(r.iterations > 0 && r.objective.is_some());
     assert!(out.report.root_path.is_some());
@@ -387,6 +380,7 @@ fn simulated_gaps_keep_the_real_gaps_observed_context() {
     // at least the 7-frame margin (half its length) from the window's edges and the
     // real gap; placed to match the real gap's context, counted up to 15 frames a side.
     let m = noisy_walk(4, 0.5);
+    assert!(!AutoFill::default().match_context(), "off by default (docs/results.md 1.11)");
     let placed = |gap: Range<usize>, on: bool| {
         let b = AutoFill::builder().model(common::quick_improved()).seed(5).match_context(on);
         let out = fill(&m, FillMethod::Auto(b.build().unwrap()), gap.clone());

@@ -35,7 +35,7 @@ impl Default for AutoFillBuilder {
             short_gap_simulations: 6,
             long_gap_fallback: MethodUsed::Blend,
             final_restarts: None,
-            match_context: true,
+            match_context: false,
         }
     }
 }
@@ -124,8 +124,10 @@ impl AutoFillBuilder {
     }
     /// Place each simulated gap where its observed context (frames to the nearest hidden
     /// frame or the window's edge on each side, counted up to the gap's length) is
-    /// nearest the real gap's (default true); false spreads them over the window's free
-    /// positions, as before (`docs/model.md` 2.1.2, `docs/results.md` 1.11).
+    /// nearest the real gap's, instead of spreading them over the window's free
+    /// positions (default false: measured mixed, better on subject 16 at 10-15 frames,
+    /// worse on 35 and 07 at 10-15 frames and on 16 at 30; `docs/model.md` 2.1.2,
+    /// `docs/results.md` 1.11).
     pub fn match_context(mut self, on: bool) -> Self {
         self.match_context = on;
         self
@@ -210,9 +212,10 @@ impl AutoFillBuilder {
 /// For each real gap of `L` frames, [`AutoFill::simulations`] gaps of `L` frames
 /// ([`AutoFill::short_gap_simulations`] for a gap of at most
 /// [`AutoFill::short_gap_seconds`]) are placed at seeded positions in observed frames of
-/// the window the model fits on, with observed context on each side (half the gap's
-/// length, at least 0.1 s, from the window's edges and the real gaps), where that
-/// context is most like the real gap's ([`AutoFillBuilder::match_context`]).
+/// the window the model fits on, spread over its free positions (or where their context
+/// is most like the real gap's, [`AutoFillBuilder::match_context`]), with observed
+/// context on each side (half the gap's length, at least 0.1 s, from the window's edges
+/// and the real gaps).
 /// Each round of simulated gaps (at most one per real gap of the window) is hidden
 /// together with the real gaps and filled by:
 /// - linear interpolation and the natural cubic spline (every moving channel, through

@@ -63,9 +63,8 @@ pub(super) fn fit_window(
 /// simulated gaps, so both the spline and the model have context on each side, as at
 /// the real gap (L / 4 let 30-frame gaps validate in short takes, on a model weakened
 /// by two such gaps, and lost decisions the model should win). Where it goes among the
-/// free positions: [`place_rounds`] with [`super::AutoFill::match_context`] (the
-/// default), else [`draw_rounds`] (round `j` from the `j`-th share of the free
-/// positions).
+/// free positions: [`draw_rounds`] (round `j` from the `j`-th share of the free
+/// positions, the default), or [`place_rounds`] with [`super::AutoFill::match_context`].
 pub(super) fn simulate(ctx: &Ctx, g: &Group) -> Vec<Vec<(usize, Range<usize>)>> {
     let fps = ctx.motion.fps();
     let count = |len: usize| {
@@ -191,6 +190,8 @@ fn draw_rounds(
 /// real gap near the take's edge validated near an edge too. Context beyond `L` frames
 /// counts as `L`: the neighbours within about a gap's length are what shape a fill of
 /// it, and the cap leaves the positions with that much context equal, free to spread.
+/// Measured mixed (`docs/results.md` 1.11): the decisions it changes go both ways, as a
+/// single validation fit often ends in a poor optimum a shift of a few frames avoids.
 fn place_rounds(
     g: &Group,
     base: usize,
