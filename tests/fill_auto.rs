@@ -405,7 +405,7 @@ fn simulated_gaps_keep_the_real_gaps_observed_context() {
     assert_eq!(ctx.iter().filter(|c| c[0] == 7).count(), 2, "{sims:?}: {ctx:?}");
     // Spread over the window instead (the earlier placement), the middle gap's
     // simulations are drawn from each third of the free positions, the first from the
-    // third nearest the window's start: the share's starts lie within 7 + 20 frames.
+    // third nearest the window's start: that share's starts are 7..=26.
     let (sims, _) = placed(58..73, false);
-    assert!(sims[0].start < 7 + 21, "{sims:?}");
+    assert!(sims[0].start < 27, "{sims:?}");
 }

@@ -125,9 +125,11 @@ impl AutoFillBuilder {
     /// Place each simulated gap where its observed context (frames to the nearest hidden
     /// frame or the window's edge on each side, counted up to the gap's length) is
     /// nearest the real gap's, instead of spreading them over the window's free
-    /// positions (default false: measured mixed, better on subject 16 at 10-15 frames,
-    /// worse on 35 and 07 at 10-15 frames and on 16 at 30; `docs/model.md` 2.1.2,
-    /// `docs/results.md` 1.11).
+    /// positions (default false: measured mixed, better on subject 16 at 10-15 frames
+    /// and 07 at 5, worse on 35 and 07 at 10-15 frames and on 16 at 30; `docs/model.md`
+    /// 2.1.2, `docs/results.md` 1.11). A gap with fewer free positions than
+    /// [`AutoFill::simulations`] then gets fewer simulated gaps (a position is never
+    /// used twice).
     pub fn match_context(mut self, on: bool) -> Self {
         self.match_context = on;
         self

@@ -91,7 +91,8 @@ const CALIBRATION_SALT: u64 = 0xCA1B_5D00_0000_0001;
 /// for each real gap with `fallback[i]` set (no simulated gap of its own length fits),
 /// [`super::AutoFill::simulations`] simulated gaps of the longest length shorter than it
 /// that has a free position under [`simulate`]'s margins (at least two working frames;
-/// none when even that does not fit), drawn as [`simulate`] draws, as rounds of one model
+/// none when even that does not fit), drawn by [`draw_rounds`] (the spread placement,
+/// whatever `match_context`), as rounds of one model
 /// fit each; a round drawn twice (few free positions) is kept once, since its fit would
 /// repeat exactly.
 pub(super) fn calibration_rounds(
@@ -131,72 +132,30 @@ fn base_margin(ctx: &Ctx, g: &Group) -> usize {
     (2 * g.step).max((0.1 * ctx.motion.fps()).ceil() as usize).max(2)
 }
 
-/// Rounds of simulated gaps in window `g`: `plan[i]` is real gap `i`'s (length, number
-/// of rounds), `None` for none; round `j` draws gap `i`'s simulated gap from the `j`-th
-/// share of its free positions (margin max(`base`, length / 2) from the window's edges,
-/// the real gaps and the round's earlier simulated gaps).
-fn draw_rounds(
-    g: &Group,
-    base: usize,
-    plan: &[Option<(usize, usize)>],
-    rng: &mut SplitMix64,
-) -> Vec<Vec<(usize, Range<usize>)>> {
-    let total = plan.iter().flatten().map(|p| p.1).max().unwrap_or(0);
-    let mut rounds = Vec::new();
-    for j in 0..total {
-        let mut round: Vec<(usize, Range<usize>)> = Vec::new();
-        for (i, p) in plan.iter().enumerate() {
-            let Some((len, k)) = *p else { continue };
-            if j >= k {
-                continue;
-            }
-            let blocked: Vec<Range<usize>> =
-                g.gaps.iter().cloned().chain(round.iter().map(|r| r.1.clone())).collect();
-            let free = free_starts(g, len, base.max(len / 2), &blocked);
-            if free.is_empty() {
-                continue;
-            }
-            let share = free.len() as f64 / k as f64;
-            let from = ((j as f64 * share).floor() as usize).min(free.len() - 1);
-            let to = (((j + 1) as f64 * share).floor() as usize).clamp(from + 1, free.len());
-            let s = free[from + (rng.next_u64() as usize) % (to - from)];
-            round.push((i, s..s + len));
-        }
-        if !round.is_empty() {
-            rounds.push(round);
-        }
-    }
-    rounds
+/// One simulated gap to place: real gap `i`'s, of `len` frames, in round `j` of its `k`,
+/// with its `free` starts (the margins of [`build_rounds`]), the ranges already hidden in
+/// the round (`blocked`: the real gaps, the round's earlier simulated gaps) and the
+/// earlier rounds.
+struct Slot<'a> {
+    i: usize,
+    len: usize,
+    k: usize,
+    j: usize,
+    free: Vec<usize>,
+    blocked: &'a [Range<usize>],
+    rounds: &'a [Vec<(usize, Range<usize>)>],
 }
 
-/// Rounds of simulated gaps in window `g` placed where their observed context resembles
-/// their real gap's: `plan` as in [`draw_rounds`]. The context of a gap is its observed
-/// frames on each side up to the nearest hidden frame (a real gap, the round's earlier
-/// simulated gaps) or the window's edge, the shorter side first, each side counted up to
-/// the gap's length `L` ([`context`]). Among the free positions (the same margins as
-/// [`draw_rounds`]) the round takes those whose context is nearest the real gap's (the
-/// sum of the two sides' absolute differences), then those that do not overlap the real
-/// gap's earlier simulated gaps, never one already used, and draws one of them.
-///
-/// Why: a simulated gap should measure the candidates where they work as at the real
-/// gap. The spline is local, but the model fills from the latent points around the gap
-/// and the dynamics through them, and is weaker with few observed frames beside the
-/// gap, next to the window's edge or an island between the hidden real gap and the
-/// simulated one. Spread over the window ([`draw_rounds`]), a take of about 4 s with its
-/// real gap in the middle puts the simulated gaps near its edges, where the model
-/// measured 12-58 % worse than the spline on subject 16's 15-frame gaps while it was
-/// better at the real gaps (`docs/results.md` 1.9): the validation then judged another
-/// problem than the real one. Matching (rather than maximising) the context keeps a
-/// real gap near the take's edge validated near an edge too. Context beyond `L` frames
-/// counts as `L`: the neighbours within about a gap's length are what shape a fill of
-/// it, and the cap leaves the positions with that much context equal, free to spread.
-/// Measured mixed (`docs/results.md` 1.11): the decisions it changes go both ways, as a
-/// single validation fit often ends in a poor optimum a shift of a few frames avoids.
-fn place_rounds(
+/// Rounds of simulated gaps in window `g`, the skeleton of both placements: `plan[i]` is
+/// real gap `i`'s (length, number of rounds), `None` for none; in round `j` every gap with
+/// more rounds gets one simulated gap at the start `pick` chooses among its free starts
+/// (margin max(`base`, length / 2) from the window's edges, the real gaps and the round's
+/// earlier simulated gaps), none where it returns `None`.
+fn build_rounds(
     g: &Group,
     base: usize,
     plan: &[Option<(usize, usize)>],
-    rng: &mut SplitMix64,
+    mut pick: impl FnMut(Slot<'_>) -> Option<usize>,
 ) -> Vec<Vec<(usize, Range<usize>)>> {
     let total = plan.iter().flatten().map(|p| p.1).max().unwrap_or(0);
     let mut rounds: Vec<Vec<(usize, Range<usize>)>> = Vec::new();
@@ -209,28 +168,67 @@ fn place_rounds(
             }
             let blocked: Vec<Range<usize>> =
                 g.gaps.iter().cloned().chain(round.iter().map(|r| r.1.clone())).collect();
-            let earlier = gap_rounds(&rounds, i);
-            let target = context(g, &g.gaps[i], &g.gaps, len);
-            let key = |&s: &usize| {
-                let c = context(g, &(s..s + len), &blocked, len);
-                let mismatch = c[0].abs_diff(target[0]) + c[1].abs_diff(target[1]);
-                let overlaps = earlier.iter().any(|e| s < e.end && e.start < s + len);
-                (mismatch, overlaps)
-            };
-            let free: Vec<usize> = free_starts(g, len, base.max(len / 2), &blocked)
-                .into_iter()
-                .filter(|s| earlier.iter().all(|e| e.start != *s))
-                .collect();
-            let Some(best) = free.iter().map(key).min() else { continue };
-            let ties: Vec<usize> = free.into_iter().filter(|s| key(s) == best).collect();
-            let s = ties[(rng.next_u64() % ties.len() as u64) as usize];
-            round.push((i, s..s + len));
+            let free = free_starts(g, len, base.max(len / 2), &blocked);
+            let slot = Slot { i, len, k, j, free, blocked: &blocked, rounds: &rounds };
+            if let Some(s) = pick(slot) {
+                round.push((i, s..s + len));
+            }
         }
         if !round.is_empty() {
             rounds.push(round);
         }
     }
     rounds
+}
+
+/// The spread placement (the default): round `j` draws from the `j`-th share of the free
+/// starts.
+fn draw_rounds(
+    g: &Group,
+    base: usize,
+    plan: &[Option<(usize, usize)>],
+    rng: &mut SplitMix64,
+) -> Vec<Vec<(usize, Range<usize>)>> {
+    build_rounds(g, base, plan, |slot| {
+        let free = &slot.free;
+        if free.is_empty() {
+            return None;
+        }
+        let share = free.len() as f64 / slot.k as f64;
+        let from = ((slot.j as f64 * share).floor() as usize).min(free.len() - 1);
+        let to = (((slot.j + 1) as f64 * share).floor() as usize).clamp(from + 1, free.len());
+        Some(free[from + (rng.next_u64() as usize) % (to - from)])
+    })
+}
+
+/// The matched-context placement ([`super::AutoFill::match_context`]): among the free
+/// starts never used by the gap's earlier rounds, those whose observed context
+/// ([`context`]) is nearest the real gap's (the sum of both sides' differences), then
+/// those not overlapping its earlier simulated gaps; one drawn among the ties. With fewer
+/// free starts than rounds a gap gets fewer simulated gaps. Why, and what it measured:
+/// `docs/model.md` 2.1.2.
+fn place_rounds(
+    g: &Group,
+    base: usize,
+    plan: &[Option<(usize, usize)>],
+    rng: &mut SplitMix64,
+) -> Vec<Vec<(usize, Range<usize>)>> {
+    build_rounds(g, base, plan, |slot| {
+        let len = slot.len;
+        let earlier = gap_rounds(slot.rounds, slot.i);
+        let target = context(g, &g.gaps[slot.i], &g.gaps, len);
+        let key = |&s: &usize| {
+            let c = context(g, &(s..s + len), slot.blocked, len);
+            let mismatch = c[0].abs_diff(target[0]) + c[1].abs_diff(target[1]);
+            let overlaps = earlier.iter().any(|e| s < e.end && e.start < s + len);
+            (mismatch, overlaps)
+        };
+        let free: Vec<usize> =
+            slot.free.iter().copied().filter(|s| earlier.iter().all(|e| e.start != *s)).collect();
+        let best = free.iter().map(key).min()?;
+        let ties: Vec<usize> = free.into_iter().filter(|s| key(s) == best).collect();
+        Some(ties[(rng.next_u64() % ties.len() as u64) as usize])
+    })
 }
 
 /// The observed context of `r` in window `g`: the frames from it to the nearest
