@@ -1,7 +1,7 @@
 //! The crate's own Cholesky factorisation and inverse from the factor for small matrices
-//! (n up to `AVX512_MAX`, on a processor with AVX-512F), where faer's blocked code
-//! reaches only 15-18 GFLOP/s (at n = 130 the objective's two factorisations and two
-//! inverses were two thirds of an evaluation).
+//! (n up to `AVX512_MAX` on a processor with AVX-512F, `AVX2_MAX` with AVX2 and FMA),
+//! where faer's blocked code reaches only 15-18 GFLOP/s (at n = 130 the objective's two
+//! factorisations and two inverses were two thirds of an evaluation).
 //!
 //! Both work on column-major n x n buffers in block columns of [`NB`] columns. Nearly all
 //! flops are one product, `acc = A B^T` over a row tile of up to [`MR`] rows and the
@@ -10,7 +10,9 @@
 //! the tile then finishes its rows in registers ([`Epilogue`]): subtract, or subtract
 //! and solve against the diagonal block, or multiply by an upper-triangular block. The
 //! tile runs as an AVX-512 micro-kernel (24 x 8 accumulators in registers, masked loads
-//! for a short last tile) where the processor has AVX-512F, else portably.
+//! for a short last tile) where the processor has AVX-512F, as an AVX2 + FMA one (tiles
+//! of 12 rows, each column block of 8 as two passes of 12 x 4 accumulators) where it has
+//! those, else portably.
 //!
 //! - Factor (left-looking): for each block column J, `A[J.., J] -= L[J.., ..J] L[J, ..J]^T`,
 //!   the nb x nb diagonal block factored by scalar code, the rows below solved against it.
@@ -25,6 +27,82 @@
 
 use std::cell::RefCell;
 
+/// The SIMD tiles' run loop: each tile of `$rows` rows (from [`Job::tiles`]) dispatched
+/// to `$tile::<MV, NR>`, the micro-kernel of its shape (MV vectors of `$lanes` rows,
+/// NR columns). One list of shapes for every SIMD tile.
+#[cfg(target_arch = "x86_64")]
+macro_rules! run_tiles {
+    ($job:expr, $rows:expr, $lanes:expr, $tile:ident) => {{
+        let job: &Job<'_> = $job;
+        debug_assert!(job.nr >= 1 && job.nr <= NB);
+        for (r0, rows, k0) in job.tiles($rows) {
+            let mv = rows.div_ceil($lanes);
+            shape_match!($tile, job, r0, rows, k0, mv;
+                1 1, 1 2, 1 3, 1 4, 1 5, 1 6, 1 7, 1 8,
+                2 1, 2 2, 2 3, 2 4, 2 5, 2 6, 2 7, 2 8,
+                3 1, 3 2, 3 3, 3 4, 3 5, 3 6, 3 7, 3 8);
+        }
+    }};
+}
+
+/// [`run_tiles`]'s match from (vectors, columns) to the micro-kernel of that shape.
+#[cfg(target_arch = "x86_64")]
+macro_rules! shape_match {
+    ($tile:ident, $job:ident, $r0:ident, $rows:ident, $k0:ident, $mv:ident;
+     $($m:literal $n:literal),*) => {
+        match ($mv, $job.nr) {
+            // SAFETY: the caller's contract, with rows <= lanes MV and nr <= NB.
+            $(($m, $n) => unsafe { $tile::<$m, $n>($job, $r0, $rows, $k0) },)*
+            _ => unreachable!("tile of {} rows x {} columns", $rows, $job.nr),
+        }
+    };
+}
+
+/// The SIMD tiles' [`Epilogue`] on one vector of rows (`finish_row`'s arithmetic, with
+/// fused multiply-adds), defined once for each vector type from its intrinsics: `x`
+/// holds `acc` and becomes what is stored; `c(j)` loads C's column j.
+#[cfg(target_arch = "x86_64")]
+macro_rules! simd_finish {
+    ($feature:literal, $v:ty, $set1:ident, $zero:ident, $sub:ident, $mul:ident,
+     $fmadd:ident, $fnmadd:ident) => {
+        #[target_feature(enable = $feature)]
+        #[inline]
+        fn finish<const NR: usize>(epi: Epilogue<'_>, x: &mut [$v; NR], c: impl Fn(usize) -> $v) {
+            match epi {
+                Epilogue::Sub => (0..NR).for_each(|j| x[j] = $sub(c(j), x[j])),
+                Epilogue::SubSolve { t, inv } => {
+                    for j in 0..NR {
+                        let mut y = $sub(c(j), x[j]);
+                        for d in 0..j {
+                            y = $fnmadd(x[d], $set1(t[j][d]), y);
+                        }
+                        x[j] = $mul(y, $set1(inv[j]));
+                    }
+                }
+                Epilogue::NegMulUpper { u } => {
+                    for j in (0..NR).rev() {
+                        let mut y = $mul(x[j], $set1(u[j][j]));
+                        for d in 0..j {
+                            y = $fmadd(x[d], $set1(u[d][j]), y);
+                        }
+                        x[j] = $sub($zero(), y);
+                    }
+                }
+                Epilogue::Scale(s) => {
+                    let s = $set1(s);
+                    (0..NR).for_each(|j| x[j] = $mul(x[j], s));
+                }
+                Epilogue::SubScaled(s) => {
+                    let s = $set1(s);
+                    (0..NR).for_each(|j| x[j] = $fnmadd(x[j], s, c(j)));
+                }
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 #[cfg(test)]
@@ -33,6 +111,9 @@ mod tests;
 /// Largest n factored and inverted here by the AVX-512 tile (faer above): measured with
 /// `examples/chol_kernels.rs` (docs/performance.md, the dense section).
 const AVX512_MAX: usize = 384;
+/// Largest n for the AVX2 + FMA tile (faer above), measured likewise on an AMD EPYC
+/// (Zen 3) (docs/performance.md, the AVX2 section).
+const AVX2_MAX: usize = 352;
 /// Largest n for the portable tile (0: faer is faster everywhere, measured likewise).
 const PORTABLE_MAX: usize = 0;
 /// Columns of a block column (and of a tile).
@@ -52,9 +133,13 @@ pub(super) enum Isa {
     /// exists only where the processor has AVX-512F).
     #[cfg(target_arch = "x86_64")]
     Avx512(Detected),
+    /// The AVX2 + FMA micro-kernel (made only by [`Isa::detect`], on a processor with
+    /// AVX2 and FMA but not AVX-512F).
+    #[cfg(target_arch = "x86_64")]
+    Avx2(Detected),
 }
 
-/// Proof that AVX-512F was detected at run time (private: made by [`Isa::detect`] only).
+/// Proof that the variant's instruction set was detected at run time (private: made by [`Isa::detect`] only).
 #[cfg(target_arch = "x86_64")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) struct Detected(());
@@ -66,18 +151,28 @@ impl Isa {
         if std::is_x86_feature_detected!("avx512f") {
             return Isa::Avx512(Detected(()));
         }
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            return Isa::Avx2(Detected(()));
+        }
         Isa::Portable
+    }
+
+    /// Largest n this implementation factors and inverts (faer above).
+    pub(super) fn max_size(self) -> usize {
+        match self {
+            Isa::Portable => PORTABLE_MAX,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512(_) => AVX512_MAX,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(_) => AVX2_MAX,
+        }
     }
 
     /// The implementation to use for an n x n matrix, or `None` where faer is faster.
     pub(super) fn for_size(n: usize) -> Option<Self> {
         let isa = Self::detect();
-        let max = match isa {
-            Isa::Portable => PORTABLE_MAX,
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512(_) => AVX512_MAX,
-        };
-        (n <= max).then_some(isa)
+        (n <= isa.max_size()).then_some(isa)
     }
 }
 
@@ -128,11 +223,13 @@ pub(super) struct Job<'a> {
 }
 
 impl Job<'_> {
-    /// The tiles, as (first row, rows, first column of the inner size).
-    pub(super) fn tiles(&self) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
-        (0..self.m).step_by(MR).map(move |r0| {
+    /// The tiles of `mr` rows (at most [`MR`]: the zeros below the inverse's diagonal
+    /// are written for MR), as (first row, rows, first column of the inner size).
+    pub(super) fn tiles(&self, mr: usize) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+        debug_assert!(mr <= MR);
+        (0..self.m).step_by(mr).map(move |r0| {
             let k0 = self.k_from_row.map_or(0, |base| (base + r0).min(self.k_end));
-            (r0, MR.min(self.m - r0), k0)
+            (r0, mr.min(self.m - r0), k0)
         })
     }
 }
@@ -149,6 +246,9 @@ unsafe fn run(isa: Isa, job: &Job<'_>) {
         // SAFETY: the caller's contract; the variant exists only where it was detected.
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512(_) => unsafe { avx512::run(job) },
+        // SAFETY: the caller's contract; the variant exists only where it was detected.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2(_) => unsafe { avx2::run(job) },
         // SAFETY: the caller's contract.
         Isa::Portable => unsafe { run_portable(job) },
     }
@@ -161,7 +261,7 @@ unsafe fn run(isa: Isa, job: &Job<'_>) {
 /// As [`run`].
 unsafe fn run_portable(job: &Job<'_>) {
     let ld = job.ld;
-    for (r0, rows, k0) in job.tiles() {
+    for (r0, rows, k0) in job.tiles(MR) {
         let mut acc = [[0.0f64; MR]; NB];
         for p in k0..job.k_end {
             // SAFETY: rows r0..r0 + rows of column p of A and entries ..nr of column p of

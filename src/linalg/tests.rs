@@ -141,12 +141,17 @@ fn eigen_descending() {
     assert!((a.dot(&v0) - &(&v0 * 3.0)).iter().all(|x| x.abs() < 1e-12));
 }
 
-/// Either side of the small-matrix kernels' threshold (384 on AVX-512 processors, faer
-/// above): the seam's factor inverts, and its jitter rescues a singular matrix, on both
-/// paths.
+/// The small-matrix kernels' size limit on this processor (at least 1).
+fn small_limit() -> usize {
+    small::Isa::detect().max_size().max(1)
+}
+
+/// Either side of the small-matrix kernels' threshold (this processor's: faer above):
+/// the seam's factor inverts, and its jitter rescues a singular matrix, on both paths.
 #[test]
 fn the_seam_either_side_of_the_small_kernels_threshold() {
-    for n in [384, 385] {
+    let lim = small_limit();
+    for n in [lim, lim + 1] {
         let a = spd(n, 2.0);
         let c = Cholesky::factor(a.view(), "a").unwrap();
         assert_eq!(c.jitter(), 0.0);
@@ -165,7 +170,7 @@ fn the_seam_either_side_of_the_small_kernels_threshold() {
 #[test]
 fn the_inverse_minus_outer_product_at_the_seam() {
     use ndarray::ShapeBuilder;
-    for n in [40, 130, 400] {
+    for n in [40, 130, small_limit(), small_limit() + 1] {
         let a = spd(n, 0.3);
         let c = Cholesky::factor(a.view(), "a").unwrap();
         let b = Array2::from_shape_fn((n, 7), |(i, j)| ((i * 7 + j) as f64 * 0.21).cos());

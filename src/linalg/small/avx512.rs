@@ -10,28 +10,14 @@ use std::arch::x86_64::*;
 
 use super::{Epilogue, Job, MR, NB};
 
-/// [`super::run`] on AVX-512F: each tile dispatched to the micro-kernel of its shape.
+/// [`super::run`] on AVX-512F: each tile of [`MR`] rows dispatched to the micro-kernel
+/// of its shape.
 ///
 /// # Safety
 /// As [`super::run`], on a processor with AVX-512F.
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn run(job: &Job<'_>) {
-    debug_assert!(job.nr >= 1 && job.nr <= NB);
-    for (r0, rows, k0) in job.tiles() {
-        let mv = rows.div_ceil(8);
-        macro_rules! shapes {
-            ($($mv:literal $nr:literal),*) => {
-                match (mv, job.nr) {
-                    // SAFETY: the caller's contract, with rows <= 8 mv and nr <= NB.
-                    $(($mv, $nr) => unsafe { tile::<$mv, $nr>(job, r0, rows, k0) },)*
-                    _ => unreachable!("tile of {rows} rows x {} columns", job.nr),
-                }
-            };
-        }
-        shapes!(1 1, 1 2, 1 3, 1 4, 1 5, 1 6, 1 7, 1 8,
-                2 1, 2 2, 2 3, 2 4, 2 5, 2 6, 2 7, 2 8,
-                3 1, 3 2, 3 3, 3 4, 3 5, 3 6, 3 7, 3 8);
-    }
+    run_tiles!(job, MR, 8, tile);
 }
 
 /// One tile of `rows` (8 (MV - 1) < rows <= 8 MV) rows from row `r0` and NR columns,
@@ -127,38 +113,13 @@ fn transpose8(r: [__m512d; 8]) -> [__m512d; 8] {
     })
 }
 
-/// The epilogue on one vector of rows (`super::finish_row`'s arithmetic, with fused
-/// multiply-adds): `x` holds `acc` and becomes what is stored; `c(j)` loads C's column j.
-#[target_feature(enable = "avx512f")]
-#[inline]
-fn finish<const NR: usize>(epi: Epilogue<'_>, x: &mut [__m512d; NR], c: impl Fn(usize) -> __m512d) {
-    match epi {
-        Epilogue::Sub => (0..NR).for_each(|j| x[j] = _mm512_sub_pd(c(j), x[j])),
-        Epilogue::SubSolve { t, inv } => {
-            for j in 0..NR {
-                let mut y = _mm512_sub_pd(c(j), x[j]);
-                for d in 0..j {
-                    y = _mm512_fnmadd_pd(x[d], _mm512_set1_pd(t[j][d]), y);
-                }
-                x[j] = _mm512_mul_pd(y, _mm512_set1_pd(inv[j]));
-            }
-        }
-        Epilogue::NegMulUpper { u } => {
-            for j in (0..NR).rev() {
-                let mut y = _mm512_mul_pd(x[j], _mm512_set1_pd(u[j][j]));
-                for d in 0..j {
-                    y = _mm512_fmadd_pd(x[d], _mm512_set1_pd(u[d][j]), y);
-                }
-                x[j] = _mm512_sub_pd(_mm512_setzero_pd(), y);
-            }
-        }
-        Epilogue::Scale(s) => {
-            let s = _mm512_set1_pd(s);
-            (0..NR).for_each(|j| x[j] = _mm512_mul_pd(x[j], s));
-        }
-        Epilogue::SubScaled(s) => {
-            let s = _mm512_set1_pd(s);
-            (0..NR).for_each(|j| x[j] = _mm512_fnmadd_pd(x[j], s, c(j)));
-        }
-    }
-}
+simd_finish!(
+    "avx512f",
+    __m512d,
+    _mm512_set1_pd,
+    _mm512_setzero_pd,
+    _mm512_sub_pd,
+    _mm512_mul_pd,
+    _mm512_fmadd_pd,
+    _mm512_fnmadd_pd
+);

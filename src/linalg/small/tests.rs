@@ -1,5 +1,5 @@
-//! Tests of the small-matrix Cholesky (`super`): against faer, the AVX-512 tile against
-//! the portable one, failures.
+//! Tests of the small-matrix Cholesky (`super`): against faer, the SIMD tile this
+//! processor runs (AVX-512 or AVX2 + FMA) against the portable one, failures.
 
 use super::*;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -108,10 +108,14 @@ fn check_against_faer(isa: Isa, n: usize, seed: u64) -> std::result::Result<(), 
     Ok(())
 }
 
+/// Every n to 40, sizes around the tiles' shapes and a power of two, and the detected
+/// tile's own limit and the size below it (the portable tile: the AVX-512 limit).
 #[test]
 fn every_size_to_the_threshold_matches_faer() {
     for isa in isas() {
-        for n in (1..=40).chain([47, 63, 64, 65, 97, 130, 131, 200, 255, 256, 257, 300, 383, 384]) {
+        let lim = if isa == Isa::Portable { AVX512_MAX } else { isa.max_size() };
+        let sizes = [47, 48, 49, 63, 64, 65, 97, 130, 131, 200, 255, 256, 257, 300];
+        for n in (1..=40).chain(sizes.into_iter().filter(|&n| n < lim)).chain([lim - 1, lim]) {
             check_against_faer(isa, n, n as u64).unwrap();
         }
     }
@@ -134,7 +138,7 @@ fn the_simd_paths_agree_with_the_portable_one() {
     if simd == Isa::Portable {
         return;
     }
-    for n in [3, 8, 9, 23, 24, 25, 130, 211] {
+    for n in [3, 4, 5, 8, 9, 12, 13, 16, 17, 23, 24, 25, 37, 130, 211] {
         let a = spd(n, 7 + n as u64);
         let (mut lp, mut ls) = (a.clone(), a.clone());
         assert!(factor(Isa::Portable, &mut lp, n) && factor(simd, &mut ls, n));
