@@ -139,7 +139,8 @@ pub(super) enum Isa {
     Avx2(Detected),
 }
 
-/// Proof that the variant's instruction set was detected at run time (private: made by [`Isa::detect`] only).
+/// Proof that the variant's instruction set was detected at run time (private: made by
+/// [`Isa::detect`] only).
 #[cfg(target_arch = "x86_64")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) struct Detected(());
