@@ -3,8 +3,8 @@
 //! into the column-major buffer, then the factorisation; `refactor_symmetric`, the
 //! likelihood's path: a plain copy into a reused buffer), which runs the crate's own
 //! small-matrix kernels up to the sizes in `src/linalg/small.rs` on a processor with
-//! AVX-512 or with AVX2 + FMA and faer elsewhere, against faer's factorisation alone (after the same
-//! transposing copy, and after the seam's plain copy), the inverse from the factor both
+//! AVX-512 or with AVX2 + FMA and faer elsewhere, against faer's factorisation alone
+//! (after the same transposing copy, and after the seam's plain copy), the inverse from the factor both
 //! ways (seam, faer), and an
 //! n x n x n product by ndarray (matrixmultiply) and by faer; and faer on a row-major
 //! buffer (slower: why the factor is column-major). The flop-count limits in

@@ -27,7 +27,7 @@
 
 use std::cell::RefCell;
 
-/// The SIMD tiles' run loop: each tile of `$rows` rows (from [`Job::tiles`]) dispatched
+/// The SIMD tiles' run loop: each tile of `$rows` rows (from `Job::tiles`) dispatched
 /// to `$tile::<MV, NR>`, the micro-kernel of its shape (MV vectors of `$lanes` rows,
 /// NR columns). One list of shapes for every SIMD tile.
 #[cfg(target_arch = "x86_64")]
@@ -45,7 +45,7 @@ macro_rules! run_tiles {
     }};
 }
 
-/// [`run_tiles`]'s match from (vectors, columns) to the micro-kernel of that shape.
+/// `run_tiles`'s match from (vectors, columns) to the micro-kernel of that shape.
 #[cfg(target_arch = "x86_64")]
 macro_rules! shape_match {
     ($tile:ident, $job:ident, $r0:ident, $rows:ident, $k0:ident, $mv:ident;
@@ -58,7 +58,7 @@ macro_rules! shape_match {
     };
 }
 
-/// The SIMD tiles' [`Epilogue`] on one vector of rows (`finish_row`'s arithmetic, with
+/// The SIMD tiles' `Epilogue` on one vector of rows (`finish_row`'s arithmetic, with
 /// fused multiply-adds), defined once for each vector type from its intrinsics: `x`
 /// holds `acc` and becomes what is stored; `c(j)` loads C's column j.
 #[cfg(target_arch = "x86_64")]
@@ -110,15 +110,18 @@ mod tests;
 
 /// Largest n factored and inverted here by the AVX-512 tile (faer above): measured with
 /// `examples/chol_kernels.rs` (docs/performance.md, the dense section).
+#[cfg(target_arch = "x86_64")]
 const AVX512_MAX: usize = 384;
 /// Largest n for the AVX2 + FMA tile (faer above), measured likewise on an AMD EPYC
 /// (Zen 3) (docs/performance.md, the AVX2 section).
+#[cfg(target_arch = "x86_64")]
 const AVX2_MAX: usize = 352;
 /// Largest n for the portable tile (0: faer is faster everywhere, measured likewise).
 const PORTABLE_MAX: usize = 0;
 /// Columns of a block column (and of a tile).
 pub(super) const NB: usize = 8;
-/// Rows of a tile (three AVX-512 vectors).
+/// Rows of a tile (three AVX-512 vectors; the AVX2 tile runs 12-row halves), and so the
+/// rows below W^T's diagonal that the inverse zeroes (MR - 1).
 pub(super) const MR: usize = 24;
 
 /// An nb x nb block, `b[row][col]`.
@@ -129,32 +132,48 @@ pub(super) type Block = [[f64; NB]; NB];
 pub(super) enum Isa {
     /// Plain Rust (any processor; the reference of the SIMD tests).
     Portable,
-    /// The AVX-512F micro-kernel (only [`Isa::detect`] makes the token, so the variant
-    /// exists only where the processor has AVX-512F).
+    /// The AVX-512F micro-kernel (only detection makes the token, so the variant exists
+    /// only where the processor has AVX-512F).
     #[cfg(target_arch = "x86_64")]
-    Avx512(Detected),
-    /// The AVX2 + FMA micro-kernel (made only by [`Isa::detect`], on a processor with
-    /// AVX2 and FMA but not AVX-512F).
+    Avx512(Avx512Detected),
+    /// The AVX2 + FMA micro-kernel (only detection makes the token: chosen by
+    /// [`Isa::detect`] where AVX-512F is missing; the tests also run it on AVX-512
+    /// processors).
     #[cfg(target_arch = "x86_64")]
-    Avx2(Detected),
+    Avx2(Avx2Detected),
 }
 
-/// Proof that the variant's instruction set was detected at run time (private: made by
-/// [`Isa::detect`] only).
+/// Proof that AVX-512F was detected at run time (private field: made in this module
+/// only, after detection). One token type per instruction set, so one cannot stand in
+/// for the other.
 #[cfg(target_arch = "x86_64")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) struct Detected(());
+pub(super) struct Avx512Detected(());
+
+/// Proof that AVX2 and FMA were detected at run time (as [`Avx512Detected`]).
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Avx2Detected(());
+
+#[cfg(target_arch = "x86_64")]
+impl Avx2Detected {
+    /// The token where the processor has AVX2 and FMA.
+    fn detect() -> Option<Self> {
+        (std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma"))
+            .then_some(Avx2Detected(()))
+    }
+}
 
 impl Isa {
     /// The fastest implementation this processor runs.
     pub(super) fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx512f") {
-            return Isa::Avx512(Detected(()));
+            return Isa::Avx512(Avx512Detected(()));
         }
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            return Isa::Avx2(Detected(()));
+        if let Some(token) = Avx2Detected::detect() {
+            return Isa::Avx2(token);
         }
         Isa::Portable
     }
@@ -189,7 +208,7 @@ pub(super) enum Epilogue<'a> {
     NegMulUpper { u: &'a Block },
     /// `C = s acc` (`s = 1`: a plain store, exact).
     Scale(f64),
-    /// `C -= s acc` (one fused multiply-add in the AVX-512 tile).
+    /// `C -= s acc` (one fused multiply-add in the SIMD tiles).
     SubScaled(f64),
 }
 

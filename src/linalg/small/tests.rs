@@ -85,6 +85,13 @@ fn isas() -> Vec<Isa> {
     if Isa::detect() != Isa::Portable {
         v.push(Isa::detect());
     }
+    // The AVX2 tile on AVX-512 processors too (detection prefers AVX-512 there).
+    #[cfg(target_arch = "x86_64")]
+    if let Some(token) = Avx2Detected::detect() {
+        if !v.contains(&Isa::Avx2(token)) {
+            v.push(Isa::Avx2(token));
+        }
+    }
     v
 }
 
