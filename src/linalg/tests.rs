@@ -142,8 +142,16 @@ fn eigen_descending() {
 }
 
 /// The small-matrix kernels' size limit on this processor (at least 1).
+#[cfg(not(any(feature = "openblas-system", feature = "netlib-system")))]
 fn small_limit() -> usize {
     small::Isa::detect().max_size().max(1)
+}
+
+/// With a LAPACK backend there are no small-matrix kernels: the sizes an AVX-512
+/// processor's limit gives.
+#[cfg(any(feature = "openblas-system", feature = "netlib-system"))]
+fn small_limit() -> usize {
+    384
 }
 
 /// Either side of the small-matrix kernels' threshold (this processor's: faer above):
