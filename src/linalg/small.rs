@@ -110,11 +110,11 @@ mod tests;
 
 /// Largest n factored and inverted here by the AVX-512 tile (faer above): measured with
 /// `examples/chol_kernels.rs` (docs/performance.md, the dense section).
-#[cfg(target_arch = "x86_64")]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))] // the tests read it everywhere
 const AVX512_MAX: usize = 384;
 /// Largest n for the AVX2 + FMA tile (faer above), measured likewise on an AMD EPYC
 /// (Zen 3) (docs/performance.md, the AVX2 section).
-#[cfg(target_arch = "x86_64")]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 const AVX2_MAX: usize = 352;
 /// Largest n for the portable tile (0: faer is faster everywhere, measured likewise).
 const PORTABLE_MAX: usize = 0;
