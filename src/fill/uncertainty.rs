@@ -63,16 +63,12 @@ fn held_out_factor(check: Result<Option<f64>>, mean_var: f64) -> Option<f64> {
 /// from its other channels alone (nearest remaining frame, then the weighted latent
 /// search, without the dynamics), and the hidden channels are predicted there by f
 /// rebuilt without those frames (same latent points, hyperparameters and W: those were
-/// fitted with the frames in). The mean squared residual in f's scaled units,
-/// `(y - mu)^2 w_d^2`, over those entries is the error of a prediction like the fill's
+/// fitted with the frames in). Returns the mean squared residual in f's scaled units,
+/// `(y - mu)^2 w_d^2`, over those entries: the error of a prediction like the fill's
 /// from the observed channels, latent-point error and f's misfit included, somewhat
-/// optimistic (the hyperparameters saw those frames), but made by an f that keeps
-/// `n1 = n - block` complete frames where the fill's keeps `n`. Each block is therefore
-/// predicted a second time by an f that also lacks the complete frames farthest from
-/// it ([`second_size`], [`farthest_frames`]), and the two pooled errors are carried to
-/// `n` frames along the learning curve [`extrapolated_error`]. Nothing inside the gap is
-/// read (the blocks are complete frames). `None` when the window has no partly
-/// observed frame or too few complete frames.
+/// optimistic (the hyperparameters saw those frames). Nothing inside the gap is read
+/// (the blocks are complete frames). `None` when the window has no partly observed
+/// frame or too few complete frames.
 fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>, starts: &[usize]) -> Result<Option<f64>> {
     let (n, d) = wmask.dim();
     let count = |t: usize| wmask.row(t).iter().filter(|m| **m).count();
@@ -85,109 +81,32 @@ fn held_out_error(f1: &GidrmModel, wmask: &Array2<bool>, starts: &[usize]) -> Re
     let Some((block, firsts)) = held_out_blocks(wmask, starts) else {
         return Ok(None);
     };
-    let complete: Vec<usize> = (0..n).filter(|&t| count(t) == 0).collect();
-    let n_full = complete.len();
-    let n1 = n_full - block;
-    let n2 = second_size(n1, n_full);
-    let mut pooled = [(0.0, 0usize); 2];
+    let (mut squared, mut entries) = (0.0, 0usize);
     for first in firsts {
         let held: Vec<usize> = (first..first + block).collect();
-        let mut thinned = held.clone();
-        thinned.extend(farthest_frames(&complete, &held, n1 - n2));
-        thinned.sort_unstable();
-        let fits = if n2 < n1 { 2 } else { 1 };
-        for (sum, removed) in pooled.iter_mut().zip([&held, &thinned]).take(fits) {
-            let Some((squared, entries)) = block_error(f1, removed, &held, (&shown, &hidden))?
-            else {
-                return Ok(None); // f1 does not count these frames as observed: no check
-            };
-            sum.0 += squared;
-            sum.1 += entries;
+        let (full, shown_only, y_held) = f1.without_frames(&held, &shown)?;
+        if y_held.nrows() != held.len() {
+            return Ok(None); // f1 does not count these frames as observed: no check
+        }
+        let y_shown = y_held.select(Axis(1), &shown);
+        let start =
+            shown_only.nearest_training_latent(y_shown.view(), LatentSearchCost::Weighted)?;
+        let x = shown_only.latent_search(
+            y_shown.view(),
+            start.view(),
+            HELD_OUT_SEARCH_STEPS,
+            LatentSearchCost::Weighted,
+        )?;
+        let pred = full.predict(x.view())?;
+        for i in 0..held.len() {
+            for &c in &hidden {
+                let e = y_held[[i, c]] - pred.mean[[i, c]];
+                squared += e * e * f1.w()[c].powi(2);
+                entries += 1;
+            }
         }
     }
-    let mean = |(squared, entries): (f64, usize)| {
-        (entries > 0 && squared.is_finite()).then(|| squared / entries as f64)
-    };
-    Ok(match (mean(pooled[0]), mean(pooled[1])) {
-        (Some(e1), Some(e2)) => Some(extrapolated_error((n1, e1), (n2, e2), n_full)),
-        (e1, _) => e1,
-    })
-}
-
-/// The squared residual sum and the entry count of f rebuilt without the frames
-/// `removed` (sorted) on the hidden channels of the frames `predicted` (sorted, among
-/// `removed`), each with its latent point searched from its `shown` channels; `None`
-/// when f does not count every removed frame as observed.
-fn block_error(
-    f1: &GidrmModel,
-    removed: &[usize],
-    predicted: &[usize],
-    (shown, hidden): (&[usize], &[usize]),
-) -> Result<Option<(f64, usize)>> {
-    let (full, shown_only, y_removed) = f1.without_frames(removed, shown)?;
-    if y_removed.nrows() != removed.len() {
-        return Ok(None);
-    }
-    let rows: Vec<usize> =
-        (0..removed.len()).filter(|&i| predicted.contains(&removed[i])).collect();
-    let y_held = y_removed.select(Axis(0), &rows);
-    let y_shown = y_held.select(Axis(1), shown);
-    let start = shown_only.nearest_training_latent(y_shown.view(), LatentSearchCost::Weighted)?;
-    let x = shown_only.latent_search(
-        y_shown.view(),
-        start.view(),
-        HELD_OUT_SEARCH_STEPS,
-        LatentSearchCost::Weighted,
-    )?;
-    let pred = full.predict(x.view())?;
-    let mut squared = 0.0;
-    for i in 0..rows.len() {
-        for &c in hidden {
-            let e = y_held[[i, c]] - pred.mean[[i, c]];
-            squared += e * e * f1.w()[c].powi(2);
-        }
-    }
-    Ok(Some((squared, rows.len() * hidden.len())))
-}
-
-/// The training size of the check's second fit: the mirror of the fill's `n` about the
-/// check's `n1` on the learning curve's axis `1/n` (`1/n2 - 1/n1 = 1/n1 - 1/n`), so the
-/// slope is measured over as long a stretch as it is carried; at least
-/// [`HELD_OUT_MIN_TRAINING`] and at most `n1`.
-fn second_size(n1: usize, n: usize) -> usize {
-    let inverse = 2.0 / n1 as f64 - 1.0 / n as f64;
-    let mirror = if inverse > 0.0 { (1.0 / inverse).round() as usize } else { 0 };
-    mirror.max(HELD_OUT_MIN_TRAINING).min(n1)
-}
-
-/// The `count` frames of `complete` outside `block` farthest from the block's middle (in
-/// the window's stacked order, ties to the later frame): the second fit drops them, so
-/// it keeps the block's near neighbours and differs from the first in size, not in the
-/// hole around the block.
-fn farthest_frames(complete: &[usize], block: &[usize], count: usize) -> Vec<usize> {
-    let middle = (block[0] + block[block.len() - 1]) as f64 / 2.0;
-    let mut rest: Vec<usize> = complete.iter().copied().filter(|t| !block.contains(t)).collect();
-    rest.sort_by(|a, b| {
-        let (da, db) = ((*a as f64 - middle).abs(), (*b as f64 - middle).abs());
-        db.total_cmp(&da).then(b.cmp(a))
-    });
-    rest.truncate(count);
-    rest
-}
-
-/// The held-out error carried from the check's `n1` complete frames to the fill's `n`
-/// along the learning curve `e(m) = a + b / m` (an irreducible part `a`: f's misfit of
-/// the hidden channels from the shown ones, capture noise; an estimation part falling as
-/// 1/m with the training frames), its slope `b` from the errors `e1` at `n1` and `e2` at
-/// `n2 < n1` frames, held to `0 <= b <= e1 n1` (`a >= 0`: more frames never make the
-/// error larger, and it falls at most as 1/m). `e1` itself when `n2 >= n1` or `n <= n1`.
-fn extrapolated_error((n1, e1): (usize, f64), (n2, e2): (usize, f64), n: usize) -> f64 {
-    if n2 >= n1 || n <= n1 {
-        return e1;
-    }
-    let inv = |m: usize| 1.0 / m as f64;
-    let b = ((e2 - e1) / (inv(n2) - inv(n1))).clamp(0.0, e1 * n1 as f64);
-    e1 - b * (inv(n1) - inv(n))
+    Ok((entries > 0 && squared.is_finite()).then(|| squared / entries as f64))
 }
 
 /// The longest run of consecutive frames with a missing entry.
@@ -431,68 +350,6 @@ mod tests {
             latent_step_variance(x.view(), &[true, false, true, true, false], &[0, 3]),
             None
         );
-    }
-
-    #[test]
-    fn the_learning_curve_is_exact_on_its_own_form() {
-        // e(m) = a + b / m measured at 29 and 19 frames, carried to 58
-        let (a, b) = (2.0, 60.0);
-        let e = |m: usize| a + b / m as f64;
-        let got = extrapolated_error((29, e(29)), (19, e(19)), 58);
-        assert!((got - e(58)).abs() < 1e-12, "{got} against {}", e(58));
-    }
-
-    #[test]
-    fn more_frames_in_the_fill_lower_the_error_within_its_bounds() {
-        let (e1, e2) = (4.0, 7.0);
-        let mut last = e1;
-        for n in [31, 40, 58, 100, 1000] {
-            let e = extrapolated_error((29, e1), (19, e2), n);
-            assert!(e < last, "n = {n}: {e} not below {last}");
-            assert!(e >= e1 * 29.0 / n as f64 - 1e-12, "n = {n}: below the 1/m bound");
-            last = e;
-        }
-        // a steeper measured slope lowers it more, up to the 1/m bound
-        let gentle = extrapolated_error((29, e1), (19, 5.0), 58);
-        let steep = extrapolated_error((29, e1), (19, 9.0), 58);
-        assert!(steep < gentle && gentle < e1);
-        assert_eq!(extrapolated_error((29, e1), (19, 1e9), 58), e1 * 29.0 / 58.0);
-    }
-
-    #[test]
-    fn no_measured_gain_or_no_extra_frames_leaves_the_error() {
-        // fewer frames did no worse (noise): no slope
-        assert_eq!(extrapolated_error((29, 4.0), (19, 3.0), 58), 4.0);
-        assert_eq!(extrapolated_error((29, 4.0), (19, 4.0), 58), 4.0);
-        // no second size, or the fill no larger than the check
-        assert_eq!(extrapolated_error((29, 4.0), (29, 9.0), 58), 4.0);
-        assert_eq!(extrapolated_error((29, 4.0), (19, 9.0), 29), 4.0);
-    }
-
-    #[test]
-    fn the_second_size_mirrors_the_fill_about_the_check() {
-        // 1/n2 = 2/29 - 1/58 = 3/58
-        assert_eq!(second_size(29, 58), 19);
-        assert_eq!(second_size(88, 103), 77);
-        // never below the fewest training frames, never above n1
-        assert_eq!(second_size(12, 100), 10);
-        assert_eq!(second_size(10, 20), 10);
-        assert_eq!(second_size(50, 50), 50);
-        for (n1, n) in [(29, 58), (88, 103), (53, 105), (80, 140)] {
-            let n2 = second_size(n1, n);
-            assert!(n2 < n1 && n2 >= HELD_OUT_MIN_TRAINING);
-        }
-    }
-
-    #[test]
-    fn the_second_fit_drops_the_frames_farthest_from_the_block() {
-        let complete: Vec<usize> = (0..30).chain(90..118).collect();
-        let block: Vec<usize> = (0..29).collect();
-        let dropped = farthest_frames(&complete, &block, 10);
-        assert_eq!(dropped, (108..118).rev().collect::<Vec<_>>());
-        let dropped = farthest_frames(&complete, &(95..105).collect::<Vec<_>>(), 3);
-        assert_eq!(dropped, vec![0, 1, 2]);
-        assert!(farthest_frames(&complete, &block, 100).iter().all(|t| !block.contains(t)));
     }
 
     #[test]
