@@ -256,9 +256,42 @@ impl Cholesky {
         beta: f64,
         out: &mut Array2<f64>,
     ) -> Result<()> {
+        self.inverse_minus_outer_impl(alpha, b, beta, out, true)
+    }
+
+    /// [`Cholesky::inverse_minus_outer_into`] for a consumer that reads only the upper
+    /// triangle (entries (i, j), j >= i) of the symmetric result, as the kernels' chain
+    /// rule does: the strict lower triangle of `out` (row-major, else [`Error::Shape`])
+    /// may be left as it was, which above the small-matrix kernels saves the pass that
+    /// mirrors faer's triangle.
+    pub(crate) fn inverse_minus_outer_upper_into(
+        &self,
+        alpha: f64,
+        b: ArrayView2<'_, f64>,
+        beta: f64,
+        out: &mut Array2<f64>,
+    ) -> Result<()> {
+        if !out.is_standard_layout() {
+            return Err(Error::Shape {
+                what: "inverse buffer",
+                expected: "a row-major matrix".into(),
+                got: format!("strides {:?}", out.strides()),
+            });
+        }
+        self.inverse_minus_outer_impl(alpha, b, beta, out, false)
+    }
+
+    fn inverse_minus_outer_impl(
+        &self,
+        alpha: f64,
+        b: ArrayView2<'_, f64>,
+        beta: f64,
+        out: &mut Array2<f64>,
+        both_triangles: bool,
+    ) -> Result<()> {
         self.check_rows("outer product operand", b.nrows(), b.ncols())?;
         self.check_inverse_buffer(out)?;
-        if !backend::cholesky_inverse_minus_outer(&self.l, alpha, b, beta, out) {
+        if !backend::cholesky_inverse_minus_outer(&self.l, alpha, b, beta, out, both_triangles) {
             backend::cholesky_inverse(&self.l, out);
             mat_mul(-beta, b, b.t(), alpha, out)?;
         }
@@ -319,12 +352,14 @@ pub fn backend_name() -> &'static str {
 #[cfg(not(any(feature = "openblas-system", feature = "netlib-system")))]
 mod backend {
     //! Pure-Rust backend: faer, single-threaded (`Par::Seq`), zero-copy views of ndarray buffers.
-    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::dyn_stack::{MemStack, StackReq};
     use faer::linalg::cholesky::llt;
     use faer::{MatMut, MatRef, Par, Side};
     use ndarray::{Array1, Array2, ArrayView2};
+    use std::cell::RefCell;
     use std::mem::MaybeUninit;
 
+    use super::products::faer_view;
     use super::small;
     use crate::error::{Error, Result};
 
@@ -357,6 +392,22 @@ mod backend {
     #[derive(Debug, Clone, Default)]
     pub struct Scratch(Vec<MaybeUninit<u8>>);
 
+    thread_local! {
+        /// faer's scratch for the inverse (about n^2 values), grown to the largest size
+        /// seen on the thread: allocated per call (as `inverse_into` takes `&self`), its
+        /// pages were faulted in anew at every evaluation (2 % of one at N = 1000).
+        static INVERSE_SCRATCH: RefCell<Vec<MaybeUninit<u8>>> = const { RefCell::new(Vec::new()) };
+    }
+
+    /// `buf` grown to `req` (never shrunk), as faer's stack.
+    fn grown(buf: &mut Vec<MaybeUninit<u8>>, req: StackReq) -> &mut MemStack {
+        let bytes = req.unaligned_bytes_required();
+        if buf.len() < bytes {
+            buf.resize(bytes, MaybeUninit::new(0));
+        }
+        MemStack::new(buf)
+    }
+
     /// Overwrite the lower triangle of `a` with its Cholesky factor (the strict upper
     /// part gets scratch values and is never used); false if not PD.
     pub fn cholesky_lower_in_place(a: &mut Array2<f64>, scratch: &mut Scratch) -> bool {
@@ -369,15 +420,11 @@ mod backend {
             return small::factor(isa, a.as_slice_memory_order_mut().expect("contiguous"), n);
         }
         let req = llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default());
-        let bytes = req.unaligned_bytes_required();
-        if scratch.0.len() < bytes {
-            scratch.0.resize(bytes, MaybeUninit::new(0));
-        }
         let ok = llt::factor::cholesky_in_place(
             view_mut(a),
             Default::default(),
             Par::Seq,
-            MemStack::new(&mut scratch.0),
+            grown(&mut scratch.0, req),
             Default::default(),
         )
         .is_ok();
@@ -413,29 +460,52 @@ mod backend {
             assert!(n < 2 || lf.row_stride() == 1, "the factor is column-major");
             return small::inverse(isa, lc, n, slice);
         }
-        let mut buf = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq));
-        // The inverse is symmetric: let faer fill the lower triangle of a column-major view
-        // of `out` (the upper triangle of a row-major buffer), then mirror it.
-        llt::inverse::inverse(
-            MatMut::from_column_major_slice_mut(slice, n, n),
-            lf,
-            Par::Seq,
-            MemStack::new(&mut buf),
-        );
-        small::mirror_lower(slice, n);
+        faer_inverse_lower(lf, slice);
+        small::mirror_lower(slice, n, 1.0);
     }
 
-    /// `alpha A^-1 - beta B B^T` by the small-matrix kernels, where they run (false
-    /// elsewhere: the caller forms it from the inverse and a product).
+    /// faer's inverse from the factor `lf` into the lower triangle of a column-major
+    /// view of `out` (the upper triangle of a row-major buffer: the inverse is
+    /// symmetric); the strict other triangle is left as it was.
+    fn faer_inverse_lower(lf: MatRef<'_, f64>, out: &mut [f64]) {
+        let n = lf.nrows();
+        let req = llt::inverse::inverse_scratch::<f64>(n, Par::Seq);
+        INVERSE_SCRATCH.with(|buf| {
+            let dst = MatMut::from_column_major_slice_mut(out, n, n);
+            llt::inverse::inverse(dst, lf, Par::Seq, grown(&mut buf.borrow_mut(), req));
+        });
+    }
+
+    /// `alpha A^-1 - beta B B^T`: by the small-matrix kernels where they run; above
+    /// them one triangle of faer's inverse, `-beta/alpha B B^T` added to it by faer's
+    /// triangular product (half a general product's flops), then scaled by alpha in the
+    /// pass that mirrors it (without `both_triangles`, only the upper triangle of a
+    /// row-major `out` is written: no mirror). False for an alpha that is zero or not
+    /// finite (the caller forms it from the inverse and a product).
     pub fn cholesky_inverse_minus_outer(
         l: &Array2<f64>,
         alpha: f64,
         b: ArrayView2<'_, f64>,
         beta: f64,
         out: &mut Array2<f64>,
+        both_triangles: bool,
     ) -> bool {
         let n = l.nrows();
-        let Some(isa) = small::Isa::for_size(n) else { return false };
+        let Some(isa) = small::Isa::for_size(n) else {
+            let ratio = -beta / alpha;
+            if !(ratio.is_finite() && alpha.is_finite()) {
+                return false;
+            }
+            let slice = out.as_slice_memory_order_mut().expect("contiguous");
+            faer_inverse_lower(view(l), slice);
+            add_lower_outer(ratio, b, slice);
+            if both_triangles {
+                small::mirror_lower(slice, n, alpha);
+            } else {
+                small::scale_lower(slice, n, alpha);
+            }
+            return true;
+        };
         assert!(n < 2 || l.strides()[0] == 1, "the factor is column-major");
         let k = b.ncols();
         let owned;
@@ -452,6 +522,24 @@ mod backend {
         );
         small::inverse_minus_outer(isa, lc, n, alpha, Some((bs, k, beta)), slice);
         true
+    }
+
+    /// `out += c B B^T` on the lower triangle of the column-major n x n `out` (B n x k,
+    /// row- or column-major; other layouts copied first), by faer's triangular product.
+    fn add_lower_outer(c: f64, b: ArrayView2<'_, f64>, out: &mut [f64]) {
+        use faer::linalg::matmul::triangular::{matmul, BlockStructure};
+        let n = b.nrows();
+        let owned;
+        let bf = match faer_view(&b) {
+            Some(v) => v,
+            None => {
+                owned = b.as_standard_layout().into_owned();
+                view(&owned)
+            }
+        };
+        let dst = MatMut::from_column_major_slice_mut(out, n, n);
+        let (rect, lower) = (BlockStructure::Rectangular, BlockStructure::TriangularLower);
+        matmul(dst, lower, faer::Accum::Add, bf, rect, bf.transpose(), rect, c, Par::Seq);
     }
 
     pub fn symmetric_eigen_ascending(a: &Array2<f64>) -> Result<(Array1<f64>, Array2<f64>)> {
@@ -528,6 +616,7 @@ mod backend {
         _b: ArrayView2<'_, f64>,
         _beta: f64,
         _out: &mut Array2<f64>,
+        _both_triangles: bool,
     ) -> bool {
         false
     }

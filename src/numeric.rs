@@ -182,8 +182,10 @@ pub fn exp_in_place_sparse(v: &mut [f64]) {
 
 /// `dst = exp(scale src)` entrywise (the kernels' `exp(-width/2 r2)`), in one pass: on a
 /// processor with AVX-512 by the eight-lane body of [`exp_in_place_sparse`] (within 2 ulp
-/// of `f64::exp`), elsewhere the product then [`exp_in_place`]. Both multiply before the
-/// `exp`, so the argument is the same rounded product either way.
+/// of `f64::exp`), elsewhere the product then [`exp_in_place`], a block of
+/// [`EXP_BLOCK`] entries at a time (so the `exp` reads the products from L1, not an
+/// N x N matrix back from memory). Both multiply before the `exp`, so the argument is
+/// the same rounded product either way.
 pub fn exp_scaled_into(scale: f64, src: &[f64], dst: &mut [f64]) {
     assert_eq!(src.len(), dst.len(), "exp_scaled_into: buffers of different lengths");
     #[cfg(target_arch = "x86_64")]
@@ -194,9 +196,15 @@ pub fn exp_scaled_into(scale: f64, src: &[f64], dst: &mut [f64]) {
             return;
         }
     }
-    dst.iter_mut().zip(src).for_each(|(d, &s)| *d = scale * s);
-    exp_in_place(dst);
+    for (d, s) in dst.chunks_mut(EXP_BLOCK).zip(src.chunks(EXP_BLOCK)) {
+        d.iter_mut().zip(s).for_each(|(d, &s)| *d = scale * s);
+        exp_in_place(d);
+    }
 }
+
+/// Entries per block of the blocked passes over kernel matrices ([`exp_scaled_into`]
+/// and the dynamics kernel's fill): 4 KiB of each buffer, well inside L1.
+pub(crate) const EXP_BLOCK: usize = 512;
 
 /// The AVX-512 body of [`exp_scaled_into`]; the last `len % 8` entries by masked loads
 /// and stores.

@@ -13,6 +13,7 @@ use ndarray::{Array2, ArrayView2, ArrayViewMut2, Zip};
 
 use super::{fill_unit_rbf, DynamicsKernel, ObservationKernel};
 use crate::error::{Error, Result};
+use crate::numeric::{exp_scaled_into, EXP_BLOCK};
 
 mod rows;
 pub(crate) use rows::CrossSums;
@@ -206,8 +207,29 @@ impl DynamicsKernel {
         k: &mut Array2<f64>,
         rbf: &mut Array2<f64>,
     ) {
-        fill_unit_rbf(self.rbf_inv_width, r2, rbf);
         let (amp, lin) = (self.rbf_amplitude, self.linear);
+        let same_order =
+            [rbf.strides(), gram.strides(), k.strides()].iter().all(|s| *s == r2.strides())
+                && [rbf.dim(), gram.dim(), k.dim()].iter().all(|d| *d == r2.dim());
+        let slices = (
+            r2.as_slice_memory_order(),
+            gram.as_slice_memory_order(),
+            rbf.as_slice_memory_order_mut(),
+            k.as_slice_memory_order_mut(),
+        );
+        if let (true, (Some(r2), Some(gram), Some(rbf), Some(k))) = (same_order, slices) {
+            // A block at a time, so `k` reads the block of `rbf` just written from L1.
+            let half = -0.5 * self.rbf_inv_width;
+            let blocks = r2.chunks(EXP_BLOCK).zip(gram.chunks(EXP_BLOCK));
+            for ((r2, gram), (rbf, k)) in
+                blocks.zip(rbf.chunks_mut(EXP_BLOCK).zip(k.chunks_mut(EXP_BLOCK)))
+            {
+                exp_scaled_into(half, r2, rbf);
+                k.iter_mut().zip(&*rbf).zip(gram).for_each(|((k, &e), &g)| *k = amp * e + lin * g);
+            }
+            return;
+        }
+        fill_unit_rbf(self.rbf_inv_width, r2, rbf);
         Zip::from(&mut *k).and(&*rbf).and(gram).for_each(|k, &e, &g| *k = amp * e + lin * g);
     }
 

@@ -161,9 +161,10 @@ pub(super) struct ChainSums {
 }
 
 /// What one chain-rule pass ([`chain_rows`]) reads: dL/dK and the matrices the kernel
-/// was filled from (all n x n, symmetric), and the points.
+/// was filled from (all n x n, symmetric; only their upper triangles, entries (i, j) with
+/// j >= i, are read), and the points.
 pub(super) struct ChainInputs<'a> {
-    /// dL/dK.
+    /// dL/dK (row-major: a column-major one is copied first).
     pub(super) g: &'a Array2<f64>,
     /// The unit RBF factor exp(-width/2 r2).
     pub(super) e: &'a Array2<f64>,
@@ -177,8 +178,11 @@ pub(super) struct ChainInputs<'a> {
 
 /// The chain-rule pass described at [`ChainInputs`]: the sums of `h = g o e`, and with
 /// `dx` the latent contractions `rowsum(h)_i x_i - (h X)_i` (and `(g X)_i` into the
-/// second buffer when given). Each row of `h` lives only in a row of scratch while its
-/// sums are taken (no n x n buffer is written).
+/// second buffer when given). The matrices being symmetric, each row is read from its
+/// diagonal on (half the memory traffic of whole rows): its entries serve row i's sums
+/// and, through column accumulators of n entries, the rows below (entry (i, j) is also
+/// (j, i)). Each row of `h` lives only in a row of scratch while its sums are taken (no
+/// n x n buffer is written).
 pub(super) fn chain_rows(
     inp: &ChainInputs<'_>,
     dx: Option<(&mut Array2<f64>, Option<&mut Array2<f64>>)>,
@@ -206,12 +210,16 @@ fn chain_rows_on(
         (inp.g.as_standard_layout(), inp.e.as_standard_layout(), inp.r2.as_standard_layout());
     let gram = inp.gram.map(|m| m.as_standard_layout());
     let xt = dx.is_some().then(|| transposed(inp.x));
+    let q = inp.x.ncols();
     let mut sums = ChainSums::default();
     let (gs, es, rs) = (slice(&g), slice(&e), slice(&r2));
     let gram = gram.as_ref().map(slice);
-    // n ones (a row sum is the dot product with them), then the row of h.
-    let mut scratch = vec![1.0; 2 * n];
-    let (ones, hs) = scratch.split_at_mut(n);
+    // n ones (a row sum is the dot product with them), the row of h, and the column
+    // accumulators (n each: the row sums, q of `h X`, q of `g X`), zeroed.
+    let mut scratch = vec![0.0; (3 + 2 * q) * n];
+    let (ones, rest) = scratch.split_at_mut(n);
+    ones.fill(1.0);
+    let (hs, acc) = rest.split_at_mut(n);
     let rows = ChainRows { g: gs, e: es, r2: rs, gram, xt: xt.as_deref(), ones, n };
     #[cfg(target_arch = "x86_64")]
     if avx2 && has_avx2() {
@@ -219,16 +227,17 @@ fn chain_rows_on(
         unsafe fn chain_body_avx2(
             rows: &ChainRows<'_>,
             hi: &mut [f64],
+            acc: &mut [f64],
             dx: Option<(&mut Array2<f64>, Option<&mut Array2<f64>>)>,
             sums: &mut ChainSums,
         ) {
-            chain_body::<true>(rows, hi, dx, sums)
+            chain_body::<true>(rows, hi, acc, dx, sums)
         }
         // SAFETY: the required CPU feature was detected at run time.
-        unsafe { chain_body_avx2(&rows, hs, dx, &mut sums) };
+        unsafe { chain_body_avx2(&rows, hs, acc, dx, &mut sums) };
         return sums;
     }
-    chain_body::<false>(&rows, hs, dx, &mut sums);
+    chain_body::<false>(&rows, hs, acc, dx, &mut sums);
     sums
 }
 
@@ -245,34 +254,62 @@ struct ChainRows<'a> {
     n: usize,
 }
 
-/// The loop of [`chain_rows`] (`AVX` only in its AVX2 build): row i of h into `hi` (n
-/// entries of scratch), then its sums.
+/// `sum_{j >= 0} 2 s_j` of a row's products from its diagonal on, as the whole symmetric
+/// row and column would give: twice the sum less the diagonal's product once.
+#[inline(always)]
+fn both_halves(from_diagonal: f64, diagonal: f64) -> f64 {
+    2.0 * from_diagonal - diagonal
+}
+
+/// `acc[j] += a v[j]` (the column accumulators of the rows below).
+#[inline(always)]
+fn axpy(a: f64, v: &[f64], acc: &mut [f64]) {
+    acc.iter_mut().zip(v).for_each(|(c, &v)| *c += a * v);
+}
+
+/// The loop of [`chain_rows`] (`AVX` only in its AVX2 build): row i of h from its
+/// diagonal on into `hi`, its sums, and its contributions (as column i) to the rows
+/// below in `acc` (zeroed, (1 + 2q) n entries: the row sums, `h X` and `g X`).
 #[inline(always)]
 fn chain_body<const AVX: bool>(
     m: &ChainRows<'_>,
     hi: &mut [f64],
+    acc: &mut [f64],
     mut dx: Option<(&mut Array2<f64>, Option<&mut Array2<f64>>)>,
     sums: &mut ChainSums,
 ) {
     let n = m.n;
+    let (acc_rowsum, acc) = acc.split_at_mut(n);
+    let (acc_hx, acc_gx) = acc.split_at_mut(acc.len() / 2);
     for i in 0..n {
-        let row = i * n..(i + 1) * n;
+        let row = i * n + i..(i + 1) * n;
         let gi = &m.g[row.clone()];
+        let hi = &mut hi[i..];
         for ((h, &g), &e) in hi.iter_mut().zip(gi).zip(&m.e[row.clone()]) {
             *h = g * e;
         }
-        sums.h_r2 += dot::<AVX>(hi, &m.r2[row.clone()]);
-        let rowsum = dot::<AVX>(hi, m.ones);
-        sums.h += rowsum;
-        sums.trace_g += gi[i];
+        let r2 = &m.r2[row.clone()];
+        sums.h_r2 += both_halves(dot::<AVX>(hi, r2), hi[0] * r2[0]);
+        let upper_sum = dot::<AVX>(hi, &m.ones[i..]);
+        sums.h += both_halves(upper_sum, hi[0]);
+        sums.trace_g += gi[0];
         if let Some(gm) = m.gram {
-            sums.g_gram += dot::<AVX>(gi, &gm[row.clone()]);
+            let gm = &gm[row.clone()];
+            sums.g_gram += both_halves(dot::<AVX>(gi, gm), gi[0] * gm[0]);
         }
         let (Some((dxm, lin)), Some(xt)) = (dx.as_mut(), m.xt) else { continue };
+        // Row i's sum over the whole row: its part from the diagonal on, and columns
+        // j < i from rows j above (entry (j, i)).
+        let rowsum = upper_sum + acc_rowsum[i];
+        axpy(1.0, &hi[1..], &mut acc_rowsum[i + 1..]);
         for (k, col) in xt.chunks_exact(n).enumerate() {
-            dxm[[i, k]] = rowsum * col[i] - dot::<AVX>(hi, col);
+            let (xik, col) = (col[i], &col[i..]);
+            let hx = dot::<AVX>(hi, col) + acc_hx[k * n + i];
+            dxm[[i, k]] = rowsum * xik - hx;
+            axpy(xik, &hi[1..], &mut acc_hx[k * n + i + 1..(k + 1) * n]);
             if let Some(lin) = lin.as_deref_mut() {
-                lin[[i, k]] = dot::<AVX>(gi, col);
+                lin[[i, k]] = dot::<AVX>(gi, col) + acc_gx[k * n + i];
+                axpy(xik, &gi[1..], &mut acc_gx[k * n + i + 1..(k + 1) * n]);
             }
         }
     }
@@ -314,5 +351,49 @@ mod tests {
         let h = &g * &e;
         assert!((portable.0[0] - (&h * &r2).sum()).abs() < 1e-10 * (&h * &r2).sum().abs().max(1.0));
         assert!((portable.0[1] - h.sum()).abs() < 1e-10 * h.sum().abs().max(1.0));
+    }
+
+    /// The pass reads only the upper triangles (NaN below the diagonals changes nothing,
+    /// bit for bit), and gives the sums and contractions of the whole symmetric matrices.
+    #[test]
+    fn the_chain_pass_reads_one_triangle_and_gives_the_whole_sums() {
+        let (n, q) = (45, 3);
+        let sym = |f: fn(usize, usize) -> f64| {
+            Array2::from_shape_fn((n, n), |(i, j)| f(i.min(j), i.max(j)))
+        };
+        let g = sym(|i, j| ((i * 5 + j * 3) as f64 * 0.41).cos());
+        let e = sym(|i, j| (-((i as f64) - (j as f64)).powi(2) * 0.02).exp());
+        let r2 = sym(|i, j| ((i as f64) - (j as f64)).powi(2) * 0.03);
+        let gram = sym(|i, j| ((i * j) as f64 * 0.07).sin());
+        let x = Array2::from_shape_fn((n, q), |(i, k)| ((i * (k + 3)) as f64 * 0.23).cos());
+        let run = |g: &Array2<f64>, e: &Array2<f64>, r2: &Array2<f64>, gram: &Array2<f64>| {
+            let inp = ChainInputs { g, e, r2, gram: Some(gram), x: x.view() };
+            let (mut dx, mut lin) = (Array2::zeros((n, q)), Array2::zeros((n, q)));
+            let s = chain_rows(&inp, Some((&mut dx, Some(&mut lin))));
+            ([s.h_r2, s.h, s.g_gram, s.trace_g], dx, lin)
+        };
+        let full = run(&g, &e, &r2, &gram);
+        let lower_nan = |a: &Array2<f64>| {
+            let mut a = a.clone();
+            a.indexed_iter_mut().filter(|((i, j), _)| j < i).for_each(|(_, v)| *v = f64::NAN);
+            a
+        };
+        let upper = run(&lower_nan(&g), &lower_nan(&e), &lower_nan(&r2), &lower_nan(&gram));
+        assert_eq!(full.0.map(f64::to_bits), upper.0.map(f64::to_bits));
+        assert_eq!((&full.1, &full.2), (&upper.1, &upper.2));
+        let h = &g * &e;
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+        let want = [(&h * &r2).sum(), h.sum(), (&g * &gram).sum(), g.diag().sum()];
+        for (a, b) in full.0.iter().zip(want) {
+            assert!(close(*a, b), "{a} vs {b}");
+        }
+        for i in 0..n {
+            for k in 0..q {
+                let dx: f64 = (0..n).map(|j| h[[i, j]] * (x[[i, k]] - x[[j, k]])).sum();
+                let lin: f64 = (0..n).map(|j| g[[i, j]] * x[[j, k]]).sum();
+                assert!(close(full.1[[i, k]], dx), "dx[{i}][{k}]: {} vs {dx}", full.1[[i, k]]);
+                assert!(close(full.2[[i, k]], lin), "gx[{i}][{k}]: {} vs {lin}", full.2[[i, k]]);
+            }
+        }
     }
 }

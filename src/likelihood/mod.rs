@@ -489,7 +489,7 @@ impl Objective {
         let q = lay.latent_dim;
         let d = self.y_obs.ncols() as f64;
         let x_free = !self.free_rows.is_empty();
-        ws.chol.inverse_minus_outer_into(0.5 * d, ws.a.view(), 0.5, &mut ws.g)?;
+        ws.chol.inverse_minus_outer_upper_into(0.5 * d, ws.a.view(), 0.5, &mut ws.g)?;
         let [d_beta1, d_beta2] =
             beta.backprop(&ws.g, &ws.rbf, &ws.r2, ws.xo.view(), x_free.then_some(&mut ws.hx_o));
         let g_ln_beta1 = d_beta1 + 1.0;
@@ -513,7 +513,7 @@ impl Objective {
         let qf = q as f64;
         let lambda = self.settings.lambda;
         let x_free = !self.free_rows.is_empty();
-        ws.cholx.inverse_minus_outer_into(
+        ws.cholx.inverse_minus_outer_upper_into(
             0.5 * lambda * qf,
             ws.b.view(),
             0.5 * lambda,

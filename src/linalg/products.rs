@@ -150,7 +150,7 @@ fn faer_view_mut<'a>(c: &'a mut ArrayViewMut2<'_, f64>) -> Result<faer::MatMut<'
 }
 
 /// A faer view of a row- or column-major contiguous ndarray view.
-fn faer_view<'a>(a: &ArrayView2<'a, f64>) -> Option<faer::MatRef<'a, f64>> {
+pub(super) fn faer_view<'a>(a: &ArrayView2<'a, f64>) -> Option<faer::MatRef<'a, f64>> {
     let (r, c) = a.dim();
     if a.is_standard_layout() {
         a.to_slice().map(|s| faer::MatRef::from_row_major_slice(s, r, c))

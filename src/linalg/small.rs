@@ -564,14 +564,27 @@ fn upper_inverse_diagonal(l: &[f64], n: usize, j0: usize, nb: usize) -> Block {
     u
 }
 
-/// Copy the lower triangle of the column-major n x n matrix in `m` onto its upper
-/// triangle, in 32 x 32 tiles (a row-by-row mirror strides through the whole buffer).
-pub(super) fn mirror_lower(m: &mut [f64], n: usize) {
+/// Scale the lower triangle of the column-major n x n matrix in `m` by `scale`, column
+/// by column (the other triangle left as it was).
+pub(super) fn scale_lower(m: &mut [f64], n: usize, scale: f64) {
+    for (j, col) in m.chunks_exact_mut(n).enumerate() {
+        col[j..].iter_mut().for_each(|v| *v *= scale);
+    }
+}
+
+/// Scale the lower triangle of the column-major n x n matrix in `m` by `scale` (none for
+/// 1) and copy it onto its upper triangle, in 32 x 32 tiles (a row-by-row mirror strides
+/// through the whole buffer; the scaling rides on the same pass).
+pub(super) fn mirror_lower(m: &mut [f64], n: usize, scale: f64) {
     const T: usize = 32;
     for jb in (0..n).step_by(T) {
         for ib in (jb..n).step_by(T) {
             for j in jb..(jb + T).min(n) {
-                for i in ib.max(j + 1)..(ib + T).min(n) {
+                let rows = ib.max(j)..(ib + T).min(n);
+                if scale != 1.0 {
+                    m[j * n + rows.start..j * n + rows.end].iter_mut().for_each(|v| *v *= scale);
+                }
+                for i in rows.start.max(j + 1)..rows.end {
                     m[i * n + j] = m[j * n + i];
                 }
             }

@@ -182,20 +182,52 @@ fn the_inverse_minus_outer_product_at_the_seam() {
         let a = spd(n, 0.3);
         let c = Cholesky::factor(a.view(), "a").unwrap();
         let b = Array2::from_shape_fn((n, 7), |(i, j)| ((i * 7 + j) as f64 * 0.21).cos());
-        let want = c.inverse() * 3.0 - b.dot(&b.t()) * 0.75;
         let mut bf = Array2::zeros((n, 7).f());
         bf.assign(&b);
-        for bv in [b.view(), bf.view()] {
-            let mut out = Array2::from_elem((n, n), f64::NAN);
-            c.inverse_minus_outer_into(3.0, bv, 0.75, &mut out).unwrap();
-            let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let err = (&out - &want).iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale;
-            assert!(err < 1e-12, "n = {n}: {err:e}");
+        // alpha = 0: the kernels' path, and above them the fallback (no ratio beta / alpha)
+        for alpha in [3.0, 0.0] {
+            let want = c.inverse() * alpha - b.dot(&b.t()) * 0.75;
+            for bv in [b.view(), bf.view()] {
+                let mut out = Array2::from_elem((n, n), f64::NAN);
+                c.inverse_minus_outer_into(alpha, bv, 0.75, &mut out).unwrap();
+                let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let err = (&out - &want).iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale;
+                assert!(err < 1e-12, "n = {n}, alpha = {alpha}: {err:e}");
+            }
         }
         let mut wrong = Array2::zeros((n, n));
         let short = Array2::zeros((n - 1, 2));
         assert!(matches!(
             c.inverse_minus_outer_into(1.0, short.view(), 1.0, &mut wrong),
+            Err(Error::Shape { .. })
+        ));
+    }
+}
+
+/// The upper-triangle form of `alpha A^-1 - beta B B^T` writes what the full form does
+/// on and above the diagonal (to rounding; exactly below the kernels' limit), either
+/// side of the threshold, and refuses a column-major buffer.
+#[test]
+fn the_upper_triangle_of_the_inverse_minus_outer_product() {
+    use ndarray::ShapeBuilder;
+    for n in [40, small_limit(), small_limit() + 1] {
+        let a = spd(n, 0.7);
+        let c = Cholesky::factor(a.view(), "a").unwrap();
+        let b = Array2::from_shape_fn((n, 5), |(i, j)| ((i * 5 + j) as f64 * 0.13).sin());
+        let mut full = Array2::zeros((n, n));
+        c.inverse_minus_outer_into(2.0, b.view(), 0.5, &mut full).unwrap();
+        let mut upper = Array2::from_elem((n, n), f64::NAN);
+        c.inverse_minus_outer_upper_into(2.0, b.view(), 0.5, &mut upper).unwrap();
+        let scale = full.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let err = full
+            .indexed_iter()
+            .filter(|((i, j), _)| j >= i)
+            .map(|((i, j), v)| (upper[[i, j]] - v).abs() / scale)
+            .fold(0.0f64, |m, e| if e.is_nan() { f64::INFINITY } else { m.max(e) });
+        assert!(err < 1e-14, "n = {n}: {err:e}");
+        let mut column_major = Array2::zeros((n, n).f());
+        assert!(matches!(
+            c.inverse_minus_outer_upper_into(2.0, b.view(), 0.5, &mut column_major),
             Err(Error::Shape { .. })
         ));
     }

@@ -52,7 +52,7 @@ fn faer_inverse(l: &[f64], n: usize) -> Vec<f64> {
         Par::Seq,
         MemStack::new(&mut buf),
     );
-    mirror_lower(&mut out, n);
+    mirror_lower(&mut out, n, 1.0);
     out
 }
 
