@@ -9,13 +9,13 @@
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Zip};
 
-use crate::numeric::{exp_in_place, exp_scaled_into, fill_sq_dists, sq_dist};
+use crate::numeric::{exp_in_place, exp_scaled_into, fill_sq_dists, sq_dist, EXP_BLOCK};
 
 mod cross;
 mod dense_rows;
 pub(crate) use cross::CrossSums;
-pub(crate) use dense_rows::fill_sq_dists_direct;
 use dense_rows::{chain_rows, ChainInputs};
+pub(crate) use dense_rows::{fill_sq_dists_direct, fill_sq_dists_direct_in};
 
 /// Hyperparameters of the observation kernel (the paper's beta).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,13 +55,40 @@ impl Default for DynamicsKernel {
     }
 }
 
-/// `rbf = exp(-inv_width/2 r2)`, entrywise, in one pass where both buffers lie in the
-/// same order.
-fn fill_unit_rbf(inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
+/// Which entries of a symmetric n x n kernel matrix a fill writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Triangle {
+    /// Every entry.
+    Full,
+    /// At least the upper triangle (entries (i, j), j >= i; every entry of buffers that
+    /// are not all row-major): all that the dense likelihood's factorisation and chain
+    /// rule read.
+    Upper,
+}
+
+/// The ranges of a contiguous buffer of `len` entries that a pass over `tri` of an
+/// n x n matrix visits, in order: each row from its diagonal on for `upper` (with
+/// `Triangle::Upper` on row-major buffers, as the caller decides), else blocks of
+/// `EXP_BLOCK` entries (a block's products stay in L1 for the pass's next step).
+fn segments(len: usize, n: usize, upper: bool) -> impl Iterator<Item = std::ops::Range<usize>> {
+    let (count, step) = if upper { (n, n) } else { (len.div_ceil(EXP_BLOCK), EXP_BLOCK) };
+    (0..count).map(
+        move |s| if upper { s * n + s..(s + 1) * n } else { s * step..len.min((s + 1) * step) },
+    )
+}
+
+/// `rbf = exp(-inv_width/2 r2)`, entrywise (the entries `tri` names), in one pass where
+/// both buffers lie in the same order.
+fn fill_unit_rbf(tri: Triangle, inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
     let half = -0.5 * inv_width;
     let same_order = r2.dim() == rbf.dim() && r2.strides() == rbf.strides();
+    let upper = tri == Triangle::Upper && same_order && r2.is_standard_layout();
     match (same_order, r2.as_slice_memory_order(), rbf.as_slice_memory_order_mut()) {
-        (true, Some(src), Some(dst)) => exp_scaled_into(half, src, dst),
+        (true, Some(src), Some(dst)) => {
+            for r in segments(src.len(), r2.nrows(), upper) {
+                exp_scaled_into(half, &src[r.clone()], &mut dst[r]);
+            }
+        }
         (_, _, Some(_)) => {
             Zip::from(&mut *rbf).and(r2).for_each(|e, &d| *e = half * d);
             exp_in_place(rbf.as_slice_memory_order_mut().expect("contiguous"));
@@ -83,7 +110,7 @@ impl ObservationKernel {
 
     /// Fill the kernel matrix `k` and its RBF factor `rbf` from squared distances `r2`.
     pub(crate) fn fill_matrix(&self, r2: &Array2<f64>, k: &mut Array2<f64>, rbf: &mut Array2<f64>) {
-        self.fill_rbf(r2, rbf);
+        self.fill_rbf(Triangle::Full, r2, rbf);
         k.assign(rbf);
         let noise = self.noise_variance();
         k.diag_mut().mapv_inplace(|v| v + noise);
@@ -91,9 +118,10 @@ impl ObservationKernel {
 
     /// The RBF factor alone, `rbf = exp(-beta1/2 r2)`: the kernel matrix without its noise
     /// diagonal, for a consumer that adds [`ObservationKernel::noise_variance`] itself
-    /// (the likelihood's factorisation, which saves a copy of the matrix).
-    pub(crate) fn fill_rbf(&self, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
-        fill_unit_rbf(self.inv_width, r2, rbf);
+    /// (the likelihood's factorisation, which saves a copy of the matrix), on the entries
+    /// `tri` names.
+    pub(crate) fn fill_rbf(&self, tri: Triangle, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
+        fill_unit_rbf(tri, self.inv_width, r2, rbf);
     }
 
     /// The noise variance 1 / beta2 on the kernel matrix's diagonal.
@@ -298,7 +326,7 @@ impl DynamicsKernel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ndarray::array;
+    use ndarray::{array, ShapeBuilder};
 
     /// Central differences of `f` at `x`, one coordinate at a time.
     fn central(f: impl Fn(ArrayView1<'_, f64>) -> f64, x: &Array1<f64>) -> Array1<f64> {
@@ -364,6 +392,36 @@ mod tests {
         let mut r2 = Array2::from_elem((4, 4), 1.0);
         fill_sq_dists_direct(Array2::<f64>::zeros((4, 0)).view(), &mut r2, None);
         assert!(r2.iter().all(|v| *v == 0.0));
+    }
+
+    /// The upper-triangle fills write the full fills' values on and above the diagonal,
+    /// bit for bit, and nothing below it (row-major buffers); other layouts get every entry.
+    #[test]
+    fn upper_triangle_fills_are_the_full_ones_above_the_diagonal() {
+        let (n, q) = (37, 3);
+        let x = Array2::from_shape_fn((n, q), |(i, m)| ((i * q + m) as f64 * 0.43).cos() * 2.0);
+        let (mut r2, mut gram) = (Array2::zeros((n, n)), Array2::zeros((n, n)));
+        fill_sq_dists_direct(x.view(), &mut r2, Some(&mut gram));
+        let dk = DynamicsKernel::default();
+        let ok = ObservationKernel { inv_width: 1.4, precision: 20.0 };
+        let (mut k, mut rbf, mut e) =
+            (Array2::zeros((n, n)), Array2::zeros((n, n)), Array2::zeros((n, n)));
+        dk.fill_noise_free(&r2, &gram, &mut k, &mut rbf);
+        ok.fill_rbf(Triangle::Full, &r2, &mut e);
+        let nan = || Array2::from_elem((n, n), f64::NAN);
+        let (mut r2u, mut gu, mut ku, mut rbfu, mut eu) = (nan(), nan(), nan(), nan(), nan());
+        fill_sq_dists_direct_in(Triangle::Upper, x.view(), &mut r2u, Some(&mut gu));
+        dk.fill_noise_free_in(Triangle::Upper, &r2u, &gu, &mut ku, &mut rbfu);
+        ok.fill_rbf(Triangle::Upper, &r2u, &mut eu);
+        for (full, upper) in [(&r2, &r2u), (&gram, &gu), (&k, &ku), (&rbf, &rbfu), (&e, &eu)] {
+            for ((i, j), v) in full.indexed_iter() {
+                let u = upper[[i, j]];
+                assert!(if j >= i { u.to_bits() == v.to_bits() } else { u.is_nan() }, "({i}, {j})");
+            }
+        }
+        let mut column_major = Array2::from_elem((n, n).f(), f64::NAN);
+        ok.fill_rbf(Triangle::Upper, &r2, &mut column_major);
+        assert_eq!(column_major, e);
     }
 
     /// A symmetric "dL/dK" and points for the backprop tests.

@@ -58,23 +58,18 @@ impl Cholesky {
         self.refactor_impl(a, 0.0, false, what)
     }
 
-    /// [`Cholesky::refactor`] of `a + shift I` for an `a` that is exactly symmetric (as
-    /// the kernels build their matrices): its memory is copied as it lies, whatever its
-    /// order (a plain copy, where reading one triangle of a row-major matrix into the
-    /// column-major factor is a transposing one), so either triangle may be the one read,
-    /// and the shift (a kernel's noise variance) is added on the copy. Debug builds check
-    /// the symmetry.
+    /// [`Cholesky::refactor`] of `a + shift I` for a symmetric `a` given by one triangle:
+    /// the lower one of a column-major `a`, else the upper one (entries (i, j), j >= i),
+    /// the other never read (the kernels fill only that triangle). A contiguous `a` is
+    /// copied as its memory lies (a plain copy, where reading one triangle of a row-major
+    /// matrix into the column-major factor is a transposing one); the shift (a kernel's
+    /// noise variance) is added on the copy.
     pub fn refactor_symmetric(
         &mut self,
         a: ArrayView2<'_, f64>,
         shift: f64,
         what: &'static str,
     ) -> Result<()> {
-        debug_assert!(
-            a.nrows() != a.ncols()
-                || a.indexed_iter().all(|((i, j), v)| *v == a[[j, i]] || v.is_nan()),
-            "{what} is not exactly symmetric"
-        );
         self.refactor_impl(a, shift, true, what)
     }
 
@@ -105,10 +100,12 @@ impl Cholesky {
         // the triangle read always reaches a pivot, so it cannot pass unseen.
         // A non-finite shift (a noise precision that under- or overflowed) makes every
         // diagonal entry of `a + shift I` non-finite: the first is reported.
-        let finite = if shift.is_finite() {
-            crate::error::check_finite(what, a)
-        } else {
+        let finite = if !shift.is_finite() {
             Err(Error::NonFinite { what, row: 0, col: 0 })
+        } else if symmetric {
+            check_finite_triangle(what, a)
+        } else {
+            crate::error::check_finite(what, a)
         };
         if let Err(e) = finite {
             self.l = Array2::zeros((0, 0).f());
@@ -132,11 +129,13 @@ impl Cholesky {
 
     /// Copy `a + shift I + jitter I` (added in that order) into the factor's buffer: as
     /// its memory lies when `a` is column-major, or symmetric and contiguous; entry by
-    /// entry otherwise.
+    /// entry otherwise (transposed when symmetric: its upper triangle is the one read).
     fn load(&mut self, a: ArrayView2<'_, f64>, shift: f64, jitter: f64, symmetric: bool) {
-        let same_memory = a.t().is_standard_layout() || (symmetric && a.is_standard_layout());
+        let column_major = a.t().is_standard_layout();
+        let same_memory = column_major || (symmetric && a.is_standard_layout());
         match (same_memory, a.as_slice_memory_order(), self.l.as_slice_memory_order_mut()) {
             (true, Some(src), Some(dst)) => dst.copy_from_slice(src),
+            _ if symmetric => self.l.assign(&a.t()),
             _ => self.l.assign(&a),
         }
         for add in [shift, jitter] {
@@ -319,6 +318,20 @@ impl Cholesky {
         backend::cholesky_inverse(&self.l, &mut out);
         out
     }
+}
+
+/// [`Error::NonFinite`] at the first non-finite entry of the triangle that
+/// [`Cholesky::refactor_symmetric`] reads (the lower one of a column-major `a`, else the
+/// upper one).
+fn check_finite_triangle(what: &'static str, a: ArrayView2<'_, f64>) -> Result<()> {
+    let lower = a.t().is_standard_layout();
+    for ((row, col), v) in a.indexed_iter() {
+        let read = if lower { col <= row } else { col >= row };
+        if read && !v.is_finite() {
+            return Err(Error::NonFinite { what, row, col });
+        }
+    }
+    Ok(())
 }
 
 /// Eigendecomposition of a symmetric matrix: eigenvalues in descending order and the

@@ -11,9 +11,9 @@
 
 use ndarray::{Array2, ArrayView2, ArrayViewMut2, Zip};
 
-use super::{fill_unit_rbf, DynamicsKernel, ObservationKernel};
+use super::{fill_unit_rbf, segments, DynamicsKernel, ObservationKernel, Triangle};
 use crate::error::{Error, Result};
-use crate::numeric::{exp_scaled_into, EXP_BLOCK};
+use crate::numeric::exp_scaled_into;
 
 mod rows;
 pub(crate) use rows::CrossSums;
@@ -141,7 +141,7 @@ impl ObservationKernel {
     /// The noise-free kernel `exp(-beta1/2 r2)` of squared distances `r2` into `k`: the
     /// cross matrix K_nm and the inducing matrix K_mm alike (the RBF is its own factor).
     pub(crate) fn fill_noise_free(&self, r2: &Array2<f64>, k: &mut Array2<f64>) {
-        fill_unit_rbf(self.inv_width, r2, k);
+        fill_unit_rbf(Triangle::Full, self.inv_width, r2, k);
     }
 
     /// The cross matrix K_nm of the rows of `x` (n x q) against the inducing points `zt`
@@ -207,10 +207,24 @@ impl DynamicsKernel {
         k: &mut Array2<f64>,
         rbf: &mut Array2<f64>,
     ) {
+        self.fill_noise_free_in(Triangle::Full, r2, gram, k, rbf);
+    }
+
+    /// [`DynamicsKernel::fill_noise_free`] of the entries `tri` names.
+    pub(crate) fn fill_noise_free_in(
+        &self,
+        tri: Triangle,
+        r2: &Array2<f64>,
+        gram: &Array2<f64>,
+        k: &mut Array2<f64>,
+        rbf: &mut Array2<f64>,
+    ) {
         let (amp, lin) = (self.rbf_amplitude, self.linear);
         let same_order =
             [rbf.strides(), gram.strides(), k.strides()].iter().all(|s| *s == r2.strides())
                 && [rbf.dim(), gram.dim(), k.dim()].iter().all(|d| *d == r2.dim());
+        let upper = tri == Triangle::Upper && same_order && r2.is_standard_layout();
+        let n = r2.nrows();
         let slices = (
             r2.as_slice_memory_order(),
             gram.as_slice_memory_order(),
@@ -218,18 +232,16 @@ impl DynamicsKernel {
             k.as_slice_memory_order_mut(),
         );
         if let (true, (Some(r2), Some(gram), Some(rbf), Some(k))) = (same_order, slices) {
-            // A block at a time, so `k` reads the block of `rbf` just written from L1.
+            // A segment at a time, so `k` reads the part of `rbf` just written from L1.
             let half = -0.5 * self.rbf_inv_width;
-            let blocks = r2.chunks(EXP_BLOCK).zip(gram.chunks(EXP_BLOCK));
-            for ((r2, gram), (rbf, k)) in
-                blocks.zip(rbf.chunks_mut(EXP_BLOCK).zip(k.chunks_mut(EXP_BLOCK)))
-            {
-                exp_scaled_into(half, r2, rbf);
-                k.iter_mut().zip(&*rbf).zip(gram).for_each(|((k, &e), &g)| *k = amp * e + lin * g);
+            for r in segments(r2.len(), n, upper) {
+                let (e, g) = (&mut rbf[r.clone()], &gram[r.clone()]);
+                exp_scaled_into(half, &r2[r.clone()], e);
+                k[r].iter_mut().zip(&*e).zip(g).for_each(|((k, &e), &g)| *k = amp * e + lin * g);
             }
             return;
         }
-        fill_unit_rbf(self.rbf_inv_width, r2, rbf);
+        fill_unit_rbf(Triangle::Full, self.rbf_inv_width, r2, rbf);
         Zip::from(&mut *k).and(&*rbf).and(gram).for_each(|k, &e, &g| *k = amp * e + lin * g);
     }
 

@@ -11,6 +11,8 @@
 
 use ndarray::{Array2, ArrayView2};
 
+use super::Triangle;
+
 /// Column m of the n x q points `x`, as `xt[m * n..(m + 1) * n]`.
 fn transposed(x: ArrayView2<'_, f64>) -> Vec<f64> {
     let n = x.nrows();
@@ -32,13 +34,27 @@ fn transposed(x: ArrayView2<'_, f64>) -> Vec<f64> {
 pub(crate) fn fill_sq_dists_direct(
     x: ArrayView2<'_, f64>,
     r2: &mut Array2<f64>,
+    gram: Option<&mut Array2<f64>>,
+) {
+    fill_sq_dists_direct_in(Triangle::Full, x, r2, gram);
+}
+
+/// [`fill_sq_dists_direct`] of the entries `tri` names (the upper triangle alone only
+/// where every buffer is row-major: else all of them).
+pub(crate) fn fill_sq_dists_direct_in(
+    tri: Triangle,
+    x: ArrayView2<'_, f64>,
+    r2: &mut Array2<f64>,
     mut gram: Option<&mut Array2<f64>>,
 ) {
     let n = x.nrows();
     let xt = transposed(x);
+    let upper = tri == Triangle::Upper
+        && r2.is_standard_layout()
+        && gram.as_deref().is_none_or(|g| g.is_standard_layout());
     let r2s = r2.as_slice_memory_order_mut().expect("a contiguous distance buffer");
     let gs = gram.as_deref_mut().map(|g| g.as_slice_memory_order_mut().expect("contiguous Gram"));
-    distance_rows_dispatched(&xt, n, r2s, gs);
+    distance_rows_dispatched(&xt, n, r2s, gs, upper);
     // The Gram matrix's diagonal as `ArrayView1::dot` sums it (the kernels' other self
     // inner products are summed so).
     if let Some(g) = gram {
@@ -50,22 +66,29 @@ pub(crate) fn fill_sq_dists_direct(
 
 /// [`distance_rows`] from its AVX2 build when the processor has one (the same code: the
 /// build only widens the compiler's vectors).
-fn distance_rows_dispatched(xt: &[f64], n: usize, r2: &mut [f64], gram: Option<&mut [f64]>) {
+fn distance_rows_dispatched(
+    xt: &[f64],
+    n: usize,
+    r2: &mut [f64],
+    gram: Option<&mut [f64]>,
+    upper: bool,
+) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         #[target_feature(enable = "avx2")]
-        unsafe fn avx2(xt: &[f64], n: usize, r2: &mut [f64], gram: Option<&mut [f64]>) {
-            distance_rows(xt, n, r2, gram)
+        unsafe fn avx2(xt: &[f64], n: usize, r2: &mut [f64], g: Option<&mut [f64]>, up: bool) {
+            distance_rows(xt, n, r2, g, up)
         }
         // SAFETY: the required CPU feature was detected at run time.
-        return unsafe { avx2(xt, n, r2, gram) };
+        return unsafe { avx2(xt, n, r2, gram, upper) };
     }
-    distance_rows(xt, n, r2, gram)
+    distance_rows(xt, n, r2, gram, upper)
 }
 
-/// The rows of [`fill_sq_dists_direct`] from the transposed points `xt` (q x n).
+/// The rows of [`fill_sq_dists_direct`] from the transposed points `xt` (q x n), each
+/// from its diagonal on with `upper`.
 #[inline(always)]
-fn distance_rows(xt: &[f64], n: usize, r2: &mut [f64], gram: Option<&mut [f64]>) {
+fn distance_rows(xt: &[f64], n: usize, r2: &mut [f64], gram: Option<&mut [f64]>, upper: bool) {
     if xt.len() < n || n == 0 {
         // No coordinates (q = 0): every distance and inner product is zero.
         r2.fill(0.0);
@@ -75,33 +98,37 @@ fn distance_rows(xt: &[f64], n: usize, r2: &mut [f64], gram: Option<&mut [f64]>)
         return;
     }
     let (first, rest) = xt.split_at(n);
-    sum_over_coordinates(first, rest, r2, |xi, xj| (xi - xj) * (xi - xj));
+    sum_over_coordinates(first, rest, r2, upper, |xi, xj| (xi - xj) * (xi - xj));
     for (i, row) in r2.chunks_exact_mut(n).enumerate() {
         row[i] = 0.0;
     }
     if let Some(gram) = gram {
-        sum_over_coordinates(first, rest, gram, |xi, xj| xi * xj);
+        sum_over_coordinates(first, rest, gram, upper, |xi, xj| xi * xj);
     }
 }
 
 /// `out[i][j] = 0.0 + term(x_i1, x_j1) + term(x_i2, x_j2) + ...` over the coordinates
-/// (the first column of the transposed points in `first`, the others in `rest`).
+/// (the first column of the transposed points in `first`, the others in `rest`), for
+/// j >= i only with `upper`.
 #[inline(always)]
 fn sum_over_coordinates(
     first: &[f64],
     rest: &[f64],
     out: &mut [f64],
+    upper: bool,
     term: impl Fn(f64, f64) -> f64,
 ) {
     let n = first.len();
     for (i, row) in out.chunks_exact_mut(n).enumerate() {
+        let j0 = if upper { i } else { 0 };
+        let row = &mut row[j0..];
         let xi = first[i];
-        for (o, &xj) in row.iter_mut().zip(first) {
+        for (o, &xj) in row.iter_mut().zip(&first[j0..]) {
             *o = 0.0 + term(xi, xj);
         }
         for col in rest.chunks_exact(n) {
             let xi = col[i];
-            for (o, &xj) in row.iter_mut().zip(col) {
+            for (o, &xj) in row.iter_mut().zip(&col[j0..]) {
                 *o += term(xi, xj);
             }
         }

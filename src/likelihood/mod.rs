@@ -23,7 +23,7 @@ use std::f64::consts::PI;
 use ndarray::{Array1, Array2, ArrayView2, Axis, ShapeBuilder};
 
 use crate::error::{Error, Result};
-use crate::kernel::{fill_sq_dists_direct, DynamicsKernel, ObservationKernel};
+use crate::kernel::{fill_sq_dists_direct_in, DynamicsKernel, ObservationKernel, Triangle};
 use crate::linalg::Cholesky;
 
 mod masked;
@@ -407,12 +407,12 @@ impl Objective {
         for (i, &r) in lay.observed.iter().enumerate() {
             ws.xo.row_mut(i).assign(&ws.x.row(r));
         }
-        fill_sq_dists_direct(ws.xo.view(), &mut ws.r2, None);
+        fill_sq_dists_direct_in(Triangle::Upper, ws.xo.view(), &mut ws.r2, None);
         for k in 0..lay.pairs_in.len() {
             ws.xin.row_mut(k).assign(&ws.x.row(lay.pairs_in[k]));
             ws.xout.row_mut(k).assign(&ws.x.row(lay.pairs_out[k]));
         }
-        fill_sq_dists_direct(ws.xin.view(), &mut ws.r2x, Some(&mut ws.gram));
+        fill_sq_dists_direct_in(Triangle::Upper, ws.xin.view(), &mut ws.r2x, Some(&mut ws.gram));
         ws.geometry_ready = true;
     }
 
@@ -428,7 +428,7 @@ impl Objective {
         let lay = &self.layout;
         let d = self.y_obs.ncols() as f64;
         let no = lay.observed.len();
-        beta.fill_rbf(&ws.r2, &mut ws.rbf);
+        beta.fill_rbf(Triangle::Upper, &ws.r2, &mut ws.rbf);
         ws.chol.refactor_symmetric(ws.rbf.view(), beta.noise_variance(), "K_Y")?;
         ws.max_jitter = ws.max_jitter.max(ws.chol.jitter());
         ws.a.assign(&self.yw);
@@ -457,7 +457,7 @@ impl Objective {
         let lay = &self.layout;
         let q = lay.latent_dim;
         let np = lay.pairs_in.len();
-        alpha.fill_noise_free(&ws.r2x, &ws.gram, &mut ws.kx, &mut ws.rbfx);
+        alpha.fill_noise_free_in(Triangle::Upper, &ws.r2x, &ws.gram, &mut ws.kx, &mut ws.rbfx);
         ws.cholx.refactor_symmetric(ws.kx.view(), alpha.noise_variance(), "K_X")?;
         ws.max_jitter = ws.max_jitter.max(ws.cholx.jitter());
         ws.b.assign(&ws.xout);

@@ -232,3 +232,39 @@ fn the_upper_triangle_of_the_inverse_minus_outer_product() {
         ));
     }
 }
+
+/// The symmetric path reads one triangle: the upper one of a row-major matrix, the lower
+/// one of a column-major one; NaN in the other changes nothing.
+#[test]
+fn the_symmetric_path_reads_one_triangle() {
+    use ndarray::ShapeBuilder;
+    for n in [6, 130, small_limit() + 1] {
+        let a = spd(n, 0.9);
+        let want = Cholesky::factor(a.view(), "a").unwrap().lower();
+        let mut row_major = a.clone();
+        let mut col_major = Array2::zeros((n, n).f());
+        col_major.assign(&a);
+        for i in 0..n {
+            for j in 0..i {
+                row_major[[i, j]] = f64::NAN;
+                col_major[[j, i]] = f64::NAN;
+            }
+        }
+        for m in [&row_major, &col_major] {
+            let mut c = Cholesky::empty();
+            c.refactor_symmetric(m.view(), 0.0, "a").unwrap();
+            assert_eq!(c.lower(), want, "n = {n}");
+        }
+        // a strided view of a row-major matrix reads its upper triangle too
+        let wide = Array2::from_shape_fn((n, 2 * n), |(i, j)| {
+            if j % 2 == 0 {
+                row_major[[i, j / 2]]
+            } else {
+                f64::NAN
+            }
+        });
+        let mut c = Cholesky::empty();
+        c.refactor_symmetric(wide.slice(ndarray::s![.., ..;2]), 0.0, "a").unwrap();
+        assert_eq!(c.lower(), want, "n = {n}, strided");
+    }
+}
