@@ -572,9 +572,9 @@ pub(super) fn scale_lower(m: &mut [f64], n: usize, scale: f64) {
     }
 }
 
-/// Scale the lower triangle of the column-major n x n matrix in `m` by `scale` (none for
-/// 1) and copy it onto its upper triangle, in 32 x 32 tiles (a row-by-row mirror strides
-/// through the whole buffer; the scaling rides on the same pass).
+/// Scale the lower triangle of the column-major n x n matrix in `m` by `scale` (not at
+/// all for a scale of one) and copy it onto its upper triangle, in 32 x 32 tiles (a
+/// row-by-row mirror strides through the whole buffer; the scaling rides on that pass).
 pub(super) fn mirror_lower(m: &mut [f64], n: usize, scale: f64) {
     const T: usize = 32;
     for jb in (0..n).step_by(T) {
