@@ -58,23 +58,18 @@ impl Cholesky {
         self.refactor_impl(a, 0.0, false, what)
     }
 
-    /// [`Cholesky::refactor`] of `a + shift I` for an `a` that is exactly symmetric (as
-    /// the kernels build their matrices): its memory is copied as it lies, whatever its
-    /// order (a plain copy, where reading one triangle of a row-major matrix into the
-    /// column-major factor is a transposing one), so either triangle may be the one read,
-    /// and the shift (a kernel's noise variance) is added on the copy. Debug builds check
-    /// the symmetry.
+    /// [`Cholesky::refactor`] of `a + shift I` for a symmetric `a` given by one triangle:
+    /// the lower one of a column-major `a`, else the upper one (entries (i, j), j >= i),
+    /// the other never read (the kernels fill only that triangle). A contiguous `a` is
+    /// copied as its memory lies (a plain copy, where reading one triangle of a row-major
+    /// matrix into the column-major factor is a transposing one); the shift (a kernel's
+    /// noise variance) is added on the copy.
     pub fn refactor_symmetric(
         &mut self,
         a: ArrayView2<'_, f64>,
         shift: f64,
         what: &'static str,
     ) -> Result<()> {
-        debug_assert!(
-            a.nrows() != a.ncols()
-                || a.indexed_iter().all(|((i, j), v)| *v == a[[j, i]] || v.is_nan()),
-            "{what} is not exactly symmetric"
-        );
         self.refactor_impl(a, shift, true, what)
     }
 
@@ -105,10 +100,12 @@ impl Cholesky {
         // the triangle read always reaches a pivot, so it cannot pass unseen.
         // A non-finite shift (a noise precision that under- or overflowed) makes every
         // diagonal entry of `a + shift I` non-finite: the first is reported.
-        let finite = if shift.is_finite() {
-            crate::error::check_finite(what, a)
-        } else {
+        let finite = if !shift.is_finite() {
             Err(Error::NonFinite { what, row: 0, col: 0 })
+        } else if symmetric {
+            check_finite_triangle(what, a)
+        } else {
+            crate::error::check_finite(what, a)
         };
         if let Err(e) = finite {
             self.l = Array2::zeros((0, 0).f());
@@ -132,11 +129,13 @@ impl Cholesky {
 
     /// Copy `a + shift I + jitter I` (added in that order) into the factor's buffer: as
     /// its memory lies when `a` is column-major, or symmetric and contiguous; entry by
-    /// entry otherwise.
+    /// entry otherwise (transposed when symmetric: its upper triangle is the one read).
     fn load(&mut self, a: ArrayView2<'_, f64>, shift: f64, jitter: f64, symmetric: bool) {
-        let same_memory = a.t().is_standard_layout() || (symmetric && a.is_standard_layout());
+        let column_major = a.t().is_standard_layout();
+        let same_memory = column_major || (symmetric && a.is_standard_layout());
         match (same_memory, a.as_slice_memory_order(), self.l.as_slice_memory_order_mut()) {
             (true, Some(src), Some(dst)) => dst.copy_from_slice(src),
+            _ if symmetric => self.l.assign(&a.t()),
             _ => self.l.assign(&a),
         }
         for add in [shift, jitter] {
@@ -256,9 +255,42 @@ impl Cholesky {
         beta: f64,
         out: &mut Array2<f64>,
     ) -> Result<()> {
+        self.inverse_minus_outer_impl(alpha, b, beta, out, true)
+    }
+
+    /// [`Cholesky::inverse_minus_outer_into`] for a consumer that reads only the upper
+    /// triangle (entries (i, j), j >= i) of the symmetric result, as the kernels' chain
+    /// rule does: the strict lower triangle of `out` (row-major, else [`Error::Shape`])
+    /// may be left as it was, which above the small-matrix kernels saves the pass that
+    /// mirrors faer's triangle.
+    pub(crate) fn inverse_minus_outer_upper_into(
+        &self,
+        alpha: f64,
+        b: ArrayView2<'_, f64>,
+        beta: f64,
+        out: &mut Array2<f64>,
+    ) -> Result<()> {
+        if !out.is_standard_layout() {
+            return Err(Error::Shape {
+                what: "inverse buffer",
+                expected: "a row-major matrix".into(),
+                got: format!("strides {:?}", out.strides()),
+            });
+        }
+        self.inverse_minus_outer_impl(alpha, b, beta, out, false)
+    }
+
+    fn inverse_minus_outer_impl(
+        &self,
+        alpha: f64,
+        b: ArrayView2<'_, f64>,
+        beta: f64,
+        out: &mut Array2<f64>,
+        both_triangles: bool,
+    ) -> Result<()> {
         self.check_rows("outer product operand", b.nrows(), b.ncols())?;
         self.check_inverse_buffer(out)?;
-        if !backend::cholesky_inverse_minus_outer(&self.l, alpha, b, beta, out) {
+        if !backend::cholesky_inverse_minus_outer(&self.l, alpha, b, beta, out, both_triangles) {
             backend::cholesky_inverse(&self.l, out);
             mat_mul(-beta, b, b.t(), alpha, out)?;
         }
@@ -286,6 +318,20 @@ impl Cholesky {
         backend::cholesky_inverse(&self.l, &mut out);
         out
     }
+}
+
+/// [`Error::NonFinite`] at the first non-finite entry of the triangle that
+/// [`Cholesky::refactor_symmetric`] reads (the lower one of a column-major `a`, else the
+/// upper one).
+fn check_finite_triangle(what: &'static str, a: ArrayView2<'_, f64>) -> Result<()> {
+    let lower = a.t().is_standard_layout();
+    for ((row, col), v) in a.indexed_iter() {
+        let read = if lower { col <= row } else { col >= row };
+        if read && !v.is_finite() {
+            return Err(Error::NonFinite { what, row, col });
+        }
+    }
+    Ok(())
 }
 
 /// Eigendecomposition of a symmetric matrix: eigenvalues in descending order and the
@@ -319,12 +365,14 @@ pub fn backend_name() -> &'static str {
 #[cfg(not(any(feature = "openblas-system", feature = "netlib-system")))]
 mod backend {
     //! Pure-Rust backend: faer, single-threaded (`Par::Seq`), zero-copy views of ndarray buffers.
-    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::dyn_stack::{MemStack, StackReq};
     use faer::linalg::cholesky::llt;
     use faer::{MatMut, MatRef, Par, Side};
     use ndarray::{Array1, Array2, ArrayView2};
+    use std::cell::RefCell;
     use std::mem::MaybeUninit;
 
+    use super::products::faer_view;
     use super::small;
     use crate::error::{Error, Result};
 
@@ -357,6 +405,22 @@ mod backend {
     #[derive(Debug, Clone, Default)]
     pub struct Scratch(Vec<MaybeUninit<u8>>);
 
+    thread_local! {
+        /// faer's scratch for the inverse (about n^2 values), grown to the largest size
+        /// seen on the thread: allocated per call (as `inverse_into` takes `&self`), its
+        /// pages were faulted in anew at every evaluation (2 % of one at N = 1000).
+        static INVERSE_SCRATCH: RefCell<Vec<MaybeUninit<u8>>> = const { RefCell::new(Vec::new()) };
+    }
+
+    /// `buf` grown to `req` (never shrunk), as faer's stack.
+    fn grown(buf: &mut Vec<MaybeUninit<u8>>, req: StackReq) -> &mut MemStack {
+        let bytes = req.unaligned_bytes_required();
+        if buf.len() < bytes {
+            buf.resize(bytes, MaybeUninit::new(0));
+        }
+        MemStack::new(buf)
+    }
+
     /// Overwrite the lower triangle of `a` with its Cholesky factor (the strict upper
     /// part gets scratch values and is never used); false if not PD.
     pub fn cholesky_lower_in_place(a: &mut Array2<f64>, scratch: &mut Scratch) -> bool {
@@ -369,15 +433,11 @@ mod backend {
             return small::factor(isa, a.as_slice_memory_order_mut().expect("contiguous"), n);
         }
         let req = llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default());
-        let bytes = req.unaligned_bytes_required();
-        if scratch.0.len() < bytes {
-            scratch.0.resize(bytes, MaybeUninit::new(0));
-        }
         let ok = llt::factor::cholesky_in_place(
             view_mut(a),
             Default::default(),
             Par::Seq,
-            MemStack::new(&mut scratch.0),
+            grown(&mut scratch.0, req),
             Default::default(),
         )
         .is_ok();
@@ -413,29 +473,52 @@ mod backend {
             assert!(n < 2 || lf.row_stride() == 1, "the factor is column-major");
             return small::inverse(isa, lc, n, slice);
         }
-        let mut buf = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq));
-        // The inverse is symmetric: let faer fill the lower triangle of a column-major view
-        // of `out` (the upper triangle of a row-major buffer), then mirror it.
-        llt::inverse::inverse(
-            MatMut::from_column_major_slice_mut(slice, n, n),
-            lf,
-            Par::Seq,
-            MemStack::new(&mut buf),
-        );
-        small::mirror_lower(slice, n);
+        faer_inverse_lower(lf, slice);
+        small::mirror_lower(slice, n, 1.0);
     }
 
-    /// `alpha A^-1 - beta B B^T` by the small-matrix kernels, where they run (false
-    /// elsewhere: the caller forms it from the inverse and a product).
+    /// faer's inverse from the factor `lf` into the lower triangle of a column-major
+    /// view of `out` (the upper triangle of a row-major buffer: the inverse is
+    /// symmetric); the strict other triangle is left as it was.
+    fn faer_inverse_lower(lf: MatRef<'_, f64>, out: &mut [f64]) {
+        let n = lf.nrows();
+        let req = llt::inverse::inverse_scratch::<f64>(n, Par::Seq);
+        INVERSE_SCRATCH.with(|buf| {
+            let dst = MatMut::from_column_major_slice_mut(out, n, n);
+            llt::inverse::inverse(dst, lf, Par::Seq, grown(&mut buf.borrow_mut(), req));
+        });
+    }
+
+    /// `alpha A^-1 - beta B B^T`: by the small-matrix kernels where they run; above
+    /// them one triangle of faer's inverse, `-beta/alpha B B^T` added to it by faer's
+    /// triangular product (half a general product's flops), then scaled by alpha in the
+    /// pass that mirrors it (without `both_triangles`, only the upper triangle of a
+    /// row-major `out` is written: no mirror). False for an alpha that is zero or not
+    /// finite (the caller forms it from the inverse and a product).
     pub fn cholesky_inverse_minus_outer(
         l: &Array2<f64>,
         alpha: f64,
         b: ArrayView2<'_, f64>,
         beta: f64,
         out: &mut Array2<f64>,
+        both_triangles: bool,
     ) -> bool {
         let n = l.nrows();
-        let Some(isa) = small::Isa::for_size(n) else { return false };
+        let Some(isa) = small::Isa::for_size(n) else {
+            let ratio = -beta / alpha;
+            if !(ratio.is_finite() && alpha.is_finite()) {
+                return false;
+            }
+            let slice = out.as_slice_memory_order_mut().expect("contiguous");
+            faer_inverse_lower(view(l), slice);
+            add_lower_outer(ratio, b, slice);
+            if both_triangles {
+                small::mirror_lower(slice, n, alpha);
+            } else {
+                small::scale_lower(slice, n, alpha);
+            }
+            return true;
+        };
         assert!(n < 2 || l.strides()[0] == 1, "the factor is column-major");
         let k = b.ncols();
         let owned;
@@ -452,6 +535,24 @@ mod backend {
         );
         small::inverse_minus_outer(isa, lc, n, alpha, Some((bs, k, beta)), slice);
         true
+    }
+
+    /// `out += c B B^T` on the lower triangle of the column-major n x n `out` (B n x k,
+    /// row- or column-major; other layouts copied first), by faer's triangular product.
+    fn add_lower_outer(c: f64, b: ArrayView2<'_, f64>, out: &mut [f64]) {
+        use faer::linalg::matmul::triangular::{matmul, BlockStructure};
+        let n = b.nrows();
+        let owned;
+        let bf = match faer_view(&b) {
+            Some(v) => v,
+            None => {
+                owned = b.as_standard_layout().into_owned();
+                view(&owned)
+            }
+        };
+        let dst = MatMut::from_column_major_slice_mut(out, n, n);
+        let (rect, lower) = (BlockStructure::Rectangular, BlockStructure::TriangularLower);
+        matmul(dst, lower, faer::Accum::Add, bf, rect, bf.transpose(), rect, c, Par::Seq);
     }
 
     pub fn symmetric_eigen_ascending(a: &Array2<f64>) -> Result<(Array1<f64>, Array2<f64>)> {
@@ -528,6 +629,7 @@ mod backend {
         _b: ArrayView2<'_, f64>,
         _beta: f64,
         _out: &mut Array2<f64>,
+        _both_triangles: bool,
     ) -> bool {
         false
     }
