@@ -82,7 +82,7 @@ fn segments(len: usize, n: usize, upper: bool) -> impl Iterator<Item = std::ops:
 fn fill_unit_rbf(tri: Triangle, inv_width: f64, r2: &Array2<f64>, rbf: &mut Array2<f64>) {
     let half = -0.5 * inv_width;
     let same_order = r2.dim() == rbf.dim() && r2.strides() == rbf.strides();
-    let upper = tri == Triangle::Upper && same_order && r2.is_standard_layout();
+    let upper = tri == Triangle::Upper && same_order && r2.is_standard_layout() && r2.is_square();
     match (same_order, r2.as_slice_memory_order(), rbf.as_slice_memory_order_mut()) {
         (true, Some(src), Some(dst)) => {
             for r in segments(src.len(), r2.nrows(), upper) {
@@ -176,7 +176,8 @@ impl ObservationKernel {
         1.0 + 1.0 / self.precision
     }
 
-    /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric) for
+    /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric; only
+    /// its upper triangle, entries (i, j) with j >= i, is read, as of `rbf` and `r2`) for
     /// `K = k(x_i, x_j)` filled by [`ObservationKernel::fill_matrix`] from squared
     /// distances `r2` (its RBF factor in `rbf`), returns `[dL/d ln beta1, dL/d ln beta2]`
     /// (through `h = g o rbf`, formed a row at a time). With `dx`, also writes dL/dx (n x q) into it:
@@ -269,8 +270,9 @@ impl DynamicsKernel {
 }
 
 impl DynamicsKernel {
-    /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric) for the
-    /// matrix filled by [`DynamicsKernel::fill_matrix`] (its unit RBF factor `rbf`, the
+    /// The chain rule through this kernel: given `g` = dL/dK (n x n, symmetric; only
+    /// its upper triangle, entries (i, j) with j >= i, is read, as of the other
+    /// matrices) for the matrix filled by [`DynamicsKernel::fill_matrix`] (its unit RBF factor `rbf`, the
     /// squared distances `r2`, the Gram matrix `gram`), returns
     /// `[dL/d ln alpha1, dL/d ln alpha2, dL/d ln alpha3, dL/d ln alpha4]` (through
     /// `h = g o rbf`, formed a row at a time). With `dx` and

@@ -59,7 +59,8 @@ impl Cholesky {
     }
 
     /// [`Cholesky::refactor`] of `a + shift I` for a symmetric `a` given by one triangle:
-    /// the lower one of a column-major `a`, else the upper one (entries (i, j), j >= i),
+    /// the lower one of a contiguous column-major `a`, else the upper one (entries
+    /// (i, j), j >= i),
     /// the other never read (the kernels fill only that triangle). A contiguous `a` is
     /// copied as its memory lies (a plain copy, where reading one triangle of a row-major
     /// matrix into the column-major factor is a transposing one); the shift (a kernel's
@@ -245,9 +246,10 @@ impl Cholesky {
 
     /// `alpha A^-1 - beta B B^T` from the factor, written into `out` (n x n; `b` is
     /// n x k): the likelihood gradient's dL/dK, `D/2 K^-1 - 1/2 (K^-1 Y)(K^-1 Y)^T`, in
-    /// one call, so that the small-matrix kernels form the symmetric product's lower
-    /// half only, in the same pass as the inverse (a column-major `b` is read where it
-    /// lies; other layouts are copied first).
+    /// one call, so that only the symmetric product's lower half is formed (by the
+    /// small-matrix kernels in the same pass as the inverse, above them by faer's
+    /// triangular product; a column-major `b` is read where it lies, other layouts are
+    /// copied first).
     pub fn inverse_minus_outer_into(
         &self,
         alpha: f64,
@@ -378,14 +380,9 @@ mod backend {
 
     pub const NAME: &str = "faer (pure Rust)";
 
-    /// A faer view of a contiguous ndarray matrix, row- or column-major.
+    /// A faer view of an owned (so contiguous, row- or column-major) matrix.
     fn view(a: &Array2<f64>) -> MatRef<'_, f64> {
-        let (r, c) = a.dim();
-        if a.is_standard_layout() {
-            MatRef::from_row_major_slice(a.as_slice().expect("standard layout"), r, c)
-        } else {
-            MatRef::from_column_major_slice(a.as_slice_memory_order().expect("contiguous"), r, c)
-        }
+        faer_view(&a.view()).expect("an owned 2-d array is row- or column-major")
     }
 
     fn view_mut(a: &mut Array2<f64>) -> MatMut<'_, f64> {
@@ -407,10 +404,16 @@ mod backend {
 
     thread_local! {
         /// faer's scratch for the inverse (about n^2 values), grown to the largest size
-        /// seen on the thread: allocated per call (as `inverse_into` takes `&self`), its
-        /// pages were faulted in anew at every evaluation (2 % of one at N = 1000).
+        /// seen on the thread up to [`KEPT_INVERSE_SCRATCH`]: allocated per call (as
+        /// `inverse_into` takes `&self`), its pages were faulted in anew at every
+        /// evaluation (2 % of one at N = 1000).
         static INVERSE_SCRATCH: RefCell<Vec<MaybeUninit<u8>>> = const { RefCell::new(Vec::new()) };
     }
+
+    /// Largest inverse scratch a thread keeps between calls (64 MiB: n of about 2900);
+    /// a larger one is allocated for the call and freed, where the page faults cost
+    /// little against the n^3 flops, so a thread does not hold a huge buffer for life.
+    const KEPT_INVERSE_SCRATCH: usize = 64 << 20;
 
     /// `buf` grown to `req` (never shrunk), as faer's stack.
     fn grown(buf: &mut Vec<MaybeUninit<u8>>, req: StackReq) -> &mut MemStack {
@@ -483,8 +486,12 @@ mod backend {
     fn faer_inverse_lower(lf: MatRef<'_, f64>, out: &mut [f64]) {
         let n = lf.nrows();
         let req = llt::inverse::inverse_scratch::<f64>(n, Par::Seq);
+        let dst = MatMut::from_column_major_slice_mut(out, n, n);
+        if req.unaligned_bytes_required() > KEPT_INVERSE_SCRATCH {
+            llt::inverse::inverse(dst, lf, Par::Seq, grown(&mut Vec::new(), req));
+            return;
+        }
         INVERSE_SCRATCH.with(|buf| {
-            let dst = MatMut::from_column_major_slice_mut(out, n, n);
             llt::inverse::inverse(dst, lf, Par::Seq, grown(&mut buf.borrow_mut(), req));
         });
     }
@@ -494,7 +501,10 @@ mod backend {
     /// triangular product (half a general product's flops), then scaled by alpha in the
     /// pass that mirrors it (without `both_triangles`, only the upper triangle of a
     /// row-major `out` is written: no mirror). False for an alpha that is zero or not
-    /// finite (the caller forms it from the inverse and a product).
+    /// finite, or a ratio `-beta/alpha` that is not (the caller forms it from the
+    /// inverse and a product). The ratio form rounds once more than the plain one and
+    /// could overflow only for `|beta/alpha|` near the largest double (the likelihood's
+    /// are D/2 and 1/2).
     pub fn cholesky_inverse_minus_outer(
         l: &Array2<f64>,
         alpha: f64,

@@ -183,7 +183,7 @@ pub fn exp_in_place_sparse(v: &mut [f64]) {
 /// `dst = exp(scale src)` entrywise (the kernels' `exp(-width/2 r2)`), in one pass: on a
 /// processor with AVX-512 by the eight-lane body of [`exp_in_place_sparse`] (within 2 ulp
 /// of `f64::exp`), elsewhere the product then [`exp_in_place`], a block of
-/// 512 entries at a time (so the `exp` reads the products from L1, not an
+/// `EXP_BLOCK` (512) entries at a time (so the `exp` reads the products from L1, not an
 /// N x N matrix back from memory). Both multiply before the `exp`, so the argument is
 /// the same rounded product either way.
 pub fn exp_scaled_into(scale: f64, src: &[f64], dst: &mut [f64]) {

@@ -223,7 +223,8 @@ impl DynamicsKernel {
         let same_order =
             [rbf.strides(), gram.strides(), k.strides()].iter().all(|s| *s == r2.strides())
                 && [rbf.dim(), gram.dim(), k.dim()].iter().all(|d| *d == r2.dim());
-        let upper = tri == Triangle::Upper && same_order && r2.is_standard_layout();
+        let upper =
+            tri == Triangle::Upper && same_order && r2.is_standard_layout() && r2.is_square();
         let n = r2.nrows();
         let slices = (
             r2.as_slice_memory_order(),

@@ -14,9 +14,9 @@ pub(super) struct Workspace {
     pub(super) r2: Array2<f64>,
     pub(super) rbf: Array2<f64>, // K_Y without its noise diagonal (added on the factor's copy)
     pub(super) chol: Cholesky,   // factor of K_Y, buffer reused across evaluations
-    pub(super) g: Array2<f64>, // G = dL/dK_Y (upper triangle; the lower one only below the small kernels' limit)
+    pub(super) g: Array2<f64>,   // G = dL/dK_Y (its upper triangle is what is read)
     pub(super) hx_o: Array2<f64>, // H Xo (No x q)
-    pub(super) a: Array2<f64>, // No x D, column-major (read so by the inverse's kernel)
+    pub(super) a: Array2<f64>,   // No x D, column-major (read so by the inverse's kernel)
     // dynamics part (Np x Np unless noted)
     pub(super) xin: Array2<f64>,
     pub(super) xout: Array2<f64>,
