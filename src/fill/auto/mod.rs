@@ -90,6 +90,7 @@ pub struct AutoReport {
 /// What every window shares.
 struct Ctx<'a> {
     filler: Filler,
+    /// The model of the simulated gaps' fits ([`AutoFill::validation_restarts`] starts).
     config: &'a Idrppo,
     /// The training takes every model fit (real and simulated gaps) learns from.
     extra: Option<ExtraFrames>,
@@ -146,7 +147,7 @@ pub(super) fn fill_auto(
     let scale = moving.kept().iter().map(|&c| obs.column(c).std(0.0).max(1e-12)).collect();
     let ctx = Ctx {
         filler: Filler { window: Window::Whole, ..filler.clone() },
-        config: &auto.model,
+        config: &auto.validation_model,
         extra,
         auto,
         motion,

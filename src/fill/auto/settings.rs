@@ -18,6 +18,7 @@ pub struct AutoFillBuilder {
     short_gap_simulations: usize,
     long_gap_fallback: MethodUsed,
     final_restarts: Option<usize>,
+    validation_restarts: Option<usize>,
     match_context: bool,
 }
 
@@ -35,6 +36,7 @@ impl Default for AutoFillBuilder {
             short_gap_simulations: 6,
             long_gap_fallback: MethodUsed::Blend,
             final_restarts: None,
+            validation_restarts: None,
             match_context: false,
         }
     }
@@ -114,12 +116,25 @@ impl AutoFillBuilder {
     }
     /// Starts of the real gap's model fit, the lowest objective kept
     /// ([`crate::idrppo::IdrppoBuilder::restarts`]; default: the model's own, 1 in
-    /// [`AutoFill::default_model`]). The simulated gaps' fits
-    /// keep the model's own starts: restarts there would multiply the validation's cost,
-    /// while a bad optimum of the real fit is what loses a gap the model won in
-    /// validation (docs/results.md 1.9). From 1 to 16.
+    /// [`AutoFill::default_model`]). The simulated gaps' fits keep
+    /// [`AutoFillBuilder::validation_restarts`] (by default the model's own starts): a
+    /// bad optimum of the real fit is what loses a gap the model won in validation
+    /// (docs/results.md 1.9). From 1 to 16.
     pub fn final_restarts(mut self, n: usize) -> Self {
         self.final_restarts = Some(n);
+        self
+    }
+    /// Starts of every simulated gap's model fit (the validation's and the fallback sd's
+    /// calibration), the lowest objective kept, as
+    /// [`AutoFillBuilder::final_restarts`] does for the real gap (default: the model's
+    /// own, 1 in [`AutoFill::default_model`]). Set both to the same number and the
+    /// validation measures the method the real gap gets: a single-start fit ends in a
+    /// poor optimum at some positions that more starts avoid, and with one start there
+    /// the validation counts failures the real fit's several starts mostly escape
+    /// (`docs/model.md` 2.1.2). Costs that many times the validation's fits. From 1 to
+    /// 16.
+    pub fn validation_restarts(mut self, n: usize) -> Self {
+        self.validation_restarts = Some(n);
         self
     }
     /// Place each simulated gap where its observed context (frames to the nearest hidden
@@ -187,10 +202,15 @@ impl AutoFillBuilder {
             Some(m) => m,
             None => AutoFill::default_model()?,
         };
-        let mut final_model = model.clone();
-        final_model.restarts = self.final_restarts.unwrap_or(model.restarts);
-        final_model.check()?;
+        let with_starts = |n: Option<usize>| {
+            let mut m = model.clone();
+            m.restarts = n.unwrap_or(model.restarts);
+            m.check().map(|()| m)
+        };
+        let final_model = with_starts(self.final_restarts)?;
+        let validation_model = with_starts(self.validation_restarts)?;
         Ok(AutoFill {
+            validation_model,
             model,
             simulations: self.simulations,
             seed: self.seed,
@@ -223,7 +243,8 @@ impl AutoFillBuilder {
 /// - linear interpolation and the natural cubic spline (every moving channel, through
 ///   the take's observed frames);
 /// - the model, fitted on the window exactly as [`FillMethod::Model`](crate::fill::FillMethod::Model) does
-///   (one fit per round, its root path as the [`Filler`](super::super::Filler) says);
+///   (one fit per round from [`AutoFill::validation_restarts`] starts, its root path as
+///   the [`Filler`](super::super::Filler) says);
 /// - the model with matched ends: a cubic Hermite correction, fading out within the
 ///   ramp ([`AutoFill::blend_seconds`]), that joins the model's fill to the observed
 ///   neighbours with their position and velocity, as a spline joins them;
@@ -257,6 +278,9 @@ pub struct AutoFill {
     /// The model of the real gap's fit: [`AutoFill::model`] with
     /// [`AutoFillBuilder::final_restarts`] starts.
     pub(crate) final_model: Idrppo,
+    /// The model of the simulated gaps' fits: [`AutoFill::model`] with
+    /// [`AutoFillBuilder::validation_restarts`] starts.
+    pub(crate) validation_model: Idrppo,
     pub(crate) match_context: bool,
 }
 
@@ -266,6 +290,7 @@ impl Default for AutoFill {
         let model = AutoFill::default_model().unwrap_or_default();
         AutoFill {
             final_model: model.clone(),
+            validation_model: model.clone(),
             model,
             simulations: b.simulations,
             seed: b.seed,
@@ -302,6 +327,10 @@ impl AutoFill {
     /// Starts of the real gap's model fit ([`AutoFillBuilder::final_restarts`]).
     pub fn final_restarts(&self) -> usize {
         self.final_model.restarts
+    }
+    /// Starts of the simulated gaps' model fits ([`AutoFillBuilder::validation_restarts`]).
+    pub fn validation_restarts(&self) -> usize {
+        self.validation_model.restarts
     }
     /// Simulated gaps per real gap.
     pub fn simulations(&self) -> usize {
