@@ -409,3 +409,84 @@ fn simulated_gaps_keep_the_real_gaps_observed_context() {
     let (sims, _) = placed(58..73, false);
     assert!(sims[0].start < 27, "{sims:?}");
 }
+
+/// The model's error on each simulated gap of `out`'s first gap, refitted outside auto:
+/// `FillMethod::Model` of `config` on the window's frames with the real gap and that
+/// simulated gap hidden (what a validation fit is), scored on the simulated gap.
+fn refitted_model_errors(
+    m: &Motion,
+    out: &Filled,
+    gap: &Range<usize>,
+    config: &Idrppo,
+) -> Vec<f64> {
+    let r = &out.report.gaps[0];
+    let w = r.window.clone();
+    let slice = m.frames(w.start, w.end).unwrap();
+    let rel = |g: &Range<usize>| g.start - w.start..g.end - w.start;
+    let sims = &r.auto.as_ref().unwrap().simulated;
+    let model = FillMethod::Model(config.clone());
+    let f = Filler::builder().method(model).window(Window::Whole).build().unwrap();
+    sims.iter()
+        .map(|s| {
+            let gaps = Gaps::new(slice.n_frames(), &[rel(gap), rel(s)]).unwrap();
+            gap_error(&f.fill(&slice, &gaps).unwrap().motion, &slice, rel(s))
+        })
+        .collect()
+}
+
+#[test]
+fn validation_restarts_fit_every_simulated_gap_as_the_real_gap_is_fitted() {
+    // The long gap of a periodic walk: auto's measured model error on each simulated gap
+    // is the error of a model fit of that gap from the same starts, the lowest objective
+    // kept; with one start (the default) the single-start fit's, which ends in another
+    // optimum on at least one of them (else this test could not tell the two apart).
+    let m = noisy_walk(8, 0.5);
+    let gap = 110..150;
+    assert_eq!(AutoFill::default().validation_restarts(), 1, "one start by default");
+    let quick = |n: usize| {
+        Idrppo::improved()
+            .latent_learning(idrppo::Iterations::new(10, 10))
+            .refit(idrppo::Iterations::new(5, 10))
+            .restarts(n)
+            .build()
+            .unwrap()
+    };
+    assert_eq!(quick(1), common::quick_improved());
+    let with = |n: Option<usize>| {
+        let mut b = AutoFill::builder().model(quick(1)).seed(1).final_restarts(3);
+        if let Some(n) = n {
+            b = b.validation_restarts(n);
+        }
+        let a = b.build().unwrap();
+        assert_eq!((a.validation_restarts(), a.final_restarts()), (n.unwrap_or(1), 3));
+        fill(&m, FillMethod::Auto(a), gap.clone())
+    };
+    let (one, three) = (with(None), with(Some(3)));
+    let measured = |f: &Filled| -> Vec<f64> {
+        f.report.gaps[0].auto.as_ref().unwrap().per_simulation.iter().map(|p| p.model).collect()
+    };
+    let (m1, m3) = (measured(&one), measured(&three));
+    // The same positions (the seed), three simulated gaps each.
+    let sims = |f: &Filled| f.report.gaps[0].auto.as_ref().unwrap().simulated.clone();
+    assert_eq!(sims(&one), sims(&three));
+    check_simulated(&three, &gap, 3);
+    for (measured, n) in [(&m1, 1), (&m3, 3)] {
+        let refit = refitted_model_errors(&m, if n == 1 { &one } else { &three }, &gap, &quick(n));
+        for (a, b) in measured.iter().zip(&refit) {
+            assert!((a - b).abs() <= 1e-6 * b.max(1.0), "{n} starts: {measured:?} vs {refit:?}");
+        }
+    }
+    assert!(m1.iter().zip(&m3).any(|(a, b)| (a - b).abs() > 1e-3), "{m1:?} {m3:?}");
+    // The fill: a model candidate, measured and real, below the spline on the real gap.
+    let r = &three.report.gaps[0];
+    let e = r.auto.as_ref().unwrap().errors.unwrap();
+    check_choice(r.method, &e);
+    assert_ne!(r.method, MethodUsed::Spline, "{e:?}");
+    let spline = fill(&m, FillMethod::Spline, gap.clone());
+    assert!(gap_error(&three.motion, &m, gap.clone()) < gap_error(&spline.motion, &m, gap.clone()));
+    // Out of range like the real fit's starts.
+    for bad in [0, 17] {
+        let b = AutoFill::builder().validation_restarts(bad).build();
+        assert!(matches!(b, Err(Error::InvalidParameter { name: "restarts", .. })), "{bad}");
+    }
+}
