@@ -75,7 +75,8 @@ pub struct AutoReport {
     /// True when no simulated gap fitted in the window and the method was chosen by the
     /// gap's length ([`AutoFill::long_gap_seconds`]).
     pub fallback: bool,
-    /// Model fits of the window spent on validation (shared by its gaps).
+    /// Model fits of the window spent on validation (shared by its gaps), each from
+    /// [`AutoFill::validation_restarts`] starts.
     pub validation_fits: usize,
     /// On a fallback gap a model candidate filled: the simulated gaps, shorter than the
     /// real one, that calibrated the model's sd (input frames; empty otherwise).
