@@ -75,7 +75,8 @@ pub struct AutoReport {
     /// True when no simulated gap fitted in the window and the method was chosen by the
     /// gap's length ([`AutoFill::long_gap_seconds`]).
     pub fallback: bool,
-    /// Model fits of the window spent on validation (shared by its gaps).
+    /// Model fits of the window spent on validation (shared by its gaps), each from
+    /// [`AutoFill::validation_restarts`] starts.
     pub validation_fits: usize,
     /// On a fallback gap a model candidate filled: the simulated gaps, shorter than the
     /// real one, that calibrated the model's sd (input frames; empty otherwise).
@@ -90,6 +91,7 @@ pub struct AutoReport {
 /// What every window shares.
 struct Ctx<'a> {
     filler: Filler,
+    /// The model of the simulated gaps' fits ([`AutoFill::validation_restarts`] starts).
     config: &'a Idrppo,
     /// The training takes every model fit (real and simulated gaps) learns from.
     extra: Option<ExtraFrames>,
@@ -146,7 +148,7 @@ pub(super) fn fill_auto(
     let scale = moving.kept().iter().map(|&c| obs.column(c).std(0.0).max(1e-12)).collect();
     let ctx = Ctx {
         filler: Filler { window: Window::Whole, ..filler.clone() },
-        config: &auto.model,
+        config: &auto.validation_model,
         extra,
         auto,
         motion,
