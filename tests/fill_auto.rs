@@ -481,12 +481,13 @@ fn validation_restarts_fit_every_simulated_gap_as_the_real_gap_is_fitted() {
     let r = &three.report.gaps[0];
     let e = r.auto.as_ref().unwrap().errors.unwrap();
     check_choice(r.method, &e);
-    assert_ne!(r.method, MethodUsed::Spline, "{e:?}");
+    assert!(!matches!(r.method, MethodUsed::Spline | MethodUsed::Linear), "{e:?}");
     let spline = fill(&m, FillMethod::Spline, gap.clone());
     assert!(gap_error(&three.motion, &m, gap.clone()) < gap_error(&spline.motion, &m, gap.clone()));
     // Out of range like the real fit's starts.
     for bad in [0, 17] {
         let b = AutoFill::builder().validation_restarts(bad).build();
-        assert!(matches!(b, Err(Error::InvalidParameter { name: "restarts", .. })), "{bad}");
+        let named = matches!(b, Err(Error::InvalidParameter { name: "validation_restarts", .. }));
+        assert!(named, "{bad}");
     }
 }

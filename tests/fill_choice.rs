@@ -76,7 +76,7 @@ fn restarts_out_of_range_are_refused_by_name() {
         }
         assert!(matches!(
             AutoFill::builder().final_restarts(n).build(),
-            Err(Error::InvalidParameter { name: "restarts", .. })
+            Err(Error::InvalidParameter { name: "final_restarts", .. })
         ));
     }
     assert!(matches!(

@@ -177,11 +177,20 @@ pub struct FillArgs {
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
     /// Fit each gap's model from N seeded starts and keep the lowest objective (model
-    /// methods; for auto, the real gap's fit only, its simulations keep one start): it
+    /// methods; for auto, the real gap's fit only, its simulations keep one start unless
+    /// --validation-restarts says otherwise): it
     /// avoids most of the bad optima that fill a long gap at the wrong gait phase, for N
     /// times the fit's cost (3 measured on real walks, `docs/results.md` 1.9).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub restarts: usize,
+    /// For auto: fit each simulated gap's model (the validation that decides between
+    /// the model and the spline) from N seeded starts too, the lowest objective kept, so
+    /// that with --restarts N the validation measures the method the real gap gets; about
+    /// N times the validation's cost. On the shared walks (3 with --restarts 3) it helped
+    /// at 10-15 frames on subjects 16 and 35 and made one 07 cell worse
+    /// (`docs/results.md` 1.12).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub validation_restarts: usize,
     /// Write a JSON report (per gap: method, window, iterations, objective, seconds; for
     /// a fill by a model method or auto, `uncertainty`: per gap and channel the mean and
     /// largest predictive sd and its frame).

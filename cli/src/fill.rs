@@ -18,13 +18,18 @@ use crate::progress::Bar;
 /// The library's fill method for a command-line method, its model fitted sparse with
 /// `inducing` points when given (model methods only), one sparse evaluation on
 /// `term_threads` threads, each gap's (for auto: the real gap's) fit from `restarts`
-/// starts.
+/// starts, auto's simulated gaps' fits from `validation_restarts`.
 pub fn method(
     m: MethodArg,
     inducing: Option<usize>,
     term_threads: usize,
     restarts: usize,
+    validation_restarts: usize,
 ) -> Result<FillMethod, String> {
+    if validation_restarts != 1 && !matches!(m, MethodArg::Auto) {
+        return Err("--validation-restarts: only auto simulates gaps to validate its choice;                     drop it, or use --method auto"
+            .to_string());
+    }
     if restarts != 1 && matches!(m, MethodArg::Spline | MethodArg::Linear) {
         return Err("--restarts: only the model methods (improved, paper, ablation, auto) fit \
                     a model; drop it for --method spline or linear"
@@ -52,7 +57,10 @@ pub fn method(
         MethodArg::Ablation => model(Idrppo::builder().gap_placement(GapPlacement::None)),
         MethodArg::Auto => AutoFill::default_model()
             .and_then(sparse)
-            .and_then(|c| AutoFill::builder().model(c).final_restarts(restarts).build())
+            .and_then(|c| {
+                let b = AutoFill::builder().model(c).final_restarts(restarts);
+                b.validation_restarts(validation_restarts).build()
+            })
             .map(FillMethod::Auto),
         MethodArg::Spline | MethodArg::Linear if inducing.is_some() => {
             return Err("--inducing: only the model methods (improved, paper, ablation, auto) \
@@ -64,6 +72,7 @@ pub fn method(
     }
     .map_err(|e| match e.to_string() {
         s if s.contains("term_threads") => format!("--term-threads: {s}"),
+        s if s.contains("validation_restarts") => format!("--validation-restarts: {s}"),
         s if s.contains("restarts") => format!("--restarts: {s}"),
         s if inducing.is_some() => format!("--inducing: {s}"),
         s => s,
@@ -98,7 +107,7 @@ pub fn run(a: FillArgs) -> Result<(), String> {
     let gaps =
         gaps_of(&a, &motion, nan_entries).map_err(|e| format!("{}: {e}", a.input.display()))?;
     let mut builder = Filler::builder()
-        .method(method(a.method, a.inducing, a.term_threads, a.restarts)?)
+        .method(method(a.method, a.inducing, a.term_threads, a.restarts, a.validation_restarts)?)
         .working_fps(a.working_fps)
         .force(a.force)
         .threads(a.threads)

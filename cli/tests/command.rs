@@ -799,3 +799,50 @@ fn fill_restarts_is_the_librarys_several_start_fit_and_refuses_bad_counts() {
         assert!(stderr(&r).contains("--restarts"), "{}", stderr(&r));
     }
 }
+
+#[test]
+fn fill_validation_restarts_fit_autos_simulated_gaps_from_that_many_starts() {
+    use idrppo::fill::{AutoFill, FillMethod, Filler, Gaps};
+    let dir = scratch("fill_validation_restarts");
+    let (truth, _) = generated_walk_bvh(&dir, "walk.bvh");
+    let (out, report) = (dir.join("three.bvh"), dir.join("three.json"));
+    let args = ["--method", "auto", "--restarts", "3", "--validation-restarts", "3", "--report"];
+    let mut args = args.to_vec();
+    args.push(report.to_str().unwrap());
+    let o = fill_file(&truth, "40..64", &out, &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The library's auto with the same starts: the command's file is its result and its
+    // report's per-simulation model errors are the library's.
+    let input = bvh::read_bvh(&truth).unwrap();
+    let gaps = Gaps::new(input.n_frames(), std::slice::from_ref(&(40..64))).unwrap();
+    let library = |validation: usize| {
+        let auto = AutoFill::builder().final_restarts(3).validation_restarts(validation);
+        let filler = Filler::builder().method(FillMethod::Auto(auto.build().unwrap()));
+        filler.build().unwrap().fill(&input, &gaps).unwrap()
+    };
+    let (three, one) = (library(3), library(1));
+    let written = dir.join("library.bvh");
+    bvh::write_bvh(&written, &three.motion).unwrap();
+    assert_eq!(bvh::read_bvh(&out).unwrap().data(), bvh::read_bvh(&written).unwrap().data());
+    let errors = |f: &idrppo::fill::Filled| -> Vec<f64> {
+        f.report.gaps[0].auto.as_ref().unwrap().per_simulation.iter().map(|p| p.model).collect()
+    };
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let from_json: Vec<f64> = json["gaps"][0]["auto"]["per_simulation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["model"].as_f64().unwrap())
+        .collect();
+    assert_eq!(from_json, errors(&three));
+    // One start measures other errors here, so a flag that did not reach the validation
+    // would fail the line above.
+    assert_ne!(errors(&three), errors(&one), "one and three starts measured alike");
+    for (bad, method) in [("2", "improved"), ("17", "auto"), ("0", "auto")] {
+        let r =
+            fill_file(&truth, "40..64", &out, &["--validation-restarts", bad, "--method", method]);
+        assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
+        assert!(stderr(&r).contains("--validation-restarts"), "{}", stderr(&r));
+    }
+}

@@ -379,8 +379,8 @@ pub struct Filled {
     /// estimated) and in a gap the spline alone filled. For a fill by
     /// [`FillMethod::Auto`]: the error its chosen candidate made on the simulated gaps of
     /// the real gap's length, per channel and relative position in the gap (the root's
-    /// horizontal path included; with `final_restarts` above 1, of the single-start
-    /// validation fits; `docs/model.md` 2.1.2); in a gap without simulations (the
+    /// horizontal path included; its validation fits from `validation_restarts` starts,
+    /// one unless set, whatever `final_restarts` is; `docs/model.md` 2.1.2); in a gap without simulations (the
     /// fallback) the model's own sd when a model candidate filled it, scaled to the
     /// error that candidate made on the longest shorter gaps that fit (0 on the root's
     /// horizontal path), else 0 (not estimated). `None` for spline and linear fills.

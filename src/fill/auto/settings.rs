@@ -202,13 +202,19 @@ impl AutoFillBuilder {
             Some(m) => m,
             None => AutoFill::default_model()?,
         };
-        let with_starts = |n: Option<usize>| {
+        // The error names the option that was set, not the model's own `restarts`.
+        let with_starts = |n: Option<usize>, name: &'static str| {
             let mut m = model.clone();
             m.restarts = n.unwrap_or(model.restarts);
-            m.check().map(|()| m)
+            m.check().map(|()| m).map_err(|e| match e {
+                Error::InvalidParameter { name: "restarts", value, reason } if n.is_some() => {
+                    Error::InvalidParameter { name, value, reason }
+                }
+                e => e,
+            })
         };
-        let final_model = with_starts(self.final_restarts)?;
-        let validation_model = with_starts(self.validation_restarts)?;
+        let final_model = with_starts(self.final_restarts, "final_restarts")?;
+        let validation_model = with_starts(self.validation_restarts, "validation_restarts")?;
         Ok(AutoFill {
             validation_model,
             model,
