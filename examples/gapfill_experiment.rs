@@ -36,7 +36,7 @@ use std::time::Instant;
 
 use idrppo::eval::protocol::{
     gapfill_experiment, plan_for, protocol_fillers, run_gapfill_with, session_takes, GapMethod,
-    GapfillExperiment, GapfillOptions, MotionFiller, ProtocolFiller, Subject, Take,
+    GapScore, GapfillExperiment, GapfillOptions, MotionFiller, ProtocolFiller, Subject, Take,
     PROTOCOL_RESTARTS,
 };
 use idrppo::fill::{AutoFill, FillMethod, Filler};
@@ -99,17 +99,8 @@ fn main() -> Res<()> {
     if !own.is_empty() {
         return run_own(data, &out, &experiment, &own, clock);
     }
-    let written = gapfill_experiment(data, &out, &experiment, &mut |subject, s| {
-        eprintln!(
-            "[{:>6.1}s] {} take {} frames {:?} method {}: {:.1} mm",
-            clock.elapsed().as_secs_f64(),
-            subject.number(),
-            s.gap.take,
-            s.gap.frames,
-            s.method,
-            s.absolute_mm
-        )
-    });
+    let written =
+        gapfill_experiment(data, &out, &experiment, &mut |subject, s| progress(clock, subject, s));
     match written {
         Ok(tables) => tables.iter().for_each(|(_, md)| println!("{md}")),
         Err(idrppo::Error::NotAvailable(why)) => println!("{why}; nothing to do"),
@@ -175,6 +166,19 @@ impl OwnMethod {
     }
 }
 
+/// One scored gap, on stderr (the example's progress).
+fn progress(clock: Instant, subject: Subject, s: &GapScore) {
+    eprintln!(
+        "[{:>6.1}s] {} take {} frames {:?} method {}: {:.1} mm",
+        clock.elapsed().as_secs_f64(),
+        subject.number(),
+        s.gap.take,
+        s.gap.frames,
+        s.method,
+        s.absolute_mm
+    )
+}
+
 /// The protocol with the protocol's methods and then `own`, one gap after another, each
 /// subject's `gapfill_NN.md` and `.tsv` written into `out` (as `gapfill_experiment`,
 /// without figures).
@@ -207,15 +211,7 @@ fn run_own(
         let named: Vec<(&str, &dyn MotionFiller)> =
             labels.iter().zip(&fillers).map(|(l, f)| (*l, f as &dyn MotionFiller)).collect();
         let report = run_gapfill_with(&takes, &o.lengths, &plan, &named, &mut |s| {
-            eprintln!(
-                "[{:>6.1}s] {} take {} frames {:?} method {}: {:.1} mm",
-                clock.elapsed().as_secs_f64(),
-                subject.number(),
-                s.gap.take,
-                s.gap.frames,
-                s.method,
-                s.absolute_mm
-            )
+            progress(clock, subject, s)
         })?;
         let n = subject.number();
         let md = format!(
