@@ -246,7 +246,8 @@ impl Cholesky {
 
     /// `alpha A^-1 - beta B B^T` from the factor, written into `out` (n x n; `b` is
     /// n x k): the likelihood gradient's dL/dK, `D/2 K^-1 - 1/2 (K^-1 Y)(K^-1 Y)^T`, in
-    /// one call, so that only the symmetric product's lower half is formed (by the
+    /// one call, so that only the symmetric product's lower half is formed (faer build
+    /// with a finite alpha and `beta/alpha`, else the general product: by the
     /// small-matrix kernels in the same pass as the inverse, above them by faer's
     /// triangular product; a column-major `b` is read where it lies, other layouts are
     /// copied first).

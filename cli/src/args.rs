@@ -183,12 +183,12 @@ pub struct FillArgs {
     /// times the fit's cost (3 measured on real walks, `docs/results.md` 1.9).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub restarts: usize,
-    /// For auto: fit each simulated gap's model (the validation that decides between
-    /// the model and the spline) from N seeded starts too, the lowest objective kept, so
-    /// that with --restarts N the validation measures the method the real gap gets; about
-    /// N times the validation's cost. On the shared walks (3 with --restarts 3) it helped
-    /// at 10-15 frames on subjects 16 and 35 and made one 07 cell worse
-    /// (`docs/results.md` 1.12).
+    /// For auto: fit each simulated gap's model (the validation that chooses among auto's
+    /// candidates, and the fallback sd's calibration) from N seeded starts too, the lowest
+    /// objective kept, so that with --restarts N the validation measures the method the
+    /// real gap gets; about N times the validation's cost. Other methods refuse it; 1 to
+    /// 16. On the shared walks (3, with --restarts 3) it helped at 10-15 frames on
+    /// subjects 16 and 35 and made 07 at 15 frames worse (`docs/results.md` 1.12).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub validation_restarts: usize,
     /// Write a JSON report (per gap: method, window, iterations, objective, seconds; for

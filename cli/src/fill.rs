@@ -27,7 +27,8 @@ pub fn method(
     validation_restarts: usize,
 ) -> Result<FillMethod, String> {
     if validation_restarts != 1 && !matches!(m, MethodArg::Auto) {
-        return Err("--validation-restarts: only auto simulates gaps to validate its choice;                     drop it, or use --method auto"
+        return Err("--validation-restarts: only auto simulates gaps to validate its choice; \
+                    drop it, or use --method auto"
             .to_string());
     }
     if restarts != 1 && matches!(m, MethodArg::Spline | MethodArg::Linear) {

@@ -380,7 +380,8 @@ pub struct Filled {
     /// [`FillMethod::Auto`]: the error its chosen candidate made on the simulated gaps of
     /// the real gap's length, per channel and relative position in the gap (the root's
     /// horizontal path included; its validation fits from `validation_restarts` starts,
-    /// one unless set, whatever `final_restarts` is; `docs/model.md` 2.1.2); in a gap without simulations (the
+    /// by default the model's own (1 in `AutoFill::default_model`), whatever
+    /// `final_restarts` is; `docs/model.md` 2.1.2); in a gap without simulations (the
     /// fallback) the model's own sd when a model candidate filled it, scaled to the
     /// error that candidate made on the longest shorter gaps that fit (0 on the root's
     /// horizontal path), else 0 (not estimated). `None` for spline and linear fills.
