@@ -491,3 +491,20 @@ fn validation_restarts_fit_every_simulated_gap_as_the_real_gap_is_fitted() {
         assert!(named, "{bad}");
     }
 }
+
+#[test]
+fn the_thorough_preset_is_the_defaults_with_three_starts_of_every_fit() {
+    // The preset changes the starts and nothing else: every other setting is the default's.
+    let t = AutoFill::thorough().build().unwrap();
+    let d = AutoFill::default();
+    assert_eq!(AutoFill::THOROUGH_RESTARTS, 3);
+    assert_eq!((t.final_restarts(), t.validation_restarts()), (3, 3));
+    assert_eq!((d.final_restarts(), d.validation_restarts()), (1, 1));
+    let with_defaults =
+        AutoFill::builder().final_restarts(3).validation_restarts(3).build().unwrap();
+    assert_eq!(t, with_defaults);
+    assert_ne!(t, d);
+    // Still checked like any builder: a bad value after the preset is refused by name.
+    let bad = AutoFill::thorough().simulations(0).build();
+    assert!(matches!(bad, Err(Error::InvalidParameter { name: "simulations", .. })), "{bad:?}");
+}

@@ -191,6 +191,13 @@ pub struct FillArgs {
     /// subjects 16 and 35 and made 07 at 15 frames worse (`docs/results.md` 1.12).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub validation_restarts: usize,
+    /// For auto: the library's `AutoFill::thorough()`, the same as --restarts 3
+    /// --validation-restarts 3 (about three times auto's cost). With the session's other
+    /// takes (--train-take) it is the one setting measured to meet every whole-frame gap
+    /// target on all three shared subjects (`docs/results.md` 1.13). Other methods refuse
+    /// it.
+    #[arg(long, conflicts_with_all = ["restarts", "validation_restarts"])]
+    pub thorough: bool,
     /// Write a JSON report (per gap: method, window, iterations, objective, seconds; for
     /// a fill by a model method or auto, `uncertainty`: per gap and channel the mean and
     /// largest predictive sd and its frame).

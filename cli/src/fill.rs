@@ -102,13 +102,26 @@ fn take_files(a: &FillArgs, message: &str) -> String {
     format!(" (--train-take files in order: {})", files.join(", "))
 }
 
+/// The real gap's and the simulated gaps' starts: --restarts and --validation-restarts,
+/// or `AutoFill::thorough()`'s with --thorough (auto only; clap keeps the three apart).
+fn starts(a: &FillArgs) -> Result<(usize, usize), String> {
+    match (a.thorough, a.method) {
+        (false, _) => Ok((a.restarts, a.validation_restarts)),
+        (true, MethodArg::Auto) => Ok((AutoFill::THOROUGH_RESTARTS, AutoFill::THOROUGH_RESTARTS)),
+        (true, _) => {
+            Err("--thorough: it sets auto's starts; drop it, or use --method auto".to_string())
+        }
+    }
+}
+
 /// Run `idrppo fill`.
 pub fn run(a: FillArgs) -> Result<(), String> {
     let (motion, nan_entries) = read_motion_with_gaps(&a.input, &a.read)?;
     let gaps =
         gaps_of(&a, &motion, nan_entries).map_err(|e| format!("{}: {e}", a.input.display()))?;
+    let (restarts, validation_restarts) = starts(&a)?;
     let mut builder = Filler::builder()
-        .method(method(a.method, a.inducing, a.term_threads, a.restarts, a.validation_restarts)?)
+        .method(method(a.method, a.inducing, a.term_threads, restarts, validation_restarts)?)
         .working_fps(a.working_fps)
         .force(a.force)
         .threads(a.threads)

@@ -815,6 +815,8 @@ fn fill_validation_restarts_fit_autos_simulated_gaps_from_that_many_starts() {
     // report's per-simulation model errors are the library's.
     let input = bvh::read_bvh(&truth).unwrap();
     let gaps = Gaps::new(input.n_frames(), std::slice::from_ref(&(40..64))).unwrap();
+    let auto_three =
+        || AutoFill::builder().final_restarts(3).validation_restarts(3).build().unwrap();
     let library = |validation: usize| {
         let auto = AutoFill::builder().final_restarts(3).validation_restarts(validation);
         let filler = Filler::builder().method(FillMethod::Auto(auto.build().unwrap()));
@@ -839,6 +841,17 @@ fn fill_validation_restarts_fit_autos_simulated_gaps_from_that_many_starts() {
     // One start measures other errors here, so a flag that did not reach the validation
     // would fail the line above.
     assert_ne!(errors(&three), errors(&one), "one and three starts measured alike");
+    // --thorough is the library's AutoFill::thorough(): the same file as the flags above.
+    let thorough = dir.join("thorough.bvh");
+    let o = fill_file(&truth, "40..64", &thorough, &["--method", "auto", "--thorough"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(AutoFill::thorough().build().unwrap(), auto_three());
+    assert_eq!(bvh::read_bvh(&thorough).unwrap().data(), bvh::read_bvh(&written).unwrap().data());
+    for refused in [&["--thorough", "--method", "spline"][..], &["--thorough", "--restarts", "2"]] {
+        let r = fill_file(&truth, "40..64", &out, refused);
+        assert!(!r.status.success(), "{refused:?}");
+        assert!(stderr(&r).contains("--thorough"), "{}", stderr(&r));
+    }
     for (bad, method) in [("2", "improved"), ("17", "auto"), ("0", "auto")] {
         let r =
             fill_file(&truth, "40..64", &out, &["--validation-restarts", bad, "--method", method]);

@@ -326,6 +326,20 @@ impl AutoFill {
     pub fn builder() -> AutoFillBuilder {
         AutoFillBuilder::default()
     }
+    /// A builder with the defaults and [`AutoFill::THOROUGH_RESTARTS`] starts for the real
+    /// gap's fit and for every simulated gap's ([`AutoFillBuilder::final_restarts`],
+    /// [`AutoFillBuilder::validation_restarts`]): about three times the default's cost,
+    /// and the one setting measured to meet every whole-frame gap target on every shared
+    /// subject when the session's other takes are given (docs/results.md 1.13). Not the
+    /// default: against plain auto it was not better in every measured cell.
+    pub fn thorough() -> AutoFillBuilder {
+        AutoFillBuilder::default()
+            .final_restarts(Self::THOROUGH_RESTARTS)
+            .validation_restarts(Self::THOROUGH_RESTARTS)
+    }
+    /// The starts of [`AutoFill::thorough`] (3, the number measured in docs/results.md 1.9
+    /// and 1.12).
+    pub const THOROUGH_RESTARTS: usize = 3;
     /// The model candidate.
     pub fn model(&self) -> &Idrppo {
         &self.model
