@@ -8,13 +8,14 @@
 //! ```text
 //! cargo run --release --example transfer_experiment -- [DIR | --out DIR] [--pairs all|K]
 //!     [--frames 64] [--methods oracle,nearest,pca,kernel,idrppo,searched,anchored,
-//!     anchored-half,motion,motion-all,motion-mean,motion-phase,motion-anchored,
-//!     motion-anchored-half,motion-anchored8,phase-pair,motion-sparse8,mean-jog]
+//!     anchored-half,aligned,motion,motion-all,motion-mean,motion-phase,motion-anchored,
+//!     motion-anchored-half,motion-aligned,motion-anchored8,phase-pair,motion-sparse8,
+//!     mean-jog]
 //!     [--inducing 100] [--folds 0,3] [--data CMU_DIR]
 //! ```
-//! `idrppo`, `searched`, `anchored` and `anchored-half` share one fit per pair;
-//! `motion-all`, `motion-phase`, `motion-anchored` and `motion-anchored-half` one fit
-//! per fold (sparse, every cycle), `motion` and `motion-anchored8` another (dense, 8
+//! `idrppo`, `searched`, `anchored`, `anchored-half` and `aligned` share one fit per
+//! pair; `motion-all`, `motion-phase`, `motion-anchored`, `motion-anchored-half` and
+//! `motion-aligned` one fit per fold (sparse, every cycle), `motion` and `motion-anchored8` another (dense, 8
 //! pairs).
 //! `--folds` scores only those folds (each still trained on all the others): a quick
 //! look, not a table to report. `--inducing` is M of the sparse per-fold transfers.

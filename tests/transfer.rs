@@ -495,3 +495,48 @@ fn an_anchored_transfer_round_trips_and_old_ones_say_what_they_lack() {
     let err = TransferModel::from_json(&bad.to_string()).unwrap_err();
     assert!(matches!(err, Error::InvalidModel { .. }), "{err}");
 }
+
+/// `Poses::Aligned` reads the input's phase through the model, not its contacts: the
+/// output runs at the jog's cadence with the jog's hip range and follows the hip of
+/// `Poses::PhaseMean` (both the mean jog at the phase; on clean generated walks the two
+/// phases agree); the walk started half a cycle later gives the hip in opposite phase;
+/// an input too short for two contacts is still transferred; the poses survive a save.
+#[test]
+fn aligned_poses_read_the_phase_through_the_model() {
+    let (w, w2, r) = clips();
+    let model = quick().learn(&[w.clone(), w2.clone()], std::slice::from_ref(&r)).unwrap();
+    let aligned = model.clone().with_poses(Poses::Aligned);
+    let a = aligned.apply(&w).unwrap();
+    assert!(a.data().iter().all(|v| v.is_finite()));
+    let want = model.report().type2_cycle_seconds * w.fps();
+    let got = frames_per_cycle(&a);
+    assert!((got - want).abs() <= 1.0, "output cycle {got:.2} frames, type II {want:.2}");
+    let hip = r.channel_index("lfemur.rx").unwrap();
+    let range = |m: &Motion| {
+        let c = m.data().column(hip).to_owned();
+        c.fold(f64::MIN, |x, &v| x.max(v)) - c.fold(f64::MAX, |x, &v| x.min(v))
+    };
+    let (rr, ra) = (range(&r), range(&a));
+    assert!((ra - rr).abs() < 0.15 * rr, "hip range {ra:.1} vs the jog's {rr:.1}");
+    let corr = |x: &Motion, y: &Motion| {
+        let span = x.n_frames().min(y.n_frames());
+        let (x, y) = (
+            x.data().column(hip).slice(ndarray::s![..span]).to_owned(),
+            y.data().column(hip).slice(ndarray::s![..span]).to_owned(),
+        );
+        let (mx, my) = (x.mean().unwrap(), y.mean().unwrap());
+        (&x - mx).dot(&(&y - my)) / ((&x - mx).dot(&(&x - mx)) * (&y - my).dot(&(&y - my))).sqrt()
+    };
+    let phase = model.clone().with_poses(Poses::PhaseMean).apply(&w).unwrap();
+    let c = corr(&a, &phase);
+    assert!(c > 0.9, "hip against the phase mean's: correlation {c:.2}");
+    let half = (frames_per_cycle(&w) / 2.0).round() as usize;
+    let later = aligned.apply(&w.frames(half, w.n_frames()).unwrap()).unwrap();
+    let one_cycle = |m: &Motion| m.frames(0, (want.round() as usize).min(m.n_frames())).unwrap();
+    let c = corr(&one_cycle(&a), &one_cycle(&later));
+    assert!(c < -0.5, "hip of the walk started half a cycle later: correlation {c:.2}");
+    let short = aligned.apply(&w.frames(0, 10).unwrap()).unwrap();
+    assert!(short.n_frames() > 0 && short.data().iter().all(|v| v.is_finite()));
+    let back = TransferModel::from_json(&aligned.to_json().unwrap()).unwrap();
+    assert!(back.apply(&w2).unwrap().data() == aligned.apply(&w2).unwrap().data());
+}

@@ -13,9 +13,11 @@
 //!   4. with a paired type II motion, f_2: X_1 -> Y_II with X_1 fixed (S41 x S42).
 //! - [`bridge`]: the dynamics bridges of [`GapPlacement::ObservedBridge`].
 //! - [`model`]: [`Model`] with [`Model::predict`], [`Model::transfer`] and
-//!   [`Model::from_gidrm`].
+//!   [`Model::from_gidrm`]; beyond the paper [`Model::transfer_aligned`], the input's
+//!   phase read by a monotone alignment of g(y) to the training latent path (`align`).
 //! - `saved` (feature `serde`): the JSON format, validated on load.
 
+pub(crate) mod align;
 pub mod bridge;
 pub mod model;
 pub mod params;

@@ -208,6 +208,46 @@ impl Model {
         f2.predict_mean(x.view())
     }
 
+    /// Beyond the paper: map an ordered sequence of type I poses (M x D_I) to type II
+    /// poses through the model's own training latent path. g maps a pose unlike the
+    /// training ones off the learned path, where f_2 is poor; here g only reads the
+    /// phase: the frames of X_1 that g(y_t) follows best ([`Model::aligned_frames`]),
+    /// and row t is f_2's mean at X_1[a(t)]. With `cyclic` each training segment is
+    /// taken as a whole cycle (its last frame followed by its first), as for the
+    /// resampled gait cycles of a transfer.
+    ///
+    /// # Errors
+    /// [`Error::NotAvailable`] without f_2; as [`Model::aligned_frames`].
+    pub fn transfer_aligned(
+        &self,
+        type1_poses: ArrayView2<'_, f64>,
+        cyclic: bool,
+    ) -> Result<Array2<f64>> {
+        let f2 = self.f2_for_transfer()?;
+        let frames = self.aligned_frames(type1_poses, cyclic)?;
+        f2.predict_mean(self.f1.latent().select(Axis(0), &frames).view())
+    }
+
+    /// The training frames (rows of X_1) that the ordered poses follow: z_t = g(y_t)
+    /// aligned to X_1 by dynamic programming, minimising `sum_t ||z_t - X_1[a(t)]||^2`
+    /// over a(t+1) - a(t) in {0, 1, 2} (the input up to twice as fast as the training
+    /// motion, or stalling for one frame, never two running), free start and end,
+    /// within one training segment (never across a boundary; with `cyclic` the index
+    /// wraps from a segment's last frame to its first). Needs no type II motion.
+    ///
+    /// # Errors
+    /// [`Error::Shape`] for a width other than f_1's channels, [`Error::TooFewFrames`]
+    /// for no pose, [`Error::NonFinite`] for a non-finite pose.
+    pub fn aligned_frames(
+        &self,
+        type1_poses: ArrayView2<'_, f64>,
+        cyclic: bool,
+    ) -> Result<Vec<usize>> {
+        let z = self.back_map(type1_poses)?;
+        let path = self.f1.latent();
+        Ok(super::align::align(z.view(), path, self.f1.segment_starts(), cyclic)?.frames)
+    }
+
     /// Latent points of new type I poses through the back-mapping g.
     pub fn back_map(&self, type1_poses: ArrayView2<'_, f64>) -> Result<Array2<f64>> {
         self.check_type1(type1_poses)?;

@@ -499,6 +499,7 @@ impl TransferModel {
             Poses::Mapped => (false, false),
             Poses::PhaseMean => (true, false),
             Poses::Anchored { .. } => (true, true),
+            Poses::Aligned => (false, false),
         };
         if needs.0 && self.type2_mean.is_none() || needs.1 && self.type1_mapped_mean.is_none() {
             let reason = format!(

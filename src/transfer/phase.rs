@@ -1,6 +1,7 @@
 //! Where a transfer's type II poses come from: the model's mapping of each input pose,
 //! the mean type II cycle at each input frame's gait phase, or that cycle plus the
-//! model's difference between the input and the type I training cycles (anchored).
+//! model's difference between the input and the type I training cycles (anchored), or
+//! the mean type II cycle at the phase the model reads (aligned).
 
 use ndarray::{concatenate, Array2, ArrayView2, Axis};
 
@@ -8,6 +9,7 @@ use super::anchored::{anchor, anchored};
 use super::pairing::{mean_cycle, Cycles};
 use super::{map_poses, TransferModel};
 use crate::fill::ChannelSelection;
+use crate::idrppo::align::{align_segment, segments};
 use crate::motion::cycles::{find_contacts, ContactParams, Side};
 use crate::motion::Motion;
 use crate::{Error, Result};
@@ -42,6 +44,15 @@ pub enum Poses {
         /// The scale of the model's difference (1: the method).
         residual: f64,
     },
+    /// The aligned transfer: the input's phase read through the model, not from its
+    /// foot contacts. The input's poses are mapped by g and aligned by dynamic
+    /// programming to each type I training cycle's latent path separately (monotone,
+    /// cyclic: as [`Model::aligned_frames`](crate::Model::aligned_frames) on one
+    /// segment); the output at each input frame is the mean over the training cycles of
+    /// f_2 at the aligned point, poses and root velocity (the mean at the right phase,
+    /// as [`Poses::PhaseMean`] argues, the phase here from the model). Needs no foot
+    /// contact in the input.
+    Aligned,
 }
 
 impl Poses {
@@ -77,8 +88,48 @@ impl TransferModel {
                 let at = sample_periodic(&anchor(j, w, residual)?, &phases(motion)?);
                 anchored(at, map_poses(&self.model, x)?.view(), residual)
             }
+            Poses::Aligned => {
+                let rotations = self.type2_channels.kept().iter().enumerate();
+                let rotations: Vec<usize> = rotations
+                    .filter(|(_, c)| self.type2_frame.rotation_channels().contains(c))
+                    .map(|(k, _)| k)
+                    .collect();
+                aligned_mean(&self.model, x, &rotations)
+            }
         }
     }
+}
+
+/// [`Poses::Aligned`]: g(x) aligned (cyclic) to each training segment's latent path
+/// of `model`, and at each input frame the mean over the segments of f_2's mean at the
+/// aligned point (each rotation column, `rotations`, shifted by whole turns to the
+/// first segment's as [`mean_cycle`] does).
+///
+/// # Errors
+/// [`Error::NotAvailable`] without f_2, and the errors of g and the alignment.
+pub(crate) fn aligned_mean(
+    model: &crate::Model,
+    x: ArrayView2<'_, f64>,
+    rotations: &[usize],
+) -> Result<Array2<f64>> {
+    let f2 = model.f2().ok_or(Error::NotAvailable("the aligned transfer needs f_2"))?;
+    let z = model.back_map(x)?;
+    let path = model.latent();
+    let f2_path = f2.predict_mean(path)?;
+    let per_segment = segments(model.f1().segment_starts(), path.nrows())?
+        .into_iter()
+        .map(|(a, b)| {
+            let found = align_segment(z.view(), path.slice(ndarray::s![a..b, ..]), true)?;
+            let rows: Vec<usize> = found.frames.iter().map(|f| f + a).collect();
+            Ok(f2_path.select(Axis(0), &rows))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let refs: Vec<&Array2<f64>> = per_segment.iter().collect();
+    mean_cycle(&refs, rotations).ok_or(Error::TooFewFrames {
+        what: "training segments",
+        needed: 1,
+        got: 0,
+    })
 }
 
 /// The mean type II cycle in the model's output layout: the kept type II channels, then

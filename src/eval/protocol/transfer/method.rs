@@ -41,6 +41,11 @@ pub enum TransferMethod {
     /// [`TransferMethod::Anchored`] with the difference halved: a sensitivity row, not
     /// a selected setting.
     AnchoredHalf,
+    /// The aligned transfer on the same one-pair fit as [`TransferMethod::Idrppo`]
+    /// ([`Model::transfer_aligned`], cyclic: the training walk is one whole cycle): the
+    /// test walk's g(y) aligned by dynamic programming to the training latent path,
+    /// f_2 on that path.
+    Aligned,
     /// The Motion-level transfer a user runs ([`crate::transfer::Transfer`] with its
     /// defaults): learned once per fold from the other folds' whole walk and jog takes
     /// (cycles found and paired inside), applied to each test walk take, its output cut
@@ -69,6 +74,11 @@ pub enum TransferMethod {
     /// [`TransferMethod::MotionAnchored`] with the difference halved (residual 0.5): a
     /// sensitivity row, not a selected setting. One score per fold.
     MotionAnchoredHalf,
+    /// The model of [`TransferMethod::MotionAll`] (the same fit) applied with
+    /// [`Poses::Aligned`](crate::transfer::Poses::Aligned): the test walk's g(y)
+    /// aligned to each training walk cycle's latent path, the mean over those cycles of
+    /// f_2 at the aligned points. One score per fold.
+    MotionAligned,
     /// The model of [`TransferMethod::Motion`] (the same dense 8-pair fit, the builder's
     /// defaults) applied with [`Poses::ANCHORED`](crate::transfer::Poses::ANCHORED). One score per fold.
     MotionAnchored8,
@@ -92,7 +102,7 @@ pub enum TransferMethod {
 
 impl TransferMethod {
     /// Every method, in table order.
-    pub const ALL: [TransferMethod; 18] = [
+    pub const ALL: [TransferMethod; 20] = [
         Self::Oracle,
         Self::NearestFrame,
         Self::PcaRidge,
@@ -101,12 +111,14 @@ impl TransferMethod {
         Self::IdrppoSearched,
         Self::Anchored,
         Self::AnchoredHalf,
+        Self::Aligned,
         Self::Motion,
         Self::MotionAll,
         Self::MotionMean,
         Self::MotionPhase,
         Self::MotionAnchored,
         Self::MotionAnchoredHalf,
+        Self::MotionAligned,
         Self::MotionAnchored8,
         Self::PhasePair,
         Self::MotionSparse8,
@@ -124,6 +136,8 @@ impl TransferMethod {
             Self::IdrppoSearched => "searched",
             Self::Anchored => "anchored",
             Self::AnchoredHalf => "anchored-half",
+            Self::Aligned => "aligned",
+            Self::MotionAligned => "motion-aligned",
             Self::MotionAnchored => "motion-anchored",
             Self::MotionAnchoredHalf => "motion-anchored-half",
             Self::MotionAnchored8 => "motion-anchored8",
@@ -153,6 +167,8 @@ impl TransferMethod {
             Self::IdrppoSearched => "IDRPPO, latent search (best of g, nearest)",
             Self::Anchored => "IDRPPO anchored: j + f_2(g(x)) - f_2(g(w)), one pair",
             Self::AnchoredHalf => "IDRPPO anchored, difference x 0.5 (sensitivity), one pair",
+            Self::Aligned => "IDRPPO aligned: f_2 on the training path at g(y)'s phase, one pair",
+            Self::MotionAligned => "Poses::Aligned, every cycle, sparse (motion-all's fit)",
             Self::MotionAnchored => "Poses::Anchored, every cycle, sparse (motion-all's fit)",
             Self::MotionAnchoredHalf => {
                 "Poses::Anchored, residual 0.5 (sensitivity), every cycle, sparse"
@@ -182,13 +198,15 @@ impl TransferMethod {
             | Self::Idrppo
             | Self::IdrppoSearched
             | Self::Anchored
-            | Self::AnchoredHalf => false,
+            | Self::AnchoredHalf
+            | Self::Aligned => false,
             Self::Motion
             | Self::MotionAll
             | Self::MotionMean
             | Self::MotionPhase
             | Self::MotionAnchored
             | Self::MotionAnchoredHalf
+            | Self::MotionAligned
             | Self::MotionAnchored8
             | Self::PhasePair
             | Self::MotionSparse8
@@ -225,7 +243,11 @@ impl TransferMethod {
                 let m = KernelRidge::fit(walk, jog, 1e-3)?;
                 Box::new(move |w| m.predict(w))
             }
-            Self::Idrppo | Self::IdrppoSearched | Self::Anchored | Self::AnchoredHalf => {
+            Self::Idrppo
+            | Self::IdrppoSearched
+            | Self::Anchored
+            | Self::AnchoredHalf
+            | Self::Aligned => {
                 let (model, fit_seconds) = shared_fit(walk, jog, config, fitted)?;
                 return Ok((self.idrppo_map(model, walk, jog)?, fit_seconds));
             }
@@ -251,6 +273,7 @@ impl TransferMethod {
                     model.transfer_searched(w, 50, cost, SearchStart::Best)
                 }));
             }
+            Self::Aligned => return Ok(Box::new(move |w| model.transfer_aligned(w, true))),
             Self::AnchoredHalf => 0.5,
             _ => 1.0,
         };

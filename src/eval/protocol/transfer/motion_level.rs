@@ -30,7 +30,8 @@ fn motion_transfer(
         TransferMethod::MotionAll
         | TransferMethod::MotionPhase
         | TransferMethod::MotionAnchored
-        | TransferMethod::MotionAnchoredHalf => Pairing::EachCycle,
+        | TransferMethod::MotionAnchoredHalf
+        | TransferMethod::MotionAligned => Pairing::EachCycle,
         TransferMethod::MotionMean => Pairing::MeanTypeII,
         TransferMethod::MotionSparse8 => Pairing::default(),
         _ => return builder.config(options.config.clone()).build(),
@@ -46,6 +47,7 @@ fn poses_of(method: TransferMethod) -> Poses {
         TransferMethod::MotionPhase => Poses::PhaseMean,
         TransferMethod::MotionAnchored | TransferMethod::MotionAnchored8 => Poses::ANCHORED,
         TransferMethod::MotionAnchoredHalf => Poses::Anchored { residual: 0.5 },
+        TransferMethod::MotionAligned => Poses::Aligned,
         _ => Poses::Mapped,
     }
 }
@@ -62,7 +64,8 @@ fn training_takes(folds: &[TransferFold], fi: usize) -> (Vec<&CycleTake>, Vec<&C
 /// The per-fold `method` on fold `fi`: learned from the other folds' takes (nothing of
 /// fold `fi`), its predicted cycles scored against the true jog cycles. `learned` holds
 /// the fold's models learned so far: a method whose transfer was learned already (as
-/// [`TransferMethod::MotionPhase`] or [`TransferMethod::MotionAnchored`] after
+/// [`TransferMethod::MotionPhase`], [`TransferMethod::MotionAnchored`] or
+/// [`TransferMethod::MotionAligned`] after
 /// [`TransferMethod::MotionAll`], [`TransferMethod::MotionAnchored8`] after
 /// [`TransferMethod::Motion`]) applies that one.
 pub(super) fn score_motion_level(
