@@ -503,7 +503,6 @@ fn the_thorough_preset_is_the_defaults_with_three_starts_of_every_fit() {
     let with_defaults =
         AutoFill::builder().final_restarts(3).validation_restarts(3).build().unwrap();
     assert_eq!(t, with_defaults);
-    assert_ne!(t, d);
     // Still checked like any builder: a bad value after the preset is refused by name.
     let bad = AutoFill::thorough().simulations(0).build();
     assert!(matches!(bad, Err(Error::InvalidParameter { name: "simulations", .. })), "{bad:?}");

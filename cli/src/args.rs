@@ -193,9 +193,9 @@ pub struct FillArgs {
     pub validation_restarts: usize,
     /// For auto: the library's `AutoFill::thorough()`, the same as --restarts 3
     /// --validation-restarts 3 (about three times auto's cost). With the session's other
-    /// takes (--train-take) it is the one setting measured to meet every whole-frame gap
-    /// target on all three shared subjects (`docs/results.md` 1.13). Other methods refuse
-    /// it.
+    /// takes (--train-take) where the subject has them, it is the one setting measured to
+    /// meet every whole-frame gap target on all three shared subjects (`docs/results.md`
+    /// 1.13). Other methods refuse it.
     #[arg(long, conflicts_with_all = ["restarts", "validation_restarts"])]
     pub thorough: bool,
     /// Write a JSON report (per gap: method, window, iterations, objective, seconds; for

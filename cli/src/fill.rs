@@ -15,17 +15,32 @@ use crate::args::{FillArgs, MethodArg};
 use crate::files::{read_motion, read_motion_with_gaps, write_motion};
 use crate::progress::Bar;
 
+/// The fits' starts of the command line: `--restarts`, `--validation-restarts`, or
+/// `--thorough` (auto only: `AutoFill::thorough()`; clap keeps it apart from the other
+/// two).
+#[derive(Debug, Clone, Copy)]
+pub struct Starts {
+    /// Each gap's (for auto: the real gap's) fit.
+    pub restarts: usize,
+    /// Auto's simulated gaps' fits.
+    pub validation: usize,
+    /// `AutoFill::thorough()`'s starts instead of the two above.
+    pub thorough: bool,
+}
+
 /// The library's fill method for a command-line method, its model fitted sparse with
 /// `inducing` points when given (model methods only), one sparse evaluation on
-/// `term_threads` threads, each gap's (for auto: the real gap's) fit from `restarts`
-/// starts, auto's simulated gaps' fits from `validation_restarts`.
+/// `term_threads` threads, its fits from `starts`.
 pub fn method(
     m: MethodArg,
     inducing: Option<usize>,
     term_threads: usize,
-    restarts: usize,
-    validation_restarts: usize,
+    starts: Starts,
 ) -> Result<FillMethod, String> {
+    let Starts { restarts, validation: validation_restarts, thorough } = starts;
+    if thorough && !matches!(m, MethodArg::Auto) {
+        return Err("--thorough: it sets auto's starts; drop it, or use --method auto".to_string());
+    }
     if validation_restarts != 1 && !matches!(m, MethodArg::Auto) {
         return Err("--validation-restarts: only auto simulates gaps to validate its choice; \
                     drop it, or use --method auto"
@@ -59,8 +74,14 @@ pub fn method(
         MethodArg::Auto => AutoFill::default_model()
             .and_then(sparse)
             .and_then(|c| {
-                let b = AutoFill::builder().model(c).final_restarts(restarts);
-                b.validation_restarts(validation_restarts).build()
+                let b = if thorough {
+                    AutoFill::thorough()
+                } else {
+                    AutoFill::builder()
+                        .final_restarts(restarts)
+                        .validation_restarts(validation_restarts)
+                };
+                b.model(c).build()
             })
             .map(FillMethod::Auto),
         MethodArg::Spline | MethodArg::Linear if inducing.is_some() => {
@@ -102,26 +123,15 @@ fn take_files(a: &FillArgs, message: &str) -> String {
     format!(" (--train-take files in order: {})", files.join(", "))
 }
 
-/// The real gap's and the simulated gaps' starts: --restarts and --validation-restarts,
-/// or `AutoFill::thorough()`'s with --thorough (auto only; clap keeps the three apart).
-fn starts(a: &FillArgs) -> Result<(usize, usize), String> {
-    match (a.thorough, a.method) {
-        (false, _) => Ok((a.restarts, a.validation_restarts)),
-        (true, MethodArg::Auto) => Ok((AutoFill::THOROUGH_RESTARTS, AutoFill::THOROUGH_RESTARTS)),
-        (true, _) => {
-            Err("--thorough: it sets auto's starts; drop it, or use --method auto".to_string())
-        }
-    }
-}
-
 /// Run `idrppo fill`.
 pub fn run(a: FillArgs) -> Result<(), String> {
     let (motion, nan_entries) = read_motion_with_gaps(&a.input, &a.read)?;
     let gaps =
         gaps_of(&a, &motion, nan_entries).map_err(|e| format!("{}: {e}", a.input.display()))?;
-    let (restarts, validation_restarts) = starts(&a)?;
+    let starts =
+        Starts { restarts: a.restarts, validation: a.validation_restarts, thorough: a.thorough };
     let mut builder = Filler::builder()
-        .method(method(a.method, a.inducing, a.term_threads, restarts, validation_restarts)?)
+        .method(method(a.method, a.inducing, a.term_threads, starts)?)
         .working_fps(a.working_fps)
         .force(a.force)
         .threads(a.threads)

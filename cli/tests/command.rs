@@ -845,11 +845,17 @@ fn fill_validation_restarts_fit_autos_simulated_gaps_from_that_many_starts() {
     let thorough = dir.join("thorough.bvh");
     let o = fill_file(&truth, "40..64", &thorough, &["--method", "auto", "--thorough"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(AutoFill::thorough().build().unwrap(), auto_three());
     assert_eq!(bvh::read_bvh(&thorough).unwrap().data(), bvh::read_bvh(&written).unwrap().data());
-    for refused in [&["--thorough", "--method", "spline"][..], &["--thorough", "--restarts", "2"]] {
+    // Refused: with another method (the command's check, status 1) and beside the flags
+    // it replaces (clap's conflict, a usage error, status 2).
+    let refusals: [(&[&str], i32); 3] = [
+        (&["--thorough", "--method", "spline"], 1),
+        (&["--thorough", "--method", "auto", "--restarts", "2"], 2),
+        (&["--thorough", "--method", "auto", "--validation-restarts", "2"], 2),
+    ];
+    for (refused, status) in refusals {
         let r = fill_file(&truth, "40..64", &out, refused);
-        assert!(!r.status.success(), "{refused:?}");
+        assert_eq!(r.status.code(), Some(status), "{refused:?}: {}", stderr(&r));
         assert!(stderr(&r).contains("--thorough"), "{}", stderr(&r));
     }
     for (bad, method) in [("2", "improved"), ("17", "auto"), ("0", "auto")] {

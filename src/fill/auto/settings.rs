@@ -329,9 +329,10 @@ impl AutoFill {
     /// A builder with the defaults and [`AutoFill::THOROUGH_RESTARTS`] starts for the real
     /// gap's fit and for every simulated gap's ([`AutoFillBuilder::final_restarts`],
     /// [`AutoFillBuilder::validation_restarts`]): about three times the default's cost,
-    /// and the one setting measured to meet every whole-frame gap target on every shared
-    /// subject when the session's other takes are given (docs/results.md 1.13). Not the
-    /// default: against plain auto it was not better in every measured cell.
+    /// and, with the session's other takes where the subject has them, the one setting
+    /// measured to meet every whole-frame gap target on all three shared subjects
+    /// (docs/results.md 1.13). Not the default: it costs about three times plain auto,
+    /// and against the real fit's starts alone it was worse in one measured cell (1.12).
     pub fn thorough() -> AutoFillBuilder {
         AutoFillBuilder::default()
             .final_restarts(Self::THOROUGH_RESTARTS)
