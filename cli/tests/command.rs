@@ -815,8 +815,6 @@ fn fill_validation_restarts_fit_autos_simulated_gaps_from_that_many_starts() {
     // report's per-simulation model errors are the library's.
     let input = bvh::read_bvh(&truth).unwrap();
     let gaps = Gaps::new(input.n_frames(), std::slice::from_ref(&(40..64))).unwrap();
-    let auto_three =
-        || AutoFill::builder().final_restarts(3).validation_restarts(3).build().unwrap();
     let library = |validation: usize| {
         let auto = AutoFill::builder().final_restarts(3).validation_restarts(validation);
         let filler = Filler::builder().method(FillMethod::Auto(auto.build().unwrap()));
