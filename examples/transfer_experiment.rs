@@ -15,8 +15,8 @@
 //! ```
 //! `idrppo`, `searched`, `anchored`, `anchored-half` and `aligned` share one fit per
 //! pair; `motion-all`, `motion-phase`, `motion-anchored`, `motion-anchored-half` and
-//! `motion-aligned` one fit per fold (sparse, every cycle), `motion` and `motion-anchored8` another (dense, 8
-//! pairs).
+//! `motion-aligned` one fit per fold (sparse, every cycle), `motion` and `motion-anchored8`
+//! another (dense, 8 pairs).
 //! `--folds` scores only those folds (each still trained on all the others): a quick
 //! look, not a table to report. `--inducing` is M of the sparse per-fold transfers.
 //! Writes `transfer.md` and `transfer_per_fold.svg` under DIR (default `out/transfer`).

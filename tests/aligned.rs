@@ -69,10 +69,12 @@ fn the_training_walk_returns_the_training_jog_and_a_shift_the_shifted_jog() {
         let out = model.transfer_aligned(rolled(&y1, k).view(), true).unwrap();
         assert!(worst(&(&out - &rolled(&on_path, k))) < 1e-12, "shift {k}");
     }
-    // Without the wrap the rolled walk cannot pass the cycle's end: it costs more, and
-    // never steps back.
+    // Without the wrap the rolled walk cannot pass the cycle's end: it never steps back
+    // and stays on the cycle, so it is neither the training order nor the rolled one.
     let frames = model.aligned_frames(rolled(&y1, 19).view(), false).unwrap();
     assert!(frames.windows(2).all(|w| w[1] >= w[0]), "{frames:?}");
+    assert_ne!(frames, identity);
+    assert!(frames[N - 1] < N, "{frames:?}");
 }
 
 /// A walk of the same gait 1.5 times slower (48 frames per cycle): the aligned frames
@@ -103,7 +105,10 @@ fn a_slower_walk_advances_at_its_speed() {
 fn bad_input_is_named() {
     let (model, y1, _, _) = fitted();
     let none = Array2::<f64>::zeros((0, y1.ncols()));
-    assert!(matches!(model.transfer_aligned(none.view(), true), Err(Error::TooFewFrames { .. })));
+    assert!(matches!(
+        model.transfer_aligned(none.view(), true),
+        Err(Error::TooFewFrames { what: "poses to align", .. })
+    ));
     let wide = Array2::<f64>::zeros((3, y1.ncols() + 1));
     assert!(matches!(
         model.transfer_aligned(wide.view(), true),
@@ -111,7 +116,10 @@ fn bad_input_is_named() {
     ));
     let mut nan = y1.clone();
     nan[[2, 1]] = f64::NAN;
-    assert!(matches!(model.aligned_frames(nan.view(), true), Err(Error::NonFinite { .. })));
+    assert!(matches!(
+        model.aligned_frames(nan.view(), true),
+        Err(Error::NonFinite { what: "type I poses", row: 2, col: 1 })
+    ));
     let type1_only = quick().fit(&TrainingSet::new(y1.clone()), None).unwrap();
     assert!(matches!(type1_only.transfer_aligned(y1.view(), true), Err(Error::NotAvailable(_))));
     assert_eq!(type1_only.aligned_frames(y1.view(), true).unwrap().len(), N);

@@ -77,7 +77,8 @@ proptest! {
 
     #[test]
     fn idrppo_fit_and_transfer_never_panic((y1, y2) in pair(), gap in 0usize..12,
-                                           improved in any::<bool>(), probe in matrix(2, 6)) {
+                                           improved in any::<bool>(), probe in matrix(2, 6),
+                                           long in matrix(40, 6)) {
         let n = y1.nrows();
         let missing: Vec<bool> = (0..n).map(|t| t == gap || t == gap + 1).collect();
         let builder = if improved { Idrppo::improved() } else { Idrppo::builder() };
@@ -88,11 +89,24 @@ proptest! {
             .type2_mapping(Iterations::new(1, 2))
             .build()
             .unwrap();
+        // The training poses three times over: longer than twice the path, with its width.
+        let tiled = ndarray::concatenate(ndarray::Axis(0), &[y1.view(); 3]).unwrap();
         let data = TrainingSet::new(y1).with_missing(missing);
         if let Ok(model) = config.fit(&data, Some(y2.view())) {
             prop_assert!(model.predict().iter().all(|v| v.is_finite()));
             if let Ok(out) = model.transfer(probe.view()) {
                 prop_assert!(finite(&out));
+            }
+            for poses in [&probe, &long, &tiled] {
+                for cyclic in [false, true] {
+                    if let Ok(out) = model.transfer_aligned(poses.view(), cyclic) {
+                        prop_assert!(finite(&out) && out.nrows() == poses.nrows());
+                    }
+                    if let Ok(frames) = model.aligned_frames(poses.view(), cyclic) {
+                        prop_assert_eq!(frames.len(), poses.nrows());
+                        prop_assert!(frames.iter().all(|&f| f < n), "{:?}", frames);
+                    }
+                }
             }
         }
     }

@@ -49,6 +49,24 @@ fn frames_per_cycle(m: &Motion) -> f64 {
     best as f64 + 0.5 * (l - r) / (l - 2.0 * c0 + r)
 }
 
+/// The range (max - min) of channel `c` of a motion.
+fn channel_range(m: &Motion, c: usize) -> f64 {
+    let x = m.data().column(c).to_owned();
+    x.fold(f64::MIN, |a, &v| a.max(v)) - x.fold(f64::MAX, |a, &v| a.min(v))
+}
+
+/// The Pearson correlation of channel `c` of two motions over their first `frames`
+/// frames (fewer when either is shorter).
+fn channel_correlation(x: &Motion, y: &Motion, c: usize, frames: usize) -> f64 {
+    let span = frames.min(x.n_frames()).min(y.n_frames());
+    let (x, y) = (
+        x.data().column(c).slice(ndarray::s![..span]).to_owned(),
+        y.data().column(c).slice(ndarray::s![..span]).to_owned(),
+    );
+    let (mx, my) = (x.mean().unwrap(), y.mean().unwrap());
+    (&x - mx).dot(&(&y - my)) / ((&x - mx).dot(&(&x - mx)) * (&y - my).dot(&(&y - my))).sqrt()
+}
+
 fn forward_distance(m: &Motion) -> f64 {
     let (tx, tz) = (m.channel_index("root.TX").unwrap(), m.channel_index("root.TZ").unwrap());
     let d = m.data();
@@ -317,11 +335,7 @@ fn phase_mean_poses_follow_the_input_phase_not_its_pose() {
     let got = frames_per_cycle(&a);
     assert!((got - want).abs() <= 1.0, "output cycle {got:.2} frames, type II {want:.2}");
     let hip = r.channel_index("lfemur.rx").unwrap();
-    let range = |m: &Motion| {
-        let c = m.data().column(hip).to_owned();
-        c.fold(f64::MIN, |x, &v| x.max(v)) - c.fold(f64::MAX, |x, &v| x.min(v))
-    };
-    let (rr, ra) = (range(&r), range(&a));
+    let (rr, ra) = (channel_range(&r, hip), channel_range(&a, hip));
     assert!((ra - rr).abs() < 0.1 * rr, "hip range {ra:.1} vs the jog's {rr:.1}");
     let short = w.frames(0, 10).unwrap();
     assert!(matches!(phase.apply(&short), Err(Error::NoGaitCycle { .. })));
@@ -330,14 +344,7 @@ fn phase_mean_poses_follow_the_input_phase_not_its_pose() {
     // constant offset would give the same curve, correlation +1).
     let half = (frames_per_cycle(&w) / 2.0).round() as usize;
     let later = phase.apply(&w.frames(half, w.n_frames()).unwrap()).unwrap();
-    let span = (want.round() as usize).min(later.n_frames()).min(a.n_frames());
-    let (x, y) = (
-        a.data().column(hip).slice(ndarray::s![..span]).to_owned(),
-        later.data().column(hip).slice(ndarray::s![..span]).to_owned(),
-    );
-    let (mx, my) = (x.mean().unwrap(), y.mean().unwrap());
-    let cov = (&x - mx).dot(&(&y - my));
-    let corr = cov / ((&x - mx).dot(&(&x - mx)) * (&y - my).dot(&(&y - my))).sqrt();
+    let corr = channel_correlation(&a, &later, hip, want.round() as usize);
     assert!(corr < -0.5, "hip of the walk started half a cycle later: correlation {corr:.2}");
 }
 
@@ -512,30 +519,20 @@ fn aligned_poses_read_the_phase_through_the_model() {
     let got = frames_per_cycle(&a);
     assert!((got - want).abs() <= 1.0, "output cycle {got:.2} frames, type II {want:.2}");
     let hip = r.channel_index("lfemur.rx").unwrap();
-    let range = |m: &Motion| {
-        let c = m.data().column(hip).to_owned();
-        c.fold(f64::MIN, |x, &v| x.max(v)) - c.fold(f64::MAX, |x, &v| x.min(v))
-    };
-    let (rr, ra) = (range(&r), range(&a));
+    let (rr, ra) = (channel_range(&r, hip), channel_range(&a, hip));
     assert!((ra - rr).abs() < 0.15 * rr, "hip range {ra:.1} vs the jog's {rr:.1}");
-    let corr = |x: &Motion, y: &Motion| {
-        let span = x.n_frames().min(y.n_frames());
-        let (x, y) = (
-            x.data().column(hip).slice(ndarray::s![..span]).to_owned(),
-            y.data().column(hip).slice(ndarray::s![..span]).to_owned(),
-        );
-        let (mx, my) = (x.mean().unwrap(), y.mean().unwrap());
-        (&x - mx).dot(&(&y - my)) / ((&x - mx).dot(&(&x - mx)) * (&y - my).dot(&(&y - my))).sqrt()
-    };
-    let phase = model.clone().with_poses(Poses::PhaseMean).apply(&w).unwrap();
-    let c = corr(&a, &phase);
+    let phase_mean = model.clone().with_poses(Poses::PhaseMean);
+    let phase = phase_mean.apply(&w).unwrap();
+    let c = channel_correlation(&a, &phase, hip, usize::MAX);
     assert!(c > 0.9, "hip against the phase mean's: correlation {c:.2}");
     let half = (frames_per_cycle(&w) / 2.0).round() as usize;
     let later = aligned.apply(&w.frames(half, w.n_frames()).unwrap()).unwrap();
-    let one_cycle = |m: &Motion| m.frames(0, (want.round() as usize).min(m.n_frames())).unwrap();
-    let c = corr(&one_cycle(&a), &one_cycle(&later));
+    let c = channel_correlation(&a, &later, hip, want.round() as usize);
     assert!(c < -0.5, "hip of the walk started half a cycle later: correlation {c:.2}");
-    let short = aligned.apply(&w.frames(0, 10).unwrap()).unwrap();
+    // Ten frames hold no two contacts: PhaseMean refuses them, Aligned transfers them.
+    let short = w.frames(0, 10).unwrap();
+    assert!(matches!(phase_mean.apply(&short), Err(Error::NoGaitCycle { .. })));
+    let short = aligned.apply(&short).unwrap();
     assert!(short.n_frames() > 0 && short.data().iter().all(|v| v.is_finite()));
     let back = TransferModel::from_json(&aligned.to_json().unwrap()).unwrap();
     assert!(back.apply(&w2).unwrap().data() == aligned.apply(&w2).unwrap().data());

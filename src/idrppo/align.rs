@@ -7,12 +7,28 @@
 //! steps a(t+1) - a(t) in {0, 1, 2} (the input up to twice as fast as the path, or
 //! stalling for one frame), never two stalls in a row, with a free start and end. A
 //! cyclic path (a whole gait cycle) may step from its last frames on to its first:
-//! indices advance modulo its length. Several segments: the path stays in one (it never
-//! steps across a boundary), the one of least cost, the first on a tie.
+//! indices advance modulo its length n, and a step is counted on the unrolled cycle, so
+//! on a cyclic path of one or two frames a step of n returns to the same frame a whole
+//! cycle on and is no stall. Several segments: the path stays in one (it never steps
+//! across a boundary), the one of least cost, the first on a tie.
+//!
+//! Cost: O(M n Q) time for an n-frame segment of width Q; memory one byte per state
+//! (two states per path frame and input frame: 2 M n bytes), refused beyond
+//! [`MAX_ALIGNMENT_CELLS`] input x path frames before anything is allocated.
 
-use ndarray::ArrayView2;
+use ndarray::{s, ArrayView2};
 
-use crate::error::{Error, Result};
+use crate::error::{check_input, Error, Result};
+use crate::gidrm::training::segment_ranges;
+
+/// The most input x path frames (M n) of one segment's alignment: its predecessor table
+/// then holds 200 MB (2 bytes per input x path frame), its time some seconds.
+pub(crate) const MAX_ALIGNMENT_CELLS: usize = 100_000_000;
+
+/// A state's predecessor in the table, one byte: `2 step + s` for the state one input
+/// frame earlier at path frame a(t) - step (modulo n when cyclic; step 0 a stall), whose
+/// last step was a stall when s = 1. `NONE`: no admissible predecessor.
+const NONE: u8 = u8::MAX;
 
 /// An alignment: the path frame of every input point, and its total squared distance.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,14 +43,15 @@ pub(crate) struct Alignment {
 /// to the segment.
 ///
 /// # Errors
-/// As [`check`]; [`Error::TooFewFrames`] when a path that is not cyclic is too short
-/// for the input (M > 2n: at most every other step a stall).
+/// As [`check`] and [`check_size`]; [`Error::TooFewFrames`] when a path that is not
+/// cyclic is too short for the input (M > 2n: at most every other step a stall).
 pub(crate) fn align_segment(
     z: ArrayView2<'_, f64>,
     path: ArrayView2<'_, f64>,
     cyclic: bool,
 ) -> Result<Alignment> {
     check(z, path)?;
+    check_size(z.nrows(), path.nrows())?;
     best_in_segment(z, path, cyclic).ok_or(Error::TooFewFrames {
         what: "latent path frames for the input (it may stall only every other frame)",
         needed: z.nrows().div_ceil(2),
@@ -56,7 +73,8 @@ fn best_in_segment(
     let states = 2 * n;
     let mut cost: Vec<f64> =
         (0..states).map(|k| if k % 2 == 0 { dist(0, k / 2) } else { f64::INFINITY }).collect();
-    let mut back = vec![usize::MAX; m * states];
+    let mut next = vec![f64::INFINITY; states];
+    let mut back = vec![NONE; m * states];
     let advance = |i: usize, step: usize| -> Option<usize> {
         let j = i + step;
         if cyclic {
@@ -66,25 +84,26 @@ fn best_in_segment(
         }
     };
     for t in 1..m {
-        let mut next = vec![f64::INFINITY; states];
+        next.fill(f64::INFINITY);
+        let from = &mut back[t * states..(t + 1) * states];
         for i in 0..n {
             for s in 0..2 {
                 let c = cost[2 * i + s];
                 if !c.is_finite() {
                     continue;
                 }
-                let mut relax = |to: usize| {
+                let mut relax = |to: usize, step: usize| {
                     if c < next[to] {
                         next[to] = c;
-                        back[t * states + to] = 2 * i + s;
+                        from[to] = (2 * step + s) as u8;
                     }
                 };
                 if s == 0 {
-                    relax(2 * i + 1);
+                    relax(2 * i + 1, 0);
                 }
                 for step in [1, 2] {
                     if let Some(j) = advance(i, step) {
-                        relax(2 * j);
+                        relax(2 * j, step);
                     }
                 }
             }
@@ -92,7 +111,7 @@ fn best_in_segment(
         for (k, c) in next.iter_mut().enumerate() {
             *c += dist(t, k / 2);
         }
-        cost = next;
+        std::mem::swap(&mut cost, &mut next);
     }
     let (mut state, best) = cost
         .iter()
@@ -104,20 +123,27 @@ fn best_in_segment(
     }
     let mut frames = vec![0; m];
     for t in (0..m).rev() {
-        frames[t] = state / 2;
+        let i = state / 2;
+        frames[t] = i;
         if t > 0 {
-            state = back[t * states + state];
+            let code = back[t * states + state];
+            debug_assert_ne!(code, NONE, "a reached state without a predecessor");
+            let (step, s) = (usize::from(code / 2), usize::from(code % 2));
+            state = 2 * ((i + 2 * n - step) % n) + s;
         }
     }
     Some(Alignment { frames, cost: best })
 }
 
 /// The best alignment of `z` to the path `path` of segments starting at
-/// `segment_starts` (rows of `path`; empty or without 0: 0 is a start), each cyclic or
-/// not: the least-cost one of [`align_segment`] on each segment, indices into `path`.
+/// `segment_starts` (rows of `path`, as `segment_ranges` takes them: 0 first, strictly
+/// increasing), each cyclic or not: the least-cost one of [`align_segment`] on each
+/// segment, the first on a tie, indices into `path`.
 ///
 /// # Errors
-/// As [`check`]; [`Error::InvalidParameter`] for a start beyond the path.
+/// As [`check`]; [`Error::InvalidMask`] for a bad start list; [`check_size`] on the
+/// longest segment; [`Error::TooFewFrames`] when no segment admits the input (not
+/// cyclic, each shorter than M / 2), naming the longest segment's length.
 pub(crate) fn align(
     z: ArrayView2<'_, f64>,
     path: ArrayView2<'_, f64>,
@@ -125,13 +151,15 @@ pub(crate) fn align(
     cyclic: bool,
 ) -> Result<Alignment> {
     check(z, path)?;
+    let ranges = segment_ranges(path.nrows(), segment_starts)?;
+    let longest = ranges.iter().map(|(a, b)| b - a).max().unwrap_or(0);
+    check_size(z.nrows(), longest)?;
     let mut best: Option<Alignment> = None;
-    let n = path.nrows();
-    for (a, b) in segments(segment_starts, n)? {
-        let Some(mut found) = best_in_segment(z, path.slice(ndarray::s![a..b, ..]), cyclic) else {
+    for (a, b) in ranges {
+        let Some(mut found) = best_in_segment(z, path.slice(s![a..b, ..]), cyclic) else {
             continue;
         };
-        if best.as_ref().is_none_or(|b| found.cost < b.cost) {
+        if best.as_ref().is_none_or(|kept| found.cost < kept.cost) {
             found.frames.iter_mut().for_each(|f| *f += a);
             best = Some(found);
         }
@@ -139,35 +167,17 @@ pub(crate) fn align(
     best.ok_or(Error::TooFewFrames {
         what: "latent path frames in a segment for the input (it may stall only every other frame)",
         needed: z.nrows().div_ceil(2),
-        got: n,
+        got: longest,
     })
 }
 
-/// The row ranges (start, end) of the segments of an `n`-row path starting at
-/// `starts` (0 a start whether listed or not), in order.
-///
-/// # Errors
-/// [`Error::InvalidParameter`] for a start beyond the path.
-pub(crate) fn segments(starts: &[usize], n: usize) -> Result<Vec<(usize, usize)>> {
-    if let Some(&s) = starts.iter().find(|&&s| s >= n && s > 0) {
-        return Err(Error::InvalidParameter {
-            name: "segment_starts",
-            value: s.to_string(),
-            reason: "a segment start must be a row of the latent path",
-        });
-    }
-    let mut starts: Vec<usize> = std::iter::once(0).chain(starts.iter().copied()).collect();
-    starts.sort_unstable();
-    starts.dedup();
-    let ends = starts.iter().skip(1).copied().chain(std::iter::once(n));
-    Ok(starts.iter().copied().zip(ends).collect())
-}
-
-/// Both non-empty, of one width.
+/// Both non-empty, of one width, finite and within the input magnitude (the squared
+/// distances must not overflow).
 ///
 /// # Errors
 /// [`Error::TooFewFrames`] for no point or an empty path, [`Error::Shape`] when their
-/// widths differ.
+/// widths differ, [`Error::NonFinite`] for a non-finite value ("latent points to align",
+/// "latent path to align to"), [`Error::InvalidParameter`] for one beyond 1e150.
 fn check(z: ArrayView2<'_, f64>, path: ArrayView2<'_, f64>) -> Result<()> {
     if z.nrows() == 0 {
         return Err(Error::TooFewFrames { what: "poses to align", needed: 1, got: 0 });
@@ -180,6 +190,29 @@ fn check(z: ArrayView2<'_, f64>, path: ArrayView2<'_, f64>) -> Result<()> {
             what: "latent points to align",
             expected: format!("M x {} (the latent path's width)", path.ncols()),
             got: format!("{}x{}", z.nrows(), z.ncols()),
+        });
+    }
+    check_input("latent points to align", z)?;
+    check_input("latent path to align to", path)
+}
+
+/// The size guard of one segment's alignment (`m` input frames, `n` path frames),
+/// before its table is allocated.
+///
+/// # Errors
+/// [`Error::TooLarge`] when m n exceeds [`MAX_ALIGNMENT_CELLS`].
+fn check_size(m: usize, n: usize) -> Result<()> {
+    let budget = MAX_ALIGNMENT_CELLS / n.max(1);
+    if m > budget {
+        return Err(Error::TooLarge {
+            what: format!(
+                "alignment of the input poses to a latent path segment of {n} frames (at most \
+                 {MAX_ALIGNMENT_CELLS} input x path frames, 2 bytes each)"
+            ),
+            frames: m,
+            budget,
+            fix: "align the input in shorter pieces (a few gait cycles each), or fit the model \
+                  on shorter training segments",
         });
     }
     Ok(())
@@ -223,7 +256,8 @@ mod tests {
     }
 
     /// The cost of `frames` and that its steps are admissible (on a cyclic path of one
-    /// or two frames a step of 1 or 2 may land where a stall does: not checked).
+    /// or two frames a step of n lands where a stall does and is no stall, so the frames
+    /// do not tell the steps: not checked).
     fn cost_of(z: &Array2<f64>, path: &Array2<f64>, frames: &[usize], cyclic: bool) -> f64 {
         let n = path.nrows();
         let mut last = 1;
@@ -269,6 +303,58 @@ mod tests {
             let again = cost_of(&z, &path, &found.frames, cyclic);
             prop_assert!((again - found.cost).abs() < 1e-9);
         }
+
+        /// Several segments (random lengths, sometimes a copy of one appended, which
+        /// ties with it exactly): the cost is the least over the segments of the brute
+        /// force, every frame lies in one segment, the first of least cost, and the
+        /// frames attain the cost there.
+        #[test]
+        fn segments_take_the_first_best_one(
+            m in 1usize..6,
+            lens in proptest::collection::vec(1usize..5, 1..4),
+            copy in proptest::option::of(any::<proptest::sample::Index>()),
+            q in 1usize..3,
+            cyclic in any::<bool>(),
+            seed in proptest::collection::vec(-3.0f64..3.0, 40),
+        ) {
+            let z = small(m, q, seed[..m * q].to_vec());
+            let mut values = seed[10..].iter().copied();
+            let mut segs: Vec<Array2<f64>> =
+                lens.iter().map(|&n| small(n, q, values.by_ref().take(n * q).collect())).collect();
+            if let Some(k) = copy {
+                segs.push(segs[k.index(segs.len())].clone());
+            }
+            let views: Vec<_> = segs.iter().map(|a| a.view()).collect();
+            let path = ndarray::concatenate(ndarray::Axis(0), &views).unwrap();
+            let starts: Vec<usize> = segs
+                .iter()
+                .scan(0, |at, a| {
+                    *at += a.nrows();
+                    Some(*at - a.nrows())
+                })
+                .collect();
+            let brute: Vec<f64> = segs.iter().map(|a| brute_force(&z, a, cyclic)).collect();
+            let want = brute.iter().copied().fold(f64::INFINITY, f64::min);
+            let found = align(z.view(), path.view(), &starts, cyclic);
+            if want == f64::INFINITY {
+                let longest = lens.iter().copied().max().unwrap();
+                prop_assert!(
+                    matches!(found, Err(Error::TooFewFrames { got, .. }) if got == longest),
+                    "{:?}", found
+                );
+                return Ok(());
+            }
+            let found = found.unwrap();
+            prop_assert!((found.cost - want).abs() < 1e-9, "dp {} brute {}", found.cost, want);
+            let k = starts.iter().rposition(|&s| s <= found.frames[0]).unwrap();
+            let (a, b) = (starts[k], starts[k] + segs[k].nrows());
+            prop_assert!(found.frames.iter().all(|&f| (a..b).contains(&f)), "{:?}", found);
+            let first = brute.iter().position(|&c| c == want).unwrap();
+            prop_assert_eq!(k, first, "brute costs {:?}", brute);
+            let local: Vec<usize> = found.frames.iter().map(|f| f - a).collect();
+            let again = cost_of(&z, &segs[k], &local, cyclic);
+            prop_assert!((again - found.cost).abs() < 1e-9);
+        }
     }
 
     /// A path and points that follow it at another speed: twice as fast steps by 2;
@@ -297,18 +383,47 @@ mod tests {
         let z = small(3, 1, vec![11.0, 12.0, 13.0]);
         let a = align(z.view(), path.view(), &[0, 3], false).unwrap();
         assert_eq!(a.frames, [4, 5, 5]);
-        let over = small(4, 1, vec![1.0, 2.0, 10.0, 11.0]);
-        let a = align(over.view(), path.view(), &[3], false).unwrap();
-        assert!(a.frames.iter().all(|&f| f < 3) || a.frames.iter().all(|&f| f >= 3), "{a:?}");
-        let whole = align(over.view(), path.view(), &[], false).unwrap();
-        assert_eq!(whole.frames, [1, 2, 3, 4]);
+        // Over the boundary the whole path follows at no cost; in segments the second
+        // one wins (stalling at its first frame, cost 8^2), the first costs over 200.
+        let over = small(4, 1, vec![2.0, 10.0, 11.0, 12.0]);
+        let a = align(over.view(), path.view(), &[0, 3], false).unwrap();
+        assert_eq!((a.frames.as_slice(), a.cost), (&[3, 3, 4, 5][..], 64.0));
+        let whole = align(over.view(), path.view(), &[0], false).unwrap();
+        assert_eq!((whole.frames.as_slice(), whole.cost), (&[2, 3, 4, 5][..], 0.0));
+        for bad in [&[0, 6][..], &[3], &[], &[0, 3, 3]] {
+            let got = align(z.view(), path.view(), bad, false);
+            assert!(
+                matches!(&got, Err(Error::InvalidMask(m)) if m.contains("segment starts")),
+                "{bad:?}: {got:?}"
+            );
+        }
+        // Not cyclic and too short in every segment: the longest segment is named.
+        let long = small(9, 1, vec![0.0; 9]);
         assert!(matches!(
-            align(z.view(), path.view(), &[6], false),
-            Err(Error::InvalidParameter { name: "segment_starts", .. })
+            align(long.view(), path.view(), &[0, 2], false),
+            Err(Error::TooFewFrames { needed: 5, got: 4, .. })
         ));
+        assert_eq!(align(long.view(), path.view(), &[0, 2], true).unwrap().frames.len(), 9);
     }
 
-    /// Empty points, an empty path and differing widths are refused by name.
+    /// A segment too large for the table is refused before it is allocated, naming
+    /// the longest segment and the most input frames it takes.
+    #[test]
+    fn too_large_is_refused_before_allocating() {
+        let path = Array2::<f64>::zeros((10_000, 1));
+        let z = Array2::<f64>::zeros((20_000, 1));
+        let refused = |r: Result<Alignment>, n: usize| {
+            let budget = MAX_ALIGNMENT_CELLS / n;
+            matches!(r, Err(Error::TooLarge { frames: 20_000, budget: b, .. }) if b == budget)
+        };
+        assert!(refused(align_segment(z.view(), path.view(), true), 10_000));
+        assert!(refused(align(z.view(), path.view(), &[0, 5], false), 9_995));
+        assert!(check_size(MAX_ALIGNMENT_CELLS / 10_000, 10_000).is_ok());
+        assert!(check_size(MAX_ALIGNMENT_CELLS / 10_000 + 1, 10_000).is_err());
+    }
+
+    /// Empty points, an empty path, differing widths, non-finite and huge values are
+    /// refused by name.
     #[test]
     fn bad_input_is_named() {
         let path = small(3, 2, vec![0.0; 6]);
@@ -323,8 +438,24 @@ mod tests {
         ));
         let wide = Array2::<f64>::zeros((2, 3));
         assert!(matches!(
-            align(wide.view(), path.view(), &[], true),
+            align(wide.view(), path.view(), &[0], true),
             Err(Error::Shape { what: "latent points to align", .. })
+        ));
+        let mut nan = Array2::<f64>::zeros((4, 2));
+        nan[[3, 1]] = f64::NAN;
+        assert!(matches!(
+            align(nan.view(), path.view(), &[0], false),
+            Err(Error::NonFinite { what: "latent points to align", row: 3, col: 1 })
+        ));
+        assert!(matches!(
+            align_segment(path.view(), nan.view(), true),
+            Err(Error::NonFinite { what: "latent path to align to", row: 3, col: 1 })
+        ));
+        let mut huge = Array2::<f64>::zeros((2, 2));
+        huge[[0, 0]] = 1e200;
+        assert!(matches!(
+            align(huge.view(), path.view(), &[0], true),
+            Err(Error::InvalidParameter { name: "latent points to align", .. })
         ));
     }
 }

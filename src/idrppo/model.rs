@@ -233,11 +233,22 @@ impl Model {
     /// over a(t+1) - a(t) in {0, 1, 2} (the input up to twice as fast as the training
     /// motion, or stalling for one frame, never two running), free start and end,
     /// within one training segment (never across a boundary; with `cyclic` the index
-    /// wraps from a segment's last frame to its first). Needs no type II motion.
+    /// wraps from a segment's last frame to its first, and on a cyclic segment of one or
+    /// two frames a step of its length, back to the same frame, counts as no stall): the
+    /// segment of least cost, the first on a tie. Needs no type II motion.
+    ///
+    /// Cost: O(M n Q) time per training segment of n frames (M poses, Q the latent
+    /// dimension; O(M N Q) over all N training frames); memory 2 M n bytes for the
+    /// longest segment (one byte per state of the dynamic programme).
     ///
     /// # Errors
-    /// [`Error::Shape`] for a width other than f_1's channels, [`Error::TooFewFrames`]
-    /// for no pose, [`Error::NonFinite`] for a non-finite pose.
+    /// [`Error::Shape`] for a width other than f_1's channels; [`Error::TooFewFrames`]
+    /// for no pose, or without `cyclic` when every segment is too short for the input
+    /// (fewer than M / 2 frames: it may stall only every other frame), naming the longest;
+    /// [`Error::NonFinite`] for a non-finite pose (or latent point);
+    /// [`Error::InvalidParameter`] for values above 1e150 in magnitude;
+    /// [`Error::TooLarge`] when M n exceeds 1e8 for the longest segment (the input is
+    /// refused before any table is allocated: align it in shorter pieces).
     pub fn aligned_frames(
         &self,
         type1_poses: ArrayView2<'_, f64>,

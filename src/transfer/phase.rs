@@ -9,7 +9,8 @@ use super::anchored::{anchor, anchored};
 use super::pairing::{mean_cycle, Cycles};
 use super::{map_poses, TransferModel};
 use crate::fill::ChannelSelection;
-use crate::idrppo::align::{align_segment, segments};
+use crate::gidrm::training::segment_ranges;
+use crate::idrppo::align::align_segment;
 use crate::motion::cycles::{find_contacts, ContactParams, Side};
 use crate::motion::Motion;
 use crate::{Error, Result};
@@ -116,7 +117,7 @@ pub(crate) fn aligned_mean(
     let z = model.back_map(x)?;
     let path = model.latent();
     let f2_path = f2.predict_mean(path)?;
-    let per_segment = segments(model.f1().segment_starts(), path.nrows())?
+    let per_segment = segment_ranges(path.nrows(), model.f1().segment_starts())?
         .into_iter()
         .map(|(a, b)| {
             let found = align_segment(z.view(), path.slice(ndarray::s![a..b, ..]), true)?;
