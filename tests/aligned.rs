@@ -74,7 +74,9 @@ fn the_training_walk_returns_the_training_jog_and_a_shift_the_shifted_jog() {
     let frames = model.aligned_frames(rolled(&y1, 19).view(), false).unwrap();
     assert!(frames.windows(2).all(|w| w[1] >= w[0]), "{frames:?}");
     assert_ne!(frames, identity);
-    assert!(frames[N - 1] < N, "{frames:?}");
+    let rolled_jog = rolled(&on_path, 19);
+    let unwrapped = model.transfer_aligned(rolled(&y1, 19).view(), false).unwrap();
+    assert!(worst(&(&unwrapped - &rolled_jog)) > 1e-6, "the rolled jog without the wrap");
 }
 
 /// A walk of the same gait 1.5 times slower (48 frames per cycle): the aligned frames

@@ -53,7 +53,8 @@ pub(crate) fn align_segment(
     check(z, path)?;
     check_size(z.nrows(), path.nrows())?;
     best_in_segment(z, path, cyclic).ok_or(Error::TooFewFrames {
-        what: "latent path frames for the input (it may stall only every other frame)",
+        what: "latent path frames for the input (it may stall only every other frame: align \
+               with cyclic = true or a shorter input)",
         needed: z.nrows().div_ceil(2),
         got: path.nrows(),
     })
@@ -165,7 +166,8 @@ pub(crate) fn align(
         }
     }
     best.ok_or(Error::TooFewFrames {
-        what: "latent path frames in a segment for the input (it may stall only every other frame)",
+        what: "latent path frames in a segment for the input (it may stall only every other \
+               frame: align with cyclic = true or a shorter input)",
         needed: z.nrows().div_ceil(2),
         got: longest,
     })

@@ -332,7 +332,8 @@ impl AutoFill {
     /// and, with the session's other takes where the subject has them, the one setting
     /// measured to meet every whole-frame gap target on all three shared subjects
     /// (docs/results.md 1.13). Not the default: it costs about three times plain auto,
-    /// and against the real fit's starts alone it was worse in one measured cell (1.12).
+    /// and against the real fit's starts alone it was worse in three measured cells, one by
+    /// 3.4 mm (1.12).
     pub fn thorough() -> AutoFillBuilder {
         AutoFillBuilder::default()
             .final_restarts(Self::THOROUGH_RESTARTS)
